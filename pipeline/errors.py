@@ -1,0 +1,64 @@
+"""The exceptions detwave raises for bad input.
+
+Every error a user can cause is a subclass of :class:`DetwaveError`. Each
+carries the file (or parameter) it is about, so the command line can print one
+line ``detwave: error: <file>: <problem>`` and exit with status 2.
+"""
+from __future__ import annotations
+
+import os
+
+__all__ = [
+    "DetwaveError",
+    "RecordingError",
+    "MetadataError",
+    "ConfigError",
+    "AnalysisError",
+    "OutputError",
+    "ParameterError",
+]
+
+
+class DetwaveError(Exception):
+    """Base class of every error caused by the user's input.
+
+    Parameters
+    ----------
+    where : str or os.PathLike or None
+        The file, folder or parameter the problem is about.
+    problem : str
+        One sentence saying what is wrong (and, where it helps, what to do).
+    """
+
+    def __init__(self, where: "str | os.PathLike[str] | None", problem: str):
+        self.where = None if where is None else os.fspath(where)
+        self.problem = problem
+        super().__init__(self.one_line())
+
+    def one_line(self) -> str:
+        text = " ".join(str(self.problem).split())
+        return f"{self.where}: {text}" if self.where else text
+
+
+class RecordingError(DetwaveError):
+    """A recording cannot be opened or read (missing, truncated, wrong format...)."""
+
+
+class MetadataError(DetwaveError):
+    """A physical quantity (pixel size, frame interval, ...) is missing or invalid."""
+
+
+class ConfigError(DetwaveError):
+    """A configuration file (``recording.toml``) or an input table is malformed."""
+
+
+class AnalysisError(DetwaveError):
+    """The analysis cannot proceed: e.g. no contact strip was found."""
+
+
+class OutputError(DetwaveError):
+    """The output location cannot be used (exists without --force, not writable)."""
+
+
+class ParameterError(DetwaveError, ValueError):
+    """A numeric parameter is out of its valid range (zero, negative, NaN, absurd)."""
