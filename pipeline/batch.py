@@ -1,0 +1,534 @@
+"""Analyse many recordings on a dask.distributed cluster, one task per recording.
+
+A lab has hundreds of recordings; each is analysed independently by
+:func:`pipeline.analyze`, so the natural unit of parallel work is one whole
+recording. :func:`run_batch` submits one task per recording to a
+`dask.distributed <https://distributed.dask.org>`_ cluster — a loopback-only
+``LocalCluster`` on this machine by default, or any running cluster (Slurm via
+dask-jobqueue, Kubernetes via dask-kubernetes, ``dask scheduler`` by hand)
+when its address is given — and collects, on the client:
+
+* ``DIR/<name>/``: each recording's result folder, written atomically by the
+  worker through :meth:`pipeline.analyze.Result.save`;
+* ``DIR/all_waves.csv``: every wave of every recording, with a ``recording``
+  column first;
+* ``DIR/batch_summary.json``: per recording its status, error (one line and
+  exception type), number of waves and timings; totals; provenance.
+
+Workers open recordings **by path** (open file handles cannot be pickled), so
+on a multi-machine cluster the recordings and ``DIR`` must be on a file system
+that every worker sees under the same path. Each task caps OpenCV's thread
+pool (and BLAS/OpenMP pools through the environment) so that
+``n_workers * threads_per_worker`` is the number of cores used. A recording
+that fails is reported in the summary and does not stop the others.
+"""
+from __future__ import annotations
+
+import datetime as _dt
+import inspect
+import json
+import math
+import os
+import platform
+import socket
+import sys
+import time
+import traceback
+from pathlib import Path
+from typing import Any, Iterable, Mapping, Sequence
+
+import pandas as pd
+
+from ._version import __version__
+from .errors import ConfigError, DetwaveError, OutputError, ParameterError
+
+__all__ = ["run_batch", "recording_names", "SUMMARY_NAME", "WAVES_NAME"]
+
+SUMMARY_NAME = "batch_summary.json"
+WAVES_NAME = "all_waves.csv"
+
+# Thread pools that read their size from the environment when first loaded.
+# Setting them before a worker process imports numpy/scipy (LocalCluster's
+# ``env``; dask's nanny does the same by default) is what actually caps them.
+_THREAD_ENV = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS",
+               "NUMEXPR_NUM_THREADS", "VECLIB_MAXIMUM_THREADS")
+
+# analyze() options a batch controls itself; a caller cannot pass them through.
+_RESERVED = ("workers", "progress", "path", "out_dir", "force")
+
+# Columns of the per-recording table returned by run_batch (and of the summary).
+_ROW_COLUMNS = ["recording", "path", "status", "error_type", "error", "n_waves",
+                "out_dir", "analyze_s", "save_s", "task_s", "worker"]
+
+
+# ---------------------------------------------------------------------------
+# What runs on a worker
+# ---------------------------------------------------------------------------
+
+def _cap_threads(n_threads: int) -> None:
+    """Cap OpenCV's (and, if not yet loaded, BLAS/OpenMP's) threads in this process."""
+    for name in _THREAD_ENV:
+        os.environ.setdefault(name, str(n_threads))
+    try:
+        import cv2
+    except ImportError:  # pragma: no cover - OpenCV is a hard dependency
+        return
+    cv2.setNumThreads(int(n_threads))
+
+
+class ThreadCapPlugin:
+    """dask worker plugin capping OpenCV/BLAS threads on every worker it reaches.
+
+    Registered by :func:`run_batch` on the cluster (also on workers that join
+    later). It derives from ``distributed.WorkerPlugin`` at registration time
+    so that importing this module does not import dask.
+    """
+
+    name = "detwave-thread-cap"
+
+    def __init__(self, n_threads: int = 1):
+        self.n_threads = int(n_threads)
+
+    def setup(self, worker=None) -> None:  # noqa: D401 - dask's plugin API
+        _cap_threads(self.n_threads)
+
+    def teardown(self, worker=None) -> None:
+        pass
+
+
+def _worker_plugin(n_threads: int):
+    from distributed import WorkerPlugin
+
+    class _Plugin(ThreadCapPlugin, WorkerPlugin):
+        pass
+
+    # A class defined inside a function pickles by value with cloudpickle, so a
+    # remote worker needs only detwave installed, not this exact closure.
+    return _Plugin(n_threads)
+
+
+def _one_line(exc: BaseException) -> str:
+    if isinstance(exc, DetwaveError):
+        text = exc.one_line()
+    else:
+        text = " ".join(str(exc).split()) or repr(exc)
+    return text if len(text) <= 500 else text[:497] + "..."
+
+
+def _waves_of(result) -> pd.DataFrame:
+    """The per-wave table of an analysis result (see pipeline.analyze.Result)."""
+    waves = getattr(result, "waves", None)
+    if waves is None and getattr(result, "measurement", None) is not None:
+        waves = result.measurement.waves
+    if waves is None:
+        return pd.DataFrame()
+    return pd.DataFrame(waves).reset_index(drop=True)
+
+
+def analyze_one(path: str, out_dir: str, *, force: bool, n_threads: int,
+                analyze_kwargs: Mapping[str, Any],
+                analyze_func: str = "pipeline.analyze:analyze") -> dict:
+    """Analyse one recording and save its result folder; the body of one batch task.
+
+    Never raises for a problem with the recording: any exception becomes a
+    ``status="failed"`` record with its one-line message and type, so that one
+    bad file cannot stop a batch.
+
+    Parameters
+    ----------
+    path : str
+        Recording path, as the worker sees it.
+    out_dir : str
+        The result folder to write (``DIR/<name>``).
+    force : bool
+        Replace an existing result folder.
+    n_threads : int
+        Threads the analysis may use (and cap for OpenCV/BLAS).
+    analyze_kwargs : mapping
+        Passed to :func:`pipeline.analyze` (SI units).
+
+    Returns
+    -------
+    dict
+        ``status`` ("ok" or "failed"), ``error``, ``error_type``, ``traceback``
+        (unexpected errors only), ``n_waves``, ``waves`` (DataFrame),
+        ``analyze_s``, ``save_s``, ``task_s``, ``worker``, ``started_at``.
+    """
+    t0 = time.perf_counter()
+    started = _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
+    record: dict[str, Any] = {
+        "status": "failed", "error": None, "error_type": None, "traceback": None,
+        "n_waves": None, "waves": None, "analyze_s": None, "save_s": None,
+        "task_s": None, "out_dir": None, "started_at": started,
+        "worker": f"{socket.gethostname()}:{os.getpid()}",
+    }
+    try:
+        _cap_threads(n_threads)
+        import importlib
+
+        mod, _, attr = analyze_func.partition(":")
+        analyze = getattr(importlib.import_module(mod), attr)  # TEMP dev hook
+        result = analyze(path, workers=n_threads, progress=False, **dict(analyze_kwargs))
+        t1 = time.perf_counter()
+        record["analyze_s"] = t1 - t0
+        result.save(out_dir, force=force)
+        record["save_s"] = time.perf_counter() - t1
+        waves = _waves_of(result)
+        record.update(status="ok", waves=waves, n_waves=int(len(waves)), out_dir=out_dir)
+    except Exception as exc:  # one bad recording must not stop the batch
+        record["error"] = _one_line(exc)
+        record["error_type"] = type(exc).__name__
+        if not isinstance(exc, DetwaveError):  # a bug, not bad input: keep the trace
+            record["traceback"] = "".join(traceback.format_exception(exc)[-6:])
+    record["task_s"] = time.perf_counter() - t0
+    return record
+
+
+# ---------------------------------------------------------------------------
+# The client side
+# ---------------------------------------------------------------------------
+
+def recording_names(paths: Sequence[str | os.PathLike]) -> list[str]:
+    """Folder names for the recordings' results: unique, in input order.
+
+    The name is the file name without its last extension (``run3.tif`` ->
+    ``run3``; ``x.ome.tif`` -> ``x.ome``) or the folder name of a numbered
+    sequence. Two recordings with the same name get ``-2``, ``-3``... in the
+    order given.
+
+    Examples
+    --------
+    >>> recording_names(["a/run.tif", "b/run.tif", "seq_dir", "c.b16"])
+    ['run', 'run-2', 'seq_dir', 'c']
+    """
+    names: list[str] = []
+    seen: dict[str, int] = {}
+    for p in paths:
+        path = Path(os.fspath(p))
+        base = path.name if path.is_dir() or not path.suffix else path.stem
+        base = base or "recording"
+        count = seen.get(base, 0) + 1
+        seen[base] = count
+        name = base if count == 1 else f"{base}-{count}"
+        while name in names:  # e.g. a recording literally named 'run-2'
+            count += 1
+            seen[base] = count
+            name = f"{base}-{count}"
+        names.append(name)
+    return names
+
+
+def _check_int(name: str, value: Any) -> int:
+    if isinstance(value, bool) or not isinstance(value, (int,)) or value < 1:
+        raise ParameterError(name, f"must be a whole number >= 1, got {value!r}.")
+    return int(value)
+
+
+# Limits checked before anything starts (else every task would fail alike).
+_POSITIVE = ("pixel_size_m", "frame_interval_s", "v0_m_s")
+
+
+def _check_analyze_kwargs(kwargs: Mapping[str, Any]) -> dict:
+    kwargs = dict(kwargs)
+    for key in _RESERVED:
+        if key in kwargs:
+            raise ParameterError(key, "is set by the batch itself "
+                                      "(use threads_per_worker / progress / force).")
+    try:
+        from .analyze import analyze
+    except ImportError:  # pragma: no cover - during development only
+        analyze = None
+    if analyze is not None:
+        params = inspect.signature(analyze).parameters
+        takes_any = any(p.kind is p.VAR_KEYWORD for p in params.values())
+        if not takes_any:
+            for key in kwargs:
+                if key not in params:
+                    raise ParameterError(key, "is not an option of pipeline.analyze.")
+    for key in _POSITIVE:
+        value = kwargs.get(key)
+        if value is None:
+            continue
+        try:
+            ok = math.isfinite(float(value)) and float(value) > 0
+        except (TypeError, ValueError):
+            ok = False
+        if not ok:
+            raise ParameterError(key, f"must be a finite number > 0, got {value!r}.")
+    nu = kwargs.get("nu")
+    if nu is not None:
+        try:
+            ok = math.isfinite(float(nu)) and -1.0 < float(nu) <= 0.5
+        except (TypeError, ValueError):
+            ok = False
+        if not ok:
+            raise ParameterError("nu", f"must be a Poisson ratio in (-1, 0.5], got {nu!r}.")
+    direction = kwargs.get("sliding_direction")
+    if direction is not None and direction not in ("+x", "-x"):
+        raise ParameterError("sliding_direction", f"must be '+x' or '-x', got {direction!r}.")
+    return kwargs
+
+
+def _atomic_write(path: Path, write) -> None:
+    """Write ``path`` through a temporary file in the same folder, then rename."""
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    try:
+        with open(tmp, "w", encoding="utf-8", newline="") as fh:
+            write(fh)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+
+
+def _jsonable(value):
+    if isinstance(value, Mapping):
+        return {str(k): _jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_jsonable(v) for v in value]
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if hasattr(value, "item") and not isinstance(value, (str, bytes)):  # numpy scalar
+        try:
+            return _jsonable(value.item())
+        except (TypeError, ValueError):
+            pass
+    if isinstance(value, (str, int, float, bool)) or value is None:
+        return value
+    return str(value)
+
+
+def _versions() -> dict:
+    out = {"detwave": __version__, "python": platform.python_version()}
+    for mod in ("numpy", "pandas", "dask", "distributed", "tifffile", "cv2"):
+        try:
+            out[mod] = getattr(__import__(mod), "__version__", None)
+        except ImportError:  # pragma: no cover
+            out[mod] = None
+    return out
+
+
+def _connect(scheduler, n_workers: int, threads_per_worker: int):
+    """A dask Client and, if we started one, the LocalCluster to close after."""
+    try:
+        from distributed import Client, LocalCluster
+    except ImportError as exc:  # pragma: no cover - depends on the install
+        raise ConfigError("scheduler", "dask.distributed is not installed: "
+                          "pip install 'detwave[dask]'.") from exc
+    if scheduler is None:
+        env = {name: str(threads_per_worker) for name in _THREAD_ENV}
+        # Loopback only, no dashboard: nothing listens beyond this machine.
+        try:
+            cluster = LocalCluster(n_workers=n_workers, threads_per_worker=threads_per_worker,
+                                   processes=True, host="127.0.0.1", dashboard_address=None,
+                                   env=env)
+        except Exception as exc:
+            raise ConfigError("scheduler", "cannot start a local dask cluster "
+                              f"({_one_line(exc)}); a script calling run_batch needs an "
+                              "'if __name__ == \"__main__\":' guard.") from exc
+        return Client(cluster), cluster
+    if hasattr(scheduler, "scheduler_info") and hasattr(scheduler, "submit"):
+        return scheduler, None  # an existing Client
+    address = os.fspath(scheduler) if isinstance(scheduler, os.PathLike) else scheduler
+    if not isinstance(address, str):  # e.g. a cluster object (SLURMCluster, LocalCluster)
+        try:
+            return Client(address), None
+        except Exception as exc:
+            raise ConfigError("scheduler", f"cannot connect to {address!r}: {_one_line(exc)}") from exc
+    try:
+        if address.endswith(".json") and os.path.isfile(address):  # dask --scheduler-file
+            client = Client(scheduler_file=address, timeout="20s")
+        else:
+            client = Client(address, timeout="20s")
+    except Exception as exc:
+        raise ConfigError(address, f"cannot connect to the dask scheduler: {_one_line(exc)}") from exc
+    return client, None
+
+
+def run_batch(paths: Iterable[str | os.PathLike], out_dir: str | os.PathLike, *,
+              scheduler=None, n_workers: int = 2, threads_per_worker: int = 1,
+              force: bool = False, progress: bool = True,
+              **analyze_kwargs) -> pd.DataFrame:
+    """Analyse every recording as one dask task and write combined outputs.
+
+    Parameters
+    ----------
+    paths : iterable of path-like
+        Recordings (multi-page TIFF/BigTIFF, numbered-sequence folders, .b16),
+        each opened by path on a worker. A path given twice is analysed once.
+    out_dir : path-like
+        Output folder ``DIR``; gets ``DIR/<name>/`` per successful recording
+        (names from :func:`recording_names`), ``DIR/all_waves.csv`` and
+        ``DIR/batch_summary.json``.
+    scheduler : str, path-like, distributed.Client, cluster or None
+        None starts a loopback-only ``LocalCluster`` of ``n_workers``
+        processes (closed at the end). A string is a scheduler address
+        (``tcp://host:8786``) or a dask scheduler-file (``*.json``); a Client
+        or cluster object (e.g. ``dask_jobqueue.SLURMCluster``) is used as is.
+    n_workers : int
+        Worker processes of the LocalCluster (ignored with ``scheduler``).
+    threads_per_worker : int
+        Threads of each LocalCluster worker, and threads each analysis may use
+        (OpenCV/BLAS are capped to it).
+    force : bool
+        Replace existing ``DIR/<name>/`` folders and combined files.
+    progress : bool
+        Show a progress bar (stderr) as recordings finish.
+    **analyze_kwargs
+        Options of :func:`pipeline.analyze` applied to every recording, in SI
+        units (``pixel_size_m``, ``frame_interval_s``, ``v0_m_s``, ...).
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per recording, in input order: ``recording``, ``path``,
+        ``status`` ("ok"/"failed"), ``error_type``, ``error``, ``n_waves``,
+        ``out_dir``, ``analyze_s``, ``save_s``, ``task_s``, ``worker``.
+
+    Raises
+    ------
+    OutputError
+        ``DIR`` is a file, or results already exist there and not ``force``.
+    ParameterError
+        A bad option (nothing has been started then).
+    ConfigError
+        The scheduler cannot be reached.
+
+    Examples
+    --------
+    >>> table = run_batch(["rec1.tif", "rec2.tif"], "results",
+    ...                   pixel_size_m=5e-6, progress=False)   # doctest: +SKIP
+    >>> table[["recording", "status", "n_waves"]]               # doctest: +SKIP
+    """
+    t_start = time.perf_counter()
+    started_at = _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
+    n_workers = _check_int("n_workers", n_workers)
+    threads_per_worker = _check_int("threads_per_worker", threads_per_worker)
+    analyze_func = analyze_kwargs.pop("_analyze_func", "pipeline.analyze:analyze")  # TEMP
+    analyze_kwargs = _check_analyze_kwargs(analyze_kwargs)
+
+    # Absolute paths: a worker's working directory is not the client's.
+    unique: list[str] = []
+    for p in paths:
+        ap = os.path.abspath(os.fspath(p))
+        if ap not in unique:
+            unique.append(ap)
+    if not unique:
+        raise ParameterError("paths", "no recordings given.")
+    names = recording_names(unique)
+
+    out = Path(os.path.abspath(os.fspath(out_dir)))
+    if out.exists() and not out.is_dir():
+        raise OutputError(out, "exists and is not a folder.")
+    if not force:
+        taken = [out / n for n in names if (out / n).exists()]
+        taken += [out / f for f in (WAVES_NAME, SUMMARY_NAME) if (out / f).exists()]
+        if taken:
+            more = f" (and {len(taken) - 1} more)" if len(taken) > 1 else ""
+            raise OutputError(taken[0], f"already exists{more}; use --force to replace.")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise OutputError(out, f"cannot create the output folder: {exc.strerror}.") from exc
+
+    client, cluster = _connect(scheduler, n_workers, threads_per_worker)
+    records: dict[int, dict] = {}
+    try:
+        from distributed import as_completed
+
+        address = client.scheduler.address
+        try:
+            client.register_plugin(_worker_plugin(threads_per_worker),
+                                   name=ThreadCapPlugin.name)
+        except Exception:  # an old or restricted scheduler: each task caps anyway
+            pass
+        futures = {}
+        for i, (path, name) in enumerate(zip(unique, names)):
+            fut = client.submit(analyze_one, path, str(out / name), force=force,
+                                n_threads=threads_per_worker,
+                                analyze_kwargs=analyze_kwargs, analyze_func=analyze_func,
+                                key=f"detwave-{i}-{name}-{os.getpid()}-{time.time_ns()}",
+                                pure=False, retries=0)
+            futures[fut] = i
+        n_cluster_workers = len(client.scheduler_info().get("workers", {}))
+        from tqdm.auto import tqdm
+
+        with tqdm(total=len(futures), desc="recordings", unit="rec", file=sys.stderr,
+                  disable=not progress) as bar:
+            for fut in as_completed(list(futures)):
+                i = futures[fut]
+                try:
+                    records[i] = fut.result()
+                except Exception as exc:  # the worker died (OOM, killed), lost task...
+                    records[i] = {"status": "failed", "error": _one_line(exc),
+                                  "error_type": type(exc).__name__, "n_waves": None,
+                                  "waves": None, "traceback": None}
+                bar.update(1)
+                if records[i]["status"] != "ok":
+                    bar.write(f"detwave batch: {names[i]}: failed: {records[i]['error']}",
+                              file=sys.stderr)
+    finally:
+        if cluster is not None:
+            client.close()
+            cluster.close()
+
+    rows, waves_tables, columns_hint = [], [], None
+    for i, (path, name) in enumerate(zip(unique, names)):
+        rec = records[i]
+        rows.append({"recording": name, "path": path, "status": rec.get("status"),
+                     "error_type": rec.get("error_type"), "error": rec.get("error"),
+                     "n_waves": rec.get("n_waves"), "out_dir": rec.get("out_dir"),
+                     "analyze_s": rec.get("analyze_s"), "save_s": rec.get("save_s"),
+                     "task_s": rec.get("task_s"), "worker": rec.get("worker")})
+        waves = rec.get("waves")
+        if isinstance(waves, pd.DataFrame):
+            columns_hint = columns_hint or list(waves.columns)
+            if len(waves):
+                w = waves.copy()
+                if "recording" in w.columns:
+                    w = w.drop(columns="recording")
+                w.insert(0, "recording", name)
+                waves_tables.append(w)
+    table = pd.DataFrame(rows, columns=_ROW_COLUMNS)
+    table["n_waves"] = table["n_waves"].astype("Int64")
+
+    if waves_tables:
+        all_waves = pd.concat(waves_tables, ignore_index=True)
+    else:
+        all_waves = pd.DataFrame(columns=["recording"] + [c for c in (columns_hint or [])
+                                                          if c != "recording"])
+    _atomic_write(out / WAVES_NAME, lambda fh: all_waves.to_csv(fh, index=False))
+
+    n_ok = int((table["status"] == "ok").sum())
+    summary = {
+        "recordings": [
+            {**{k: row[k] for k in _ROW_COLUMNS},
+             "traceback": records[i].get("traceback"),
+             "started_at": records[i].get("started_at")}
+            for i, row in enumerate(table.to_dict("records"))
+        ],
+        "totals": {
+            "n_recordings": len(table), "n_ok": n_ok, "n_failed": len(table) - n_ok,
+            "n_waves": int(sum(r.get("n_waves") or 0 for r in records.values())),
+            "wall_s": time.perf_counter() - t_start,
+            "task_s_sum": float(sum(r.get("task_s") or 0.0 for r in records.values())),
+        },
+        "provenance": {
+            "started_at": started_at,
+            "finished_at": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+            "host": socket.gethostname(),
+            "argv": list(sys.argv),
+            "scheduler": "LocalCluster" if cluster is not None else str(address),
+            "scheduler_address": str(address),
+            "n_workers": n_cluster_workers,
+            "threads_per_worker": threads_per_worker,
+            "force": bool(force),
+            "analyze_kwargs": analyze_kwargs,
+            "versions": _versions(),
+        },
+    }
+    text = json.dumps(_jsonable(summary), indent=2, allow_nan=False) + "\n"
+    _atomic_write(out / SUMMARY_NAME, lambda fh: fh.write(text))
+    return table

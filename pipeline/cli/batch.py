@@ -1,0 +1,117 @@
+"""``detwave batch``: analyse many recordings on dask.distributed.
+
+Exit status: 0 when every recording was analysed, 1 when at least one failed
+(the others are still analysed and written; see ``batch_summary.json``), 2 for
+bad usage (bad option, output exists without ``--force``, scheduler
+unreachable).
+"""
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+
+from ..errors import ParameterError
+
+EXIT_OK = 0
+EXIT_SOME_FAILED = 1
+
+_EPILOG = """\
+exit status: 0 all recordings analysed; 1 some recordings failed (the others
+are written; see DIR/batch_summary.json); 2 bad usage.
+
+examples:
+  detwave batch runs/*.tif --out results --pixel-size-um 5 --frame-interval-ms 0.1
+  detwave batch runs/*.tif --out results --scheduler tcp://10.0.0.5:8786
+"""
+
+
+def register(subparsers) -> None:
+    """Add the ``batch`` subcommand to ``detwave``'s subparsers."""
+    p = subparsers.add_parser(
+        "batch",
+        help="analyse many recordings in parallel (dask.distributed)",
+        description="Analyse every RECORDING as one task on a dask.distributed cluster "
+        "(a local loopback-only cluster by default) and write DIR/<name>/ per recording, "
+        "DIR/all_waves.csv and DIR/batch_summary.json. A failing recording is reported "
+        "and does not stop the others.",
+        epilog=_EPILOG,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("recordings", nargs="+", metavar="RECORDING",
+                   help="multi-page TIFF/BigTIFF, numbered-sequence folder or .b16 file")
+    p.add_argument("--out", required=True, metavar="DIR", help="output folder")
+    p.add_argument("--scheduler", metavar="ADDRESS", default=None,
+                   help="address (tcp://host:8786) or scheduler-file (.json) of a running "
+                   "dask scheduler; default: start a LocalCluster on this machine")
+    p.add_argument("--n-workers", type=int, default=2, metavar="N",
+                   help="worker processes of the local cluster (default 2)")
+    p.add_argument("--threads-per-worker", type=int, default=1, metavar="N",
+                   help="threads per worker and per analysis (default 1)")
+    p.add_argument("--pixel-size-um", type=float, metavar="UM",
+                   help="pixel size in µm (overrides the recordings' metadata)")
+    p.add_argument("--frame-interval-ms", type=float, metavar="MS",
+                   help="time between frames in ms (overrides the recordings' metadata)")
+    p.add_argument("--v0-mm-s", type=float, metavar="MM_S", help="sliding speed V0 in mm/s")
+    p.add_argument("--nu", type=float, help="Poisson ratio of the rubber (default: analyze's)")
+    p.add_argument("--sliding-direction", choices=("+x", "-x"),
+                   help="direction of V0 in the image (default +x)")
+    p.add_argument("--force", action="store_true", help="replace existing results in DIR")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=run)
+
+
+def _positive(flag: str, value):
+    if value is None:
+        return None
+    if not (math.isfinite(value) and value > 0):
+        raise ParameterError(flag, f"must be a finite number > 0, got {value!r}.")
+    return value
+
+
+def analyze_kwargs_from_args(args) -> dict:
+    """The SI-unit options of :func:`pipeline.analyze` given on the command line."""
+    kwargs = {}
+    if args.pixel_size_um is not None:
+        kwargs["pixel_size_m"] = _positive("--pixel-size-um", args.pixel_size_um) * 1e-6
+    if args.frame_interval_ms is not None:
+        kwargs["frame_interval_s"] = _positive("--frame-interval-ms", args.frame_interval_ms) * 1e-3
+    if args.v0_mm_s is not None:
+        kwargs["v0_m_s"] = _positive("--v0-mm-s", args.v0_mm_s) * 1e-3
+    if args.nu is not None:
+        if not (math.isfinite(args.nu) and -1.0 < args.nu <= 0.5):
+            raise ParameterError("--nu", f"must be a Poisson ratio in (-1, 0.5], got {args.nu!r}.")
+        kwargs["nu"] = args.nu
+    if args.sliding_direction is not None:
+        kwargs["sliding_direction"] = args.sliding_direction
+    return kwargs
+
+
+def run(args) -> int:
+    """Run the batch; print one line per recording; return the exit status."""
+    from ..batch import SUMMARY_NAME, WAVES_NAME, run_batch
+
+    for flag, value in (("--n-workers", args.n_workers),
+                        ("--threads-per-worker", args.threads_per_worker)):
+        if value < 1:
+            raise ParameterError(flag, f"must be >= 1, got {value}.")
+    table = run_batch(args.recordings, args.out, scheduler=args.scheduler,
+                      n_workers=args.n_workers, threads_per_worker=args.threads_per_worker,
+                      force=args.force, progress=not args.quiet,
+                      **analyze_kwargs_from_args(args))
+    width = max(len(n) for n in table["recording"])
+    for row in table.itertuples():
+        if row.status == "ok":
+            detail = f"{int(row.n_waves)} waves  {row.task_s:.1f} s"
+        else:
+            detail = f"FAILED ({row.error_type}): {row.error}"
+        print(f"{row.recording:<{width}}  {detail}")
+    n_failed = int((table["status"] != "ok").sum())
+    n_waves = int(table["n_waves"].fillna(0).sum())
+    print(f"{len(table) - n_failed} of {len(table)} recordings analysed, {n_waves} waves; "
+          f"wrote {args.out}/{WAVES_NAME} and {args.out}/{SUMMARY_NAME}")
+    if n_failed:
+        print(f"detwave batch: {n_failed} recording(s) failed; see {args.out}/{SUMMARY_NAME}",
+              file=sys.stderr)
+        return EXIT_SOME_FAILED
+    return EXIT_OK
