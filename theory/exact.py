@@ -1,0 +1,221 @@
+"""Exact (Riemann--Hilbert) solution of the detachment-wave SIEs for every nu.
+
+The coupled singular integral equations (paper Eq. governingSIE, divided by
+``2 k1 (1 + a^2 p^2)``) read, with ``chi = Phi + i Psi``,
+
+    -m chi(p) - (i/pi) PV int_{-1}^{1} chi(u) du / (u - p) = g(p),
+    g(p) = (A0 + A1 p) / (1 + a^2 p^2),
+    A0 = -tau_r/(2 k1 G) - i (2 k2 V0/c - sigma_r/G)/(2 k1),   A1 = -a V0/c,
+
+with the side condition ``int chi = i pi V0/(a c)``. Its solution, unbounded
+at both ends (derivation in ``docs/theory.md``), is
+
+    chi(p) = K w(p) (b0 + b1 p) / (1 + a^2 p^2),
+    w(p) = (1-p)^xi (1+p)^zeta = exp(i omega u) / sqrt(1-p^2),  u = 2 atanh(p),
+    K = i cosh(pi omega) sqrt(1+a^2),
+    b0 = -cosh(omega alpha) A1/a^2 - (i/a) sinh(omega alpha) A0,
+    b1 =  cosh(omega alpha) A0     - (i/a) sinh(omega alpha) A1,
+
+and the interface tractions for ``|p| > 1`` (the RHS of Eq. governingSIE
+there) are, with ``s = 1/p``,
+
+    sigma/G =  2 k1 sqrt(1+a^2) Im T(p),   tau/G = -2 k1 sqrt(1+a^2) Re T(p),
+    T(p) = X(p) B(p) = exp(2 i omega atanh(s)) (b0 s + b1) / sqrt(1 - s^2),
+
+``X(z) = (z-1)^xi (z+1)^zeta`` being the canonical function.
+At ``nu = 0.5`` these reduce to the paper's Eqs. incomp_velocities and
+incomp_stresses.
+
+Displacements come from ``du_x/dp = -(2a/k) Psi``, ``du_z/dp = -(2a/k) Phi``;
+the antiderivative ``U(p) = int_{-1}^p chi`` is not elementary for
+``omega != 0`` (an incomplete beta function with complex parameters), so
+:class:`WeightedAntiderivative` evaluates it with piecewise Chebyshev
+interpolation in ``u = 2 atanh(p)``, where the integrand
+``exp(i omega u) h(tanh(u/2)) / (2 cosh(u/2))`` is smooth and analytic in a
+strip (relative accuracy ~1e-13).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .params import WaveParameters
+
+__all__ = [
+    "rhs_coefficients",
+    "solution_coefficients",
+    "chi",
+    "smooth_factor",
+    "tractions",
+    "WeightedAntiderivative",
+    "ExactField",
+]
+
+
+def rhs_coefficients(params: WaveParameters) -> tuple[complex, complex]:
+    """``(A0, A1)`` with ``g(p) = g1 - i g2 = (A0 + A1 p)/(1 + a^2 p^2)``."""
+    k1, k2 = params.k1, params.k2
+    r = params.v0_over_c
+    a0 = complex(-params.tau_r_over_g / (2 * k1), -(2 * k2 * r - params.sigma_r_over_g) / (2 * k1))
+    a1 = complex(-params.a * r, 0.0)
+    return a0, a1
+
+
+def solution_coefficients(params: WaveParameters) -> tuple[complex, complex, complex]:
+    """``(K, b0, b1)`` of ``chi = K w(p)(b0 + b1 p)/(1 + a^2 p^2)``."""
+    a, alpha, om = params.a, params.alpha, params.omega
+    a0, a1 = rhs_coefficients(params)
+    ch, sh = math.cosh(om * alpha), math.sinh(om * alpha) / a
+    b0 = -ch * a1 / (a * a) - 1j * sh * a0
+    b1 = ch * a0 - 1j * sh * a1
+    kk = 1j * math.cosh(math.pi * om) * math.sqrt(1 + a * a)
+    return kk, b0, b1
+
+
+def smooth_factor(p, params: WaveParameters):
+    """``h(p) = chi(p)/w(p) = K (b0 + b1 p)/(1 + a^2 p^2)`` (analytic near [-1, 1])."""
+    kk, b0, b1 = solution_coefficients(params)
+    p = np.asarray(p, dtype=float)
+    return kk * (b0 + b1 * p) / (1 + params.a ** 2 * p * p)
+
+
+def weight(p, omega: float):
+    """``w(p) = (1-p)^xi (1+p)^zeta = exp(2 i omega atanh p)/sqrt(1-p^2)``."""
+    p = np.asarray(p, dtype=float)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.exp(2j * omega * np.arctanh(p)) / np.sqrt(1 - p * p)
+
+
+def chi(p, params: WaveParameters):
+    """``chi(p) = Phi(p) + i Psi(p)`` for ``|p| < 1`` (complex array)."""
+    return weight(p, params.omega) * smooth_factor(p, params)
+
+
+def tractions(p, params: WaveParameters):
+    """``(sigma/G, tau/G)`` on the sticking interface ``|p| > 1`` (``p = +-inf`` allowed)."""
+    kk, b0, b1 = solution_coefficients(params)
+    p = np.asarray(p, dtype=float)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        s = 1.0 / p
+        t = np.exp(2j * params.omega * np.arctanh(s)) * (b0 * s + b1) / np.sqrt(1 - s * s)
+    f = 2 * params.k1 * math.sqrt(1 + params.a ** 2)
+    return f * t.imag, -f * t.real
+
+
+# ---------------------------------------------------------------------------
+# antiderivative of chi = w h on [-1, p]
+# ---------------------------------------------------------------------------
+_NODES = 24  # Chebyshev points per panel
+_UMAX = 40.0  # |u| beyond which tanh(u/2) == +-1 in double precision (tails analytic)
+
+
+def _cheb_matrices(n):
+    k = np.arange(n)
+    x = np.cos(np.pi * (k + 0.5) / n)  # Chebyshev points of the first kind
+    # values -> coefficients (discrete orthogonality)
+    T = np.cos(np.outer(np.arange(n), np.pi * (k + 0.5) / n))
+    inv = 2.0 / n * T
+    inv[0] *= 0.5
+    return x, inv
+
+
+class WeightedAntiderivative:
+    """``U(p) = int_{-1}^{p} w(s) h(s) ds`` for smooth ``h``, vectorised over ``p``.
+
+    In ``u = 2 atanh(s)``, ``w(s) ds = exp(i omega u) du / (2 cosh(u/2))``. The
+    integrand is tabulated on panels of width ``<= strip`` (the distance of the
+    nearest complex singularity of ``h(tanh(u/2))`` from the real axis), each
+    represented by a Chebyshev series that is integrated exactly; the tails
+    ``|u| > 40`` are integrated analytically with ``h = h(+-1)``.
+
+    Parameters
+    ----------
+    h : callable
+        Vectorised ``h(s)`` returning complex values.
+    omega : float
+        Oscillation index of the weight.
+    strip : float
+        Half-width of the analyticity strip of the integrand in ``u``.
+    """
+
+    def __init__(self, h, omega: float, strip: float = math.pi):
+        self.omega = float(omega)
+        width = min(1.0, 0.9 * strip)
+        n_pan = int(math.ceil(2 * _UMAX / width))
+        self.width = 2 * _UMAX / n_pan
+        self.n_pan = n_pan
+        x, inv = _cheb_matrices(_NODES)
+        left = -_UMAX + self.width * np.arange(n_pan)
+        uu = left[:, None] + 0.5 * self.width * (x[None, :] + 1.0)
+        f = np.exp(1j * self.omega * uu) * h(np.tanh(uu / 2)) / (2 * np.cosh(uu / 2))
+        coef = f @ inv.T  # (n_pan, n) Chebyshev coefficients on [-1, 1]
+        icoef = np.polynomial.chebyshev.chebint(coef, axis=1, lbnd=-1) * (0.5 * self.width)
+        self._icoef = icoef
+        # panel integrals (antiderivative at x = +1), cumulative offsets
+        ones = np.ones(icoef.shape[1])
+        panel = icoef @ ones
+        self._h_lo = complex(np.asarray(h(np.array([-1.0])))[0])
+        self._h_hi = complex(np.asarray(h(np.array([1.0])))[0])
+        # tails: 1/(2 cosh(u/2)) = exp(-|u|/2) to 2e-18 relative beyond |u| = 40
+        lo_tail = self._h_lo * np.exp(complex(-0.5, -self.omega) * _UMAX) / complex(0.5, self.omega)
+        hi_tail = self._h_hi * np.exp(complex(-0.5, self.omega) * _UMAX) / complex(0.5, -self.omega)
+        self._offset = lo_tail + np.concatenate([[0.0], np.cumsum(panel)[:-1]])
+        self.total = complex(lo_tail + panel.sum() + hi_tail)
+
+    def __call__(self, p):
+        p = np.asarray(p, dtype=float)
+        out = np.empty(p.shape, dtype=complex)
+        with np.errstate(divide="ignore"):
+            u = 2.0 * np.arctanh(np.clip(p, -1.0, 1.0))
+        lo = u < -_UMAX
+        hi = u > _UMAX
+        mid = ~(lo | hi)
+        um = u[mid]
+        idx = np.minimum(((um + _UMAX) / self.width).astype(np.intp), self.n_pan - 1)
+        x = 2.0 * (um + _UMAX - idx * self.width) / self.width - 1.0
+        # Clenshaw recurrence with per-point coefficient rows
+        c = self._icoef
+        b1 = np.zeros(um.shape, dtype=complex)
+        b2 = np.zeros(um.shape, dtype=complex)
+        for j in range(c.shape[1] - 1, 0, -1):
+            b1, b2 = c[idx, j] + 2 * x * b1 - b2, b1
+        out[mid] = self._offset[idx] + c[idx, 0] + x * b1 - b2
+        # tails (u = +-inf at p = +-1 gives exactly 0 and the total)
+        ul, uh = u[lo], u[hi]
+        el = np.zeros(ul.shape, dtype=complex)
+        fin = np.isfinite(ul)
+        el[fin] = np.exp(complex(0.5, self.omega) * ul[fin])
+        eh = np.zeros(uh.shape, dtype=complex)
+        fin = np.isfinite(uh)
+        eh[fin] = np.exp(complex(-0.5, self.omega) * uh[fin])
+        out[lo] = self._h_lo * el / complex(0.5, self.omega)
+        out[hi] = self.total - self._h_hi * eh / complex(0.5, -self.omega)
+        return out
+
+
+class ExactField:
+    """Exact fields for one parameter set (used by :func:`theory.solve`)."""
+
+    method = "exact"
+
+    def __init__(self, params: WaveParameters):
+        self.params = params
+        self._anti = None
+
+    def chi(self, p):
+        return chi(p, self.params)
+
+    def tractions(self, p):
+        return tractions(p, self.params)
+
+    @property
+    def antiderivative(self) -> WeightedAntiderivative:
+        if self._anti is None:
+            pr = self.params
+            # nearest singularity of h(tanh(u/2)): tanh(u/2) = +-i/a  <=>  Im u = +-(pi - alpha)
+            strip = min(math.pi, math.pi - pr.alpha)
+            self._anti = WeightedAntiderivative(
+                lambda s: smooth_factor(s, pr), pr.omega, strip
+            )
+        return self._anti

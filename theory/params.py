@@ -1,0 +1,220 @@
+"""Wave and material parameters of the detachment-wave problem.
+
+Symbols follow the paper (section "Mechanics of detachment wave propagation"):
+
+* ``alpha = pi |V0/c|`` -- half-width of the detached zone in the co-moving
+  angular coordinate ``eta = k (x - c t)``;
+* ``k = (2 pi / dx) |V0/c|`` -- wavenumber, ``dx`` the unit slip;
+* ``a = tan(alpha / 2)`` and ``p = tan(eta / 2) / a`` (so ``eta = 2 atan(a p)``;
+  the detached zone ``|eta| < alpha`` is ``|p| < 1``);
+* ``k1 = 2(1 - nu)/(3 - 4 nu)``, ``k2 = (1 - 2 nu)/(3 - 4 nu)``,
+  ``m = k2/k1 = (1 - 2 nu)/(2 (1 - nu))``,
+  ``omega = ln((1 + m)/(1 - m)) / (2 pi)``;
+* Jacobi exponents ``xi = -1/2 - i omega``, ``zeta = -1/2 + i omega``.
+
+``v0_over_c`` is signed: ``c/V0 > 0`` is the '+' (Schallamach) branch,
+``c/V0 < 0`` the '-' (separation) branch.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = [
+    "WaveParameters",
+    "make_parameters",
+    "elastic_constants",
+    "zone_half_width",
+    "wavenumber",
+    "p_from_eta",
+    "eta_from_p",
+    "branch_of",
+]
+
+
+def _finite(name: str, value) -> float:
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name}: must be a real number, got {value!r}") from None
+    if not math.isfinite(v):
+        raise ValueError(f"{name}: must be finite, got {v!r}")
+    return v
+
+
+def _check_nu(nu) -> float:
+    nu = _finite("nu", nu)
+    if not 0.0 <= nu <= 0.5:
+        raise ValueError(f"nu: Poisson ratio must lie in [0, 0.5], got {nu!r}")
+    return nu
+
+
+def _check_v0_over_c(v0_over_c) -> float:
+    r = _finite("v0_over_c", v0_over_c)
+    if r == 0.0:
+        raise ValueError("v0_over_c: must be non-zero (V0 = 0 or an infinitely fast wave)")
+    if abs(r) >= 1.0:
+        raise ValueError(
+            f"v0_over_c: |V0/c| must be < 1 (detached zone narrower than the period), got {r!r}"
+        )
+    return r
+
+
+def elastic_constants(nu: float) -> tuple[float, float, float, float]:
+    """Return ``(k1, k2, m, omega)`` for Poisson ratio ``nu`` in [0, 0.5].
+
+    Examples
+    --------
+    >>> k1, k2, m, omega = elastic_constants(0.5)
+    >>> (k1, k2, m, omega)
+    (1.0, 0.0, 0.0, 0.0)
+    """
+    nu = _check_nu(nu)
+    k1 = 2.0 * (1.0 - nu) / (3.0 - 4.0 * nu)
+    k2 = (1.0 - 2.0 * nu) / (3.0 - 4.0 * nu)
+    m = (1.0 - 2.0 * nu) / (2.0 * (1.0 - nu))
+    # atanh form: ln((1+m)/(1-m)) / (2 pi) without cancellation for small m
+    omega = math.atanh(m) / math.pi
+    return k1, k2, m, omega
+
+
+def zone_half_width(v0_over_c: float) -> tuple[float, float]:
+    """Return ``(alpha, a)``: ``alpha = pi |V0/c|`` and ``a = tan(alpha/2)``."""
+    r = _check_v0_over_c(v0_over_c)
+    alpha = math.pi * abs(r)
+    return alpha, math.tan(alpha / 2.0)
+
+
+def wavenumber(v0_over_c: float, dx: float) -> float:
+    """Wavenumber ``k = (2 pi / dx) |V0/c|`` (1/m when ``dx`` is in m)."""
+    r = _check_v0_over_c(v0_over_c)
+    dx = _finite("dx", dx)
+    if dx <= 0:
+        raise ValueError(f"dx: unit slip must be positive, got {dx!r}")
+    return 2.0 * math.pi / dx * abs(r)
+
+
+def p_from_eta(eta, a: float):
+    """``p = tan(eta/2) / a`` (vectorised). ``eta = +-pi`` maps to ``+-inf``."""
+    eta = np.asarray(eta, dtype=float)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        p = np.tan(eta / 2.0) / a
+    # tan(pi/2) is finite in floating point; make the ends exact
+    p = np.where(np.abs(eta) == np.pi, np.copysign(np.inf, eta), p)
+    return p
+
+
+def eta_from_p(p, a: float):
+    """``eta = 2 atan(a p)`` (vectorised), in (-pi, pi)."""
+    return 2.0 * np.arctan(a * np.asarray(p, dtype=float))
+
+
+def branch_of(v0_over_c: float) -> str:
+    """'+' for ``c/V0 > 0`` (Schallamach wave), '-' for ``c/V0 < 0`` (separation pulse)."""
+    return "+" if _check_v0_over_c(v0_over_c) > 0 else "-"
+
+
+@dataclass(frozen=True)
+class WaveParameters:
+    """Validated parameters of one steady detachment wave (all dimensionless).
+
+    Parameters
+    ----------
+    nu : float
+        Poisson ratio of the elastic body, in [0, 0.5].
+    v0_over_c : float
+        Signed ratio of remote sliding speed to wave speed, ``0 < |V0/c| < 1``.
+    tau_r_over_g, sigma_r_over_g : float
+        Remote shear and normal stress over the shear modulus G.
+
+    Attributes
+    ----------
+    alpha, a, k1, k2, m, omega, xi, zeta, branch
+        Derived constants (see module docstring).
+
+    Examples
+    --------
+    >>> wp = WaveParameters(nu=0.5, v0_over_c=0.1, tau_r_over_g=0.5)
+    >>> wp.branch, round(wp.alpha, 6)
+    ('+', 0.314159)
+    """
+
+    nu: float
+    v0_over_c: float
+    tau_r_over_g: float
+    sigma_r_over_g: float = 0.0
+
+    def __post_init__(self):
+        object.__setattr__(self, "nu", _check_nu(self.nu))
+        object.__setattr__(self, "v0_over_c", _check_v0_over_c(self.v0_over_c))
+        object.__setattr__(self, "tau_r_over_g", _finite("tau_r_over_g", self.tau_r_over_g))
+        object.__setattr__(
+            self, "sigma_r_over_g", _finite("sigma_r_over_g", self.sigma_r_over_g)
+        )
+
+    # derived quantities -------------------------------------------------
+    @property
+    def abs_v0_over_c(self) -> float:
+        return abs(self.v0_over_c)
+
+    @property
+    def c_over_v0(self) -> float:
+        return 1.0 / self.v0_over_c
+
+    @property
+    def sign(self) -> int:
+        """+1 on the '+' branch (c/V0 > 0), -1 on the '-' branch."""
+        return 1 if self.v0_over_c > 0 else -1
+
+    @property
+    def branch(self) -> str:
+        return "+" if self.v0_over_c > 0 else "-"
+
+    @property
+    def alpha(self) -> float:
+        return math.pi * abs(self.v0_over_c)
+
+    @property
+    def a(self) -> float:
+        return math.tan(self.alpha / 2.0)
+
+    @property
+    def k1(self) -> float:
+        return elastic_constants(self.nu)[0]
+
+    @property
+    def k2(self) -> float:
+        return elastic_constants(self.nu)[1]
+
+    @property
+    def m(self) -> float:
+        return elastic_constants(self.nu)[2]
+
+    @property
+    def omega(self) -> float:
+        return elastic_constants(self.nu)[3]
+
+    @property
+    def xi(self) -> complex:
+        return complex(-0.5, -self.omega)
+
+    @property
+    def zeta(self) -> complex:
+        return complex(-0.5, self.omega)
+
+    def wavenumber(self, dx: float) -> float:
+        """``k = (2 pi/dx)|V0/c|`` for unit slip ``dx``."""
+        return wavenumber(self.v0_over_c, dx)
+
+    def p_from_eta(self, eta):
+        return p_from_eta(eta, self.a)
+
+    def eta_from_p(self, p):
+        return eta_from_p(p, self.a)
+
+
+def make_parameters(nu, v0_over_c, tau_r_over_g, sigma_r_over_g=0.0) -> WaveParameters:
+    """Validate and bundle parameters (raises ``ValueError`` naming the parameter)."""
+    return WaveParameters(nu, v0_over_c, tau_r_over_g, sigma_r_over_g)
