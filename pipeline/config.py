@@ -1,0 +1,240 @@
+"""The sidecar file ``recording.toml``: what the camera does not record.
+
+A recording folder (or the folder holding a recording file) may contain a file
+named ``recording.toml`` with flat ``key = value`` lines in **lab units**. Every
+key is optional; command-line flags and API arguments override the file.
+
+==================== ======== ============================================ ===================
+key                  type     meaning                                      accepted range
+==================== ======== ============================================ ===================
+``pixel_size_um``    number   size of one pixel in the object plane, µm    1e-3 .. 1e4
+``frame_interval_ms`` number  time between two frames, ms                  1e-6 .. 1e6
+``bit_depth``        integer  bits of the camera's A/D (12 for a PCO dimax) 1 .. 32
+``v0_mm_s``          number   sliding speed V0 (magnitude), mm/s           > 0 .. 1e4
+``sliding_direction`` string  direction of V0 in the image: "+x" or "-x"   "+x", "-x"
+``nu``               number   Poisson's ratio of the soft solid            0 .. 0.5
+``shear_modulus_mpa`` number  shear modulus G, MPa                         > 0 .. 1e5
+``contact_area_mm2`` number   apparent contact area, mm²                   > 0 .. 1e6
+``normal_stress_kpa`` number  mean normal stress, kPa                      > 0 .. 1e6
+``description``      string   free text                                    any
+==================== ======== ============================================ ===================
+
+Example::
+
+    # recording.toml
+    pixel_size_um = 2.5
+    frame_interval_ms = 0.1      # 10 000 frames per second
+    bit_depth = 12
+    v0_mm_s = 0.5
+    sliding_direction = "+x"
+    nu = 0.5
+    shear_modulus_mpa = 0.3
+    description = "PDMS 10:1 on glass lens, R = 25 mm"
+
+Unknown keys, wrong types, non-finite, zero, negative or absurd values raise
+:class:`pipeline.errors.ConfigError` naming the file and the key.
+:func:`config_to_si` converts a validated dict to SI units for the code.
+"""
+from __future__ import annotations
+
+import math
+import os
+import tomllib
+from pathlib import Path
+from typing import Any
+
+from .errors import ConfigError
+
+__all__ = ["SIDECAR_NAME", "KEYS", "load_config", "validate_config", "find_sidecar", "config_to_si"]
+
+#: The file name of the sidecar.
+SIDECAR_NAME = "recording.toml"
+
+# key -> (kind, low, high, low_inclusive, unit text). kind: "float", "int", "str", "direction"
+_SPEC: dict[str, tuple[str, float | None, float | None, bool, str]] = {
+    "pixel_size_um": ("float", 1e-3, 1e4, True, "µm"),
+    "frame_interval_ms": ("float", 1e-6, 1e6, True, "ms"),
+    "bit_depth": ("int", 1, 32, True, "bits"),
+    "v0_mm_s": ("float", 0.0, 1e4, False, "mm/s"),
+    "sliding_direction": ("direction", None, None, True, ""),
+    "nu": ("float", 0.0, 0.5, True, ""),
+    "shear_modulus_mpa": ("float", 0.0, 1e5, False, "MPa"),
+    "contact_area_mm2": ("float", 0.0, 1e6, False, "mm²"),
+    "normal_stress_kpa": ("float", 0.0, 1e6, False, "kPa"),
+    "description": ("str", None, None, True, ""),
+}
+
+#: The accepted keys, in documentation order.
+KEYS: tuple[str, ...] = tuple(_SPEC)
+
+
+def _check_value(path: str, key: str, value: Any) -> Any:
+    kind, low, high, low_inclusive, unit = _SPEC[key]
+    if kind == "str":
+        if not isinstance(value, str):
+            raise ConfigError(path, f"key '{key}' must be a string, not {type(value).__name__}")
+        return value
+    if kind == "direction":
+        if value not in ("+x", "-x"):
+            raise ConfigError(path, f"key '{key}' must be \"+x\" or \"-x\", not {value!r}")
+        return value
+    # bool is an int subclass in Python: 'bit_depth = true' must not pass as 1
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        what = "an integer" if kind == "int" else "a number"
+        raise ConfigError(path, f"key '{key}' must be {what}, not {type(value).__name__} {value!r}")
+    if kind == "int" and not isinstance(value, int):
+        raise ConfigError(path, f"key '{key}' must be an integer, not {value!r}")
+    if not math.isfinite(value):
+        raise ConfigError(path, f"key '{key}' must be finite, not {value!r}")
+    unit_txt = f" {unit}" if unit else ""
+    too_low = value < low if low_inclusive else value <= low
+    if too_low or value > high:
+        if low == 0.0 and not low_inclusive and value <= 0:
+            raise ConfigError(path, f"key '{key}' must be positive, not {value!r}")
+        bracket = "[" if low_inclusive else "("
+        raise ConfigError(
+            path, f"key '{key}' = {value!r} is outside the plausible range {bracket}{low:g}, {high:g}]{unit_txt}"
+        )
+    return int(value) if kind == "int" else float(value)
+
+
+def validate_config(cfg: dict, path: "str | os.PathLike[str]" = "recording.toml") -> dict:
+    """Validate a flat dict of ``recording.toml`` keys (lab units).
+
+    Parameters
+    ----------
+    cfg : dict
+        Key/value pairs as read from the TOML file.
+    path : str or path-like
+        Where they came from (used in error messages).
+
+    Returns
+    -------
+    dict
+        The same keys with floats as ``float`` and ``bit_depth`` as ``int``.
+
+    Raises
+    ------
+    ConfigError
+        On an unknown key, a wrong type, a non-finite or out-of-range value.
+    """
+    where = os.fspath(path)
+    out: dict[str, Any] = {}
+    for key, value in cfg.items():
+        if key not in _SPEC:
+            if isinstance(value, dict):
+                raise ConfigError(where, f"unexpected table [{key}]: recording.toml is flat; "
+                                  f"known keys: {', '.join(KEYS)}")
+            raise ConfigError(where, f"unknown key '{key}'; known keys: {', '.join(KEYS)}")
+        out[key] = _check_value(where, key, value)
+    return out
+
+
+def load_config(path: "str | os.PathLike[str]") -> dict:
+    """Read and validate a ``recording.toml`` file.
+
+    Parameters
+    ----------
+    path : str or path-like
+        The TOML file.
+
+    Returns
+    -------
+    dict
+        Validated keys in lab units (see the module docstring); absent keys are absent.
+
+    Raises
+    ------
+    ConfigError
+        The file is missing, not UTF-8 TOML, or holds an unknown key or a bad value.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> d = pathlib.Path(tempfile.mkdtemp())
+    >>> _ = (d / "recording.toml").write_text('pixel_size_um = 2.5\\nframe_interval_ms = 0.1\\n')
+    >>> load_config(d / "recording.toml")
+    {'pixel_size_um': 2.5, 'frame_interval_ms': 0.1}
+    """
+    p = Path(path)
+    try:
+        raw = p.read_bytes()
+    except FileNotFoundError:
+        raise ConfigError(p, "file not found") from None
+    except IsADirectoryError:
+        raise ConfigError(p, "is a folder, not a TOML file") from None
+    except OSError as exc:
+        raise ConfigError(p, f"cannot be read: {exc.strerror or exc}") from None
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError:
+        raise ConfigError(p, "is not UTF-8 text") from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(p, f"is not valid TOML: {exc}") from None
+    return validate_config(data, p)
+
+
+def find_sidecar(recording_path: "str | os.PathLike[str]") -> Path | None:
+    """Find the ``recording.toml`` belonging to a recording.
+
+    A folder recording looks inside itself first, then in its parent; a file
+    (or the first file / glob of a sequence) looks in its own folder.
+
+    Parameters
+    ----------
+    recording_path : str or path-like
+        What was passed to :func:`pipeline.io.open_recording`.
+
+    Returns
+    -------
+    Path or None
+        The sidecar, or None if there is none.
+    """
+    p = Path(recording_path)
+    candidates: list[Path] = []
+    if p.is_dir():
+        candidates += [p / SIDECAR_NAME, p.parent / SIDECAR_NAME]
+    else:
+        # a file, the first file of a sequence, or a glob pattern: the folder holding the data
+        candidates.append(p.parent / SIDECAR_NAME)
+    for c in candidates:
+        if c.is_file():
+            return c
+    return None
+
+
+def config_to_si(cfg: dict) -> dict:
+    """Convert validated lab-unit keys to SI names and units.
+
+    Only keys present in ``cfg`` appear in the result:
+    ``pixel_size_m, frame_interval_s, bit_depth, v0_m_s, sliding_sign`` (+1 for
+    "+x", -1 for "-x"), ``nu, shear_modulus_pa, contact_area_m2, normal_stress_pa,
+    description``.
+
+    Examples
+    --------
+    >>> config_to_si({"pixel_size_um": 2.5, "sliding_direction": "-x"})
+    {'pixel_size_m': 2.5e-06, 'sliding_sign': -1}
+    """
+    conv = {
+        "pixel_size_um": ("pixel_size_m", 1e-6),
+        "frame_interval_ms": ("frame_interval_s", 1e-3),
+        "v0_mm_s": ("v0_m_s", 1e-3),
+        "shear_modulus_mpa": ("shear_modulus_pa", 1e6),
+        "contact_area_mm2": ("contact_area_m2", 1e-6),
+        "normal_stress_kpa": ("normal_stress_pa", 1e3),
+    }
+    out: dict[str, Any] = {}
+    for key, value in cfg.items():
+        if key in conv:
+            name, factor = conv[key]
+            out[name] = float(value) * factor
+        elif key == "sliding_direction":
+            out["sliding_sign"] = +1 if value == "+x" else -1
+        elif key in ("bit_depth", "nu", "description"):
+            out[key] = value
+        else:
+            raise KeyError(key)
+    return out

@@ -1,0 +1,548 @@
+"""The lazy :class:`Recording`: frames on disk, read only when and where asked.
+
+Every format (multi-page TIFF, numbered sequence, ``.b16``) is reduced at open
+time to a *frame table*: for frame ``i``, the file it lives in and either the
+byte offset of its uncompressed, contiguous pixels (read through a read-only
+memory map) or the TIFF page to decode strip by strip. All reading, slicing,
+row bands, timestamps and metadata resolution live here, once.
+"""
+from __future__ import annotations
+
+import hashlib
+import os
+import threading
+from collections import OrderedDict
+from pathlib import Path
+from typing import Any, Iterator, Sequence
+
+import numpy as np
+
+from ..errors import MetadataError, ParameterError, RecordingError
+from . import timestamps as _ts
+from .metadata import HOW_TO_SUPPLY, Metadata, bit_depth_from_max, check_argument
+
+__all__ = ["Recording", "SINGLE_CHANNEL_ONLY"]
+
+SINGLE_CHANNEL_ONLY = "detwave reads single-channel integer frames"
+
+_MAX_MMAPS = 32
+_MAX_TIFFS = 4
+
+
+def check_frame_dtype(where: "str | os.PathLike[str]", dtype: np.dtype, what: str = "frames") -> np.dtype:
+    """Refuse anything but integer pixels (float, bool, complex...)."""
+    dt = np.dtype(dtype)
+    if dt.kind not in "ui" or dt.itemsize > 4:
+        raise RecordingError(where, f"{what} are {dt.name}; {SINGLE_CHANNEL_ONLY}")
+    return dt
+
+
+class Recording:
+    """A recording opened lazily; use :func:`pipeline.io.open_recording` to get one.
+
+    Attributes
+    ----------
+    path : Path
+        What was opened (file, folder or glob pattern).
+    files : list of Path
+        The files holding the frames, in frame order.
+    format : str
+        ``"tiff-stack"``, ``"tiff-sequence"`` or ``"b16"``.
+    shape : tuple
+        ``(n_frames, height, width)``.
+    dtype : numpy.dtype
+        Pixel type (native byte order) of the returned arrays.
+    bytes_read : int
+        Pixel bytes read from disk so far (decoded strips count whole).
+    pages_touched : int
+        Frame reads so far (one per frame per call of a read method).
+    numbering_gaps : list of (after_index, n_missing)
+        Missing numbers in a file sequence's names.
+
+    Notes
+    -----
+    A Recording pickles by its frame table and reopens its files lazily, so it
+    can be sent to dask workers. Files are opened read-only; nothing is ever
+    written next to the data.
+    """
+
+    format = "unknown"
+
+    def __init__(
+        self,
+        path: "str | os.PathLike[str]",
+        files: Sequence["str | os.PathLike[str]"],
+        *,
+        shape: tuple[int, int],
+        raw_dtype: np.dtype,
+        file_index: np.ndarray,
+        offsets: np.ndarray,
+        pages: np.ndarray | None = None,
+        frame_numbers: np.ndarray | None = None,
+        tag_metadata: dict | None = None,
+        options: dict | None = None,
+    ):
+        self.path = Path(path)
+        self.files = [Path(f) for f in files]
+        self._h, self._w = int(shape[0]), int(shape[1])
+        self._raw_dtype = np.dtype(raw_dtype)
+        self.dtype = self._raw_dtype.newbyteorder("=")
+        self._file_index = np.asarray(file_index, dtype=np.int32)
+        self._offsets = np.asarray(offsets, dtype=np.int64)
+        n = len(self._file_index)
+        self._pages = np.zeros(n, np.int32) if pages is None else np.asarray(pages, dtype=np.int32)
+        self._frame_numbers = None if frame_numbers is None else np.asarray(frame_numbers, dtype=np.int64)
+        self._tag_metadata = dict(tag_metadata or {})
+        opts = dict(options or {})
+        self._args = {k: check_argument(k, opts.get(k)) for k in ("pixel_size_m", "frame_interval_s", "bit_depth")}
+        self._sidecar_path = opts.get("sidecar_path")
+        self._sidecar_si = dict(opts.get("sidecar_si") or {})
+        self._frame_bytes = self._h * self._w * self._raw_dtype.itemsize
+        # single file, raw frames at a constant stride: rows() becomes one strided copy
+        self._uniform: tuple[int, int] | None = None
+        if n and len(self.files) == 1 and np.all(self._offsets >= 0):
+            stride = int(self._offsets[1] - self._offsets[0]) if n > 1 else self._frame_bytes
+            if stride >= self._frame_bytes and np.all(np.diff(self._offsets) == stride):
+                self._uniform = (int(self._offsets[0]), stride)
+        self.numbering_gaps: list[tuple[int, int]] = []
+        if self._frame_numbers is not None and n > 1:
+            d = np.diff(self._frame_numbers)
+            self.numbering_gaps = [(int(i), int(d[i] - 1)) for i in np.flatnonzero(d > 1)]
+        self._init_runtime()
+        self.bytes_read = 0
+        self.pages_touched = 0
+        self._metadata: Metadata | None = None
+        self._ts_shift: int | None = None
+        if n == 0:
+            raise RecordingError(self.path, "holds no frames")
+        self._detect_timestamps()
+
+    # ------------------------------------------------------------------ runtime state
+    def _init_runtime(self) -> None:
+        self._lock = threading.RLock()
+        self._mmaps: OrderedDict[int, np.memmap] = OrderedDict()
+        self._tiffs: OrderedDict[int, Any] = OrderedDict()
+
+    def __getstate__(self) -> dict:
+        state = self.__dict__.copy()
+        for key in ("_lock", "_mmaps", "_tiffs"):
+            state.pop(key, None)
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self._init_runtime()
+
+    def close(self) -> None:
+        """Release memory maps and file handles (reading again reopens them)."""
+        with self._lock:
+            for tif in self._tiffs.values():
+                try:
+                    tif.close()
+                except Exception:  # pragma: no cover - closing must not fail
+                    pass
+            self._tiffs.clear()
+            self._mmaps.clear()
+
+    def __enter__(self) -> "Recording":
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def __del__(self) -> None:  # pragma: no cover - best effort
+        try:
+            self.close()
+        except Exception:
+            pass
+
+    def __repr__(self) -> str:
+        n, h, w = self.shape
+        return f"<{type(self).__name__} {self.format} '{self.path}' {n}x{h}x{w} {self.dtype.name}>"
+
+    # ------------------------------------------------------------------ shape
+    def __len__(self) -> int:
+        return len(self._file_index)
+
+    @property
+    def shape(self) -> tuple[int, int, int]:
+        """``(n_frames, height, width)``."""
+        return (len(self), self._h, self._w)
+
+    @property
+    def valid_mask(self) -> np.ndarray:
+        """(h, w) bool: False on the PCO timestamp pixels, True elsewhere."""
+        return _ts.timestamp_mask((self._h, self._w), self._ts_shift is not None)
+
+    # ------------------------------------------------------------------ low-level reading
+    def _where(self, i: int) -> Path:
+        return self.files[int(self._file_index[i])]
+
+    def _mmap(self, fi: int) -> np.memmap:
+        with self._lock:
+            mm = self._mmaps.get(fi)
+            if mm is not None:
+                self._mmaps.move_to_end(fi)
+                return mm
+            f = self.files[fi]
+            try:
+                mm = np.memmap(f, dtype=np.uint8, mode="r")
+            except FileNotFoundError:
+                raise RecordingError(f, "file disappeared after the recording was opened") from None
+            except (OSError, ValueError) as exc:
+                raise RecordingError(f, f"cannot be memory-mapped: {exc}") from None
+            self._mmaps[fi] = mm
+            if len(self._mmaps) > _MAX_MMAPS:
+                self._mmaps.popitem(last=False)
+            return mm
+
+    def _tiff(self, fi: int):
+        import tifffile
+
+        with self._lock:
+            tif = self._tiffs.get(fi)
+            if tif is not None:
+                self._tiffs.move_to_end(fi)
+                return tif
+            f = self.files[fi]
+            try:
+                tif = tifffile.TiffFile(f)
+            except FileNotFoundError:
+                raise RecordingError(f, "file disappeared after the recording was opened") from None
+            except Exception as exc:
+                raise RecordingError(f, f"cannot be reopened as TIFF: {exc}") from None
+            self._tiffs[fi] = tif
+            if len(self._tiffs) > _MAX_TIFFS:
+                self._tiffs.popitem(last=False)[1].close()
+            return tif
+
+    def _count(self, nbytes: int, frames: int) -> None:
+        with self._lock:
+            self.bytes_read += int(nbytes)
+            self.pages_touched += int(frames)
+
+    def _read_raw(self, i: int, r0: int, r1: int) -> np.ndarray:
+        fi = int(self._file_index[i])
+        mm = self._mmap(fi)
+        row_bytes = self._w * self._raw_dtype.itemsize
+        start = int(self._offsets[i]) + r0 * row_bytes
+        stop = start + (r1 - r0) * row_bytes
+        if stop > mm.shape[0]:
+            raise RecordingError(self.files[fi], f"is truncated: frame {i} needs bytes up to {stop}, "
+                                 f"the file has {mm.shape[0]}")
+        out = np.frombuffer(mm[start:stop], dtype=self._raw_dtype).reshape(r1 - r0, self._w)
+        self._count(stop - start, 1)
+        return out.astype(self.dtype, copy=True)
+
+    def _read_decoded(self, i: int, r0: int, r1: int) -> np.ndarray:
+        fi = int(self._file_index[i])
+        f = self.files[fi]
+        with self._lock:
+            tif = self._tiff(fi)
+            try:
+                page = tif.pages[int(self._pages[i])]
+                key = page.keyframe
+                if key.is_tiled or len(page.dataoffsets) <= 1:
+                    arr = page.asarray()
+                    nbytes = self._frame_bytes
+                    arr = np.asarray(arr).reshape(self._h, self._w)[r0:r1]
+                else:
+                    rps = int(key.rowsperstrip) if key.rowsperstrip else self._h
+                    rps = min(rps, self._h)
+                    k0, k1 = r0 // rps, (r1 - 1) // rps
+                    arr = np.empty((r1 - r0, self._w), dtype=self._raw_dtype)
+                    fh = tif.filehandle
+                    nbytes = 0
+                    for k in range(k0, k1 + 1):
+                        off, cnt = int(page.dataoffsets[k]), int(page.databytecounts[k])
+                        fh.seek(off)
+                        data = fh.read(cnt)
+                        if len(data) < cnt:
+                            raise EOFError(f"strip {k} ends beyond the end of the file")
+                        seg, index, segshape = key.decode(data, k)
+                        if seg is None:
+                            raise EOFError(f"strip {k} is empty")
+                        seg = np.asarray(seg).reshape(-1, self._w)
+                        s0 = k * rps
+                        s1 = min(s0 + seg.shape[0], self._h)
+                        a, b = max(s0, r0), min(s1, r1)
+                        arr[a - r0 : b - r0] = seg[a - s0 : b - s0]
+                        nbytes += (s1 - s0) * self._w * self._raw_dtype.itemsize
+            except RecordingError:
+                raise
+            except Exception as exc:
+                raise RecordingError(f, f"cannot read frame {i} (page {int(self._pages[i])}): "
+                                     f"{type(exc).__name__}: {exc}; the file is truncated or corrupt") from None
+        self._count(nbytes, 1)
+        return np.asarray(arr).astype(self.dtype, copy=True)
+
+    def _read_band(self, i: int, r0: int, r1: int) -> np.ndarray:
+        if self._offsets[i] >= 0:
+            return self._read_raw(i, r0, r1)
+        return self._read_decoded(i, r0, r1)
+
+    # ------------------------------------------------------------------ public reading
+    def _frame_indices(self, frames: Any) -> np.ndarray:
+        n = len(self)
+        if frames is None:
+            return np.arange(n)
+        if isinstance(frames, slice):
+            return np.arange(n)[frames]
+        if isinstance(frames, (int, np.integer)):
+            frames = [frames]
+        idx = np.asarray(frames)
+        if idx.dtype == bool:
+            if idx.shape != (n,):
+                raise IndexError(f"boolean frame selection must have length {n}")
+            return np.flatnonzero(idx)
+        if idx.size == 0:
+            return idx.astype(np.intp).ravel()
+        if not np.issubdtype(idx.dtype, np.integer):
+            raise IndexError("frame indices must be integers")
+        idx = idx.astype(np.intp).ravel()
+        if np.any(idx >= n) or np.any(idx < -n):
+            raise IndexError(f"frame index out of range for a recording of {n} frames")
+        return np.where(idx < 0, idx + n, idx)
+
+    def __getitem__(self, key: Any) -> np.ndarray:
+        """``rec[i] -> (h, w)``; ``rec[i:j:k]`` or ``rec[[i, j]] -> (m, h, w)``."""
+        if isinstance(key, tuple):
+            raise IndexError("index a Recording by frame only; use rec.rows(r0, r1, frames) for rows")
+        if isinstance(key, (int, np.integer)):
+            i = int(key)
+            n = len(self)
+            if not -n <= i < n:
+                raise IndexError(f"frame {i} out of range for a recording of {n} frames")
+            return self._read_band(i % n, 0, self._h)
+        return self.rows(0, self._h, key)
+
+    def __iter__(self) -> Iterator[np.ndarray]:
+        for i in range(len(self)):
+            yield self[i]
+
+    def rows(self, r0: int, r1: int, frames: Any = None) -> np.ndarray:
+        """A band of rows ``r0:r1`` of every (or the selected) frame.
+
+        Only those rows are read: memory-mapped byte ranges for uncompressed
+        data, only the covering strips for compressed TIFFs.
+
+        Parameters
+        ----------
+        r0, r1 : int
+            First and one-past-last row, ``0 <= r0 < r1 <= height``.
+        frames : None, int, slice or sequence of int
+            Which frames (default all).
+
+        Returns
+        -------
+        ndarray, shape (n_selected, r1 - r0, width)
+
+        Examples
+        --------
+        >>> import numpy as np, tifffile, tempfile, os
+        >>> from pipeline.io import open_recording
+        >>> f = os.path.join(tempfile.mkdtemp(), "stack.tif")
+        >>> tifffile.imwrite(f, np.arange(3 * 8 * 5, dtype=np.uint16).reshape(3, 8, 5))
+        >>> rec = open_recording(f)
+        >>> rec.rows(2, 4).shape, rec.bytes_read >= 3 * 2 * 5 * 2
+        ((3, 2, 5), True)
+        """
+        r0, r1 = self._check_rows(r0, r1)
+        idx = self._frame_indices(frames)
+        out = np.empty((len(idx), r1 - r0, self._w), dtype=self.dtype)
+        if len(idx) == 0:
+            return out
+        if self._uniform is not None:
+            base, stride = self._uniform
+            mm = self._mmap(0)
+            n = len(self)
+            need = base + (n - 1) * stride + self._frame_bytes
+            if need > mm.shape[0]:
+                raise RecordingError(self.files[0], f"is truncated: {n} frames need {need} bytes, "
+                                     f"the file has {mm.shape[0]}")
+            item = self._raw_dtype.itemsize
+            view = np.ndarray((n, self._h, self._w), dtype=self._raw_dtype, buffer=mm, offset=base,
+                              strides=(stride, self._w * item, item))
+            # fancy indexing in chunks keeps the temporary small for huge selections
+            step = max(1, (64 << 20) // max(1, (r1 - r0) * self._w * item))
+            for s in range(0, len(idx), step):
+                sel = idx[s : s + step]
+                out[s : s + len(sel)] = view[sel, r0:r1]
+            self._count(len(idx) * (r1 - r0) * self._w * item, len(idx))
+            return out
+        for k, i in enumerate(idx):
+            out[k] = self._read_band(int(i), r0, r1)
+        return out
+
+    def _check_rows(self, r0: Any, r1: Any) -> tuple[int, int]:
+        if not isinstance(r0, (int, np.integer)) or not isinstance(r1, (int, np.integer)):
+            raise ParameterError("rows", f"r0 and r1 must be integers, not {r0!r}, {r1!r}")
+        r0, r1 = int(r0), int(r1)
+        if not 0 <= r0 < r1 <= self._h:
+            raise ParameterError("rows", f"need 0 <= r0 < r1 <= {self._h}, got r0={r0}, r1={r1}")
+        return r0, r1
+
+    def iter_chunks(self, n: int, *, frames: Any = None, progress: bool = False) -> Iterator[tuple[int, np.ndarray]]:
+        """Yield ``(first_index, frames)`` chunks of at most ``n`` frames in order.
+
+        With ``frames`` (a slice or index list) only those frames are read;
+        ``first_index`` is then the position of the chunk in that selection.
+        """
+        if not isinstance(n, (int, np.integer)) or n < 1:
+            raise ParameterError("n", f"chunk size must be a positive integer, not {n!r}")
+        idx = self._frame_indices(frames)
+        bar = None
+        if progress:
+            from tqdm import tqdm
+
+            bar = tqdm(total=len(idx), unit="frame", desc=self.path.name, leave=False)
+        try:
+            for s in range(0, len(idx), int(n)):
+                sel = idx[s : s + int(n)]
+                yield s, self.rows(0, self._h, sel)
+                if bar is not None:
+                    bar.update(len(sel))
+        finally:
+            if bar is not None:
+                bar.close()
+
+    def read_all(self) -> np.ndarray:
+        """Every frame in memory, ``(n, h, w)``: only when you really want it."""
+        return self.rows(0, self._h)
+
+    # ------------------------------------------------------------------ timestamps and metadata
+    def _detect_timestamps(self) -> None:
+        if self._w < _ts.N_TIMESTAMP_PIXELS:
+            return
+        first = self._read_band(0, 0, 1)[0, : _ts.N_TIMESTAMP_PIXELS]
+        hint = self._args.get("bit_depth") or self._sidecar_si.get("bit_depth")
+        self._ts_shift = _ts.find_timestamp_shift(first, hint)
+
+    @property
+    def has_timestamps(self) -> bool:
+        """Whether frame 0 carries a PCO binary timestamp."""
+        return self._ts_shift is not None
+
+    def timestamp_pixels(self) -> np.ndarray:
+        """The first 14 pixels of every frame, ``(n, 14)``: reads only the first row of each frame."""
+        band = self.rows(0, 1)
+        return band[:, 0, : _ts.N_TIMESTAMP_PIXELS]
+
+    @property
+    def metadata(self) -> Metadata:
+        """The resolved :class:`Metadata` (computed on first access, then cached)."""
+        if self._metadata is None:
+            self._metadata = self._resolve_metadata()
+        return self._metadata
+
+    def _resolve_metadata(self) -> Metadata:
+        md = Metadata(has_timestamps=self.has_timestamps, timestamp_shift=self._ts_shift,
+                      sidecar_path=None if self._sidecar_path is None else str(self._sidecar_path),
+                      sidecar=dict(self._sidecar_si))
+        src: dict[str, str | None] = {}
+        counters = times = None
+        if self.has_timestamps:
+            counters, times, bad = _ts.decode_timestamps(self.timestamp_pixels(), self._ts_shift)
+            md.frame_counters, md.bad_timestamps = counters, bad
+            good = np.flatnonzero(counters >= 0)
+            if len(good):
+                first_px = self._read_band(int(good[0]), 0, 1)[0, : _ts.N_TIMESTAMP_PIXELS]
+                ts0 = _ts.decode_timestamp(first_px, self._ts_shift)
+                md.start_time = ts0.time if ts0 else None
+        for name in ("pixel_size_m", "frame_interval_s", "bit_depth"):
+            value, source = self._args.get(name), "argument"
+            if value is None:
+                value, source = self._sidecar_si.get(name), "sidecar"
+            if value is None and name == "frame_interval_s" and counters is not None:
+                value, source = _ts.frame_interval_from_timestamps(counters, times), "timestamp"
+            if value is None and name != "bit_depth":
+                value, source = self._tag_metadata.get(name), "tiff-tag"
+            if value is None and name == "bit_depth":
+                value, source = self._infer_bit_depth()
+            setattr(md, name, value)
+            src[name] = source if value is not None else None
+        n = len(self)
+        if counters is not None and np.any(counters >= 0):
+            md.frame_times_s = times
+            src["frame_times_s"] = "timestamp"
+            md.dropped_frames = _ts.dropped_from_counters(counters)
+            src["dropped_frames"] = "timestamp"
+        else:
+            if md.frame_interval_s is not None:
+                numbers = (self._frame_numbers - self._frame_numbers[0]) if self._frame_numbers is not None \
+                    else np.arange(n)
+                md.frame_times_s = numbers.astype(float) * md.frame_interval_s
+                src["frame_times_s"] = src["frame_interval_s"]
+            else:
+                src["frame_times_s"] = None
+            md.dropped_frames = list(self.numbering_gaps)
+            src["dropped_frames"] = "numbering" if (self._frame_numbers is not None or self.numbering_gaps) else None
+        md.sources = src
+        return md
+
+    def _infer_bit_depth(self) -> tuple[int | None, str]:
+        bits = self.dtype.itemsize * 8
+        if bits == 8:
+            return 8, "dtype"
+        n = len(self)
+        sample = np.unique(np.linspace(0, n - 1, min(n, 5)).round().astype(int))
+        mask = self.valid_mask
+        top = 0
+        for i in sample:
+            frame = self._read_band(int(i), 0, self._h)
+            top = max(top, int(frame[mask].max()) if mask.any() else 0)
+        return bit_depth_from_max(top, bits), "data"
+
+    def require(self, name: str) -> Any:
+        """The value of a metadata quantity, or a :class:`MetadataError` saying how to give it.
+
+        Examples
+        --------
+        >>> # rec.require("pixel_size_m") -> 2.5e-06, or raises
+        >>> # MetadataError: <path>: the pixel size is unknown: give --pixel-size-um or ...
+        """
+        value = getattr(self.metadata, name)
+        if value is None:
+            flag, key, what = HOW_TO_SUPPLY.get(name, (None, None, name))
+            hint = f": give {flag} on the command line or '{key} = ...' in recording.toml" if flag else ""
+            raise MetadataError(self.path, f"the {what} is unknown{hint}")
+        return value
+
+    # ------------------------------------------------------------------ provenance
+    def identity(self) -> dict:
+        """Provenance of the input.
+
+        Returns
+        -------
+        dict
+            ``path, format, n_frames, shape, dtype, n_files, size_bytes`` (sum over
+            files), ``mtime`` (latest), ``sha256`` (of the first MiB of the first
+            file) and ``sha256_bytes`` (how many bytes were hashed).
+        """
+        size = 0
+        mtime = 0.0
+        for f in self.files:
+            try:
+                st = os.stat(f)
+            except OSError as exc:
+                raise RecordingError(f, f"cannot be read: {exc.strerror or exc}") from None
+            size += st.st_size
+            mtime = max(mtime, st.st_mtime)
+        h = hashlib.sha256()
+        try:
+            with open(self.files[0], "rb") as fh:
+                h.update(fh.read(1 << 20))
+        except OSError as exc:
+            raise RecordingError(self.files[0], f"cannot be read: {exc.strerror or exc}") from None
+        return {
+            "path": str(self.path),
+            "format": self.format,
+            "n_frames": len(self),
+            "shape": list(self.shape),
+            "dtype": self.dtype.name,
+            "n_files": len(self.files),
+            "size_bytes": size,
+            "mtime": mtime,
+            "sha256": h.hexdigest(),
+            "sha256_bytes": min(1 << 20, os.path.getsize(self.files[0])),
+        }

@@ -1,0 +1,254 @@
+"""Multi-page TIFF, BigTIFF and ImageJ stacks.
+
+:func:`scan_tiff` parses one TIFF file (with :class:`tifffile.TiffFile`) into a
+frame table: per frame either the byte offset of its uncompressed contiguous
+pixels (memory-mapped later) or the page index to decode strip by strip. It
+also checks what can be checked without reading pixels: the file is a TIFF,
+holds one stack of single-channel integer frames, and is not truncated (every
+frame's data and the IFD chain end inside the file).
+"""
+from __future__ import annotations
+
+import math
+import os
+import struct
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import RecordingError
+from .recording import SINGLE_CHANNEL_ONLY, Recording, check_frame_dtype
+
+__all__ = ["TiffStack", "TiffInfo", "scan_tiff", "is_tiff", "open_tiff_stack"]
+
+TIFF_MAGICS = (b"II*\x00", b"MM\x00*", b"II+\x00", b"MM\x00+")
+
+# ImageJ 'unit' strings -> metres
+_LENGTH_UNITS = {
+    "m": 1.0, "meter": 1.0, "metre": 1.0,
+    "cm": 1e-2, "mm": 1e-3,
+    "um": 1e-6, "µm": 1e-6, "μm": 1e-6, "micron": 1e-6, "microns": 1e-6, "\\u00b5m": 1e-6,
+    "nm": 1e-9,
+}
+_TIME_UNITS = {"s": 1.0, "sec": 1.0, "second": 1.0, "seconds": 1.0, "ms": 1e-3, "msec": 1e-3,
+               "us": 1e-6, "µs": 1e-6, "μs": 1e-6, "usec": 1e-6, "min": 60.0, "ns": 1e-9}
+# resolutions that software writes when nobody measured anything
+_DEFAULT_DPI = (72.0, 96.0)
+
+
+def is_tiff(path: "str | os.PathLike[str]") -> bool:
+    """Whether the file starts with a TIFF or BigTIFF signature."""
+    try:
+        with open(path, "rb") as fh:
+            return fh.read(4) in TIFF_MAGICS
+    except OSError:
+        return False
+
+
+@dataclass
+class TiffInfo:
+    """What :func:`scan_tiff` found in one file."""
+
+    path: Path
+    shape: tuple[int, int]
+    dtype: np.dtype
+    offsets: np.ndarray  # (n,) int64, -1 where the page must be decoded
+    pages: np.ndarray  # (n,) int32 page index in the file
+    tag_metadata: dict = field(default_factory=dict)
+
+    @property
+    def n_frames(self) -> int:
+        return len(self.offsets)
+
+
+def _next_ifd_offset(tif, page) -> int:
+    """The 'next IFD' pointer stored after a page's IFD (0 at the end of the chain)."""
+    fh = tif.filehandle
+    bo = tif.byteorder
+    big = tif.is_bigtiff
+    fh.seek(page.offset)
+    if big:
+        (n,) = struct.unpack(bo + "Q", fh.read(8))
+        fh.seek(page.offset + 8 + n * 20)
+        raw = fh.read(8)
+        return struct.unpack(bo + "Q", raw)[0] if len(raw) == 8 else -1
+    (n,) = struct.unpack(bo + "H", fh.read(2))
+    fh.seek(page.offset + 2 + n * 12)
+    raw = fh.read(4)
+    return struct.unpack(bo + "I", raw)[0] if len(raw) == 4 else -1
+
+
+def _tag_metadata(tif, page) -> dict:
+    """Pixel size and frame interval from tags that carry a unit; nothing else."""
+    out: dict = {}
+    ij = tif.imagej_metadata if tif.is_imagej else None
+    xres = page.tags.get("XResolution")
+    yres = page.tags.get("YResolution")
+    runit = page.tags.get("ResolutionUnit")
+    runit = int(runit.value) if runit is not None else 2  # TIFF default is inch
+    pix = None
+    if xres is not None:
+        try:
+            num, den = xres.value
+            xr = num / den if den else math.nan
+            if yres is not None:
+                ynum, yden = yres.value
+                yr = ynum / yden if yden else math.nan
+            else:
+                yr = xr
+        except (TypeError, ValueError):
+            xr = yr = math.nan
+        square = math.isfinite(xr) and math.isfinite(yr) and xr > 0 and abs(xr - yr) <= 1e-6 * xr
+        if square:
+            unit_m = None
+            if ij and isinstance(ij.get("unit"), str):
+                unit_m = _LENGTH_UNITS.get(ij["unit"].strip().lower().replace("\u00b5", "µ"))
+                if unit_m is None:
+                    unit_m = _LENGTH_UNITS.get(ij["unit"].strip())
+            elif runit == 3:  # centimetre
+                unit_m = 1e-2
+            elif runit == 2 and xr not in _DEFAULT_DPI:  # inch, unless a software default
+                unit_m = 0.0254
+            if unit_m is not None:
+                pix = unit_m / xr
+    if pix is not None and math.isfinite(pix) and 1e-9 <= pix <= 1e-2:
+        out["pixel_size_m"] = pix
+    if ij:
+        fi = ij.get("finterval")
+        if isinstance(fi, (int, float)) and math.isfinite(fi) and fi > 0:
+            tunit = str(ij.get("tunit", "sec")).strip().lower()
+            factor = _TIME_UNITS.get(tunit)
+            if factor is not None and 1e-9 <= fi * factor <= 1e3:
+                out["frame_interval_s"] = float(fi) * factor
+    return out
+
+
+def scan_tiff(path: "str | os.PathLike[str]") -> TiffInfo:
+    """Parse one TIFF file into a frame table, refusing what detwave cannot read.
+
+    Raises
+    ------
+    RecordingError
+        Not a TIFF, truncated, several image series, RGB / multi-sample, float or
+        other non-integer pixels, or a hyperstack with more than one non-spatial axis.
+    """
+    import tifffile
+
+    p = Path(path)
+    try:
+        size = os.path.getsize(p)
+        with open(p, "rb") as fh:
+            head = fh.read(4)
+    except OSError as exc:
+        raise RecordingError(p, f"cannot be read: {exc.strerror or exc}") from None
+    if size == 0:
+        raise RecordingError(p, "is an empty file (0 bytes)")
+    if head not in TIFF_MAGICS:
+        raise RecordingError(p, "is not a TIFF file (no TIFF signature at the start)")
+    try:
+        tif = tifffile.TiffFile(p)
+    except Exception as exc:
+        raise RecordingError(p, f"is not a readable TIFF (truncated or corrupt?): {exc}") from None
+    try:
+        return _scan_open_tiff(p, tif, size)
+    except RecordingError:
+        raise
+    except Exception as exc:
+        raise RecordingError(p, f"cannot be parsed as an image stack (truncated or corrupt?): "
+                             f"{type(exc).__name__}: {exc}") from None
+    finally:
+        tif.close()
+
+
+def _scan_open_tiff(p: Path, tif, size: int) -> TiffInfo:
+    if len(tif.pages) == 0:
+        raise RecordingError(p, "holds no image")
+    series = [s for s in tif.series if s is not None and len(s.shape) > 0]
+    if not series:
+        raise RecordingError(p, "holds no image series")
+    if len(series) > 1:
+        shapes = ", ".join(str(tuple(s.shape)) for s in series[:4])
+        raise RecordingError(p, f"holds {len(series)} image series of different shapes ({shapes}); "
+                             "detwave reads one stack of equal frames")
+    s = series[0]
+    key = s.keyframe
+    if key is None:
+        raise RecordingError(p, "holds no readable image")
+    axes, shape = s.axes, tuple(int(x) for x in s.shape)
+    spp = int(getattr(key, "samplesperpixel", 1) or 1)
+    if spp > 1 or "S" in axes:
+        raise RecordingError(p, f"holds {spp}-sample (RGB or multi-channel) pixels; {SINGLE_CHANNEL_ONLY}")
+    dtype = check_frame_dtype(p, key.dtype if key.dtype is not None else np.dtype("f8"), "its pixels")
+    if len(axes) < 2 or axes[-2:] != "YX":
+        raise RecordingError(p, f"has axes '{axes}', not frames of rows x columns")
+    h, w = shape[-2], shape[-1]
+    lead = [(a, n) for a, n in zip(axes[:-2], shape[:-2]) if n > 1]
+    if len(lead) > 1:
+        raise RecordingError(p, f"is a hyperstack with axes '{axes}' {shape}; detwave reads one stack of "
+                             "single-channel frames: save one channel/plane as its own stack")
+    n = int(np.prod(shape[:-2], dtype=np.int64)) if len(shape) > 2 else 1
+    if h < 1 or w < 1 or n < 1:
+        raise RecordingError(p, f"has an empty image of shape {shape}")
+    raw_dtype = dtype.newbyteorder(tif.byteorder)
+    frame_bytes = h * w * raw_dtype.itemsize
+    if tif.is_imagej:
+        ij = tif.imagej_metadata or {}
+        expected = ij.get("images")
+        if isinstance(expected, int) and expected > n:
+            raise RecordingError(p, f"is truncated: its ImageJ header announces {expected} frames, "
+                                 f"only {n} are in the file")
+    # a broken IFD chain (file cut in the middle) shows as a 'next IFD' pointer past the end
+    last = tif.pages[len(tif.pages) - 1]
+    nxt = _next_ifd_offset(tif, last)
+    if nxt < 0 or nxt >= size:
+        raise RecordingError(p, f"is truncated or corrupt: the chain of image directories points past the "
+                             f"end of the file ({size} bytes)")
+    offsets = np.full(n, -1, dtype=np.int64)
+    pages = np.zeros(n, dtype=np.int32)
+    if s.dataoffset is not None and key.compression == 1:
+        offsets[:] = int(s.dataoffset) + np.arange(n, dtype=np.int64) * frame_bytes
+        end = int(s.dataoffset) + n * frame_bytes
+        if end > size:
+            raise RecordingError(p, f"is truncated: {n} frames need {end} bytes, the file has {size}")
+        pages[:] = 0  # not used for raw frames
+        return TiffInfo(p, (h, w), raw_dtype, offsets, pages, _tag_metadata(tif, key))
+    plist = list(s.pages)
+    if len(plist) != n:
+        raise RecordingError(p, f"is truncated or corrupt: {n} frames announced, {len(plist)} pages found")
+    for i, page in enumerate(plist):
+        if page is None:
+            raise RecordingError(p, f"is truncated or corrupt: page {i} is missing")
+        idx = page.index
+        if not isinstance(idx, int):
+            raise RecordingError(p, "stores its frames in sub-IFDs, which detwave does not read")
+        pages[i] = idx
+        do, bc = page.dataoffsets, page.databytecounts
+        if not len(do) or any(c == 0 for c in bc):
+            raise RecordingError(p, f"is truncated or corrupt: page {i} has no pixel data")
+        end = max(int(o) + int(c) for o, c in zip(do, bc))
+        if end > size:
+            raise RecordingError(p, f"is truncated: frame {i} needs bytes up to {end}, the file has {size}")
+        pk = page.keyframe
+        if pk.shape[-2:] != (h, w) or pk.dtype != dtype or int(pk.samplesperpixel or 1) != 1:
+            raise RecordingError(p, f"page {i} has shape {pk.shape} {pk.dtype}, not ({h}, {w}) {dtype}")
+        if pk.compression == 1 and page.is_contiguous and sum(int(c) for c in bc) >= frame_bytes:
+            offsets[i] = int(do[0])
+    return TiffInfo(p, (h, w), raw_dtype, offsets, pages, _tag_metadata(tif, key))
+
+
+class TiffStack(Recording):
+    """A multi-page TIFF, BigTIFF or ImageJ stack in one file."""
+
+    format = "tiff-stack"
+
+
+def open_tiff_stack(file: "str | os.PathLike[str]", *, path: "str | os.PathLike[str] | None" = None,
+                    options: dict | None = None) -> TiffStack:
+    """Open one (multi-page) TIFF file as a recording (``path``: what the user named, e.g. its folder)."""
+    info = scan_tiff(file)
+    return TiffStack(
+        file if path is None else path, [info.path], shape=info.shape, raw_dtype=info.dtype,
+        file_index=np.zeros(info.n_frames, np.int32), offsets=info.offsets, pages=info.pages,
+        tag_metadata=info.tag_metadata, options=options,
+    )
