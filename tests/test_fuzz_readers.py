@@ -1,0 +1,477 @@
+"""Fuzzing the recording readers: damaged files raise only the project's errors.
+
+Valid small recordings are written independently of :mod:`pipeline` (tifffile
+for TIFF, a byte-level writer for PCO ``.b16``, BCD timestamp pixels written by
+hand), then damaged by hypothesis: bits flipped, bytes set, 32-bit fields
+overwritten with awkward values (0, -1, 2**31-1, ...) near the TIFF IFDs and
+the ``.b16`` header, bytes inserted or deleted, the file truncated; files of a
+numbered sequence deleted, renamed, duplicated or joined by strays.
+
+The property: :func:`pipeline.io.open_recording` and every read of the
+recording (frames, slices, ``rows()``, ``iter_chunks()``, metadata, timestamps,
+``identity()``) either work and return arrays of the advertised shape, or raise
+a :class:`pipeline.errors.DetwaveError` subclass - never IndexError,
+struct.error, a tifffile error, MemoryError or anything else.
+
+This is the short CI profile (60 examples per target); ``scripts/fuzz_long.py``
+runs the same targets with thousands of examples.
+"""
+from __future__ import annotations
+
+import gc
+import os
+import struct
+import tempfile
+from functools import lru_cache
+from pathlib import Path
+
+import numpy as np
+import tifffile
+from hypothesis import HealthCheck, example, given, settings
+from hypothesis import strategies as st
+
+from badinput_cases import b16_bytes, strip_frames
+from pipeline.errors import DetwaveError
+
+CI = settings(max_examples=60, deadline=None, derandomize=False,
+              suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
+
+PIXEL = 2.8e-6
+DT = 2e-4
+MAX_FRAMES_READ = 40
+
+AWKWARD_INTS = [0, 1, -1, 2, 7, 255, 256, 65535, 65536, 2**31 - 1, -2**31, 2**24, 10**9]
+
+
+# --------------------------------------------------------------------------
+# valid seed files
+# --------------------------------------------------------------------------
+
+def _frames(n=5, h=16, w=24, seed=1):
+    return strip_frames(n=n, h=h, w=w, seed=seed)
+
+
+@lru_cache(maxsize=None)
+def seed_tiff(kind: str = "classic") -> tuple[bytes, tuple[int, ...]]:
+    """A valid multi-page TIFF as bytes, and the offsets of its IFDs (the fragile parts)."""
+    frames = _frames()
+    with tempfile.TemporaryDirectory() as d:
+        p = Path(d) / "seed.tif"
+        kwargs = dict(photometric="minisblack")
+        if kind == "bigtiff":
+            kwargs["bigtiff"] = True
+        elif kind == "imagej":
+            kwargs = dict(imagej=True, metadata={"axes": "TYX"})
+        tifffile.imwrite(p, frames, **kwargs)
+        data = p.read_bytes()
+        with tifffile.TiffFile(p) as tf:
+            offsets = tuple(int(page.offset) for page in tf.pages)
+    return data, offsets
+
+
+@lru_cache(maxsize=None)
+def seed_b16() -> bytes:
+    return b16_bytes(_frames(n=1)[0])
+
+
+def bcd(value: int) -> int:
+    return ((value // 10) << 4) | (value % 10)
+
+
+def timestamp_pixels(counter: int, t_us: int, year: int = 2026, month: int = 12,
+                     day: int = 13) -> list[int]:
+    """The 14 PCO binary-timestamp pixels (two BCD digits in each low byte)."""
+    c = f"{counter:08d}"
+    sec_total = t_us // 1_000_000
+    us = t_us % 1_000_000
+    hour, minute, second = 10 + sec_total // 3600, (sec_total // 60) % 60, sec_total % 60
+    digits = [c[0:2], c[2:4], c[4:6], c[6:8], f"{year:04d}"[:2], f"{year:04d}"[2:],
+              f"{month:02d}", f"{day:02d}", f"{hour:02d}", f"{minute:02d}", f"{second:02d}",
+              f"{us:06d}"[0:2], f"{us:06d}"[2:4], f"{us:06d}"[4:6]]
+    return [bcd(int(d)) for d in digits]
+
+
+@lru_cache(maxsize=None)
+def seed_timestamp_frames(n: int = 6) -> np.ndarray:
+    frames = _frames(n=n, h=16, w=32)
+    for k in range(n):
+        frames[k, 0, :14] = timestamp_pixels(k + 1, 59_999_900 + k * 200)  # crosses a minute
+    return frames
+
+
+# --------------------------------------------------------------------------
+# mutations
+# --------------------------------------------------------------------------
+
+def mutations(hot: tuple[int, ...] = (0,)):
+    """Strategy: a list of byte-level damages; positions biased towards ``hot`` offsets."""
+    pos = st.one_of(
+        st.integers(0, 2**20),                                     # anywhere (taken modulo size)
+        st.tuples(st.sampled_from(hot), st.integers(0, 200)).map(sum),  # near an IFD / header
+    )
+    one = st.one_of(
+        st.tuples(st.just("flip"), pos, st.integers(0, 7)),
+        st.tuples(st.just("set"), pos, st.integers(0, 255)),
+        st.tuples(st.just("int32"), pos, st.sampled_from(AWKWARD_INTS)),
+        st.tuples(st.just("int16"), pos, st.sampled_from([0, 1, 2, 3, 4, 7, 16, 255, 65535])),
+        st.tuples(st.just("insert"), pos, st.binary(min_size=1, max_size=12)),
+        st.tuples(st.just("delete"), pos, st.integers(1, 64)),
+        st.tuples(st.just("truncate"), st.one_of(st.integers(0, 64), st.integers(0, 2**20))),
+    )
+    return st.lists(one, min_size=1, max_size=4)
+
+
+def apply(data: bytes, muts) -> bytes:
+    buf = bytearray(data)
+    for m in muts:
+        kind = m[0]
+        n = max(len(buf), 1)
+        if kind == "flip":
+            i = m[1] % n
+            if buf:
+                buf[i] ^= 1 << m[2]
+        elif kind == "set":
+            if buf:
+                buf[m[1] % n] = m[2]
+        elif kind == "int32":
+            i = m[1] % n
+            chunk = struct.pack("<i", m[2]) if m[2] < 2**31 else struct.pack("<I", m[2])
+            buf[i:i + 4] = chunk
+        elif kind == "int16":
+            i = m[1] % n
+            buf[i:i + 2] = struct.pack("<H", m[2])
+        elif kind == "insert":
+            i = m[1] % (len(buf) + 1)
+            buf[i:i] = m[2]
+        elif kind == "delete":
+            i = m[1] % n
+            del buf[i:i + m[2]]
+        elif kind == "truncate":
+            del buf[m[1] % (len(buf) + 1):]
+    return bytes(buf)
+
+
+# --------------------------------------------------------------------------
+# the property
+# --------------------------------------------------------------------------
+
+def exercise(path: Path, **kwargs) -> None:
+    """Open ``path`` and read every part of it; only DetwaveError may escape."""
+    from pipeline.io import open_recording
+
+    rec = None
+    try:
+        rec = open_recording(path, **kwargs)
+        n = len(rec)
+        shape = tuple(rec.shape)
+        assert len(shape) == 3 and shape[0] == n, f"shape {shape} vs len {n}"
+        _ = np.dtype(rec.dtype)
+        h, w = shape[1], shape[2]
+        picks = sorted({0, n // 2, n - 1} if n > MAX_FRAMES_READ else set(range(n)))
+        for i in picks:
+            if i < 0:
+                continue
+            frame = np.asarray(rec[i])
+            assert frame.shape == (h, w), f"frame {i} has shape {frame.shape}, rec.shape {shape}"
+        if n:
+            block = np.asarray(rec[0:min(n, 3)])
+            assert block.shape == (min(n, 3), h, w), block.shape
+            r1 = min(h, 3)
+            band = np.asarray(rec.rows(0, r1))
+            assert band.shape == (n, r1, w), f"rows(0, {r1}) -> {band.shape}"
+            band = np.asarray(rec.rows(h // 2, h, frames=[0, n - 1]))
+            assert band.shape[1:] == (h - h // 2, w), band.shape
+            seen = 0
+            for first, chunk in rec.iter_chunks(2):
+                chunk = np.asarray(chunk)
+                assert first == seen and chunk.shape[1:] == (h, w), (first, chunk.shape)
+                seen += chunk.shape[0]
+                if seen > MAX_FRAMES_READ:
+                    break
+            if n <= MAX_FRAMES_READ:
+                assert seen == n, f"iter_chunks gave {seen} frames of {n}"
+        md = rec.metadata
+        times = getattr(md, "frame_times_s", None)
+        if times is not None:
+            times = np.asarray(times, dtype=float)
+            assert times.shape == (n,), f"frame_times_s shape {times.shape} for {n} frames"
+            assert np.all(np.isfinite(times)), "non-finite frame times"
+        _ = md.dropped_frames
+        mask = np.asarray(rec.valid_mask)
+        assert mask.shape == (h, w), mask.shape
+        ident = rec.identity()
+        assert isinstance(ident, dict)
+    except DetwaveError:
+        pass
+    finally:
+        close = getattr(rec, "close", None)
+        if callable(close):
+            try:
+                close()
+            except DetwaveError:
+                pass
+        del rec
+        gc.collect()
+
+
+def _in_tmp(name: str, data: bytes, **kwargs) -> None:
+    with tempfile.TemporaryDirectory() as d:
+        p = Path(d) / name
+        p.write_bytes(data)
+        exercise(p, **kwargs)
+
+
+# --------------------------------------------------------------------------
+# targets (plain functions: the CI tests and scripts/fuzz_long.py share them)
+# --------------------------------------------------------------------------
+
+def target_tiff(muts, kind="classic"):
+    data, offsets = seed_tiff(kind)
+    _in_tmp("rec.tif", apply(data, muts), pixel_size_m=PIXEL, frame_interval_s=DT)
+
+
+def target_bigtiff(muts):
+    target_tiff(muts, "bigtiff")
+
+
+def target_imagej(muts):
+    target_tiff(muts, "imagej")
+
+
+def target_b16(muts):
+    _in_tmp("rec.b16", apply(seed_b16(), muts), pixel_size_m=PIXEL, frame_interval_s=DT)
+
+
+B16_FIELDS = st.fixed_dictionaries({
+    "magic": st.sampled_from([b"PCO-", b"PCO-", b"PCO_", b"\0\0\0\0"]),
+    "file_size": st.one_of(st.none(), st.sampled_from(AWKWARD_INTS), st.integers(-2**31, 2**31 - 1)),
+    "header_len": st.one_of(st.just(1024), st.sampled_from([0, 4, 19, 20, 128, 512, 4096]),
+                            st.integers(0, 5000)),
+    "width": st.one_of(st.none(), st.sampled_from(AWKWARD_INTS), st.integers(-5, 100)),
+    "height": st.one_of(st.none(), st.sampled_from(AWKWARD_INTS), st.integers(-5, 100)),
+    "cut": st.integers(-3000, 0),
+})
+
+
+def target_b16_header(fields):
+    """A .b16 written with arbitrary header fields (the byte writer lies as told)."""
+    f = dict(fields)
+    cut = f.pop("cut")
+    hl = f.pop("header_len")
+    frame = _frames(n=1, h=10, w=12)[0]
+    data = b16_bytes(frame, header_len=max(hl, 20), **f)
+    if hl < 20:  # a header length smaller than the header itself
+        raw = bytearray(data)
+        struct.pack_into("<i", raw, 8, hl)
+        data = bytes(raw)
+    if cut:
+        data = data[:cut]
+    _in_tmp("rec.b16", data, pixel_size_m=PIXEL, frame_interval_s=DT)
+
+
+SEQ_OPS = st.lists(st.one_of(
+    st.tuples(st.just("mutate"), st.integers(0, 3), mutations((0, 8))),
+    st.tuples(st.just("delete"), st.integers(0, 3)),
+    st.tuples(st.just("rename"), st.integers(0, 3),
+              st.sampled_from(["rec_000009.tif", "rec_1.tif", "rec_0000001.tif", "REC_000002.TIF",
+                               "rec_000002.tiff", "rec_-00001.tif", "rec_000002.tif.part",
+                               "rec_ 00003.tif", "rec_000002.b16"])),
+    st.tuples(st.just("stray"), st.sampled_from(["Thumbs.db", ".DS_Store", "rec_000005.txt",
+                                                 "notes.tif", "rec_000005.tif", "._rec_000001.tif"]),
+              st.binary(max_size=64)),
+    st.tuples(st.just("empty"), st.integers(0, 3)),
+), min_size=1, max_size=4)
+
+
+@lru_cache(maxsize=None)
+def _seq_seed() -> tuple[tuple[str, bytes], ...]:
+    frames = _frames(n=4)
+    out = []
+    with tempfile.TemporaryDirectory() as d:
+        for k, fr in enumerate(frames):
+            p = Path(d) / f"rec_{k + 1:06d}.tif"
+            tifffile.imwrite(p, fr, photometric="minisblack")
+            out.append((p.name, p.read_bytes()))
+    return tuple(out)
+
+
+def target_sequence(ops, via_first_file=False):
+    with tempfile.TemporaryDirectory() as d:
+        folder = Path(d) / "seq"
+        folder.mkdir()
+        for name, data in _seq_seed():
+            (folder / name).write_bytes(data)
+        for op in ops:
+            files = sorted(folder.iterdir())
+            if op[0] == "stray":
+                (folder / op[1]).write_bytes(op[2])
+                continue
+            if not files:
+                continue
+            victim = files[op[1] % len(files)]
+            if op[0] == "mutate":
+                victim.write_bytes(apply(victim.read_bytes(), op[2]))
+            elif op[0] == "delete":
+                victim.unlink()
+            elif op[0] == "rename":
+                victim.rename(folder / op[2])
+            elif op[0] == "empty":
+                victim.write_bytes(b"")
+        target = folder
+        if via_first_file:
+            files = sorted(folder.iterdir())
+            target = files[0] if files else folder
+        exercise(target, pixel_size_m=PIXEL, frame_interval_s=DT)
+
+
+def target_sequence_first_file(ops):
+    target_sequence(ops, via_first_file=True)
+
+
+TS_OPS = st.lists(st.one_of(
+    st.tuples(st.just("pixel"), st.integers(0, 5), st.integers(0, 13), st.integers(0, 65535)),
+    st.tuples(st.just("bcd"), st.integers(0, 5), st.integers(0, 13), st.integers(0, 99)),
+    st.tuples(st.just("msb"), st.sampled_from([12, 14, 16])),   # MSB-aligned data
+    st.tuples(st.just("swap"), st.integers(0, 5), st.integers(0, 5)),
+    st.tuples(st.just("drop"), st.integers(0, 5)),
+), min_size=1, max_size=5)
+
+
+def target_timestamps(ops, give_interval=False):
+    """PCO BCD timestamp pixels damaged: bad digits, month 13, counters going back, ..."""
+    frames = seed_timestamp_frames().copy().astype(np.uint16)
+    keep = list(range(len(frames)))
+    for op in ops:
+        if op[0] == "pixel":
+            frames[op[1], 0, op[2]] = op[3]
+        elif op[0] == "bcd":
+            frames[op[1], 0, op[2]] = bcd(op[3])
+        elif op[0] == "msb":
+            shift = 16 - op[1]
+            frames[:, 0, :14] = (frames[:, 0, :14].astype(np.uint32) << shift) & 0xFFFF
+        elif op[0] == "swap":
+            frames[[op[1], op[2]]] = frames[[op[2], op[1]]]
+        elif op[0] == "drop" and len(keep) > 1:
+            keep.pop(op[1] % len(keep))
+    data = frames[keep]
+    with tempfile.TemporaryDirectory() as d:
+        p = Path(d) / "ts.tif"
+        tifffile.imwrite(p, data, photometric="minisblack")
+        kwargs = dict(pixel_size_m=PIXEL)
+        if give_interval:
+            kwargs["frame_interval_s"] = DT
+        exercise(p, **kwargs)
+
+
+def target_timestamps_with_interval(ops):
+    target_timestamps(ops, give_interval=True)
+
+
+TARGETS = {
+    "tiff": (lambda: mutations(seed_tiff("classic")[1] + (0,)), target_tiff),
+    "bigtiff": (lambda: mutations(seed_tiff("bigtiff")[1] + (0,)), target_bigtiff),
+    "imagej": (lambda: mutations(seed_tiff("imagej")[1] + (0,)), target_imagej),
+    "b16_bytes": (lambda: mutations((0, 4, 8, 12, 16)), target_b16),
+    "b16_header": (lambda: B16_FIELDS, target_b16_header),
+    "sequence": (lambda: SEQ_OPS, target_sequence),
+    "sequence_first_file": (lambda: SEQ_OPS, target_sequence_first_file),
+    "timestamps": (lambda: TS_OPS, target_timestamps),
+    "timestamps_interval": (lambda: TS_OPS, target_timestamps_with_interval),
+}
+
+
+# --------------------------------------------------------------------------
+# the CI profile
+# --------------------------------------------------------------------------
+
+def test_seeds_are_valid_recordings():
+    """The unmutated seeds open and read as what was written (else the fuzzing is moot)."""
+    from pipeline.io import open_recording
+
+    with tempfile.TemporaryDirectory() as d:
+        for kind in ("classic", "bigtiff", "imagej"):
+            p = Path(d) / f"{kind}.tif"
+            p.write_bytes(seed_tiff(kind)[0])
+            rec = open_recording(p, pixel_size_m=PIXEL, frame_interval_s=DT)
+            np.testing.assert_array_equal(np.asarray(rec[0:5]), _frames())
+        p = Path(d) / "one.b16"
+        p.write_bytes(seed_b16())
+        rec = open_recording(p, pixel_size_m=PIXEL, frame_interval_s=DT)
+        np.testing.assert_array_equal(np.asarray(rec[0]), _frames(n=1)[0])
+        p = Path(d) / "ts.tif"
+        tifffile.imwrite(p, seed_timestamp_frames(), photometric="minisblack")
+        rec = open_recording(p, pixel_size_m=PIXEL)
+        assert rec.metadata.has_timestamps
+        np.testing.assert_allclose(np.diff(rec.metadata.frame_times_s), DT, rtol=1e-9)
+    # every target accepts its own undamaged input (no mutation at all)
+    target_sequence([])
+    target_timestamps([])
+
+
+@CI
+@given(mutations(seed_tiff("classic")[1] + (0,)))
+@example([("truncate", 100)])
+@example([("int32", 8 + 2 + 12 * 0 + 8, 2**31 - 1)])
+def test_fuzz_tiff(muts):
+    target_tiff(muts)
+
+
+@CI
+@given(mutations(seed_tiff("bigtiff")[1] + (0,)))
+def test_fuzz_bigtiff(muts):
+    target_bigtiff(muts)
+
+
+@CI
+@given(mutations(seed_tiff("imagej")[1] + (0,)))
+def test_fuzz_imagej_tiff(muts):
+    target_imagej(muts)
+
+
+@CI
+@given(mutations((0, 4, 8, 12, 16)))
+@example([("truncate", 3)])
+@example([("int32", 12, 0)])
+@example([("int32", 16, -1)])
+def test_fuzz_b16_bytes(muts):
+    target_b16(muts)
+
+
+@CI
+@given(B16_FIELDS)
+def test_fuzz_b16_header(fields):
+    target_b16_header(fields)
+
+
+@CI
+@given(SEQ_OPS)
+def test_fuzz_sequence(ops):
+    target_sequence(ops)
+
+
+@CI
+@given(SEQ_OPS)
+def test_fuzz_sequence_first_file(ops):
+    target_sequence_first_file(ops)
+
+
+@CI
+@given(TS_OPS)
+@example([("bcd", 2, 6, 13)])            # month 13
+@example([("swap", 1, 4)])               # counter goes backwards
+@example([("msb", 12)])                  # MSB-aligned 12-bit data
+def test_fuzz_timestamps(ops):
+    target_timestamps(ops)
+
+
+@CI
+@given(TS_OPS)
+def test_fuzz_timestamps_with_interval(ops):
+    target_timestamps_with_interval(ops)
+
+
+def test_targets_table_matches_tests():
+    """scripts/fuzz_long.py runs exactly these targets; keep the table honest."""
+    names = {n for n in globals() if n.startswith("test_fuzz_")}
+    assert len(TARGETS) == len(names), (sorted(TARGETS), sorted(names))
+    assert os.path.basename(__file__) == "test_fuzz_readers.py"
