@@ -1,0 +1,678 @@
+"""The main job: from a recording to theory verdicts, figures and a report.
+
+:func:`analyze` opens a recording (read-only), measures its waves
+(:func:`pipeline.measure.measure_recording`), links every wave to the theory
+(:mod:`pipeline.link`) and returns a :class:`Result`. :meth:`Result.save`
+writes the result folder atomically (:mod:`pipeline.atomic`)::
+
+    DIR/waves.csv        one row per wave: measured columns + theory link columns
+    DIR/summary.json     counts, frequencies, V0, verdicts, parameters with their
+                         sources, provenance; everything run-specific (dates,
+                         timings, command line) under the single key "run"
+    DIR/figures/*.png    montage, space-time diagrams, existence diagram, slip
+                         profiles, shear-force trace (when given)
+    DIR/report.html      one self-contained page with all of it
+
+Parameters are taken, for each one, from the first of: an explicit argument
+(a command-line flag for ``detwave analyze``), the ``config`` file, the
+``recording.toml`` sidecar next to the data, the recording itself (PCO
+timestamps, TIFF tags) and the documented default. ``summary.json`` says which.
+
+Examples
+--------
+>>> from pipeline import analyze                          # doctest: +SKIP
+>>> result = analyze("sample_data/plus_wave")              # doctest: +SKIP
+>>> result.waves[["branch", "c_m_s", "admissible"]]        # doctest: +SKIP
+>>> result.figures["existence"]                            # doctest: +SKIP
+>>> result.save("results/plus_wave", force=True)           # doctest: +SKIP
+"""
+from __future__ import annotations
+
+import io
+import json
+import math
+import os
+import time
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Iterator, Sequence
+
+import numpy as np
+import pandas as pd
+
+from . import link as _link
+from .errors import ConfigError, ParameterError
+from .forcetrace import ForceTrace, read_force_csv, stick_phase_stress
+
+__all__ = ["analyze", "Result", "PARAMETERS", "check_parameter", "FIGURE_NAMES"]
+
+#: Parameters of an analysis: name -> (SI unit, default, lab flag, recording.toml key).
+PARAMETERS: dict[str, tuple[str, Any, str | None, str | None]] = {
+    "pixel_size_m": ("m", None, "--pixel-size-um", "pixel_size_um"),
+    "frame_interval_s": ("s", None, "--frame-interval-ms", "frame_interval_ms"),
+    "bit_depth": ("bits", None, None, "bit_depth"),
+    "v0_m_s": ("m/s", None, "--v0-mm-s", "v0_mm_s"),
+    "sliding_direction": ("", "+x", "--sliding-direction", "sliding_direction"),
+    "nu": ("", 0.46, "--nu", "nu"),
+    "shear_modulus_pa": ("Pa", None, "--shear-modulus-mpa", "shear_modulus_mpa"),
+    "contact_area_m2": ("m^2", None, "--contact-area-mm2", "contact_area_mm2"),
+    "sigma_r_over_g": ("", 0.0, "--sigma-r-over-g", None),
+    "shear_force": ("", None, "--shear-force", None),
+}
+
+# plausible ranges in SI: (low, high, low_inclusive)
+_RANGES = {
+    "pixel_size_m": (1e-9, 1e-2, True),
+    "frame_interval_s": (1e-9, 1e3, True),
+    "v0_m_s": (0.0, 10.0, False),
+    "nu": (0.0, 0.5, True),
+    "shear_modulus_pa": (0.0, 1e11, False),
+    "contact_area_m2": (0.0, 1.0, False),
+    "sigma_r_over_g": (0.0, 10.0, True),
+}
+
+#: Figure names, in report order.
+FIGURE_NAMES = ("montage", "spacetime", "existence", "slip_profiles", "force_trace")
+
+_FIGURE_TITLES = {
+    "montage": "Frames during a wave, contact and detached zone outlined",
+    "spacetime": "Space–time diagrams P1–P3 with fitted bands and marker traces",
+    "existence": "Existence diagram with the measured waves",
+    "slip_profiles": "Observed versus predicted slip profile of each wave",
+    "force_trace": "Shear-force trace with the wave events",
+}
+
+#: Units and meaning of the theory columns of waves.csv.
+LINK_COLUMN_DOC = {
+    "v0_m_s": "sliding speed V0 used for the link (m/s)",
+    "v0_over_c": "V0/c, signed: > 0 on the + branch, < 0 on the − branch",
+    "alpha": "half-width of the detached zone in co-moving angle, π|V0/c| (rad)",
+    "a": "tan(α/2)",
+    "k_per_m": "wavenumber 2π|V0/c|/Δx (1/m)",
+    "tau_r_over_g_fit": "τ_r/G fitted to the observed slip profile",
+    "fit_time_offset_s": "time the centre of the detached zone passes the mean observation point (s)",
+    "tau_r_over_g_force": "τ_r/G from the shear force over the stick phase before the wave",
+    "tau_r_over_g_used": "τ_r/G used for the verdict (force if given, else fit)",
+    "tau_source": "where τ_r/G for the verdict came from: force, fit or none",
+    "max_abs_v0_over_c": "existence boundary: largest |V0/c| admitted at this τ_r/G",
+    "admissible": "whether the theory admits the wave on its branch (empty: undecided)",
+    "margin": "distance to the existence boundary (theory.existence.margin; > 0 inside)",
+    "slip_profile_rmse": "RMSE of observed − predicted u_x, in units of Δx",
+    "slip_profile_points": "number of slip samples fitted",
+    "link_note": "why a link quantity is missing",
+}
+
+_FLOAT_FORMAT = "%.9g"
+
+
+def check_parameter(name: str, value: Any, where: str | None = None, *, lab_factor: float = 1.0) -> Any:
+    """Validate one analysis parameter (SI units); None passes through.
+
+    Parameters
+    ----------
+    name : str
+        A key of :data:`PARAMETERS`.
+    value : any
+        The value, in SI units divided by ``lab_factor`` (lab units from the CLI).
+    where : str, optional
+        What to name in the error (a flag, a file); defaults to ``name``.
+    lab_factor : float
+        Factor from the unit of ``value`` to SI.
+
+    Raises
+    ------
+    ParameterError
+        For a non-number, NaN, infinite, zero/negative or absurd value.
+    """
+    where = where or name
+    if value is None:
+        return None
+    if name == "sliding_direction":
+        if value not in ("+x", "-x"):
+            raise ParameterError(where, f'must be "+x" or "-x", not {value!r}')
+        return value
+    if name == "shear_force":
+        return value
+    if name == "bit_depth":
+        if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or not 1 <= int(value) <= 32:
+            raise ParameterError(where, f"must be an integer from 1 to 32, not {value!r}")
+        return int(value)
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise ParameterError(where, f"must be a number, not {value!r}")
+    v = float(value)
+    if not math.isfinite(v):
+        raise ParameterError(where, f"must be a finite number, not {value!r}")
+    low, high, low_incl = _RANGES[name]
+    si = v * lab_factor
+    if si < low or (si == low and not low_incl):
+        what = "must be positive" if low == 0 and not low_incl else f"must be at least {low / lab_factor:g}"
+        raise ParameterError(where, f"{what}, not {v:g}")
+    if si > high:
+        raise ParameterError(where, f"= {v:g} is absurd (at most {high / lab_factor:g})")
+    return v
+
+
+# ----------------------------------------------------------------------------- parameters
+def _resolve_parameters(path: str, explicit: Mapping[str, Any], config: Any, label: str) -> tuple[dict, dict, dict]:
+    """Values and sources of every parameter: explicit > config > sidecar > default.
+
+    Returns (values, sources, files) with files = {"config": path|None, "sidecar": path|None}.
+    """
+    from .config import config_to_si, find_sidecar, load_config
+
+    layers: list[tuple[str, dict]] = []
+    files: dict[str, str | None] = {"config": None, "sidecar": None}
+    layers.append((label, {k: v for k, v in explicit.items() if v is not None}))
+    if config is not None:
+        if isinstance(config, Mapping):
+            from .config import validate_config
+
+            cfg = validate_config(dict(config), "config")
+            files["config"] = "<dict>"
+        else:
+            cfg = load_config(config)
+            files["config"] = os.fspath(config)
+        layers.append(("config", _si_layer(config_to_si(cfg))))
+    sidecar = find_sidecar(path)
+    if sidecar is not None:
+        if files["config"] is not None and Path(files["config"]).resolve() == Path(sidecar).resolve():
+            pass  # the same file given twice: it counts as --config
+        else:
+            layers.append(("sidecar", _si_layer(config_to_si(load_config(sidecar)))))
+            files["sidecar"] = os.fspath(sidecar)
+    values: dict[str, Any] = {}
+    sources: dict[str, str | None] = {}
+    for name, (_unit, default, _flag, _key) in PARAMETERS.items():
+        for source, layer in layers:
+            if name in layer:
+                values[name], sources[name] = layer[name], source
+                break
+        else:
+            values[name] = default
+            sources[name] = "default" if default is not None else None
+    return values, sources, files
+
+
+def _si_layer(si: dict) -> dict:
+    out = {k: v for k, v in si.items() if k in PARAMETERS}
+    if "sliding_sign" in si:
+        out["sliding_direction"] = "+x" if si["sliding_sign"] > 0 else "-x"
+    return out
+
+
+# ----------------------------------------------------------------------------- JSON
+def _jsonable(obj: Any) -> Any:
+    """Plain JSON types; NaN/inf become None; numpy and pandas scalars unwrapped."""
+    if isinstance(obj, Mapping):
+        return {str(k): _jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple, set)):
+        return [_jsonable(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return [_jsonable(v) for v in obj.tolist()]
+    if isinstance(obj, (bool, np.bool_)):
+        return bool(obj)
+    if isinstance(obj, (int, np.integer)):
+        return int(obj)
+    if isinstance(obj, (float, np.floating)):
+        v = float(obj)
+        return v if math.isfinite(v) else None
+    if obj is None or isinstance(obj, str):
+        return obj
+    if obj is pd.NA or obj is pd.NaT:
+        return None
+    if isinstance(obj, (Path, os.PathLike)):
+        return os.fspath(obj)
+    if hasattr(obj, "isoformat"):
+        return obj.isoformat()
+    return str(obj)
+
+
+def _dumps(obj: Any) -> str:
+    return json.dumps(_jsonable(obj), indent=2, ensure_ascii=False, allow_nan=False) + "\n"
+
+
+# ----------------------------------------------------------------------------- Result
+class _LazyFigures(Mapping):
+    """Figures created on first access (name -> matplotlib Figure)."""
+
+    def __init__(self, result: "Result"):
+        self._result = result
+        self._cache: dict[str, Any] = {}
+
+    def _names(self) -> list[str]:
+        names = list(FIGURE_NAMES)
+        if self._result.force_trace is None:
+            names.remove("force_trace")
+        return names
+
+    def __getitem__(self, name: str):
+        if name not in self._names():
+            raise KeyError(name)
+        if name not in self._cache:
+            from . import figures
+
+            self._cache[name] = figures.make_figure(name, self._result)
+        return self._cache[name]
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._names())
+
+    def __len__(self) -> int:
+        return len(self._names())
+
+    def close(self) -> None:
+        import matplotlib.pyplot as plt
+
+        for fig in self._cache.values():
+            plt.close(fig)
+        self._cache.clear()
+
+
+@dataclass
+class Result:
+    """What :func:`analyze` found in one recording.
+
+    Attributes
+    ----------
+    waves : DataFrame
+        One row per wave: the measured columns then :data:`pipeline.link.LINK_COLUMNS`.
+    summary : dict
+        What ``summary.json`` holds.
+    measurement : Measurement
+        The full measurement (space-time diagrams, bands, slip profiles, tracks).
+    recording : Recording
+        The (read-only) recording, kept open for the frame montage.
+    force_trace : ForceTrace or None
+    parameters : dict
+        Resolved parameter values (SI) by name.
+    figures : Mapping[str, matplotlib.figure.Figure]
+        Created lazily on first access.
+    """
+
+    waves: pd.DataFrame
+    summary: dict
+    measurement: Any
+    recording: Any = None
+    force_trace: ForceTrace | None = None
+    parameters: dict = field(default_factory=dict)
+    _figures: _LazyFigures | None = field(default=None, repr=False)
+
+    @property
+    def figures(self) -> _LazyFigures:
+        if self._figures is None:
+            self._figures = _LazyFigures(self)
+        return self._figures
+
+    def waves_csv(self) -> str:
+        """``waves.csv`` as text: stable column order and float format (byte-reproducible)."""
+        df = self.waves.copy()
+        for col in df.columns:
+            if df[col].dtype == object:
+                df[col] = df[col].map(lambda v: "" if v is None or (isinstance(v, float) and not math.isfinite(v))
+                                      else (str(bool(v)).lower() if isinstance(v, (bool, np.bool_)) else v))
+            elif pd.api.types.is_bool_dtype(df[col]):
+                df[col] = df[col].map(lambda v: str(bool(v)).lower())
+        buf = io.StringIO()
+        df.to_csv(buf, index=False, float_format=_FLOAT_FORMAT, lineterminator="\n", na_rep="")
+        return buf.getvalue()
+
+    def summary_json(self) -> str:
+        """``summary.json`` as text."""
+        return _dumps(self.summary)
+
+    def save(self, out_dir: "str | os.PathLike[str]", force: bool = False, *, progress: bool = False) -> Path:
+        """Write the result folder atomically.
+
+        Parameters
+        ----------
+        out_dir : path
+            The result folder; its parents are created.
+        force : bool
+            Replace an existing folder (only once the new one is complete).
+        progress : bool
+            Show a progress bar over the figures on stderr.
+
+        Returns
+        -------
+        Path
+            The absolute path of the folder.
+
+        Raises
+        ------
+        OutputError
+            ``out_dir`` exists and ``force`` is false (nothing is touched), or
+            it cannot be written.
+        """
+        from . import atomic, report
+
+        t0 = time.perf_counter()
+        with atomic.terminate_as_exception(), atomic.atomic_folder(out_dir, force=force) as tmp:
+            (tmp / "waves.csv").write_text(self.waves_csv(), encoding="utf-8", newline="\n")
+            (tmp / "figures").mkdir()
+            pngs = self.render_pngs(progress=progress)
+            for name, data in pngs.items():
+                (tmp / "figures" / f"{name}.png").write_bytes(data)
+            run = self.summary.setdefault("run", {})
+            run.setdefault("timings_s", {})["save"] = round(time.perf_counter() - t0, 3)
+            (tmp / "summary.json").write_text(self.summary_json(), encoding="utf-8", newline="\n")
+            (tmp / "report.html").write_text(report.render_html(self, pngs), encoding="utf-8", newline="\n")
+            final = Path(os.path.abspath(os.fspath(out_dir)))
+        return final
+
+    def render_pngs(self, progress: bool = False) -> dict[str, bytes]:
+        """Every figure as PNG bytes (name -> bytes), in report order."""
+        from . import figures
+
+        names = list(self.figures)
+        it = names
+        if progress:
+            from tqdm.auto import tqdm
+
+            it = tqdm(names, desc="figures", unit="fig", leave=False)
+        out = {}
+        for name in it:
+            out[name] = figures.to_png(self.figures[name])
+        return out
+
+    def report_html(self) -> str:
+        """The self-contained HTML report as a string."""
+        from . import report
+
+        return report.render_html(self, self.render_pngs())
+
+
+# ----------------------------------------------------------------------------- analyze
+def _measure_recording(rec, **kwargs):
+    from .measure import measure_recording
+
+    return measure_recording(rec, **kwargs)
+
+
+def _measured_v0(msum: Mapping[str, Any]) -> float:
+    for key in ("v0_measured_m_s", "v0_m_s_measured", "v0_measured", "measured_v0_m_s", "v0_m_s"):
+        v = msum.get(key) if isinstance(msum, Mapping) else None
+        if isinstance(v, Mapping):
+            v = v.get("value")
+        if isinstance(v, (int, float, np.integer, np.floating)) and math.isfinite(float(v)) and float(v) != 0:
+            return abs(float(v))
+    return math.nan
+
+
+def _frequency(msum: Mapping[str, Any], waves: pd.DataFrame, branch: str, duration_s: float) -> float:
+    for key in (f"frequency_{'plus' if branch == '+' else 'minus'}_hz", f"n_{'plus' if branch == '+' else 'minus'}_hz"):
+        v = msum.get(key)
+        if isinstance(v, (int, float, np.integer, np.floating)):
+            return float(v)
+    freq = msum.get("frequency_hz") or msum.get("frequency")
+    if isinstance(freq, Mapping):
+        for k in (branch, "plus" if branch == "+" else "minus"):
+            if isinstance(freq.get(k), (int, float, np.integer, np.floating)):
+                return float(freq[k])
+    # fall back: waves of this branch over the recording's duration
+    n = int((waves["branch"] == branch).sum()) if "branch" in waves else 0
+    return n / duration_s if (n and duration_s > 0) else math.nan
+
+
+def analyze(
+    path: "str | os.PathLike[str]",
+    *,
+    pixel_size_m: float | None = None,
+    frame_interval_s: float | None = None,
+    v0_m_s: float | None = None,
+    sliding_direction: str | None = None,
+    nu: float | None = None,
+    shear_modulus_pa: float | None = None,
+    sigma_r_over_g: float | None = None,
+    shear_force: "str | os.PathLike[str] | ForceTrace | None" = None,
+    contact_area_m2: float | None = None,
+    config: "str | os.PathLike[str] | Mapping[str, Any] | None" = None,
+    bit_depth: int | None = None,
+    workers: int = 2,
+    progress: bool = True,
+    source_label: str = "argument",
+    argv: Sequence[str] | None = None,
+) -> Result:
+    """Measure the waves of a recording and link each to the theory.
+
+    Parameters
+    ----------
+    path : path
+        A recording (multi-page TIFF, numbered TIFF sequence folder or glob, PCO ``.b16``).
+    pixel_size_m, frame_interval_s : float, optional
+        Override the recording's metadata (SI).
+    v0_m_s : float, optional
+        Sliding speed magnitude; measured from the waves if not given anywhere.
+    sliding_direction : {"+x", "-x"}, optional
+        Direction of V0 in the image (default "+x").
+    nu : float, optional
+        Poisson's ratio (default 0.46, PDMS as in the paper).
+    shear_modulus_pa : float, optional
+        Shear modulus G; needed for τ_r/G from a force trace.
+    sigma_r_over_g : float, optional
+        Remote normal stress over G for the theory (default 0).
+    shear_force : path or ForceTrace, optional
+        Shear-force trace (time, force); needs ``contact_area_m2`` and ``shear_modulus_pa``.
+    contact_area_m2 : float, optional
+        Nominal contact area A.
+    config : path or mapping, optional
+        A ``recording.toml`` (lab units); explicit arguments override it, it
+        overrides the sidecar next to the data.
+    bit_depth : int, optional
+        Significant bits of the data.
+    workers : int
+        Threads for the measurement (results do not depend on it).
+    progress : bool
+        Progress bars on stderr.
+    source_label : str
+        How explicit arguments are named in ``summary.json`` ("argument"; the CLI says "flag").
+    argv : sequence of str, optional
+        Command line to record in the provenance.
+
+    Returns
+    -------
+    Result
+
+    Raises
+    ------
+    RecordingError, MetadataError, ConfigError, AnalysisError, ParameterError
+        Bad input, each naming the file or parameter.
+    """
+    from . import provenance
+    from .io import open_recording
+
+    t_start = time.perf_counter()
+    run = provenance.run_info(argv)
+    timings: dict[str, float] = {}
+    path = os.fspath(path)
+    explicit = {
+        "pixel_size_m": pixel_size_m, "frame_interval_s": frame_interval_s, "bit_depth": bit_depth,
+        "v0_m_s": v0_m_s, "sliding_direction": sliding_direction, "nu": nu,
+        "shear_modulus_pa": shear_modulus_pa, "contact_area_m2": contact_area_m2,
+        "sigma_r_over_g": sigma_r_over_g, "shear_force": shear_force,
+    }
+    for name, value in explicit.items():
+        check_parameter(name, value)
+    if isinstance(workers, bool) or not isinstance(workers, (int, np.integer)) or workers < 1 or workers > 256:
+        raise ParameterError("workers", f"must be an integer from 1 to 256, not {workers!r}")
+    values, sources, files = _resolve_parameters(path, explicit, config, source_label)
+    for name in ("v0_m_s", "nu", "shear_modulus_pa", "contact_area_m2"):
+        if sources[name] in ("config", "sidecar"):
+            where = files[sources[name]] or name
+            check_parameter(name, values[name], f"{where}: {PARAMETERS[name][3]}")
+
+    # the force trace first: a malformed file should fail before the long measurement
+    trace: ForceTrace | None = None
+    if values["shear_force"] is not None:
+        sf = values["shear_force"]
+        trace = sf if isinstance(sf, ForceTrace) else read_force_csv(sf)
+        if values["contact_area_m2"] is None:
+            raise ParameterError("--contact-area-mm2" if source_label == "flag" else "contact_area_m2",
+                                 "is needed with a shear-force trace (to turn force into stress)")
+        if values["shear_modulus_pa"] is None:
+            raise ParameterError("--shear-modulus-mpa" if source_label == "flag" else "shear_modulus_pa",
+                                 "is needed with a shear-force trace (τ_r/G needs G)")
+
+    t0 = time.perf_counter()
+    rec = open_recording(path, pixel_size_m=values["pixel_size_m"], frame_interval_s=values["frame_interval_s"],
+                         bit_depth=values["bit_depth"])
+    md = rec.metadata
+    for name in ("pixel_size_m", "frame_interval_s", "bit_depth"):
+        src = (md.sources or {}).get(name)
+        values[name] = getattr(md, name)
+        sources[name] = sources[name] if src == "argument" else src
+    timings["open"] = time.perf_counter() - t0
+
+    sliding_sign = +1 if values["sliding_direction"] == "+x" else -1
+    t0 = time.perf_counter()
+    m = _measure_recording(rec, v0_m_s=values["v0_m_s"], sliding_sign=sliding_sign, workers=int(workers),
+                           progress=progress)
+    timings["measure"] = time.perf_counter() - t0
+
+    msum = dict(getattr(m, "summary", {}) or {})
+    waves = m.waves.copy() if m.waves is not None else pd.DataFrame()
+    v0_measured = _measured_v0(msum)
+    if values["v0_m_s"] is not None:
+        v0_used, v0_source = float(values["v0_m_s"]), sources["v0_m_s"]
+    elif math.isfinite(v0_measured):
+        v0_used, v0_source = v0_measured, "measured"
+    else:
+        v0_used, v0_source = math.nan, None
+
+    t0 = time.perf_counter()
+    tau_force: dict[Any, float] = {}
+    if trace is not None and len(waves):
+        stress = stick_phase_stress(trace, values["contact_area_m2"], waves["t_first_s"].to_numpy(float),
+                                    waves["t_last_s"].to_numpy(float))
+        tau_force = dict(zip(waves["wave_id"].tolist(), (stress / values["shear_modulus_pa"]).tolist()))
+    sigma = float(values["sigma_r_over_g"])
+    linked = _link.link_waves(waves, getattr(m, "slip_profiles", None), v0_m_s=v0_used, nu=float(values["nu"]),
+                              sigma_r_over_g=sigma, tau_r_over_g_force=tau_force,
+                              sliding_sign=sliding_sign, progress=progress) \
+        if len(waves) else _empty_linked(waves)
+    fits = linked.attrs.get("fits", {})
+    linked.attrs = {}
+    timings["link"] = time.perf_counter() - t0
+
+    duration = _duration(rec)
+    summary = _build_summary(rec, m, msum, linked, values, sources, files, v0_used, v0_source, v0_measured,
+                             duration, trace)
+    summary["provenance"] = {"software": provenance.software_versions(), "input": rec.identity()}
+    timings["total_analyze"] = time.perf_counter() - t_start
+    run["timings_s"] = {k: round(v, 3) for k, v in timings.items()}
+    run["workers"] = int(workers)
+    summary["run"] = run
+    result = Result(waves=linked, summary=summary, measurement=m, recording=rec, force_trace=trace,
+                    parameters={**values, "sliding_sign": sliding_sign, "v0_used_m_s": v0_used})
+    result.parameters["_fits"] = fits
+    return result
+
+
+def _empty_linked(waves: pd.DataFrame) -> pd.DataFrame:
+    out = waves.copy()
+    for col in _link.LINK_COLUMNS:
+        out[col] = pd.Series(dtype=float if col not in ("tau_source", "link_note", "admissible") else object)
+    return out
+
+
+def _duration(rec) -> float:
+    times = getattr(rec.metadata, "frame_times_s", None)
+    if times is not None and len(times) > 1 and np.isfinite(times).any():
+        return float(np.nanmax(times) - np.nanmin(times))
+    fi = rec.metadata.frame_interval_s
+    return float((len(rec) - 1) * fi) if fi else math.nan
+
+
+def _wave_sentence(row: Mapping[str, Any]) -> str:
+    """One plain-words verdict for a wave."""
+    branch = row.get("branch", "?")
+    name = {"+": "Schallamach (+) wave", "-": "separation (−) wave"}.get(branch, "wave")
+    head = f"Wave {row.get('wave_id')}, a {name}"
+    adm = row.get("admissible")
+    v0c = row.get("v0_over_c")
+    tau = row.get("tau_r_over_g_used")
+    src = {"force": "from the shear-force trace", "fit": "fitted to the slip profile"}.get(row.get("tau_source"), "")
+    if adm is None or (isinstance(adm, float) and math.isnan(adm)):
+        why = row.get("link_note") or "no τ_r/G available"
+        return f"{head}: no verdict ({why})."
+    fmt = lambda v: f"{v:.3g}" if isinstance(v, (int, float)) and math.isfinite(v) else "?"  # noqa: E731
+    bound = row.get("max_abs_v0_over_c")
+    if adm:
+        text = (f"{head}: admitted by the theory — |V0/c| = {fmt(abs(v0c))} is within the bound "
+                f"{fmt(bound)} at τr/G = {fmt(tau)} ({src}), margin {fmt(row.get('margin'))}.")
+    else:
+        text = (f"{head}: NOT admitted by the theory — |V0/c| = {fmt(abs(v0c))} exceeds the bound "
+                f"{fmt(bound)} at τr/G = {fmt(tau)} ({src}), margin {fmt(row.get('margin'))}.")
+    rmse = row.get("slip_profile_rmse")
+    if isinstance(rmse, float) and math.isfinite(rmse):
+        text += f" The predicted slip profile differs from the observed one by {100 * rmse:.1f}% of Δx (RMSE)."
+    return text
+
+
+def _build_summary(rec, m, msum, linked, values, sources, files, v0_used, v0_source, v0_measured, duration, trace):
+    n_plus = int((linked["branch"] == "+").sum()) if "branch" in linked else 0
+    n_minus = int((linked["branch"] == "-").sum()) if "branch" in linked else 0
+    freq = {b: _frequency(msum, linked, b, duration) for b in ("+", "-")}
+    balance = {}
+    for b, n_b in (("+", n_plus), ("-", n_minus)):
+        if not n_b:
+            continue
+        dx = float(linked.loc[linked["branch"] == b, "dx_um"].mean()) * 1e-6
+        n_dx = freq[b] * dx if math.isfinite(freq[b]) else math.nan
+        balance[b] = {"frequency_hz": freq[b], "mean_dx_m": dx, "n_dx_m_s": n_dx, "v0_m_s": v0_used,
+                      "n_dx_over_v0": n_dx / v0_used if (math.isfinite(v0_used) and v0_used) else math.nan}
+    adm = linked["admissible"].tolist() if "admissible" in linked else []
+    verdicts = []
+    for row in linked.to_dict("records"):
+        a = row.get("admissible")
+        verdicts.append({
+            "wave_id": row.get("wave_id"), "branch": row.get("branch"),
+            "admissible": None if a is None or (isinstance(a, float) and math.isnan(a)) else bool(a),
+            "v0_over_c": row.get("v0_over_c"), "tau_r_over_g": row.get("tau_r_over_g_used"),
+            "tau_source": row.get("tau_source"), "margin": row.get("margin"),
+            "slip_profile_rmse": row.get("slip_profile_rmse"), "text": _wave_sentence(row),
+        })
+    n_yes = sum(1 for v in verdicts if v["admissible"] is True)
+    n_no = sum(1 for v in verdicts if v["admissible"] is False)
+    params = {}
+    for name, (unit, _default, flag, key) in PARAMETERS.items():
+        v = values.get(name)
+        if name == "shear_force" and v is not None:
+            v = trace.source if trace is not None else os.fspath(v)
+        params[name] = {"value": v, "unit": unit, "source": sources.get(name), "flag": flag, "config_key": key}
+    md = rec.metadata
+    if not verdicts:
+        overall = "No wave was found, so there is nothing to compare with the theory."
+        if msum.get("reason"):
+            overall += f" ({msum['reason']})"
+    else:
+        overall = (f"{len(verdicts)} wave(s): {n_plus} Schallamach (+), {n_minus} separation (−); "
+                   f"{n_yes} admitted by the theory, {n_no} not admitted, {len(verdicts) - n_yes - n_no} undecided.")
+    return {
+        "schema": "detwave.summary/1",
+        "recording": {
+            "path": str(getattr(rec, "path", "")), "format": getattr(rec, "format", None),
+            "n_frames": len(rec), "shape": list(rec.shape), "dtype": str(rec.dtype),
+            "duration_s": duration, "pixel_size_m": md.pixel_size_m, "frame_interval_s": md.frame_interval_s,
+            "bit_depth": md.bit_depth, "has_timestamps": md.has_timestamps,
+            "dropped_frames": list(md.dropped_frames or []),
+        },
+        "counts": {"n_waves": len(verdicts), "n_plus": n_plus, "n_minus": n_minus},
+        "frequency_hz": {"+": freq["+"], "-": freq["-"]},
+        "v0": {"given_m_s": values.get("v0_m_s"), "given_source": sources.get("v0_m_s"),
+               "measured_m_s": v0_measured, "used_m_s": v0_used, "used_source": v0_source},
+        "n_dx_vs_v0": balance,
+        "theory": {
+            "nu": values.get("nu"), "sigma_r_over_g": values.get("sigma_r_over_g"),
+            "n_admissible": n_yes, "n_not_admissible": n_no, "n_undecided": len(verdicts) - n_yes - n_no,
+            "overall": overall, "verdicts": verdicts,
+        },
+        "parameters": params,
+        "files": files,
+        "force_trace": None if trace is None else {
+            "path": trace.source, "n_samples": len(trace), "t_first_s": float(trace.time_s[0]),
+            "t_last_s": float(trace.time_s[-1]),
+        },
+        "measurement": msum,
+        "columns": LINK_COLUMN_DOC,
+    }

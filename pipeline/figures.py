@@ -1,0 +1,338 @@
+"""Figures of an analysis result (matplotlib, Agg; no pyplot state is left open).
+
+Each ``figure_*`` function takes the pieces it needs and returns a
+:class:`matplotlib.figure.Figure`; :func:`make_figure` dispatches by name for
+:class:`pipeline.analyze.Result`. Conventions follow the paper: in the
+space-time diagrams x is horizontal and time runs downwards; the existence
+diagram has τ_r/G horizontal and the signed V0/c vertical (+ branch above).
+
+Examples
+--------
+>>> fig = figure_existence(pd.DataFrame(), nu=0.5)   # the boundary alone
+>>> len(fig.axes)
+1
+"""
+from __future__ import annotations
+
+import io
+import math
+from typing import Any, Mapping
+
+import numpy as np
+import pandas as pd
+from matplotlib.figure import Figure
+
+from .link import TAU_MAX, predict_slip, wave_geometry
+
+__all__ = [
+    "make_figure",
+    "to_png",
+    "figure_montage",
+    "figure_spacetime",
+    "figure_existence",
+    "figure_slip_profiles",
+    "figure_force_trace",
+]
+
+_BRANCH_COLOR = {"+": "tab:blue", "-": "tab:orange"}
+_MAX_SLIP_PANELS = 12
+
+
+def to_png(fig: Figure, dpi: int = 100) -> bytes:
+    """PNG bytes of a figure (no software/date metadata, so bytes depend only on content)."""
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=dpi, metadata={"Software": None})
+    return buf.getvalue()
+
+
+def make_figure(name: str, result: Any) -> Figure:
+    """The figure ``name`` of an analysis :class:`~pipeline.analyze.Result`."""
+    m = result.measurement
+    p = result.parameters
+    if name == "montage":
+        return figure_montage(result.recording, m, result.waves, pixel_size_m=p.get("pixel_size_m"))
+    if name == "spacetime":
+        return figure_spacetime(m, result.waves, pixel_size_m=p.get("pixel_size_m"),
+                                frame_times_s=_frame_times(result.recording), sliding_sign=p.get("sliding_sign", 1))
+    if name == "existence":
+        return figure_existence(result.waves, nu=p.get("nu", 0.5), sigma_r_over_g=p.get("sigma_r_over_g", 0.0))
+    if name == "slip_profiles":
+        return figure_slip_profiles(result.waves, getattr(m, "slip_profiles", None) or {}, fits=p.get("_fits", {}),
+                                    nu=p.get("nu", 0.5), sigma_r_over_g=p.get("sigma_r_over_g", 0.0),
+                                    sliding_sign=p.get("sliding_sign", 1))
+    if name == "force_trace":
+        return figure_force_trace(result.force_trace, result.waves, shear_modulus_pa=p.get("shear_modulus_pa"),
+                                  contact_area_m2=p.get("contact_area_m2"))
+    raise KeyError(name)
+
+
+def _frame_times(rec) -> np.ndarray:
+    times = getattr(rec.metadata, "frame_times_s", None)
+    if times is not None and len(times) == len(rec):
+        return np.asarray(times, float)
+    fi = rec.metadata.frame_interval_s or 1.0
+    return np.arange(len(rec)) * fi
+
+
+def _message(fig: Figure, text: str) -> Figure:
+    ax = fig.add_subplot(111)
+    ax.axis("off")
+    ax.text(0.5, 0.5, text, ha="center", va="center", fontsize=12, wrap=True, transform=ax.transAxes)
+    return fig
+
+
+# ----------------------------------------------------------------------------- montage
+def _montage_frames(n_frames: int, waves: pd.DataFrame, n: int = 4) -> tuple[list[int], str]:
+    if len(waves) and {"frame_first", "frame_last"}.issubset(waves.columns):
+        w = waves.iloc[0]
+        f0, f1 = int(w["frame_first"]), int(w["frame_last"])
+        f0, f1 = max(0, f0), min(n_frames - 1, max(f0, f1))
+        frames = sorted(set(np.linspace(f0, f1, n).round().astype(int).tolist()))
+        return frames, f"wave {w.get('wave_id', 0)} ({w.get('branch', '?')})"
+    frames = sorted(set(np.linspace(0, max(n_frames - 1, 0), n).round().astype(int).tolist()))
+    return frames, "no wave found: frames spread over the recording"
+
+
+def figure_montage(rec, m, waves: pd.DataFrame, *, pixel_size_m: float | None = None, n: int = 4) -> Figure:
+    """A few frames during the first wave, contact (cyan) and detached zone (red) outlined."""
+    frames, what = _montage_frames(len(rec), waves, n)
+    fig = Figure(figsize=(3.2 * len(frames), 3.6), layout="constrained")
+    axes = fig.subplots(1, len(frames), squeeze=False)[0]
+    mask_model = getattr(m, "mask_model", None)
+    times = _frame_times(rec)
+    for ax, f in zip(axes, frames):
+        img = np.asarray(rec[f], dtype=float)
+        lo, hi = np.percentile(img, [1, 99.5])
+        ax.imshow(img, cmap="gray", vmin=lo, vmax=hi if hi > lo else lo + 1, interpolation="nearest")
+        if mask_model is not None:
+            for fn, color in (("contact", "cyan"), ("detached", "red")):
+                try:
+                    mask = np.asarray(getattr(mask_model, fn)(f), dtype=float)
+                except Exception:  # a mask model that cannot say: draw nothing rather than fail the report
+                    continue
+                if mask.shape == img.shape and 0 < mask.mean() < 1:
+                    ax.contour(mask, levels=[0.5], colors=color, linewidths=1.0)
+        ax.set_title(f"frame {f}, t = {1e3 * times[f]:.3g} ms", fontsize=9)
+        ax.set_xticks([])
+        ax.set_yticks([])
+    if pixel_size_m:
+        axes[0].set_xlabel(f"pixel = {pixel_size_m * 1e6:.3g} µm", fontsize=8)
+    fig.suptitle(f"Frames during {what} — contact: cyan, detached zone: red", fontsize=10)
+    return fig
+
+
+# ----------------------------------------------------------------------------- space-time
+def _band_segments(bands: pd.DataFrame | None, line_name: str, line_index: int) -> list[tuple[float, float, float, float, Any]]:
+    """Fitted band centre lines for one space-time line: (x0_m, t0_s, x1_m, t1_s, wave_id)."""
+    if bands is None or len(bands) == 0:
+        return []
+    df = bands
+    for col in ("line", "line_name", "name"):
+        if col in df.columns:
+            df = df[df[col].astype(str) == str(line_name)]
+            break
+    else:
+        if "line_index" in df.columns:
+            df = df[df["line_index"] == line_index]
+    cand = [("x0_m", "t0_s", "x1_m", "t1_s"), ("x_first_m", "t_first_s", "x_last_m", "t_last_s"),
+            ("x_start_m", "t_start_s", "x_end_m", "t_end_s")]
+    for cols in cand:
+        if set(cols).issubset(df.columns):
+            return [(r[cols[0]], r[cols[1]], r[cols[2]], r[cols[3]], r.get("wave_id")) for _, r in df.iterrows()]
+    # a line x(t) = x_ref + v (t - t_ref) over [t_first, t_last]
+    for x_ref, t_ref, v in (("x_ref_m", "t_ref_s", "c_image_m_s"), ("x0_m", "t0_s", "c_image_m_s"),
+                            ("x_ref_m", "t_ref_s", "velocity_m_s")):
+        if {x_ref, t_ref, v, "t_first_s", "t_last_s"}.issubset(df.columns):
+            out = []
+            for _, r in df.iterrows():
+                ta, tb = r["t_first_s"], r["t_last_s"]
+                out.append((r[x_ref] + r[v] * (ta - r[t_ref]), ta, r[x_ref] + r[v] * (tb - r[t_ref]), tb, r.get("wave_id")))
+            return out
+    return []
+
+
+def figure_spacetime(m, waves: pd.DataFrame, *, pixel_size_m: float | None, frame_times_s: np.ndarray,
+                     sliding_sign: int = 1) -> Figure:
+    """Space-time diagrams of the lines P1-P3 with the fitted bands (red dashed) and marker traces (yellow)."""
+    lines = list(getattr(m, "lines", None) or [])
+    fig = Figure(figsize=(4.2 * max(len(lines), 1), 5.2), layout="constrained")
+    if not lines:
+        return _message(fig, "No space–time diagram was computed.")
+    axes = fig.subplots(1, len(lines), squeeze=False)[0]
+    px = pixel_size_m or 1.0
+    unit = "mm" if pixel_size_m else "px"
+    scale = 1e3 if pixel_size_m else 1.0
+    tracks = getattr(m, "tracks", None)
+    bands = getattr(m, "bands", None)
+    t = np.asarray(frame_times_s, float)
+    for i, (ax, st) in enumerate(zip(axes, lines)):
+        img = np.asarray(st.intensity, dtype=float)
+        n_t, n_x = img.shape
+        t_end = t[min(n_t, len(t)) - 1] if len(t) else n_t
+        lo, hi = np.nanpercentile(img, [1, 99.5])
+        ax.imshow(img, cmap="gray", aspect="auto", interpolation="nearest", vmin=lo, vmax=hi if hi > lo else lo + 1,
+                  extent=[0, n_x * px * scale, t_end * 1e3, t[0] * 1e3 if len(t) else 0])
+        for x0, t0, x1, t1, wid in _band_segments(bands, getattr(st, "name", f"P{i + 1}"), i):
+            ax.plot([x0 * scale, x1 * scale], [t0 * 1e3, t1 * 1e3], "r--", lw=1.4)
+            ax.text(x1 * scale, t1 * 1e3, f" {wid}", color="red", fontsize=7, va="top")
+        if tracks is not None and len(tracks) and {"track_id", "frame", "x_px", "y_px"}.issubset(tracks.columns):
+            rows = np.asarray(getattr(st, "rows", []), float).ravel()
+            if rows.size:
+                r0, r1 = rows.min() - 3, rows.max() + 3
+                near = tracks[(tracks["y_px"] >= r0) & (tracks["y_px"] <= r1)]
+                for _, tr in near.groupby("track_id", sort=True):
+                    tr = tr.sort_values("frame")
+                    fr = tr["frame"].to_numpy(int).clip(0, len(t) - 1)
+                    ax.plot((tr["x_px"].to_numpy(float) + 0.5) * px * scale, t[fr] * 1e3, color="yellow", lw=1.0)
+        rows = np.asarray(getattr(st, "rows", []), float).ravel()
+        where = f"rows {int(rows.min())}–{int(rows.max())}" if rows.size else ""
+        ax.set_title(f"{getattr(st, 'name', f'P{i + 1}')}  {where}", fontsize=10)
+        ax.set_xlabel(f"x ({unit})")
+        if i == 0:
+            ax.set_ylabel("t (ms)")
+    arrow = "→" if sliding_sign > 0 else "←"
+    fig.suptitle(f"Space–time diagrams (V0 {arrow}); fitted bands red dashed, marker traces yellow", fontsize=10)
+    return fig
+
+
+# ----------------------------------------------------------------------------- existence
+def figure_existence(waves: pd.DataFrame, *, nu: float, sigma_r_over_g: float = 0.0) -> Figure:
+    """Existence diagram (theory.existence) with the measured waves placed on it."""
+    from theory import existence
+
+    fig = Figure(figsize=(7.0, 5.0), layout="constrained")
+    ax = fig.add_subplot(111)
+    tau = np.linspace(0.0, TAU_MAX, 161)
+    b = existence.boundary(tau, nu=nu, sigma_r_over_g=sigma_r_over_g)
+    ax.fill_between(b["tau_r_over_g"], 0, b["v0_over_c_plus"], color=_BRANCH_COLOR["+"], alpha=0.18,
+                    label="+ branch admissible")
+    ax.fill_between(b["tau_r_over_g"], b["v0_over_c_minus"], 0, color=_BRANCH_COLOR["-"], alpha=0.18,
+                    label="− branch admissible")
+    ax.plot(b["tau_r_over_g"], b["v0_over_c_plus"], color=_BRANCH_COLOR["+"], lw=1.5)
+    ax.plot(b["tau_r_over_g"], b["v0_over_c_minus"], color=_BRANCH_COLOR["-"], lw=1.5)
+    ax.axvline(TAU_MAX, color="k", ls="--", lw=1, label="τr/G = 4/π")
+    ax.axhline(0, color="k", lw=0.5)
+    placed = 0
+    if len(waves) and "v0_over_c" in waves:
+        for _, w in waves.iterrows():
+            v = w.get("v0_over_c")
+            if not (isinstance(v, (float, int)) and math.isfinite(v)):
+                continue
+            tf, tfit = w.get("tau_r_over_g_force"), w.get("tau_r_over_g_fit")
+            ok = w.get("admissible")
+            color = "green" if ok is True else ("red" if ok is False else "gray")
+            if isinstance(tf, float) and math.isfinite(tf) and isinstance(tfit, float) and math.isfinite(tfit):
+                ax.plot([tf, tfit], [v, v], color=color, lw=0.8, alpha=0.6)
+            if isinstance(tf, float) and math.isfinite(tf):
+                ax.plot(tf, v, "s", color=color, ms=7)
+                placed += 1
+            if isinstance(tfit, float) and math.isfinite(tfit):
+                ax.plot(tfit, v, "o", mfc="none", mec=color, ms=8, mew=1.6)
+                placed += 1
+            else:
+                ax.plot(0.0, v, ">", color=color, ms=7, clip_on=False)
+            ax.annotate(str(w.get("wave_id")), (tfit if isinstance(tfit, float) and math.isfinite(tfit) else 0.0, v),
+                        textcoords="offset points", xytext=(5, 4), fontsize=7)
+    # legend entries for the markers
+    ax.plot([], [], "s", color="k", label="τr/G from force")
+    ax.plot([], [], "o", mfc="none", mec="k", label="τr/G from slip fit")
+    ax.plot([], [], "o", color="green", label="admissible")
+    ax.plot([], [], "o", color="red", label="not admissible")
+    ax.set_xlim(0, 1.35)
+    ax.set_ylim(-1, 1)
+    ax.set_xlabel("τr / G")
+    ax.set_ylabel("V0 / c   (+ branch above, − branch below)")
+    ax.set_title(f"Existence of ± detachment waves (ν = {nu:g}, σr/G = {sigma_r_over_g:g})", fontsize=10)
+    ax.legend(loc="upper right", fontsize=7, ncol=2)
+    return fig
+
+
+# ----------------------------------------------------------------------------- slip profiles
+def predicted_profile(w: Mapping[str, Any], fit: Any, t_s: np.ndarray, x_m: np.ndarray, *, nu: float,
+                      sigma_r_over_g: float, sliding_sign: int) -> np.ndarray | None:
+    """The theory's u_x/Δx for one wave (at the fitted τ_r/G and time offset), or None."""
+    from theory import solve
+
+    tau = w.get("tau_r_over_g_fit")
+    if fit is None or not (isinstance(tau, float) and math.isfinite(tau)):
+        return None
+    c = float(w["c_m_s"])
+    geo = wave_geometry(float(w["v0_m_s"]), c, float(w["dx_um"]) * 1e-6)
+    sol = solve(nu=nu, v0_over_c=geo["v0_over_c"], tau_r_over_g=tau, sigma_r_over_g=sigma_r_over_g)
+    return predict_slip(sol, t_s, np.asarray(x_m, float) * (1 if sliding_sign >= 0 else -1), c_m_s=c,
+                        k_per_m=geo["k_per_m"], time_offset_s=fit.time_offset_s, x_ref_m=fit.x_ref_m,
+                        alpha=geo["alpha"])
+
+
+def figure_slip_profiles(waves: pd.DataFrame, profiles: Mapping[Any, pd.DataFrame], *, fits: Mapping[Any, Any],
+                         nu: float, sigma_r_over_g: float = 0.0, sliding_sign: int = 1) -> Figure:
+    """Observed u_x(t)/Δx (dots, one colour per observation point) and the theory's (lines)."""
+    ids = [wid for wid in (waves["wave_id"].tolist() if len(waves) else []) if wid in profiles]
+    shown = ids[:_MAX_SLIP_PANELS]
+    n = len(shown)
+    if n == 0:
+        return _message(Figure(figsize=(6, 2.5)), "No slip profile was observed.")
+    ncol = min(n, 3)
+    nrow = math.ceil(n / ncol)
+    fig = Figure(figsize=(4.2 * ncol, 3.2 * nrow), layout="constrained")
+    axes = fig.subplots(nrow, ncol, squeeze=False).ravel()
+    by_id = {w["wave_id"]: w for w in waves.to_dict("records")}
+    for ax, wid in zip(axes, shown):
+        w = by_id[wid]
+        prof = profiles[wid]
+        dx = float(w["dx_um"]) * 1e-6
+        fit = fits.get(wid)
+        for j, (x, grp) in enumerate(prof.groupby("x_m", sort=True)):
+            g = grp.sort_values("t_s")
+            color = f"C{j % 10}"
+            t = g["t_s"].to_numpy(float)
+            ax.plot(t * 1e3, g["ux_m"].to_numpy(float) / dx, ".", color=color, ms=3,
+                    label=f"x = {x * 1e3:.3g} mm")
+            tt = np.linspace(t.min(), t.max(), 400)
+            pred = predicted_profile(w, fit, tt, np.full_like(tt, x), nu=nu, sigma_r_over_g=sigma_r_over_g,
+                                     sliding_sign=sliding_sign)
+            if pred is not None:
+                ax.plot(tt * 1e3, pred, "-", color=color, lw=1.2)
+        tau = w.get("tau_r_over_g_fit")
+        rmse = w.get("slip_profile_rmse")
+        fmt = lambda v: f"{v:.3g}" if isinstance(v, float) and math.isfinite(v) else "–"  # noqa: E731
+        ax.set_title(f"wave {wid} ({w.get('branch', '?')}): τr/G fit {fmt(tau)}, RMSE {fmt(rmse)} Δx", fontsize=9)
+        ax.set_xlabel("t (ms)")
+        ax.set_ylabel("u_x / Δx")
+        ax.set_ylim(-0.15, 1.2)
+        ax.legend(fontsize=6, loc="lower right" if w.get("branch") != "?" else "best")
+    for ax in axes[n:]:
+        ax.axis("off")
+    extra = f" (first {_MAX_SLIP_PANELS} of {len(ids)} waves)" if len(ids) > _MAX_SLIP_PANELS else ""
+    fig.suptitle(f"Slip profiles: observed (dots) vs theory at the fitted τr/G (lines){extra}", fontsize=10)
+    return fig
+
+
+# ----------------------------------------------------------------------------- force
+def figure_force_trace(trace, waves: pd.DataFrame, *, shear_modulus_pa: float | None,
+                       contact_area_m2: float | None) -> Figure:
+    """Shear force against time with the wave events shaded and each stick-phase mean marked."""
+    fig = Figure(figsize=(9.0, 3.8), layout="constrained")
+    ax = fig.add_subplot(111)
+    if trace is None:
+        return _message(fig, "No shear-force trace was given.")
+    norm = (shear_modulus_pa * contact_area_m2) if (shear_modulus_pa and contact_area_m2) else None
+    y = trace.force_n / norm if norm else trace.force_n
+    ax.plot(trace.time_s, y, color="k", lw=0.9)
+    if len(waves) and {"t_first_s", "t_last_s"}.issubset(waves.columns):
+        prev = trace.time_s[0]
+        for _, w in waves.sort_values("t_first_s").iterrows():
+            color = _BRANCH_COLOR.get(w.get("branch"), "gray")
+            ax.axvspan(w["t_first_s"], max(w["t_last_s"], w["t_first_s"]), color=color, alpha=0.35, lw=0)
+            ax.text(w["t_first_s"], 1.0, f"{w.get('wave_id')}{w.get('branch', '')}", transform=ax.get_xaxis_transform(),
+                    fontsize=7, va="bottom", color=color)
+            tf = w.get("tau_r_over_g_force")
+            if isinstance(tf, float) and math.isfinite(tf) and norm:
+                # stick-phase mean: τ/G = F/(G A)
+                sign = 1.0 if np.nanmean(trace.force_n) >= 0 else -1.0
+                ax.hlines(sign * tf, max(prev, trace.time_s[0]), w["t_first_s"], colors=color, linestyles=":", lw=1.5)
+            prev = max(prev, w["t_last_s"])
+    ax.set_xlabel("t (s)")
+    ax.set_ylabel("F / (G A)" if norm else "F (N)")
+    ax.set_title("Shear force; wave events shaded (+ blue, − orange), stick-phase means dotted", fontsize=10)
+    return fig

@@ -1,0 +1,210 @@
+"""Shear-force traces (e.g. a Kistler dynamometer export) and stick-phase stress.
+
+The file is a text table of time and shear force, one sample a line. Accepted:
+
+* an optional header line naming the columns with their units, e.g.
+  ``time_s,force_n``, ``t [ms]; Fx [mN]``, ``time(s)\\tforce(N)``; recognised
+  units are s, ms, us/µs for time and N, mN, kN for force (default s and N);
+* or no header at all: two numeric columns, seconds and newtons;
+* separators: comma, semicolon, tab or spaces; ``#`` starts a comment.
+
+The time axis is taken to share its origin with the recording's frame times
+(t = 0 at the first frame), as when the dynamometer and the camera are
+triggered together.
+
+Examples
+--------
+>>> import io
+>>> trace = read_force_csv(io.StringIO("time_s,force_n\\n0,0.1\\n0.5,0.2\\n1.0,0.3\\n"))
+>>> trace.force_n.tolist()
+[0.1, 0.2, 0.3]
+"""
+from __future__ import annotations
+
+import io
+import math
+import os
+import re
+from dataclasses import dataclass
+from typing import Iterable
+
+import numpy as np
+
+from .errors import ConfigError
+
+__all__ = ["ForceTrace", "read_force_csv", "stick_phase_stress"]
+
+_TIME_UNITS = {"s": 1.0, "sec": 1.0, "ms": 1e-3, "us": 1e-6, "µs": 1e-6, "μs": 1e-6}
+_FORCE_UNITS = {"n": 1.0, "mn": 1e-3, "kn": 1e3}
+
+
+@dataclass(frozen=True)
+class ForceTrace:
+    """A shear-force trace in SI units.
+
+    Attributes
+    ----------
+    time_s : ndarray
+        Sample times, strictly increasing (s).
+    force_n : ndarray
+        Shear force (N), sign as recorded.
+    source : str
+        The file it was read from.
+    """
+
+    time_s: np.ndarray
+    force_n: np.ndarray
+    source: str = "<memory>"
+
+    def __len__(self) -> int:
+        return int(self.time_s.size)
+
+
+def _unit_factor(label: str, table: dict[str, float], default: float) -> float | None:
+    """Unit factor from a header label such as ``time_s`` or ``Fx [mN]``; None if unknown."""
+    text = label.strip().lower()
+    match = re.search(r"[\[(]\s*([^\])]+?)\s*[\])]\s*$", text)
+    if match:
+        unit = match.group(1)
+    else:
+        # "time_s", "force_mN": a trailing unit word; "shear_force": no unit given
+        parts = re.split(r"[_\s/]+", text)
+        return table.get(parts[-1], default) if len(parts) > 1 else default
+    return table.get(unit)
+
+
+def _split(line: str) -> list[str]:
+    # a delimiter character wins over spaces, so "t [ms]; F [N]" keeps its labels whole
+    for sep in (",", ";", "\t"):
+        if sep in line:
+            return [tok.strip() for tok in line.split(sep) if tok.strip() != ""]
+    return line.split()
+
+
+def read_force_csv(source: "str | os.PathLike[str] | io.TextIOBase") -> ForceTrace:
+    """Read a two-column (time, shear force) text file.
+
+    Parameters
+    ----------
+    source : path or text file object
+
+    Returns
+    -------
+    ForceTrace
+
+    Raises
+    ------
+    ConfigError
+        Naming the file and the line: unreadable file, a line without two
+        numbers, non-finite values, time not strictly increasing, an unknown
+        unit in the header, fewer than two samples.
+    """
+    if isinstance(source, (str, os.PathLike)):
+        name = os.fspath(source)
+        try:
+            with open(name, "r", encoding="utf-8-sig", errors="strict") as fh:
+                lines = fh.read().splitlines()
+        except FileNotFoundError:
+            raise ConfigError(name, "shear-force file not found") from None
+        except IsADirectoryError:
+            raise ConfigError(name, "is a folder, not a shear-force CSV file") from None
+        except UnicodeDecodeError:
+            raise ConfigError(name, "is not a text file (expected a CSV of time and force)") from None
+        except OSError as exc:
+            raise ConfigError(name, f"cannot be read ({exc.strerror})") from None
+    else:
+        name = getattr(source, "name", "<shear-force>")
+        lines = source.read().splitlines()
+    return _parse(lines, str(name))
+
+
+def _parse(lines: Iterable[str], name: str) -> ForceTrace:
+    t_factor, f_factor = 1.0, 1.0
+    times: list[float] = []
+    forces: list[float] = []
+    header_seen = False
+    for lineno, raw in enumerate(lines, start=1):
+        line = raw.split("#", 1)[0].strip()
+        if not line:
+            continue
+        tokens = _split(line)
+        values = []
+        for tok in tokens:
+            try:
+                values.append(float(tok))
+            except ValueError:
+                values.append(None)
+        if not times and not header_seen and any(v is None for v in values):
+            # the first non-empty line may be a header naming the columns
+            if len(tokens) < 2 or all(v is not None for v in values[:2]):
+                raise ConfigError(name, f"line {lineno}: expected a header or two numbers (time, force), got {raw.strip()!r}")
+            tf = _unit_factor(tokens[0], _TIME_UNITS, 1.0)
+            ff = _unit_factor(tokens[1], _FORCE_UNITS, 1.0)
+            if tf is None:
+                raise ConfigError(name, f"line {lineno}: unknown time unit in header {tokens[0]!r} (use s, ms or us)")
+            if ff is None:
+                raise ConfigError(name, f"line {lineno}: unknown force unit in header {tokens[1]!r} (use N, mN or kN)")
+            t_factor, f_factor = tf, ff
+            header_seen = True
+            continue
+        if len(values) < 2 or values[0] is None or values[1] is None:
+            raise ConfigError(name, f"line {lineno}: expected two numbers (time, force), got {raw.strip()!r}")
+        t, f = values[0], values[1]
+        if not (math.isfinite(t) and math.isfinite(f)):
+            raise ConfigError(name, f"line {lineno}: time and force must be finite numbers, got {raw.strip()!r}")
+        t *= t_factor
+        if times and not t > times[-1]:
+            raise ConfigError(name, f"line {lineno}: time {t:g} s does not increase (previous {times[-1]:g} s)")
+        times.append(t)
+        forces.append(f * f_factor)
+    if len(times) < 2:
+        raise ConfigError(name, "needs at least two samples of time and force")
+    return ForceTrace(np.asarray(times, dtype=float), np.asarray(forces, dtype=float), name)
+
+
+def stick_phase_stress(
+    trace: ForceTrace,
+    contact_area_m2: float,
+    starts_s: "np.ndarray | list[float]",
+    ends_s: "np.ndarray | list[float]",
+) -> np.ndarray:
+    """Mean shear stress over the stick phase before each wave.
+
+    The stick phase of a wave is the interval from the end of the previous
+    wave (or the start of the trace) to the start of this wave. Its mean
+    shear force over the contact area is the remote shear stress τ_r that
+    loaded the interface when the wave set off.
+
+    Parameters
+    ----------
+    trace : ForceTrace
+    contact_area_m2 : float
+        Nominal contact area A (m²).
+    starts_s, ends_s : array_like
+        Start and end time of every wave (s), any order.
+
+    Returns
+    -------
+    ndarray
+        |mean force| / A in Pa for each wave, in the input order; NaN where
+        the trace has no sample in the stick phase.
+
+    Examples
+    --------
+    >>> tr = ForceTrace(np.linspace(0, 1, 11), np.full(11, 2.0))
+    >>> stick_phase_stress(tr, 1e-4, [0.55], [0.6]).tolist()
+    [20000.0]
+    """
+    starts = np.asarray(starts_s, dtype=float)
+    ends = np.asarray(ends_s, dtype=float)
+    out = np.full(starts.shape, np.nan)
+    order = np.argsort(starts, kind="stable")
+    previous_end = -np.inf
+    t, f = trace.time_s, trace.force_n
+    for i in order:
+        lo = max(previous_end, t[0])
+        sel = (t >= lo) & (t <= starts[i])
+        if np.any(sel):
+            out[i] = abs(float(np.mean(f[sel]))) / contact_area_m2
+        previous_end = max(previous_end, ends[i])
+    return out

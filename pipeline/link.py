@@ -1,0 +1,410 @@
+"""Link measured waves to the elastodynamic theory.
+
+For every wave of a :class:`pipeline.measure.Measurement` this module computes
+the theory's wave parameters from the observation (paper, Sec. "Mechanics"):
+
+* ``V0/c`` signed by the branch (c is signed along V0), ``α = π|V0/c|``,
+  ``k = 2π|V0/c|/Δx`` and ``a = tan(α/2)``;
+* ``τ_r/G`` from the shear-force trace, when given (mean stress over the stick
+  phase before the wave, :func:`pipeline.forcetrace.stick_phase_stress`);
+* ``τ_r/G`` fitted to the observed slip profile u_x(t): the theory's
+  ``u_x/Δx`` as a function of ``η = k(x − c t)`` (``theory.solve``) has a shape
+  that depends on τ_r/G; bounded least squares over ``τ_r/G ∈ [0, 4/π)`` and a
+  time offset;
+* whether the wave is admissible on its branch with the τ_r/G available (the
+  force trace's if given, else the fit's) and its margin to the existence
+  boundary (``theory.existence``);
+* the RMSE of the observed against the predicted slip profile, in units of Δx.
+
+The theory package is imported lazily so that a measurement can be linked
+(with missing verdicts, and a reason) even where part of it is unavailable.
+"""
+from __future__ import annotations
+
+import math
+import warnings
+from dataclasses import dataclass, field
+from typing import Any, Callable, Mapping
+
+import numpy as np
+import pandas as pd
+
+__all__ = [
+    "LINK_COLUMNS",
+    "TAU_MAX",
+    "wave_geometry",
+    "SlipFit",
+    "fit_slip_profile",
+    "predict_slip",
+    "verdict",
+    "link_waves",
+]
+
+#: τ_r/G above which no wave exists on either branch (paper, Fig. bifDig).
+TAU_MAX = 4.0 / math.pi
+
+#: Columns :func:`link_waves` adds to the measured ones, in this order.
+LINK_COLUMNS = (
+    "v0_m_s",
+    "v0_over_c",
+    "alpha",
+    "a",
+    "k_per_m",
+    "tau_r_over_g_fit",
+    "fit_time_offset_s",
+    "tau_r_over_g_force",
+    "tau_r_over_g_used",
+    "tau_source",
+    "max_abs_v0_over_c",
+    "admissible",
+    "margin",
+    "slip_profile_rmse",
+    "slip_profile_points",
+    "link_note",
+)
+
+
+def wave_geometry(v0_m_s: float, c_m_s: float, dx_m: float) -> dict[str, float]:
+    """The theory's wave parameters from V0, the signed speed c and the slip Δx.
+
+    Parameters
+    ----------
+    v0_m_s : float
+        Sliding speed magnitude V0 (m/s).
+    c_m_s : float
+        Wave speed signed along V0 (m/s): > 0 on the + branch, < 0 on the −.
+    dx_m : float
+        Unit slip Δx (m).
+
+    Returns
+    -------
+    dict
+        ``v0_over_c`` (signed), ``alpha = π|V0/c|``, ``a = tan(α/2)``,
+        ``k_per_m = 2π|V0/c|/Δx``; NaN where undefined.
+
+    Examples
+    --------
+    >>> g = wave_geometry(1e-3, 0.01, 50e-6)
+    >>> round(g["alpha"], 6), round(g["k_per_m"], 3)
+    (0.314159, 12566.371)
+    """
+    v0_over_c = v0_m_s / c_m_s if (c_m_s and math.isfinite(c_m_s)) else math.nan
+    alpha = math.pi * abs(v0_over_c)
+    a = math.tan(alpha / 2) if alpha < math.pi else math.nan
+    k = 2 * math.pi * abs(v0_over_c) / dx_m if (dx_m and dx_m > 0) else math.nan
+    return {"v0_over_c": v0_over_c, "alpha": alpha, "a": a, "k_per_m": k}
+
+
+@dataclass
+class SlipFit:
+    """Result of fitting the theory's slip profile to an observed one.
+
+    Attributes
+    ----------
+    tau_r_over_g : float
+        Fitted τ_r/G (NaN when no fit).
+    time_offset_s : float
+        Time at which the centre of the detached zone (η = 0) passes x = x_ref.
+    x_ref_m : float
+        Reference position of the time offset.
+    rmse : float
+        Root mean square of observed − predicted u_x over Δx.
+    n_points : int
+        Number of samples used.
+    note : str
+        Why there is no fit, or "".
+    """
+
+    tau_r_over_g: float = math.nan
+    time_offset_s: float = math.nan
+    x_ref_m: float = math.nan
+    rmse: float = math.nan
+    n_points: int = 0
+    note: str = ""
+
+
+class _SlipModel:
+    """u_x/Δx of the theory as a function of τ_r/G at fixed ν, V0/c, σ_r/G.
+
+    The singular integral equations are linear in their loads, so
+    ``u_x(τ) = u_x(0) + τ (u_x(1) − u_x(0))`` exactly; two solutions serve a
+    whole fit. The identity is checked once at τ = 0.5 and, if it failed (a
+    future nonlinear model), every τ is solved for directly.
+    """
+
+    def __init__(self, nu: float, v0_over_c: float, sigma_r_over_g: float):
+        from theory import solve
+
+        self._solve = lambda tau: solve(nu=nu, v0_over_c=v0_over_c, tau_r_over_g=tau, sigma_r_over_g=sigma_r_over_g)
+        self.sol0 = self._solve(0.0)
+        self.sol1 = self._solve(1.0)
+        eta = np.linspace(-0.9, 0.9, 7) * self.sol0.params.alpha
+        mid = self._solve(0.5).ux_over_dx_eta(eta)
+        lin = 0.5 * (self.sol0.ux_over_dx_eta(eta) + self.sol1.ux_over_dx_eta(eta))
+        self.linear = bool(np.allclose(mid, lin, atol=1e-9))
+        self._cache: dict[float, Any] = {}
+
+    def solution(self, tau: float):
+        if tau not in self._cache:
+            self._cache[tau] = self._solve(tau)
+        return self._cache[tau]
+
+    def predict(self, tau: float, t_s, x_m, **kw) -> np.ndarray:
+        if self.linear:
+            u0 = predict_slip(self.sol0, t_s, x_m, **kw)
+            u1 = predict_slip(self.sol1, t_s, x_m, **kw)
+            return u0 + tau * (u1 - u0)
+        return predict_slip(self.solution(tau), t_s, x_m, **kw)
+
+
+def predict_slip(
+    sol: Any, t_s: np.ndarray, x_m: np.ndarray, *, c_m_s: float, k_per_m: float,
+    time_offset_s: float, x_ref_m: float, alpha: float,
+) -> np.ndarray:
+    """The theory's u_x/Δx at times ``t_s`` and positions ``x_m``.
+
+    ``η = k((x − x_ref) − c (t − t_offset))`` so that the centre of the
+    detached zone passes ``x_ref`` at ``t_offset``; η is clipped to [−π, π]
+    (u_x is flat outside the detached zone |η| < α).
+    """
+    eta = k_per_m * ((np.asarray(x_m, float) - x_ref_m) - c_m_s * (np.asarray(t_s, float) - time_offset_s))
+    eta = np.clip(eta, -math.pi, math.pi)
+    out = np.empty_like(eta)
+    inside = np.abs(eta) < alpha
+    if np.any(inside):
+        out[inside] = np.asarray(sol.ux_over_dx_eta(eta[inside]), dtype=float)
+    if np.any(~inside):
+        # outside the detached zone u_x is flat: 0 before the wave, Δx after it (paper, Eq. slipBC);
+        # 'before' is η > α for c > 0 (the wave comes from smaller x) and η < −α for c < 0
+        before = np.sign(c_m_s) * eta[~inside] > 0
+        out[~inside] = np.where(before, 0.0, 1.0)
+    return out
+
+
+def _half_crossing_times(profile: pd.DataFrame, dx_m: float) -> tuple[np.ndarray, np.ndarray]:
+    """For each observation point, the time its slip crosses Δx/2 (linear interpolation)."""
+    xs, ts = [], []
+    for x, grp in profile.groupby("x_m", sort=True):
+        g = grp.sort_values("t_s")
+        u = g["ux_m"].to_numpy(float) / dx_m
+        t = g["t_s"].to_numpy(float)
+        above = np.nonzero(u >= 0.5)[0]
+        if above.size == 0 or above[0] == 0:
+            continue
+        i = above[0]
+        u0, u1 = u[i - 1], u[i]
+        frac = (0.5 - u0) / (u1 - u0) if u1 != u0 else 0.0
+        xs.append(float(x))
+        ts.append(float(t[i - 1] + frac * (t[i] - t[i - 1])))
+    return np.asarray(xs), np.asarray(ts)
+
+
+def fit_slip_profile(
+    profile: pd.DataFrame | None,
+    *,
+    c_m_s: float,
+    dx_m: float,
+    v0_m_s: float,
+    nu: float,
+    sigma_r_over_g: float = 0.0,
+    sliding_sign: int = +1,
+) -> SlipFit:
+    """Fit τ_r/G and a time offset so that the theory's u_x matches the observed u_x(t).
+
+    Parameters
+    ----------
+    profile : DataFrame or None
+        Observed slip: columns ``t_s, x_m, ux_m`` (u_x measured from the
+        position before the wave, positive along V0), one or more observation
+        points x (image coordinate).
+    c_m_s, dx_m, v0_m_s : float
+        Signed wave speed, unit slip, sliding speed (SI).
+    nu, sigma_r_over_g : float
+        Poisson's ratio and remote normal stress over G for ``theory.solve``.
+    sliding_sign : {+1, -1}
+        Direction of V0 in the image; the theory's x runs along V0.
+
+    Returns
+    -------
+    SlipFit
+        The fit (τ_r/G bounded to [0, 4/π)); ``note`` says why when there is none.
+    """
+    from scipy.optimize import least_squares
+
+    if profile is None or len(profile) == 0:
+        return SlipFit(note="no slip profile observed")
+    need = {"t_s", "x_m", "ux_m"}
+    if not need.issubset(profile.columns):
+        return SlipFit(note=f"slip profile lacks columns {sorted(need - set(profile.columns))}")
+    prof = profile[["t_s", "x_m", "ux_m"]].astype(float)
+    prof = prof[np.isfinite(prof).all(axis=1)].copy()
+    prof["x_m"] = prof["x_m"] * (1 if sliding_sign >= 0 else -1)  # along V0, as in the theory
+    geo = wave_geometry(v0_m_s, c_m_s, dx_m)
+    if not (math.isfinite(geo["alpha"]) and geo["alpha"] < math.pi and math.isfinite(geo["k_per_m"])):
+        return SlipFit(n_points=len(prof), note="|V0/c| ≥ 1 or Δx unknown: no theory wave")
+    if len(prof) < 4:
+        return SlipFit(n_points=len(prof), note="too few slip samples to fit")
+    xs, ts = _half_crossing_times(prof, dx_m)
+    if xs.size == 0:
+        return SlipFit(n_points=len(prof), note="observed slip never reaches Δx/2")
+    # reference: the mean observation point; offset guess from the half-slip crossings
+    x_ref = float(np.mean(xs))
+    t_guess = float(np.mean(ts - (xs - x_ref) / c_m_s))
+    duration = dx_m / abs(c_m_s)  # time the detached zone takes to pass a point
+    t = prof["t_s"].to_numpy()
+    x = prof["x_m"].to_numpy()
+    u_obs = prof["ux_m"].to_numpy() / dx_m
+    v0_over_c, alpha, k = geo["v0_over_c"], geo["alpha"], geo["k_per_m"]
+    try:
+        model = _SlipModel(nu, v0_over_c, sigma_r_over_g)
+    except ValueError as exc:  # the theory refuses these parameters
+        return SlipFit(n_points=len(prof), note=f"theory: {' '.join(str(exc).split())}")
+
+    def residual(params: np.ndarray) -> np.ndarray:
+        tau, t_off = float(params[0]), float(params[1])
+        pred = model.predict(tau, t, x, c_m_s=c_m_s, k_per_m=k, time_offset_s=t_off, x_ref_m=x_ref, alpha=alpha)
+        return pred - u_obs
+
+    hi = TAU_MAX * (1 - 1e-6)
+    best = None
+    # several starts in τ_r/G: the residual need not be convex in the time offset
+    for tau0 in (0.1 * hi, 0.5 * hi, 0.9 * hi):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            res = least_squares(
+                residual, x0=[tau0, t_guess],
+                bounds=([0.0, t_guess - 2 * duration], [hi, t_guess + 2 * duration]),
+                x_scale=[0.2, max(duration, 1e-12) * 0.2], max_nfev=200,
+            )
+        if best is None or res.cost < best.cost:
+            best = res
+    rmse = float(np.sqrt(np.mean(best.fun ** 2)))
+    return SlipFit(
+        tau_r_over_g=float(best.x[0]), time_offset_s=float(best.x[1]), x_ref_m=x_ref,
+        rmse=rmse, n_points=len(prof),
+    )
+
+
+def verdict(v0_over_c: float, tau_r_over_g: float, nu: float, sigma_r_over_g: float = 0.0) -> dict[str, Any]:
+    """Admissibility of a wave on its branch and its margin to the existence boundary.
+
+    Returns
+    -------
+    dict
+        ``admissible`` (bool or None), ``max_abs_v0_over_c`` (the boundary at this
+        τ_r/G), ``margin`` (as ``theory.existence.margin``: > 0 inside the
+        admissible region), ``note``.
+    """
+    out: dict[str, Any] = {"admissible": None, "max_abs_v0_over_c": math.nan, "margin": math.nan, "note": ""}
+    if not (math.isfinite(v0_over_c) and math.isfinite(tau_r_over_g)):
+        out["note"] = "no τ_r/G available" if math.isfinite(v0_over_c) else "V0/c unknown"
+        return out
+    try:
+        from theory import existence
+    except ImportError as exc:  # pragma: no cover - theory not installed
+        out["note"] = f"theory.existence unavailable ({exc})"
+        return out
+    kw = dict(nu=nu, sigma_r_over_g=sigma_r_over_g)
+    branch = "+" if v0_over_c > 0 else "-"
+    try:
+        out["max_abs_v0_over_c"] = float(existence.max_abs_v0_over_c(tau_r_over_g, branch=branch, **kw))
+        out["admissible"] = bool(existence.is_admissible(v0_over_c, tau_r_over_g, **kw))
+        out["margin"] = float(existence.margin(v0_over_c, tau_r_over_g, **kw))
+    except ValueError as exc:  # e.g. |V0/c| >= 1: no theory wave at all
+        out["note"] = f"theory: {' '.join(str(exc).split())}"
+        if abs(v0_over_c) >= 1:
+            out["admissible"] = False
+    return out
+
+
+def link_waves(
+    waves: pd.DataFrame,
+    slip_profiles: Mapping[Any, pd.DataFrame] | None,
+    *,
+    v0_m_s: float,
+    nu: float,
+    sigma_r_over_g: float = 0.0,
+    tau_r_over_g_force: Mapping[Any, float] | None = None,
+    sliding_sign: int = +1,
+    progress: bool = False,
+) -> pd.DataFrame:
+    """Add the theory link columns (:data:`LINK_COLUMNS`) to a table of measured waves.
+
+    Parameters
+    ----------
+    waves : DataFrame
+        One row per wave with at least ``wave_id, c_m_s, dx_um``.
+    slip_profiles : mapping wave_id -> DataFrame(t_s, x_m, ux_m), optional
+    v0_m_s : float
+        Sliding speed magnitude (m/s); NaN if unknown.
+    nu, sigma_r_over_g : float
+        Material and loading parameters for the theory.
+    tau_r_over_g_force : mapping wave_id -> float, optional
+        τ_r/G from the shear-force trace.
+    sliding_sign : {+1, -1}
+        Direction of V0 in the image.
+    progress : bool
+        Show a tqdm bar on stderr.
+
+    Returns
+    -------
+    DataFrame
+        ``waves`` with the link columns appended (same row order).
+
+    Examples
+    --------
+    >>> w = pd.DataFrame({"wave_id": [0], "c_m_s": [0.01], "dx_um": [50.0]})
+    >>> out = link_waves(w, None, v0_m_s=1e-3, nu=0.5)
+    >>> round(float(out.alpha[0]), 6)
+    0.314159
+    """
+    rows = []
+    profiles = slip_profiles or {}
+    force = tau_r_over_g_force or {}
+    iterator = waves.itertuples(index=False)
+    if progress:
+        from tqdm.auto import tqdm
+
+        iterator = tqdm(iterator, total=len(waves), desc="theory link", unit="wave", leave=False)
+    for w in iterator:
+        wave_id = getattr(w, "wave_id")
+        c = float(getattr(w, "c_m_s"))
+        dx_m = float(getattr(w, "dx_um")) * 1e-6
+        geo = wave_geometry(v0_m_s, c, dx_m)
+        notes = []
+        fit = fit_slip_profile(profiles.get(wave_id), c_m_s=c, dx_m=dx_m, v0_m_s=v0_m_s, nu=nu,
+                               sigma_r_over_g=sigma_r_over_g, sliding_sign=sliding_sign) if math.isfinite(geo["v0_over_c"]) else SlipFit(note="V0 unknown")
+        if fit.note:
+            notes.append(f"fit: {fit.note}")
+        tau_force = float(force.get(wave_id, math.nan))
+        if math.isfinite(tau_force):
+            tau_used, source = tau_force, "force"
+        elif math.isfinite(fit.tau_r_over_g):
+            tau_used, source = fit.tau_r_over_g, "fit"
+        else:
+            tau_used, source = math.nan, "none"
+        v = verdict(geo["v0_over_c"], tau_used, nu, sigma_r_over_g)
+        if v["note"]:
+            notes.append(v["note"])
+        rows.append({
+            "v0_m_s": v0_m_s,
+            **geo,
+            "tau_r_over_g_fit": fit.tau_r_over_g,
+            "fit_time_offset_s": fit.time_offset_s,
+            "tau_r_over_g_force": tau_force,
+            "tau_r_over_g_used": tau_used,
+            "tau_source": source,
+            "max_abs_v0_over_c": v["max_abs_v0_over_c"],
+            "admissible": v["admissible"],
+            "margin": v["margin"],
+            "slip_profile_rmse": fit.rmse,
+            "slip_profile_points": fit.n_points,
+            "link_note": "; ".join(notes),
+            "_fit": fit,
+        })
+    extra = pd.DataFrame(rows, index=waves.index) if rows else pd.DataFrame(columns=[*LINK_COLUMNS, "_fit"], index=waves.index)
+    out = waves.copy()
+    for col in LINK_COLUMNS:
+        out[col] = extra[col] if col in extra else pd.Series(dtype=object)
+    out.attrs["fits"] = {wid: f for wid, f in zip(waves["wave_id"].tolist(), extra["_fit"].tolist())} if rows else {}
+    return out

@@ -1,0 +1,70 @@
+"""Provenance of a result: software versions, input identity, command line.
+
+Everything here is deterministic for a given installation and input, except
+what :func:`run_info` returns (dates, host, command line, timings), which
+:mod:`pipeline.analyze` keeps under the single ``"run"`` key of
+``summary.json`` so that reproducibility checks can drop it.
+
+Examples
+--------
+>>> info = software_versions()
+>>> sorted(info)[:2]
+['detwave', 'matplotlib']
+"""
+from __future__ import annotations
+
+import datetime as _dt
+import platform
+import sys
+from importlib import metadata
+from typing import Any, Sequence
+
+from ._version import __version__
+
+__all__ = ["software_versions", "run_info", "utc_now"]
+
+# distribution names of what detwave's results depend on
+_DEPENDENCIES = (
+    "numpy",
+    "scipy",
+    "scikit-image",
+    "opencv-python-headless",
+    "pandas",
+    "tifffile",
+    "matplotlib",
+    "tqdm",
+)
+
+
+def _dist_version(name: str) -> str | None:
+    try:
+        return metadata.version(name)
+    except metadata.PackageNotFoundError:
+        return None
+
+
+def software_versions() -> dict[str, Any]:
+    """Versions of detwave, Python and every dependency (None if not installed)."""
+    out: dict[str, Any] = {
+        "detwave": __version__,
+        "python": platform.python_version(),
+        "python_implementation": platform.python_implementation(),
+        "platform": platform.system().lower(),
+    }
+    for name in _DEPENDENCIES:
+        out[name] = _dist_version(name)
+    return dict(sorted(out.items()))
+
+
+def utc_now() -> str:
+    """The current UTC time as ISO 8601 with seconds."""
+    return _dt.datetime.now(_dt.timezone.utc).replace(microsecond=0).isoformat()
+
+
+def run_info(argv: Sequence[str] | None = None) -> dict[str, Any]:
+    """What is specific to this run: command line, host, start date."""
+    return {
+        "command_line": list(sys.argv if argv is None else argv),
+        "host": platform.node(),
+        "started_utc": utc_now(),
+    }

@@ -1,0 +1,195 @@
+"""The self-contained ``report.html`` of an analysis result.
+
+One HTML file, no external resources: figures are embedded as base64 PNG,
+styles inline. Sections: verdicts in plain words, the waves table, n·Δx
+against V0, the figures, the parameters with their sources, provenance.
+
+Examples
+--------
+>>> html = render_page("t", [("Section", "<p>text</p>")])
+>>> html.startswith("<!DOCTYPE html>")
+True
+"""
+from __future__ import annotations
+
+import base64
+import html
+import json
+import math
+from typing import Any, Iterable, Mapping
+
+__all__ = ["render_html", "render_page", "FIGURE_CAPTIONS"]
+
+FIGURE_CAPTIONS = {
+    "montage": "Frames during a wave: contact outlined in cyan, the detached zone in red.",
+    "spacetime": "Space–time diagrams along P1–P3 (x horizontal, time downwards): each wave is a dark "
+                 "inclined band; the fitted band is the red dashed line, marker/dirt particle traces are yellow "
+                 "(their step is the unit slip Δx).",
+    "existence": "Existence diagram of the theory: a wave is admissible when its |V0/c| lies inside the shaded "
+                 "region of its branch at its τr/G. Squares: τr/G from the shear force; circles: τr/G fitted "
+                 "to the slip profile; green admissible, red not.",
+    "slip_profiles": "Observed slip u_x(t)/Δx at a few points (dots) and the theory's profile at the fitted τr/G "
+                     "(lines).",
+    "force_trace": "Shear force (normalised by G·A when both are known) with the wave events shaded and the "
+                   "stick-phase mean before each wave dotted.",
+}
+
+_STYLE = """
+body{font-family:system-ui,-apple-system,'Segoe UI',Roboto,Helvetica,Arial,sans-serif;margin:0;color:#1b1b1b;
+background:#fafafa}
+main{max-width:1180px;margin:0 auto;padding:20px 28px 60px}
+h1{font-size:1.6em;margin:.3em 0 .1em}h2{font-size:1.25em;border-bottom:1px solid #ccc;padding-bottom:.2em;
+margin-top:1.6em}
+.sub{color:#555;margin:0 0 1em}
+.verdict{padding:10px 14px;border-radius:6px;background:#eef5ff;border-left:5px solid #3a7bd5;margin:.6em 0}
+.ok{color:#19692c;font-weight:600}.no{color:#a11;font-weight:600}.und{color:#666;font-weight:600}
+table{border-collapse:collapse;font-size:.82em;margin:.5em 0;background:#fff}
+th,td{border:1px solid #ddd;padding:3px 7px;text-align:right;white-space:nowrap}
+th{background:#f0f0f0;position:sticky;top:0}td.l,th.l{text-align:left}
+.scroll{overflow-x:auto;max-width:100%}
+figure{margin:1em 0 1.6em;background:#fff;padding:8px;border:1px solid #e3e3e3;border-radius:4px}
+figure img{max-width:100%;height:auto;display:block;margin:0 auto}
+figcaption{font-size:.88em;color:#444;margin-top:.4em}
+code,pre{font-family:ui-monospace,Menlo,Consolas,monospace;font-size:.85em}
+pre{background:#fff;border:1px solid #e3e3e3;padding:8px;overflow-x:auto}
+ul.v li{margin:.25em 0}
+"""
+
+_WAVE_COLUMNS = (
+    ("wave_id", "wave"), ("branch", "branch"), ("c_m_s", "c (m/s)"), ("c_stderr_m_s", "± c"),
+    ("dx_um", "Δx (µm)"), ("dx_stderr_um", "± Δx"), ("t_first_s", "t first (s)"), ("v0_over_c", "V0/c"),
+    ("alpha", "α"), ("k_per_m", "k (1/m)"), ("tau_r_over_g_force", "τr/G force"), ("tau_r_over_g_fit", "τr/G fit"),
+    ("tau_source", "τ used"), ("max_abs_v0_over_c", "bound |V0/c|"), ("admissible", "admissible"),
+    ("margin", "margin"), ("slip_profile_rmse", "slip RMSE (Δx)"),
+)
+
+
+def _fmt(v: Any) -> str:
+    if v is None:
+        return "–"
+    if isinstance(v, bool):
+        return "yes" if v else "no"
+    if isinstance(v, float):
+        if not math.isfinite(v):
+            return "–"
+        return f"{v:.4g}"
+    try:
+        import numpy as np
+
+        if isinstance(v, np.bool_):
+            return "yes" if v else "no"
+        if isinstance(v, np.floating):
+            return _fmt(float(v))
+    except ImportError:  # pragma: no cover
+        pass
+    return str(v)
+
+
+def _e(text: Any) -> str:
+    return html.escape(str(text), quote=True)
+
+
+def _table(headers: Iterable[str], rows: Iterable[Iterable[Any]], left: Iterable[int] = (0,)) -> str:
+    left = set(left)
+    head = "".join(f'<th class="{"l" if i in left else ""}">{_e(h)}</th>' for i, h in enumerate(headers))
+    body = []
+    for row in rows:
+        cells = "".join(f'<td class="{"l" if i in left else ""}">{_e(_fmt(v))}</td>' for i, v in enumerate(row))
+        body.append(f"<tr>{cells}</tr>")
+    return f'<div class="scroll"><table><thead><tr>{head}</tr></thead><tbody>{"".join(body)}</tbody></table></div>'
+
+
+def render_page(title: str, sections: Iterable[tuple[str, str]], subtitle: str = "") -> str:
+    """A complete HTML page from (heading, html body) sections."""
+    parts = [f"<h2>{_e(h)}</h2>\n{body}" for h, body in sections]
+    sub = f'<p class="sub">{_e(subtitle)}</p>' if subtitle else ""
+    return (
+        "<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n"
+        "<meta name=\"viewport\" content=\"width=device-width, initial-scale=1\">\n"
+        f"<title>{_e(title)}</title>\n<style>{_STYLE}</style>\n</head>\n<body>\n<main>\n"
+        f"<h1>{_e(title)}</h1>\n{sub}\n" + "\n".join(parts) + "\n</main>\n</body>\n</html>\n"
+    )
+
+
+def _img(name: str, png: bytes, title: str) -> str:
+    b64 = base64.b64encode(png).decode("ascii")
+    cap = FIGURE_CAPTIONS.get(name, "")
+    return (f'<figure id="fig-{_e(name)}"><img alt="{_e(title)}" src="data:image/png;base64,{b64}">'
+            f"<figcaption><b>{_e(title)}.</b> {_e(cap)}</figcaption></figure>")
+
+
+def render_html(result: Any, pngs: Mapping[str, bytes]) -> str:
+    """The report of a :class:`pipeline.analyze.Result` with its figures as PNG bytes."""
+    from .analyze import _FIGURE_TITLES, _jsonable
+
+    s = result.summary
+    th = s.get("theory", {})
+    rec = s.get("recording", {})
+    sections: list[tuple[str, str]] = []
+
+    # verdicts
+    items = []
+    for v in th.get("verdicts", []):
+        a = v.get("admissible")
+        cls, word = ("ok", "admissible") if a is True else (("no", "not admissible") if a is False else ("und", "undecided"))
+        items.append(f'<li><span class="{cls}">{word}</span> — {_e(v.get("text", ""))}</li>')
+    verdict_html = f'<div class="verdict">{_e(th.get("overall", ""))}</div>'
+    if items:
+        verdict_html += f'<ul class="v">{"".join(items)}</ul>'
+    v0 = s.get("v0", {})
+    verdict_html += (f"<p>V0 used: {_e(_fmt(v0.get('used_m_s')))} m/s ({_e(v0.get('used_source'))}); "
+                     f"given: {_e(_fmt(v0.get('given_m_s')))} m/s; measured from the waves: "
+                     f"{_e(_fmt(v0.get('measured_m_s')))} m/s. ν = {_e(_fmt(th.get('nu')))}, "
+                     f"σr/G = {_e(_fmt(th.get('sigma_r_over_g')))}.</p>")
+    sections.append(("Verdicts", verdict_html))
+
+    # waves table
+    w = result.waves
+    cols = [(c, h) for c, h in _WAVE_COLUMNS if c in w.columns]
+    rows = [[r.get(c) for c, _ in cols] for r in w.to_dict("records")]
+    counts = s.get("counts", {})
+    freq = s.get("frequency_hz", {})
+    head = (f"<p>{_e(counts.get('n_waves', 0))} waves: {_e(counts.get('n_plus', 0))} Schallamach (+), "
+            f"{_e(counts.get('n_minus', 0))} separation (−). Frequency n+ = {_e(_fmt(freq.get('+')))} Hz, "
+            f"n− = {_e(_fmt(freq.get('-')))} Hz. All columns are in <code>waves.csv</code>.</p>")
+    sections.append(("Waves", head + (_table([h for _, h in cols], rows, left=(1, 12)) if rows else "<p>No wave.</p>")))
+
+    bal = s.get("n_dx_vs_v0", {})
+    if bal:
+        brow = [[b, d.get("frequency_hz"), 1e6 * d["mean_dx_m"] if d.get("mean_dx_m") is not None else None,
+                 d.get("n_dx_m_s"), d.get("v0_m_s"), d.get("n_dx_over_v0")] for b, d in bal.items()]
+        sections.append(("Unit slip balance n·Δx against V0",
+                         "<p>Each wave slips the interface by Δx, so waves at frequency n carry the sliding "
+                         "speed when n·Δx = V0.</p>" +
+                         _table(["branch", "n (Hz)", "mean Δx (µm)", "n·Δx (m/s)", "V0 (m/s)", "n·Δx / V0"], brow)))
+
+    # figures
+    figs = "".join(_img(name, png, _FIGURE_TITLES.get(name, name)) for name, png in pngs.items())
+    sections.append(("Figures", figs or "<p>No figure.</p>"))
+
+    # parameters
+    prow = []
+    for name, p in s.get("parameters", {}).items():
+        prow.append([name, p.get("value"), p.get("unit"), p.get("source") or "not given", p.get("flag") or "",
+                     p.get("config_key") or ""])
+    sections.append(("Parameters and where they came from",
+                     _table(["parameter", "value", "unit (SI)", "source", "flag", "recording.toml key"], prow,
+                            left=(0, 2, 3, 4, 5))))
+
+    # recording and provenance
+    prov = s.get("provenance", {})
+    run = s.get("run", {})
+    rec_rows = [[k, rec.get(k)] for k in ("path", "format", "n_frames", "shape", "dtype", "duration_s",
+                                          "pixel_size_m", "frame_interval_s", "bit_depth", "has_timestamps",
+                                          "dropped_frames")]
+    soft = prov.get("software", {})
+    sections.append(("Recording", _table(["", "value"], rec_rows, left=(0, 1))))
+    sections.append(("Provenance",
+                     _table(["software", "version"], [[k, v] for k, v in soft.items()], left=(0, 1)) +
+                     "<p>Input identity:</p><pre>" + _e(json.dumps(_jsonable(prov.get("input", {})), indent=1)) +
+                     "</pre><p>Run:</p><pre>" + _e(json.dumps(_jsonable(run), indent=1, ensure_ascii=False)) +
+                     "</pre>"))
+    name = str(rec.get("path", "")).rstrip("/").split("/")[-1] or "recording"
+    return render_page(f"detwave report — {name}", sections,
+                       subtitle="Detachment waves measured in the recording and checked against the elastodynamic "
+                                "theory (Ansari & Viswanathan).")
