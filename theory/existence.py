@@ -1,0 +1,677 @@
+r"""Existence (admissibility) of detachment waves: where u̇_x/V0 >= 0 holds.
+
+A wave is physically admissible when every point of the detached zone moves
+along the imposed sliding velocity, ``u̇_x / V0 >= 0`` (the paper's Eq. slipBC).
+With ``u̇_x = c (1 + a² p²) Ψ(p)`` the exact solution of the singular integral
+equations gives, for every Poisson ratio ν (derivation in ``docs/theory.md``
+and ``docs/theory-checks.md``)
+
+.. math::
+
+    \frac{\dot u_x}{c} = \frac{2\cosh(\pi\omega)}{\sqrt{1-p^2}}
+        \,\mathrm{Re}\!\left[e^{i\omega L(p)}\,(\beta_0 + \beta_1 p)\right],
+    \qquad L(p) = \ln\frac{1+p}{1-p},
+
+with two complex constants ``β0, β1`` that are linear in ``V0/c``, ``τ_r/G``,
+``σ_r/G`` at fixed ``a = tan(α/2)``:
+
+.. math::
+
+    \beta_1 = \tfrac{\sqrt{1+a^2}}{2}\left[A_0\cosh\omega\alpha
+              + i\,\tfrac{V_0}{c}\sinh\omega\alpha\right],\quad
+    \beta_0 = \tfrac{\sqrt{1+a^2}}{2}\left[\tfrac{V_0}{ac}\cosh\omega\alpha
+              - i A_0 \tfrac{\sinh\omega\alpha}{a}\right],
+
+    A_0 = \frac{-\tau_r/G + i\sigma_r/G - 2 i k_2 V_0/c}{2k_1}.
+
+**Incompressible case (ν = 0.5, ω = 0).** ``Re[β0 + β1 p]`` is linear in ``p``,
+so the condition only has to hold at ``p = ±1`` and reduces to
+``tan(x)/x <= 4G/(π τ_r)``, ``x = π|V0/c|/2``. The paper prints ``>=``
+(Eq. incomp_bifDig); that contradicts its own Ψ and the description of
+Fig. bifDig (erratum, see ``docs/theory-checks.md``).
+
+**Compressible case (ν < 0.5): the tip-zone rule.** ``e^{iωL(p)}`` rotates
+infinitely often as ``p → ±1`` (the oscillatory interface-crack singularity),
+so ``u̇_x`` changes sign infinitely often in a tiny zone at each edge (first
+sign change near ``1 − |p| ≈ 2 exp(−π/(2ω))``, i.e. 1e-9 of the zone at
+ν = 0.35). Strictly, no wave would then be admissible, which is an artefact of
+linear elasticity (as for Comninou contact zones at interface cracks). We judge
+admissibility as follows:
+
+* in the interior ``|p| <= 1 − δ`` the sign of ``u̇_x/V0`` is checked
+  directly (on a fixed grid clustered towards the edges, plus ``±(1 − δ)``);
+* in each tip zone ``1 − δ < |p| < 1`` the oscillating factor is frozen at its
+  value at ``|p| = 1 − δ``: the *coefficient of the leading singular term*,
+  ``Re[e^{±iωL(1−δ)} (β0 ± β1)]``, must have the sign of ``V0/c``. This is the
+  sign of the edge's mode-II-like stress intensity measured with the
+  reference length ``r* ≈ δ Δx/2`` (see :mod:`theory.sif`).
+
+The default ``δ = TIP_ZONE = 1e-2`` (tip zones of 1 % of the half-width, i.e.
+``r* ≈ 0.005 Δx``). The rule is continuous in ν and at ν = 0.5 it *is* the
+exact closed-interval condition (ω = 0 makes the frozen phase irrelevant), so
+the ν = 0.5 boundary is recovered exactly for any δ.
+
+**Margin.** :func:`margin` is ``max_abs_v0_over_c(τ_r; branch of V0/c) − |V0/c|``:
+positive inside the existence domain, zero on its boundary, negative outside
+(it is ``−|V0/c|`` where no wave exists). ``max_abs_v0_over_c`` is the end of
+the admissible interval of ``|V0/c|`` that starts at ``|V0/c| → 0``.
+"""
+from __future__ import annotations
+
+from functools import lru_cache
+from typing import Any
+
+import numpy as np
+
+__all__ = [
+    "TIP_ZONE",
+    "constants",
+    "edge_coefficients",
+    "ux_dot_over_c",
+    "uz_dot_over_c",
+    "tractions_over_g",
+    "is_admissible",
+    "tau_range",
+    "max_abs_v0_over_c",
+    "v0_over_c_interval",
+    "tau_max_over_g",
+    "margin",
+    "boundary",
+    "admissibility_grid",
+    "incompressible_max_abs_v0_over_c",
+]
+
+#: Default relative size δ of the tip zones (in p, on each edge) excluded from
+#: the pointwise sign check for ν < 0.5.
+TIP_ZONE = 1e-2
+
+_N_P = 801  # interior check points (Chebyshev-clustered towards the edges)
+_S_MIN = 1e-6  # smallest |V0/c| used for the "c → ∞" end of the boundary
+_N_S = 400  # coarse |V0/c| grid used to bracket the boundary
+
+
+# --------------------------------------------------------------------------- #
+# input checking (the theory package raises ValueError naming the parameter)
+# --------------------------------------------------------------------------- #
+def _check_nu(nu: float) -> float:
+    nu = float(nu)
+    if not np.isfinite(nu) or nu < 0.0 or nu > 0.5:
+        raise ValueError(f"nu: Poisson ratio must be a finite number in [0, 0.5], got {nu!r}")
+    return nu
+
+
+def _check_finite(name: str, value: Any) -> np.ndarray:
+    arr = np.asarray(value, dtype=float)
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name}: must be finite, got {value!r}")
+    return arr
+
+
+def _check_v(value: Any) -> np.ndarray:
+    v = _check_finite("v0_over_c", value)
+    if np.any(v == 0.0) or np.any(np.abs(v) >= 1.0):
+        raise ValueError(
+            f"v0_over_c: must satisfy 0 < |V0/c| < 1 (the detached zone 2α = 2π|V0/c| "
+            f"must be shorter than the period), got {value!r}"
+        )
+    return v
+
+
+def _check_tip_zone(tip_zone: float) -> float:
+    tip_zone = float(tip_zone)
+    if not np.isfinite(tip_zone) or not 0.0 < tip_zone < 0.5:
+        raise ValueError(f"tip_zone: must be in (0, 0.5), got {tip_zone!r}")
+    return tip_zone
+
+
+def _branch_sign(branch: Any) -> int:
+    if branch in ("+", +1, 1):
+        return 1
+    if branch in ("-", "−", -1):
+        return -1
+    raise ValueError(f"branch: must be '+', '-', +1 or -1, got {branch!r}")
+
+
+# --------------------------------------------------------------------------- #
+# exact edge coefficients
+# --------------------------------------------------------------------------- #
+def constants(nu: float) -> tuple[float, float, float, float]:
+    """Material constants ``(k1, k2, m, ω)`` of the paper for Poisson ratio ν.
+
+    ``k1 = 2(1−ν)/(3−4ν)``, ``k2 = (1−2ν)/(3−4ν)``, ``m = k2/k1`` and
+    ``ω = ln((1+m)/(1−m))/(2π) = ln(3−4ν)/(2π)`` (the bimaterial constant ε of
+    an interface crack between the polymer and a rigid body).
+
+    Examples
+    --------
+    >>> constants(0.5)
+    (1.0, 0.0, 0.0, 0.0)
+    """
+    nu = _check_nu(nu)
+    k1 = 2.0 * (1.0 - nu) / (3.0 - 4.0 * nu)
+    k2 = (1.0 - 2.0 * nu) / (3.0 - 4.0 * nu)
+    m = k2 / k1
+    omega = np.log((1.0 + m) / (1.0 - m)) / (2.0 * np.pi)
+    return k1, k2, m, float(omega)
+
+
+def _betas(v, tau, sig, nu):
+    """β0, β1 (complex, broadcast) without input checks; v signed V0/c."""
+    k1, k2, _, om = constants(nu)
+    v = np.asarray(v, dtype=float)
+    s = np.abs(v)
+    alpha = np.pi * s
+    a = np.tan(alpha / 2.0)
+    root = np.sqrt(1.0 + a * a)
+    a0 = (-np.asarray(tau, float) + 1j * np.asarray(sig, float) - 2j * k2 * v) / (2.0 * k1)
+    ch = np.cosh(om * alpha)
+    # sinh(ωα)/a written without cancellation for small a
+    sh_over_a = np.where(om == 0.0, 0.0, np.sinh(om * alpha) / np.where(a == 0, 1.0, a))
+    beta1 = 0.5 * root * (a0 * ch + 1j * v * np.sinh(om * alpha))
+    beta0 = 0.5 * root * ((v / a) * ch - 1j * a0 * sh_over_a)
+    return beta0, beta1
+
+
+def edge_coefficients(v0_over_c, tau_r_over_g, nu: float = 0.5, sigma_r_over_g=0.0):
+    """The two complex constants ``(β0, β1)`` of the exact solution.
+
+    The exact solution of the paper's coupled SIEs is
+    ``(1 + a²p²) χ(p) = 2i cosh(πω) (1−p)^ξ (1+p)^ζ (β0 + β1 p)`` with
+    ``χ = Φ + iΨ``, ``ξ = −1/2 − iω``, ``ζ = −1/2 + iω``; the tractions for
+    ``|p| > 1`` are ``(σ + iτ)/G = −4i k1 X(p) (β0 + β1 p)`` with
+    ``X(z) = (z−1)^ξ (z+1)^ζ``. ``β0 ± β1`` are the coefficients of the leading
+    singular terms at the edges ``p = ±1``.
+
+    Parameters
+    ----------
+    v0_over_c : float or array
+        Signed V0/c (its sign is the branch), 0 < |V0/c| < 1.
+    tau_r_over_g, sigma_r_over_g : float or array
+        Remote shear and normal stress over the shear modulus.
+    nu : float
+        Poisson ratio in [0, 0.5].
+
+    Returns
+    -------
+    beta0, beta1 : complex ndarray (broadcast shape)
+
+    Examples
+    --------
+    >>> b0, b1 = edge_coefficients(0.1, 0.5, nu=0.5)
+    >>> bool(abs(b1.real + 0.125 * (1 + np.tan(np.pi * 0.05) ** 2) ** 0.5) < 1e-15)
+    True
+    """
+    v = _check_v(v0_over_c)
+    tau = _check_finite("tau_r_over_g", tau_r_over_g)
+    sig = _check_finite("sigma_r_over_g", sigma_r_over_g)
+    return _betas(v, tau, sig, _check_nu(nu))
+
+
+def _fields_inside(p, v, tau, nu, sig):
+    p = np.asarray(p, dtype=float)
+    if np.any(np.abs(p) >= 1.0):
+        raise ValueError("p: the detached zone is |p| < 1")
+    b0, b1 = _betas(v, tau, sig, nu)
+    _, _, _, om = constants(nu)
+    e = np.exp(1j * om * np.log((1.0 + p) / (1.0 - p)))
+    return 2.0 * np.cosh(np.pi * om) * e * (b0 + b1 * p) / np.sqrt(1.0 - p * p)
+
+
+def ux_dot_over_c(p, v0_over_c, tau_r_over_g, nu=0.5, sigma_r_over_g=0.0):
+    """Horizontal interface velocity ``u̇_x / c = (1 + a²p²) Ψ(p)`` for |p| < 1.
+
+    Examples
+    --------
+    >>> round(float(ux_dot_over_c(0.0, 0.1, 0.5)) * 0.1, 6) > 0   # u̇_x/V0 > 0
+    True
+    """
+    v = _check_v(v0_over_c)
+    return np.real(_fields_inside(p, v, _check_finite("tau_r_over_g", tau_r_over_g), _check_nu(nu),
+                                  _check_finite("sigma_r_over_g", sigma_r_over_g)))
+
+
+def uz_dot_over_c(p, v0_over_c, tau_r_over_g, nu=0.5, sigma_r_over_g=0.0):
+    """Vertical interface velocity ``u̇_z / c = (1 + a²p²) Φ(p)`` for |p| < 1."""
+    v = _check_v(v0_over_c)
+    return -np.imag(_fields_inside(p, v, _check_finite("tau_r_over_g", tau_r_over_g), _check_nu(nu),
+                                   _check_finite("sigma_r_over_g", sigma_r_over_g)))
+
+
+def tractions_over_g(p, v0_over_c, tau_r_over_g, nu=0.5, sigma_r_over_g=0.0):
+    """Interface tractions ``(σ/G, τ/G)`` in the bonded zone ``|p| > 1`` (exact).
+
+    Examples
+    --------
+    >>> s, t = tractions_over_g(1e6, 0.1, 0.5, 0.5, 0.1)   # far away, ν = 0.5
+    >>> bool(abs(s / 0.1 - np.sqrt(1 + np.tan(np.pi * 0.05) ** 2)) < 1e-9)
+    True
+    """
+    v = _check_v(v0_over_c)
+    tau = _check_finite("tau_r_over_g", tau_r_over_g)
+    sig = _check_finite("sigma_r_over_g", sigma_r_over_g)
+    nu = _check_nu(nu)
+    p = np.asarray(p, dtype=float)
+    if np.any(np.abs(p) <= 1.0):
+        raise ValueError("p: the bonded zone is |p| > 1")
+    k1, _, _, om = constants(nu)
+    b0, b1 = _betas(v, tau, sig, nu)
+    x = np.sign(p) / np.sqrt(p * p - 1.0) * np.exp(1j * om * np.log(np.abs((p + 1.0) / (p - 1.0))))
+    z = -4j * k1 * x * (b0 + b1 * p)
+    return np.real(z), np.imag(z)
+
+
+# --------------------------------------------------------------------------- #
+# the admissibility check, vectorised
+# --------------------------------------------------------------------------- #
+@lru_cache(maxsize=64)
+def _check_matrix(nu: float, tip_zone: float) -> np.ndarray:
+    """M (N, 4) with Re[e^{iωL_clip(p)} (β0 + β1 p)] = M @ [Reβ0, Imβ0, Reβ1, Imβ1]."""
+    _, _, _, om = constants(nu)
+    edge = 1.0 - tip_zone
+    p = edge * np.cos(np.linspace(0.0, np.pi, _N_P))  # includes ±(1 − δ)
+    p = np.concatenate([[-1.0], p, [1.0]])
+    lclip = np.log((1.0 + edge) / (1.0 - edge))
+    with np.errstate(divide="ignore"):
+        lp = np.log((1.0 + p) / (1.0 - p))
+    lp = np.clip(lp, -lclip, lclip)  # phase frozen inside the tip zones
+    c, s = np.cos(om * lp), np.sin(om * lp)
+    m = np.stack([c, -s, p * c, -p * s], axis=1)
+    m.setflags(write=False)
+    return m
+
+
+def _q_basis(s, nu, tip_zone):
+    """For |V0/c| = s (array, shape (n,)), the check functions of the three loads.
+
+    Returns qv, qt, qs of shape (n, N): b·u̇_x ∝ s·qv + b·τ·qt + b·σ·qs for the
+    branch b (= sign of V0/c), because β is linear in (V0/c, τ, σ) at fixed a.
+    """
+    m = _check_matrix(nu, tip_zone)
+    out = []
+    for load in ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0)):
+        if load[0]:
+            b0, b1 = _betas(s, 0.0, 0.0, nu)
+        else:
+            # the τ and σ terms do not depend on the sign of V0/c, only on a
+            b0, b1 = _betas(s, load[1], load[2], nu)
+            b0v, b1v = _betas(s, 0.0, 0.0, nu)
+            b0, b1 = b0 - b0v, b1 - b1v
+        coef = np.stack([b0.real, b0.imag, b1.real, b1.imag], axis=0)  # (4, n)
+        out.append((m @ coef).T)  # (n, N)
+    return out
+
+
+def _tau_interval(s, b, sig, nu, tip_zone):
+    """Admissible τ_r/G interval [lo, hi] at |V0/c| = s (array), branch b, σ_r/G = sig."""
+    qv, qt, qs = _q_basis(s, nu, tip_zone)
+    fixed = qv + b * sig * qs  # s·(qv/s) ... qv already carries the factor s = |v|·(v>0)
+    slope = b * qt
+    scale = np.max(np.abs(fixed), axis=1, keepdims=True) + np.max(np.abs(slope), axis=1, keepdims=True)
+    tol = 1e-12 * scale
+    # requirement: fixed + τ·slope >= −tol at every check point
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratio = -(fixed + tol) / slope
+    hi = np.min(np.where(slope < 0, ratio, np.inf), axis=1)
+    lo = np.max(np.where(slope > 0, ratio, -np.inf), axis=1)
+    dead = np.any((slope == 0) & (fixed < -tol), axis=1)
+    hi = np.where(dead, -np.inf, hi)
+    lo = np.where(dead, np.inf, lo)
+    return lo, hi
+
+
+def tau_range(v0_over_c, nu: float = 0.5, sigma_r_over_g=0.0, *, tip_zone: float = TIP_ZONE):
+    """Admissible interval of ``τ_r/G`` at a given signed ``V0/c``.
+
+    Because ``u̇_x`` is linear in ``τ_r`` at fixed ``V0/c`` and ``σ_r``, the set of
+    admissible ``τ_r/G`` is an interval (empty when ``lo > hi``). At ν = 0.5 it
+    is ``|τ_r/G| <= 2|V0/c| / tan(π|V0/c|/2)``.
+
+    Returns
+    -------
+    lo, hi : ndarray (shape of ``v0_over_c``)
+
+    Examples
+    --------
+    >>> lo, hi = tau_range(0.1)
+    >>> bool(abs(hi - 0.2 / np.tan(np.pi * 0.05)) < 1e-9)
+    True
+    """
+    v = _check_v(v0_over_c)
+    nu = _check_nu(nu)
+    tip_zone = _check_tip_zone(tip_zone)
+    sig = _check_finite("sigma_r_over_g", sigma_r_over_g)
+    shape = np.broadcast_shapes(v.shape, sig.shape)
+    vb = np.broadcast_to(v, shape).ravel()
+    sb = np.broadcast_to(sig, shape).ravel()
+    lo = np.empty(vb.shape)
+    hi = np.empty(vb.shape)
+    for b in (1, -1):
+        sel = np.sign(vb) == b
+        if np.any(sel):
+            lo[sel], hi[sel] = _tau_interval_var(np.abs(vb[sel]), b, sb[sel], nu, tip_zone)
+    return lo.reshape(shape), hi.reshape(shape)
+
+
+def _tau_interval_var(s, b, sig, nu, tip_zone):
+    """Like _tau_interval but σ may vary with s (arrays of equal length)."""
+    qv, qt, qs = _q_basis(s, nu, tip_zone)
+    fixed = qv + (b * np.asarray(sig, float))[:, None] * qs
+    slope = b * qt
+    scale = np.max(np.abs(fixed), axis=1, keepdims=True) + np.max(np.abs(slope), axis=1, keepdims=True)
+    tol = 1e-12 * scale
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratio = -(fixed + tol) / slope
+    hi = np.min(np.where(slope < 0, ratio, np.inf), axis=1)
+    lo = np.max(np.where(slope > 0, ratio, -np.inf), axis=1)
+    dead = np.any((slope == 0) & (fixed < -tol), axis=1)
+    return np.where(dead, np.inf, lo), np.where(dead, -np.inf, hi)
+
+
+def is_admissible(v0_over_c, tau_r_over_g, nu: float = 0.5, sigma_r_over_g=0.0, *,
+                  tip_zone: float = TIP_ZONE):
+    """Whether a wave with signed ``V0/c`` satisfies ``u̇_x/V0 >= 0`` (tip-zone rule).
+
+    Parameters
+    ----------
+    v0_over_c : float or array
+        Signed V0/c; its sign is the branch (> 0: '+', < 0: '−').
+    tau_r_over_g, sigma_r_over_g : float or array
+        Remote stresses over G.
+    nu : float
+        Poisson ratio in [0, 0.5].
+    tip_zone : float
+        Relative size δ of the edge zones where only the leading singular
+        coefficient is judged (irrelevant at ν = 0.5). See the module notes.
+
+    Returns
+    -------
+    bool, or bool ndarray for array input (broadcast shape).
+
+    Examples
+    --------
+    >>> is_admissible(0.1, 0.5), is_admissible(0.9, 0.5), is_admissible(-0.1, 1.3)
+    (True, False, False)
+    """
+    v = _check_v(v0_over_c)
+    tau = _check_finite("tau_r_over_g", tau_r_over_g)
+    sig = _check_finite("sigma_r_over_g", sigma_r_over_g)
+    shape = np.broadcast_shapes(v.shape, tau.shape, sig.shape)
+    lo, hi = tau_range(np.broadcast_to(v, shape), nu, np.broadcast_to(sig, shape), tip_zone=tip_zone)
+    ok = (lo <= tau) & (tau <= hi)
+    return bool(ok) if ok.ndim == 0 else ok
+
+
+def _admissible_pointwise(v, tau, sig, nu, tip_zone):
+    """Admissibility for equal-length arrays (no checks): b·Re[...] >= 0 at all check points."""
+    b0, b1 = _betas(v, tau, sig, nu)
+    coef = np.stack([b0.real, b0.imag, b1.real, b1.imag], axis=0)  # (4, n)
+    q = _check_matrix(nu, tip_zone) @ coef  # (N, n)
+    scale = np.abs(b0) + np.abs(b1)
+    return np.all(np.sign(v) * q >= -1e-12 * scale, axis=0)
+
+
+def _s_interval(tau, b, sig, nu, tip_zone):
+    """Vectorised admissible interval [s1, s2] of |V0/c| for one branch.
+
+    Brackets on a coarse |V0/c| grid, then bisects both ends. ``s1 = 0`` when the
+    interval reaches ``|V0/c| → 0``; ``s1 = s2 = 0`` marks "no admissible |V0/c|".
+    """
+    tau = np.asarray(tau, float)
+    s_grid = np.concatenate([[_S_MIN], np.linspace(0.0, 1.0, _N_S + 1)[1:-1], [1.0 - _S_MIN]])
+    lo, hi = _tau_interval(s_grid, b, sig, nu, tip_zone)
+    ok = (lo[None, :] <= tau[:, None]) & (tau[:, None] <= hi[None, :])  # (n_tau, n_s)
+    anyok = ok.any(axis=1)
+    n = len(s_grid)
+    first = np.where(anyok, ok.argmax(axis=1), 0)
+    last = np.where(anyok, n - 1 - ok[:, ::-1].argmax(axis=1), 0)
+
+    def bisect(s_good, s_bad, t):
+        for _ in range(40):
+            s_m = 0.5 * (s_good + s_bad)
+            good = _admissible_pointwise(b * s_m, t, sig, nu, tip_zone)
+            s_good = np.where(good, s_m, s_good)
+            s_bad = np.where(good, s_bad, s_m)
+        return 0.5 * (s_good + s_bad)
+
+    s2 = np.zeros(tau.shape)
+    top = anyok & (last == n - 1)
+    s2[top] = 1.0
+    sel = anyok & ~top
+    if np.any(sel):
+        s2[sel] = bisect(s_grid[last[sel]], s_grid[last[sel] + 1], tau[sel])
+    s1 = np.zeros(tau.shape)
+    sel = anyok & (first > 0)
+    if np.any(sel):
+        s1[sel] = bisect(s_grid[first[sel]], s_grid[first[sel] - 1], tau[sel])
+    return s1, s2
+
+
+def _max_abs_branch(tau, b, sig, nu, tip_zone):
+    return _s_interval(tau, b, sig, nu, tip_zone)[1]
+
+
+def v0_over_c_interval(tau_r_over_g, nu: float = 0.5, sigma_r_over_g: float = 0.0, *,
+                       branch="+", tip_zone: float = TIP_ZONE):
+    """Admissible interval ``[min, max]`` of ``|V0/c|`` for one branch at given ``τ_r/G``.
+
+    At ν = 0.5 the interval is ``(0, max]`` (``min = 0``). For ν < 0.5 the
+    largest admissible ``τ_r`` (the nose of the existence domain) is reached at
+    a finite ``|V0/c|``, so just below the nose ``min > 0``: fast waves
+    (``|V0/c| → 0``) are excluded there. ``min = max = 0`` where no wave exists.
+
+    Returns
+    -------
+    s_min, s_max : ndarray (shape of ``tau_r_over_g``)
+
+    Examples
+    --------
+    >>> s1, s2 = v0_over_c_interval(0.5)
+    >>> float(s1), round(float(s2), 6)
+    (0.0, 0.809252)
+    """
+    tau = _check_finite("tau_r_over_g", tau_r_over_g)
+    sig = float(_check_finite("sigma_r_over_g", sigma_r_over_g))
+    s1, s2 = _s_interval(tau.ravel(), _branch_sign(branch), sig, _check_nu(nu), _check_tip_zone(tip_zone))
+    return s1.reshape(tau.shape), s2.reshape(tau.shape)
+
+
+def tau_max_over_g(v0_over_c, nu: float = 0.5, sigma_r_over_g=0.0, *, tip_zone: float = TIP_ZONE):
+    """The existence boundary as a function of signed ``V0/c``: largest admissible ``τ_r/G``.
+
+    ν = 0.5: ``2|V0/c| / tan(π|V0/c|/2)`` (→ 4/π as ``|V0/c| → 0``). Returns
+    ``-inf`` where no ``τ_r`` is admissible.
+
+    Examples
+    --------
+    >>> bool(abs(tau_max_over_g(1e-6) - 4 / np.pi) < 1e-9)
+    True
+    """
+    return tau_range(v0_over_c, nu, sigma_r_over_g, tip_zone=tip_zone)[1]
+
+
+def max_abs_v0_over_c(tau_r_over_g, nu: float = 0.5, sigma_r_over_g: float = 0.0, *,
+                      branch=None, tip_zone: float = TIP_ZONE):
+    """Largest admissible ``|V0/c|`` (the existence boundary), 0.0 where no wave exists.
+
+    The minimum wave speed is ``V0 / max_abs``. For ν < 0.5 near the nose of
+    the existence domain there is also a smallest admissible ``|V0/c|``, see
+    :func:`v0_over_c_interval`.
+
+    Parameters
+    ----------
+    tau_r_over_g : float or array
+        Remote shear stress over G (vectorised).
+    nu : float
+        Poisson ratio in [0, 0.5].
+    sigma_r_over_g : float
+        Remote normal stress over G (it matters only for ν < 0.5).
+    branch : {None, '+', '-'}
+        The branch; ``None`` (default) gives the smaller of the two bounds, the
+        range of |V0/c| in which both branches exist. The branches are mirror
+        images, ``max(+, σ_r) = max(−, −σ_r)``, so they coincide when
+        ``σ_r = 0`` or ν = 0.5.
+    tip_zone : float
+        See :func:`is_admissible`.
+
+    Returns
+    -------
+    float or ndarray (shape of ``tau_r_over_g``), in [0, 1].
+
+    Examples
+    --------
+    >>> x = np.pi * max_abs_v0_over_c(0.5) / 2        # ν = 0.5: tan x / x = 4G/(π τ_r)
+    >>> bool(abs(np.tan(x) / x - 4 / (np.pi * 0.5)) < 1e-9)
+    True
+    >>> max_abs_v0_over_c(2.0)                          # beyond τ_r/G = 4/π: no wave
+    0.0
+    """
+    tau = _check_finite("tau_r_over_g", tau_r_over_g)
+    sig = float(_check_finite("sigma_r_over_g", sigma_r_over_g))
+    nu = _check_nu(nu)
+    tip_zone = _check_tip_zone(tip_zone)
+    flat = tau.ravel()
+    if branch is None:
+        out = np.minimum(_max_abs_branch(flat, 1, sig, nu, tip_zone),
+                         _max_abs_branch(flat, -1, sig, nu, tip_zone))
+    else:
+        out = _max_abs_branch(flat, _branch_sign(branch), sig, nu, tip_zone)
+    out = out.reshape(tau.shape)
+    return float(out) if out.ndim == 0 else out
+
+
+def margin(v0_over_c, tau_r_over_g, nu: float = 0.5, sigma_r_over_g: float = 0.0, *,
+           tip_zone: float = TIP_ZONE):
+    """Signed distance (in units of ``V0/c``) to the existence boundary along ``|V0/c|``.
+
+    With ``[s_min, s_max]`` the admissible interval of ``|V0/c|`` of the wave's
+    branch at this ``τ_r`` (:func:`v0_over_c_interval`), the margin is
+    ``s_max − |V0/c|`` when ``s_min = 0`` (the usual case; always at ν = 0.5) and
+    ``min(s_max − |V0/c|, |V0/c| − s_min)`` otherwise: positive inside the domain
+    of existence, zero on its boundary, negative outside (the distance to the
+    nearest end). Where no wave of that branch exists at this ``τ_r`` it is
+    ``−|V0/c|``. Its sign agrees with :func:`is_admissible` away from the
+    boundary.
+
+    Examples
+    --------
+    >>> margin(0.1, 0.5) > 0, margin(-0.9, 0.5) < 0
+    (True, True)
+    """
+    v = _check_v(v0_over_c)
+    tau = _check_finite("tau_r_over_g", tau_r_over_g)
+    sig = float(_check_finite("sigma_r_over_g", sigma_r_over_g))
+    nu = _check_nu(nu)
+    tip_zone = _check_tip_zone(tip_zone)
+    shape = np.broadcast_shapes(v.shape, tau.shape)
+    vb = np.broadcast_to(v, shape).ravel()
+    tb = np.broadcast_to(tau, shape).ravel()
+    out = np.empty(vb.shape)
+    for b in (1, -1):
+        sel = np.sign(vb) == b
+        if np.any(sel):
+            s = np.abs(vb[sel])
+            s1, s2 = _s_interval(tb[sel], b, sig, nu, tip_zone)
+            m = np.where(s1 > 0, np.minimum(s2 - s, s - s1), s2 - s)
+            out[sel] = np.where(s2 == 0.0, -s, m)
+    out = out.reshape(shape)
+    return float(out) if out.ndim == 0 else out
+
+
+def boundary(tau_r_over_g=None, nu: float = 0.5, sigma_r_over_g: float = 0.0, *,
+             tip_zone: float = TIP_ZONE):
+    """The existence boundary of both branches as a table (one row per ``τ_r/G``).
+
+    Parameters
+    ----------
+    tau_r_over_g : array, optional
+        Default: 200 values from 0 to 1.3 (just beyond 4/π).
+
+    Returns
+    -------
+    pandas.DataFrame
+        ``tau_r_over_g``; ``v0_over_c_plus`` (= +max|V0/c| of the '+' branch)
+        and ``v0_over_c_plus_inner`` (= +min|V0/c|, 0 unless near the nose for
+        ν < 0.5); ``v0_over_c_minus`` (= −max|V0/c|) and
+        ``v0_over_c_minus_inner``; ``c_min_over_v0_plus`` / ``_minus``: signed
+        minimum wave speed over V0 (±inf where no wave exists).
+
+    Examples
+    --------
+    >>> df = boundary(np.array([0.0, 0.5, 1.3]))
+    >>> bool(df.v0_over_c_plus.iloc[2] == 0.0 and df.v0_over_c_minus.iloc[1] < 0)
+    True
+    """
+    import pandas as pd
+
+    if tau_r_over_g is None:
+        tau_r_over_g = np.linspace(0.0, 1.3, 200)
+    tau = _check_finite("tau_r_over_g", tau_r_over_g).ravel()
+    sig = float(_check_finite("sigma_r_over_g", sigma_r_over_g))
+    nu = _check_nu(nu)
+    tip_zone = _check_tip_zone(tip_zone)
+    p1, p2 = _s_interval(tau, 1, sig, nu, tip_zone)
+    m1, m2 = _s_interval(tau, -1, sig, nu, tip_zone)
+    with np.errstate(divide="ignore"):
+        return pd.DataFrame({
+            "tau_r_over_g": tau,
+            "v0_over_c_plus": p2,
+            "v0_over_c_plus_inner": p1,
+            "v0_over_c_minus": -m2,
+            "v0_over_c_minus_inner": -m1,
+            "c_min_over_v0_plus": 1.0 / p2,
+            "c_min_over_v0_minus": -1.0 / m2,
+        })
+
+
+def admissibility_grid(tau_r_over_g, v0_over_c, nu: float = 0.5, sigma_r_over_g: float = 0.0, *,
+                       tip_zone: float = TIP_ZONE) -> np.ndarray:
+    """Admissibility on a (V0/c, τ_r/G) grid for the existence diagram.
+
+    Parameters
+    ----------
+    tau_r_over_g : 1-D array (n_tau,)
+    v0_over_c : 1-D array (n_v,), signed, nonzero, |V0/c| < 1
+
+    Returns
+    -------
+    bool ndarray (n_v, n_tau)
+
+    Examples
+    --------
+    >>> g = admissibility_grid(np.linspace(0, 1.5, 4), np.array([-0.5, 0.1, 0.5]))
+    >>> g.shape, bool(g[1, 0]), bool(g[1, 3])
+    ((3, 4), True, False)
+    """
+    tau = _check_finite("tau_r_over_g", tau_r_over_g).ravel()
+    v = _check_v(v0_over_c).ravel()
+    lo, hi = tau_range(v, nu, sigma_r_over_g, tip_zone=tip_zone)
+    return (lo[:, None] <= tau[None, :]) & (tau[None, :] <= hi[:, None])
+
+
+def incompressible_max_abs_v0_over_c(tau_r_over_g):
+    """ν = 0.5 boundary from ``tan(x)/x = 4G/(π τ_r)``, ``x = π|V0/c|/2`` (root solve).
+
+    An independent route to the ν = 0.5 boundary (used in the tests). Values
+    ``|τ_r|/G >= 4/π`` give 0.0; τ_r = 0 gives 1.0.
+
+    Examples
+    --------
+    >>> round(incompressible_max_abs_v0_over_c(0.5), 6)
+    0.809252
+    """
+    from scipy.optimize import brentq
+
+    tau = np.abs(_check_finite("tau_r_over_g", tau_r_over_g))
+    flat = tau.ravel()
+    out = np.empty(flat.shape)
+    for i, t in enumerate(flat):
+        if t == 0.0:
+            out[i] = 1.0
+        elif t >= 4.0 / np.pi:
+            out[i] = 0.0
+        else:
+            rhs = 4.0 / (np.pi * t)
+            x = brentq(lambda x: np.tan(x) / x - rhs, 1e-12, np.pi / 2 - 1e-15, xtol=1e-15, rtol=1e-15)
+            out[i] = 2.0 * x / np.pi
+    out = out.reshape(tau.shape)
+    return float(out) if out.ndim == 0 else out
