@@ -224,48 +224,26 @@ def _check_int(name: str, value: Any) -> int:
     return int(value)
 
 
-# Limits checked before anything starts (else every task would fail alike).
-_POSITIVE = ("pixel_size_m", "frame_interval_s", "v0_m_s")
-
-
 def _check_analyze_kwargs(kwargs: Mapping[str, Any]) -> dict:
+    """Reject, before anything starts, options every task would fail on alike."""
     kwargs = dict(kwargs)
     for key in _RESERVED:
         if key in kwargs:
             raise ParameterError(key, "is set by the batch itself "
                                       "(use threads_per_worker / progress / force).")
-    try:
-        from .analyze import analyze
-    except ImportError:  # pragma: no cover - during development only
-        analyze = None
-    if analyze is not None:
-        params = inspect.signature(analyze).parameters
-        takes_any = any(p.kind is p.VAR_KEYWORD for p in params.values())
-        if not takes_any:
-            for key in kwargs:
-                if key not in params:
-                    raise ParameterError(key, "is not an option of pipeline.analyze.")
-    for key in _POSITIVE:
-        value = kwargs.get(key)
-        if value is None:
-            continue
-        try:
-            ok = math.isfinite(float(value)) and float(value) > 0
-        except (TypeError, ValueError):
-            ok = False
-        if not ok:
-            raise ParameterError(key, f"must be a finite number > 0, got {value!r}.")
-    nu = kwargs.get("nu")
-    if nu is not None:
-        try:
-            ok = math.isfinite(float(nu)) and -1.0 < float(nu) <= 0.5
-        except (TypeError, ValueError):
-            ok = False
-        if not ok:
-            raise ParameterError("nu", f"must be a Poisson ratio in (-1, 0.5], got {nu!r}.")
-    direction = kwargs.get("sliding_direction")
-    if direction is not None and direction not in ("+x", "-x"):
-        raise ParameterError("sliding_direction", f"must be '+x' or '-x', got {direction!r}.")
+    from . import analyze as _analyze
+
+    params = inspect.signature(_analyze.analyze).parameters
+    if not any(p.kind is p.VAR_KEYWORD for p in params.values()):
+        for key in kwargs:
+            if key not in params:
+                raise ParameterError(key, "is not an option of pipeline.analyze.")
+    if "argv" in params:  # each result's provenance then names the batch command
+        kwargs.setdefault("argv", list(sys.argv))
+    checked = getattr(_analyze, "PARAMETERS", {})
+    for key, value in kwargs.items():
+        if key in checked:  # config, argv... are checked by analyze itself
+            _analyze.check_parameter(key, value)
     return kwargs
 
 
@@ -311,7 +289,8 @@ def _versions() -> dict:
 
 
 def _connect(scheduler, n_workers: int, threads_per_worker: int):
-    """A dask Client and, if we started one, the LocalCluster to close after."""
+    """(client, cluster, owned): a dask Client, the LocalCluster we started (or
+    None), and whether the client is ours to close."""
     try:
         from distributed import Client, LocalCluster
     except ImportError as exc:  # pragma: no cover - depends on the install
@@ -328,13 +307,13 @@ def _connect(scheduler, n_workers: int, threads_per_worker: int):
             raise ConfigError("scheduler", "cannot start a local dask cluster "
                               f"({_one_line(exc)}); a script calling run_batch needs an "
                               "'if __name__ == \"__main__\":' guard.") from exc
-        return Client(cluster), cluster
+        return Client(cluster), cluster, True
     if hasattr(scheduler, "scheduler_info") and hasattr(scheduler, "submit"):
-        return scheduler, None  # an existing Client
+        return scheduler, None, False  # the caller's Client: theirs to close
     address = os.fspath(scheduler) if isinstance(scheduler, os.PathLike) else scheduler
     if not isinstance(address, str):  # e.g. a cluster object (SLURMCluster, LocalCluster)
         try:
-            return Client(address), None
+            return Client(address), None, True
         except Exception as exc:
             raise ConfigError("scheduler", f"cannot connect to {address!r}: {_one_line(exc)}") from exc
     try:
@@ -344,7 +323,7 @@ def _connect(scheduler, n_workers: int, threads_per_worker: int):
             client = Client(address, timeout="20s")
     except Exception as exc:
         raise ConfigError(address, f"cannot connect to the dask scheduler: {_one_line(exc)}") from exc
-    return client, None
+    return client, None, True
 
 
 def run_batch(paths: Iterable[str | os.PathLike], out_dir: str | os.PathLike, *,
@@ -433,7 +412,7 @@ def run_batch(paths: Iterable[str | os.PathLike], out_dir: str | os.PathLike, *,
     except OSError as exc:
         raise OutputError(out, f"cannot create the output folder: {exc.strerror}.") from exc
 
-    client, cluster = _connect(scheduler, n_workers, threads_per_worker)
+    client, cluster, owned = _connect(scheduler, n_workers, threads_per_worker)
     records: dict[int, dict] = {}
     try:
         from distributed import as_completed
@@ -470,8 +449,9 @@ def run_batch(paths: Iterable[str | os.PathLike], out_dir: str | os.PathLike, *,
                     bar.write(f"detwave batch: {names[i]}: failed: {records[i]['error']}",
                               file=sys.stderr)
     finally:
-        if cluster is not None:
+        if owned:
             client.close()
+        if cluster is not None:
             cluster.close()
 
     rows, waves_tables, columns_hint = [], [], None

@@ -189,8 +189,16 @@ def child_raw(paths: list[str]) -> dict:
     return {"bytes": nbytes, "checksum": total % (1 << 64)}
 
 
-def child_naive(path: str, workers: int) -> dict:
-    """Load the whole stack with tifffile.imread, then the streaming pass's per-frame work."""
+def child_naive(path: str, workers: int, meta: dict) -> dict:
+    """Load the whole stack with tifffile.imread, then the streaming pass's per-frame work.
+
+    The per-frame work is detwave's own (pipeline.masks.build_mask_model, then
+    pipeline.spacetime.stream_spacetime: normalised frame, contact/detached
+    masks, detached fraction and intensity along the lines), called on the
+    in-memory array, so (b) and (c) do the same arithmetic per frame; (b)
+    additionally detects and fits the waves, measures slip, links to theory
+    and writes the report.
+    """
     import tifffile
 
     t0 = time.perf_counter()
@@ -199,39 +207,34 @@ def child_naive(path: str, workers: int) -> dict:
     else:
         stack = tifffile.imread(path)
     t_read = time.perf_counter() - t0
-    work = per_frame_work_factory(stack)
     t1 = time.perf_counter()
-    out = [work(stack[i]) for i in range(len(stack))]
-    t_work = time.perf_counter() - t1
-    return {"frames": int(len(stack)), "read_s": t_read, "work_s": t_work,
-            "work_impl": work.__doc__.strip().splitlines()[0] if work.__doc__ else "",
-            "checksum": float(np.sum([np.sum(o) for o in out]))}
-
-
-def per_frame_work_factory(stack: np.ndarray):
-    """The per-frame work of detwave's streaming pass, applied to in-memory frames.
-
-    Prefers pipeline.measure's own per-frame function (so (b) and (c) do the
-    same arithmetic); falls back to an equivalent: threshold once on the first
-    frames, then per frame the contact mask and the detached fraction of the
-    strip along x.
-    """
+    impl = "pipeline.masks + pipeline.spacetime"
     try:
-        from pipeline import measure as _m  # noqa: F401
-        hook = getattr(_m, "per_frame_work", None)
+        from pipeline.masks import build_mask_model
+        from pipeline.measure import ArrayRecording
+        from pipeline.spacetime import stream_spacetime
     except ImportError:
-        hook = None
-    if hook is not None:
-        return hook(stack)
-    sample = stack[: min(len(stack), 16)].astype(np.float32)
-    import cv2
+        impl = "fallback threshold"
+        work = _fallback_work(stack)
+        checksum = float(sum(float(np.sum(work(f))) for f in stack))
+    else:
+        dt = meta.get("frame_interval_s") or 1e-4
+        rec = ArrayRecording(stack, pixel_size_m=meta.get("pixel_size_m"), frame_interval_s=dt)
+        mm = build_mask_model(rec)
+        st = stream_spacetime(rec, mm, np.arange(len(stack)) * dt, workers=workers, progress=False)
+        checksum = float(np.nansum(st.channel.detached))
+    t_work = time.perf_counter() - t1
+    return {"frames": int(len(stack)), "read_s": t_read, "work_s": t_work, "work_impl": impl,
+            "workers": workers, "checksum": checksum}
 
-    thr = float(cv2.threshold(np.clip(sample.mean(0) / 16, 0, 255).astype(np.uint8), 0, 255,
-                              cv2.THRESH_BINARY + cv2.THRESH_OTSU)[0]) * 16
-    channel = sample.mean(0) < thr
+
+def _fallback_work(stack: np.ndarray):
+    """Threshold once on the first frames; per frame contact mask and detached fraction."""
+    sample = stack[: min(len(stack), 16)].astype(np.float32).mean(0)
+    thr = float(np.median(sample))
+    channel = sample < thr
 
     def work(frame):
-        """fallback: contact mask (threshold), detached = channel & not contact, fraction per column"""
         contact = frame < thr
         detached = channel & ~contact
         return detached.sum(0) / np.maximum(channel.sum(0), 1)
@@ -239,13 +242,44 @@ def per_frame_work_factory(stack: np.ndarray):
     return work
 
 
+def child_gen(data: Path, w: int, h: int, block_n: int, n_big: int, n_half: int,
+              sequence: bool) -> dict:
+    """Render the block once and write every recording of the benchmark (reusing what exists)."""
+    frame_b = h * w * 2
+    big, half, seq = data / f"big_{n_big}.tif", data / f"half_{n_half}.tif", data / f"seq_{n_big}"
+    targets = [(big, n_big, write_bigtiff), (half, n_half, write_bigtiff)]
+    if sequence:
+        targets.append((seq, n_big, write_sequence))
+    todo = [t for t in targets if not (t[0].exists() and size_of(t[0]) >= t[1] * frame_b
+                                        and (data / "meta.json").exists())]
+    for path, _, _ in targets:
+        if all(path != t[0] for t in todo):
+            print(f"bench: reusing {path}", file=sys.stderr)
+    if not todo:
+        return json.loads((data / "meta.json").read_text())
+    t0 = time.perf_counter()
+    block, meta = _synth_block(w, h, block_n)
+    print(f"bench: rendered a {block_n}-frame block ({meta['renderer']}) in "
+          f"{time.perf_counter() - t0:.1f} s", file=sys.stderr)
+    for path, n, writer in todo:
+        t0 = time.perf_counter()
+        writer(path, block, n)
+        print(f"bench: wrote {path.name}: {size_of(path) / MB:.0f} MB in "
+              f"{time.perf_counter() - t0:.1f} s", file=sys.stderr)
+    (data / "meta.json").write_text(json.dumps(meta))
+    return meta
+
+
 def child_main(argv: list[str]) -> int:
     kind, rest = argv[0], argv[1:]
     t0 = time.perf_counter()
-    if kind == "raw":
+    if kind == "gen":
+        d, w, h, b, nb, nh, sq = rest
+        info = child_gen(Path(d), int(w), int(h), int(b), int(nb), int(nh), sq == "1")
+    elif kind == "raw":
         info = child_raw(rest)
     elif kind == "naive":
-        info = child_naive(rest[0], int(rest[1]) if len(rest) > 1 else 1)
+        info = child_naive(rest[0], int(rest[1]), json.loads(rest[2]))
     else:
         raise SystemExit(f"unknown child {kind}")
     info["inner_s"] = time.perf_counter() - t0
@@ -272,44 +306,72 @@ def _proc_rss(pid: int) -> tuple[int, int]:
     return anon, file_
 
 
+def _children(pid: int) -> list[int]:
+    try:
+        with open(f"/proc/{pid}/task/{pid}/children") as fh:
+            return [int(x) for x in fh.read().split()]
+    except OSError:
+        return []
+
+
 def run_measured(cmd: list[str], env=None) -> dict:
-    """Run ``cmd``; wall time, CPU time, ru_maxrss and sampled RSS split of that child only."""
+    """Run ``cmd``; its wall time, CPU time and peak RSS, of that command alone.
+
+    Under ``/usr/bin/time -v`` when available: a forked child's ``ru_maxrss``
+    starts from its parent's resident size (Linux keeps the high-water mark
+    across exec), so the small ``time`` process is put in between. Anonymous
+    and file-backed RSS (memory-mapped file pages, reclaimable) are sampled
+    from ``/proc`` every 50 ms.
+    """
+    timer = "/usr/bin/time" if os.path.exists("/usr/bin/time") else None
+    full = [timer, "-v", *cmd] if timer else cmd
     t0 = time.perf_counter()
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env,
+    proc = subprocess.Popen(full, stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env,
                             text=True)
-    peak_anon = peak_file = 0
-    # os.wait4 gives the rusage of this child alone (RUSAGE_CHILDREN would mix them).
-    out_chunks: list[str] = []
     import threading
+
+    out_chunks: list[str] = []
+    err_chunks: list[str] = []
 
     def _drain(stream, sink):
         for line in stream:
             sink.append(line)
 
-    err_chunks: list[str] = []
     th = [threading.Thread(target=_drain, args=(proc.stdout, out_chunks), daemon=True),
           threading.Thread(target=_drain, args=(proc.stderr, err_chunks), daemon=True)]
     for t in th:
         t.start()
+    peak_anon = peak_file = 0
     while True:
         pid, status, ru = os.wait4(proc.pid, os.WNOHANG)
         if pid == proc.pid:
             break
-        a, f = _proc_rss(proc.pid)
+        target = (_children(proc.pid) or [proc.pid])[0] if timer else proc.pid
+        a, f = _proc_rss(target)
         peak_anon, peak_file = max(peak_anon, a), max(peak_file, f)
         time.sleep(0.05)
     wall = time.perf_counter() - t0
     for t in th:
         t.join(timeout=5)
     proc.returncode = os.waitstatus_to_exitcode(status)
-    stdout = "".join(out_chunks)
+    stdout, stderr = "".join(out_chunks), "".join(err_chunks)
+    maxrss = ru.ru_maxrss * 1024
+    cpu = ru.ru_utime + ru.ru_stime
+    if timer:
+        for line in stderr.splitlines():
+            line = line.strip()
+            if line.startswith("Maximum resident set size (kbytes):"):
+                maxrss = int(line.split(":")[1]) * 1024
+            elif line.startswith("Exit status:"):
+                proc.returncode = int(line.split(":")[1])
+        stderr = stderr.split("\tCommand being timed:")[0]
     info = {}
     for line in stdout.splitlines():
         if line.startswith("BENCH_JSON "):
             info = json.loads(line[len("BENCH_JSON "):])
-    return {"wall_s": wall, "cpu_s": ru.ru_utime + ru.ru_stime, "maxrss_b": ru.ru_maxrss * 1024,
+    return {"wall_s": wall, "cpu_s": cpu, "maxrss_b": maxrss,
             "peak_anon_b": peak_anon, "peak_file_b": peak_file, "rc": proc.returncode,
-            "stderr": "".join(err_chunks)[-3000:], "stdout": stdout[-3000:], "info": info}
+            "stderr": stderr[-3000:], "stdout": stdout[-3000:], "info": info}
 
 
 def evict(paths: list[Path]) -> str:
@@ -382,6 +444,8 @@ def main(argv=None) -> int:
     ap.add_argument("--data-dir", type=Path, help="where to write the data (default: a new /tmp folder)")
     ap.add_argument("--keep", action="store_true", help="keep the data at the end")
     ap.add_argument("--workers", type=int, default=2, help="threads of detwave analyze (--workers)")
+    ap.add_argument("--naive-workers", type=int, default=1,
+                    help="threads of the naive baseline's per-frame pass (default 1, a plain script)")
     ap.add_argument("--no-sequence", action="store_true", help="skip the numbered-sequence format")
     ap.add_argument("--no-naive", action="store_true", help="skip the naive baseline")
     ap.add_argument("--no-cold", action="store_true", help="skip cold-cache runs")
@@ -401,25 +465,15 @@ def main(argv=None) -> int:
     try:
         h, w = args.height, args.width
         frame_b = h * w * 2
-        t0 = time.perf_counter()
-        block, meta = _synth_block(w, h, block_n)
-        print(f"bench: rendered a {block_n}-frame block ({meta['renderer']}) in "
-              f"{time.perf_counter() - t0:.1f} s", file=sys.stderr)
         big, half, seq = data / f"big_{n_big}.tif", data / f"half_{n_half}.tif", data / f"seq_{n_big}"
-        targets = [(big, n_big, write_bigtiff), (half, n_half, write_bigtiff)]
-        if not args.no_sequence:
-            targets.append((seq, n_big, write_sequence))
-        for path, n, writer in targets:
-            if path.exists() and size_of(path) >= n * frame_b:
-                print(f"bench: reusing {path}", file=sys.stderr)
-                continue
-            t0 = time.perf_counter()
-            writer(path, block, n)
-            dt = time.perf_counter() - t0
-            print(f"bench: wrote {path.name}: {size_of(path) / MB:.0f} MB in {dt:.1f} s",
-                  file=sys.stderr)
-        del block
-        (data / "meta.json").write_text(json.dumps(meta))
+        # Generated in a child: the block of frames never inflates this process,
+        # whose size every later child would otherwise start from.
+        gen = [sys.executable, str(HERE), "_child", "gen", str(data), str(w), str(h), str(block_n),
+               str(n_big), str(n_half), "0" if args.no_sequence else "1"]
+        r = subprocess.run(gen, stdout=subprocess.PIPE, text=True)
+        if r.returncode != 0:
+            raise SystemExit("bench: generating the recordings failed")
+        meta = json.loads((data / "meta.json").read_text())
 
         def raw(path, label, cold):
             how = "warm"
@@ -463,8 +517,10 @@ def main(argv=None) -> int:
             return r
 
         def naive(path, label):
-            r = run_measured([sys.executable, str(HERE), "_child", "naive", str(path), "1"])
-            r.update(what=f"(c) naive imread + per-frame, {label}, warm", frames=n_of[path],
+            r = run_measured([sys.executable, str(HERE), "_child", "naive", str(path),
+                              str(args.naive_workers), json.dumps(meta)])
+            r.update(what=f"(c) naive imread+per-frame ({args.naive_workers} thr), {label}, warm",
+                     frames=n_of[path],
                      bytes=size_of(path), note="")
             if r["info"]:
                 r["note"] = f"read {r['info']['read_s']:.1f} s + work {r['info']['work_s']:.1f} s"

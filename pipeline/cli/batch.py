@@ -8,7 +8,6 @@ unreachable).
 from __future__ import annotations
 
 import argparse
-import math
 import sys
 
 from ..errors import ParameterError
@@ -48,40 +47,60 @@ def register(subparsers) -> None:
                    help="worker processes of the local cluster (default 2)")
     p.add_argument("--threads-per-worker", type=int, default=1, metavar="N",
                    help="threads per worker and per analysis (default 1)")
-    p.add_argument("--pixel-size-um", type=float, metavar="UM",
-                   help="pixel size in µm (overrides the recordings' metadata)")
-    p.add_argument("--frame-interval-ms", type=float, metavar="MS",
-                   help="time between frames in ms (overrides the recordings' metadata)")
-    p.add_argument("--v0-mm-s", type=float, metavar="MM_S", help="sliding speed V0 in mm/s")
-    p.add_argument("--nu", type=float, help="Poisson ratio of the rubber (default: analyze's)")
-    p.add_argument("--sliding-direction", choices=("+x", "-x"),
+    g = p.add_argument_group("analysis options, the same for every recording",
+                             "as for detwave analyze; each recording's recording.toml "
+                             "sidecar still applies where a flag is not given")
+    g.add_argument("--pixel-size-um", type=_number, metavar="UM",
+                   help="pixel size in the object plane (µm)")
+    g.add_argument("--frame-interval-ms", type=_number, metavar="MS",
+                   help="time between frames (ms)")
+    g.add_argument("--v0-mm-s", type=_number, metavar="MM_S",
+                   help="sliding speed V0 (mm/s); measured if not given")
+    g.add_argument("--sliding-direction", choices=("+x", "-x"),
                    help="direction of V0 in the image (default +x)")
+    g.add_argument("--nu", type=_number, help="Poisson's ratio (default 0.46, PDMS)")
+    g.add_argument("--shear-modulus-mpa", type=_number, metavar="MPA", help="shear modulus G (MPa)")
+    g.add_argument("--sigma-r-over-g", type=_number, metavar="X",
+                   help="remote normal stress over G (default 0)")
     p.add_argument("--force", action="store_true", help="replace existing results in DIR")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
 
 
-def _positive(flag: str, value):
-    if value is None:
-        return None
-    if not (math.isfinite(value) and value > 0):
-        raise ParameterError(flag, f"must be a finite number > 0, got {value!r}.")
-    return value
+# flag dest -> (analyze parameter, factor lab -> SI, flag): the options that make
+# sense for every recording of a batch (material and camera constants).
+_NUMERIC_FLAGS = {
+    "pixel_size_um": ("pixel_size_m", 1e-6, "--pixel-size-um"),
+    "frame_interval_ms": ("frame_interval_s", 1e-3, "--frame-interval-ms"),
+    "v0_mm_s": ("v0_m_s", 1e-3, "--v0-mm-s"),
+    "nu": ("nu", 1.0, "--nu"),
+    "shear_modulus_mpa": ("shear_modulus_pa", 1e6, "--shear-modulus-mpa"),
+    "sigma_r_over_g": ("sigma_r_over_g", 1.0, "--sigma-r-over-g"),
+}
+
+
+def _number(text: str) -> "float | str":
+    # keep non-numbers so the error names the flag (ParameterError, exit 2)
+    try:
+        return float(text)
+    except ValueError:
+        return text
 
 
 def analyze_kwargs_from_args(args) -> dict:
-    """The SI-unit options of :func:`pipeline.analyze` given on the command line."""
+    """The SI-unit options of :func:`pipeline.analyze` given on the command line.
+
+    Each value is checked here, naming its flag, so that a bad value is a usage
+    error (exit 2) before any cluster starts rather than N identical failures.
+    """
+    from ..analyze import check_parameter
+
     kwargs = {}
-    if args.pixel_size_um is not None:
-        kwargs["pixel_size_m"] = _positive("--pixel-size-um", args.pixel_size_um) * 1e-6
-    if args.frame_interval_ms is not None:
-        kwargs["frame_interval_s"] = _positive("--frame-interval-ms", args.frame_interval_ms) * 1e-3
-    if args.v0_mm_s is not None:
-        kwargs["v0_m_s"] = _positive("--v0-mm-s", args.v0_mm_s) * 1e-3
-    if args.nu is not None:
-        if not (math.isfinite(args.nu) and -1.0 < args.nu <= 0.5):
-            raise ParameterError("--nu", f"must be a Poisson ratio in (-1, 0.5], got {args.nu!r}.")
-        kwargs["nu"] = args.nu
+    for dest, (name, factor, flag) in _NUMERIC_FLAGS.items():
+        value = getattr(args, dest, None)
+        if value is None:
+            continue
+        kwargs[name] = check_parameter(name, value, flag, lab_factor=factor) * factor
     if args.sliding_direction is not None:
         kwargs["sliding_direction"] = args.sliding_direction
     return kwargs
@@ -98,7 +117,7 @@ def run(args) -> int:
     table = run_batch(args.recordings, args.out, scheduler=args.scheduler,
                       n_workers=args.n_workers, threads_per_worker=args.threads_per_worker,
                       force=args.force, progress=not args.quiet,
-                      **analyze_kwargs_from_args(args))
+                      source_label="flag", **analyze_kwargs_from_args(args))
     width = max(len(n) for n in table["recording"])
     for row in table.itertuples():
         if row.status == "ok":
