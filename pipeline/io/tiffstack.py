@@ -9,6 +9,8 @@ frame's data and the IFD chain end inside the file).
 """
 from __future__ import annotations
 
+import contextlib
+import logging
 import math
 import os
 import struct
@@ -124,6 +126,29 @@ def _tag_metadata(tif, page) -> dict:
     return out
 
 
+class _Collect(logging.Filter):
+    """Swallow tifffile's log warnings while scanning: our error says it in one line."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.messages: list[str] = []
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        self.messages.append(record.getMessage())
+        return False
+
+
+@contextlib.contextmanager
+def _quiet_tifffile():
+    log = logging.getLogger("tifffile")
+    flt = _Collect()
+    log.addFilter(flt)
+    try:
+        yield flt
+    finally:
+        log.removeFilter(flt)
+
+
 def scan_tiff(path: "str | os.PathLike[str]") -> TiffInfo:
     """Parse one TIFF file into a frame table, refusing what detwave cannot read.
 
@@ -146,19 +171,20 @@ def scan_tiff(path: "str | os.PathLike[str]") -> TiffInfo:
         raise RecordingError(p, "is an empty file (0 bytes)")
     if head not in TIFF_MAGICS:
         raise RecordingError(p, "is not a TIFF file (no TIFF signature at the start)")
-    try:
-        tif = tifffile.TiffFile(p)
-    except Exception as exc:
-        raise RecordingError(p, f"is not a readable TIFF (truncated or corrupt?): {exc}") from None
-    try:
-        return _scan_open_tiff(p, tif, size)
-    except RecordingError:
-        raise
-    except Exception as exc:
-        raise RecordingError(p, f"cannot be parsed as an image stack (truncated or corrupt?): "
-                             f"{type(exc).__name__}: {exc}") from None
-    finally:
-        tif.close()
+    with _quiet_tifffile():
+        try:
+            tif = tifffile.TiffFile(p)
+        except Exception as exc:
+            raise RecordingError(p, f"is not a readable TIFF (truncated or corrupt?): {exc}") from None
+        try:
+            return _scan_open_tiff(p, tif, size)
+        except RecordingError:
+            raise
+        except Exception as exc:
+            raise RecordingError(p, f"cannot be parsed as an image stack (truncated or corrupt?): "
+                                 f"{type(exc).__name__}: {exc}") from None
+        finally:
+            tif.close()
 
 
 def _scan_open_tiff(p: Path, tif, size: int) -> TiffInfo:
