@@ -1,0 +1,170 @@
+"""Forward model: synthetic PCO-dimax recordings of ± detachment waves with known truth.
+
+The scene (:mod:`.model`): a light adhesive contact strip along x on a dark
+background, a polymer texture and black marker/dirt particles that move with
+the material, and detachment waves — '+' (Schallamach) chevrons with wrinkles
+and a patchy wake moving with V0, '−' (separation) smooth lens-shaped zones
+moving against it — each slipping the material by Δx with the theory's u_x
+profile. The camera (:mod:`.camera`): vignetting, flicker, motion blur over the
+exposure, shot and read noise, hot pixels, 12-bit data (optionally MSB-aligned),
+PCO binary timestamps, dropped frames. Writers (:mod:`.writers`): multi-page
+TIFF, numbered TIFF sequence, PCO ``.b16``; plus ``recording.toml`` and
+``truth.json`` (:mod:`.truth`).
+
+Examples
+--------
+>>> from pipeline.synth import SynthConfig, render
+>>> cfg = SynthConfig(width=128, height=48, n_frames=20, n_waves=1, wave_c_m_s=0.05,
+...                   frame_interval_s=2e-4, v0_m_s=0.5e-3, seed=1)
+>>> frames, truth = render(cfg, progress=False)
+>>> frames.shape, frames.dtype.name, truth["waves"][0]["branch"]
+((20, 48, 128), 'uint16', '+')
+"""
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Iterator
+
+import numpy as np
+
+from .model import DEFAULT_SPEED_M_S, Scene, SynthConfig, WaveSpec, closed_form_ux_over_dx, slip_profile
+
+__all__ = [
+    "SynthConfig",
+    "WaveSpec",
+    "Scene",
+    "render",
+    "iter_frames",
+    "write",
+    "build",
+    "slip_profile",
+    "closed_form_ux_over_dx",
+    "DEFAULT_SPEED_M_S",
+    "FORMATS",
+]
+
+FORMATS = ("tiff", "sequence", "b16")
+
+
+def build(cfg: SynthConfig):
+    """The scene, the camera and the truth of a configuration (no frames rendered)."""
+    from .camera import Camera
+    from .truth import build_truth
+
+    scene = Scene(cfg)
+    camera = Camera(cfg)
+    return scene, camera, build_truth(scene, camera)
+
+
+def _frames(scene, camera, progress: bool) -> Iterator[np.ndarray]:
+    cfg = scene.cfg
+    ideal = cfg.ideal_indices()
+    it = ideal
+    if progress:
+        from tqdm import tqdm
+
+        it = tqdm(ideal, desc="synth", unit="frame", leave=False)
+    for i in it:
+        t0 = float(i) * cfg.frame_interval_s
+        rad, _ = scene.radiance(t0 + 0.5 * cfg.exposure)
+        yield camera.expose(rad, t0, int(i))
+
+
+def iter_frames(cfg: SynthConfig, progress: bool = False) -> Iterator[np.ndarray]:
+    """Yield the output frames one by one ((h, w) uint16), without holding the recording.
+
+    Identical, frame by frame, to :func:`render` (the noise of each frame is
+    seeded by ``(seed, frame index)``).
+    """
+    from .camera import Camera
+
+    scene = Scene(cfg)
+    yield from _frames(scene, Camera(cfg), progress)
+
+
+def render(cfg: SynthConfig, progress: bool = False) -> tuple[np.ndarray, dict]:
+    """Render a whole recording in memory.
+
+    Returns
+    -------
+    frames : numpy.ndarray
+        (n_frames, height, width) uint16.
+    truth : dict
+        What ``truth.json`` holds (see :mod:`pipeline.synth.truth`).
+    """
+    scene, camera, truth = build(cfg)
+    frames = np.empty((cfg.n_frames, cfg.height, cfg.width), dtype=np.uint16)
+    for j, fr in enumerate(_frames(scene, camera, progress)):
+        frames[j] = fr
+    return frames, truth
+
+
+def recording_toml_values(cfg: SynthConfig) -> dict:
+    """The flat lab-unit keys of ``recording.toml`` for a config."""
+    return {
+        "pixel_size_um": cfg.pixel_size_m * 1e6,
+        "frame_interval_ms": cfg.frame_interval_s * 1e3,
+        "bit_depth": int(cfg.bit_depth),
+        "v0_mm_s": cfg.v0_m_s * 1e3,
+        "sliding_direction": cfg.sliding_direction,
+        "nu": float(cfg.nu),
+        "description": cfg.description or "synthetic recording (detwave synth)",
+    }
+
+
+def write(cfg: SynthConfig, out_dir: str | os.PathLike, fmt: str = "tiff", compress: bool = False,
+          prefix: str | None = None, overwrite: bool = False, progress: bool = False,
+          sidecar: bool = True) -> dict:
+    """Render and write a recording with its ``recording.toml`` and ``truth.json``.
+
+    Parameters
+    ----------
+    cfg : SynthConfig
+    out_dir : path
+        Folder to create (must be empty or absent unless `overwrite`).
+    fmt : {'tiff', 'sequence', 'b16'}
+        One multi-page TIFF ``<prefix>.tif``; numbered TIFFs ``<prefix>_000001.tif``;
+        or numbered PCO ``.b16`` files.
+    compress : bool
+        zlib-compress TIFF pages.
+    prefix : str, optional
+        File name stem (default: the folder's name).
+    sidecar : bool
+        Write ``recording.toml`` (the truth is always written).
+
+    Returns
+    -------
+    dict
+        The truth, with ``files`` (names written) added.
+    """
+    from ..errors import ParameterError
+    from .writers import (prepare_out_dir, write_b16_sequence, write_recording_toml, write_tiff_sequence,
+                          write_tiff_stack, write_truth_json)
+
+    if fmt not in FORMATS:
+        raise ParameterError("fmt", f"format must be one of {', '.join(FORMATS)}, got {fmt!r}")
+    out = prepare_out_dir(out_dir, overwrite)
+    prefix = prefix or out.name or "recording"
+    scene, camera, truth = build(cfg)
+    frames = _frames(scene, camera, progress)
+    px = cfg.pixel_size_m
+    bw_max = (1 << cfg.bit_depth) - 1
+    if cfg.msb_aligned:
+        bw_max <<= 16 - cfg.bit_depth
+    if fmt == "tiff":
+        name = f"{prefix}.tif"
+        write_tiff_stack(out / name, frames, n_frames=cfg.n_frames, frame_shape=(cfg.height, cfg.width),
+                         pixel_size_m=px, compress=compress)
+        files = [name]
+    elif fmt == "sequence":
+        files = write_tiff_sequence(out, frames, prefix, pixel_size_m=px, compress=compress)
+    else:
+        files = write_b16_sequence(out, frames, prefix, bw_max=bw_max)
+    truth["format"] = fmt
+    truth["files"] = files if len(files) <= 3 else [files[0], "...", files[-1]]
+    truth["n_files"] = len(files)
+    if sidecar:
+        write_recording_toml(out / "recording.toml", recording_toml_values(cfg))
+    write_truth_json(out / "truth.json", truth)
+    return truth
