@@ -71,12 +71,16 @@ class Solution:
     def ux_velocity_over_v0(self, p):
         """``u_x'/V0 = (c/V0)(1 + a^2 p^2) Psi(p)`` (>= 0 on an admissible wave)."""
         p = np.asarray(p, dtype=float)
-        return self.params.c_over_v0 * (1 + self.params.a ** 2 * p * p) * self.psi(p)
+        with np.errstate(invalid="ignore", over="ignore"):
+            out = self.params.c_over_v0 * (1 + self.params.a ** 2 * p * p) * self.psi(p)
+        return np.where(np.abs(p) > 1, 0.0, out)
 
     def uz_velocity_over_v0(self, p):
         """``u_z'/V0 = (c/V0)(1 + a^2 p^2) Phi(p)``."""
         p = np.asarray(p, dtype=float)
-        return self.params.c_over_v0 * (1 + self.params.a ** 2 * p * p) * self.phi(p)
+        with np.errstate(invalid="ignore", over="ignore"):
+            out = self.params.c_over_v0 * (1 + self.params.a ** 2 * p * p) * self.phi(p)
+        return np.where(np.abs(p) > 1, 0.0, out)
 
     # ------------------------------------------------------------ tractions
     def _tractions(self, p):

@@ -1,0 +1,208 @@
+"""The paper's Jacobi-polynomial scheme (Eqs. jacobi_exp -- Coeff_chi), n terms.
+
+The complex SIE ``-m chi - (i/pi) PV int chi/(u - p) du = g(p)`` is solved
+with the truncated expansion
+
+    chi_n(p) = sum_{j=0}^{n-1} c_j w(p) P_j^(xi, zeta)(p),
+    w(p) = (1-p)^xi (1+p)^zeta,   xi = -1/2 - i omega,  zeta = -1/2 + i omega.
+
+Because ``-m - i cot(pi xi) = 0`` and
+``(1/pi) PV int w P_j^(xi,zeta)(t)/(t - x) dt
+= cot(pi xi) w(x) P_j^(xi,zeta)(x) - P_{j-1}^(-xi,-zeta)(x)/(2 sin pi xi)``,
+projecting the SIE on ``P_k^(-xi,-zeta)`` with the weight ``1/w`` gives
+(Eq. Coeff_chi)
+
+    (i/(2 sin pi xi)) theta_k(-xi, -zeta) c_{k+1} = F_k
+        = int_{-1}^{1} P_k^(-xi,-zeta)(x) g(x)/w(x) dx,
+
+and the side condition ``int chi = i pi V0/(a c)`` gives
+``c_0 theta_0(xi, zeta) = i pi V0/(a c)`` with
+``theta_0(xi, zeta) = Gamma(xi+1)Gamma(zeta+1) = pi/cosh(pi omega)``.
+(The paper prints this as "theta_0(xi,zeta) = i pi V0/(ac)"; see
+``docs/theory.md``.)
+
+Numerics. The Jacobi parameters are complex, so the polynomials are generated
+by the three-term recurrence with complex coefficients, and the projections
+``F_k`` (bilinear, not Hermitian, products) by the trapezoidal rule in
+``u = 2 atanh(x)``: there ``dx/w(x) = exp(-i omega u) sech^3(u/2)/2 du`` and
+the integrand is analytic in the strip ``|Im u| < pi - alpha`` (poles of
+``g`` at ``x = +-i/a``), so the rule converges geometrically,
+error ~ ``exp(-2 pi (pi - alpha)/h)``. The tractions ``|p| > 1`` are the RHS
+of Eq. governingSIE with the Cauchy integral of ``chi_n`` taken by the same
+rule (``1 < |p| < 4``) or by its Laurent series of moments (``|p| >= 4``).
+"""
+from __future__ import annotations
+
+import cmath
+import math
+
+import numpy as np
+from scipy.special import loggamma
+
+from .exact import WeightedAntiderivative, rhs_coefficients
+from .params import WaveParameters
+
+__all__ = ["jacobi_polynomials", "jacobi_norm", "coefficients", "JacobiField"]
+
+
+def jacobi_polynomials(n_max: int, alpha: complex, beta: complex, x):
+    """Values ``P_0..P_{n_max}`` of Jacobi polynomials with complex parameters.
+
+    Three-term recurrence (DLMF 18.9.1-2), valid for complex ``alpha, beta``
+    away from the exceptional values ``alpha + beta = -2, -3, ...``.
+
+    Returns
+    -------
+    ndarray, shape ``(n_max + 1,) + x.shape``, complex.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> P = jacobi_polynomials(2, 0.0, 0.0, np.array([0.5]))   # Legendre
+    >>> np.allclose(P[:, 0], [1.0, 0.5, -0.125])
+    True
+    """
+    x = np.asarray(x, dtype=float)
+    al, be = complex(alpha), complex(beta)
+    out = np.empty((n_max + 1,) + x.shape, dtype=complex)
+    out[0] = 1.0
+    if n_max == 0:
+        return out
+    out[1] = (al + 1) + (al + be + 2) * (x - 1) / 2
+    for n in range(2, n_max + 1):
+        s = 2 * n + al + be
+        c1 = 2 * n * (n + al + be) * (s - 2)
+        c2 = (s - 1) * (al * al - be * be)
+        c3 = (s - 1) * s * (s - 2)
+        c4 = 2 * (n + al - 1) * (n + be - 1) * s
+        out[n] = ((c2 + c3 * x) * out[n - 1] - c4 * out[n - 2]) / c1
+    return out
+
+
+def jacobi_norm(k: int, alpha: complex, beta: complex) -> complex:
+    """``theta_k(alpha, beta) = int P_k^2 (1-x)^alpha (1+x)^beta dx`` (bilinear).
+
+    ``2^(a+b+1)/(2k+a+b+1) Gamma(k+a+1)Gamma(k+b+1)/(k! Gamma(k+a+b+1))``;
+    for ``k = 0`` the form ``2^(a+b+1) Gamma(a+1)Gamma(b+1)/Gamma(a+b+2)`` is
+    used (it is regular at ``a + b = -1``).
+    """
+    al, be = complex(alpha), complex(beta)
+    if k == 0:
+        lg = loggamma(al + 1) + loggamma(be + 1) - loggamma(al + be + 2)
+        return complex(2 ** (al + be + 1) * np.exp(lg))
+    lg = loggamma(k + al + 1) + loggamma(k + be + 1) - loggamma(k + 1.0) - loggamma(k + al + be + 1)
+    return complex(2 ** (al + be + 1) / (2 * k + al + be + 1) * np.exp(lg))
+
+
+def _trapezoid_nodes(strip: float, decay: float, h_max: float = 0.1, tol_exp: float = 40.0):
+    """Nodes/weights of the trapezoidal rule on the real u-line.
+
+    ``strip``: analyticity half-width; ``decay``: integrand ~ exp(-decay |u|).
+    """
+    h = min(h_max, 2 * math.pi * strip / tol_exp)
+    umax = tol_exp / decay
+    n = int(math.ceil(umax / h))
+    u = h * np.arange(-n, n + 1)
+    return u, np.full(u.shape, h)
+
+
+def coefficients(params: WaveParameters, n_terms: int) -> np.ndarray:
+    """Coefficients ``c_0..c_{n-1}`` of the n-term expansion (Eq. Coeff_chi)."""
+    xi, zeta, om, a = params.xi, params.zeta, params.omega, params.a
+    a0, a1 = rhs_coefficients(params)
+    c = np.zeros(n_terms, dtype=complex)
+    # side condition: c_0 theta_0(xi, zeta) = i pi V0/(a c)
+    c[0] = 1j * math.pi * params.v0_over_c / a / jacobi_norm(0, xi, zeta)
+    if n_terms == 1:
+        return c
+    u, wt = _trapezoid_nodes(math.pi - params.alpha, 1.5)
+    x = np.tanh(u / 2)
+    g = (a0 + a1 * x) / (1 + a * a * x * x)
+    # dx / w(x) = exp(-i omega u) sech^3(u/2) / 2 du
+    dens = wt * np.exp(-1j * om * u) / (2 * np.cosh(u / 2) ** 3) * g
+    P = jacobi_polynomials(n_terms - 2, -xi, -zeta, x)
+    F = P @ dens
+    s = cmath.sin(math.pi * xi)
+    for k in range(n_terms - 1):
+        c[k + 1] = F[k] * 2 * s / (1j * jacobi_norm(k, -xi, -zeta))
+    return c
+
+
+class JacobiField:
+    """Fields of the n-term Jacobi approximation (used by :func:`theory.solve`)."""
+
+    method = "jacobi"
+
+    def __init__(self, params: WaveParameters, n_terms: int):
+        self.params = params
+        self.n_terms = n_terms
+        self.c = coefficients(params, n_terms)
+        self._anti = None
+        self._moments = None
+
+    def smooth(self, p):
+        """``sum c_j P_j^(xi,zeta)(p)`` (so that ``chi_n = w * smooth``)."""
+        pr = self.params
+        P = jacobi_polynomials(self.n_terms - 1, pr.xi, pr.zeta, np.asarray(p, dtype=float))
+        return np.tensordot(self.c, P, axes=1)
+
+    def chi(self, p):
+        from .exact import weight
+
+        return weight(p, self.params.omega) * self.smooth(p)
+
+    @property
+    def antiderivative(self) -> WeightedAntiderivative:
+        if self._anti is None:
+            self._anti = WeightedAntiderivative(self.smooth, self.params.omega, math.pi)
+        return self._anti
+
+    # Cauchy integral I(p) = (1/pi) int chi_n(t)/(t - p) dt for |p| > 1 -------
+    def _nodes(self):
+        u, wt = _trapezoid_nodes(math.pi, 0.5)
+        t = np.tanh(u / 2)
+        dens = wt * np.exp(1j * self.params.omega * u) / (2 * np.cosh(u / 2)) * self.smooth(t)
+        return t, dens
+
+    def _cauchy_quad(self, p, chunk=2000):
+        t, dens = self._nodes()
+        out = np.empty(p.shape, dtype=complex)
+        for i in range(0, p.size, chunk):
+            pp = p[i : i + chunk]
+            out[i : i + chunk] = (dens[None, :] / (t[None, :] - pp[:, None])).sum(axis=1)
+        return out / math.pi
+
+    def _cauchy_laurent(self, p, n_mom=40):
+        if self._moments is None:
+            t, dens = self._nodes()
+            self._moments = np.array([(dens * t ** k).sum() for k in range(n_mom)])
+        inv = 1.0 / p
+        acc = np.zeros(p.shape, dtype=complex)
+        for mk in self._moments[::-1]:  # -(1/pi) sum M_k / p^(k+1)
+            acc = acc * inv + mk
+        return -acc * inv / math.pi
+
+    def tractions(self, p):
+        pr = self.params
+        p = np.asarray(p, dtype=float).ravel()
+        far = np.abs(p) >= 4
+        if self._moments is None:
+            self._cauchy_laurent(np.array([4.0]))
+        I = np.empty(p.shape, dtype=complex)
+        I[far] = self._cauchy_laurent(p[far])
+        I[~far] = self._cauchy_quad(p[~far])
+        k1, k2, a, r = pr.k1, pr.k2, pr.a, pr.v0_over_c
+        with np.errstate(invalid="ignore"):
+            q = 1 + a * a * p * p
+            # RHS of Eq. governingSIE with Phi = Psi = 0 outside the zone;
+            # written with 1/p so that p = +-inf gives the finite limit
+            tau = pr.tau_r_over_g + 2 * k1 * (q * I.imag + a * r * p)
+            sig = pr.sigma_r_over_g - 2 * k2 * r + 2 * k1 * q * I.real
+        inf = ~np.isfinite(p)
+        if inf.any():
+            # limits p -> +-inf from the Laurent series: q I -> -(a^2/pi)(M0 p + M1) ...
+            # linear terms cancel by the side condition (Im M0 = pi V0/(a c), Re M0 = 0)
+            lim = -(a * a / math.pi) * self._moments[1]
+            tau[inf] = pr.tau_r_over_g + 2 * k1 * lim.imag
+            sig[inf] = pr.sigma_r_over_g - 2 * k2 * r + 2 * k1 * lim.real
+        return sig.reshape(p.shape), tau.reshape(p.shape)
