@@ -170,8 +170,9 @@ def figure_spacetime(m, waves: pd.DataFrame, *, pixel_size_m: float | None, fram
         n_t, n_x = img.shape
         t_end = t[min(n_t, len(t)) - 1] if len(t) else n_t
         lo, hi = np.nanpercentile(img, [1, 99.5])
+        extent = [0, n_x * px * scale, t_end * 1e3, t[0] * 1e3 if len(t) else 0]
         ax.imshow(img, cmap="gray", aspect="auto", interpolation="nearest", vmin=lo, vmax=hi if hi > lo else lo + 1,
-                  extent=[0, n_x * px * scale, t_end * 1e3, t[0] * 1e3 if len(t) else 0])
+                  extent=extent)
         for x0, t0, x1, t1, wid in _band_segments(bands, getattr(st, "name", f"P{i + 1}"), i):
             ax.plot([x0 * scale, x1 * scale], [t0 * 1e3, t1 * 1e3], "r--", lw=1.4)
             ax.text(x1 * scale, t1 * 1e3, f" {wid}", color="red", fontsize=7, va="top")
@@ -184,6 +185,8 @@ def figure_spacetime(m, waves: pd.DataFrame, *, pixel_size_m: float | None, fram
                     tr = tr.sort_values("frame")
                     fr = tr["frame"].to_numpy(int).clip(0, len(t) - 1)
                     ax.plot((tr["x_px"].to_numpy(float) + 0.5) * px * scale, t[fr] * 1e3, color="yellow", lw=1.0)
+        ax.set_xlim(extent[0], extent[1])
+        ax.set_ylim(extent[2], extent[3])  # time runs downwards
         rows = np.asarray(getattr(st, "rows", []), float).ravel()
         where = f"rows {int(rows.min())}–{int(rows.max())}" if rows.size else ""
         ax.set_title(f"{getattr(st, 'name', f'P{i + 1}')}  {where}", fontsize=10)

@@ -198,13 +198,12 @@ def stick_phase_stress(
     starts = np.asarray(starts_s, dtype=float)
     ends = np.asarray(ends_s, dtype=float)
     out = np.full(starts.shape, np.nan)
-    order = np.argsort(starts, kind="stable")
-    previous_end = -np.inf
     t, f = trace.time_s, trace.force_n
-    for i in order:
-        lo = max(previous_end, t[0])
+    for i in range(starts.size):
+        # the latest end of a wave that finished before this one started (waves may overlap)
+        done = ends[(ends <= starts[i]) & (np.arange(starts.size) != i)]
+        lo = max(float(done.max()) if done.size else -np.inf, float(t[0]))
         sel = (t >= lo) & (t <= starts[i])
         if np.any(sel):
             out[i] = abs(float(np.mean(f[sel]))) / contact_area_m2
-        previous_end = max(previous_end, ends[i])
     return out

@@ -229,7 +229,7 @@ def fit_slip_profile(
     SlipFit
         The fit (τ_r/G bounded to [0, 4/π)); ``note`` says why when there is none.
     """
-    from scipy.optimize import least_squares
+    from scipy.optimize import least_squares, minimize_scalar
 
     if profile is None or len(profile) == 0:
         return SlipFit(note="no slip profile observed")
@@ -260,27 +260,47 @@ def fit_slip_profile(
     except ValueError as exc:  # the theory refuses these parameters
         return SlipFit(n_points=len(prof), note=f"theory: {' '.join(str(exc).split())}")
 
-    def residual(params: np.ndarray) -> np.ndarray:
-        tau, t_off = float(params[0]), float(params[1])
-        pred = model.predict(tau, t, x, c_m_s=c_m_s, k_per_m=k, time_offset_s=t_off, x_ref_m=x_ref, alpha=alpha)
-        return pred - u_obs
-
     hi = TAU_MAX * (1 - 1e-6)
-    best = None
-    # several starts in τ_r/G: the residual need not be convex in the time offset
-    for tau0 in (0.1 * hi, 0.5 * hi, 0.9 * hi):
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            res = least_squares(
-                residual, x0=[tau0, t_guess],
-                bounds=([0.0, t_guess - 2 * duration], [hi, t_guess + 2 * duration]),
-                x_scale=[0.2, max(duration, 1e-12) * 0.2], max_nfev=200,
-            )
-        if best is None or res.cost < best.cost:
-            best = res
-    rmse = float(np.sqrt(np.mean(best.fun ** 2)))
+    lo_t, hi_t = t_guess - 2 * duration, t_guess + 2 * duration
+    kw = dict(c_m_s=c_m_s, k_per_m=k, x_ref_m=x_ref, alpha=alpha)
+
+    if model.linear:
+        # u = u0 + τ (u1 − u0): for a given time offset the best τ is a clipped linear least squares,
+        # so only the offset is searched (a grid, then a bounded scalar refinement)
+        def best_tau(t_off: float) -> tuple[float, np.ndarray]:
+            u0 = predict_slip(model.sol0, t, x, time_offset_s=t_off, **kw)
+            d = predict_slip(model.sol1, t, x, time_offset_s=t_off, **kw) - u0
+            dd = float(d @ d)
+            tau = float(np.clip((d @ (u_obs - u0)) / dd, 0.0, hi)) if dd > 0 else 0.0
+            return tau, u0 + tau * d - u_obs
+
+        def cost(t_off: float) -> float:
+            return float(np.sum(best_tau(t_off)[1] ** 2))
+
+        grid = np.linspace(lo_t, hi_t, 81)
+        costs = [cost(g) for g in grid]
+        i = int(np.argmin(costs))
+        step = grid[1] - grid[0]
+        res = minimize_scalar(cost, bounds=(max(lo_t, grid[i] - step), min(hi_t, grid[i] + step)),
+                              method="bounded", options={"xatol": duration * 1e-6})
+        t_best = float(res.x) if res.fun <= costs[i] else float(grid[i])
+        tau_best, resid = best_tau(t_best)
+    else:
+        def residual(params: np.ndarray) -> np.ndarray:
+            return model.predict(float(params[0]), t, x, time_offset_s=float(params[1]), **kw) - u_obs
+
+        best = None
+        for tau0 in (0.1 * hi, 0.5 * hi, 0.9 * hi):  # several starts: the residual need not be convex
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                r = least_squares(residual, x0=[tau0, t_guess], bounds=([0.0, lo_t], [hi, hi_t]),
+                                  x_scale=[0.2, max(duration, 1e-12) * 0.2], max_nfev=200)
+            if best is None or r.cost < best.cost:
+                best = r
+        tau_best, t_best, resid = float(best.x[0]), float(best.x[1]), best.fun
+    rmse = float(np.sqrt(np.mean(resid ** 2)))
     return SlipFit(
-        tau_r_over_g=float(best.x[0]), time_offset_s=float(best.x[1]), x_ref_m=x_ref,
+        tau_r_over_g=tau_best, time_offset_s=t_best, x_ref_m=x_ref,
         rmse=rmse, n_points=len(prof),
     )
 

@@ -1,0 +1,188 @@
+"""pipeline.analyze outputs on a hand-made measurement with known truth.
+
+The image analysis is replaced by tests/_fake_measurement.py (waves, slip
+profiles drawn from theory.solve at known τ_r/G), so these tests check the
+link and the result folder alone: columns, values against the truth and an
+independent recomputation with theory.existence, parameter sources,
+reproducibility, and atomic saving.
+"""
+import json
+import math
+import os
+import sys
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+import tifffile
+
+sys.path.insert(0, str(Path(__file__).parent))
+import _fake_measurement as fm  # noqa: E402
+
+import pipeline.analyze as A  # noqa: E402
+from pipeline.errors import OutputError, ParameterError  # noqa: E402
+from pipeline.link import LINK_COLUMNS  # noqa: E402
+from theory import existence  # noqa: E402
+
+
+@pytest.fixture
+def rec_path(tmp_path):
+    p = tmp_path / "data" / "rec.tif"
+    p.parent.mkdir()
+    tifffile.imwrite(p, (np.random.default_rng(0).random((20, 48, 96)) * 4000).astype(np.uint16))
+    return p
+
+
+@pytest.fixture(autouse=True)
+def fake_measure(monkeypatch):
+    monkeypatch.setattr(A, "_measure_recording", lambda rec, **kw: fm.make())
+
+
+def _run(rec_path, **kw):
+    args = dict(pixel_size_m=fm.PX, frame_interval_s=fm.DT, v0_m_s=fm.V0, nu=fm.NU, progress=False)
+    args.update(kw)
+    return A.analyze(rec_path, **args)
+
+
+def test_link_columns_against_truth_and_theory(rec_path):
+    r = _run(rec_path)
+    w = r.waves
+    assert list(w.columns[-len(LINK_COLUMNS):]) == list(LINK_COLUMNS)
+    for (wid, br, c, dxu, tau, _), (_, row) in zip(fm.TRUTH, w.iterrows()):
+        assert row["wave_id"] == wid and row["branch"] == br
+        assert row["v0_over_c"] == pytest.approx(fm.V0 / c)               # signed by branch
+        assert row["alpha"] == pytest.approx(math.pi * abs(fm.V0 / c))     # paper: α = π|V0/c|
+        assert row["k_per_m"] == pytest.approx(2 * math.pi * abs(fm.V0 / c) / (dxu * 1e-6))
+        assert row["tau_r_over_g_fit"] == pytest.approx(tau, abs=1e-3)     # profiles drawn at τ
+        assert row["tau_source"] == "fit"
+        assert row["admissible"] == existence.is_admissible(fm.V0 / c, row["tau_r_over_g_fit"], nu=fm.NU)
+        assert row["margin"] == pytest.approx(existence.margin(fm.V0 / c, row["tau_r_over_g_fit"], nu=fm.NU))
+    assert w["admissible"].tolist() == [True, True, False]
+    s = r.summary
+    assert s["counts"] == {"n_waves": 3, "n_plus": 2, "n_minus": 1}
+    assert s["theory"]["n_admissible"] == 2 and s["theory"]["n_not_admissible"] == 1
+    assert "NOT admitted" in s["theory"]["verdicts"][2]["text"]
+
+
+def test_parameter_sources_and_precedence(rec_path, tmp_path):
+    # sidecar next to the data, an explicit --config, and arguments: args > config > sidecar > default
+    (rec_path.parent / "recording.toml").write_text(
+        "pixel_size_um = 3.0\nframe_interval_ms = 0.2\nnu = 0.4\nshear_modulus_mpa = 0.5\nsliding_direction = \"+x\"\n",
+        encoding="utf-8")
+    cfg = tmp_path / "other.toml"
+    cfg.write_text("nu = 0.45\ncontact_area_mm2 = 20\n", encoding="utf-8")
+    r = A.analyze(rec_path, v0_m_s=fm.V0, config=cfg, progress=False, source_label="flag")
+    p = r.summary["parameters"]
+    assert p["v0_m_s"]["source"] == "flag" and p["v0_m_s"]["value"] == fm.V0
+    assert p["nu"]["source"] == "config" and p["nu"]["value"] == 0.45
+    assert p["contact_area_m2"]["source"] == "config" and p["contact_area_m2"]["value"] == pytest.approx(20e-6)
+    assert p["shear_modulus_pa"]["source"] == "sidecar" and p["shear_modulus_pa"]["value"] == pytest.approx(0.5e6)
+    assert p["pixel_size_m"]["source"] == "sidecar" and p["pixel_size_m"]["value"] == pytest.approx(3e-6)
+    assert p["sigma_r_over_g"]["source"] == "default" and p["sigma_r_over_g"]["value"] == 0.0
+    assert p["sliding_direction"]["source"] == "sidecar"
+    r2 = A.analyze(rec_path, nu=0.3, progress=False)
+    assert r2.summary["parameters"]["nu"] == {**r2.summary["parameters"]["nu"], "value": 0.3, "source": "argument"}
+    # V0 not given anywhere: the measured one is used
+    assert r2.summary["v0"]["used_source"] == "measured" and r2.summary["v0"]["used_m_s"] == 0.49e-3
+
+
+def test_force_trace_gives_tau_and_takes_precedence(rec_path, tmp_path):
+    G, A_m2 = 0.6e6, 25e-6
+    t = np.arange(-0.02, 0.04, 1e-4)
+    # constant stress τ = 0.3 G over the stick phases
+    csv = tmp_path / "force.csv"
+    csv.write_text("time_s,force_n\n" + "".join(f"{a:.6f},{0.3 * G * A_m2:.9g}\n" for a in t), encoding="utf-8")
+    r = _run(rec_path, shear_force=csv, shear_modulus_pa=G, contact_area_m2=A_m2)
+    w = r.waves
+    assert w["tau_r_over_g_force"].iloc[0] == pytest.approx(0.3)
+    assert (w["tau_source"][w["tau_r_over_g_force"].notna()] == "force").all()
+    for _, row in w.iterrows():
+        if math.isfinite(row["tau_r_over_g_force"]):
+            assert row["admissible"] == existence.is_admissible(row["v0_over_c"], row["tau_r_over_g_force"], nu=fm.NU)
+    assert "force_trace" in r.figures
+
+
+def test_force_trace_needs_area_and_g(rec_path, tmp_path):
+    csv = tmp_path / "force.csv"
+    csv.write_text("0,1\n1,2\n", encoding="utf-8")
+    with pytest.raises(ParameterError, match="contact_area_m2"):
+        _run(rec_path, shear_force=csv, shear_modulus_pa=1e6)
+    with pytest.raises(ParameterError, match="shear_modulus_pa"):
+        _run(rec_path, shear_force=csv, contact_area_m2=1e-5)
+
+
+@pytest.mark.parametrize("name,value", [("v0_m_s", 0.0), ("v0_m_s", -1e-3), ("v0_m_s", float("nan")),
+                                        ("nu", 0.6), ("shear_modulus_pa", -1.0), ("pixel_size_m", 1.0),
+                                        ("sigma_r_over_g", float("inf")), ("sliding_direction", "up")])
+def test_bad_parameters_name_the_parameter(rec_path, name, value):
+    with pytest.raises(ParameterError) as ei:
+        _run(rec_path, **{name: value})
+    assert ei.value.where == name
+
+
+def _tree(folder: Path) -> dict:
+    return {os.fspath(p.relative_to(folder)): p.read_bytes() for p in sorted(folder.rglob("*")) if p.is_file()}
+
+
+def test_save_layout_reproducible_and_atomic(rec_path, tmp_path):
+    r = _run(rec_path)
+    out = tmp_path / "results" / "run1"
+    r.save(out)
+    files = set(_tree(out))
+    assert {"waves.csv", "summary.json", "report.html", "figures/montage.png", "figures/spacetime.png",
+            "figures/existence.png", "figures/slip_profiles.png"} <= files
+    # no temporary folder left beside it
+    assert [p.name for p in out.parent.iterdir()] == ["run1"]
+    # waves.csv round-trips and is byte-identical on a second run
+    df = pd.read_csv(out / "waves.csv")
+    assert list(df.columns) == list(r.waves.columns)
+    assert df["admissible"].tolist() == [True, True, False]
+    r2 = _run(rec_path, workers=1)
+    assert r2.waves_csv() == (out / "waves.csv").read_text(encoding="utf-8")
+    s1 = json.loads((out / "summary.json").read_text(encoding="utf-8"))
+    s2 = json.loads(r2.summary_json())
+    for s in (s1, s2):
+        s.pop("run")
+    assert s1 == s2
+    # existing result without force: OutputError and nothing touched
+    before = _tree(out)
+    with pytest.raises(OutputError, match="--force"):
+        r2.save(out)
+    assert _tree(out) == before
+    # with force: replaced by the complete new result
+    r2.summary["theory"]["overall"] = "second run"
+    r2.save(out, force=True)
+    assert json.loads((out / "summary.json").read_text())["theory"]["overall"] == "second run"
+    assert [p.name for p in out.parent.iterdir()] == ["run1"]
+
+
+def test_failure_while_saving_leaves_previous_result(rec_path, tmp_path, monkeypatch):
+    r = _run(rec_path)
+    out = tmp_path / "res"
+    r.save(out)
+    before = _tree(out)
+
+    def boom(*a, **k):
+        raise RuntimeError("disk full (simulated)")
+
+    monkeypatch.setattr(type(r), "render_pngs", boom)
+    with pytest.raises(RuntimeError):
+        r.save(out, force=True)
+    assert _tree(out) == before
+    assert [p.name for p in tmp_path.iterdir() if p.name.startswith("res")] == ["res"]
+    monkeypatch.setattr(type(r), "render_pngs", boom)
+    with pytest.raises(RuntimeError):
+        r.save(tmp_path / "fresh")
+    assert not (tmp_path / "fresh").exists()
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith("fresh")]
+
+
+def test_figures_are_lazy_and_named(rec_path):
+    r = _run(rec_path)
+    assert list(r.figures) == ["montage", "spacetime", "existence", "slip_profiles"]
+    assert r.figures._cache == {}
+    fig = r.figures["existence"]
+    assert fig.axes and list(r.figures._cache) == ["existence"]
+    with pytest.raises(KeyError):
+        r.figures["force_trace"]
