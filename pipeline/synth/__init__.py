@@ -103,10 +103,10 @@ def render(cfg: SynthConfig, progress: bool = False) -> tuple[np.ndarray, dict]:
 def recording_toml_values(cfg: SynthConfig) -> dict:
     """The flat lab-unit keys of ``recording.toml`` for a config."""
     return {
-        "pixel_size_um": cfg.pixel_size_m * 1e6,
-        "frame_interval_ms": cfg.frame_interval_s * 1e3,
+        "pixel_size_um": float(f"{cfg.pixel_size_m * 1e6:.12g}"),
+        "frame_interval_ms": float(f"{cfg.frame_interval_s * 1e3:.12g}"),
         "bit_depth": int(cfg.bit_depth),
-        "v0_mm_s": cfg.v0_m_s * 1e3,
+        "v0_mm_s": float(f"{cfg.v0_m_s * 1e3:.12g}"),
         "sliding_direction": cfg.sliding_direction,
         "nu": float(cfg.nu),
         "description": cfg.description or "synthetic recording (detwave synth)",

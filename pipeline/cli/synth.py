@@ -1,0 +1,155 @@
+"""``detwave synth``: render a synthetic recording with known truth.
+
+Lab units on the command line (µm, ms, mm/s); converted once here to SI.
+
+Examples::
+
+    detwave synth out/plus --branch + --c-mm-s 100 --dx-um 25 --v0-mm-s 0.5 --frames 200
+    detwave synth out/none --branch none --frames 100 --format b16 --timestamps
+    detwave synth out/slide --steady-sliding --v0-mm-s 5 --frames 300
+"""
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+
+from ..errors import ParameterError
+
+__all__ = ["register", "run", "config_from_args"]
+
+
+def register(subparsers) -> argparse.ArgumentParser:
+    p = subparsers.add_parser(
+        "synth",
+        help="render a synthetic recording of detachment waves with its truth.json",
+        description="Render a synthetic PCO-dimax-like recording of +/- detachment waves at a soft "
+        "adhesive contact, with recording.toml and truth.json. Lab units: um, ms, mm/s.",
+    )
+    p.add_argument("out_dir", metavar="OUT_DIR", help="folder to create (must be empty unless --force)")
+    p.add_argument("--branch", choices=["+", "-", "both", "none"], default="+",
+                   help="'+' Schallamach waves, '-' separation waves, 'both' alternating, 'none' pure sticking")
+    p.add_argument("--c-mm-s", type=float, nargs="+", default=None, metavar="C",
+                   help="wave speed magnitude(s), mm/s (with --branch both: '+' then '-'); "
+                   "default 100 for '+', 30 for '-'")
+    p.add_argument("--dx-um", type=float, default=20.0, help="unit slip (and zone width) per wave, um")
+    p.add_argument("--zone-width-um", type=float, default=None, help="detached zone width, um (default: dx)")
+    p.add_argument("--v0-mm-s", type=float, default=0.5, help="sliding speed V0, mm/s")
+    p.add_argument("--direction", choices=["+x", "-x"], default="+x", help="direction of V0 in the image")
+    p.add_argument("--n-waves", type=int, default=None,
+                   help="number of waves (default: as many as fit, one every dx/V0)")
+    p.add_argument("--period-ms", type=float, default=None, help="time between waves, ms (default dx/V0)")
+    p.add_argument("--frames", type=int, default=200, help="number of frames written")
+    p.add_argument("--width", type=int, default=384)
+    p.add_argument("--height", type=int, default=96)
+    p.add_argument("--pixel-size-um", type=float, default=2.8)
+    p.add_argument("--frame-interval-ms", type=float, default=0.2)
+    p.add_argument("--exposure-ms", type=float, default=None, help="exposure, ms (default: the frame interval)")
+    p.add_argument("--tilt-deg", type=float, default=0.0, help="tilt of the contact strip, degrees")
+    p.add_argument("--strip-width-px", type=float, default=None)
+    p.add_argument("--snr", type=float, default=None,
+                   help="(contact - detached level) / noise std; default: camera noise only (~100)")
+    p.add_argument("--nu", type=float, default=0.5, help="Poisson ratio used for the slip profile")
+    p.add_argument("--tau-r-over-g", type=float, default=0.5, help="tau_r/G used for the slip profile")
+    p.add_argument("--bit-depth", type=int, default=12)
+    p.add_argument("--msb-aligned", action="store_true", help="store data MSB-aligned in uint16")
+    p.add_argument("--timestamps", action="store_true", help="PCO binary timestamp in row 0, pixels 0-13")
+    p.add_argument("--dropped", type=int, default=0, help="number of frames the camera drops")
+    p.add_argument("--format", choices=["tiff", "sequence", "b16"], default="tiff", dest="fmt")
+    p.add_argument("--compress", action="store_true", help="zlib-compress TIFF pages")
+    p.add_argument("--steady-sliding", action="store_true",
+                   help="no waves: everything translates uniformly at V0")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--description", default="")
+    p.add_argument("--force", action="store_true", help="overwrite a non-empty OUT_DIR")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=run)
+    return p
+
+
+def _positive(name: str, v: float | None) -> None:
+    if v is not None and (not math.isfinite(v) or v <= 0):
+        raise ParameterError(name, f"must be a positive number, got {v!r}")
+
+
+def config_from_args(args):
+    """Build a :class:`pipeline.synth.SynthConfig` from parsed arguments (lab units -> SI)."""
+    from ..synth import SynthConfig, WaveSpec
+
+    for name in ("dx_um", "v0_mm_s", "pixel_size_um", "frame_interval_ms", "exposure_ms", "period_ms",
+                 "zone_width_um", "snr"):
+        _positive("--" + name.replace("_", "-"), getattr(args, name))
+    if args.c_mm_s is not None:
+        for c in args.c_mm_s:
+            _positive("--c-mm-s", c)
+    if args.frames < 1:
+        raise ParameterError("--frames", "must be at least 1")
+    if args.steady_sliding and args.branch not in ("none", "+") :
+        raise ParameterError("--steady-sliding", "steady sliding has no waves; drop --branch")
+    px = args.pixel_size_um * 1e-6
+    dt = args.frame_interval_ms * 1e-3
+    v0 = args.v0_mm_s * 1e-3
+    dx = args.dx_um * 1e-6
+    waves: list = []
+    branch = "none" if args.steady_sliding else args.branch
+    if branch != "none":
+        speeds = {"+": 100.0, "-": 30.0}
+        cs = args.c_mm_s or []
+        if branch == "both":
+            if len(cs) >= 1:
+                speeds["+"] = cs[0]
+            if len(cs) >= 2:
+                speeds["-"] = cs[1]
+        elif cs:
+            if len(cs) > 1:
+                raise ParameterError("--c-mm-s", "give one speed unless --branch both")
+            speeds[branch] = cs[0]
+        period = args.period_ms * 1e-3 if args.period_ms else dx / v0
+        n_total = args.frames + max(0, args.dropped)
+        duration = n_total * dt
+        order = ["+", "-"] if branch == "both" else [branch]
+        view = args.width * px
+        # first wave enters the view at the start; then one every period
+        t = None
+        n = args.n_waves
+        i = 0
+        while True:
+            br = order[i % len(order)]
+            c = speeds[br] * 1e-3 * (1 if br == "+" else -1)
+            if t is None:
+                t = (0.5 * view + 0.5 * dx) / abs(c) + 2 * dt
+            else:
+                t += period
+            if n is None and t - 0.5 * view / abs(c) > duration:
+                break
+            waves.append(WaveSpec(br, c, dx, t_cross_s=t,
+                                  zone_width_m=None if args.zone_width_um is None else args.zone_width_um * 1e-6))
+            i += 1
+            if n is not None and i >= n:
+                break
+            if i > 10000:
+                raise ParameterError("--period-ms", "more than 10000 waves; use a longer period")
+    cfg = SynthConfig(
+        width=args.width, height=args.height, n_frames=args.frames, pixel_size_m=px, frame_interval_s=dt,
+        exposure_s=None if args.exposure_ms is None else args.exposure_ms * 1e-3,
+        v0_m_s=v0, sliding_direction=args.direction, steady_sliding=args.steady_sliding,
+        strip_tilt_deg=args.tilt_deg, strip_width_px=args.strip_width_px,
+        waves=waves, nu=args.nu, tau_r_over_g=args.tau_r_over_g, snr=args.snr,
+        bit_depth=args.bit_depth, msb_aligned=args.msb_aligned, timestamps=args.timestamps,
+        dropped_frames=args.dropped, seed=args.seed,
+        description=args.description or f"detwave synth --branch {branch}",
+    )
+    return cfg.validate()
+
+
+def run(args) -> int:
+    from ..synth import write
+
+    cfg = config_from_args(args)
+    truth = write(cfg, args.out_dir, fmt=args.fmt, compress=args.compress, overwrite=args.force,
+                  progress=not args.quiet)
+    if not args.quiet:
+        print(f"wrote {truth['n_files']} file(s), {truth['shape'][0]} frames of {truth['shape'][2]}x{truth['shape'][1]} "
+              f"px, {truth['n_waves']} wave(s) ({truth['n_plus']} '+', {truth['n_minus']} '-'), "
+              f"SNR {truth['camera']['snr']:.1f} -> {args.out_dir}", file=sys.stderr)
+    return 0

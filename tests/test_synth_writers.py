@@ -1,0 +1,133 @@
+"""Writers round-trip: TIFF via tifffile, .b16 via a tiny independent header reader, sidecars, CLI."""
+from __future__ import annotations
+
+import json
+import struct
+import tomllib
+from pathlib import Path
+
+import numpy as np
+import pytest
+import tifffile
+
+from pipeline.cli import main
+from pipeline.errors import OutputError
+from pipeline.synth import SynthConfig, render, write
+from pipeline.synth.writers import B16_HEADER_LENGTH, b16_bytes
+
+
+def _cfg(**kw):
+    base = dict(width=80, height=40, n_frames=7, frame_interval_s=2e-4, v0_m_s=0.5e-3, seed=4, n_waves=1,
+                wave_c_m_s=0.05, timestamps=True)
+    base.update(kw)
+    return SynthConfig(**base)
+
+
+def _read_b16(path: Path) -> np.ndarray:
+    """Independent .b16 reader: 'PCO-', int32 size, header length, width, height at 0/4/8/12/16."""
+    raw = path.read_bytes()
+    assert raw[:4] == b"PCO-"
+    size, hlen, w, h = struct.unpack_from("<iiii", raw, 4)
+    assert size == len(raw) == hlen + 2 * w * h
+    return np.frombuffer(raw, dtype="<u2", count=w * h, offset=hlen).reshape(h, w)
+
+
+@pytest.mark.parametrize("compress", [False, True])
+def test_tiff_stack_round_trip(tmp_path, compress):
+    cfg = _cfg()
+    frames, _ = render(cfg)
+    truth = write(cfg, tmp_path / "rec", fmt="tiff", compress=compress)
+    path = tmp_path / "rec" / "rec.tif"
+    back = tifffile.imread(path)
+    assert back.dtype == np.uint16 and np.array_equal(back, frames)
+    with tifffile.TiffFile(path) as tf:
+        assert len(tf.pages) == cfg.n_frames
+        page = tf.pages[0]
+        assert (page.compression == 8) == compress  # 8: zlib/deflate (Adobe)
+        xres = page.tags["XResolution"].value
+        assert abs(xres[1] / xres[0] * 1e-2 - cfg.pixel_size_m) < 1e-12  # cm per pixel -> m
+    assert truth["files"] == ["rec.tif"] and truth["shape"] == [7, 40, 80]
+
+
+def test_tiff_sequence_names_and_content(tmp_path):
+    cfg = _cfg()
+    frames, _ = render(cfg)
+    write(cfg, tmp_path / "seq", fmt="sequence", prefix="shot")
+    names = sorted(p.name for p in (tmp_path / "seq").glob("*.tif"))
+    assert names == [f"shot_{i:06d}.tif" for i in range(1, 8)]
+    for i, n in enumerate(names):
+        assert np.array_equal(tifffile.imread(tmp_path / "seq" / n), frames[i])
+
+
+def test_b16_files_match_an_independent_reader(tmp_path):
+    cfg = _cfg(msb_aligned=True)
+    frames, _ = render(cfg)
+    write(cfg, tmp_path / "b", fmt="b16")
+    files = sorted((tmp_path / "b").glob("*.b16"))
+    assert [f.name for f in files] == [f"b_{i:06d}.b16" for i in range(1, 8)]
+    for i, f in enumerate(files):
+        assert np.array_equal(_read_b16(f), frames[i])
+    raw = files[0].read_bytes()
+    ext, colour, bwmin, bwmax, linlog = struct.unpack_from("<iiiii", raw, 20)
+    assert (ext, colour, bwmin, bwmax, linlog) == (-1, 0, 0, 4095 << 4, 0)
+    assert B16_HEADER_LENGTH == 1024
+
+
+def test_b16_bytes_rejects_non_uint16():
+    with pytest.raises(ValueError):
+        b16_bytes(np.zeros((4, 4), dtype=np.float32))
+
+
+def test_sidecars(tmp_path):
+    cfg = _cfg(sliding_direction="-x", nu=0.46, description='PDMS "10:1"')
+    write(cfg, tmp_path / "r", fmt="tiff")
+    meta = tomllib.loads((tmp_path / "r" / "recording.toml").read_text())
+    assert meta == {"pixel_size_um": 2.8, "frame_interval_ms": 0.2, "bit_depth": 12, "v0_mm_s": 0.5,
+                    "sliding_direction": "-x", "nu": 0.46, "description": 'PDMS "10:1"'}
+    truth = json.loads((tmp_path / "r" / "truth.json").read_text())
+    w = truth["waves"][0]
+    for key in ("wave_id", "branch", "c_m_s", "dx_m", "dx_um", "zone_width_um", "frame_first", "frame_last",
+                "t_first_s", "t_last_s", "t_cross_centre_s", "x_law"):
+        assert key in w
+    assert truth["sliding_direction"] == "-x" and truth["pixel_size_m"] == cfg.pixel_size_m
+
+
+def test_refuses_non_empty_folder(tmp_path):
+    (tmp_path / "x").mkdir()
+    (tmp_path / "x" / "keep.txt").write_text("user data")
+    with pytest.raises(OutputError):
+        write(_cfg(), tmp_path / "x")
+    assert (tmp_path / "x" / "keep.txt").read_text() == "user data"
+
+
+def test_cli_synth(tmp_path, capsys):
+    out = tmp_path / "cli"
+    rc = main(["synth", str(out), "--branch", "both", "--c-mm-s", "60", "20", "--dx-um", "20", "--v0-mm-s", "1", "--period-ms", "6",
+               "--frames", "30", "--width", "96", "--height", "40", "--frame-interval-ms", "0.5",
+               "--format", "b16", "--timestamps", "--seed", "3", "--quiet"])
+    assert rc == 0
+    truth = json.loads((out / "truth.json").read_text())
+    assert truth["shape"] == [30, 40, 96] and truth["n_waves"] >= 2
+    assert {w["branch"] for w in truth["waves"]} == {"+", "-"}
+    assert truth["waves"][0]["c_m_s"] == pytest.approx(0.06) and truth["waves"][1]["c_m_s"] == pytest.approx(-0.02)
+    assert len(list(out.glob("*.b16"))) == 30
+    # non-empty folder: one line, exit 2
+    rc = main(["synth", str(out), "--frames", "3", "--quiet"])
+    assert rc == 2 and "not empty" in capsys.readouterr().err
+    assert main(["synth", str(out), "--frames", "3", "--quiet", "--force", "--width", "32", "--height", "16"]) == 0
+    assert json.loads((out / "truth.json").read_text())["shape"] == [3, 16, 32]
+    assert not list(out.glob("*.b16"))  # the old b16 frames went with --force (TIFF written now)
+
+
+@pytest.mark.parametrize("flags, motion", [(["--branch", "none"], "sticking"), (["--steady-sliding"], "steady")])
+def test_cli_no_wave_cases(tmp_path, flags, motion):
+    out = tmp_path / motion
+    assert main(["synth", str(out), "--frames", "5", "--width", "64", "--height", "32", "--quiet", *flags]) == 0
+    truth = json.loads((out / "truth.json").read_text())
+    assert truth["n_waves"] == 0 and truth["motion"] == motion
+
+
+def test_cli_bad_values_exit_2(tmp_path, capsys):
+    assert main(["synth", str(tmp_path / "a"), "--dx-um", "0", "--quiet"]) == 2
+    assert "--dx-um" in capsys.readouterr().err
+    assert not (tmp_path / "a").exists()
