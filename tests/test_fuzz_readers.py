@@ -18,7 +18,6 @@ runs the same targets with thousands of examples.
 """
 from __future__ import annotations
 
-import gc
 import os
 import struct
 import tempfile
@@ -195,7 +194,11 @@ def exercise(path: Path, **kwargs) -> None:
         if times is not None:
             times = np.asarray(times, dtype=float)
             assert times.shape == (n,), f"frame_times_s shape {times.shape} for {n} frames"
-            assert np.all(np.isfinite(times)), "non-finite frame times"
+            # documented: a frame whose timestamp did not decode has time NaN and is
+            # listed in bad_timestamps; every other time must be finite
+            bad = np.zeros(n, bool)
+            bad[[i for i in getattr(md, "bad_timestamps", []) if 0 <= i < n]] = True
+            assert np.all(np.isfinite(times) | bad), "non-finite frame times not flagged"
         _ = md.dropped_frames
         mask = np.asarray(rec.valid_mask)
         assert mask.shape == (h, w), mask.shape
@@ -211,7 +214,6 @@ def exercise(path: Path, **kwargs) -> None:
             except DetwaveError:
                 pass
         del rec
-        gc.collect()
 
 
 def _in_tmp(name: str, data: bytes, **kwargs) -> None:
