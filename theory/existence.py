@@ -251,12 +251,14 @@ def tractions_over_g(p, v0_over_c, tau_r_over_g, nu=0.5, sigma_r_over_g=0.0):
     sig = _check_finite("sigma_r_over_g", sigma_r_over_g)
     nu = _check_nu(nu)
     p = np.asarray(p, dtype=float)
-    if np.any(np.abs(p) <= 1.0):
-        raise ValueError("p: the bonded zone is |p| > 1")
+    if np.any(np.abs(p) <= 1.0) or np.any(np.isnan(p)):
+        raise ValueError("p: the bonded zone is |p| > 1 (p = ±inf allowed)")
     k1, _, _, om = constants(nu)
     b0, b1 = _betas(v, tau, sig, nu)
-    x = np.sign(p) / np.sqrt(p * p - 1.0) * np.exp(1j * om * np.log(np.abs((p + 1.0) / (p - 1.0))))
-    z = -4j * k1 * x * (b0 + b1 * p)
+    # X(p)(β0 + β1 p) written with s = 1/p so that p = ±inf (η = ±π) is regular
+    with np.errstate(divide="ignore"):
+        s = 1.0 / p
+    z = -4j * k1 * np.exp(1j * om * np.log((1.0 + s) / (1.0 - s))) * (b0 * s + b1) / np.sqrt(1.0 - s * s)
     return np.real(z), np.imag(z)
 
 
