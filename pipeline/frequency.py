@@ -1,0 +1,78 @@
+"""Wave frequency per branch, V0 from the long-time drift of the texture, and the check n·Δx = V0.
+
+Each wave slips the interface by Δx, so waves of one branch repeat at
+``n = V0 / Δx``. The frequency is measured from the times the waves cross the
+centre of the view; V0 from the displacement of the texture between the
+beginning and the end of the recording (when it spans at least two waves).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from .masks import MaskModel
+from .slip import FrameCache, _pick, clean_frames, prepare_texture, texture_shift
+
+__all__ = ["branch_frequency", "texture_drift_v0", "frequency_summary"]
+
+
+def branch_frequency(t_centre_s: np.ndarray) -> float:
+    """Frequency (Hz) of a train of waves from their centre-crossing times (NaN if < 2).
+
+    ``(N - 1) / (t_last - t_first)``: the mean period of the train.
+
+    Examples
+    --------
+    >>> branch_frequency(np.array([0.1, 0.35, 0.6]))
+    4.0
+    """
+    t = np.sort(np.asarray(t_centre_s, float))
+    t = t[np.isfinite(t)]
+    if t.size < 2 or t[-1] <= t[0]:
+        return float("nan")
+    return float((t.size - 1) / (t[-1] - t[0]))
+
+
+def texture_drift_v0(mm: MaskModel, times: np.ndarray, covered: np.ndarray,
+                     cache: FrameCache, n_avg: int = 4) -> tuple[float, float]:
+    """V0 from the texture's displacement between the first and last clean frames.
+
+    Registers the whole width of the channel's inner rows; returns (the drift speed in
+    px/s along the strip, signed along +x; the time span used). NaN when no clean frames exist at both ends.
+    """
+    ch = mm.channel
+    w = ch.width
+    clean = clean_frames(covered, 0, w)
+    fb = _pick(clean, 0, +1, n_avg)
+    fa = _pick(clean, times.size - 1, -1, n_avg)
+    if not fb or not fa or fa[0] <= fb[-1]:
+        return float("nan"), float("nan")
+    xs = np.array([0.0, w - 1.0])
+    ra = int(np.ceil(max(ch.line_rows(0.12, xs)))) - cache.r0
+    rb = int(np.floor(min(ch.line_rows(0.88, xs)))) + 1 - cache.r0
+    if rb - ra < 4:
+        return float("nan"), float("nan")
+    ib = cache.get(fb)[:, ra:rb].mean(axis=0)
+    ia = cache.get(fa)[:, ra:rb].mean(axis=0)
+    valid = mm.valid_mask[cache.r0 + ra:cache.r0 + rb]
+    dy, dx, _ = texture_shift(prepare_texture(ib, valid), prepare_texture(ia, valid))
+    s = (dx + dy * ch.slope) * ch.cos_tilt
+    span = float(np.mean(times[fa]) - np.mean(times[fb]))
+    return s / span, span
+
+
+def frequency_summary(waves_df, v0_m_s: float | None, v0_measured_m_s: float | None) -> dict:
+    """Frequencies per branch and the check n·Δx / V0 (1 when consistent)."""
+    out = {}
+    for br, key in (("+", "frequency_plus_hz"), ("-", "frequency_minus_hz")):
+        sub = waves_df[waves_df["branch"] == br] if len(waves_df) else waves_df
+        out[key] = branch_frequency(sub["t_center_s"].to_numpy()) if len(sub) else float("nan")
+    v0 = v0_m_s if v0_m_s is not None else v0_measured_m_s
+    checks = {}
+    for br, key in (("+", "frequency_plus_hz"), ("-", "frequency_minus_hz")):
+        n = out[key]
+        if len(waves_df) and np.isfinite(n) and v0 is not None and np.isfinite(v0) and v0 != 0:
+            dx = float(np.nanmedian(waves_df.loc[waves_df["branch"] == br, "dx_um"])) * 1e-6
+            checks[br] = float(n * dx / v0) if np.isfinite(dx) else float("nan")
+    out["n_dx_over_v0"] = checks
+    out["v0_used_for_check_m_s"] = v0
+    return out

@@ -1,0 +1,442 @@
+"""Contact mask, channel and detached zone, with one threshold per recording.
+
+The camera sees the adhesive contact as a light strip along x on a dark
+background; a detachment wave is a dark zone moving inside the strip. The image
+is ``I = g(t) * L(x, y) * R(x, y)``: a slowly flickering LED gain ``g(t)``, a
+smooth vignetting field ``L`` and the reflectance ``R`` (contact light,
+non-contact dark). :func:`build_mask_model` estimates, from a sample of frames
+spread over the recording,
+
+* the smooth *contact level* ``C(x, y)`` and *background level* ``B(x, y)``
+  (low-order polynomial surfaces fitted to the contact and non-contact pixels of
+  the temporal median frame), so that ``n = (I / g - B) / (C - B)`` is ~1 on
+  contact and ~0 off contact whatever the vignetting;
+* the per-frame gain ``g`` (median ratio of the frame to the median frame on
+  contact pixels), which removes flicker;
+* one threshold on ``n`` (Otsu on the sampled, smoothed, normalised frames);
+* the :class:`Channel`: per column the rows in contact in most sampled frames,
+  whose two edges are fitted as straight lines (tilt, width).
+
+The detached zone of a frame is then the non-contact part of the channel.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+
+from .errors import AnalysisError
+
+__all__ = ["Channel", "MaskModel", "build_mask_model", "otsu_threshold", "sample_indices"]
+
+
+# --------------------------------------------------------------------------- helpers
+def sample_indices(n_frames: int, n_samples: int = 40) -> np.ndarray:
+    """Frame indices spread evenly over the recording (first and last included)."""
+    n_samples = int(max(1, min(n_frames, n_samples)))
+    return np.unique(np.round(np.linspace(0, n_frames - 1, n_samples)).astype(int))
+
+
+def otsu_threshold(values: np.ndarray, bins: int = 256) -> float:
+    """Otsu's threshold of a 1-D sample (maximises the between-class variance)."""
+    v = np.asarray(values, dtype=np.float64).ravel()
+    v = v[np.isfinite(v)]
+    if v.size < 2:
+        return float("nan")
+    lo, hi = np.percentile(v, [0.5, 99.5])
+    if not hi > lo:
+        return float(lo)
+    hist, edges = np.histogram(np.clip(v, lo, hi), bins=bins, range=(lo, hi))
+    centres = 0.5 * (edges[1:] + edges[:-1])
+    w0 = np.cumsum(hist).astype(float)
+    w1 = w0[-1] - w0
+    m0 = np.cumsum(hist * centres)
+    mu0 = m0 / np.maximum(w0, 1e-12)
+    mu1 = (m0[-1] - m0) / np.maximum(w1, 1e-12)
+    between = w0 * w1 * (mu0 - mu1) ** 2
+    return float(centres[int(np.argmax(between[:-1]))])
+
+
+def smooth(img: np.ndarray, sigma_y: float, sigma_x: float) -> np.ndarray:
+    """Gaussian smoothing of a 2-D float32 image (OpenCV: fast, releases the GIL)."""
+    img = np.ascontiguousarray(img, dtype=np.float32)
+    if sigma_x <= 0 and sigma_y <= 0:
+        return img
+    kx = 2 * int(np.ceil(3 * max(sigma_x, 0.3))) + 1
+    ky = 2 * int(np.ceil(3 * max(sigma_y, 0.3))) + 1
+    return cv2.GaussianBlur(img, (kx, ky), sigmaX=max(sigma_x, 1e-3), sigmaY=max(sigma_y, 1e-3),
+                            borderType=cv2.BORDER_REFLECT)
+
+
+def _poly_basis(x: np.ndarray, y: np.ndarray, deg_x: int, deg_y: int) -> np.ndarray:
+    cols = [x ** i * y ** j for i in range(deg_x + 1) for j in range(deg_y + 1)]
+    return np.stack(cols, axis=-1)
+
+
+def _fit_surface(img: np.ndarray, select: np.ndarray, deg_x: int = 4, deg_y: int = 2,
+                 max_points: int = 40000) -> np.ndarray | None:
+    """Robust least-squares polynomial surface through ``img[select]`` (None if too few)."""
+    h, w = img.shape
+    ys, xs = np.nonzero(select)
+    if ys.size < 50:
+        return None
+    if ys.size > max_points:
+        keep = np.random.default_rng(0).choice(ys.size, max_points, replace=False)
+        ys, xs = ys[keep], xs[keep]
+    xn = 2.0 * xs / max(w - 1, 1) - 1.0
+    yn = 2.0 * ys / max(h - 1, 1) - 1.0
+    A = _poly_basis(xn, yn, deg_x, deg_y)
+    z = img[ys, xs].astype(np.float64)
+    ok = np.ones(z.size, bool)
+    coef = None
+    for _ in range(3):  # reject texture / dirt outliers (3 MAD) and refit
+        coef, *_ = np.linalg.lstsq(A[ok], z[ok], rcond=None)
+        r = z - A @ coef
+        mad = 1.4826 * np.median(np.abs(r[ok] - np.median(r[ok]))) + 1e-9
+        ok = np.abs(r) < 3 * mad
+        if ok.sum() < A.shape[1] * 3:
+            break
+    xg = 2.0 * np.arange(w) / max(w - 1, 1) - 1.0
+    yg = 2.0 * np.arange(h) / max(h - 1, 1) - 1.0
+    X, Y = np.meshgrid(xg, yg)
+    return (_poly_basis(X, Y, deg_x, deg_y) @ coef).astype(np.float32)
+
+
+def _longest_run(col: np.ndarray) -> tuple[int, int]:
+    """(start, stop) of the longest run of True in a 1-D bool array ((0, 0) if none)."""
+    if not col.any():
+        return 0, 0
+    d = np.diff(np.concatenate([[0], col.astype(np.int8), [0]]))
+    starts = np.nonzero(d == 1)[0]
+    stops = np.nonzero(d == -1)[0]
+    k = int(np.argmax(stops - starts))
+    return int(starts[k]), int(stops[k])
+
+
+def _crossing(profile: np.ndarray, i_inside: int, step: int, level: float) -> float:
+    """Sub-pixel position where ``profile`` falls below ``level`` walking from ``i_inside``."""
+    n = profile.size
+    i = i_inside
+    while 0 <= i + step < n and profile[i + step] >= level:
+        i += step
+    j = i + step
+    if not 0 <= j < n:
+        return float(i)
+    a, b = profile[i], profile[j]
+    frac = (a - level) / (a - b) if a != b else 0.5
+    return float(i + step * np.clip(frac, 0.0, 1.0))
+
+
+def _robust_line(x: np.ndarray, y: np.ndarray) -> tuple[float, float, float]:
+    """Line y = a + b x through points, with iterative 3-MAD outlier rejection; returns a, b, rms."""
+    ok = np.isfinite(y)
+    a = b = 0.0
+    for _ in range(4):
+        if ok.sum() < 2:
+            break
+        b, a = np.polyfit(x[ok], y[ok], 1)
+        r = y - (a + b * x)
+        mad = 1.4826 * np.median(np.abs(r[ok])) + 0.05
+        ok = np.isfinite(y) & (np.abs(r) < 3 * mad)
+    r = y[ok] - (a + b * x[ok])
+    return float(a), float(b), float(np.sqrt(np.mean(r ** 2))) if r.size else float("nan")
+
+
+# --------------------------------------------------------------------------- channel
+@dataclass
+class Channel:
+    """Where contact normally is: a straight strip along x between two fitted edges.
+
+    Attributes
+    ----------
+    top_a, top_b, bottom_a, bottom_b : float
+        The edges as lines ``row = a + b * x`` (x the column index, rows increase downwards).
+    width : int
+        Image width in pixels (the channel spans every column).
+    height : int
+        Image height in pixels.
+    """
+
+    top_a: float
+    top_b: float
+    bottom_a: float
+    bottom_b: float
+    width: int
+    height: int
+    edge_rms_px: float = float("nan")
+
+    @property
+    def slope(self) -> float:
+        """Mean slope d(row)/dx of the two edges (the strip's tilt)."""
+        return 0.5 * (self.top_b + self.bottom_b)
+
+    @property
+    def tilt_deg(self) -> float:
+        return float(np.degrees(np.arctan(self.slope)))
+
+    @property
+    def cos_tilt(self) -> float:
+        return float(1.0 / np.sqrt(1.0 + self.slope ** 2))
+
+    @property
+    def width_px(self) -> float:
+        """Width of the strip perpendicular to its axis, in pixels."""
+        xm = 0.5 * (self.width - 1)
+        return float((self.bottom(xm) - self.top(xm)) * self.cos_tilt)
+
+    def top(self, x=None) -> np.ndarray:
+        x = np.arange(self.width, dtype=float) if x is None else np.asarray(x, float)
+        return self.top_a + self.top_b * x
+
+    def bottom(self, x=None) -> np.ndarray:
+        x = np.arange(self.width, dtype=float) if x is None else np.asarray(x, float)
+        return self.bottom_a + self.bottom_b * x
+
+    def line_rows(self, fraction: float, x=None) -> np.ndarray:
+        """Row (float) of the line at ``fraction`` of the channel width, per column."""
+        return self.top(x) + fraction * (self.bottom(x) - self.top(x))
+
+    def row_range(self, margin: int = 2) -> tuple[int, int]:
+        """Rows ``r0:r1`` that contain the channel (plus a margin), clipped to the image."""
+        r0 = int(np.floor(min(self.top(0.0), self.top(self.width - 1.0)))) - margin
+        r1 = int(np.ceil(max(self.bottom(0.0), self.bottom(self.width - 1.0)))) + 1 + margin
+        return max(r0, 0), min(r1, self.height)
+
+    def weights(self, r0: int, r1: int, f0: float = 0.0, f1: float = 1.0) -> np.ndarray:
+        """(r1 - r0, width) float32 weights in [0, 1]: the part of each pixel between
+        the lines at fractions ``f0`` and ``f1`` of the width (partial pixels at the ends)."""
+        lo = self.line_rows(f0)[None, :]
+        hi = self.line_rows(f1)[None, :]
+        r = np.arange(r0, r1, dtype=float)[:, None]
+        # overlap of pixel [r - 0.5, r + 0.5] with [lo, hi]
+        w = np.clip(np.minimum(r + 0.5, hi) - np.maximum(r - 0.5, lo), 0.0, 1.0)
+        return w.astype(np.float32)
+
+    def band_weights(self, r0: int, r1: int, fraction: float, line_width_px: float) -> np.ndarray:
+        """Weights of a line of ``line_width_px`` centred at ``fraction`` of the width."""
+        c = self.line_rows(fraction)[None, :]
+        half = 0.5 * max(line_width_px, 1.0)
+        r = np.arange(r0, r1, dtype=float)[:, None]
+        w = np.clip(np.minimum(r + 0.5, c + half) - np.maximum(r - 0.5, c - half), 0.0, 1.0)
+        return w.astype(np.float32)
+
+    def mask(self) -> np.ndarray:
+        """(height, width) bool: pixels whose centre lies inside the channel."""
+        r = np.arange(self.height, dtype=float)[:, None]
+        return (r >= self.top()[None, :]) & (r <= self.bottom()[None, :])
+
+    def as_dict(self) -> dict:
+        return {"top_a": self.top_a, "top_b": self.top_b, "bottom_a": self.bottom_a,
+                "bottom_b": self.bottom_b, "tilt_deg": self.tilt_deg, "width_px": self.width_px,
+                "edge_rms_px": self.edge_rms_px}
+
+
+# --------------------------------------------------------------------------- mask model
+@dataclass
+class MaskModel:
+    """Per-recording model of the image: illumination, threshold and channel.
+
+    Use :meth:`normalize` (float image ~1 on contact, ~0 off contact),
+    :meth:`contact` and :meth:`detached` on any frame of the recording.
+    """
+
+    contact_level: np.ndarray      # C(x, y), float32 (h, w)
+    background_level: np.ndarray   # B(x, y), float32 (h, w)
+    reference: np.ndarray          # temporal median of the sampled frames, float32 (h, w)
+    threshold: float               # on the normalised scale
+    channel: Channel
+    valid_mask: np.ndarray         # (h, w) bool
+    sigma_px: tuple[float, float] = (2.0, 1.0)   # smoothing (rows, columns) before thresholding
+    contrast: float = float("nan")  # median C - B in counts
+    noise: float = float("nan")     # per-pixel noise in counts (robust estimate)
+    _gain_sel: np.ndarray = field(default=None, repr=False)
+
+    def __post_init__(self):
+        if self._gain_sel is None:
+            ref_n = (self.reference - self.background_level) / self._span()
+            self._gain_sel = (ref_n > 0.75) & self.valid_mask & self.channel.mask()
+
+    def _span(self, r0: int = 0, r1: int | None = None) -> np.ndarray:
+        return np.maximum(self.contact_level[r0:r1] - self.background_level[r0:r1], 1e-6)
+
+    # -- per frame -------------------------------------------------------------------
+    def gain(self, frame: np.ndarray, r0: int = 0, presmoothed: bool = False) -> float:
+        """Flicker gain of a frame (or of rows ``r0:r0+len(frame)`` of one)."""
+        r1 = r0 + frame.shape[0]
+        sel = self._gain_sel[r0:r1]
+        if sel.sum() < 20:
+            sel = self.valid_mask[r0:r1]
+        f = frame if presmoothed else smooth(frame, *self.sigma_px)
+        ref = self.reference[r0:r1]
+        ratio = f[sel] / np.maximum(ref[sel], 1e-6)
+        g = float(np.median(ratio))
+        # second pass: only pixels still in contact in this frame (a wide dark zone
+        # would otherwise pull the median down)
+        n = (f[sel] / max(g, 1e-6) - self.background_level[r0:r1][sel]) / self._span(r0, r1)[sel]
+        keep = n > self.threshold + 0.15
+        if keep.sum() >= 20:
+            g = float(np.median(ratio[keep]))
+        return g if np.isfinite(g) and g > 0 else 1.0
+
+    def normalize(self, frame: np.ndarray, r0: int = 0, smoothed: bool = True,
+                  gain: float | None = None, return_gain: bool = False):
+        """Normalised float32 image: ~1 on contact, ~0 off contact (flicker removed).
+
+        ``frame`` may be a horizontal slab of rows starting at ``r0``. Invalid
+        (timestamp) pixels are set to 1 so they never count as detached.
+        """
+        r1 = r0 + frame.shape[0]
+        f = smooth(frame, *self.sigma_px) if smoothed else np.asarray(frame, np.float32)
+        g = self.gain(f, r0, presmoothed=True) if gain is None else gain
+        n = (f / g - self.background_level[r0:r1]) / self._span(r0, r1)
+        valid = self.valid_mask[r0:r1]
+        if not valid.all():
+            n = np.where(valid, n, 1.0)
+        n = n.astype(np.float32, copy=False)
+        return (n, g) if return_gain else n
+
+    def contact(self, frame: np.ndarray) -> np.ndarray:
+        """(h, w) bool: adhesive contact (light) in this frame; False on invalid pixels."""
+        return (self.normalize(frame) > self.threshold) & self.valid_mask
+
+    def detached(self, frame: np.ndarray) -> np.ndarray:
+        """(h, w) bool: detached zone = non-contact pixels inside the channel."""
+        n = self.normalize(frame)
+        return (n <= self.threshold) & self.channel.mask() & self.valid_mask
+
+
+def _read_frame(rec, i: int) -> np.ndarray:
+    return np.asarray(rec[int(i)], dtype=np.float32)
+
+
+def build_mask_model(rec, n_samples: int = 40, sigma_px: tuple[float, float] = (2.0, 1.0),
+                     where: str | None = None) -> MaskModel:
+    """Estimate illumination, threshold and channel from frames spread over ``rec``.
+
+    Parameters
+    ----------
+    rec : Recording-like
+        Anything with ``len()``, ``shape``, ``__getitem__`` (frame index) and
+        optionally ``valid_mask``.
+    n_samples : int
+        Number of frames sampled (evenly spread over the recording).
+    sigma_px : (float, float)
+        Gaussian smoothing (rows, columns) applied before thresholding, against noise.
+    where : str, optional
+        Name used in error messages (the recording's path).
+
+    Raises
+    ------
+    AnalysisError
+        When there is no light strip along x, or the strip is not along x.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from pipeline.measure import ArrayRecording
+    >>> img = np.full((5, 40, 64), 200, np.uint16); img[:, 12:28] = 2000
+    >>> rec = ArrayRecording(img, pixel_size_m=2.8e-6, frame_interval_s=1e-3)
+    >>> mm = build_mask_model(rec)
+    >>> round(mm.channel.width_px)
+    16
+    """
+    where = where or str(getattr(rec, "path", None) or "recording")
+    n_frames, h, w = (int(s) for s in rec.shape)
+    valid = np.asarray(getattr(rec, "valid_mask", None) if getattr(rec, "valid_mask", None) is not None
+                       else np.ones((h, w), bool), bool)
+    idx = sample_indices(n_frames, n_samples)
+    frames = np.stack([_read_frame(rec, i) for i in idx])           # (k, h, w) float32
+    # invalid pixels (PCO timestamp) -> neighbour column median of the frame, so they
+    # neither look like contact nor like background
+    if not valid.all():
+        fill = np.median(frames[:, valid], axis=1)
+        frames[:, ~valid] = fill[:, None]
+    ref = np.median(frames, axis=0).astype(np.float32)
+    ref_s = smooth(ref, 3.0, 3.0)
+
+    # ---- pass 1: per-column normalisation (handles vignetting along x) -> rough classes
+    lo = np.percentile(ref_s, 5, axis=0)
+    hi = np.percentile(ref_s, 95, axis=0)
+    k = max(3, (w // 8) | 1)
+    lo = cv2.blur(lo.astype(np.float32)[None, :], (k, 1), borderType=cv2.BORDER_REFLECT).ravel()
+    hi = cv2.blur(hi.astype(np.float32)[None, :], (k, 1), borderType=cv2.BORDER_REFLECT).ravel()
+    span = hi - lo
+    noise = float(1.4826 * np.median(np.abs(np.diff(frames[len(frames) // 2], axis=1)))) / np.sqrt(2)
+    if not np.isfinite(span).all() or np.median(span) < max(3.0 * noise / np.sqrt(50), 1e-3) \
+            or np.median(span) <= 0:
+        raise AnalysisError(where, "no contact strip found: looked for a light band along x "
+                                   "brighter than the dark background, but the image has no contrast "
+                                   "(too dark or uniform).")
+    n1 = (ref_s - lo[None, :]) / np.maximum(span[None, :], 1e-6)
+    t1 = otsu_threshold(n1[valid])
+    cls1 = (n1 > t1) & valid
+    ker = np.ones((5, 5), np.uint8)
+    contact_core = cv2.erode(cls1.astype(np.uint8), ker).astype(bool)
+    back_core = cv2.erode((~cls1 & valid).astype(np.uint8), ker).astype(bool)
+
+    # ---- pass 2: smooth surfaces C (contact level) and B (background level)
+    C = _fit_surface(ref_s, contact_core)
+    B = _fit_surface(ref_s, back_core)
+    if C is None:
+        raise AnalysisError(where, "no contact strip found: looked for a light band along x "
+                                   "and found almost no light pixels.")
+    if B is None:  # no background visible: assume a dark level from the low tail
+        B = np.full((h, w), float(np.percentile(ref_s[valid], 1)), np.float32)
+    C = np.maximum(C, B + 0.05 * max(float(np.median(span)), 1e-3)).astype(np.float32)
+    contrast = float(np.median((C - B)[contact_core])) if contact_core.any() else float("nan")
+
+    # ---- threshold: Otsu on normalised, smoothed, flicker-corrected sample frames
+    norm = []
+    for f in frames:
+        fs = smooth(f, *sigma_px)
+        sel = contact_core
+        g = float(np.median(fs[sel] / np.maximum(ref[sel], 1e-6))) if sel.any() else 1.0
+        norm.append((fs / g - B) / (C - B))
+    norm = np.stack(norm)
+    thr = otsu_threshold(norm[:, valid][:, ::3])
+    if not np.isfinite(thr) or not 0.25 <= thr <= 0.75:
+        thr = 0.5
+
+    # ---- channel: per column the rows in contact in most sampled frames
+    pc = ((norm > thr) & valid[None]).mean(axis=0) >= 0.5
+    pc = cv2.morphologyEx(pc.astype(np.uint8), cv2.MORPH_OPEN, np.ones((3, 3), np.uint8)).astype(bool)
+    n_ref = np.median(norm, axis=0)
+    tops = np.full(w, np.nan)
+    bots = np.full(w, np.nan)
+    run_len = np.zeros(w)
+    for x in range(w):
+        s, e = _longest_run(pc[:, x])
+        run_len[x] = e - s
+        if e - s >= 3:
+            tops[x] = _crossing(n_ref[:, x], s, -1, thr) - 0.5 if s > 0 else np.nan
+            bots[x] = _crossing(n_ref[:, x], e - 1, +1, thr) + 0.5 if e < h else np.nan
+    good = run_len >= 3
+    # is it a band along y instead (light columns spanning the whole height)?
+    row_runs = np.array([_longest_run(pc[r, :])[1] - _longest_run(pc[r, :])[0] for r in range(h)])
+    full_cols = (run_len >= 0.95 * h).mean()
+    if good.mean() < 0.5 or full_cols > 0.3:
+        if (row_runs >= 3).mean() > 0.5 and good.mean() < 0.9:
+            raise AnalysisError(where, "contact strip is not along x: the light band runs along the "
+                                       "image rows (y); rotate the recording so the strip runs along x.")
+        raise AnalysisError(where, "no contact strip found: looked for a light band along x "
+                                   "(rows in contact in most sampled frames, in most columns) "
+                                   f"and found one in only {100 * good.mean():.0f}% of the columns.")
+    xs = np.arange(w, dtype=float)
+    if np.isfinite(tops).sum() < 0.3 * w or np.isfinite(bots).sum() < 0.3 * w:
+        raise AnalysisError(where, "no contact strip found: looked for a light band along x with a "
+                                   "dark background above and below it, but the band fills the "
+                                   "image height (no edges).")
+    ta, tb, trms = _robust_line(xs, tops)
+    ba, bb, brms = _robust_line(xs, bots)
+    slope = 0.5 * (tb + bb)
+    if abs(np.degrees(np.arctan(slope))) > 15:
+        raise AnalysisError(where, f"contact strip is not along x: its edges are tilted by "
+                                   f"{np.degrees(np.arctan(slope)):.0f} degrees (at most 15 supported).")
+    ch = Channel(ta, tb, ba, bb, width=w, height=h, edge_rms_px=float(np.nanmean([trms, brms])))
+    if ch.width_px < 4:
+        raise AnalysisError(where, "no contact strip found: the light band along x is narrower "
+                                   "than 4 pixels.")
+    return MaskModel(contact_level=C, background_level=B.astype(np.float32), reference=ref,
+                     threshold=float(thr), channel=ch, valid_mask=valid, sigma_px=tuple(sigma_px),
+                     contrast=contrast, noise=noise)

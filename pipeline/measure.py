@@ -1,0 +1,321 @@
+"""measure_recording: every detachment wave of a recording — branch, speed, unit slip, frequency.
+
+One streaming pass reads the channel's rows of every frame once (masks →
+space–time diagrams along P1–P3 and over the channel); the waves are found and
+fitted in the diagrams; then only the frames around each wave are read back
+(texture registration, particles, slip profiles).
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import pandas as pd
+
+from .errors import AnalysisError, MetadataError, ParameterError
+from .masks import Channel, MaskModel, build_mask_model
+from .spacetime import SpaceTime, stream_spacetime
+from .waves import WaveTrack, baseline_correct, detect_waves
+
+__all__ = ["Measurement", "measure_recording", "ArrayRecording", "WAVE_COLUMNS"]
+
+WAVE_COLUMNS = ["wave_id", "branch", "c_m_s", "c_stderr_m_s", "dx_um", "dx_stderr_um", "dx_tracks_um",
+                "zone_width_um", "frame_first", "frame_last", "t_first_s", "t_last_s",
+                # extras
+                "t_center_s", "x_first_px", "x_last_px", "n_frames_fit", "lines_used", "dx_agreement_um",
+                "dx_tracks_stderr_um", "n_slip_windows", "zone_width_int_um", "c_lines_m_s"]
+
+
+@dataclass
+class _Meta:
+    pixel_size_m: float | None
+    frame_interval_s: float | None
+    frame_times_s: np.ndarray | None = None
+    dropped_frames: np.ndarray | None = None
+    has_timestamps: bool = False
+    bit_depth: int | None = None
+    exposure_s: float | None = None
+
+
+class ArrayRecording:
+    """A numpy stack (n, h, w) seen as a recording (same duck type as ``pipeline.io.Recording``).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> rec = ArrayRecording(np.zeros((4, 8, 16), np.uint16), pixel_size_m=2.8e-6, frame_interval_s=1e-3)
+    >>> rec.rows(2, 5).shape
+    (4, 3, 16)
+    """
+
+    def __init__(self, frames, pixel_size_m=None, frame_interval_s=None, frame_times_s=None,
+                 valid_mask=None, path="array"):
+        self._a = np.asarray(frames)
+        if self._a.ndim != 3:
+            raise ValueError("frames must be (n_frames, height, width)")
+        has_ts = frame_times_s is not None
+        if frame_times_s is None and frame_interval_s is not None:
+            frame_times_s = np.arange(len(self._a)) * float(frame_interval_s)
+        self.metadata = _Meta(pixel_size_m, frame_interval_s,
+                              None if frame_times_s is None else np.asarray(frame_times_s, float),
+                              np.array([], int), has_ts)
+        self.valid_mask = (np.ones(self._a.shape[1:], bool) if valid_mask is None
+                           else np.asarray(valid_mask, bool))
+        self.path = path
+
+    def __len__(self):
+        return self._a.shape[0]
+
+    @property
+    def shape(self):
+        return self._a.shape
+
+    @property
+    def dtype(self):
+        return self._a.dtype
+
+    def __getitem__(self, i):
+        return self._a[i]
+
+    def rows(self, r0, r1, frames=None):
+        if frames is None:
+            return self._a[:, r0:r1]
+        return self._a[np.asarray(frames, int), r0:r1]
+
+    def iter_chunks(self, n):
+        for i in range(0, len(self), n):
+            yield i, self._a[i:i + n]
+
+
+# --------------------------------------------------------------------------- result
+@dataclass
+class Measurement:
+    """Everything measured in one recording (see docs/architecture.md)."""
+
+    waves: pd.DataFrame
+    summary: dict
+    channel: Channel
+    lines: list[SpaceTime]
+    bands: pd.DataFrame
+    slip_profiles: dict
+    tracks: pd.DataFrame
+    mask_model: MaskModel
+    timings: dict = field(default_factory=dict)
+    channel_diagram: SpaceTime | None = None
+    detection: dict = field(default_factory=dict)
+
+
+def _require(rec, name: str, where: str):
+    if hasattr(rec, "require"):
+        return rec.require(name)
+    value = getattr(getattr(rec, "metadata", None), name, None)
+    if value is None:
+        what = {"pixel_size_m": "pixel size", "frame_interval_s": "frame interval"}.get(name, name)
+        raise MetadataError(where, f"the {what} is unknown: give it as an argument or in recording.toml")
+    return value
+
+
+def _empty_waves() -> pd.DataFrame:
+    df = pd.DataFrame({c: pd.Series(dtype=float) for c in WAVE_COLUMNS})
+    for c in ("wave_id", "frame_first", "frame_last", "n_frames_fit", "n_slip_windows"):
+        df[c] = df[c].astype("int64")
+    df["branch"] = df["branch"].astype(object)
+    df["lines_used"] = df["lines_used"].astype(object)
+    return df
+
+
+def measure_recording(rec, *, v0_m_s: float | None = None, sliding_sign: int = +1,
+                      line_fractions=(0.25, 0.5, 0.75), line_width_px: float | None = None,
+                      workers: int = 2, progress: bool = True) -> Measurement:
+    """Measure every detachment wave of a recording.
+
+    Parameters
+    ----------
+    rec : Recording
+        From :func:`pipeline.io.open_recording` (or any object with the same
+        duck type, e.g. :class:`ArrayRecording`). Needs the pixel size and the
+        frame interval; exact frame times (PCO timestamps, dropped frames) are
+        used when the metadata has them.
+    v0_m_s : float, optional
+        The imposed sliding speed, for the check n·Δx = V0 (else the measured drift).
+    sliding_sign : {+1, -1}
+        +1 when V0 points to +x (image columns), -1 when to -x. Speeds and
+        slips are reported signed along V0.
+    line_fractions : sequence of float
+        Lines P1, P2, ... across the channel (0 top edge, 1 bottom edge).
+    line_width_px : float, optional
+        Width each line averages over (default 10 % of the channel width).
+    workers : int
+        Threads of the streaming pass.
+    progress : bool
+        tqdm progress on stderr.
+
+    Returns
+    -------
+    Measurement
+
+    Raises
+    ------
+    MetadataError
+        Pixel size or frame interval unknown.
+    AnalysisError
+        No contact strip along x, or too few frames.
+
+    Examples
+    --------
+    >>> from pipeline.synth import SynthConfig, render
+    >>> frames, truth = render(SynthConfig(width=192, height=48, n_frames=40, n_waves=1,
+    ...                        wave_c_m_s=0.05, wave_dx_m=30e-6, seed=2))
+    >>> m = measure_recording(ArrayRecording(frames, 2.8e-6, 2e-4), progress=False)
+    >>> list(m.waves["branch"])
+    ['+']
+    """
+    where = str(getattr(rec, "path", None) or "recording")
+    if sliding_sign not in (1, -1):
+        raise ParameterError("sliding_sign", f"must be +1 or -1, got {sliding_sign!r}")
+    if v0_m_s is not None and not (np.isfinite(v0_m_s) and v0_m_s > 0):
+        raise ParameterError("v0_m_s", f"must be a positive speed, got {v0_m_s!r}")
+    px = float(_require(rec, "pixel_size_m", where))
+    dt = float(_require(rec, "frame_interval_s", where))
+    n_frames, h, w = (int(s) for s in rec.shape)
+    if n_frames < 3:
+        raise AnalysisError(where, f"the recording has {n_frames} frame(s); a wave needs at least 3 "
+                                   "frames to be detected and its speed fitted")
+    md = rec.metadata
+    times = getattr(md, "frame_times_s", None)
+    times = np.arange(n_frames) * dt if times is None else np.asarray(times, float)
+    if times.size != n_frames or not np.all(np.diff(times) > 0):
+        times = np.arange(n_frames) * dt
+    exposure = getattr(md, "exposure_s", None)
+    timings = {}
+
+    t0 = time.perf_counter()
+    mm = build_mask_model(rec, where=where)
+    timings["mask_s"] = time.perf_counter() - t0
+
+    t0 = time.perf_counter()
+    st = stream_spacetime(rec, mm, times, line_fractions=line_fractions, line_width_px=line_width_px,
+                          workers=workers, progress=progress)
+    timings["spacetime_s"] = time.perf_counter() - t0
+
+    t0 = time.perf_counter()
+    tracks, det = detect_waves(st.channel.darkness, times, [(l.name, l.darkness) for l in st.lines])
+    timings["waves_s"] = time.perf_counter() - t0
+
+    t0 = time.perf_counter()
+    from .slip import FrameCache, WaveGeometry, coverage, measure_slip, slip_profile
+    from .tracks import particle_step
+    from .frequency import frequency_summary, texture_drift_v0
+
+    ch = mm.channel
+    cos = ch.cos_tilt
+    x_mid = 0.5 * (w - 1)
+    geoms = []
+    for tr in tracks:
+        f = tr.fits["centre"]
+        xs_seen = f.x(tr.times)
+        hw = 0.5 * (tr.width_px if np.isfinite(tr.width_px) else 4.0)
+        geoms.append(WaveGeometry(f.x0, f.v, f.t_ref, hw, float(np.min(xs_seen)), float(np.max(xs_seen)),
+                                  int(tr.frames.min()), int(tr.frames.max())))
+    covered = coverage(geoms, times, w)
+    ra, rb = ch.row_range(margin=0)
+    cache = FrameCache(rec, mm, ra, rb)
+    rows, bands, profiles, all_tracks = [], [], {}, []
+    bar = None
+    if progress and tracks:
+        from tqdm import tqdm
+        bar = tqdm(total=len(tracks), desc="waves", unit="wave", leave=False)
+    for k, (tr, g) in enumerate(zip(tracks, geoms)):
+        sl = measure_slip(rec, mm, g, times, covered, cache)
+        dxp = sl["dx_px"]
+        max_slip = max(3.0 * 2 * g.half_width, 40.0)
+        step, step_se, tdf = (particle_step(sl["windows"], mm, max_slip, ch.slope)
+                              if sl["windows"] else (np.nan, np.nan, None))
+        if tdf is not None and len(tdf):
+            tdf = tdf.copy()
+            tdf["track_id"] = tdf["track_id"] + sum(len(t["track_id"].unique()) for t in all_tracks)
+            tdf.insert(0, "wave_id", k)
+            all_tracks.append(tdf)
+        # slip profiles at up to three windows spread along the crossing
+        wins = sl["windows"]
+        if wins:
+            pick = sorted({int(round(q * (len(wins) - 1))) for q in (0.25, 0.5, 0.75)})
+            dfs = [slip_profile(mm, g, times, cache, wins[j], px) for j in pick]
+            prof = pd.concat(dfs, ignore_index=True)
+            prof["ux_m"] *= sliding_sign
+            profiles[k] = prof
+        else:
+            profiles[k] = pd.DataFrame(columns=["t_s", "x_m", "ux_m", "frame"])
+        f = tr.fits["centre"]
+        c = tr.v_px_s * px / cos * sliding_sign
+        se_c = tr.se_v_px_s * px / cos
+        t_c = float(f.t_at(x_mid))
+        tt = tr.times
+        if not (tt.min() - dt <= t_c <= tt.max() + dt):
+            t_c = float("nan")
+        dx_um = dxp * px * 1e6 * sliding_sign
+        dx_se_um = sl["dx_stderr_px"] * px * 1e6
+        dxt_um = step / cos * px * 1e6 * sliding_sign if np.isfinite(step) else np.nan
+        lines_used = [n for n in tr.fits if n.startswith("P")]
+        rows.append({
+            "wave_id": k, "branch": "+" if c > 0 else "-", "c_m_s": c, "c_stderr_m_s": se_c,
+            "dx_um": dx_um, "dx_stderr_um": dx_se_um, "dx_tracks_um": dxt_um,
+            "zone_width_um": tr.width_px * cos * px * 1e6,
+            "frame_first": int(tr.frames.min()), "frame_last": int(tr.frames.max()),
+            "t_first_s": float(times[tr.frames.min()]), "t_last_s": float(times[tr.frames.max()]),
+            "t_center_s": t_c, "x_first_px": float(f.x(tt.min())), "x_last_px": float(f.x(tt.max())),
+            "n_frames_fit": int(f.n), "lines_used": ",".join(lines_used),
+            "dx_agreement_um": dxt_um - dx_um if np.isfinite(dxt_um) and np.isfinite(dx_um) else np.nan,
+            "dx_tracks_stderr_um": step_se * px * 1e6 if np.isfinite(step_se) else np.nan,
+            "n_slip_windows": int(sl["n_windows"]),
+            "zone_width_int_um": tr.width_int_px * cos * px * 1e6,
+            "c_lines_m_s": ";".join(f"{n}={tr.fits[n].v * px / cos * sliding_sign:.6g}" for n in lines_used),
+        })
+        for name, fl in tr.fits.items():
+            bands.append({"wave_id": k, "line": name, "v_px_s": fl.v, "x0_px": fl.x0, "t_ref_s": fl.t_ref,
+                          "se_v_px_s": fl.se_v, "t_first_s": float(tt.min()), "t_last_s": float(tt.max()),
+                          "n": fl.n})
+        if bar is not None:
+            bar.update(1)
+    if bar is not None:
+        bar.close()
+    timings["slip_s"] = time.perf_counter() - t0
+
+    waves_df = pd.DataFrame(rows, columns=WAVE_COLUMNS) if rows else _empty_waves()
+    bands_df = pd.DataFrame(bands, columns=["wave_id", "line", "v_px_s", "x0_px", "t_ref_s", "se_v_px_s",
+                                            "t_first_s", "t_last_s", "n"])
+    tracks_df = (pd.concat(all_tracks, ignore_index=True) if all_tracks
+                 else pd.DataFrame(columns=["wave_id", "track_id", "frame", "x_px", "y_px"]))
+
+    # V0 from the long-time drift of the texture (needs >= 2 waves for a meaningful mean)
+    v0_meas = float("nan")
+    if len(tracks) >= 2:
+        drift, span = texture_drift_v0(mm, times, covered, cache)
+        if np.isfinite(drift):
+            v0_meas = drift * px * sliding_sign
+    freq = frequency_summary(waves_df, v0_m_s, v0_meas if np.isfinite(v0_meas) else None)
+    summary = {
+        "n_waves": int(len(waves_df)),
+        "n_plus": int((waves_df["branch"] == "+").sum()) if len(waves_df) else 0,
+        "n_minus": int((waves_df["branch"] == "-").sum()) if len(waves_df) else 0,
+        "frequency_plus_hz": freq["frequency_plus_hz"],
+        "frequency_minus_hz": freq["frequency_minus_hz"],
+        "v0_measured_m_s": v0_meas,
+        "v0_given_m_s": v0_m_s,
+        "n_dx_over_v0": freq["n_dx_over_v0"],
+        "pixel_size_m": px, "frame_interval_s": dt, "n_frames": n_frames,
+        "duration_s": float(times[-1] - times[0]),
+        "channel_tilt_deg": ch.tilt_deg, "channel_width_um": ch.width_px * px * 1e6,
+        "threshold": mm.threshold,
+        "detection_level": det["level"], "diagram_noise": det["noise"],
+        "rejected_candidates": det["rejected"],
+    }
+    if not len(waves_df):
+        why = ", ".join(f"{n} {r}" for r, n in det["rejected"].items())
+        summary["reason"] = ("no detachment wave found: no dark band moved coherently along the strip "
+                             f"(darker than {det['level']:.3f} of the contact contrast, seen in >= 3 frames)"
+                             + (f"; candidates rejected: {why}" if why else ""))
+    return Measurement(waves=waves_df, summary=summary, channel=ch, lines=st.lines, bands=bands_df,
+                       slip_profiles=profiles, tracks=tracks_df, mask_model=mm, timings=timings,
+                       channel_diagram=st.channel, detection=det)

@@ -1,0 +1,289 @@
+"""Unit slip Δx of each wave from the shift of the material texture, and slip profiles u_x(t).
+
+Points of the interface are stationary before and after a detachment wave and
+have moved by the unit slip Δx once it has passed. For windows along x that the
+wave fully crossed, we average a few *clean* frames (no dark zone in the window)
+just before the zone reaches the window, and a few just after it (and its wake)
+has left, and measure the texture's displacement between the two by sub-pixel
+cross-correlation (skimage's upsampled DFT registration, after a band-pass that
+removes illumination and pixel noise). The displacement is projected on the
+strip's axis (the strip may be tilted). Δx is the median over windows, its
+standard error from their scatter (with a floor for the registration's own
+precision).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+import pandas as pd
+from scipy.ndimage import gaussian_filter1d
+from skimage.registration import phase_cross_correlation
+
+from .masks import MaskModel, smooth
+from .spacetime import read_rows
+
+__all__ = ["WaveGeometry", "FrameCache", "texture_shift", "prepare_texture", "clean_frames", "coverage",
+           "window_plan", "measure_slip", "slip_profile"]
+
+
+@dataclass
+class WaveGeometry:
+    """Where a wave is: centre ``x(t) = x0 + v (t - t_ref)`` (px, px/s), half-width (px),
+    and the range of centre positions where it was observed."""
+
+    x0: float
+    v: float
+    t_ref: float
+    half_width: float
+    x_seen_min: float
+    x_seen_max: float
+    frame_first: int
+    frame_last: int
+
+    def x(self, t):
+        return self.x0 + self.v * (np.asarray(t, float) - self.t_ref)
+
+    def t_at(self, x):
+        return self.t_ref + (np.asarray(x, float) - self.x0) / self.v
+
+
+class FrameCache:
+    """Reads channel rows of single frames through ``rec.rows`` and keeps the last few."""
+
+    def __init__(self, rec, mm: MaskModel, r0: int, r1: int, max_frames: int = 96):
+        self.rec, self.mm, self.r0, self.r1 = rec, mm, r0, r1
+        self.max_frames = max_frames
+        self._d: dict[int, np.ndarray] = {}
+
+    def get(self, frames) -> np.ndarray:
+        frames = [int(f) for f in frames]
+        missing = [f for f in frames if f not in self._d]
+        if missing:
+            block = read_rows(self.rec, self.r0, self.r1, missing)
+            for f, img in zip(missing, block):
+                raw = np.asarray(img, np.float32)
+                # flicker-corrected intensity (texture contrast kept, gain removed)
+                g = self.mm.gain(smooth(raw, *self.mm.sigma_px), self.r0, presmoothed=True)
+                self._d[f] = raw / g
+            while len(self._d) > self.max_frames:
+                self._d.pop(next(iter(self._d)))
+        return np.stack([self._d[f] for f in frames])
+
+
+def prepare_texture(img: np.ndarray, valid: np.ndarray | None = None) -> np.ndarray:
+    """Band-pass a texture window: remove the smooth illumination, damp pixel noise, taper."""
+    img = np.asarray(img, np.float32)
+    hp = img - smooth(img, 6.0, 6.0)
+    bp = smooth(hp, 0.8, 0.8)
+    if valid is not None:
+        bp = np.where(valid, bp, 0.0)
+    wy = np.hanning(bp.shape[0] + 2)[1:-1]
+    wx = np.hanning(bp.shape[1] + 2)[1:-1]
+    return (bp * wy[:, None] * wx[None, :]).astype(np.float32)
+
+
+def texture_shift(before: np.ndarray, after: np.ndarray, upsample: int = 50) -> tuple[float, float, float]:
+    """Displacement (dy, dx) of the texture from ``before`` to ``after`` (px), and a quality.
+
+    ``after(x) ≈ before(x - d)`` gives ``d``. Plain (not phase-normalised)
+    cross-correlation: with a weak texture in noise it is the more robust.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> rng = np.random.default_rng(1)
+    >>> a = rng.normal(size=(40, 80)).astype(np.float32)
+    >>> from scipy.ndimage import shift
+    >>> b = shift(a, (0, 3.3), order=3, mode="wrap")
+    >>> dy, dx, q = texture_shift(prepare_texture(a), prepare_texture(b))
+    >>> round(dx, 1)
+    3.3
+    """
+    s, err, _ = phase_cross_correlation(before, after, upsample_factor=upsample, normalization=None)
+    return -float(s[0]), -float(s[1]), float(1.0 - err) if np.isfinite(err) else float("nan")
+
+
+def clean_frames(covered: np.ndarray, x0: int, x1: int) -> np.ndarray:
+    """Per frame, True when no wave zone (nor its guard / wake) covers columns ``x0:x1``."""
+    sub = covered[:, max(x0, 0):max(x1, x0 + 1)]
+    return ~sub.any(axis=1)
+
+
+def coverage(geoms: list["WaveGeometry"], times: np.ndarray, width: int, guard_px: float = 4.0,
+             wake_px: float | None = None, exposure_s: float = 0.0) -> np.ndarray:
+    """(n_frames, width) bool: columns covered by some wave's zone (blurred extent, guard,
+    and a wake behind it) in each frame, from the fitted laws of the waves."""
+    cov = np.zeros((times.size, width), bool)
+    xs = np.arange(width)
+    for g in geoms:
+        wake = max(2.0 * g.half_width, 12.0) if wake_px is None else wake_px
+        f0 = max(g.frame_first - 2, 0)
+        # the wake lingers after the zone has left the view: extend by the time it needs
+        f1 = times.size - 1
+        t = times[f0:f1 + 1]
+        xc = g.x(t)
+        blur = abs(g.v) * exposure_s / 2
+        lo = xc - g.half_width - guard_px - blur
+        hi = xc + g.half_width + guard_px + blur
+        if g.v > 0:
+            lo = lo - wake
+        else:
+            hi = hi + wake
+        # a zone only exists from its first sighting (it may nucleate in view)
+        m = (xs[None, :] >= lo[:, None]) & (xs[None, :] <= hi[:, None])
+        # and it stops existing after its last sighting plus the time to cross the wake
+        t_end = times[min(g.frame_last, times.size - 1)] + (wake + 2 * g.half_width) / max(abs(g.v), 1e-12)
+        m[t > t_end] = False
+        cov[f0:f1 + 1] |= m
+    return cov
+
+
+def _pick(clean: np.ndarray, start: int, step: int, k: int) -> list[int]:
+    """Up to ``k`` contiguous clean frames from ``start`` walking by ``step``."""
+    out = []
+    i = start
+    n = clean.size
+    while 0 <= i < n and len(out) < k:
+        if not clean[i]:
+            if out:
+                break
+        else:
+            out.append(i)
+        i += step
+        if not out and abs(i - start) > 3 * k + 10:
+            break
+    return sorted(out)
+
+
+def window_plan(geom: WaveGeometry, times: np.ndarray, width: int, win: int,
+                guard_px: float, wake_px: float, guard_frames: int = 2) -> list[dict]:
+    """Windows [xa, xb) the wave fully crossed, with the frame index just before the zone
+    reaches each and just after it (and its wake) left."""
+    lo = max(geom.x_seen_min, 0.0)
+    hi = min(geom.x_seen_max, width)
+    plans = []
+    if hi - lo < win:
+        # narrow crossing: one window centred on it (if it fits in the image)
+        c = 0.5 * (lo + hi)
+        starts = [int(round(c - win / 2))]
+    else:
+        starts = list(range(int(np.ceil(lo)), int(hi - win) + 1, max(win // 2, 1)))
+    for xa in starts:
+        xb = xa + win
+        if xa < 0 or xb > width:
+            continue
+        if geom.v > 0:
+            t_in = geom.t_at(xa - geom.half_width - guard_px)
+            t_out = geom.t_at(xb + geom.half_width + wake_px)
+        else:
+            t_in = geom.t_at(xb + geom.half_width + guard_px)
+            t_out = geom.t_at(xa - geom.half_width - wake_px)
+        i_in = int(np.searchsorted(times, t_in)) - 1 - guard_frames
+        i_out = int(np.searchsorted(times, t_out)) + guard_frames
+        if i_in < 0 or i_out >= times.size:
+            continue
+        plans.append({"xa": xa, "xb": xb, "i_before": i_in, "i_after": i_out})
+    return plans
+
+
+def measure_slip(rec, mm: MaskModel, geom: WaveGeometry, times: np.ndarray,
+                 covered: np.ndarray, cache: FrameCache, *,
+                 win: int | None = None, n_avg: int = 8, rows_frac=(0.12, 0.88)) -> dict:
+    """Unit slip of one wave from texture shifts in windows it crossed.
+
+    Returns
+    -------
+    dict
+        ``dx_px`` (along the strip, signed along +x), ``dx_stderr_px``, ``n_windows``,
+        ``windows`` (list of per-window dicts with before/after frames and shift), and
+        ``images`` (per window, the before/after mean images, for particle tracking).
+    """
+    ch = mm.channel
+    w = ch.width
+    if win is None:
+        win = int(np.clip(w // 6, 32, 96))
+    hw = geom.half_width
+    guard = max(4.0, 0.5 * hw)
+    wake = max(2.0 * hw, 12.0)
+    plans = window_plan(geom, times, w, win, guard, wake)
+    results = []
+    slope = ch.slope
+    cos = ch.cos_tilt
+    for p in plans:
+        clean = clean_frames(covered, p["xa"] - 2, p["xb"] + 2)
+        fb = _pick(clean, p["i_before"], -1, n_avg)
+        fa = _pick(clean, p["i_after"], +1, n_avg)
+        if not fb or not fa:
+            continue
+        xa, xb = p["xa"], p["xb"]
+        xs = np.array([xa, xb - 1], float)
+        ra = int(np.ceil(max(ch.line_rows(rows_frac[0], xs)))) - cache.r0
+        rb = int(np.floor(min(ch.line_rows(rows_frac[1], xs)))) + 1 - cache.r0
+        if rb - ra < 4:
+            ra = int(np.ceil(max(ch.top(xs)))) - cache.r0
+            rb = int(np.floor(min(ch.bottom(xs)))) + 1 - cache.r0
+        if rb - ra < 3:
+            continue
+        ib = cache.get(fb)[:, ra:rb, xa:xb].mean(axis=0)
+        ia = cache.get(fa)[:, ra:rb, xa:xb].mean(axis=0)
+        valid = mm.valid_mask[cache.r0 + ra:cache.r0 + rb, xa:xb]
+        dy, dx, q = texture_shift(prepare_texture(ib, valid), prepare_texture(ia, valid))
+        s_along = (dx + dy * slope) * cos     # projection on the strip's axis
+        results.append({**p, "frames_before": fb, "frames_after": fa, "dy_px": dy, "dx_px": dx,
+                        "s_px": s_along, "quality": q, "rows": (cache.r0 + ra, cache.r0 + rb),
+                        "before": ib, "after": ia})
+    if not results:
+        return {"dx_px": np.nan, "dx_stderr_px": np.nan, "n_windows": 0, "windows": []}
+    s = np.array([r["s_px"] for r in results])
+    med = float(np.median(s))
+    # drop windows whose registration failed (far from the others)
+    mad = 1.4826 * np.median(np.abs(s - med)) if s.size >= 3 else 0.0
+    keep = np.abs(s - med) <= max(4 * mad, 0.5) if s.size >= 3 else np.ones(s.size, bool)
+    sk = s[keep]
+    med = float(np.median(sk))
+    if sk.size >= 3:
+        se = 1.2533 * float(np.std(sk, ddof=1)) / np.sqrt(sk.size)
+    elif sk.size == 2:
+        se = abs(sk[0] - sk[1]) / 2
+    else:
+        se = 0.15
+    se = float(np.hypot(se, 0.03))   # floor: registration precision of the upsampled DFT
+    return {"dx_px": med, "dx_stderr_px": se, "n_windows": int(sk.size), "windows": results}
+
+
+def slip_profile(mm: MaskModel, geom: WaveGeometry, times: np.ndarray,
+                 cache: FrameCache, window: dict, pixel_size_m: float,
+                 max_frames: int = 60, win: int = 32) -> pd.DataFrame:
+    """u_x(t) of the material at one window during a wave's passage.
+
+    Each frame between the window's before- and after-frames is registered
+    against the before-image; frames where the window is dark (texture hidden
+    by the detached zone) give NaN.
+    """
+    ch = mm.channel
+    xc = 0.5 * (window["xa"] + window["xb"])
+    xa = int(max(0, round(xc - win / 2)))
+    xb = min(ch.width, xa + win)
+    ra, rb = window["rows"][0] - cache.r0, window["rows"][1] - cache.r0
+    f0 = window["frames_before"][-1]
+    f1 = window["frames_after"][0]
+    frames = np.unique(np.round(np.linspace(f0, f1, min(max_frames, f1 - f0 + 1))).astype(int))
+    ref = cache.get(window["frames_before"])[:, ra:rb, xa:xb].mean(axis=0)
+    valid = mm.valid_mask[cache.r0 + ra:cache.r0 + rb, xa:xb]
+    pref = prepare_texture(ref, valid)
+    xc_t = geom.x(times)
+    clean = (xc_t + geom.half_width < xa - 1) | (xc_t - geom.half_width > xb + 1)
+    out = []
+    for f in frames:
+        if not clean[f]:
+            out.append((times[f], np.nan, f))
+            continue
+        img = cache.get([f])[0, ra:rb, xa:xb]
+        dy, dx, _ = texture_shift(pref, prepare_texture(img, valid))
+        out.append((times[f], (dx + dy * ch.slope) * ch.cos_tilt, f))
+    df = pd.DataFrame(out, columns=["t_s", "ux_px", "frame"])
+    df.insert(1, "x_m", xc * pixel_size_m)
+    df["ux_m"] = df.pop("ux_px") * pixel_size_m
+    return df[["t_s", "x_m", "ux_m", "frame"]]

@@ -1,0 +1,229 @@
+"""Space–time diagrams along lines of the contact strip, built in one streaming pass.
+
+A space–time diagram stacks one line of each frame over time (the paper's P1–P3):
+a detachment wave is a dark inclined band whose slope is its speed. Along every
+line we keep, per frame and column,
+
+* ``intensity`` — the raw intensity averaged over the line width;
+* ``detached`` — the fraction of the line's pixels in the detached zone (binary mask);
+* ``darkness`` — the mean of ``1 - n`` (``n`` the normalised image, 1 on contact,
+  0 off contact). Unlike the binary fraction it is linear in the time a pixel is
+  dark during the exposure, so a motion-blurred fast wave keeps its centre and its
+  integrated darkness; detection uses it.
+
+:func:`stream_spacetime` reads only the channel's rows (``rec.rows``), in chunks
+of frames, on ``workers`` threads; its memory is the chunk plus the
+``(n_frames, width)`` diagrams.
+"""
+from __future__ import annotations
+
+import concurrent.futures as cf
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .masks import MaskModel, smooth
+
+__all__ = ["SpaceTime", "SpaceTimeSet", "stream_spacetime", "read_rows"]
+
+
+@dataclass
+class SpaceTime:
+    """One space–time diagram: (n_frames, width) arrays along a line of the strip.
+
+    Attributes
+    ----------
+    name : str
+        ``"P1"``, ``"P2"``, ... or ``"channel"`` (whole channel width).
+    rows : ndarray (width,)
+        Row (float) of the line's centre per column.
+    fraction : float
+        Position of the line across the channel (0 = top edge, 1 = bottom edge).
+    line_width_px : float
+        Width averaged over (pixels, across the strip).
+    intensity, detached, darkness : ndarray (n_frames, width) float32
+    times_s : ndarray (n_frames,)
+        Exact frame times.
+    """
+
+    name: str
+    rows: np.ndarray
+    fraction: float
+    line_width_px: float
+    intensity: np.ndarray
+    detached: np.ndarray
+    darkness: np.ndarray
+    times_s: np.ndarray
+
+
+@dataclass
+class SpaceTimeSet:
+    """All diagrams of one pass plus per-frame quantities."""
+
+    lines: list[SpaceTime]
+    channel: SpaceTime
+    gain: np.ndarray            # (n_frames,) flicker gain per frame
+    times_s: np.ndarray
+    row_range: tuple[int, int]
+    extra: dict = field(default_factory=dict)
+
+
+def read_rows(rec, r0: int, r1: int, frames) -> np.ndarray:
+    """``rec.rows(r0, r1, frames)`` with a fallback to whole frames for plain arrays."""
+    frames = np.asarray(frames, dtype=int)
+    if hasattr(rec, "rows"):
+        try:
+            return np.asarray(rec.rows(r0, r1, frames=frames))
+        except TypeError:
+            return np.asarray(rec.rows(r0, r1, frames=list(frames)))
+    return np.stack([np.asarray(rec[int(i)])[r0:r1] for i in frames])
+
+
+def _process_chunk(mm: MaskModel, block: np.ndarray, r0: int, weights: np.ndarray,
+                   ch_mask_rows: np.ndarray):
+    """Per-frame work of the streaming pass for a (k, rows, w) block.
+
+    ``weights`` is (n_lines, rows, w), each line's weights normalised to sum 1 per column.
+    """
+    k, nr, w = block.shape
+    r1 = r0 + nr
+    raw = np.asarray(block, np.float32)
+    sm = np.empty_like(raw)
+    for j in range(k):
+        sm[j] = smooth(raw[j], *mm.sigma_px)
+    sel = mm._gain_sel[r0:r1]
+    if sel.sum() < 20:
+        sel = mm.valid_mask[r0:r1]
+    # a fixed, spread subsample of the contact pixels is plenty for a median gain
+    idx = np.flatnonzero(sel)
+    if idx.size > 3000:
+        idx = idx[:: idx.size // 3000]
+    sel = np.zeros(sel.shape, bool)
+    sel.ravel()[idx] = True
+    ref = np.maximum(mm.reference[r0:r1][sel], 1e-6)
+    B = mm.background_level[r0:r1]
+    span = mm._span(r0, r1)
+    ratio = sm[:, sel] / ref[None, :]
+    g = np.median(ratio, axis=1)
+    # second pass on the pixels still in contact (a wide dark zone biases the first)
+    n_sel = (sm[:, sel] / g[:, None] - B[sel][None]) / span[sel][None]
+    keep = n_sel > mm.threshold + 0.15
+    for j in range(k):
+        if keep[j].sum() >= 20:
+            g[j] = np.median(ratio[j, keep[j]])
+    g = np.where(np.isfinite(g) & (g > 0), g, 1.0)
+    n = (sm / g[:, None, None].astype(np.float32) - B[None]) / span[None]
+    valid = mm.valid_mask[r0:r1]
+    if not valid.all():
+        n[:, ~valid] = 1.0
+    det = ((n <= mm.threshold) & ch_mask_rows[None]).astype(np.float32)
+    inten = np.einsum("krx,lrx->lkx", raw, weights, optimize=True)
+    detf = np.einsum("krx,lrx->lkx", det, weights, optimize=True)
+    dark = 1.0 - np.einsum("krx,lrx->lkx", n, weights, optimize=True)
+    return inten, detf, dark, g
+
+
+def stream_spacetime(rec, mm: MaskModel, times_s: np.ndarray,
+                     line_fractions=(0.25, 0.5, 0.75), line_width_px: float | None = None,
+                     chunk_frames: int = 32, workers: int = 2, progress: bool = True,
+                     channel_fractions: tuple[float, float] = (0.05, 0.95)) -> SpaceTimeSet:
+    """One streaming pass over the recording: diagrams along lines and over the channel.
+
+    Parameters
+    ----------
+    rec : Recording-like
+        Needs ``shape`` and ``rows(r0, r1, frames)`` (or ``__getitem__``).
+    mm : MaskModel
+        From :func:`pipeline.masks.build_mask_model`.
+    times_s : ndarray (n_frames,)
+        Exact frame times (use the camera timestamps when there are any).
+    line_fractions : sequence of float
+        Lines across the channel (0 = top edge, 1 = bottom edge), following its tilt.
+    line_width_px : float, optional
+        Width each line averages over; default 10 % of the channel width (at least 3 px).
+    chunk_frames, workers : int
+        Frames per read, threads computing (OpenCV/numpy release the GIL).
+    progress : bool
+        tqdm progress bar on stderr.
+
+    Returns
+    -------
+    SpaceTimeSet
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from pipeline.measure import ArrayRecording
+    >>> from pipeline.masks import build_mask_model
+    >>> img = np.full((6, 40, 64), 200, np.uint16); img[:, 12:28] = 2000
+    >>> rec = ArrayRecording(img, pixel_size_m=2.8e-6, frame_interval_s=1e-3)
+    >>> st = stream_spacetime(rec, build_mask_model(rec), np.arange(6) * 1e-3, progress=False)
+    >>> st.channel.darkness.shape
+    (6, 64)
+    """
+    n_frames, h, w = (int(s) for s in rec.shape)
+    ch = mm.channel
+    r0, r1 = ch.row_range(margin=int(np.ceil(max(mm.sigma_px) * 3)) + 1)
+    if line_width_px is None:
+        line_width_px = max(3.0, 0.1 * ch.width_px)
+    # the line width is measured across the strip; in rows it is width / cos(tilt)
+    lw_rows = float(line_width_px) / ch.cos_tilt
+    weights = [ch.band_weights(r0, r1, f, lw_rows) for f in line_fractions]
+    weights.append(ch.weights(r0, r1, *channel_fractions))
+    weights = np.stack(weights).astype(np.float32)
+    weights /= np.maximum(weights.sum(axis=1, keepdims=True), 1e-6)
+    ch_mask_rows = ch.weights(r0, r1, 0.0, 1.0) > 0.5
+    n_lines = len(weights)
+    inten = np.empty((n_lines, n_frames, w), np.float32)
+    det = np.empty((n_lines, n_frames, w), np.float32)
+    dark = np.empty((n_lines, n_frames, w), np.float32)
+    gains = np.empty(n_frames, np.float64)
+
+    bar = None
+    if progress:
+        from tqdm import tqdm
+        bar = tqdm(total=n_frames, desc="space-time", unit="frame", leave=False)
+
+    starts = list(range(0, n_frames, chunk_frames))
+
+    def store(i0, res):
+        a, b, c, g = res
+        k = g.size
+        inten[:, i0:i0 + k], det[:, i0:i0 + k], dark[:, i0:i0 + k] = a, b, c
+        gains[i0:i0 + k] = g
+        if bar is not None:
+            bar.update(k)
+
+    if workers and workers > 1:
+        with cf.ThreadPoolExecutor(max_workers=workers) as ex:
+            pending = {}
+            for i0 in starts:
+                i1 = min(i0 + chunk_frames, n_frames)
+                block = read_rows(rec, r0, r1, np.arange(i0, i1))
+                pending[ex.submit(_process_chunk, mm, block, r0, weights, ch_mask_rows)] = i0
+                # bounded memory: at most 2 chunks per worker in flight
+                while len(pending) >= 2 * workers:
+                    done, _ = cf.wait(pending, return_when=cf.FIRST_COMPLETED)
+                    for f in done:
+                        store(pending.pop(f), f.result())
+            for f in cf.as_completed(list(pending)):
+                store(pending.pop(f), f.result())
+    else:
+        for i0 in starts:
+            i1 = min(i0 + chunk_frames, n_frames)
+            block = read_rows(rec, r0, r1, np.arange(i0, i1))
+            store(i0, _process_chunk(mm, block, r0, weights, ch_mask_rows))
+    if bar is not None:
+        bar.close()
+
+    lines = []
+    for li, f in enumerate(line_fractions):
+        lines.append(SpaceTime(name=f"P{li + 1}", rows=ch.line_rows(f), fraction=float(f),
+                               line_width_px=float(line_width_px), intensity=inten[li],
+                               detached=det[li], darkness=dark[li], times_s=np.asarray(times_s)))
+    f0, f1 = channel_fractions
+    chan = SpaceTime(name="channel", rows=ch.line_rows(0.5 * (f0 + f1)), fraction=0.5 * (f0 + f1),
+                     line_width_px=float((f1 - f0) * ch.width_px), intensity=inten[-1],
+                     detached=det[-1], darkness=dark[-1], times_s=np.asarray(times_s))
+    return SpaceTimeSet(lines=lines, channel=chan, gain=gains, times_s=np.asarray(times_s),
+                        row_range=(r0, r1))

@@ -1,0 +1,115 @@
+"""Unit slip from marker / dirt particles: dark blobs inside the contact, before vs after a wave.
+
+Independent of the texture correlation of :mod:`pipeline.slip`: it uses only the
+centroids of small dark blobs in the contact region. Every (before, after) pair
+of blobs in a window votes for its displacement; the particles all moved by the
+same unit slip, so the common displacement is the mode of the votes, refined
+by the mean of the pairs that agree with it.
+"""
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+from scipy import ndimage
+
+from .masks import MaskModel
+
+__all__ = ["detect_particles", "particle_step"]
+
+
+def detect_particles(img: np.ndarray, mm: MaskModel, r0: int, x0: int, *,
+                     min_area: int = 3, max_area: int = 600, level: float = 0.55) -> np.ndarray:
+    """Centroids (x, y) in image coordinates of dark blobs inside the contact of a window.
+
+    ``img`` is a flicker-corrected window taken at rows ``r0:`` and columns ``x0:``.
+    A blob is a connected set of pixels darker than ``level`` (normalised scale,
+    1 = contact) that does not touch the window border (the channel's edges are
+    excluded by the caller's choice of rows).
+    """
+    h, w = img.shape
+    B = mm.background_level[r0:r0 + h, x0:x0 + w]
+    C = mm.contact_level[r0:r0 + h, x0:x0 + w]
+    from .masks import smooth
+    n = (smooth(img, 1.0, 1.0) - B) / np.maximum(C - B, 1e-6)
+    dark = (n < level) & mm.valid_mask[r0:r0 + h, x0:x0 + w]
+    lab, nlab = ndimage.label(dark)
+    if nlab == 0:
+        return np.zeros((0, 2))
+    idx = np.arange(1, nlab + 1)
+    area = ndimage.sum(np.ones_like(n), lab, idx)
+    wgt = np.clip(level - n, 0, None)
+    m = ndimage.sum(wgt, lab, idx)
+    cy = ndimage.sum(wgt * np.arange(h)[:, None], lab, idx) / np.maximum(m, 1e-12)
+    cx = ndimage.sum(wgt * np.arange(w)[None, :], lab, idx) / np.maximum(m, 1e-12)
+    sl = ndimage.find_objects(lab)
+    out = []
+    for k in range(nlab):
+        ys, xs = sl[k]
+        touches = ys.start == 0 or xs.start == 0 or ys.stop == h or xs.stop == w
+        if min_area <= area[k] <= max_area and not touches:
+            out.append((x0 + cx[k], r0 + cy[k]))
+    return np.array(out).reshape(-1, 2)
+
+
+def particle_step(windows: list[dict], mm: MaskModel, max_slip_px: float, slope: float,
+                  frame_before_key: str = "frames_before", frame_after_key: str = "frames_after",
+                  ) -> tuple[float, float, pd.DataFrame]:
+    """Step of the particle trajectories across a wave (px along +x), its stderr and the tracks.
+
+    Parameters
+    ----------
+    windows : list of dict
+        From :func:`pipeline.slip.measure_slip` (``before``/``after`` mean images,
+        ``xa``, ``rows``, frames).
+    max_slip_px : float
+        Largest displacement searched.
+    slope : float
+        Strip tilt d(row)/dx: particles move along the strip.
+
+    Returns
+    -------
+    step_px, stderr_px : float
+        NaN when no particle pair agrees.
+    tracks : DataFrame
+        ``track_id, frame, x_px, y_px`` (the before and after position of each matched particle).
+    """
+    votes = []
+    for wi, win in enumerate(windows):
+        r0 = win["rows"][0]
+        pb = detect_particles(win["before"], mm, r0, win["xa"])
+        pa = detect_particles(win["after"], mm, r0, win["xa"])
+        if len(pb) == 0 or len(pa) == 0:
+            continue
+        d = pa[None, :, :] - pb[:, None, :]           # (nb, na, 2)
+        dx, dy = d[..., 0], d[..., 1]
+        ok = (dx > -3) & (dx < max_slip_px) & (np.abs(dy - slope * dx) < 2.5)
+        for i, j in zip(*np.nonzero(ok)):
+            votes.append((dx[i, j], dy[i, j], wi, i, j, pb[i, 0], pb[i, 1], pa[j, 0], pa[j, 1]))
+    empty = pd.DataFrame(columns=["track_id", "frame", "x_px", "y_px"])
+    if not votes:
+        return np.nan, np.nan, empty
+    v = np.array(votes, dtype=float)
+    # mode of the dx votes (0.5 px bins, lightly smoothed)
+    bins = np.arange(-3.0, max_slip_px + 0.5, 0.5)
+    hist, edges = np.histogram(v[:, 0], bins=bins)
+    hist = ndimage.gaussian_filter1d(hist.astype(float), 1.0)
+    mode = 0.5 * (edges[int(np.argmax(hist))] + edges[int(np.argmax(hist)) + 1])
+    near = np.abs(v[:, 0] - mode) < 1.5
+    # one match per before-particle: the one closest to the mode
+    best = {}
+    for k in np.nonzero(near)[0]:
+        key = (int(v[k, 2]), int(v[k, 3]))
+        if key not in best or abs(v[k, 0] - mode) < abs(v[best[key], 0] - mode):
+            best[key] = k
+    ks = np.array(sorted(best.values()), int)
+    if ks.size == 0:
+        return np.nan, np.nan, empty
+    d = v[ks, 0]
+    step = float(np.mean(d))
+    se = float(np.std(d, ddof=1) / np.sqrt(d.size)) if d.size >= 2 else 0.5
+    rows = []
+    for tid, k in enumerate(ks):
+        win = windows[int(v[k, 2])]
+        rows.append((tid, int(np.median(win[frame_before_key])), v[k, 5], v[k, 6]))
+        rows.append((tid, int(np.median(win[frame_after_key])), v[k, 7], v[k, 8]))
+    return step, float(np.hypot(se, 0.05)), pd.DataFrame(rows, columns=["track_id", "frame", "x_px", "y_px"])

@@ -1,0 +1,472 @@
+"""Detachment-wave detection in space–time diagrams, and their signed speed with a standard error.
+
+A wave is a dark zone moving along the strip. Its speed ranges over two decades
+and more (0.07 to ~200 px per frame), so bands of fast waves are *not*
+connected in space–time. The method therefore works per frame and then links:
+
+1. per frame, the *segments* of the channel-wide darkness profile (columns
+   darker than a noise-scaled level), with sub-pixel leading/trailing edges at
+   half the segment's peak (linear interpolation of the profile);
+2. segments are linked across frames into tracks, predicting each track's
+   position with its current velocity (any jump for the second point);
+3. a track is a wave only if it is dark enough, seen in >= 3 frames, travels
+   coherently (consistent velocity, travel of several pixels);
+4. its centre, leading and trailing edges are fitted against the exact frame
+   times by a robust (soft-L1) straight line, on the channel and on each line
+   P1–P3; the speed is the channel centre's slope (motion blur widens the zone
+   symmetrically and leaves the centre), its standard error combines the fit's
+   error (inflated for autocorrelated residuals, with a per-point floor for
+   pixel quantisation) with the spread between edges and lines.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.ndimage import gaussian_filter1d
+from scipy.optimize import least_squares
+
+__all__ = ["Segment", "WaveTrack", "LineFit", "find_segments", "link_segments", "fit_line",
+           "detect_waves", "baseline_correct", "noise_level"]
+
+
+@dataclass
+class Segment:
+    frame: int
+    t: float
+    lead_lo: float    # sub-pixel left edge (NaN if it touches the view's left border)
+    lead_hi: float    # sub-pixel right edge (NaN if it touches the right border)
+    x_mass: float     # darkness-weighted centroid (always defined)
+    peak: float
+    mass: float       # integrated darkness (px)
+
+
+@dataclass
+class LineFit:
+    """Robust straight-line fit x = x0 + v (t - t_ref)."""
+
+    v: float
+    x0: float
+    t_ref: float
+    se_v: float
+    n: int
+    resid_scale: float
+    rho1: float
+
+    def x(self, t):
+        return self.x0 + self.v * (np.asarray(t, float) - self.t_ref)
+
+    def t_at(self, x):
+        return self.t_ref + (np.asarray(x, float) - self.x0) / self.v if self.v else np.nan
+
+
+@dataclass
+class WaveTrack:
+    segments: list[Segment] = field(default_factory=list)
+    fits: dict = field(default_factory=dict)   # name -> LineFit
+    v_px_s: float = float("nan")
+    se_v_px_s: float = float("nan")
+    width_px: float = float("nan")
+    width_int_px: float = float("nan")
+
+    @property
+    def frames(self) -> np.ndarray:
+        return np.array([s.frame for s in self.segments], int)
+
+    @property
+    def times(self) -> np.ndarray:
+        return np.array([s.t for s in self.segments], float)
+
+
+# --------------------------------------------------------------------------- preprocessing
+def baseline_correct(diagram: np.ndarray) -> np.ndarray:
+    """Subtract the per-column temporal median (static dark things: edges, dirt, wake-free level)."""
+    base = np.median(diagram, axis=0)
+    return (diagram - base[None, :]).astype(np.float32)
+
+
+def noise_level(diagram: np.ndarray) -> float:
+    """Robust noise of a space–time diagram (MAD of the frame-to-frame differences / sqrt 2)."""
+    d = np.diff(diagram, axis=0)
+    if d.size == 0:
+        return float(1.4826 * np.median(np.abs(diagram - np.median(diagram))))
+    return float(1.4826 * np.median(np.abs(d - np.median(d))) / np.sqrt(2))
+
+
+def _half_crossing(p: np.ndarray, i: int, step: int, level: float) -> float:
+    n = p.size
+    j = i
+    while 0 <= j + step < n and p[j + step] > level:
+        j += step
+    k = j + step
+    if not 0 <= k < n:
+        return np.nan  # the zone reaches the border: this edge is outside the view
+    a, b = p[j], p[k]
+    frac = (a - level) / (a - b) if a != b else 0.5
+    return float(j + step * np.clip(frac, 0.0, 1.0))
+
+
+def find_segments(profiles, levels, frame: int, t: float, min_len: int = 2,
+                  close_gap: int = 3) -> list[Segment]:
+    """Dark segments of one frame's darkness profile, found at several smoothing scales.
+
+    Parameters
+    ----------
+    profiles : sequence of 1-D arrays
+        The baseline-corrected darkness profile of the frame smoothed along x at
+        increasing scales (a single array is accepted). Coarse scales find weak,
+        wide (motion-blurred) zones; the finest scale at which a zone is clearly
+        significant gives its edges (at half its peak).
+    levels : sequence of float
+        Detection level for each profile (a multiple of its noise).
+    """
+    if isinstance(profiles, np.ndarray) and profiles.ndim == 1:
+        profiles, levels = [profiles], [levels]
+    profiles = [np.asarray(p, float) for p in profiles]
+    above = np.zeros(profiles[0].size, bool)
+    for p, lv in zip(profiles, levels):
+        above |= p > lv
+    if not above.any():
+        return []
+    d = np.diff(np.concatenate([[0], above.astype(np.int8), [0]]))
+    starts = list(np.nonzero(d == 1)[0])
+    stops = list(np.nonzero(d == -1)[0])
+    runs = []
+    for s, e in zip(starts, stops):  # close small gaps (zone split by noise or a wrinkle)
+        if runs and s - runs[-1][1] <= close_gap:
+            runs[-1][1] = e
+        else:
+            runs.append([s, e])
+    segs = []
+    for s, e in runs:
+        if e - s < min_len:
+            continue
+        for p, lv in zip(profiles, levels):
+            seg = p[s:e]
+            ip = s + int(np.argmax(seg))
+            peak = float(p[ip])
+            if peak >= 2.0 * lv:
+                break
+        else:
+            continue
+        half = 0.5 * peak
+        lo = _half_crossing(p, ip, -1, half)
+        hi = _half_crossing(p, ip, +1, half)
+        a = int(np.floor(lo)) if np.isfinite(lo) else 0
+        b = int(np.ceil(hi)) + 1 if np.isfinite(hi) else p.size
+        wgt = np.clip(profiles[0][a:b], 0, None)
+        xm = float(np.sum(wgt * np.arange(a, b)) / wgt.sum()) if wgt.sum() > 0 else float(ip)
+        segs.append(Segment(frame, float(t), lo, hi, xm, peak, float(wgt.sum())))
+    return segs
+
+
+# --------------------------------------------------------------------------- fitting
+def fit_line(t: np.ndarray, x: np.ndarray, point_floor_px: float = 0.15) -> LineFit | None:
+    """Robust (soft-L1) fit of x(t) = x0 + v (t - t_ref), with an honest standard error.
+
+    The standard error uses the robust residual scale (at least ``point_floor_px``,
+    the quantisation floor of a sub-pixel edge) and is inflated by
+    ``(1 + rho) / (1 - rho)`` for a lag-1 autocorrelation ``rho`` of the residuals.
+    """
+    t = np.asarray(t, float)
+    x = np.asarray(x, float)
+    ok = np.isfinite(t) & np.isfinite(x)
+    t, x = t[ok], x[ok]
+    if t.size < 3 or np.ptp(t) <= 0:
+        return None
+    t_ref = float(np.mean(t))
+    tt = t - t_ref
+    v0, a0 = np.polyfit(tt, x, 1)
+    r0 = x - (a0 + v0 * tt)
+    scale = max(1.4826 * np.median(np.abs(r0 - np.median(r0))), point_floor_px)
+    res = least_squares(lambda p: p[0] + p[1] * tt - x, [a0, v0], loss="soft_l1", f_scale=scale)
+    a, v = res.x
+    r = x - (a + v * tt)
+    s = max(1.4826 * np.median(np.abs(r - np.median(r))), np.sqrt(np.mean(r ** 2)) * 0.0, point_floor_px)
+    # robust scale can under-state with few points: use the larger of MAD and a trimmed rms
+    if r.size >= 4:
+        q = np.sort(np.abs(r))[: max(3, int(0.9 * r.size))]
+        s = max(s, float(np.sqrt(np.mean(q ** 2))))
+    rho = 0.0
+    if r.size >= 6:
+        rr = r - r.mean()
+        den = float(np.sum(rr * rr))
+        rho = float(np.sum(rr[1:] * rr[:-1]) / den) if den > 0 else 0.0
+    infl = (1 + rho) / (1 - rho) if rho > 0 else 1.0
+    infl = min(infl, float(r.size))
+    stt = float(np.sum((tt - tt.mean()) ** 2))
+    dof_corr = np.sqrt(r.size / max(r.size - 2, 1))
+    se = s * dof_corr * np.sqrt(infl / stt)
+    return LineFit(float(v), float(a), t_ref, float(se), int(r.size), float(s), rho)
+
+
+# --------------------------------------------------------------------------- linking
+def _track_xc(seg: Segment, width_hint: float) -> float:
+    if np.isfinite(seg.lead_lo) and np.isfinite(seg.lead_hi):
+        return 0.5 * (seg.lead_lo + seg.lead_hi)
+    if np.isfinite(seg.lead_lo) and np.isfinite(width_hint):
+        return seg.lead_lo + 0.5 * width_hint
+    if np.isfinite(seg.lead_hi) and np.isfinite(width_hint):
+        return seg.lead_hi - 0.5 * width_hint
+    return seg.x_mass
+
+
+def _seg_width(seg: Segment) -> float:
+    return seg.lead_hi - seg.lead_lo if np.isfinite(seg.lead_lo) and np.isfinite(seg.lead_hi) else np.nan
+
+
+def link_segments(segments_per_frame: list[list[Segment]], max_jump_px: float,
+                  max_gap_frames: int = 2) -> list[WaveTrack]:
+    """Link per-frame segments into tracks with a constant-velocity prediction.
+
+    A track with one point accepts any segment overlapping it, or else the
+    nearest within ``max_jump_px`` (a fast wave jumps far between frames); a
+    longer track predicts its position from a line through its last points.
+    """
+    active: list[dict] = []
+    done: list[dict] = []
+
+    def width_hint(tr):
+        ws = tr["widths"][-20:]
+        ws = [x for x in ws if np.isfinite(x)]
+        return float(np.median(ws)) if ws else np.nan
+
+    for i, segs in enumerate(segments_per_frame):
+        if not segs and not active:
+            continue
+        still = []
+        for tr in active:
+            (done if i - tr["last"] > max_gap_frames + 1 else still).append(tr)
+        active = still
+        if not segs:
+            continue
+        t_i = segs[0].t
+        cands = []
+        for ti, tr in enumerate(active):
+            pts = tr["pts"]
+            wh = width_hint(tr)
+            last = tr["segs"][-1]
+            if len(pts) >= 2:
+                tt = np.array([p[0] for p in pts[-12:]])
+                xx = np.array([p[1] for p in pts[-12:]])
+                v, a = np.polyfit(tt - tt[-1], xx, 1) if np.ptp(tt) > 0 else (0.0, xx[-1])
+                dt = t_i - tt[-1]
+                pred = a + v * dt
+                gate = max(4.0, 0.6 * (wh if np.isfinite(wh) else 4.0), 0.35 * abs(v) * dt)
+            else:
+                pred = pts[-1][1]
+                gate = max_jump_px
+            lo_l = last.lead_lo if np.isfinite(last.lead_lo) else -np.inf
+            hi_l = last.lead_hi if np.isfinite(last.lead_hi) else np.inf
+            for si, s in enumerate(segs):
+                cost = abs(_track_xc(s, wh) - pred) / gate
+                if len(pts) < 2 and lo_l - 2 <= s.x_mass <= hi_l + 2:
+                    cost = min(cost, 0.01)   # overlapping: the same zone
+                if cost < 1.0:
+                    cands.append((cost, ti, si))
+        cands.sort()
+        used_t, used_s = set(), set()
+        for cost, ti, si in cands:
+            if ti in used_t or si in used_s:
+                continue
+            used_t.add(ti)
+            used_s.add(si)
+            tr = active[ti]
+            s = segs[si]
+            tr["segs"].append(s)
+            tr["widths"].append(_seg_width(s))
+            tr["pts"].append((s.t, _track_xc(s, width_hint(tr))))
+            tr["last"] = i
+        for si, s in enumerate(segs):
+            if si not in used_s:
+                active.append({"segs": [s], "pts": [(s.t, s.x_mass)], "widths": [_seg_width(s)],
+                               "last": i})
+    done.extend(active)
+    tracks = [WaveTrack(segments=tr["segs"]) for tr in done]
+    tracks.sort(key=lambda tr: tr.segments[0].frame)
+    return tracks
+
+
+def _merge_fragments(tracks: list[WaveTrack], max_gap_frames: int = 6) -> list[WaveTrack]:
+    """Join consecutive fragments of one wave (a few missed frames in between)."""
+    out: list[WaveTrack] = []
+    for tr in sorted(tracks, key=lambda q: q.segments[0].frame):
+        merged = False
+        for prev in out:
+            if prev.segments[-1].frame >= tr.segments[0].frame:
+                continue
+            if tr.segments[0].frame - prev.segments[-1].frame > max_gap_frames + 1:
+                continue
+            if len(prev.segments) < 3:
+                continue
+            wh = np.nanmedian([_seg_width(s) for s in prev.segments]) if any(
+                np.isfinite(_seg_width(s)) for s in prev.segments) else 4.0
+            f = fit_line(prev.times, [_track_xc(s, wh) for s in prev.segments])
+            if f is None:
+                continue
+            s0 = tr.segments[0]
+            if abs(f.x(s0.t) - _track_xc(s0, wh)) < max(5.0, 0.6 * wh):
+                prev.segments.extend(tr.segments)
+                merged = True
+                break
+        if not merged:
+            out.append(tr)
+    return out
+
+
+# --------------------------------------------------------------------------- main
+def _edges_near(profile: np.ndarray, x_pred: float, half_width: float, margin: float,
+                level: float) -> tuple[float, float, float]:
+    """Half-peak edges of the dark zone near ``x_pred`` in a line profile (NaN if not found)."""
+    n = profile.size
+    a = int(max(0, np.floor(x_pred - half_width - margin)))
+    b = int(min(n, np.ceil(x_pred + half_width + margin) + 1))
+    if b - a < 2:
+        return np.nan, np.nan, np.nan
+    seg = profile[a:b]
+    ip = a + int(np.argmax(seg))
+    peak = float(profile[ip])
+    if peak < 2 * level:
+        return np.nan, np.nan, np.nan
+    lo = _half_crossing(profile, ip, -1, 0.5 * peak)
+    hi = _half_crossing(profile, ip, +1, 0.5 * peak)
+    return lo, hi, peak
+
+
+def detect_waves(darkness: np.ndarray, times_s: np.ndarray, line_darkness=(),
+                 min_frames: int = 3, min_travel_px: float = 8.0, level: float | None = None,
+                 max_jump_px: float | None = None,
+                 scales_px=(2.0, 6.0, 16.0)) -> tuple[list[WaveTrack], dict]:
+    """Find the waves of a recording in its channel-wide darkness diagram.
+
+    Parameters
+    ----------
+    darkness : ndarray (n_frames, width)
+        Channel-wide darkness diagram (mean of 1 - normalised image).
+    times_s : ndarray (n_frames,)
+        Exact frame times.
+    line_darkness : sequence of (name, ndarray (n_frames, width))
+        Diagrams along the lines P1–P3, fitted too (their spread enters the error).
+    min_frames, min_travel_px : int, float
+        A band must be seen in this many frames and travel this far (coherent motion).
+    level : float, optional
+        Detection level on the baseline-corrected darkness; default 6 noise sigmas
+        (at least 0.04).
+
+    Returns
+    -------
+    tracks : list of WaveTrack
+        Accepted waves, fitted (``v_px_s`` signed along +x, ``se_v_px_s``).
+    info : dict
+        Detection level, noise, number of candidate tracks and why they were rejected.
+    """
+    n_frames, w = darkness.shape
+    times_s = np.asarray(times_s, float)
+    D = baseline_correct(darkness)
+    sigma = noise_level(D)
+    if level is None:
+        level = max(6.0 * sigma, 0.02)
+    if max_jump_px is None:
+        max_jump_px = 0.5 * w
+    # multi-scale: a blurred fast zone is wide and shallow, smoothing along x keeps
+    # its darkness and lowers the noise
+    scales = [0.0] + [s for s in scales_px if s < w / 8]
+    Ds, levels = [], []
+    for sc in scales:
+        Dsc = D if sc == 0 else gaussian_filter1d(D, sc, axis=1, mode="nearest")
+        Ds.append(Dsc)
+        levels.append(level if sc == 0 else max(6.0 * noise_level(Dsc), 0.01))
+    segs = [find_segments([d[i] for d in Ds], levels, i, times_s[i]) for i in range(n_frames)]
+    tracks = _merge_fragments(link_segments(segs, max_jump_px))
+    info = {"level": float(level), "levels": [float(x) for x in levels], "noise": float(sigma), "n_candidates": len(tracks), "rejected": {}}
+    lines = []
+    for name, arr in line_darkness:
+        Dl = baseline_correct(arr)
+        versions = []
+        for sc in scales:
+            Dls = Dl if sc == 0 else gaussian_filter1d(Dl, sc, axis=1, mode="nearest")
+            versions.append((sc, Dls, max(6.0 * noise_level(Dls), 0.02)))
+        lines.append((name, versions))
+    accepted = []
+    for tr in tracks:
+        why = _fit_track(tr, w, lines, level, min_frames, min_travel_px)
+        if why:
+            info["rejected"][why] = info["rejected"].get(why, 0) + 1
+        else:
+            accepted.append(tr)
+    return accepted, info
+
+
+def _fit_track(tr: WaveTrack, w: int, lines, level: float, min_frames: int,
+               min_travel_px: float) -> str | None:
+    """Fit a candidate track; return a rejection reason or None."""
+    if len(tr.segments) < min_frames:
+        return "seen in fewer than 3 frames"
+    t = tr.times
+    lo = np.array([s.lead_lo for s in tr.segments])
+    hi = np.array([s.lead_hi for s in tr.segments])
+    both = np.isfinite(lo) & np.isfinite(hi)
+    widths = hi - lo
+    width = float(np.nanmedian(widths[both])) if both.any() else np.nan
+    tr.width_px = width
+    tr.width_int_px = float(np.median([s.mass for s in tr.segments]))
+    xc = np.where(both, 0.5 * (lo + hi), np.nan)
+    fits = {}
+    f_c = fit_line(t[both], xc[both]) if both.sum() >= 3 else None
+    f_lo = fit_line(t, lo)
+    f_hi = fit_line(t, hi)
+    if f_c is None and f_lo is not None and f_hi is not None:
+        # zone never fully in view (wider than the view?): mean of the edges
+        f_c = LineFit(0.5 * (f_lo.v + f_hi.v), 0.5 * (f_lo.x0 + f_hi.x0), f_lo.t_ref,
+                      0.5 * np.hypot(f_lo.se_v, f_hi.se_v), min(f_lo.n, f_hi.n),
+                      max(f_lo.resid_scale, f_hi.resid_scale), 0.0)
+    if f_c is None:
+        f_c = f_lo or f_hi
+    if f_c is None:
+        xm = np.array([s.x_mass for s in tr.segments])
+        f_c = fit_line(t, xm)
+        if f_c is None:
+            return "no edges to fit"
+    fits["centre"] = f_c
+    if f_lo is not None:
+        fits["edge_lo"] = f_lo
+    if f_hi is not None:
+        fits["edge_hi"] = f_hi
+    travel = abs(f_c.v) * np.ptp(t)
+    if travel < max(min_travel_px, 0.5 * (width if np.isfinite(width) else 0)):
+        return "did not move coherently (travel too small)"
+    if f_c.resid_scale > max(2.0, 0.15 * travel):
+        return "inconsistent velocity"
+    if not abs(f_c.v) > 4 * f_c.se_v:
+        return "speed not significant"
+    # lines P1-P3: edges near the channel track
+    hw = 0.5 * (width if np.isfinite(width) else 4.0)
+    margin = max(4.0, 0.5 * hw + 2)
+    for name, versions in lines:
+        # the finest smoothing scale that is small against the (blurred) zone
+        sc_ok = [v for v in versions if v[0] <= 0.25 * max(2 * hw, 1.0)] or versions[:1]
+        _, Dl, lv = sc_ok[-1]
+        llo, lhi = [], []
+        for s in tr.segments:
+            xp = float(f_c.x(s.t))
+            a, b, _ = _edges_near(Dl[s.frame], xp, hw, margin, lv)
+            llo.append(a)
+            lhi.append(b)
+        llo, lhi = np.array(llo), np.array(lhi)
+        ok = np.isfinite(llo) & np.isfinite(lhi)
+        if ok.sum() >= 3:
+            fl = fit_line(t[ok], 0.5 * (llo[ok] + lhi[ok]))
+            if fl is not None:
+                fits[name] = fl
+    tr.fits = fits
+    tr.v_px_s = f_c.v
+    # honest error: statistical error of the centre fit, spread between the other
+    # estimates (edges, lines), and a relative floor for time-base/pixel calibration
+    others = [f.v for k, f in fits.items() if k != "centre"]
+    spread2 = 0.0
+    if len(others) >= 1:
+        allv = np.array([f_c.v] + others)
+        spread2 = float(np.var(allv, ddof=1)) / len(allv) if allv.size > 1 else 0.0
+    floor = 1e-3 * abs(f_c.v)
+    tr.se_v_px_s = float(np.sqrt(f_c.se_v ** 2 + spread2 + floor ** 2))
+    return None
