@@ -106,7 +106,7 @@ def tractions(p, params: WaveParameters):
 # ---------------------------------------------------------------------------
 # antiderivative of chi = w h on [-1, p]
 # ---------------------------------------------------------------------------
-_NODES = 24  # Chebyshev points per panel
+_NODES = 14  # Chebyshev points per panel
 _UMAX = 40.0  # |u| beyond which tanh(u/2) == +-1 in double precision (tails analytic)
 
 
@@ -141,7 +141,9 @@ class WeightedAntiderivative:
 
     def __init__(self, h, omega: float, strip: float = math.pi):
         self.omega = float(omega)
-        width = min(1.0, 0.9 * strip)
+        # panel width <= 0.4 x (distance to the nearest singularity): Bernstein
+        # ellipse parameter >= 10, so 14 Chebyshev points give ~1e-14 relative
+        width = min(0.3, 0.4 * strip)
         n_pan = int(math.ceil(2 * _UMAX / width))
         self.width = 2 * _UMAX / n_pan
         self.n_pan = n_pan
@@ -151,7 +153,8 @@ class WeightedAntiderivative:
         f = np.exp(1j * self.omega * uu) * h(np.tanh(uu / 2)) / (2 * np.cosh(uu / 2))
         coef = f @ inv.T  # (n_pan, n) Chebyshev coefficients on [-1, 1]
         icoef = np.polynomial.chebyshev.chebint(coef, axis=1, lbnd=-1) * (0.5 * self.width)
-        self._icoef = icoef
+        self._cre = np.ascontiguousarray(icoef.real.T)
+        self._cim = np.ascontiguousarray(icoef.imag.T)
         # panel integrals (antiderivative at x = +1), cumulative offsets
         ones = np.ones(icoef.shape[1])
         panel = icoef @ ones
@@ -163,24 +166,31 @@ class WeightedAntiderivative:
         self._offset = lo_tail + np.concatenate([[0.0], np.cumsum(panel)[:-1]])
         self.total = complex(lo_tail + panel.sum() + hi_tail)
 
-    def __call__(self, p):
+    def __call__(self, p, part: str = "complex"):
+        """``U(p)``; ``part="real"`` or ``"imag"`` computes only that part (faster)."""
         p = np.asarray(p, dtype=float)
-        out = np.empty(p.shape, dtype=complex)
         with np.errstate(divide="ignore"):
             u = 2.0 * np.arctanh(np.clip(p, -1.0, 1.0))
         lo = u < -_UMAX
         hi = u > _UMAX
         mid = ~(lo | hi)
-        um = u[mid]
-        idx = np.minimum(((um + _UMAX) / self.width).astype(np.intp), self.n_pan - 1)
-        x = 2.0 * (um + _UMAX - idx * self.width) / self.width - 1.0
-        # Clenshaw recurrence with per-point coefficient rows
-        c = self._icoef
-        b1 = np.zeros(um.shape, dtype=complex)
-        b2 = np.zeros(um.shape, dtype=complex)
-        for j in range(c.shape[1] - 1, 0, -1):
-            b1, b2 = c[idx, j] + 2 * x * b1 - b2, b1
-        out[mid] = self._offset[idx] + c[idx, 0] + x * b1 - b2
+        full = mid.all()
+        um = u if full else u[mid]
+        t = (um + _UMAX) / self.width
+        idx = np.minimum(t.astype(np.intp), self.n_pan - 1)
+        x = 2.0 * (t - idx) - 1.0
+        x2 = 2.0 * x
+        if part == "complex":
+            vals = self._clenshaw(self._cre, idx, x, x2) + 1j * self._clenshaw(self._cim, idx, x, x2)
+            vals += self._offset.take(idx)
+        else:
+            coef = self._cre if part == "real" else self._cim
+            vals = self._clenshaw(coef, idx, x, x2)
+            vals += getattr(self._offset, part).take(idx)
+        if full:
+            return vals
+        out = np.empty(p.shape, dtype=vals.dtype)
+        out[mid] = vals
         # tails (u = +-inf at p = +-1 gives exactly 0 and the total)
         ul, uh = u[lo], u[hi]
         el = np.zeros(ul.shape, dtype=complex)
@@ -189,9 +199,23 @@ class WeightedAntiderivative:
         eh = np.zeros(uh.shape, dtype=complex)
         fin = np.isfinite(uh)
         eh[fin] = np.exp(complex(-0.5, self.omega) * uh[fin])
-        out[lo] = self._h_lo * el / complex(0.5, self.omega)
-        out[hi] = self.total - self._h_hi * eh / complex(0.5, -self.omega)
+        tl = self._h_lo * el / complex(0.5, self.omega)
+        th = self.total - self._h_hi * eh / complex(0.5, -self.omega)
+        if part != "complex":
+            tl, th = getattr(tl, part), getattr(th, part)
+        out[lo] = tl
+        out[hi] = th
         return out
+
+    @staticmethod
+    def _clenshaw(coef, idx, x, x2):
+        # coef: (n_coef, n_pan) real; per-point panel index idx
+        n = coef.shape[0]
+        b2 = np.zeros(x.shape)
+        b1 = coef[n - 1].take(idx)
+        for j in range(n - 2, 0, -1):
+            b1, b2 = coef[j].take(idx) + x2 * b1 - b2, b1
+        return coef[0].take(idx) + x * b1 - b2
 
 
 class ExactField:

@@ -104,8 +104,8 @@ class Solution:
         return self._tractions(p)[1]
 
     # ------------------------------------------------------------ displacements
-    def _u(self, p):
-        return self._field.antiderivative(np.asarray(p, dtype=float))
+    def _u(self, p, part="complex"):
+        return self._field.antiderivative(np.asarray(p, dtype=float), part)
 
     @property
     def _disp_scale(self):
@@ -116,7 +116,7 @@ class Solution:
         """``u_x/dx``: 0 ahead of the wave, 1 behind it (constant for ``|p| > 1``)."""
         p = np.asarray(p, dtype=float)
         start = 1.0 if self.params.sign > 0 else 0.0  # value at p = -1
-        out = start - self._disp_scale * self._u(p).imag
+        out = start - self._disp_scale * self._u(p, "imag")
         # ends are fixed by Eq. slipBC (the integral reaches them to ~1e-15)
         out = np.where(p <= -1, start, np.where(p >= 1, 1.0 - start, out))
         return out
@@ -124,7 +124,7 @@ class Solution:
     def uz_over_dx(self, p):
         """``u_z/dx``: 0 at both edges of the detached zone and outside it."""
         p = np.asarray(p, dtype=float)
-        out = -self._disp_scale * self._u(p).real
+        out = -self._disp_scale * self._u(p, "real")
         return np.where(np.abs(p) >= 1, 0.0, out)
 
     # ------------------------------------------------------------ eta-based
