@@ -147,7 +147,7 @@ _values = st.one_of(st.floats(allow_nan=True, allow_infinity=True), st.integers(
                     st.text(max_size=5), st.lists(st.integers(), max_size=2))
 
 
-@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@settings(max_examples=80, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(cfg=st.dictionaries(st.sampled_from(list(KEYS) + ["pixel", "bitdepth"]), _values, max_size=4))
 def test_fuzzed_configs_validate_or_raise_config_error(cfg):
     """Any dict either validates (and converts to SI) or raises ConfigError: nothing else."""

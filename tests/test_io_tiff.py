@@ -294,10 +294,49 @@ def test_file_shrinking_after_open_is_a_recording_error(tmp_path):
     f = tmp_path / "shrink.tif"
     tifffile.imwrite(f, data)
     rec = open_recording(f)
-    rec.close()  # drop the memory map, then cut the file behind the reader's back
+    _ = rec[N - 1]  # the file handle is open while the file is cut behind the reader's back
     raw = f.read_bytes()
     f.write_bytes(raw[: len(raw) // 2])
     with pytest.raises(RecordingError, match="truncated"):
         rec[N - 1]
     with pytest.raises(RecordingError, match="truncated"):
         rec.rows(0, 4)
+
+
+# ----------------------------------------------------------------- mutated files
+from hypothesis import HealthCheck, given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def small_tiffs(tmp_path_factory):
+    d = tmp_path_factory.mktemp("fuzzsrc")
+    data = np.random.default_rng(9).integers(0, 4096, size=(5, 12, 10)).astype(np.uint16)
+    out = {}
+    for name, kw in (("raw", {}), ("zlib", dict(compression="zlib", rowsperstrip=4)), ("big", dict(bigtiff=True))):
+        f = d / f"{name}.tif"
+        tifffile.imwrite(f, data, **kw)
+        out[name] = f.read_bytes()
+    return out
+
+
+@settings(max_examples=120, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(which=st.sampled_from(["raw", "zlib", "big"]),
+       edits=st.lists(st.tuples(st.floats(0, 1, exclude_max=True), st.integers(0, 255)), min_size=1, max_size=6),
+       cut=st.one_of(st.none(), st.floats(0, 1)))
+def test_mutated_tiffs_raise_only_recording_error(tmp_path, small_tiffs, which, edits, cut):
+    """Random byte edits / truncation of a valid TIFF: it opens and reads, or raises RecordingError."""
+    raw = bytearray(small_tiffs[which])
+    for pos, val in edits:
+        raw[int(pos * len(raw))] = val
+    if cut is not None:
+        raw = raw[: int(cut * len(raw))]
+    f = tmp_path / "mut.tif"
+    f.write_bytes(bytes(raw))
+    try:
+        rec = open_recording(f, sidecar=False)
+        rec.read_all()
+        rec.rows(0, 1)
+        _ = rec.metadata
+    except RecordingError as e:
+        assert "\n" not in str(e)

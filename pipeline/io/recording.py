@@ -2,13 +2,23 @@
 
 Every format (multi-page TIFF, numbered sequence, ``.b16``) is reduced at open
 time to a *frame table*: for frame ``i``, the file it lives in and either the
-byte offset of its uncompressed, contiguous pixels (read through a read-only
-memory map) or the TIFF page to decode strip by strip. All reading, slicing,
-row bands, timestamps and metadata resolution live here, once.
+byte offset of its uncompressed, contiguous pixels or the TIFF page to decode
+strip by strip. All reading, slicing, row bands, timestamps and metadata
+resolution live here, once.
+
+Uncompressed pixels are read with positioned reads (``os.preadv``) of exactly
+the bytes of the requested rows, after telling the kernel which ranges are
+coming (``posix_fadvise(WILLNEED)``) so it fetches them in parallel. We
+measured this against a read-only ``numpy.memmap`` of the same byte ranges
+(``scripts/bench_io.py``): on a cold cache the memory map was ~20x slower,
+because every page fault waits for its own read-around, while the results are
+identical.
 """
 from __future__ import annotations
 
+import contextlib
 import hashlib
+import logging
 import os
 import threading
 from collections import OrderedDict
@@ -25,8 +35,34 @@ __all__ = ["Recording", "SINGLE_CHANNEL_ONLY"]
 
 SINGLE_CHANNEL_ONLY = "detwave reads single-channel integer frames"
 
-_MAX_MMAPS = 32
+_MAX_FDS = 32
+_PREFETCH_BYTES = 64 << 20  # announce at most this much ahead to the kernel
+_HAS_PREADV = hasattr(os, "preadv")
+_HAS_FADVISE = hasattr(os, "posix_fadvise")
 _MAX_TIFFS = 4
+
+
+class _Collect(logging.Filter):
+    """Swallow tifffile's log warnings while scanning: our error says it in one line."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.messages: list[str] = []
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        self.messages.append(record.getMessage())
+        return False
+
+
+@contextlib.contextmanager
+def _quiet_tifffile():
+    log = logging.getLogger("tifffile")
+    flt = _Collect()
+    log.addFilter(flt)
+    try:
+        yield flt
+    finally:
+        log.removeFilter(flt)
 
 
 def check_frame_dtype(where: "str | os.PathLike[str]", dtype: np.dtype, what: str = "frames") -> np.dtype:
@@ -98,12 +134,7 @@ class Recording:
         self._sidecar_path = opts.get("sidecar_path")
         self._sidecar_si = dict(opts.get("sidecar_si") or {})
         self._frame_bytes = self._h * self._w * self._raw_dtype.itemsize
-        # single file, raw frames at a constant stride: rows() becomes one strided copy
-        self._uniform: tuple[int, int] | None = None
-        if n and len(self.files) == 1 and np.all(self._offsets >= 0):
-            stride = int(self._offsets[1] - self._offsets[0]) if n > 1 else self._frame_bytes
-            if stride >= self._frame_bytes and np.all(np.diff(self._offsets) == stride):
-                self._uniform = (int(self._offsets[0]), stride)
+        self._native = self._raw_dtype == self.dtype
         self.numbering_gaps: list[tuple[int, int]] = []
         if self._frame_numbers is not None and n > 1:
             d = np.diff(self._frame_numbers)
@@ -120,12 +151,12 @@ class Recording:
     # ------------------------------------------------------------------ runtime state
     def _init_runtime(self) -> None:
         self._lock = threading.RLock()
-        self._mmaps: OrderedDict[int, np.memmap] = OrderedDict()
+        self._fds: OrderedDict[int, int] = OrderedDict()
         self._tiffs: OrderedDict[int, Any] = OrderedDict()
 
     def __getstate__(self) -> dict:
         state = self.__dict__.copy()
-        for key in ("_lock", "_mmaps", "_tiffs"):
+        for key in ("_lock", "_fds", "_tiffs"):
             state.pop(key, None)
         return state
 
@@ -142,7 +173,12 @@ class Recording:
                 except Exception:  # pragma: no cover - closing must not fail
                     pass
             self._tiffs.clear()
-            self._mmaps.clear()
+            for fd in self._fds.values():
+                try:
+                    os.close(fd)
+                except OSError:  # pragma: no cover
+                    pass
+            self._fds.clear()
 
     def __enter__(self) -> "Recording":
         return self
@@ -178,23 +214,41 @@ class Recording:
     def _where(self, i: int) -> Path:
         return self.files[int(self._file_index[i])]
 
-    def _mmap(self, fi: int) -> np.memmap:
+    def _fd(self, fi: int) -> int:
         with self._lock:
-            mm = self._mmaps.get(fi)
-            if mm is not None:
-                self._mmaps.move_to_end(fi)
-                return mm
+            fd = self._fds.get(fi)
+            if fd is not None:
+                self._fds.move_to_end(fi)
+                return fd
             f = self.files[fi]
             try:
-                mm = np.memmap(f, dtype=np.uint8, mode="r")
+                fd = os.open(f, os.O_RDONLY | getattr(os, "O_BINARY", 0))
             except FileNotFoundError:
                 raise RecordingError(f, "file disappeared after the recording was opened") from None
-            except (OSError, ValueError) as exc:
-                raise RecordingError(f, f"cannot be memory-mapped: {exc}") from None
-            self._mmaps[fi] = mm
-            if len(self._mmaps) > _MAX_MMAPS:
-                self._mmaps.popitem(last=False)
-            return mm
+            except OSError as exc:
+                raise RecordingError(f, f"cannot be opened: {exc.strerror or exc}") from None
+            self._fds[fi] = fd
+            if len(self._fds) > _MAX_FDS:
+                os.close(self._fds.popitem(last=False)[1])
+            return fd
+
+    def _band_range(self, i: int, r0: int, r1: int) -> tuple[int, int]:
+        row_bytes = self._w * self._raw_dtype.itemsize
+        start = int(self._offsets[i]) + r0 * row_bytes
+        return start, (r1 - r0) * row_bytes
+
+    def _prefetch(self, idx: np.ndarray, r0: int, r1: int) -> None:
+        """Tell the kernel which byte ranges will be read, so it reads them concurrently."""
+        if not _HAS_FADVISE or len(idx) < 2:
+            return
+        for i in idx:
+            if self._offsets[i] < 0:
+                continue
+            start, nbytes = self._band_range(int(i), r0, r1)
+            try:
+                os.posix_fadvise(self._fd(int(self._file_index[i])), start, nbytes, os.POSIX_FADV_WILLNEED)
+            except OSError:  # a hint only
+                return
 
     def _tiff(self, fi: int):
         import tifffile
@@ -221,23 +275,40 @@ class Recording:
             self.bytes_read += int(nbytes)
             self.pages_touched += int(frames)
 
-    def _read_raw(self, i: int, r0: int, r1: int) -> np.ndarray:
+    def _read_raw_into(self, i: int, r0: int, r1: int, out: np.ndarray) -> None:
+        """Read rows r0:r1 of raw frame i into ``out`` (C-contiguous, (r1 - r0, w), native dtype)."""
         fi = int(self._file_index[i])
-        mm = self._mmap(fi)
-        row_bytes = self._w * self._raw_dtype.itemsize
-        start = int(self._offsets[i]) + r0 * row_bytes
-        stop = start + (r1 - r0) * row_bytes
-        if stop > mm.shape[0]:
-            raise RecordingError(self.files[fi], f"is truncated: frame {i} needs bytes up to {stop}, "
-                                 f"the file has {mm.shape[0]}")
-        out = np.frombuffer(mm[start:stop], dtype=self._raw_dtype).reshape(r1 - r0, self._w)
-        self._count(stop - start, 1)
-        return out.astype(self.dtype, copy=True)
+        start, nbytes = self._band_range(i, r0, r1)
+        buf = out if self._native else np.empty(out.shape, dtype=self._raw_dtype)
+        mv = memoryview(buf).cast("B")
+        fd = self._fd(fi)
+        try:
+            if _HAS_PREADV:
+                got = os.preadv(fd, [mv], start)
+            else:  # Windows: no positioned reads; serialise seek + read
+                with self._lock:
+                    os.lseek(fd, start, os.SEEK_SET)
+                    data = os.read(fd, nbytes)
+                got = len(data)
+                mv[:got] = data
+        except OSError as exc:
+            raise RecordingError(self.files[fi], f"cannot read frame {i}: {exc.strerror or exc}") from None
+        if got < nbytes:
+            raise RecordingError(self.files[fi], f"is truncated: frame {i} needs bytes up to {start + nbytes}, "
+                                 f"the file ends at {start + got}")
+        if not self._native:
+            out[...] = buf
+        self._count(nbytes, 1)
+
+    def _read_raw(self, i: int, r0: int, r1: int) -> np.ndarray:
+        out = np.empty((r1 - r0, self._w), dtype=self.dtype)
+        self._read_raw_into(i, r0, r1, out)
+        return out
 
     def _read_decoded(self, i: int, r0: int, r1: int) -> np.ndarray:
         fi = int(self._file_index[i])
         f = self.files[fi]
-        with self._lock:
+        with self._lock, _quiet_tifffile():
             tif = self._tiff(fi)
             try:
                 page = tif.pages[int(self._pages[i])]
@@ -323,7 +394,7 @@ class Recording:
     def rows(self, r0: int, r1: int, frames: Any = None) -> np.ndarray:
         """A band of rows ``r0:r1`` of every (or the selected) frame.
 
-        Only those rows are read: memory-mapped byte ranges for uncompressed
+        Only those rows are read: the exact byte ranges for uncompressed
         data, only the covering strips for compressed TIFFs.
 
         Parameters
@@ -342,36 +413,28 @@ class Recording:
         >>> import numpy as np, tifffile, tempfile, os
         >>> from pipeline.io import open_recording
         >>> f = os.path.join(tempfile.mkdtemp(), "stack.tif")
-        >>> tifffile.imwrite(f, np.arange(3 * 8 * 5, dtype=np.uint16).reshape(3, 8, 5))
+        >>> tifffile.imwrite(f, np.arange(6 * 8 * 5, dtype=np.uint16).reshape(6, 8, 5))
         >>> rec = open_recording(f)
-        >>> rec.rows(2, 4).shape, rec.bytes_read >= 3 * 2 * 5 * 2
-        ((3, 2, 5), True)
+        >>> before = rec.bytes_read
+        >>> band = rec.rows(2, 4)
+        >>> band.shape, rec.bytes_read - before  # 6 frames x 2 rows x 5 pixels x 2 bytes
+        ((6, 2, 5), 120)
         """
         r0, r1 = self._check_rows(r0, r1)
         idx = self._frame_indices(frames)
         out = np.empty((len(idx), r1 - r0, self._w), dtype=self.dtype)
         if len(idx) == 0:
             return out
-        if self._uniform is not None:
-            base, stride = self._uniform
-            mm = self._mmap(0)
-            n = len(self)
-            need = base + (n - 1) * stride + self._frame_bytes
-            if need > mm.shape[0]:
-                raise RecordingError(self.files[0], f"is truncated: {n} frames need {need} bytes, "
-                                     f"the file has {mm.shape[0]}")
-            item = self._raw_dtype.itemsize
-            view = np.ndarray((n, self._h, self._w), dtype=self._raw_dtype, buffer=mm, offset=base,
-                              strides=(stride, self._w * item, item))
-            # fancy indexing in chunks keeps the temporary small for huge selections
-            step = max(1, (64 << 20) // max(1, (r1 - r0) * self._w * item))
-            for s in range(0, len(idx), step):
-                sel = idx[s : s + step]
-                out[s : s + len(sel)] = view[sel, r0:r1]
-            self._count(len(idx) * (r1 - r0) * self._w * item, len(idx))
-            return out
-        for k, i in enumerate(idx):
-            out[k] = self._read_band(int(i), r0, r1)
+        # announce the next block of byte ranges to the kernel, then read them one by one
+        block = max(1, _PREFETCH_BYTES // max(1, (r1 - r0) * self._w * self._raw_dtype.itemsize))
+        for s0 in range(0, len(idx), block):
+            sel = idx[s0 : s0 + block]
+            self._prefetch(sel, r0, r1)
+            for k, i in enumerate(sel, start=s0):
+                if self._offsets[i] >= 0:
+                    self._read_raw_into(int(i), r0, r1, out[k])
+                else:
+                    out[k] = self._read_decoded(int(i), r0, r1)
         return out
 
     def _check_rows(self, r0: Any, r1: Any) -> tuple[int, int]:

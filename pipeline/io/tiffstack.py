@@ -9,8 +9,6 @@ frame's data and the IFD chain end inside the file).
 """
 from __future__ import annotations
 
-import contextlib
-import logging
 import math
 import os
 import struct
@@ -20,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import RecordingError
-from .recording import SINGLE_CHANNEL_ONLY, Recording, check_frame_dtype
+from .recording import SINGLE_CHANNEL_ONLY, Recording, _quiet_tifffile, check_frame_dtype
 
 __all__ = ["TiffStack", "TiffInfo", "scan_tiff", "is_tiff", "open_tiff_stack"]
 
@@ -124,29 +122,6 @@ def _tag_metadata(tif, page) -> dict:
             if factor is not None and 1e-9 <= fi * factor <= 1e3:
                 out["frame_interval_s"] = float(fi) * factor
     return out
-
-
-class _Collect(logging.Filter):
-    """Swallow tifffile's log warnings while scanning: our error says it in one line."""
-
-    def __init__(self) -> None:
-        super().__init__()
-        self.messages: list[str] = []
-
-    def filter(self, record: logging.LogRecord) -> bool:
-        self.messages.append(record.getMessage())
-        return False
-
-
-@contextlib.contextmanager
-def _quiet_tifffile():
-    log = logging.getLogger("tifffile")
-    flt = _Collect()
-    log.addFilter(flt)
-    try:
-        yield flt
-    finally:
-        log.removeFilter(flt)
 
 
 def scan_tiff(path: "str | os.PathLike[str]") -> TiffInfo:
