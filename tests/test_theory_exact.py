@@ -263,3 +263,25 @@ def test_vectorised_shapes():
     for f in (sol.phi, sol.psi, sol.ux_over_dx, sol.uz_over_dx, sol.sigma_over_g, sol.tau_over_g):
         assert f(p).shape == (3, 4)
     assert np.ndim(sol.phi(0.2)) == 0
+
+
+@pytest.mark.parametrize("nu", [0.0, 0.35, 0.5])
+def test_far_field_traction(nu):
+    """At eta = pi (p = inf) the traction has the closed limit
+    sigma/G = sqrt(1+a^2)[cosh(w alpha)(sigma_r/G - 2 k2 V0/c) + 2 k1 sinh(w alpha) V0/c]
+    (so sigma = sigma_r sec(alpha/2) at nu = 0.5, not sigma_r: the paper's
+    'sigma -> sigma_r far away' holds to O(a^2)); the limit is approached
+    continuously (p = 1e8) and agrees with the Jacobi scheme's Laurent limit."""
+    r, tau, sig = 0.3, 0.5, 0.1
+    sol = solve(nu, r, tau, sig)
+    pr = sol.params
+    om, al, a = pr.omega, pr.alpha, pr.a
+    want = math.sqrt(1 + a * a) * (math.cosh(om * al) * (sig - 2 * pr.k2 * r) + 2 * pr.k1 * math.sinh(om * al) * r)
+    assert sol.sigma_over_g(np.inf) == pytest.approx(want, rel=1e-13)
+    assert sol.sigma_over_g_eta(np.pi) == pytest.approx(want, rel=1e-13)
+    assert sol.sigma_over_g(1e8) == pytest.approx(want, rel=1e-7)
+    ja = solve(nu, r, tau, sig, method="jacobi", n_terms=20)
+    assert ja.sigma_over_g(np.inf) == pytest.approx(want, rel=1e-9)
+    assert ja.tau_over_g(np.inf) == pytest.approx(sol.tau_over_g(np.inf), rel=1e-9)
+    if nu == 0.5:
+        assert want == pytest.approx(sig / math.cos(al / 2), rel=1e-14)

@@ -165,3 +165,18 @@ def test_closed_form_symmetries():
     assert float(inc.phi(0.0, -0.7, 0.5)) == 0.0
     even = inc.psi(p, 0.3, 0.0)
     assert np.allclose(even, even[::-1], rtol=1e-15)
+
+
+def test_erratum_matrix_form_rhs():
+    """Erratum: Eq. governingSIE_matrix prints the first RHS entry as
+    -tau_r/(2 k1 G (1+a^2 p^2)) - 2 a V0/c. The paper's own nu = 0.5 solution
+    satisfies the scalar Eq. governingSIE, whose division by 2 k1 (1+a^2 p^2)
+    gives -(tau_r/(2 k1 G) + a (V0/c) p)/(1+a^2 p^2); the PV integral (QUADPACK)
+    of the closed-form Psi matches the latter and not the printed matrix entry."""
+    r, tau = 0.2, 0.5
+    a = math.tan(math.pi * r / 2)
+    for p in (-0.5, 0.3):
+        lhs = _pv(lambda s: float(inc.psi(s, r, tau)), p)
+        q = 1 + a * a * p * p
+        assert lhs == pytest.approx(-(tau / 2 + a * r * p) / q, rel=1e-11)
+        assert abs(lhs - (-tau / (2 * q) - 2 * a * r)) > 1e-2
