@@ -176,6 +176,8 @@ class Case:
     input_label: str = ""       # the input as shown in docs/errors.md
     # the exception classes (names in pipeline.errors or builtins) that --debug may show
     errors: tuple = ()
+    # a regular expression the message must NOT match (a wrong diagnosis)
+    forbid: str = ""
 
 
 def _dirs(root: Path) -> tuple[Path, Path]:
@@ -473,6 +475,21 @@ def _out_is_file(root):
     return Prepared(_analyze(p, out), ["results.txt"], None, after)
 
 
+def _out_holds_input(level: str):
+    """--force with an --out that holds the recording: replacing it would delete the data."""
+    def build(root):
+        inp, _ = _dirs(root)
+        if level == "sequence":
+            folder = inp / "my_sequence"
+            write_sequence(folder, strip_frames())
+            rec, out = folder, folder
+        else:
+            rec = _valid_stack(inp / "lab_data" / "my_recordings")
+            out = rec.parent if level == "parent" else rec.parent.parent
+        return Prepared(_analyze(rec, out, "--force"), [out.name], out)
+    return build
+
+
 def _param(flag: str, value: str):
     def build(root):
         inp, out = _dirs(root)
@@ -638,7 +655,9 @@ CASES: list[Case] = [
          fragment=r"strip|contact|channel", issue="analysis", input_label="uniform grey frames"),
     Case("strip-along-y", "the contact strip runs along y, not x", _strip_along_y,
          fragment=r"along x|orient|vertical|strip|channel|rotat|axis", issue="analysis",
-         input_label="strip along y (transposed)"),
+         input_label="strip along y (transposed)",
+         # the frames have plenty of contrast: blaming darkness/uniformity misleads the user
+         forbid=r"no contrast|too dark|uniform"),
     Case("too-few-frames", "2 frames: fewer than a wave needs", _too_few_frames,
          fragment=r"frame", issue="analysis", input_label="2-frame recording"),
     Case("single-frame", "1 frame: a recording too short", _single_frame,
@@ -655,6 +674,20 @@ CASES: list[Case] = [
     Case("out-under-file", "--out inside a regular file (unwritable place, also as root)",
          _out_under_file, fragment=r"writ|creat|director|folder|not a|cannot|exist",
          issue="reliability", input_label="`--out a_regular_file.txt/results`"),
+    Case("out-force-is-input-folder", "--out is the folder holding the recording, with --force",
+         _out_holds_input("parent"),
+         fragment=r"contain|inside|input|recording|data|would (delete|remove)",
+         issue="reliability",
+         input_label="`analyze my_recordings/still_contact.tif --out my_recordings --force`"),
+    Case("out-force-is-ancestor", "--out is an ancestor of the recording, with --force",
+         _out_holds_input("ancestor"),
+         fragment=r"contain|inside|input|recording|data|would (delete|remove)",
+         issue="reliability",
+         input_label="`analyze lab_data/my_recordings/still_contact.tif --out lab_data --force`"),
+    Case("out-force-is-sequence", "--out is the sequence folder itself, with --force",
+         _out_holds_input("sequence"),
+         fragment=r"contain|inside|input|recording|data|same|would (delete|remove)",
+         issue="reliability", input_label="`analyze my_sequence/ --out my_sequence/ --force`"),
     Case("out-is-file", "--out names an existing regular file", _out_is_file,
          fragment=r"exist|file|director|folder|--force|not a", issue="reliability",
          input_label="`--out results.txt` (an existing file)"),
@@ -735,7 +768,7 @@ CASES += [
          fragment=r"numeric|number|parse|row|line|value|invalid", issue="link",
          input_label="`--shear-force` CSV: `0.001,abc`"),
     Case("force-csv-empty", "--shear-force CSV that is empty", _force_csv(""),
-         fragment=r"empty|no (data|rows)|column|read|parse", issue="link",
+         fragment=r"empty|no (data|rows)|column|read|parse|sample", issue="link",
          input_label="`--shear-force` empty file"),
     Case("force-csv-binary", "--shear-force CSV that is binary bytes",
          _force_csv(bytes(range(256)) * 4, name="force.bin.csv"),
@@ -885,6 +918,8 @@ def problems(case: Case, outcome: Outcome) -> list[str]:
             bad.append("the message does not start with 'detwave: error:'")
         if case.fragment and not re.search(case.fragment, msg, flags=re.IGNORECASE):
             bad.append(f"the message does not match /{case.fragment}/")
+        if case.forbid and re.search(case.forbid, msg, flags=re.IGNORECASE):
+            bad.append(f"the message gives a wrong reason (matches /{case.forbid}/)")
         names = outcome.prepared.names
         if names and not any(n.lower() in msg.lower() for n in names):
             bad.append(f"the message names none of {names}")
