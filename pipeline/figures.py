@@ -40,8 +40,13 @@ _MAX_SLIP_PANELS = 12
 
 def to_png(fig: Figure, dpi: int = 100) -> bytes:
     """PNG bytes of a figure (no software/date metadata, so bytes depend only on content)."""
+    import warnings
+
     buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=dpi, metadata={"Software": None})
+    with warnings.catch_warnings():
+        # layout-engine complaints are cosmetic; they must not reach a --quiet user's terminal
+        warnings.simplefilter("ignore", UserWarning)
+        fig.savefig(buf, format="png", dpi=dpi, metadata={"Software": None})
     return buf.getvalue()
 
 
@@ -175,7 +180,7 @@ def figure_spacetime(m, waves: pd.DataFrame, *, pixel_size_m: float | None, fram
                   extent=extent)
         for x0, t0, x1, t1, wid in _band_segments(bands, getattr(st, "name", f"P{i + 1}"), i):
             ax.plot([x0 * scale, x1 * scale], [t0 * 1e3, t1 * 1e3], "r--", lw=1.4)
-            ax.text(x1 * scale, t1 * 1e3, f" {wid}", color="red", fontsize=7, va="top")
+            ax.text(x1 * scale, t1 * 1e3, f" {wid}", color="red", fontsize=7, va="top", clip_on=True)
         if tracks is not None and len(tracks) and {"track_id", "frame", "x_px", "y_px"}.issubset(tracks.columns):
             rows = np.asarray(getattr(st, "rows", []), float).ravel()
             if rows.size:
