@@ -136,3 +136,13 @@ def test_bad_arguments(tmp_path, kw):
     tifffile.imwrite(f, np.zeros((5, 8, 8), np.uint16))
     with pytest.raises(ParameterError, match=next(iter(kw))):
         open_recording(f, **kw)
+
+
+def test_bit_depth_beyond_container(tmp_path):
+    f = tmp_path / "u8.tif"
+    tifffile.imwrite(f, np.zeros((5, 8, 8), np.uint8))
+    with pytest.raises(MetadataError, match="exceeds the 8-bit"):
+        open_recording(f, bit_depth=12)
+    (tmp_path / "recording.toml").write_text("bit_depth = 16\n")
+    with pytest.raises(MetadataError, match="recording.toml"):
+        open_recording(f)

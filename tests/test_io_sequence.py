@@ -211,3 +211,30 @@ def test_empty_file(tmp_path):
     f.write_bytes(b"")
     with pytest.raises(RecordingError, match="empty file"):
         open_recording(f)
+
+
+def test_threads_reading_a_long_sequence_get_the_right_frames(tmp_path):
+    """More files than cached descriptors, read from several threads: each band is its own frame's."""
+    import threading
+
+    d = tmp_path / "many"
+    d.mkdir()
+    for k in range(70):
+        tifffile.imwrite(d / f"f_{k:03d}.tif", np.full((6, 8), k, np.uint16))
+    rec = open_recording(d)
+    wrong = []
+
+    def work(seed):
+        rng = np.random.default_rng(seed)
+        for _ in range(100):
+            sel = rng.integers(0, 70, 4)
+            band = rec.rows(1, 3, frames=sel)
+            if not np.array_equal(band[:, 0, 0], sel):
+                wrong.append(sel)
+
+    threads = [threading.Thread(target=work, args=(s,)) for s in range(4)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert wrong == []

@@ -13,7 +13,7 @@ from pathlib import Path
 from ..config import config_to_si, find_sidecar, load_config
 from ..errors import ConfigError, MetadataError, RecordingError
 from .b16 import B16Recording, scan_b16
-from .metadata import Metadata
+from .metadata import Metadata, check_argument
 from .recording import Recording
 from .sequence import TiffSequence, discover, open_sequence
 from .tiffstack import TiffStack, open_tiff_stack
@@ -100,6 +100,9 @@ def open_recording(
     >>> rec.metadata.pixel_size_m, rec.metadata.sources["pixel_size_m"]
     (2e-06, 'argument')
     """
+    for name, value in (("pixel_size_m", pixel_size_m), ("frame_interval_s", frame_interval_s),
+                        ("bit_depth", bit_depth)):
+        check_argument(name, value)  # before scanning thousands of headers
     found = discover(path)
     sidecar_path: Path | None
     if sidecar is True:

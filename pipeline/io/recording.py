@@ -135,6 +135,11 @@ class Recording:
         self._sidecar_si = dict(opts.get("sidecar_si") or {})
         self._frame_bytes = self._h * self._w * self._raw_dtype.itemsize
         self._native = self._raw_dtype == self.dtype
+        bits = self.dtype.itemsize * 8
+        for origin, bd in (("argument", self._args["bit_depth"]), ("recording.toml", self._sidecar_si.get("bit_depth"))):
+            if bd is not None and bd > bits:
+                raise MetadataError(self.path, f"bit depth {bd} (from the {origin}) exceeds the {bits}-bit "
+                                    f"{self.dtype.name} pixels of the data")
         self.numbering_gaps: list[tuple[int, int]] = []
         if self._frame_numbers is not None and n > 1:
             d = np.diff(self._frame_numbers)
@@ -165,7 +170,7 @@ class Recording:
         self._init_runtime()
 
     def close(self) -> None:
-        """Release memory maps and file handles (reading again reopens them)."""
+        """Release file handles (reading again reopens them)."""
         with self._lock:
             for tif in self._tiffs.values():
                 try:
@@ -281,16 +286,19 @@ class Recording:
         start, nbytes = self._band_range(i, r0, r1)
         buf = out if self._native else np.empty(out.shape, dtype=self._raw_dtype)
         mv = memoryview(buf).cast("B")
-        fd = self._fd(fi)
+        # With more files than cached descriptors another thread may evict (close) this
+        # descriptor mid-read, so multi-file recordings read under the lock; one file never evicts.
+        guard = self._lock if (len(self.files) > _MAX_FDS or not _HAS_PREADV) else contextlib.nullcontext()
         try:
-            if _HAS_PREADV:
-                got = os.preadv(fd, [mv], start)
-            else:  # Windows: no positioned reads; serialise seek + read
-                with self._lock:
+            with guard:
+                fd = self._fd(fi)
+                if _HAS_PREADV:
+                    got = os.preadv(fd, [mv], start)
+                else:  # Windows: no positioned reads; seek + read under the lock
                     os.lseek(fd, start, os.SEEK_SET)
                     data = os.read(fd, nbytes)
-                got = len(data)
-                mv[:got] = data
+                    got = len(data)
+                    mv[:got] = data
         except OSError as exc:
             raise RecordingError(self.files[fi], f"cannot read frame {i}: {exc.strerror or exc}") from None
         if got < nbytes:

@@ -228,7 +228,7 @@ def open_sequence(found: Found, *, path: "str | os.PathLike[str]", options: dict
             else:
                 if not is_tiff(f):
                     raise RecordingError(f, "is not a TIFF file (no TIFF signature at the start)")
-                info = scan_tiff(f)
+                info = scan_tiff(f, tags=(fi == 0))
                 fshape, fdtype, n = info.shape, info.dtype, info.n_frames
                 offs, pgs = info.offsets, info.pages
                 if fi == 0:

@@ -124,8 +124,11 @@ def _tag_metadata(tif, page) -> dict:
     return out
 
 
-def scan_tiff(path: "str | os.PathLike[str]") -> TiffInfo:
+def scan_tiff(path: "str | os.PathLike[str]", *, tags: bool = True) -> TiffInfo:
     """Parse one TIFF file into a frame table, refusing what detwave cannot read.
+
+    ``tags=False`` skips the pixel-size / frame-interval tags (only the first
+    file of a sequence needs them).
 
     Raises
     ------
@@ -152,7 +155,7 @@ def scan_tiff(path: "str | os.PathLike[str]") -> TiffInfo:
         except Exception as exc:
             raise RecordingError(p, f"is not a readable TIFF (truncated or corrupt?): {exc}") from None
         try:
-            return _scan_open_tiff(p, tif, size)
+            return _scan_open_tiff(p, tif, size, tags)
         except RecordingError:
             raise
         except Exception as exc:
@@ -162,7 +165,7 @@ def scan_tiff(path: "str | os.PathLike[str]") -> TiffInfo:
             tif.close()
 
 
-def _scan_open_tiff(p: Path, tif, size: int) -> TiffInfo:
+def _scan_open_tiff(p: Path, tif, size: int, tags: bool = True) -> TiffInfo:
     if len(tif.pages) == 0:
         raise RecordingError(p, "holds no image")
     series = [s for s in tif.series if s is not None and len(s.shape) > 0]
@@ -213,7 +216,7 @@ def _scan_open_tiff(p: Path, tif, size: int) -> TiffInfo:
         if end > size:
             raise RecordingError(p, f"is truncated: {n} frames need {end} bytes, the file has {size}")
         pages[:] = 0  # not used for raw frames
-        return TiffInfo(p, (h, w), raw_dtype, offsets, pages, _tag_metadata(tif, key))
+        return TiffInfo(p, (h, w), raw_dtype, offsets, pages, _tag_metadata(tif, key) if tags else {})
     plist = list(s.pages)
     if len(plist) != n:
         raise RecordingError(p, f"is truncated or corrupt: {n} frames announced, {len(plist)} pages found")
@@ -235,7 +238,7 @@ def _scan_open_tiff(p: Path, tif, size: int) -> TiffInfo:
             raise RecordingError(p, f"page {i} has shape {pk.shape} {pk.dtype}, not ({h}, {w}) {dtype}")
         if pk.compression == 1 and page.is_contiguous and sum(int(c) for c in bc) >= frame_bytes:
             offsets[i] = int(do[0])
-    return TiffInfo(p, (h, w), raw_dtype, offsets, pages, _tag_metadata(tif, key))
+    return TiffInfo(p, (h, w), raw_dtype, offsets, pages, _tag_metadata(tif, key) if tags else {})
 
 
 class TiffStack(Recording):
