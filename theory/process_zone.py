@@ -99,11 +99,26 @@ def process_zone_size(xi, nu=0.5, v0_over_c=0.1, tau_r_over_g=0.5, sigma_r_over_
     """
     from scipy.optimize import brentq
 
+    from .sif import edge_index
+
     xi_arr = _ex._check_finite("xi", xi)
     v = float(_ex._check_v(v0_over_c))
     r_max = (np.pi - np.pi * abs(v)) / (2 * np.pi * abs(v))
     r = np.concatenate([np.logspace(-10, np.log10(r_max), _N_R)[:-1], [r_max]])
     f = normal_stress_ahead(r, v, tau_r_over_g, nu, sigma_r_over_g, edge=edge)
+    # scalar evaluator without re-validation (the root solve calls it many times)
+    e = int(edge_index(v, edge))
+    k1, _, _, om = _ex.constants(nu)
+    b0, b1 = (complex(z) for z in _ex._betas(v, float(tau_r_over_g), float(sigma_r_over_g), nu))
+    alpha = np.pi * abs(v)
+    a = np.tan(alpha / 2)
+
+    def sigma_ratio(rr):
+        eta = e * (alpha + 2.0 * alpha * rr)
+        q = a / np.tan(eta / 2.0)  # 1/p
+        z = -4j * k1 * np.exp(1j * om * np.log((1 + q) / (1 - q))) * (b0 * q + b1) / np.sqrt(1 - q * q)
+        return z.real / float(sigma_r_over_g)
+
     out = np.empty(xi_arr.size)
     for i, x in enumerate(xi_arr.ravel()):
         above = f >= x
@@ -114,8 +129,7 @@ def process_zone_size(xi, nu=0.5, v0_over_c=0.1, tau_r_over_g=0.5, sigma_r_over_
             out[i] = 0.0
             continue
         j = len(f) - 1 - int(np.argmax(above[::-1]))  # last r with σ >= ξσ_r
-        g = lambda rr: float(normal_stress_ahead(rr, v, tau_r_over_g, nu, sigma_r_over_g, edge=edge)) - x
-        out[i] = brentq(g, r[j], r[j + 1], xtol=1e-15, rtol=1e-13)
+        out[i] = brentq(lambda rr: sigma_ratio(rr) - x, r[j], r[j + 1], xtol=1e-15, rtol=1e-13)
     out = out.reshape(xi_arr.shape)
     return float(out) if out.ndim == 0 else out
 
