@@ -208,3 +208,36 @@ def test_motion_blur_widens_a_fast_zone():
     assert abs(widths[0] - 5.0) < 1.0  # W = 5 px, sharp
     assert abs(widths[1] - 17.86) < 1.5  # L = 0.05 m/s * 1 ms / 2.8 um
     assert abs(areas[1] / areas[0] - 1) < 0.1
+
+
+def test_profile_from_theory_matches_the_closed_form_at_nu_half():
+    """Two independent implementations: theory.solve (Riemann-Hilbert) and the paper's nu=0.5 closed form."""
+    r, U, src = slip_profile("+", 0.004, 0.5, nu=0.5, sigma_r_over_g=0.1)
+    if src != "theory":
+        pytest.skip("theory.solve does not provide ux_over_dx_eta")  # pragma: no cover
+    eta = r * math.pi * 0.004
+    np.testing.assert_allclose(U[1:-1], closed_form_ux_over_dx(eta, 0.004, 0.5)[1:-1], atol=1e-6)
+
+
+def test_wave_nucleating_and_stopping_inside_the_view():
+    """Material slips by dx only between the nucleation and end columns; the zone is absent before nucleation."""
+    dx = 19.6e-6  # 7 px
+    wave = WaveSpec("+", 0.06, dx, t_start_s=0.003, x_start_px=70.0, x_end_px=190.0)
+    cfg = _cfg(n_frames=50, waves=[wave], wake_strength=0.0, glass_dust_density=0, marker_density=3.0,
+               dirt_density=8.0)
+    frames, truth = render(cfg)
+    wv = truth["waves"][0]
+    assert wv["x_start_px"] == 70.0 and wv["x_end_px"] == 190.0 and not wv["crosses_whole_view"]
+    t = np.array(truth["frame_times_s"])
+    assert t[wv["frame_first"]] + cfg.exposure >= 0.003 - 1e-9  # not visible before nucleation
+    xs = list(wv["x_centre_px_by_frame"].values())
+    assert min(xs) >= 70.0 - 1e-9 and max(xs) <= 190.0 + 1e-9
+    top = int(math.ceil(max(truth["strip"]["top_row_by_column"]))) + 3
+    bot = int(math.floor(min(truth["strip"]["bottom_row_by_column"]))) - 3
+    before = frames[: wv["frame_first"] - 1].astype(float).mean(0)
+    after = frames[wv["frame_last"] + 4:].astype(float).mean(0)
+    # columns well away from the scars at 70 and 190 (which relax to 3 zone widths)
+    up, mid, down = (slice(0, 45), slice(95, 165), slice(215, 256))
+    for sl, expected in ((up, 0.0), (mid, dx / PX), (down, 0.0)):
+        s = _shift(before[:, sl], after[:, sl], (top, bot))
+        assert abs(s - expected) < 0.15, (sl, s, expected)

@@ -55,6 +55,10 @@ __all__ = [
     "DEFAULT_SPEED_M_S",
 ]
 
+#: a wave that nucleates or stops inside the view leaves the slip step of its
+#: profile in the stuck interface; it relaxes to this many zone widths
+SCAR_WIDENING = 3.0
+
 #: default wave speed magnitudes by branch, m/s (paper: c+ ~ 0.1 m/s, c- < c+)
 DEFAULT_SPEED_M_S = {"+": 0.1, "-": 0.03}
 
@@ -86,6 +90,19 @@ class WaveSpec:
     tau_r_over_g : float or None
         Remote shear stress over shear modulus for the slip profile (default:
         the config's value).
+    x_start_px, x_end_px : float or None
+        Image columns (at mid-strip) where the wave nucleates and where it
+        stops, if inside the view (None: it comes from / goes beyond the view).
+        The zone fades in/out over about one zone-width transit time; the
+        material between start and end slips by Δx, outside it does not, and
+        the transitions are the theory's profile frozen at those points (a
+        strained "scar" in the stuck interface). With `x_start_px`,
+        `t_start_s` is the nucleation time.
+
+    Notes
+    -----
+    Time laws: the zone centre moves as ``xi(t) = c (t − t_cross)`` along V0
+    from the centre column, clamped between the start and the end points.
     """
 
     branch: str | None = None
@@ -95,6 +112,8 @@ class WaveSpec:
     t_start_s: float | None = None
     zone_width_m: float | None = None
     tau_r_over_g: float | None = None
+    x_start_px: float | None = None
+    x_end_px: float | None = None
 
     def resolved(self) -> "WaveSpec":
         """Copy with `branch` and `c_m_s` both filled in and checked."""
@@ -123,8 +142,15 @@ class WaveSpec:
             raise ParameterError("zone_width_m", f"zone width must be positive, got {w!r}")
         if self.t_cross_s is not None and self.t_start_s is not None:
             raise ParameterError("t_cross_s", "give t_cross_s or t_start_s, not both")
+        for name in ("x_start_px", "x_end_px"):
+            v = getattr(self, name)
+            if v is not None and not math.isfinite(float(v)):
+                raise ParameterError(name, f"must be a finite column, got {v!r}")
+        if self.x_start_px is not None and self.x_end_px is not None:
+            if (float(self.x_end_px) - float(self.x_start_px)) * c < 0:
+                raise ParameterError("x_end_px", "a wave must end downstream (in its direction of motion) of its start")
         return WaveSpec(branch, c, dx, self.t_cross_s, self.t_start_s,
-                        None if w is None else float(w), self.tau_r_over_g)
+                        None if w is None else float(w), self.tau_r_over_g, self.x_start_px, self.x_end_px)
 
 
 @dataclass
@@ -163,6 +189,7 @@ class SynthConfig:
     strip_bow_px: float = 0.0  # edges curved: centre row offset at the view ends
     strip_edge_px: float = 1.8  # soft edge (Gaussian sigma, px)
     strip_width_variation: float = 0.03  # relative waviness of the width
+    halo: float = 0.35  # relative brightening of the non-contact background next to the strip
     # waves
     waves: list[WaveSpec] | None = None
     n_waves: int = 0
@@ -175,7 +202,7 @@ class SynthConfig:
     nu: float = 0.5
     tau_r_over_g: float = 0.5
     sigma_r_over_g: float = 0.1
-    chevron_deg: float = 25.0  # '+' zone arms sweep back by this angle
+    chevron_deg: float = 32.0  # '+' zone arms sweep back by this angle (V shape, rounded apex)
     wrinkle_period_px: float = 6.0
     wrinkle_contrast: float = 0.45  # fraction of the contact-detached contrast
     wake_strength: float = 0.35  # darkening of wake patches just behind a '+' zone
@@ -499,10 +526,58 @@ class Wave:
     profile_r: np.ndarray = field(repr=False)
     profile_u: np.ndarray = field(repr=False)
     profile_source: str = ""
+    xi_birth: float = -math.inf  # along V0, px from the view centre (±inf: outside)
+    xi_death: float = math.inf
+    fade_s: float = 0.0
 
     def xi_centre(self, t):
-        """Zone centre along V0 (px from the view centre) at time t (mid-strip row)."""
+        """Unclamped law: zone centre along V0 (px from the view centre) at time t (mid-strip row)."""
         return self.speed_px_s * (np.asarray(t, dtype=float) - self.t_cross_s)
+
+    def xi_zone(self, t):
+        """Zone centre clamped between nucleation and end points."""
+        lo, hi = min(self.xi_birth, self.xi_death), max(self.xi_birth, self.xi_death)
+        return np.clip(self.xi_centre(t), lo, hi)
+
+    @property
+    def t_birth(self) -> float:
+        return self.t_cross_s + self.xi_birth / self.speed_px_s if math.isfinite(self.xi_birth) else -math.inf
+
+    @property
+    def t_death(self) -> float:
+        return self.t_cross_s + self.xi_death / self.speed_px_s if math.isfinite(self.xi_death) else math.inf
+
+    def fade(self, t):
+        """Zone visibility 0..1: fades in after nucleation and out before the end."""
+        t = np.asarray(t, dtype=float)
+        f = np.ones_like(t)
+        if self.fade_s > 0:
+            if math.isfinite(self.t_birth):
+                f = f * np.clip((t - self.t_birth) / self.fade_s, 0, 1)
+            if math.isfinite(self.t_death):
+                f = f * np.clip((self.t_death - t) / self.fade_s, 0, 1)
+        return f
+
+    def slip_at(self, xi, t, lag=0.0):
+        """Slip u_x/Δx of the material seen at V0-frame position `xi` (px) at time t.
+
+        ``U(xi − xi_zone(t)) − U(xi − xi_birth)``: 1 where the zone has passed
+        since nucleation, 0 elsewhere, the theory's profile across the zone and
+        (frozen) across the nucleation point.
+        """
+        xi = np.asarray(xi, dtype=float)
+        t = float(t)
+        if t <= self.t_birth:  # not nucleated yet
+            return np.zeros_like(xi)
+        if t > self.t_death:  # stopped: the frozen profile relaxes elastically to SCAR_WIDENING x wider
+            k = 1 + (SCAR_WIDENING - 1) * min(1.0, (t - self.t_death) / max(self.fade_s, 1e-12))
+            u = self.slip((xi - (self.xi_death - lag)) / k)
+        else:
+            u = self.slip(xi - (self.xi_zone(t) - lag))
+        if math.isfinite(self.xi_birth) and t > self.t_birth:
+            k = 1 + (SCAR_WIDENING - 1) * min(1.0, (t - self.t_birth) / max(self.fade_s, 1e-12))
+            u = u - self.slip((xi - (self.xi_birth - lag)) / k)
+        return u
 
     def slip(self, s: np.ndarray) -> np.ndarray:
         """U = u_x/Δx at signed distance `s` (px, along V0) from the zone centre."""
@@ -552,6 +627,8 @@ class Scene:
         self.q = self.d_row / self.strip_hw[None, :]  # -1..1 inside the strip
         k = c.strip_edge_px * math.sqrt(2)
         self.strip = 0.5 * (erf((self.d_row + self.strip_hw) / k) - erf((self.d_row - self.strip_hw) / k))
+        dist = np.clip(np.abs(self.d_row) - self.strip_hw[None, :], 0, None)
+        self._halo = 1.0 + c.halo * np.exp(-dist / max(2.0, 0.25 * self.strip_width))
         self.x_grid = np.broadcast_to(x[None, :], (h, w))
         self.xi_grid = self.sdir * (self.x_grid - self.x_mid)  # along V0, px from view centre
 
@@ -581,8 +658,16 @@ class Scene:
         for i, s in enumerate(specs):
             W = s.zone_width_m if s.zone_width_m is not None else s.dx_m
             spd_px = s.c_m_s / self.px
+            xi_b = -math.inf if s.branch == "+" else math.inf
+            xi_d = -xi_b
+            if s.x_start_px is not None:
+                xi_b = self.sdir * (float(s.x_start_px) - self.x_mid)
+            if s.x_end_px is not None:
+                xi_d = self.sdir * (float(s.x_end_px) - self.x_mid)
             if s.t_cross_s is not None:
                 tc = float(s.t_cross_s)
+            elif s.t_start_s is not None and math.isfinite(xi_b):  # nucleates at x_start at t_start
+                tc = float(s.t_start_s) - xi_b / spd_px
             elif s.t_start_s is not None:  # leading edge enters the view at t_start
                 tc = float(s.t_start_s) + (self.x_mid + 0.5 + 0.5 * W / self.px) / abs(spd_px)
             else:
@@ -592,15 +677,18 @@ class Scene:
                 raise ParameterError("c_m_s", f"wave {i}: |c| = {abs(s.c_m_s)} m/s must exceed 2 V0")
             tau = c.tau_r_over_g if s.tau_r_over_g is None else float(s.tau_r_over_g)
             r, U, src = slip_profile(s.branch, v0c, tau, nu=c.nu, sigma_r_over_g=c.sigma_r_over_g)
+            fade = max(2 * c.frame_interval_s, (W / self.px) / abs(spd_px))
             waves.append(Wave(i, s.branch, s.c_m_s, s.dx_m, W, tc, tau, spd_px, s.dx_m / self.px,
-                              W / self.px, r, U, src))
+                              W / self.px, r, U, src, xi_b, xi_d, fade))
         return waves
 
     def _chevron(self) -> np.ndarray:
         """Row-dependent lag (px, along V0) of a '+' zone behind its mid-strip apex."""
         if getattr(self, "_chev", None) is None:
             aq = np.clip(np.abs(self.q), 0, 1.3)
-            self._chev = math.tan(math.radians(self.cfg.chevron_deg)) * aq * self.strip_hw[None, :] * (0.35 + 0.65 * aq)
+            q0 = 0.2  # rounding of the apex
+            shape = (np.sqrt(aq ** 2 + q0 ** 2) - q0) / (math.sqrt(1 + q0 ** 2) - q0)
+            self._chev = math.tan(math.radians(self.cfg.chevron_deg)) * self.strip_hw[None, :] * shape
             self._chev_max = float(self._chev.max())
         return self._chev
 
@@ -656,44 +744,41 @@ class Scene:
     def _wave_fields(self, wv: Wave, t_mid: float, exposure: float) -> dict:
         """Slip, detached opacity, wake and wrinkles of one wave at mid-exposure time `t_mid`.
 
-        Returns a dict with ``const`` (U everywhere, zone out of view) or
-        ``U`` (full grid), ``win`` (column window of the zone), ``A`` and
-        ``wrinkle`` (on the window) and ``wake`` (full grid or None).
+        Returns a dict with ``const`` (slip, the same everywhere in the view) or
+        ``U`` (full grid), and when the zone is in view ``win`` (its column
+        window), ``A`` and ``wrinkle`` (on the window); ``wake`` (full grid) for
+        a '+' wave whose wake is still fading in the view.
         """
         c = self.cfg
-        xi_c = float(wv.xi_centre(t_mid))
         plus = wv.branch == "+"
+        xi_u = float(wv.xi_centre(t_mid))
+        xi_z = float(wv.xi_zone(t_mid))
         lag_max = self._chev_max if plus else 0.0
         blur = abs(wv.speed_px_s) * exposure
-        reach = wv.zone_px / 2 + blur / 2 + 5 * 0.9 + 1
-        lo, hi = xi_c - reach - lag_max, xi_c + reach  # zone extent along V0 (all rows)
-        tw = c.wake_decay_frames * c.frame_interval_s
+        reach = wv.zone_px / 2 + blur / 2 + 5 * 0.9 + 2
         view = self.x_mid + 1
+        lo, hi = xi_z - reach - lag_max, xi_z + reach  # zone extent along V0 (all rows)
+        near_zone = hi > -view and lo < view
+        xb = wv.xi_birth
+        near_birth = math.isfinite(xb) and (xb + reach > -view) and (xb - reach - lag_max < view)
         out: dict = {}
-        if hi < -view:  # zone entirely upstream of the view (along V0)
-            out["const"] = 0.0 if plus else 1.0
-            if not plus:
-                return out
-        elif lo > view:  # entirely downstream
-            out["const"] = 1.0 if plus else 0.0
-            if not plus:
-                return out
-            # '+' wake may still fade in the view
-            t_since = (lo - view) / abs(wv.speed_px_s)
-            if c.wake_strength <= 0 or t_since > 6 * tw:
-                return out
         lag = self._chevron() if plus else 0.0
-        s_full = self.xi_grid - (xi_c - lag)
-        if "const" not in out:
-            out["U"] = wv.slip(s_full)
+        if near_zone or near_birth:
+            out["U"] = wv.slip_at(self.xi_grid, t_mid, lag)
+        else:
+            out["const"] = float(wv.slip_at(0.0, t_mid))
+        fade = float(wv.fade(t_mid))
+        if near_zone and fade > 0:
             c0, c1 = self._columns(lo, hi)
             out["win"] = (c0, c1)
-            s = s_full[:, c0:c1]
+            s = self.xi_grid[:, c0:c1] - (xi_z - (lag[:, c0:c1] if plus else 0.0))
             if plus:
                 half = wv.zone_px / 2
-            else:  # lens shape: widest at mid-strip, tapering (not closing) towards the edges
-                half = wv.zone_px / 2 * np.sqrt(np.clip(1 - (self.q[:, c0:c1] / 1.25) ** 2, 0.05, 1))
-            A = _blurred_box(s, half, 0.9, blur)
+            else:  # lens shape: widest at mid-strip, tapering towards the strip edges
+                half = wv.zone_px / 2 * np.sqrt(np.clip(1 - (self.q[:, c0:c1] / 1.1) ** 2, 0.03, 1))
+            # a zone clamped at its start or end does not move: no motion blur there
+            moving = wv.t_birth < t_mid < wv.t_death
+            A = fade * _blurred_box(s, half, 0.9, blur if moving else 0.0)
             out["A"] = A
             if plus and c.wrinkle_contrast > 0:
                 # stripes along the motion, slightly wavy, strongest in the rear part of the buckle
@@ -703,11 +788,19 @@ class Scene:
                 env = np.clip(0.6 - s / max(wv.zone_px, 1.0), 0, 1)
                 out["wrinkle"] = A * env * stripes ** 2
                 out["wrinkle_env"] = A * env
-        if plus and c.wake_strength > 0:
-            # time since the zone's trailing edge passed this pixel
-            tau = (-(s_full + wv.zone_px / 2)) / abs(wv.speed_px_s)
-            onset = np.clip(tau / (0.15 * tw) + 1.0, 0, 1)
-            out["wake"] = np.where(tau > -0.15 * tw, onset * np.exp(-np.clip(tau, 0, None) / tw), 0.0)
+        if plus and c.wake_strength > 0 and t_mid > wv.t_birth:
+            tw = c.wake_decay_frames * c.frame_interval_s
+            # trailing edge (unclamped law) beyond the whole view for long enough: wake gone
+            t_since = (xi_u - lag_max - wv.zone_px / 2 - view) / abs(wv.speed_px_s)
+            arrived = xi_u + wv.zone_px / 2 > -view
+            if arrived and t_since < 6 * tw:
+                s_u = self.xi_grid - (xi_u - lag)
+                tau = (-(s_u + wv.zone_px / 2)) / abs(wv.speed_px_s)  # time since the trailing edge passed
+                onset = np.clip(tau / (0.15 * tw) + 1.0, 0, 1)
+                wake = np.where(tau > -0.15 * tw, onset * np.exp(-np.clip(tau, 0, None) / tw), 0.0)
+                # only where the zone actually swept (between nucleation and end)
+                swept = np.clip(wv.slip_at(self.xi_grid, t_mid, lag), 0, 1)
+                out["wake"] = wake * swept
         return out
 
     def radiance(self, t_mid: float, exposure: float | None = None) -> tuple[np.ndarray, np.ndarray]:
@@ -735,6 +828,7 @@ class Scene:
                 u += wv.dx_px * f["const"]
             else:
                 u += wv.dx_px * f["U"]
+            if "win" in f:
                 c0, c1 = f["win"]
                 A_tot[:, c0:c1] = 1 - (1 - A_tot[:, c0:c1]) * (1 - f["A"])
                 if "wrinkle" in f:
@@ -755,7 +849,9 @@ class Scene:
             wake_dark = c.wake_strength * wake_tot * (0.35 + 0.65 * wpatch)
             contact = contact * (1 - wake_dark * (1 - D / C))
         detached = D * (1 + 0.4 * tex) * (1 - 0.45 * part) + c.wrinkle_contrast * (C - D) * (wrinkle - 0.2 * wrinkle_env)
-        background = B * (1 + 0.5 * tex) * (1 - 0.5 * part)
+        # non-contact: the gap to the lens opens away from the contact line, so the
+        # background is a little brighter right next to the strip (halo)
+        background = B * (1 + 0.5 * tex) * (1 - 0.5 * part) * self._halo
         S = self.strip
         inside = contact + A_tot * (detached - contact)
         rad = background + S * (inside - background)

@@ -26,6 +26,16 @@ from .. import __version__
 __all__ = ["build_truth"]
 
 
+def _admissible(v0_over_c: float, tau: float, nu: float, sigma: float):
+    """The theory's verdict on the wave's parameters (None if unavailable)."""
+    try:
+        from theory import existence  # type: ignore
+
+        return bool(existence.is_admissible(v0_over_c, tau, nu=nu, sigma_r_over_g=sigma))
+    except Exception:  # the theory package is optional for rendering
+        return None
+
+
 def build_truth(scene, camera) -> dict:
     """Assemble the truth dictionary of a scene rendered by a camera."""
     cfg = scene.cfg
@@ -45,7 +55,8 @@ def build_truth(scene, camera) -> dict:
 
     waves = []
     for wv in scene.waves:
-        xi = wv.xi_centre(t_mid)
+        xi = wv.xi_zone(t_mid)
+        fade = wv.fade(t_mid)
         blur = abs(wv.speed_px_s) * T
         back = wv.zone_px / 2 + blur / 2 + (lag_max if wv.branch == "+" else 0.0)
         front = wv.zone_px / 2 + blur / 2
@@ -54,7 +65,7 @@ def build_truth(scene, camera) -> dict:
             lo, hi = xi - back, xi + front
         else:
             lo, hi = xi - front, xi + front
-        vis = (hi >= view_lo) & (lo <= view_hi)
+        vis = (hi >= view_lo) & (lo <= view_hi) & (fade > 0.05)
         idx = np.flatnonzero(vis)
         x_img = scene.x_mid + scene.sdir * xi
         vx = scene.sdir * wv.speed_px_s
@@ -91,6 +102,13 @@ def build_truth(scene, camera) -> dict:
                 "time": "physical time; frame j shows the average over [t_j, t_j + exposure_s]",
             },
             "x_centre_px_by_frame": {int(j): float(x_img[j]) for j in idx},
+            "x_start_px": None if not math.isfinite(wv.xi_birth) else scene.x_mid + scene.sdir * wv.xi_birth,
+            "x_end_px": None if not math.isfinite(wv.xi_death) else scene.x_mid + scene.sdir * wv.xi_death,
+            "t_nucleation_s": wv.t_birth if math.isfinite(wv.t_birth) else None,
+            "t_end_s": wv.t_death if math.isfinite(wv.t_death) else None,
+            "crosses_whole_view": bool(abs(wv.xi_birth) > scene.x_mid + wv.zone_px
+                                       and abs(wv.xi_death) > scene.x_mid + wv.zone_px),
+            "theory_admissible": _admissible(cfg.v0_m_s / wv.c_m_s, wv.tau_r_over_g, cfg.nu, cfg.sigma_r_over_g),
             "chevron_lag_px_at_strip_edge": lag_max if wv.branch == "+" else 0.0,
             "shape": "chevron, wrinkled, patchy wake" if wv.branch == "+" else "lens, smooth, full re-adhesion",
         }
@@ -99,8 +117,8 @@ def build_truth(scene, camera) -> dict:
     # material slip along V0 at the view centre, per output frame (sum of passed waves)
     slip = np.zeros(n_out)
     for wv in scene.waves:
-        s = 0.0 - wv.xi_centre(t_mid)  # the centre column, mid-strip row
-        slip += wv.dx_px * wv.slip(s)
+        # the centre column, mid-strip row
+        slip += wv.dx_px * np.array([float(wv.slip_at(0.0, t)) for t in t_mid])
     if cfg.steady_sliding:
         slip += cfg.v0_m_s * t_mid / px
 

@@ -127,8 +127,10 @@ def write_b16_sequence(out_dir: Path, frames: Iterable[np.ndarray], prefix: str,
 # ----------------------------------------------------------------------------- TIFF
 def _tiff_kwargs(pixel_size_m: float | None, compress: bool) -> dict:
     kw: dict = {"photometric": "minisblack", "metadata": None}
-    if compress:
+    if compress:  # deflate with horizontal differencing: lossless, standard TIFF
         kw["compression"] = "zlib"
+        kw["compressionargs"] = {"level": 9}
+        kw["predictor"] = True
     if pixel_size_m:
         ppcm = 1.0 / (pixel_size_m * 100.0)  # pixels per centimetre
         kw["resolution"] = (ppcm, ppcm)
