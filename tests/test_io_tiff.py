@@ -33,6 +33,8 @@ VARIANTS = {
     "zlib-predictor": dict(compression="zlib", predictor=True, rowsperstrip=5),
     "bigendian": dict(byteorder=">"),
     "pages-no-metadata": dict(metadata=None),
+    "tiled": dict(tile=(16, 16)),
+    "contiguous-pages": dict(metadata=None, contiguous=False),
 }
 
 

@@ -4,6 +4,28 @@ The one entry point is :func:`open_recording`; it returns a lazy
 :class:`Recording` that reads frames, or bands of rows, only when asked, decodes
 PCO binary timestamps and resolves the physical metadata (with the source of
 every value). See ``docs/architecture.md`` for the contract.
+
+Errors (all one line, naming the file; see :mod:`pipeline.errors`):
+
+* :class:`~pipeline.errors.RecordingError`: the path does not exist; an empty
+  folder; a folder with no ``.tif/.tiff/.b16`` file, with both TIFF and
+  ``.b16`` files, or with files of several recordings; a glob matching
+  nothing; a file that is neither TIFF nor ``.b16``; an empty (0-byte) file;
+  a truncated or corrupt TIFF (IFD chain or pixel data past the end, fewer
+  frames than its ImageJ header announces, a strip that does not decode at
+  read time); frames of a sequence that differ in shape or dtype from the
+  first file's; RGB / multi-sample / float / bool pixels ("detwave reads
+  single-channel integer frames"); a hyperstack with more than one
+  non-spatial axis; a ``.b16`` with a bad magic, a file-size field that
+  disagrees with the file, a header length outside [20, file size], a width
+  or height outside [1, 65536], or pixels that do not fit; a file that
+  shrinks or disappears after opening.
+* :class:`~pipeline.errors.ConfigError`: a malformed ``recording.toml``
+  (see :mod:`pipeline.config`).
+* :class:`~pipeline.errors.MetadataError`: a bit depth (argument or sidecar)
+  beyond the pixel container; :meth:`Recording.require` of a quantity nobody gave.
+* :class:`~pipeline.errors.ParameterError`: an argument that is not a positive,
+  finite, plausible number; a bad row band in :meth:`Recording.rows`.
 """
 from __future__ import annotations
 

@@ -87,7 +87,7 @@ class Metadata:
 HOW_TO_SUPPLY = {
     "pixel_size_m": ("--pixel-size-um", "pixel_size_um", "pixel size"),
     "frame_interval_s": ("--frame-interval-ms", "frame_interval_ms", "frame interval"),
-    "bit_depth": ("--bit-depth", "bit_depth", "bit depth"),
+    "bit_depth": (None, "bit_depth", "bit depth"),  # no command-line flag: the data tell it
 }
 
 _ARG_RANGE = {

@@ -575,7 +575,12 @@ class Recording:
         value = getattr(self.metadata, name)
         if value is None:
             flag, key, what = HOW_TO_SUPPLY.get(name, (None, None, name))
-            hint = f": give {flag} on the command line or '{key} = ...' in recording.toml" if flag else ""
+            if flag:
+                hint = f": give {flag} on the command line or '{key} = ...' in recording.toml"
+            elif key:
+                hint = f": give '{key} = ...' in recording.toml"
+            else:
+                hint = ""
             raise MetadataError(self.path, f"the {what} is unknown{hint}")
         return value
 
