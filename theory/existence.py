@@ -619,7 +619,7 @@ def boundary(tau_r_over_g=None, nu: float = 0.5, sigma_r_over_g: float = 0.0, *,
             "v0_over_c_plus": p2,
             "v0_over_c_plus_inner": p1,
             "v0_over_c_minus": -m2,
-            "v0_over_c_minus_inner": -m1,
+            "v0_over_c_minus_inner": 0.0 - m1,
             "c_min_over_v0_plus": 1.0 / p2,
             "c_min_over_v0_minus": -1.0 / m2,
         })
