@@ -347,7 +347,8 @@ class Result:
         from . import atomic, report
 
         t0 = time.perf_counter()
-        with atomic.terminate_as_exception(), atomic.atomic_folder(out_dir, force=force) as tmp:
+        with atomic.terminate_as_exception(), \
+                atomic.atomic_folder(out_dir, force=force, protect=self.input_paths()) as tmp:
             (tmp / "waves.csv").write_text(self.waves_csv(), encoding="utf-8", newline="\n")
             (tmp / "figures").mkdir()
             pngs = self.render_pngs(progress=progress)
@@ -359,6 +360,17 @@ class Result:
             (tmp / "report.html").write_text(report.render_html(self, pngs), encoding="utf-8", newline="\n")
             final = Path(os.path.abspath(os.fspath(out_dir)))
         return final
+
+    def input_paths(self) -> list[str]:
+        """Every input file or folder of this result (a result folder may not hold one)."""
+        paths = [self.parameters.get("_path")]
+        files = list(getattr(self.recording, "files", []) or [])
+        paths += [os.fspath(f) for f in files[:1] + files[-1:]]
+        files_used = self.summary.get("files", {})
+        paths += [files_used.get("config"), files_used.get("sidecar")]
+        if self.force_trace is not None:
+            paths.append(self.force_trace.source)
+        return [p for p in paths if p and not str(p).startswith("<")]
 
     def render_pngs(self, progress: bool = False) -> dict[str, bytes]:
         """Every figure as PNG bytes (name -> bytes), in report order."""
@@ -565,7 +577,15 @@ def analyze(
     result = Result(waves=linked, summary=summary, measurement=m, recording=rec, force_trace=trace,
                     parameters={**values, "sliding_sign": sliding_sign, "v0_used_m_s": v0_used})
     result.parameters["_fits"] = fits
+    result.parameters["_path"] = _input_root(path)
     return result
+
+
+def _input_root(path: str) -> str:
+    """The recording's path without a glob pattern (its folder, for ``folder/*.tif``)."""
+    if any(ch in os.path.basename(path) for ch in "*?["):
+        return os.path.dirname(path) or "."
+    return path
 
 
 def _empty_linked(waves: pd.DataFrame) -> pd.DataFrame:

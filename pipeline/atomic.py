@@ -34,7 +34,7 @@ import shutil
 import signal
 import threading
 from pathlib import Path
-from typing import Callable, Iterator
+from typing import Callable, Iterable, Iterator
 
 from .errors import OutputError
 
@@ -50,7 +50,8 @@ _TMP_TAG = ".tmp-"
 _OLD_TAG = ".old-"
 
 
-def check_output_target(out_dir: "str | os.PathLike[str]", force: bool = False) -> Path:
+def check_output_target(out_dir: "str | os.PathLike[str]", force: bool = False,
+                        protect: "Iterable[str | os.PathLike[str]]" = ()) -> Path:
     """Check, without touching anything, that a result can be written to ``out_dir``.
 
     Parameters
@@ -59,6 +60,9 @@ def check_output_target(out_dir: "str | os.PathLike[str]", force: bool = False) 
         The result folder to be created (or replaced with ``force``).
     force : bool
         Whether an existing ``out_dir`` may be replaced.
+    protect : iterable of paths
+        Inputs (recording, config, force trace): ``out_dir`` may be neither one
+        of them nor a folder holding one, since replacing it would delete them.
 
     Returns
     -------
@@ -69,9 +73,17 @@ def check_output_target(out_dir: "str | os.PathLike[str]", force: bool = False) 
     ------
     OutputError
         ``out_dir`` exists and ``force`` is false, exists and is not a folder,
-        or its nearest existing parent is not a writable folder.
+        holds an input, or its nearest existing parent is not a writable folder.
     """
     out = Path(os.path.abspath(os.fspath(out_dir)))
+    real_out = Path(os.path.realpath(out))
+    for item in protect:
+        if item is None:
+            continue
+        inp = Path(os.path.realpath(os.path.abspath(os.fspath(item))))
+        if inp == real_out or real_out in inp.parents:
+            raise OutputError(out, f"holds the input {os.fspath(item)}; writing the result there would delete "
+                                   "the data: choose another --out")
     if out.exists() or out.is_symlink():
         if not force:
             raise OutputError(out, "already exists; use --force to replace it (nothing was changed)")
@@ -148,7 +160,8 @@ def _fsync_dir(path: Path) -> None:
 
 
 @contextlib.contextmanager
-def atomic_folder(out_dir: "str | os.PathLike[str]", force: bool = False) -> Iterator[Path]:
+def atomic_folder(out_dir: "str | os.PathLike[str]", force: bool = False,
+                  protect: "Iterable[str | os.PathLike[str]]" = ()) -> Iterator[Path]:
     """Build a folder in a temporary sibling and rename it into place on success.
 
     Parameters
@@ -157,6 +170,8 @@ def atomic_folder(out_dir: "str | os.PathLike[str]", force: bool = False) -> Ite
         Final location of the folder. Missing parent folders are created.
     force : bool
         Replace an existing ``out_dir`` (only once the new one is complete).
+    protect : iterable of paths
+        Inputs that ``out_dir`` must not hold (see :func:`check_output_target`).
 
     Yields
     ------
@@ -168,7 +183,8 @@ def atomic_folder(out_dir: "str | os.PathLike[str]", force: bool = False) -> Ite
     OutputError
         As :func:`check_output_target`, or when the folder cannot be created.
     """
-    out = check_output_target(out_dir, force)
+    protect = list(protect)
+    out = check_output_target(out_dir, force, protect)
     try:
         out.parent.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
@@ -185,7 +201,7 @@ def atomic_folder(out_dir: "str | os.PathLike[str]", force: bool = False) -> Ite
         yield tmp
         _fsync_dir(tmp)
         # re-check: another process may have created out while we worked
-        check_output_target(out, force)
+        check_output_target(out, force, protect)
         if out.exists():
             if _exchange(tmp, out):
                 committed = True  # out is the new result, tmp now holds the old one

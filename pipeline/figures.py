@@ -87,48 +87,99 @@ def _message(fig: Figure, text: str) -> Figure:
 
 
 # ----------------------------------------------------------------------------- montage
-def _montage_frames(n_frames: int, waves: pd.DataFrame, n: int = 4) -> tuple[list[int], str]:
+def _montage_frames(n_frames: int, width: int, waves: pd.DataFrame, bands: pd.DataFrame | None,
+                    times: np.ndarray, n: int = 4) -> tuple[list[int], str]:
+    """Frames while the first wave crosses the middle of the view (from its fitted band)."""
     if len(waves) and {"frame_first", "frame_last"}.issubset(waves.columns):
         w = waves.iloc[0]
         f0, f1 = int(w["frame_first"]), int(w["frame_last"])
         f0, f1 = max(0, f0), min(n_frames - 1, max(f0, f1))
+        seg = [s_ for name in ("centre", "P2", "P1", "P3") for s_ in _band_segments(bands, name, -1)
+               if s_[4] == w.get("wave_id")][:1]
+        if seg:
+            xa, ta, xb, tb, _ = seg[0]
+            if xb != xa:
+                # times at which the band is at 15 % and 85 % of the width (x in pixel units here)
+                t15 = ta + (0.15 * width - xa) * (tb - ta) / (xb - xa)
+                t85 = ta + (0.85 * width - xa) * (tb - ta) / (xb - xa)
+                lo, hi = sorted((t15, t85))
+                fa = int(np.clip(np.searchsorted(times, lo), f0, f1))
+                fb = int(np.clip(np.searchsorted(times, hi), f0, f1))
+                if fb > fa:
+                    f0, f1 = fa, fb
         frames = sorted(set(np.linspace(f0, f1, n).round().astype(int).tolist()))
         return frames, f"wave {w.get('wave_id', 0)} ({w.get('branch', '?')})"
     frames = sorted(set(np.linspace(0, max(n_frames - 1, 0), n).round().astype(int).tolist()))
     return frames, "no wave found: frames spread over the recording"
 
 
+def _mask_of(mask_model, name: str, img: np.ndarray, index: int) -> np.ndarray | None:
+    fn = getattr(mask_model, name, None)
+    if fn is None:
+        return None
+    for arg in (img, index):  # pipeline.masks takes the frame image; accept an index too
+        try:
+            mask = np.asarray(fn(arg), dtype=bool)
+        except Exception:  # a mask model that cannot say: draw nothing rather than fail the report
+            continue
+        if mask.shape == img.shape:
+            return mask
+    return None
+
+
+def _large_components(mask: np.ndarray, fraction: float = 0.2) -> np.ndarray:
+    """Keep connected components at least ``fraction`` of the largest (drops dark particles)."""
+    from scipy import ndimage
+
+    lab, n = ndimage.label(mask)
+    if n <= 1:
+        return mask
+    sizes = np.bincount(lab.ravel())[1:]
+    keep = np.flatnonzero(sizes >= fraction * sizes.max()) + 1
+    return np.isin(lab, keep)
+
+
 def figure_montage(rec, m, waves: pd.DataFrame, *, pixel_size_m: float | None = None, n: int = 4) -> Figure:
     """A few frames during the first wave, contact (cyan) and detached zone (red) outlined."""
-    frames, what = _montage_frames(len(rec), waves, n)
-    fig = Figure(figsize=(3.2 * len(frames), 3.6), layout="constrained")
-    axes = fig.subplots(1, len(frames), squeeze=False)[0]
-    mask_model = getattr(m, "mask_model", None)
+    h, w = rec.shape[1], rec.shape[2]
     times = _frame_times(rec)
+    frames, what = _montage_frames(len(rec), w, waves, getattr(m, "bands", None), times, n)
+    ncol = len(frames)
+    panel_w = min(4.2, 12.8 / ncol)
+    fig = Figure(figsize=(panel_w * ncol, panel_w * h / w + 0.9), layout="constrained")
+    axes = fig.subplots(1, ncol, squeeze=False)[0]
+    mask_model = getattr(m, "mask_model", None)
     for ax, f in zip(axes, frames):
-        img = np.asarray(rec[f], dtype=float)
+        raw = np.asarray(rec[f])
+        img = raw.astype(float)
         lo, hi = np.percentile(img, [1, 99.5])
         ax.imshow(img, cmap="gray", vmin=lo, vmax=hi if hi > lo else lo + 1, interpolation="nearest")
         if mask_model is not None:
-            for fn, color in (("contact", "cyan"), ("detached", "red")):
-                try:
-                    mask = np.asarray(getattr(mask_model, fn)(f), dtype=float)
-                except Exception:  # a mask model that cannot say: draw nothing rather than fail the report
+            for name, color in (("contact", "cyan"), ("detached", "red")):
+                mask = _mask_of(mask_model, name, raw, f)
+                if mask is None:
                     continue
-                if mask.shape == img.shape and 0 < mask.mean() < 1:
-                    ax.contour(mask, levels=[0.5], colors=color, linewidths=1.0)
+                if name == "detached":
+                    mask = _large_components(mask)
+                if 0 < mask.mean() < 1:
+                    ax.contour(mask.astype(float), levels=[0.5], colors=color, linewidths=0.9)
         ax.set_title(f"frame {f}, t = {1e3 * times[f]:.3g} ms", fontsize=9)
         ax.set_xticks([])
         ax.set_yticks([])
     if pixel_size_m:
-        axes[0].set_xlabel(f"pixel = {pixel_size_m * 1e6:.3g} µm", fontsize=8)
-    fig.suptitle(f"Frames during {what} — contact: cyan, detached zone: red", fontsize=10)
+        axes[0].set_xlabel(f"{w} × {h} px, pixel = {pixel_size_m * 1e6:.3g} µm", fontsize=8)
+    fig.suptitle(f"Frames during {what} — contact outlined cyan, detached zone red", fontsize=10)
     return fig
 
 
 # ----------------------------------------------------------------------------- space-time
-def _band_segments(bands: pd.DataFrame | None, line_name: str, line_index: int) -> list[tuple[float, float, float, float, Any]]:
-    """Fitted band centre lines for one space-time line: (x0_m, t0_s, x1_m, t1_s, wave_id)."""
+def _band_segments(bands: pd.DataFrame | None, line_name: str, line_index: int,
+                   pixel_size_m: float | None = None) -> list[tuple[float, float, float, float, Any]]:
+    """Fitted band centre lines for one space-time line: (x0_m, t0_s, x1_m, t1_s, wave_id).
+
+    Understands ``x0_px, v_px_s, t_ref_s, t_first_s, t_last_s`` (pipeline.measure:
+    ``x = x0 + v (t − t_ref)`` in pixels) and the same in metres.
+    """
     if bands is None or len(bands) == 0:
         return []
     df = bands
@@ -145,6 +196,16 @@ def _band_segments(bands: pd.DataFrame | None, line_name: str, line_index: int) 
         if set(cols).issubset(df.columns):
             return [(r[cols[0]], r[cols[1]], r[cols[2]], r[cols[3]], r.get("wave_id")) for _, r in df.iterrows()]
     # a line x(t) = x_ref + v (t - t_ref) over [t_first, t_last]
+    px = pixel_size_m or 1.0
+    if {"x0_px", "v_px_s", "t_ref_s", "t_first_s", "t_last_s"}.issubset(df.columns):
+        out = []
+        for _, r in df.iterrows():
+            ta, tb = r["t_first_s"], r["t_last_s"]
+            # +0.5: pixel centres, as the image extent starts at the pixel edge
+            xa = (r["x0_px"] + r["v_px_s"] * (ta - r["t_ref_s"]) + 0.5) * px
+            xb = (r["x0_px"] + r["v_px_s"] * (tb - r["t_ref_s"]) + 0.5) * px
+            out.append((xa, ta, xb, tb, r.get("wave_id")))
+        return out
     for x_ref, t_ref, v in (("x_ref_m", "t_ref_s", "c_image_m_s"), ("x0_m", "t0_s", "c_image_m_s"),
                             ("x_ref_m", "t_ref_s", "velocity_m_s")):
         if {x_ref, t_ref, v, "t_first_s", "t_last_s"}.issubset(df.columns):
@@ -178,7 +239,7 @@ def figure_spacetime(m, waves: pd.DataFrame, *, pixel_size_m: float | None, fram
         extent = [0, n_x * px * scale, t_end * 1e3, t[0] * 1e3 if len(t) else 0]
         ax.imshow(img, cmap="gray", aspect="auto", interpolation="nearest", vmin=lo, vmax=hi if hi > lo else lo + 1,
                   extent=extent)
-        for x0, t0, x1, t1, wid in _band_segments(bands, getattr(st, "name", f"P{i + 1}"), i):
+        for x0, t0, x1, t1, wid in _band_segments(bands, getattr(st, "name", f"P{i + 1}"), i, pixel_size_m):
             ax.plot([x0 * scale, x1 * scale], [t0 * 1e3, t1 * 1e3], "r--", lw=1.4)
             ax.text(x1 * scale, t1 * 1e3, f" {wid}", color="red", fontsize=7, va="top", clip_on=True)
         if tracks is not None and len(tracks) and {"track_id", "frame", "x_px", "y_px"}.issubset(tracks.columns):
@@ -308,7 +369,8 @@ def figure_slip_profiles(waves: pd.DataFrame, profiles: Mapping[Any, pd.DataFram
         ax.set_xlabel("t (ms)")
         ax.set_ylabel("u_x / Δx")
         ax.set_ylim(-0.15, 1.2)
-        ax.legend(fontsize=6, loc="lower right" if w.get("branch") != "?" else "best")
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(fontsize=6, loc="lower right")
     for ax in axes[n:]:
         ax.axis("off")
     extra = f" (first {_MAX_SLIP_PANELS} of {len(ids)} waves)" if len(ids) > _MAX_SLIP_PANELS else ""

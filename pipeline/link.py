@@ -43,6 +43,9 @@ __all__ = [
 #: τ_r/G above which no wave exists on either branch (paper, Fig. bifDig).
 TAU_MAX = 4.0 / math.pi
 
+#: Fewer observed slip samples than this strictly between 5 % and 95 % of Δx: no τ_r/G fit.
+MIN_SAMPLES_DURING_SLIP = 3
+
 #: Columns :func:`link_waves` adds to the measured ones, in this order.
 LINK_COLUMNS = (
     "v0_m_s",
@@ -244,6 +247,12 @@ def fit_slip_profile(
         return SlipFit(n_points=len(prof), note="|V0/c| ≥ 1 or Δx unknown: no theory wave")
     if len(prof) < 4:
         return SlipFit(n_points=len(prof), note="too few slip samples to fit")
+    u_rel = prof["ux_m"].to_numpy() / dx_m
+    n_during = int(np.sum((u_rel > 0.05) & (u_rel < 0.95)))
+    if n_during < MIN_SAMPLES_DURING_SLIP:
+        # only the plateaus before and after the wave: they fix the timing, not the shape (τ_r/G)
+        return SlipFit(n_points=len(prof), note=f"slip not resolved while the wave passes ({n_during} samples "
+                                                f"between 5% and 95% of Δx, need {MIN_SAMPLES_DURING_SLIP})")
     xs, ts = _half_crossing_times(prof, dx_m)
     if xs.size == 0:
         return SlipFit(n_points=len(prof), note="observed slip never reaches Δx/2")

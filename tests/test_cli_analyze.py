@@ -189,3 +189,13 @@ def test_killed_without_previous_result_leaves_nothing(rec_path, tmp_path):
             proc.kill()
     assert not out.exists()
     assert not [p for p in tmp_path.iterdir() if p.name.startswith("fresh")]
+
+
+@pytest.mark.parametrize("level", ["folder", "ancestor", "same"])
+def test_force_never_replaces_a_folder_holding_the_input(rec_path, tmp_path, capsys, level):
+    out = {"folder": rec_path.parent, "ancestor": tmp_path, "same": rec_path}[level]
+    before = _tree(rec_path.parent)
+    assert main(["analyze", str(rec_path), "--out", str(out), *FLAGS, "--force"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"detwave: error: {out}: holds the input") and err.count("\n") == 1
+    assert _tree(rec_path.parent) == before

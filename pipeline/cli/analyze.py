@@ -78,7 +78,10 @@ def run(args: argparse.Namespace) -> int:
     if isinstance(workers, str) or workers != int(workers) or not 1 <= workers <= 256:
         raise ParameterError("--workers", f"must be an integer from 1 to 256, not {workers!r}")
     # fail before the long analysis if DIR cannot be used (nothing is touched)
-    atomic.check_output_target(args.out, force=args.force)
+    from ..analyze import _input_root
+
+    atomic.check_output_target(args.out, force=args.force,
+                               protect=[_input_root(args.recording), args.config, args.shear_force])
     progress = not args.quiet
     with atomic.terminate_as_exception():
         result = analyze(
