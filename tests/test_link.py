@@ -118,9 +118,10 @@ def test_fit_recovers_known_tau_and_offset(nu, v0_over_c, tau, sign):
 def test_fit_without_profile_says_why():
     fit = fit_slip_profile(None, c_m_s=0.01, dx_m=40e-6, v0_m_s=0.5e-3, nu=0.46)
     assert math.isnan(fit.tau_r_over_g) and "no slip profile" in fit.note
-    flat = pd.DataFrame({"t_s": np.arange(10) * 1e-4, "x_m": 0.0, "ux_m": 0.0})
-    fit = fit_slip_profile(flat, c_m_s=0.01, dx_m=40e-6, v0_m_s=0.5e-3, nu=0.46)
-    assert math.isnan(fit.tau_r_over_g) and "Δx/2" in fit.note
+    # only the plateaus before and after the wave (the zone hid the texture): timing, but no shape
+    steps = pd.DataFrame({"t_s": np.arange(20) * 1e-4, "x_m": 0.0, "ux_m": np.where(np.arange(20) < 10, 0.0, 40e-6)})
+    fit = fit_slip_profile(steps, c_m_s=0.01, dx_m=40e-6, v0_m_s=0.5e-3, nu=0.46)
+    assert math.isnan(fit.tau_r_over_g) and "not resolved" in fit.note
 
 
 def _incompressible_bound(tau):
