@@ -345,6 +345,20 @@ def _float_stack(root):
     return Prepared(_analyze(p, out), [p.name], out)
 
 
+def _glob_no_match(root):
+    inp, out = _dirs(root)
+    _valid_stack(inp / "runs")
+    pattern = os.fspath(inp / "runs" / "take7_*.tif")
+    return Prepared(_analyze(pattern, out), ["take7_*.tif"], out)
+
+
+def _folder_two_stacks(root):
+    inp, out = _dirs(root)
+    _valid_stack(inp / "two_stacks", "run_a.tif")
+    _valid_stack(inp / "two_stacks", "run_b.tif")
+    return Prepared(_analyze(inp / "two_stacks", out), ["two_stacks"], out)
+
+
 def _no_pixel_size(root):
     inp, out = _dirs(root)
     p = _valid_stack(inp, "no_metadata.tif")
@@ -503,6 +517,22 @@ def _param(flag: str, value: str):
     return build
 
 
+def _raw_flag(flag: str, value: str, names: list[str] | None = None):
+    def build(root):
+        inp, out = _dirs(root)
+        p = _valid_stack(inp)
+        return Prepared(_analyze(p, out, flag, value), names or [flag], out)
+    return build
+
+
+def _config_is_folder(root):
+    inp, out = _dirs(root)
+    p = _valid_stack(inp)
+    folder = inp / "configs"
+    folder.mkdir()
+    return Prepared(_analyze(p, out, "--config", os.fspath(folder)), ["configs"], out)
+
+
 def _config_case(entries: dict, names: list[str], raw: str | None = None, sidecar: bool = False):
     def build(root):
         inp, out = _dirs(root)
@@ -644,6 +674,12 @@ CASES: list[Case] = [
          input_label="RGB numbered TIFF sequence"),
     Case("float-stack", "float32 frames", _float_stack, fragment=FLOAT, issue="recordings",
          input_label="float32 multi-page TIFF"),
+    Case("glob-no-match", "a glob pattern that matches no file", _glob_no_match,
+         fragment=r"match|no .*file|not found|does not exist", issue="recordings",
+         input_label="`analyze 'runs/take7_*.tif'` (no match)"),
+    Case("folder-two-stacks", "a folder holding two multi-page TIFFs (which one?)",
+         _folder_two_stacks, fragment=r"two|several|more than one|multiple|which|ambigu|2 ",
+         issue="recordings", input_label="folder with `run_a.tif` and `run_b.tif`"),
     Case("no-pixel-size", "no pixel size from flags, sidecar or tags", _no_pixel_size,
          fragment=r"pixel[ _-]?size|--pixel-size-um", issue="recordings",
          input_label="no `--pixel-size-um`, no sidecar, no tag"),
@@ -752,6 +788,20 @@ CASES += [
          _config_case({}, ["camera"], raw='pixel_size_um = 2.8\n[camera]\nmodel = "dimax"\n'),
          fragment=r"unknown|unexpected|flat|table|key|invalid", issue="reliability",
          input_label="`recording.toml` with a `[camera]` table"),
+    Case("config-is-folder", "--config names a folder", _config_is_folder,
+         fragment=r"folder|director|not a (toml|file)", issue="link",
+         input_label="`--config configs/` (a folder)"),
+    Case("flag--pixel-size-um=abc", "--pixel-size-um abc (not a number)",
+         _raw_flag("--pixel-size-um", "abc"), fragment=r"number|numeric|float|invalid",
+         issue="reliability", input_label="`--pixel-size-um abc`"),
+    Case("flag--sliding-direction=up", "--sliding-direction up (neither +x nor -x)",
+         _raw_flag("--sliding-direction", "up"), fragment=r"\+x|-x|choice|must|one of",
+         issue="link", input_label="`--sliding-direction up`"),
+    Case("flag--workers=0", "--workers 0", _raw_flag("--workers", "0"),
+         fragment=r"integer|positive|at least|must|from 1", issue="link",
+         input_label="`--workers 0`"),
+    Case("flag--sigma-r-over-g=nan", "--sigma-r-over-g nan", _raw_flag("--sigma-r-over-g", "nan"),
+         fragment=PARAM, issue="link", input_label="`--sigma-r-over-g nan`"),
     Case("config-missing", "--config names a file that does not exist", _missing_config,
          fragment=NOT_FOUND, issue="link", input_label="`--config in/missing.toml` (absent)"),
     # shear force CSV
@@ -810,6 +860,8 @@ def _default_errors(case: Case) -> tuple:
         return ("AnalysisError", "RecordingError")
     if cid.startswith("out-"):
         return ("OutputError",)
+    if cid == "flag--sliding-direction=up":
+        return ("ParameterError", "ConfigError")
     if cid.startswith("flag") or cid in ("toml-nu-out-of-range", "toml-pixel-nan",
                                          "toml-negative-g"):
         return ("ParameterError", "ConfigError")

@@ -121,3 +121,31 @@ def test_catalogue_covers_the_issues() -> None:
             if flag == "--nu":
                 kind = {"0": "0.7", "nan": "nan"}[kind]
             assert f"flag{flag}={kind}" in ids, (flag, kind)
+
+
+def test_wave_recording_in_non_ascii_path_works(tmp_path: Path) -> None:
+    """A real recording with a wave, in folders with spaces and non-ASCII names, must just work.
+
+    A one-wave synthetic '+' recording is written as PCO .b16 files (with its
+    recording.toml) under a Cyrillic/umlaut path with spaces, and analysed by a
+    real ``python -m pipeline analyze`` child; the wave must be found and all
+    outputs written under an equally awkward --out path.
+    """
+    import json
+
+    from pipeline.synth import SynthConfig, write
+
+    cfg = SynthConfig(width=160, height=48, n_frames=40, n_waves=1, wave_c_m_s=0.05,
+                      frame_interval_s=2e-4, v0_m_s=0.5e-3, seed=1)
+    rec = tmp_path / "Прогон 1" / "PCO dimax µ ü"
+    truth = write(cfg, rec, fmt="b16")
+    out = tmp_path / "Ergebnisse ü 1" / "résultat ñ"
+    code, stdout, stderr = bic.run_subprocess(["analyze", str(rec), "--out", str(out), "--quiet",
+                                               "--workers", "1"])
+    assert code == 0, stderr
+    assert "Traceback" not in stderr
+    summary = json.loads((out / "summary.json").read_text(encoding="utf-8"))
+    assert summary["counts"]["n_waves"] == len(truth["waves"]) == 1, summary["counts"]
+    rows = [ln for ln in (out / "waves.csv").read_text(encoding="utf-8").splitlines() if ln.strip()]
+    assert len(rows) == 2 and rows[1].split(",")[1] == "+", rows
+    assert (out / "report.html").stat().st_size > 0
