@@ -238,3 +238,41 @@ def test_threads_reading_a_long_sequence_get_the_right_frames(tmp_path):
     for t in threads:
         t.join()
     assert wrong == []
+
+
+# ----------------------------------------------------------------- the quick header check
+from hypothesis import HealthCheck, given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+from pipeline.io.tiffstack import quick_scan_tiff, scan_tiff  # noqa: E402
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(h=st.integers(1, 40), w=st.integers(1, 40), dtype=st.sampled_from(["u1", "u2", "i2", "u4", "f4"]),
+       kw=st.sampled_from([{}, {"bigtiff": True}, {"byteorder": ">"}, {"rowsperstrip": 3},
+                           {"compression": "zlib"}, {"tile": (16, 16)}, {"metadata": None},
+                           {"photometric": "miniswhite"}, {"description": "frame 7"}]),
+       pages=st.integers(1, 2))
+def test_quick_scan_agrees_with_tifffile(tmp_path, h, w, dtype, kw, pages):
+    """Wherever the quick header check answers, it equals the full tifffile-based scan."""
+    f = tmp_path / "q.tif"
+    data = np.ones((pages, h, w) if pages > 1 else (h, w), dtype)
+    extra = {} if "photometric" in kw else {"photometric": "minisblack"}
+    if "tile" in kw and (h < 16 or w < 16):
+        kw = {}
+    tifffile.imwrite(f, data, **kw, **extra)
+    quick = quick_scan_tiff(f)
+    if quick is None:
+        return
+    full = scan_tiff(f)
+    assert pages == 1 and kw.get("compression") is None and "tile" not in kw
+    assert (quick.shape, quick.dtype) == (full.shape, full.dtype)
+    np.testing.assert_array_equal(quick.offsets, full.offsets)
+
+
+def test_quick_scan_is_used_and_agrees_on_a_sequence(tmp_path):
+    d = tmp_path / "seq"
+    frames = _write_seq(d, range(1, 40))
+    for f in sorted(d.iterdir())[1:]:
+        assert quick_scan_tiff(f) is not None
+    np.testing.assert_array_equal(open_recording(d).read_all(), frames)

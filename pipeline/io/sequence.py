@@ -19,7 +19,7 @@ import numpy as np
 from ..errors import RecordingError
 from .b16 import B16_DTYPE, B16Recording, is_b16, scan_b16
 from .recording import Recording
-from .tiffstack import is_tiff, scan_tiff
+from .tiffstack import is_tiff, quick_scan_tiff, scan_tiff
 
 __all__ = ["Found", "discover", "natural_key", "open_sequence", "TiffSequence"]
 
@@ -226,9 +226,12 @@ def open_sequence(found: Found, *, path: "str | os.PathLike[str]", options: dict
                 fshape, fdtype, n = (info.height, info.width), B16_DTYPE, 1
                 offs, pgs = np.array([info.header_length], np.int64), np.zeros(1, np.int32)
             else:
-                if not is_tiff(f):
-                    raise RecordingError(f, "is not a TIFF file (no TIFF signature at the start)")
-                info = scan_tiff(f, tags=(fi == 0))
+                # the first file gets the full check (and its tags); the rest a quick one when plain
+                info = quick_scan_tiff(f) if fi > 0 else None
+                if info is None:
+                    if not is_tiff(f):
+                        raise RecordingError(f, "is not a TIFF file (no TIFF signature at the start)")
+                    info = scan_tiff(f, tags=(fi == 0))
                 fshape, fdtype, n = info.shape, info.dtype, info.n_frames
                 offs, pgs = info.offsets, info.pages
                 if fi == 0:

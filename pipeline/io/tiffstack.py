@@ -20,7 +20,7 @@ import numpy as np
 from ..errors import RecordingError
 from .recording import SINGLE_CHANNEL_ONLY, Recording, _quiet_tifffile, check_frame_dtype
 
-__all__ = ["TiffStack", "TiffInfo", "scan_tiff", "is_tiff", "open_tiff_stack"]
+__all__ = ["TiffStack", "TiffInfo", "scan_tiff", "quick_scan_tiff", "is_tiff", "open_tiff_stack"]
 
 TIFF_MAGICS = (b"II*\x00", b"MM\x00*", b"II+\x00", b"MM\x00+")
 
@@ -239,6 +239,118 @@ def _scan_open_tiff(p: Path, tif, size: int, tags: bool = True) -> TiffInfo:
         if pk.compression == 1 and page.is_contiguous and sum(int(c) for c in bc) >= frame_bytes:
             offsets[i] = int(do[0])
     return TiffInfo(p, (h, w), raw_dtype, offsets, pages, _tag_metadata(tif, key) if tags else {})
+
+
+_TYPE_FMT = {3: "H", 4: "I", 16: "Q"}  # SHORT, LONG, LONG8: the only types the quick scan accepts
+_QUICK_TAGS = {256, 257, 258, 259, 262, 273, 277, 278, 279, 284, 339}
+_REFUSE_TAGS = {322, 323, 324, 325, 330}  # tiles, sub-IFDs: leave them to tifffile
+
+
+def quick_scan_tiff(path: "str | os.PathLike[str]") -> TiffInfo | None:
+    """Fast header check of a plain single-page, uncompressed, single-channel TIFF.
+
+    Reads the 8/16-byte header and the first IFD with two or three positioned
+    reads, no tifffile objects. Returns None for anything else (compression,
+    tiles, several pages, RGB, float, unusual tag types...), in which case the
+    caller uses :func:`scan_tiff`. It exists because CamWare sequences hold
+    tens of thousands of such files and every header is checked on open; a
+    test checks it agrees with :func:`scan_tiff` wherever it answers.
+    """
+    p = Path(path)
+    try:
+        size = os.path.getsize(p)
+        fd = os.open(p, os.O_RDONLY | getattr(os, "O_BINARY", 0))
+    except OSError:
+        return None
+    try:
+        def pread(n: int, off: int) -> bytes:
+            if not hasattr(os, "pread"):  # pragma: no cover - Windows
+                os.lseek(fd, off, os.SEEK_SET)
+                return os.read(fd, n)
+            return os.pread(fd, n, off)
+
+        head = pread(16, 0)
+        if len(head) < 8 or head[:2] not in (b"II", b"MM"):
+            return None
+        bo = "<" if head[:2] == b"II" else ">"
+        (magic,) = struct.unpack(bo + "H", head[2:4])
+        if magic == 42:
+            big, (ifd,) = False, struct.unpack(bo + "I", head[4:8])
+            cnt_fmt, ent_size, val_size, next_fmt = "H", 12, 4, "I"
+        elif magic == 43 and len(head) == 16:
+            big, (ifd,) = True, struct.unpack(bo + "Q", head[8:16])
+            cnt_fmt, ent_size, val_size, next_fmt = "Q", 20, 8, "Q"
+        else:
+            return None
+        csz = struct.calcsize(cnt_fmt)
+        raw = pread(csz, ifd)
+        if len(raw) < csz:
+            return None
+        (count,) = struct.unpack(bo + cnt_fmt, raw)
+        if not 1 <= count <= 512:
+            return None
+        nsz = struct.calcsize(next_fmt)
+        block = pread(count * ent_size + nsz, ifd + csz)
+        if len(block) < count * ent_size + nsz:
+            return None
+        tags: dict[int, tuple] = {}
+        for k in range(count):
+            e = block[k * ent_size : (k + 1) * ent_size]
+            if big:
+                tag, typ, n = struct.unpack(bo + "HHQ", e[:12])
+            else:
+                tag, typ, n = struct.unpack(bo + "HHI", e[:8])
+            if tag in _REFUSE_TAGS:
+                return None
+            if tag not in _QUICK_TAGS:
+                continue
+            fmt = _TYPE_FMT.get(typ)
+            if fmt is None or n < 1 or n > 1 << 20:
+                return None
+            nbytes = n * struct.calcsize(fmt)
+            data = e[ent_size - val_size :][:nbytes] if nbytes <= val_size else None
+            if data is None:
+                (off,) = struct.unpack(bo + ("Q" if big else "I"), e[ent_size - val_size :])
+                if off + nbytes > size:
+                    return None
+                data = pread(nbytes, off)
+                if len(data) < nbytes:
+                    return None
+            tags[tag] = struct.unpack(bo + fmt * n, data)
+        (nxt,) = struct.unpack(bo + next_fmt, block[count * ent_size :])
+        if nxt != 0:
+            return None  # more pages: let tifffile walk them
+
+        def one(tag: int, default: int | None = None) -> int | None:
+            v = tags.get(tag)
+            if v is None:
+                return default
+            return v[0] if len(v) == 1 else None
+
+        w, h = one(256), one(257)
+        bps, comp, spp = one(258, 1), one(259, 1), one(277, 1)
+        phot, planar, fmt_ = one(262), one(284, 1), one(339, 1)
+        if not (w and h) or comp != 1 or spp != 1 or phot != 1 or planar != 1 or fmt_ not in (1, 2):
+            return None
+        if bps not in (8, 16, 32):
+            return None
+        offs, counts = tags.get(273), tags.get(279)
+        if not offs or not counts or len(offs) != len(counts):
+            return None
+        frame_bytes = w * h * bps // 8
+        pos = offs[0]
+        for o, c in zip(offs, counts):
+            if o != pos:
+                return None  # strips not back to back
+            pos += c
+        if pos - offs[0] != frame_bytes or pos > size:
+            return None
+        dtype = np.dtype(("u" if fmt_ == 1 else "i") + str(bps // 8)).newbyteorder(bo)
+        return TiffInfo(p, (int(h), int(w)), dtype, np.array([offs[0]], np.int64), np.zeros(1, np.int32), {})
+    except (OSError, struct.error, ValueError, OverflowError):
+        return None
+    finally:
+        os.close(fd)
 
 
 class TiffStack(Recording):
