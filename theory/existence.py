@@ -397,9 +397,11 @@ def is_admissible(v0_over_c, tau_r_over_g, nu: float = 0.5, sigma_r_over_g=0.0, 
     v = _check_v(v0_over_c)
     tau = _check_finite("tau_r_over_g", tau_r_over_g)
     sig = _check_finite("sigma_r_over_g", sigma_r_over_g)
+    nu = _check_nu(nu)
+    tip_zone = _check_tip_zone(tip_zone)
     shape = np.broadcast_shapes(v.shape, tau.shape, sig.shape)
-    lo, hi = tau_range(np.broadcast_to(v, shape), nu, np.broadcast_to(sig, shape), tip_zone=tip_zone)
-    ok = (lo <= tau) & (tau <= hi)
+    ok = _admissible_pointwise(*(np.broadcast_to(x, shape).ravel() for x in (v, tau, sig)), nu, tip_zone)
+    ok = ok.reshape(shape)
     return bool(ok) if ok.ndim == 0 else ok
 
 
