@@ -137,8 +137,8 @@ def test_side_conditions(nu, r):
     sig=st.floats(-3, 3),
 )
 def test_side_conditions_property(nu, r, tau, sig):
-    """Property: for any admissible input the side conditions hold to 1e-12 and
-    u_x reaches 0 / 1 at the two edges (u_x from the solution's own quadrature)."""
+    """Property: for any admissible input the side conditions (Eq. sideCondition,
+    exact values) hold to 1e-12 for the solution's own quadrature of chi."""
     sol = solve(nu, r, tau, sig)
     target = math.pi * r / sol.params.a
     i_phi, i_psi = sol.side_integrals()
@@ -190,7 +190,6 @@ def test_tractions_equal_sie_rhs_by_quadrature(nu, r):
     sol = solve(nu, r, tau, sig)
     pr = sol.params
     for p in (-6.0, -1.3, 1.02, 3.0, 40.0):
-        vp_dummy = 0.0
         re = integrate.quad(lambda v: (_chi_dv(sol, v) / (math.tanh(v / 2) - p)).real, -90, 90, **QK)[0]
         im = integrate.quad(lambda v: (_chi_dv(sol, v) / (math.tanh(v / 2) - p)).imag, -90, 90, **QK)[0]
         i_phi, i_psi = re / math.pi, im / math.pi
@@ -285,3 +284,39 @@ def test_far_field_traction(nu):
     assert ja.tau_over_g(np.inf) == pytest.approx(sol.tau_over_g(np.inf), rel=1e-9)
     if nu == 0.5:
         assert want == pytest.approx(sig / math.cos(al / 2), rel=1e-14)
+
+
+@pytest.mark.parametrize("nu", [0.5, 0.3])
+def test_full_relative_accuracy_next_to_the_edges(nu):
+    """Fields keep full relative accuracy at |p| = 1 -+ 1e-13 (no 1 - p*p cancellation).
+
+    Reference at nu = 0.5: the closed forms written with delta = |p| - 1 taken
+    exactly (p^2 - 1 = delta (2 + delta)); for nu = 0.3: the leading singular
+    behaviour is checked through chi (1-p^2)^(1/2) being continuous from a
+    moderately close point (1e-6) to 1e-13, and the Jacobi scheme (n = 16)
+    agreeing with the exact tractions at p = 1 + 1e-10."""
+    r, tau, sig = 0.1, 0.5, 0.1
+    sol = solve(nu, r, tau, sig)
+    a = sol.params.a
+    for sgn in (1.0, -1.0):
+        d = 1e-13
+        p_out = sgn * (1 + d)
+        p_in = sgn * (1 - d)
+        dd_out = abs(p_out) - 1  # exact in floating point
+        dd_in = 1 - abs(p_in)
+        if nu == 0.5:
+            ref_sig = sig * abs(p_out) * math.sqrt(1 + a * a) / math.sqrt(dd_out * (2 + dd_out))
+            assert sol.sigma_over_g(p_out) == pytest.approx(ref_sig, rel=1e-13)
+            ref_psi = math.sqrt(1 + a * a) * (r / a - tau / 2 * p_in) / (
+                math.sqrt(dd_in * (2 - dd_in)) * (1 + a * a * p_in * p_in))
+            assert sol.psi(p_in) == pytest.approx(ref_psi, rel=1e-13)
+        else:
+            far = sgn * (1 - 1e-6)
+            s_far = sol.chi(far) * math.sqrt(1e-6 * (2 - 1e-6))
+            s_near = sol.chi(p_in) * math.sqrt(dd_in * (2 - dd_in))
+            # |chi| sqrt(1-p^2) -> |h(+-1)| smoothly: the two differ by O(1e-6), not O(1e-3)
+            assert abs(abs(s_near) - abs(s_far)) < 1e-5 * abs(s_far)
+            ja = solve(nu, r, tau, sig, method="jacobi", n_terms=16)
+            q = sgn * (1 + 1e-10)
+            assert ja.tau_over_g(q) == pytest.approx(sol.tau_over_g(q), rel=1e-10)
+            assert ja.sigma_over_g(q) == pytest.approx(sol.sigma_over_g(q), rel=1e-10)

@@ -84,7 +84,31 @@ def weight(p, omega: float):
     """``w(p) = (1-p)^xi (1+p)^zeta = exp(2 i omega atanh p)/sqrt(1-p^2)``."""
     p = np.asarray(p, dtype=float)
     with np.errstate(divide="ignore", invalid="ignore"):
-        return np.exp(2j * omega * np.arctanh(p)) / np.sqrt(1 - p * p)
+        # (1-p)(1+p), not 1-p*p: keeps full relative accuracy as |p| -> 1
+        return np.exp(2j * omega * np.arctanh(p)) / np.sqrt((1 - p) * (1 + p))
+
+
+def edge_root_and_log(p):
+    """For real ``|p| > 1``: ``sqrt(1 - 1/p^2)`` and ``ln|(p+1)/(p-1)|``, accurate near ``|p| = 1``.
+
+    Near the edges ``p -+ 1`` is exact in floating point, whereas ``1 - s^2``
+    with ``s = 1/p`` would lose digits; far away (and at ``p = +-inf``) the
+    ``s = 1/p`` form is used."""
+    p = np.asarray(p, dtype=float)
+    near = np.abs(p) <= 2
+    with np.errstate(divide="ignore", invalid="ignore"):
+        s = 1.0 / p
+        root = np.where(
+            near,
+            np.sqrt(np.abs((p - 1) * (p + 1))) / np.abs(p),
+            np.sqrt((1 - s) * (1 + s)),
+        )
+        log = np.where(
+            near,
+            np.log(np.abs(p + 1)) - np.log(np.abs(p - 1)),
+            2 * np.arctanh(s),
+        )
+    return s, root, log
 
 
 def chi(p, params: WaveParameters):
@@ -96,9 +120,9 @@ def tractions(p, params: WaveParameters):
     """``(sigma/G, tau/G)`` on the sticking interface ``|p| > 1`` (``p = +-inf`` allowed)."""
     kk, b0, b1 = solution_coefficients(params)
     p = np.asarray(p, dtype=float)
+    s, root, log = edge_root_and_log(p)
     with np.errstate(divide="ignore", invalid="ignore"):
-        s = 1.0 / p
-        t = np.exp(2j * params.omega * np.arctanh(s)) * (b0 * s + b1) / np.sqrt(1 - s * s)
+        t = np.exp(1j * params.omega * log) * (b0 * s + b1) / root
     f = 2 * params.k1 * math.sqrt(1 + params.a ** 2)
     return f * t.imag, -f * t.real
 

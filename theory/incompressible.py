@@ -29,7 +29,20 @@ def _a(v0_over_c):
 
 def _inside(p):
     p = np.asarray(p, dtype=float)
-    return p, np.sqrt(np.clip(1.0 - p * p, 0.0, None))
+    # (1-p)(1+p) rather than 1-p*p: full relative accuracy as |p| -> 1
+    return p, np.sqrt(np.clip((1.0 - p) * (1.0 + p), 0.0, None))
+
+
+def _outside_root(p):
+    """``sqrt(p^2 - 1)/|p|`` for ``|p| > 1``, accurate near ``|p| = 1`` and at ``p = +-inf``."""
+    p = np.asarray(p, dtype=float)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        inv = 1.0 / p
+        return np.where(
+            np.abs(p) <= 2,
+            np.sqrt(np.abs((p - 1) * (p + 1))) / np.abs(p),
+            np.sqrt((1 - inv) * (1 + inv)),
+        )
 
 
 def phi(p, v0_over_c: float, sigma_r_over_g: float = 0.0):
@@ -70,8 +83,8 @@ def sigma_over_g(p, v0_over_c: float, sigma_r_over_g: float = 0.0):
     s = _finite("sigma_r_over_g", sigma_r_over_g)
     p = np.asarray(p, dtype=float)
     with np.errstate(divide="ignore", invalid="ignore"):
-        inv = 1.0 / np.abs(p)  # written with 1/p so that p = +-inf gives the limit
-        return s * np.sqrt(1 + a * a) / np.sqrt(1.0 - inv * inv)
+        # |p|/sqrt(p^2-1) written via 1/p so that p = +-inf gives the limit
+        return s * np.sqrt(1 + a * a) / _outside_root(p)
 
 
 def tau_over_g(p, v0_over_c: float, tau_r_over_g: float):
@@ -84,8 +97,7 @@ def tau_over_g(p, v0_over_c: float, tau_r_over_g: float):
     p = np.asarray(p, dtype=float)
     with np.errstate(divide="ignore", invalid="ignore"):
         inv = 1.0 / p
-        root = np.sqrt(1.0 - inv * inv)  # sqrt(p^2-1)/|p|
-        return np.sqrt(1 + a * a) * (t - 2.0 * v0_over_c / a * inv) / root
+        return np.sqrt(1 + a * a) * (t - 2.0 * v0_over_c / a * inv) / _outside_root(p)
 
 
 def _f(p, a):

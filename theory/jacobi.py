@@ -162,19 +162,26 @@ class JacobiField:
         u, wt = _trapezoid_nodes(math.pi, 0.5)
         t = np.tanh(u / 2)
         dens = wt * np.exp(1j * self.params.omega * u) / (2 * np.cosh(u / 2)) * self.smooth(t)
-        return t, dens
+        return u, t, dens
 
     def _cauchy_quad(self, p, chunk=2000):
-        t, dens = self._nodes()
+        u, t, dens = self._nodes()
+        # t - p = (t -+ 1) - (p -+ 1) with t - 1 = -2/(1 + e^u), t + 1 = 2/(1 + e^-u):
+        # exact near the edges, where tanh(u/2) - p would lose all digits
+        with np.errstate(over="ignore"):
+            tm1 = -2.0 / (1.0 + np.exp(u))
+            tp1 = 2.0 / (1.0 + np.exp(-u))
         out = np.empty(p.shape, dtype=complex)
         for i in range(0, p.size, chunk):
             pp = p[i : i + chunk]
-            out[i : i + chunk] = (dens[None, :] / (t[None, :] - pp[:, None])).sum(axis=1)
+            pos = (pp > 0)[:, None]
+            diff = np.where(pos, tm1[None, :] - (pp - 1)[:, None], tp1[None, :] - (pp + 1)[:, None])
+            out[i : i + chunk] = (dens[None, :] / diff).sum(axis=1)
         return out / math.pi
 
     def _cauchy_laurent(self, p, n_mom=40):
         if self._moments is None:
-            t, dens = self._nodes()
+            _, t, dens = self._nodes()
             self._moments = np.array([(dens * t ** k).sum() for k in range(n_mom)])
         inv = 1.0 / p
         acc = np.zeros(p.shape, dtype=complex)
