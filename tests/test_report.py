@@ -1,0 +1,99 @@
+"""report.html: one self-contained file, every embedded figure decodes.
+
+The report is built from the hand-made measurement of tests/_fake_measurement.py
+(plus a force trace), parsed with the standard library's HTML parser, and each
+``data:image/png;base64`` image decoded with matplotlib's PNG reader. The real
+browser check is scripts/screenshot_report.py (headless Chromium).
+"""
+import base64
+import io
+import sys
+from html.parser import HTMLParser
+from pathlib import Path
+
+import numpy as np
+import pytest
+import tifffile
+from matplotlib import image as mpimg
+
+sys.path.insert(0, str(Path(__file__).parent))
+import _fake_measurement as fm  # noqa: E402
+
+import pipeline.analyze as A  # noqa: E402
+from pipeline.report import render_page  # noqa: E402
+
+
+class _Collect(HTMLParser):
+    def __init__(self):
+        super().__init__()
+        self.imgs, self.links, self.tags, self.text = [], [], [], []
+
+    def handle_starttag(self, tag, attrs):
+        a = dict(attrs)
+        self.tags.append(tag)
+        if tag == "img":
+            self.imgs.append(a)
+        for key in ("src", "href"):
+            if key in a and tag != "img":
+                self.links.append(a[key])
+        if tag in ("script", "link", "iframe"):
+            self.links.append(f"<{tag}>")
+
+    def handle_data(self, data):
+        self.text.append(data)
+
+
+@pytest.fixture(scope="module")
+def report(tmp_path_factory):
+    root = tmp_path_factory.mktemp("rep")
+    rec = root / "rec.tif"
+    tifffile.imwrite(rec, (np.random.default_rng(0).random((20, 48, 96)) * 4000).astype(np.uint16))
+    csv = root / "force.csv"
+    t = np.arange(-0.02, 0.03, 1e-4)
+    csv.write_text("time_s,force_n\n" + "".join(f"{a:.5f},{4.5 + 0.5 * np.sin(300 * a):.6f}\n" for a in t))
+    mp = pytest.MonkeyPatch()
+    mp.setattr(A, "_measure_recording", lambda r, **kw: fm.make())
+    try:
+        res = A.analyze(rec, pixel_size_m=fm.PX, frame_interval_s=fm.DT, v0_m_s=fm.V0, nu=fm.NU, progress=False,
+                        shear_force=csv, shear_modulus_pa=0.6e6, contact_area_m2=25e-6)
+        out = res.save(root / "out")
+    finally:
+        mp.undo()
+    return res, (out / "report.html").read_text(encoding="utf-8")
+
+
+def test_every_embedded_image_decodes(report):
+    res, html = report
+    p = _Collect()
+    p.feed(html)
+    assert len(p.imgs) == len(res.figures) == 5          # montage, space-time, existence, slip, force
+    for img in p.imgs:
+        src = img["src"]
+        assert src.startswith("data:image/png;base64,")
+        data = base64.b64decode(src.split(",", 1)[1], validate=True)
+        arr = mpimg.imread(io.BytesIO(data), format="png")
+        assert arr.ndim == 3 and arr.shape[0] > 100 and arr.shape[1] > 100
+        assert arr[..., :3].std() > 0.01                  # not a blank image
+        assert img.get("alt")
+
+
+def test_self_contained_and_says_the_verdicts(report):
+    res, html = report
+    p = _Collect()
+    p.feed(html)
+    assert p.links == []                                   # no scripts, stylesheets or links to fetch
+    assert "http://" not in html and "https://" not in html
+    text = " ".join(p.text)
+    for v in res.summary["theory"]["verdicts"]:
+        assert v["text"] in text
+    assert "NOT admitted" in text and "admitted by the theory" in text
+    # waves table: one row per wave; parameter table names the sources
+    assert p.tags.count("tr") >= len(res.waves) + 1
+    for src in ("argument", "default"):
+        assert src in text
+    assert res.summary["provenance"]["software"]["numpy"] in text
+
+
+def test_render_page_escapes():
+    html = render_page("<b>x</b>", [("a & b", "<p>ok</p>")])
+    assert "&lt;b&gt;x&lt;/b&gt;" in html and "a &amp; b" in html and "<p>ok</p>" in html
