@@ -159,7 +159,8 @@ class JacobiField:
 
     # Cauchy integral I(p) = (1/pi) int chi_n(t)/(t - p) dt for |p| > 1 -------
     def _nodes(self):
-        u, wt = _trapezoid_nodes(math.pi, 0.5)
+        # h = 0.2: 1e-13 relative against h = 0.1 over nu, V0/c and 1 < |p| < 4
+        u, wt = _trapezoid_nodes(math.pi, 0.5, h_max=0.2)
         t = np.tanh(u / 2)
         dens = wt * np.exp(1j * self.params.omega * u) / (2 * np.cosh(u / 2)) * self.smooth(t)
         return u, t, dens
