@@ -219,18 +219,19 @@ def config_to_si(cfg: dict) -> dict:
     {'pixel_size_m': 2.5e-06, 'sliding_sign': -1}
     """
     conv = {
-        "pixel_size_um": ("pixel_size_m", 1e-6),
-        "frame_interval_ms": ("frame_interval_s", 1e-3),
-        "v0_mm_s": ("v0_m_s", 1e-3),
-        "shear_modulus_mpa": ("shear_modulus_pa", 1e6),
-        "contact_area_mm2": ("contact_area_m2", 1e-6),
-        "normal_stress_kpa": ("normal_stress_pa", 1e3),
+        # (SI name, factor, divide?): dividing by 1e6 keeps 2.5 µm exactly 2.5e-06 m
+        "pixel_size_um": ("pixel_size_m", 1e6, True),
+        "frame_interval_ms": ("frame_interval_s", 1e3, True),
+        "v0_mm_s": ("v0_m_s", 1e3, True),
+        "shear_modulus_mpa": ("shear_modulus_pa", 1e6, False),
+        "contact_area_mm2": ("contact_area_m2", 1e6, True),
+        "normal_stress_kpa": ("normal_stress_pa", 1e3, False),
     }
     out: dict[str, Any] = {}
     for key, value in cfg.items():
         if key in conv:
-            name, factor = conv[key]
-            out[name] = float(value) * factor
+            name, factor, divide = conv[key]
+            out[name] = float(value) / factor if divide else float(value) * factor
         elif key == "sliding_direction":
             out["sliding_sign"] = +1 if value == "+x" else -1
         elif key in ("bit_depth", "nu", "description"):

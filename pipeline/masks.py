@@ -75,7 +75,7 @@ def _poly_basis(x: np.ndarray, y: np.ndarray, deg_x: int, deg_y: int) -> np.ndar
 
 
 def _fit_surface(img: np.ndarray, select: np.ndarray, deg_x: int = 4, deg_y: int = 2,
-                 max_points: int = 40000) -> np.ndarray | None:
+                 max_points: int = 12000) -> np.ndarray | None:
     """Robust least-squares polynomial surface through ``img[select]`` (None if too few)."""
     h, w = img.shape
     ys, xs = np.nonzero(select)
@@ -91,9 +91,12 @@ def _fit_surface(img: np.ndarray, select: np.ndarray, deg_x: int = 4, deg_y: int
     ok = np.ones(z.size, bool)
     coef = None
     for _ in range(3):  # reject texture / dirt outliers (3 MAD) and refit
-        coef, *_ = np.linalg.lstsq(A[ok], z[ok], rcond=None)
+        # normal equations with einsum: a 15 x 15 solve, no multi-threaded BLAS call
+        Ak = A[ok]
+        ata = np.einsum("ni,nj->ij", Ak, Ak) + 1e-9 * np.eye(A.shape[1])
+        coef = np.linalg.solve(ata, np.einsum("ni,n->i", Ak, z[ok]))
         r = z - A @ coef
-        mad = 1.4826 * np.median(np.abs(r[ok] - np.median(r[ok]))) + 1e-9
+        mad = 1.4826 * np.median(np.abs(r[ok] - np.median(r[ok]))) + 1e-3 * abs(float(np.median(z))) + 1e-9
         ok = np.abs(r) < 3 * mad
         if ok.sum() < A.shape[1] * 3:
             break
@@ -255,7 +258,14 @@ class MaskModel:
     def __post_init__(self):
         if self._gain_sel is None:
             ref_n = (self.reference - self.background_level) / self._span()
-            self._gain_sel = (ref_n > 0.75) & self.valid_mask & self.channel.mask()
+            sel = (ref_n > 0.75) & self.valid_mask & self.channel.mask()
+            # a fixed, spread subsample of the contact pixels is plenty for a median gain
+            idx = np.flatnonzero(sel)
+            if idx.size > 4000:
+                idx = idx[:: idx.size // 4000]
+                sel = np.zeros(sel.shape, bool)
+                sel.ravel()[idx] = True
+            self._gain_sel = sel
 
     def _span(self, r0: int = 0, r1: int | None = None) -> np.ndarray:
         return np.maximum(self.contact_level[r0:r1] - self.background_level[r0:r1], 1e-6)
@@ -371,13 +381,21 @@ def build_mask_model(rec, n_samples: int = 40, sigma_px: tuple[float, float] = (
     n1 = (ref_s - lo[None, :]) / np.maximum(span[None, :], 1e-6)
     t1 = otsu_threshold(n1[valid])
     cls1 = (n1 > t1) & valid
-    ker = np.ones((5, 5), np.uint8)
+    # drop the soft strip edges (and the smoothing's leakage) before fitting levels
+    ker = np.ones((7, 7), np.uint8)
     contact_core = cv2.erode(cls1.astype(np.uint8), ker).astype(bool)
-    back_core = cv2.erode((~cls1 & valid).astype(np.uint8), ker).astype(bool)
+    if contact_core.sum() < 50:
+        contact_core = cv2.erode(cls1.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool)
+    back_core = cv2.erode((~cls1 & valid).astype(np.uint8), np.ones((11, 11), np.uint8)).astype(bool)
+    if back_core.sum() < 50:
+        back_core = cv2.erode((~cls1 & valid).astype(np.uint8), ker).astype(bool)
 
-    # ---- pass 2: smooth surfaces C (contact level) and B (background level)
-    C = _fit_surface(ref_s, contact_core)
-    B = _fit_surface(ref_s, back_core)
+    # ---- pass 2: smooth surfaces C (contact level) and B (background level), fitted to the
+    # (lightly smoothed) median frame; the contact band is narrow in y: low y-degree there
+    ref_fit = smooth(ref, 1.0, 1.0)
+    band_rows = float(np.median(cls1.sum(axis=0)))
+    C = _fit_surface(ref_fit, contact_core, deg_x=4, deg_y=2 if band_rows > 0.4 * h else 1)
+    B = _fit_surface(ref_fit, back_core, deg_x=4, deg_y=2)
     if C is None:
         raise AnalysisError(where, "no contact strip found: looked for a light band along x "
                                    "and found almost no light pixels.")
@@ -388,9 +406,13 @@ def build_mask_model(rec, n_samples: int = 40, sigma_px: tuple[float, float] = (
 
     # ---- threshold: Otsu on normalised, smoothed, flicker-corrected sample frames
     norm = []
+    sel = contact_core.copy()
+    idx = np.flatnonzero(sel)
+    if idx.size > 4000:
+        sel[:] = False
+        sel.ravel()[idx[:: idx.size // 4000]] = True
     for f in frames:
         fs = smooth(f, *sigma_px)
-        sel = contact_core
         g = float(np.median(fs[sel] / np.maximum(ref[sel], 1e-6))) if sel.any() else 1.0
         norm.append((fs / g - B) / (C - B))
     norm = np.stack(norm)
@@ -409,8 +431,8 @@ def build_mask_model(rec, n_samples: int = 40, sigma_px: tuple[float, float] = (
         s, e = _longest_run(pc[:, x])
         run_len[x] = e - s
         if e - s >= 3:
-            tops[x] = _crossing(n_ref[:, x], s, -1, thr) - 0.5 if s > 0 else np.nan
-            bots[x] = _crossing(n_ref[:, x], e - 1, +1, thr) + 0.5 if e < h else np.nan
+            tops[x] = _crossing(n_ref[:, x], s, -1, thr) if s > 0 else np.nan
+            bots[x] = _crossing(n_ref[:, x], e - 1, +1, thr) if e < h else np.nan
     good = run_len >= 3
     # is it a band along y instead (light columns spanning the whole height)?
     row_runs = np.array([_longest_run(pc[r, :])[1] - _longest_run(pc[r, :])[0] for r in range(h)])

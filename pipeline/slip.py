@@ -19,7 +19,6 @@ import cv2
 import numpy as np
 import pandas as pd
 from scipy.ndimage import gaussian_filter1d
-from skimage.registration import phase_cross_correlation
 
 from .masks import MaskModel, smooth
 from .spacetime import read_rows
@@ -72,23 +71,75 @@ class FrameCache:
         return np.stack([self._d[f] for f in frames])
 
 
-def prepare_texture(img: np.ndarray, valid: np.ndarray | None = None) -> np.ndarray:
-    """Band-pass a texture window: remove the smooth illumination, damp pixel noise, taper."""
+def prepare_texture(img: np.ndarray, valid: np.ndarray | None = None, taper: bool = True) -> np.ndarray:
+    """Band-pass a texture window for registration.
+
+    A 3 x 3 median removes isolated hot pixels (static: they would pin the
+    registration to zero shift); the smooth illumination is subtracted, pixel
+    noise damped, outliers clipped at 4 robust sigmas, and the window tapered.
+    """
     img = np.asarray(img, np.float32)
+    if min(img.shape) >= 3:
+        img = cv2.medianBlur(np.ascontiguousarray(img), 3)
     hp = img - smooth(img, 6.0, 6.0)
     bp = smooth(hp, 0.8, 0.8)
     if valid is not None:
         bp = np.where(valid, bp, 0.0)
+    s = 1.4826 * float(np.median(np.abs(bp - np.median(bp)))) + 1e-12
+    bp = np.clip(bp, -4 * s, 4 * s)
+    if not taper:
+        return bp.astype(np.float32)
     wy = np.hanning(bp.shape[0] + 2)[1:-1]
     wx = np.hanning(bp.shape[1] + 2)[1:-1]
     return (bp * wy[:, None] * wx[None, :]).astype(np.float32)
 
 
-def texture_shift(before: np.ndarray, after: np.ndarray, upsample: int = 50) -> tuple[float, float, float]:
+def _upsampled_peak(X: np.ndarray, y0: float, x0: float, up: int, half: float = 1.0) -> tuple[float, float, float]:
+    """Maximum of the inverse DFT of ``X`` on a fine grid (step 1/up px) around (y0, x0)."""
+    H, W = X.shape
+    n = int(round(2 * half * up)) + 1
+    oy = y0 + (np.arange(n) - (n - 1) / 2) / up
+    ox = x0 + (np.arange(n) - (n - 1) / 2) / up
+    ky = np.fft.fftfreq(H)
+    kx = np.fft.fftfreq(W)
+    Ey = np.exp(2j * np.pi * oy[:, None] * ky[None, :])       # (n, H)
+    Ex = np.exp(2j * np.pi * kx[:, None] * ox[None, :])       # (W, n)
+    # einsum (not BLAS): tiny products, and BLAS threads contend on a busy machine
+    C = np.einsum("aw,wb->ab", np.einsum("ah,hw->aw", Ey, X), Ex).real
+    iy, ix = np.unravel_index(int(np.argmax(C)), C.shape)
+    # parabolic refinement on the fine grid
+    def para(a, b, c):
+        d = a - 2 * b + c
+        return 0.0 if d >= 0 else 0.5 * (a - c) / d
+    fy = para(C[iy - 1, ix], C[iy, ix], C[iy + 1, ix]) if 0 < iy < n - 1 else 0.0
+    fx = para(C[iy, ix - 1], C[iy, ix], C[iy, ix + 1]) if 0 < ix < n - 1 else 0.0
+    return float(oy[iy] + fy / up), float(ox[ix] + fx / up), float(C[iy, ix])
+
+
+def coarse_shift(before: np.ndarray, after_wide: np.ndarray, x_off: int, y_pad: int = 2) -> tuple[int, int, float]:
+    """Integer displacement of a before-window inside a wider after-strip (template matching).
+
+    ``before`` is the (band-passed, untapered) window; ``after_wide`` the after image
+    over the search columns, starting ``x_off`` columns left of the window; rows are
+    searched ``±y_pad``. Returns (dy, dx, normalised correlation).
+    """
+    tpl = np.ascontiguousarray(before[y_pad:before.shape[0] - y_pad], np.float32)
+    img = np.ascontiguousarray(after_wide, np.float32)
+    if tpl.shape[0] < 3 or img.shape[1] < tpl.shape[1] or img.shape[0] < tpl.shape[0]:
+        return 0, 0, float("nan")
+    res = cv2.matchTemplate(img, tpl, cv2.TM_CCORR_NORMED)
+    iy, ix = np.unravel_index(int(np.argmax(res)), res.shape)
+    return int(iy - y_pad), int(ix - x_off), float(res[iy, ix])
+
+
+def texture_shift(before: np.ndarray, after: np.ndarray, upsample: int = 20) -> tuple[float, float, float]:
     """Displacement (dy, dx) of the texture from ``before`` to ``after`` (px), and a quality.
 
     ``after(x) ≈ before(x - d)`` gives ``d``. Plain (not phase-normalised)
-    cross-correlation: with a weak texture in noise it is the more robust.
+    cross-correlation — with a weak texture in noise it is the more robust —
+    located to the pixel by FFT, then refined by an upsampled DFT (Guizar-Sicairos
+    et al. 2008, as in ``skimage.registration``) and a parabola on the fine grid.
+    The quality is the normalised correlation at the peak (1 = identical).
 
     Examples
     --------
@@ -101,8 +152,18 @@ def texture_shift(before: np.ndarray, after: np.ndarray, upsample: int = 50) -> 
     >>> round(dx, 1)
     3.3
     """
-    s, err, _ = phase_cross_correlation(before, after, upsample_factor=upsample, normalization=None)
-    return -float(s[0]), -float(s[1]), float(1.0 - err) if np.isfinite(err) else float("nan")
+    A = np.fft.fft2(before)
+    B = np.fft.fft2(after)
+    X = B * np.conj(A)
+    cc = np.fft.ifft2(X).real
+    H, W = cc.shape
+    iy, ix = np.unravel_index(int(np.argmax(cc)), cc.shape)
+    y0 = iy if iy <= H // 2 else iy - H
+    x0 = ix if ix <= W // 2 else ix - W
+    dy, dx, peak = _upsampled_peak(X, float(y0), float(x0), upsample)
+    norm = np.sqrt(float(np.sum(before ** 2)) * float(np.sum(after ** 2))) * H * W
+    q = peak / norm if norm > 0 else float("nan")
+    return dy, dx, float(q)
 
 
 def clean_frames(covered: np.ndarray, x0: int, x1: int) -> np.ndarray:
@@ -202,9 +263,12 @@ def measure_slip(rec, mm: MaskModel, geom: WaveGeometry, times: np.ndarray,
     """
     ch = mm.channel
     w = ch.width
-    if win is None:
-        win = int(np.clip(w // 6, 32, 96))
     hw = geom.half_width
+    if win is None:
+        win = int(np.clip(max(w // 5, 2 * (2 * hw) + 16), 48, 96))
+        win = min(win, w)
+    # the slip is of the order of the zone width (paper); search generously
+    search = int(max(3 * 2 * hw, 40))
     guard = max(4.0, 0.5 * hw)
     wake = max(2.0 * hw, 12.0)
     plans = window_plan(geom, times, w, win, guard, wake)
@@ -226,14 +290,35 @@ def measure_slip(rec, mm: MaskModel, geom: WaveGeometry, times: np.ndarray,
             rb = int(np.floor(min(ch.bottom(xs)))) + 1 - cache.r0
         if rb - ra < 3:
             continue
-        ib = cache.get(fb)[:, ra:rb, xa:xb].mean(axis=0)
-        ia = cache.get(fa)[:, ra:rb, xa:xb].mean(axis=0)
+        stack_b = cache.get(fb).mean(axis=0)
+        stack_a = cache.get(fa).mean(axis=0)
+        ib = stack_b[ra:rb, xa:xb]
         valid = mm.valid_mask[cache.r0 + ra:cache.r0 + rb, xa:xb]
-        dy, dx, q = texture_shift(prepare_texture(ib, valid), prepare_texture(ia, valid))
+        pb = prepare_texture(ib, valid)
+        # 1) coarse integer shift: the before-window searched in a wider after-strip
+        #    (slip may be comparable to the window: a windowed correlation alone fails)
+        s0, s1 = max(0, xa - search), min(w, xb + search)
+        y_pad = 2
+        r_lo, r_hi = ra - y_pad, rb + y_pad
+        if r_lo >= 0 and r_hi <= stack_a.shape[0]:
+            wide = prepare_texture(stack_a[r_lo:r_hi, s0:s1], None, taper=False)
+            ky, kx, _ = coarse_shift(prepare_texture(ib, valid, taper=False), wide, xa - s0, y_pad)
+        else:
+            ky, kx = 0, 0
+        # 2) sub-pixel: the after-window taken where the texture went, so both overlap
+        if 0 <= xa + kx and xb + kx <= w and 0 <= ra + ky and rb + ky <= stack_a.shape[0]:
+            ia = stack_a[ra + ky:rb + ky, xa + kx:xb + kx]
+            va = mm.valid_mask[cache.r0 + ra + ky:cache.r0 + rb + ky, xa + kx:xb + kx]
+            ry, rx, q = texture_shift(pb, prepare_texture(ia, valid & va))
+            if abs(rx) > 2 or abs(ry) > 2:
+                continue  # inconsistent: registration failed in this window
+            dy, dx = ky + ry, kx + rx
+        else:
+            continue
         s_along = (dx + dy * slope) * cos     # projection on the strip's axis
         results.append({**p, "frames_before": fb, "frames_after": fa, "dy_px": dy, "dx_px": dx,
                         "s_px": s_along, "quality": q, "rows": (cache.r0 + ra, cache.r0 + rb),
-                        "before": ib, "after": ia})
+                        "before": ib, "after": stack_a[ra:rb, xa:xb]})
     if not results:
         return {"dx_px": np.nan, "dx_stderr_px": np.nan, "n_windows": 0, "windows": []}
     s = np.array([r["s_px"] for r in results])

@@ -244,8 +244,8 @@ class Recording:
 
     def _prefetch(self, idx: np.ndarray, r0: int, r1: int) -> None:
         """Tell the kernel which byte ranges will be read, so it reads them concurrently."""
-        if not _HAS_FADVISE or len(idx) < 2:
-            return
+        if not _HAS_FADVISE or len(idx) < 2 or len(self.files) > _MAX_FDS:
+            return  # (a long sequence reads one small range per file: nothing to overlap)
         for i in idx:
             if self._offsets[i] < 0:
                 continue

@@ -95,7 +95,7 @@ class Camera:
         electrons = np.clip(mean_dn, 0, None) * self.gain_e_per_dn
         # Poisson where few electrons; its Gaussian limit (indistinguishable there) elsewhere, for speed
         e = electrons + np.sqrt(electrons) * rng.standard_normal(electrons.shape)
-        low = electrons < 400
+        low = electrons < 50
         if np.any(low):
             e[low] = rng.poisson(electrons[low])
         dn = self.black + e / self.gain_e_per_dn + self.read_noise_dn * rng.standard_normal(e.shape)

@@ -793,14 +793,15 @@ class Scene:
             # trailing edge (unclamped law) beyond the whole view for long enough: wake gone
             t_since = (xi_u - lag_max - wv.zone_px / 2 - view) / abs(wv.speed_px_s)
             arrived = xi_u + wv.zone_px / 2 > -view
-            if arrived and t_since < 6 * tw:
+            if arrived and t_since < 4 * tw:  # exp(-4) x wake_strength: below any noise
                 s_u = self.xi_grid - (xi_u - lag)
                 tau = (-(s_u + wv.zone_px / 2)) / abs(wv.speed_px_s)  # time since the trailing edge passed
                 onset = np.clip(tau / (0.15 * tw) + 1.0, 0, 1)
                 wake = np.where(tau > -0.15 * tw, onset * np.exp(-np.clip(tau, 0, None) / tw), 0.0)
-                # only where the zone actually swept (between nucleation and end)
-                swept = np.clip(wv.slip_at(self.xi_grid, t_mid, lag), 0, 1)
-                out["wake"] = wake * swept
+                if math.isfinite(wv.xi_birth) or math.isfinite(wv.xi_death):
+                    # only where the zone actually swept (between nucleation and end)
+                    wake = wake * np.clip(out["U"] if "U" in out else wv.slip_at(self.xi_grid, t_mid, lag), 0, 1)
+                out["wake"] = wake
         return out
 
     def radiance(self, t_mid: float, exposure: float | None = None) -> tuple[np.ndarray, np.ndarray]:
