@@ -101,3 +101,19 @@ def test_validation_names_parameter(kwargs, name):
 def test_wavenumber_validation():
     with pytest.raises(ValueError, match="^dx:"):
         wavenumber(0.2, -1.0)
+
+
+def test_eta_from_xt():
+    """eta = k (x - c t) wrapped to (-pi, pi]; the zone edges eta = +-alpha sit at
+    x - c t = +-dx/2 (alpha/k = dx/2), and the wave advances with speed c."""
+    from theory.params import eta_from_xt
+
+    r, dx, c = -0.2, 1e-5, -2e-3  # '-' branch, V0 = 0.4 mm/s along +x
+    alpha = math.pi * abs(r)
+    assert eta_from_xt(dx / 2, 0.0, c, r, dx) == pytest.approx(alpha)
+    t = 3e-3
+    assert eta_from_xt(c * t - dx / 2, t, c, r, dx) == pytest.approx(-alpha)
+    e = eta_from_xt(np.linspace(-1e-3, 1e-3, 1001), 0.7, c, r, dx)
+    assert np.all(e > -math.pi) and np.all(e <= math.pi)
+    with pytest.raises(ValueError, match="^c:"):
+        eta_from_xt(0.0, 0.0, 0.0, r, dx)

@@ -21,6 +21,7 @@ there) are, with ``s = 1/p``,
 
     sigma/G =  2 k1 sqrt(1+a^2) Im T(p),   tau/G = -2 k1 sqrt(1+a^2) Re T(p),
     T(p) = X(p) B(p) = exp(2 i omega atanh(s)) (b0 s + b1) / sqrt(1 - s^2),
+    (evaluated with ``p -+ 1`` near the edges for full relative accuracy)
 
 ``X(z) = (z-1)^xi (z+1)^zeta`` being the canonical function.
 At ``nu = 0.5`` these reduce to the paper's Eqs. incomp_velocities and
@@ -46,6 +47,7 @@ __all__ = [
     "rhs_coefficients",
     "solution_coefficients",
     "chi",
+    "weight",
     "smooth_factor",
     "tractions",
     "WeightedAntiderivative",
@@ -148,8 +150,9 @@ class WeightedAntiderivative:
     """``U(p) = int_{-1}^{p} w(s) h(s) ds`` for smooth ``h``, vectorised over ``p``.
 
     In ``u = 2 atanh(s)``, ``w(s) ds = exp(i omega u) du / (2 cosh(u/2))``. The
-    integrand is tabulated on panels of width ``<= strip`` (the distance of the
-    nearest complex singularity of ``h(tanh(u/2))`` from the real axis), each
+    integrand is tabulated on panels of width ``min(0.3, 0.4 strip)`` (``strip``:
+    the distance of the nearest complex singularity of ``h(tanh(u/2))`` from
+    the real axis), each
     represented by a Chebyshev series that is integrated exactly; the tails
     ``|u| > 40`` are integrated analytically with ``h = h(+-1)``.
 

@@ -31,6 +31,7 @@ __all__ = [
     "p_from_eta",
     "eta_from_p",
     "branch_of",
+    "eta_from_xt",
 ]
 
 
@@ -109,6 +110,27 @@ def p_from_eta(eta, a: float):
 def eta_from_p(p, a: float):
     """``eta = 2 atan(a p)`` (vectorised), in (-pi, pi)."""
     return 2.0 * np.arctan(a * np.asarray(p, dtype=float))
+
+
+def eta_from_xt(x, t, c: float, v0_over_c: float, dx: float):
+    """Co-moving angle ``eta = k (x - c t)`` wrapped to ``(-pi, pi]`` (vectorised).
+
+    ``x`` in m, ``t`` in s, ``c`` the signed wave speed in m/s, ``dx`` the unit
+    slip in m; ``eta = 0`` is the centre of the detached zone, which is at
+    ``x = c t``. With V0 along +x, ``c = V0 / v0_over_c``.
+
+    Examples
+    --------
+    >>> float(eta_from_xt(0.0, 0.0, c=1e-3, v0_over_c=0.1, dx=1e-5))
+    0.0
+    """
+    c = _finite("c", c)
+    if c == 0:
+        raise ValueError("c: wave speed must be non-zero")
+    k = wavenumber(v0_over_c, dx)
+    eta = k * (np.asarray(x, dtype=float) - c * np.asarray(t, dtype=float))
+    wrapped = np.pi - np.mod(np.pi - eta, 2 * np.pi)  # in (-pi, pi]
+    return wrapped
 
 
 def branch_of(v0_over_c: float) -> str:
