@@ -1,4 +1,5 @@
-"""Fuzzing ``pipeline.config.load_config``: any file gives a checked dict or a ConfigError.
+"""Fuzzing the text-input parsers: ``recording.toml`` (``pipeline.config.load_config``) and the
+shear-force CSV (``pipeline.forcetrace.read_force_csv``): a checked result or a ConfigError.
 
 Three kinds of input: arbitrary text and bytes (mostly not TOML at all); flat
 TOML built from the documented keys plus strangers, with values of every TOML
@@ -172,11 +173,57 @@ def target_config_mutated(muts) -> None:
     run_config(mutate_text(VALID_BYTES, muts))
 
 
+def run_force_csv(data: bytes) -> None:
+    """``pipeline.forcetrace.read_force_csv``: a ForceTrace that makes sense, or a ConfigError."""
+    import numpy as np
+
+    from pipeline.forcetrace import read_force_csv
+
+    with tempfile.TemporaryDirectory() as d:
+        path = Path(d) / "force.csv"
+        path.write_bytes(data)
+        try:
+            trace = read_force_csv(path)
+        except DetwaveError as exc:
+            assert exc.where, "the error names no file"
+            return
+    t = np.asarray(trace.time_s, float)
+    f = np.asarray(trace.force_n, float)
+    assert len(t) == len(f) >= 2
+    assert np.all(np.isfinite(t)) and np.all(np.isfinite(f)), "non-finite samples accepted"
+    assert np.all(np.diff(t) > 0), "time not increasing"
+
+
+CSV_TOKEN = st.one_of(
+    st.sampled_from(["0", "0.001", "1e-3", "-1", "nan", "inf", "1e999", "abc", "", " ", "1,5",
+                     "time_s", "force_n", "t [ms]", "F (mN)", "s", "kN", "1_000", "0x10", "٣"]),
+    st.floats(allow_nan=True, allow_infinity=True).map(repr),
+    st.text(max_size=6),
+)
+CSV_LINES = st.lists(st.lists(CSV_TOKEN, min_size=0, max_size=4), max_size=8)
+
+
+def force_csv_bytes(lines, sep=",") -> bytes:
+    return ("\n".join(sep.join(tok) for tok in lines) + "\n").encode("utf-8", "surrogatepass")
+
+
+def target_force_text(data: bytes) -> None:
+    run_force_csv(data)
+
+
+def target_force_lines(args) -> None:
+    lines, sep = args
+    run_force_csv(force_csv_bytes(lines, sep))
+
+
 TARGETS = {
     "config_text": (lambda: st.text(max_size=200), target_config_text),
     "config_bytes": (lambda: st.binary(max_size=200), target_config_bytes),
     "config_flat": (lambda: FLAT_TOML, target_config_flat),
     "config_mutated": (lambda: BYTE_MUTS, target_config_mutated),
+    "force_csv_bytes": (lambda: st.binary(max_size=200), target_force_text),
+    "force_csv_lines": (lambda: st.tuples(CSV_LINES, st.sampled_from([",", ";", "\t", " "])),
+                        target_force_lines),
 }
 
 
@@ -225,3 +272,19 @@ def test_fuzz_config_flat(entries):
 @given(BYTE_MUTS)
 def test_fuzz_config_mutated(muts):
     target_config_mutated(muts)
+
+
+@CI
+@given(st.binary(max_size=200))
+@example(b"time_s,force_n\n0,1\n")
+@example(b"\xef\xbb\xbftime_s,force_n\n0,1\n0.1,2\n")
+def test_fuzz_force_csv_bytes(data):
+    target_force_text(data)
+
+
+@CI
+@given(st.tuples(CSV_LINES, st.sampled_from([",", ";", "\t", " "])))
+@example(([["0", "1"], ["1e999", "2"]], ","))
+@example(([["t [ms]", "F (mN)"], ["0", "1"], ["1", "2"]], ","))
+def test_fuzz_force_csv_lines(args):
+    target_force_lines(args)

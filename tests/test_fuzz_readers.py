@@ -59,6 +59,10 @@ def seed_tiff(kind: str = "classic") -> tuple[bytes, tuple[int, ...]]:
         kwargs = dict(photometric="minisblack")
         if kind == "bigtiff":
             kwargs["bigtiff"] = True
+        elif kind == "zlib":  # compressed pages: the decoder sees the damage, not a memmap
+            kwargs["compression"] = "zlib"
+        elif kind == "tiled":
+            kwargs["tile"] = (16, 16)
         elif kind == "imagej":
             kwargs = dict(imagej=True, metadata={"axes": "TYX"})
         tifffile.imwrite(p, frames, **kwargs)
@@ -240,6 +244,42 @@ def target_imagej(muts):
     target_tiff(muts, "imagej")
 
 
+def target_zlib(muts):
+    target_tiff(muts, "zlib")
+
+
+def target_tiled(muts):
+    target_tiff(muts, "tiled")
+
+
+def target_timestamp_decoder(args):
+    """The public decoders on raw pixel values: a Timestamp/None or arrays, never an exception."""
+    from pipeline.io import (decode_timestamp, decode_timestamps, dropped_from_counters,
+                             find_timestamp_shift, frame_interval_from_timestamps)
+
+    rows, shift, bit_depth = args
+    rows = np.asarray(rows, dtype=np.uint16).reshape(-1, 14)
+    ts = decode_timestamp(rows[0], shift)
+    assert ts is None or hasattr(ts, "counter")
+    found = find_timestamp_shift(rows[0], bit_depth)
+    assert found is None or isinstance(found, (int, np.integer))
+    counters, times, bad = decode_timestamps(rows, shift)
+    assert len(counters) == len(times) == len(rows)
+    dropped = dropped_from_counters(np.asarray(counters))
+    assert isinstance(dropped, list)
+    dt = frame_interval_from_timestamps(np.asarray(counters), np.asarray(times))
+    assert dt is None or (np.isfinite(dt) and dt > 0), dt
+
+
+def _ts_rows():
+    good = st.sampled_from([bcd(k) for k in range(100)])
+    px = st.one_of(good, st.integers(0, 65535), good.map(lambda v: v << 4))
+    n = st.integers(1, 6)
+    return st.tuples(n.flatmap(lambda k: st.lists(px, min_size=14 * k, max_size=14 * k)),
+                     st.sampled_from([0, 0, 4, 2, 8, 15, 16]),
+                     st.sampled_from([None, 8, 12, 14, 16]))
+
+
 def target_b16(muts):
     _in_tmp("rec.b16", apply(seed_b16(), muts), pixel_size_m=PIXEL, frame_interval_s=DT)
 
@@ -373,6 +413,9 @@ TARGETS = {
     "tiff": (lambda: mutations(seed_tiff("classic")[1] + (0,)), target_tiff),
     "bigtiff": (lambda: mutations(seed_tiff("bigtiff")[1] + (0,)), target_bigtiff),
     "imagej": (lambda: mutations(seed_tiff("imagej")[1] + (0,)), target_imagej),
+    "tiff_zlib": (lambda: mutations(seed_tiff("zlib")[1] + (0,)), target_zlib),
+    "tiff_tiled": (lambda: mutations(seed_tiff("tiled")[1] + (0,)), target_tiled),
+    "timestamp_decoder": (_ts_rows, target_timestamp_decoder),
     "b16_bytes": (lambda: mutations((0, 4, 8, 12, 16)), target_b16),
     "b16_header": (lambda: B16_FIELDS, target_b16_header),
     "sequence": (lambda: SEQ_OPS, target_sequence),
@@ -391,7 +434,7 @@ def test_seeds_are_valid_recordings():
     from pipeline.io import open_recording
 
     with tempfile.TemporaryDirectory() as d:
-        for kind in ("classic", "bigtiff", "imagej"):
+        for kind in ("classic", "bigtiff", "imagej", "zlib", "tiled"):
             p = Path(d) / f"{kind}.tif"
             p.write_bytes(seed_tiff(kind)[0])
             rec = open_recording(p, pixel_size_m=PIXEL, frame_interval_s=DT)
@@ -428,6 +471,24 @@ def test_fuzz_bigtiff(muts):
 @given(mutations(seed_tiff("imagej")[1] + (0,)))
 def test_fuzz_imagej_tiff(muts):
     target_imagej(muts)
+
+
+@CI
+@given(mutations(seed_tiff("zlib")[1] + (0,)))
+def test_fuzz_zlib_tiff(muts):
+    target_zlib(muts)
+
+
+@CI
+@given(mutations(seed_tiff("tiled")[1] + (0,)))
+def test_fuzz_tiled_tiff(muts):
+    target_tiled(muts)
+
+
+@CI
+@given(_ts_rows())
+def test_fuzz_timestamp_decoder(args):
+    target_timestamp_decoder(args)
 
 
 @CI
