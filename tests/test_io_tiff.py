@@ -342,3 +342,22 @@ def test_mutated_tiffs_raise_only_recording_error(tmp_path, small_tiffs, which, 
         _ = rec.metadata
     except RecordingError as e:
         assert "\n" not in str(e)
+
+
+def test_iter_chunks_selection_progress_and_index_kinds(tmp_path, capsys):
+    data = _frames()
+    f = tmp_path / "s.tif"
+    tifffile.imwrite(f, data)
+    rec = open_recording(f)
+    chunks = list(rec.iter_chunks(2, frames=slice(1, None, 2), progress=True))
+    assert [c[0] for c in chunks] == [0, 2]
+    np.testing.assert_array_equal(np.concatenate([c[1] for c in chunks]), data[1::2])
+    assert "frame" in capsys.readouterr().err  # tqdm on stderr
+    np.testing.assert_array_equal(rec[np.int64(3)], data[3])
+    keep = np.zeros(N, bool)
+    keep[[0, 5]] = True
+    np.testing.assert_array_equal(rec[keep], data[[0, 5]])
+    np.testing.assert_array_equal(rec[np.array([], int)], data[:0])
+    with pytest.raises(IndexError):
+        rec[0, 3]
+    np.testing.assert_array_equal(np.stack(list(rec)), data)
