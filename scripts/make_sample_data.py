@@ -43,13 +43,13 @@ def plus_wave() -> SynthConfig:
 
 def minus_wave() -> SynthConfig:
     # c = -0.02 m/s, 1 ms frames: 7.1 px/frame, ~45 frames across the view;
-    # dx = 14 um (5 px), V0 = 0.28 mm/s -> n = 20 Hz, one wave every 50 ms = 50 frames
+    # dx = 20 um (7.1 px), V0 = 0.4 mm/s -> n = 20 Hz, one wave every 50 ms = 50 frames
     dt = 1e-3
-    waves = [WaveSpec("-", -0.020, 14e-6, t_cross_s=26 * dt), WaveSpec("-", -0.021, 14e-6, t_cross_s=26 * dt + 0.05)]
+    waves = [WaveSpec("-", -0.020, 20e-6, t_cross_s=26 * dt), WaveSpec("-", -0.021, 20e-6, t_cross_s=26 * dt + 0.05)]
     return SynthConfig(width=320, height=72, n_frames=106, pixel_size_m=PX, frame_interval_s=dt, exposure_s=5e-4,
-                       v0_m_s=0.28e-3, waves=waves, strip_tilt_deg=-1.0, strip_bow_px=-1.5, strip_width_px=36,
+                       v0_m_s=0.4e-3, waves=waves, strip_tilt_deg=-1.0, strip_bow_px=-1.5, strip_width_px=36,
                        nu=0.5, tau_r_over_g=0.5, snr=12.0, timestamps=True, dropped_frames=[51], seed=202,
-                       description="synthetic: two '-' (separation) waves, V0 = 0.28 mm/s, c = -0.02 m/s, dx = 14 um; "
+                       description="synthetic: two '-' (separation) waves, V0 = 0.4 mm/s, c = -0.02 m/s, dx = 20 um; "
                                    "PCO timestamps, one dropped frame")
 
 
