@@ -574,7 +574,9 @@ def margin(v0_over_c, tau_r_over_g, nu: float = 0.5, sigma_r_over_g: float = 0.0
         sel = np.sign(vb) == b
         if np.any(sel):
             s = np.abs(vb[sel])
-            s1, s2 = _s_interval(tb[sel], b, sig, nu, tip_zone)
+            # the interval depends on τ_r only: solve once per distinct value
+            uniq, inv = np.unique(tb[sel], return_inverse=True)
+            s1, s2 = (x[inv] for x in _s_interval(uniq, b, sig, nu, tip_zone))
             m = np.where(s1 > 0, np.minimum(s2 - s, s - s1), s2 - s)
             out[sel] = np.where(s2 == 0.0, -s, m)
     out = out.reshape(shape)
