@@ -90,12 +90,14 @@ LINK_COLUMN_DOC = {
     "alpha": "half-width of the detached zone in co-moving angle, π|V0/c| (rad)",
     "a": "tan(α/2)",
     "k_per_m": "wavenumber 2π|V0/c|/Δx (1/m)",
-    "tau_r_over_g_fit": "τ_r/G fitted to the observed slip profile",
+    "tau_r_over_g_fit": "τ_r/G fitted to the observed slip profile (empty when the slip is not resolved)",
+    "tau_r_over_g_fit_stderr": "standard error of tau_r_over_g_fit",
     "fit_time_offset_s": "time the centre of the detached zone passes the mean observation point (s)",
     "tau_r_over_g_force": "τ_r/G from the shear force over the stick phase before the wave",
     "tau_r_over_g_used": "τ_r/G used for the verdict (force if given, else fit)",
     "tau_source": "where τ_r/G for the verdict came from: force, fit or none",
     "max_abs_v0_over_c": "existence boundary: largest |V0/c| admitted at this τ_r/G",
+    "tau_r_over_g_admissible_max": "largest τ_r/G at which the theory admits this V0/c (needs no τ_r/G)",
     "admissible": "whether the theory admits the wave on its branch (empty: undecided)",
     "margin": "distance to the existence boundary (theory.existence.margin; > 0 inside)",
     "slip_profile_rmse": "RMSE of observed − predicted u_x, in units of Δx",
@@ -612,10 +614,15 @@ def _wave_sentence(row: Mapping[str, Any]) -> str:
     v0c = row.get("v0_over_c")
     tau = row.get("tau_r_over_g_used")
     src = {"force": "from the shear-force trace", "fit": "fitted to the slip profile"}.get(row.get("tau_source"), "")
+    fmt = lambda v: f"{v:.3g}" if isinstance(v, (int, float)) and math.isfinite(v) else "?"  # noqa: E731
     if adm is None or (isinstance(adm, float) and math.isnan(adm)):
         why = row.get("link_note") or "no τ_r/G available"
-        return f"{head}: no verdict ({why})."
-    fmt = lambda v: f"{v:.3g}" if isinstance(v, (int, float)) and math.isfinite(v) else "?"  # noqa: E731
+        tmax = row.get("tau_r_over_g_admissible_max")
+        cond = ""
+        if isinstance(tmax, float) and math.isfinite(tmax):
+            cond = (f" The theory admits it if τr/G was at most {fmt(tmax)} (|V0/c| = {fmt(abs(v0c))})."
+                    if tmax > 0 else " The theory admits it at no τr/G.")
+        return f"{head}: no verdict without τr/G ({why}).{cond}"
     bound = row.get("max_abs_v0_over_c")
     if adm:
         text = (f"{head}: admitted by the theory — |V0/c| = {fmt(abs(v0c))} is within the bound "

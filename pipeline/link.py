@@ -46,6 +46,9 @@ TAU_MAX = 4.0 / math.pi
 #: Fewer observed slip samples than this strictly between 5 % and 95 % of Δx: no τ_r/G fit.
 MIN_SAMPLES_DURING_SLIP = 3
 
+#: Largest standard error of a fitted τ_r/G that is still reported (the range is 0..4/π).
+MAX_TAU_STDERR = 0.2
+
 #: Columns :func:`link_waves` adds to the measured ones, in this order.
 LINK_COLUMNS = (
     "v0_m_s",
@@ -54,11 +57,13 @@ LINK_COLUMNS = (
     "a",
     "k_per_m",
     "tau_r_over_g_fit",
+    "tau_r_over_g_fit_stderr",
     "fit_time_offset_s",
     "tau_r_over_g_force",
     "tau_r_over_g_used",
     "tau_source",
     "max_abs_v0_over_c",
+    "tau_r_over_g_admissible_max",
     "admissible",
     "margin",
     "slip_profile_rmse",
@@ -116,6 +121,11 @@ class SlipFit:
         Number of samples used.
     note : str
         Why there is no fit, or "".
+    tau_stderr : float
+        Standard error of τ_r/G (linear least squares at the fitted offset).
+    n_inside : int
+        Samples taken while the detached zone covered their point (|η| < α):
+        only these carry the shape, hence τ_r/G.
     """
 
     tau_r_over_g: float = math.nan
@@ -124,6 +134,8 @@ class SlipFit:
     rmse: float = math.nan
     n_points: int = 0
     note: str = ""
+    tau_stderr: float = math.nan
+    n_inside: int = 0
 
 
 class _SlipModel:
@@ -294,6 +306,9 @@ def fit_slip_profile(
                               method="bounded", options={"xatol": duration * 1e-6})
         t_best = float(res.x) if res.fun <= costs[i] else float(grid[i])
         tau_best, resid = best_tau(t_best)
+        d = (predict_slip(model.sol1, t, x, time_offset_s=t_best, **kw)
+             - predict_slip(model.sol0, t, x, time_offset_s=t_best, **kw))
+        sensitivity = float(np.sqrt(d @ d))
     else:
         def residual(params: np.ndarray) -> np.ndarray:
             return model.predict(float(params[0]), t, x, time_offset_s=float(params[1]), **kw) - u_obs
@@ -307,10 +322,25 @@ def fit_slip_profile(
             if best is None or r.cost < best.cost:
                 best = r
         tau_best, t_best, resid = float(best.x[0]), float(best.x[1]), best.fun
+        h = 1e-3
+        d = (model.predict(tau_best + h, t, x, time_offset_s=t_best, **kw)
+             - model.predict(tau_best, t, x, time_offset_s=t_best, **kw)) / h
+        sensitivity = float(np.sqrt(d @ d))
+    n = len(prof)
     rmse = float(np.sqrt(np.mean(resid ** 2)))
+    eta = k * ((x - x_ref) - c_m_s * (t - t_best))
+    n_inside = int(np.sum(np.abs(eta) < alpha))
+    se = rmse * math.sqrt(n / max(n - 2, 1)) / sensitivity if sensitivity > 0 else math.inf
+    if n_inside < MIN_SAMPLES_DURING_SLIP or not se <= MAX_TAU_STDERR:
+        dt = float(np.median(np.diff(np.unique(t)))) if np.unique(t).size > 1 else math.nan
+        return SlipFit(time_offset_s=t_best, x_ref_m=x_ref, n_points=n, n_inside=n_inside, tau_stderr=se,
+                       note=(f"slip not resolved while the wave passes: it crosses a point in "
+                             f"{1e3 * duration:.3g} ms, samples every {1e3 * dt:.3g} ms, {n_inside} inside the "
+                             f"detached zone (need {MIN_SAMPLES_DURING_SLIP})"
+                             + (f", τ_r/G ± {se:.2g}" if math.isfinite(se) else "")))
     return SlipFit(
         tau_r_over_g=tau_best, time_offset_s=t_best, x_ref_m=x_ref,
-        rmse=rmse, n_points=len(prof),
+        rmse=rmse, n_points=n, tau_stderr=se, n_inside=n_inside,
     )
 
 
@@ -344,6 +374,24 @@ def verdict(v0_over_c: float, tau_r_over_g: float, nu: float, sigma_r_over_g: fl
         if abs(v0_over_c) >= 1:
             out["admissible"] = False
     return out
+
+
+def tau_admissible_max(v0_over_c: float, nu: float, sigma_r_over_g: float = 0.0) -> float:
+    """Largest τ_r/G at which the theory admits a wave with this signed V0/c (NaN if unknown).
+
+    A verdict that needs no τ_r/G: the wave exists if the remote shear stress
+    was at most this (``theory.existence.tau_range``).
+    """
+    if not (math.isfinite(v0_over_c) and 0 < abs(v0_over_c) < 1):
+        return 0.0 if math.isfinite(v0_over_c) and abs(v0_over_c) >= 1 else math.nan
+    from theory import existence
+
+    try:
+        lo, hi = existence.tau_range(v0_over_c, nu=nu, sigma_r_over_g=sigma_r_over_g)
+    except ValueError:
+        return math.nan
+    lo, hi = float(np.asarray(lo)), float(np.asarray(hi))
+    return hi if hi >= max(lo, 0.0) else 0.0
 
 
 def link_waves(
@@ -419,11 +467,13 @@ def link_waves(
             "v0_m_s": v0_m_s,
             **geo,
             "tau_r_over_g_fit": fit.tau_r_over_g,
+            "tau_r_over_g_fit_stderr": fit.tau_stderr if math.isfinite(fit.tau_r_over_g) else math.nan,
             "fit_time_offset_s": fit.time_offset_s,
             "tau_r_over_g_force": tau_force,
             "tau_r_over_g_used": tau_used,
             "tau_source": source,
             "max_abs_v0_over_c": v["max_abs_v0_over_c"],
+            "tau_r_over_g_admissible_max": tau_admissible_max(geo["v0_over_c"], nu, sigma_r_over_g),
             "admissible": v["admissible"],
             "margin": v["margin"],
             "slip_profile_rmse": fit.rmse,
