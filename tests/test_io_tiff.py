@@ -361,3 +361,25 @@ def test_iter_chunks_selection_progress_and_index_kinds(tmp_path, capsys):
     with pytest.raises(IndexError):
         rec[0, 3]
     np.testing.assert_array_equal(np.stack(list(rec)), data)
+
+
+def test_opencv_lzw_stack_reads_or_says_what_is_missing(tmp_path):
+    """OpenCV writes LZW by default; tifffile decodes it only with imagecodecs.
+
+    Either the frames come back exactly (imagecodecs installed) or opening
+    says, in one line, what to install: never a decode traceback at read time.
+    """
+    import cv2  # opencv-python-headless is a declared dependency of detwave
+    data = _frames()
+    f = tmp_path / "opencv.tif"
+    assert cv2.imwritemulti(str(f), list(data))
+    with tifffile.TiffFile(f) as t:
+        assert t.pages[0].compression == 5  # LZW, as OpenCV writes it
+    try:
+        import imagecodecs  # noqa: F401
+    except ImportError:
+        with pytest.raises(RecordingError, match="LZW.*imagecodecs") as e:
+            open_recording(f)
+        assert "\n" not in str(e.value)
+    else:
+        np.testing.assert_array_equal(open_recording(f).read_all(), data)

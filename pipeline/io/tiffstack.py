@@ -165,6 +165,23 @@ def scan_tiff(path: "str | os.PathLike[str]", *, tags: bool = True) -> TiffInfo:
             tif.close()
 
 
+def _check_decodable(p: Path, compression: int) -> None:
+    """Refuse on open a compression this installation cannot decode (e.g. LZW without imagecodecs)."""
+    import tifffile
+
+    if compression == 1:
+        return
+    try:
+        tifffile.TIFF.DECOMPRESSORS[compression]
+    except KeyError:
+        try:
+            name = tifffile.COMPRESSION(compression).name
+        except ValueError:
+            name = f"the unknown scheme {compression}"
+        raise RecordingError(p, f"is compressed with {name}, which needs the 'imagecodecs' package "
+                             "(pip install imagecodecs) or an uncompressed copy of the file") from None
+
+
 def _scan_open_tiff(p: Path, tif, size: int, tags: bool = True) -> TiffInfo:
     if len(tif.pages) == 0:
         raise RecordingError(p, "holds no image")
@@ -196,6 +213,7 @@ def _scan_open_tiff(p: Path, tif, size: int, tags: bool = True) -> TiffInfo:
         raise RecordingError(p, f"has an empty image of shape {shape}")
     raw_dtype = dtype.newbyteorder(tif.byteorder)
     frame_bytes = h * w * raw_dtype.itemsize
+    _check_decodable(p, key.compression)
     if tif.is_imagej:
         ij = tif.imagej_metadata or {}
         expected = ij.get("images")
@@ -236,6 +254,8 @@ def _scan_open_tiff(p: Path, tif, size: int, tags: bool = True) -> TiffInfo:
         pk = page.keyframe
         if pk.shape[-2:] != (h, w) or pk.dtype != dtype or int(pk.samplesperpixel or 1) != 1:
             raise RecordingError(p, f"page {i} has shape {pk.shape} {pk.dtype}, not ({h}, {w}) {dtype}")
+        if pk.compression != key.compression:
+            _check_decodable(p, pk.compression)
         if pk.compression == 1 and page.is_contiguous and sum(int(c) for c in bc) >= frame_bytes:
             offsets[i] = int(do[0])
     return TiffInfo(p, (h, w), raw_dtype, offsets, pages, _tag_metadata(tif, key) if tags else {})
