@@ -25,11 +25,11 @@ that fails is reported in the summary and does not stop the others.
 from __future__ import annotations
 
 import datetime as _dt
+from importlib import metadata as _metadata
 import inspect
 import json
 import math
 import os
-import platform
 import socket
 import sys
 import time
@@ -39,7 +39,7 @@ from typing import Any, Iterable, Mapping, Sequence
 
 import pandas as pd
 
-from ._version import __version__
+from .atomic import atomic_write_text
 from .errors import ConfigError, DetwaveError, OutputError, ParameterError
 
 __all__ = ["run_batch", "recording_names", "SUMMARY_NAME", "WAVES_NAME"]
@@ -126,8 +126,7 @@ def _waves_of(result) -> pd.DataFrame:
 
 
 def analyze_one(path: str, out_dir: str, *, force: bool, n_threads: int,
-                analyze_kwargs: Mapping[str, Any],
-                analyze_func: str = "pipeline.analyze:analyze") -> dict:
+                analyze_kwargs: Mapping[str, Any]) -> dict:
     """Analyse one recording and save its result folder; the body of one batch task.
 
     Never raises for a problem with the recording: any exception becomes a
@@ -164,10 +163,8 @@ def analyze_one(path: str, out_dir: str, *, force: bool, n_threads: int,
     }
     try:
         _cap_threads(n_threads)
-        import importlib
+        from .analyze import analyze
 
-        mod, _, attr = analyze_func.partition(":")
-        analyze = getattr(importlib.import_module(mod), attr)  # TEMP dev hook
         result = analyze(path, workers=n_threads, progress=False, **dict(analyze_kwargs))
         t1 = time.perf_counter()
         record["analyze_s"] = t1 - t0
@@ -247,20 +244,6 @@ def _check_analyze_kwargs(kwargs: Mapping[str, Any]) -> dict:
     return kwargs
 
 
-def _atomic_write(path: Path, write) -> None:
-    """Write ``path`` through a temporary file in the same folder, then rename."""
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    try:
-        with open(tmp, "w", encoding="utf-8", newline="") as fh:
-            write(fh)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
-
-
 def _jsonable(value):
     if isinstance(value, Mapping):
         return {str(k): _jsonable(v) for k, v in value.items()}
@@ -279,12 +262,14 @@ def _jsonable(value):
 
 
 def _versions() -> dict:
-    out = {"detwave": __version__, "python": platform.python_version()}
-    for mod in ("numpy", "pandas", "dask", "distributed", "tifffile", "cv2"):
+    from .provenance import software_versions
+
+    out = dict(software_versions())
+    for dist in ("dask", "distributed"):
         try:
-            out[mod] = getattr(__import__(mod), "__version__", None)
-        except ImportError:  # pragma: no cover
-            out[mod] = None
+            out[dist] = _metadata.version(dist)
+        except _metadata.PackageNotFoundError:  # pragma: no cover
+            out[dist] = None
     return out
 
 
@@ -385,7 +370,6 @@ def run_batch(paths: Iterable[str | os.PathLike], out_dir: str | os.PathLike, *,
     started_at = _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
     n_workers = _check_int("n_workers", n_workers)
     threads_per_worker = _check_int("threads_per_worker", threads_per_worker)
-    analyze_func = analyze_kwargs.pop("_analyze_func", "pipeline.analyze:analyze")  # TEMP
     analyze_kwargs = _check_analyze_kwargs(analyze_kwargs)
 
     # Absolute paths: a worker's working directory is not the client's.
@@ -427,7 +411,7 @@ def run_batch(paths: Iterable[str | os.PathLike], out_dir: str | os.PathLike, *,
         for i, (path, name) in enumerate(zip(unique, names)):
             fut = client.submit(analyze_one, path, str(out / name), force=force,
                                 n_threads=threads_per_worker,
-                                analyze_kwargs=analyze_kwargs, analyze_func=analyze_func,
+                                analyze_kwargs=analyze_kwargs,
                                 key=f"detwave-{i}-{name}-{os.getpid()}-{time.time_ns()}",
                                 pure=False, retries=0)
             futures[fut] = i
@@ -479,7 +463,9 @@ def run_batch(paths: Iterable[str | os.PathLike], out_dir: str | os.PathLike, *,
     else:
         all_waves = pd.DataFrame(columns=["recording"] + [c for c in (columns_hint or [])
                                                           if c != "recording"])
-    _atomic_write(out / WAVES_NAME, lambda fh: all_waves.to_csv(fh, index=False))
+    # same number format as each recording's own waves.csv
+    atomic_write_text(out / WAVES_NAME, all_waves.to_csv(index=False, float_format="%.9g",
+                                                         lineterminator="\n"))
 
     n_ok = int((table["status"] == "ok").sum())
     summary = {
@@ -509,6 +495,6 @@ def run_batch(paths: Iterable[str | os.PathLike], out_dir: str | os.PathLike, *,
             "versions": _versions(),
         },
     }
-    text = json.dumps(_jsonable(summary), indent=2, allow_nan=False) + "\n"
-    _atomic_write(out / SUMMARY_NAME, lambda fh: fh.write(text))
+    atomic_write_text(out / SUMMARY_NAME,
+                      json.dumps(_jsonable(summary), indent=2, allow_nan=False) + "\n")
     return table

@@ -77,17 +77,17 @@ def _synth_block(width: int, height: int, n_block: int, seed: int = 0):
 
 
 def _synth_block_pipeline(synth, width, height, n_block, seed):
-    import dataclasses
-
-    fields = {f.name for f in dataclasses.fields(synth.SynthConfig)}
-    want = {"width": width, "height": height, "n_frames": n_block, "seed": seed}
-    kwargs = {k: v for k, v in want.items() if k in fields}
-    cfg = synth.SynthConfig(**kwargs)
-    frames = np.stack([np.asarray(f) for f in synth.iter_frames(cfg)]).astype(np.uint16)
-    meta = {}
-    for key in ("pixel_size_m", "frame_interval_s", "v0_m_s"):
-        if hasattr(cfg, key):
-            meta[key] = getattr(cfg, key)
+    # Alternating '+' and '-' waves, one per 200-frame slot (the period dx/V0 at
+    # these defaults), both crossing the view in ~150 frames, so a block of an
+    # even number of slots begins and ends in the stick phase and tiles cleanly
+    # (the texture jumps by the block's total slip at a seam; the waves do not).
+    cfg = synth.SynthConfig(width=width, height=height, n_frames=n_block, seed=seed,
+                            n_waves=max(1, n_block // 200), wave_branch="both", wave_c_m_s=0.1)
+    frames = np.empty((n_block, height, width), np.uint16)
+    for i, f in enumerate(synth.iter_frames(cfg)):
+        frames[i] = f
+    meta = {"pixel_size_m": cfg.pixel_size_m, "frame_interval_s": cfg.frame_interval_s,
+            "v0_m_s": cfg.v0_m_s, "n_waves_per_block": cfg.n_waves}
     return frames, {"renderer": "pipeline.synth", **meta}
 
 
@@ -258,7 +258,14 @@ def child_gen(data: Path, w: int, h: int, block_n: int, n_big: int, n_half: int,
     if not todo:
         return json.loads((data / "meta.json").read_text())
     t0 = time.perf_counter()
-    block, meta = _synth_block(w, h, block_n)
+    cache = data / f"block_{w}x{h}x{block_n}.npy"
+    if cache.exists() and (data / "block_meta.json").exists():
+        block = np.load(cache)
+        meta = json.loads((data / "block_meta.json").read_text())
+    else:
+        block, meta = _synth_block(w, h, block_n)
+        np.save(cache, block)
+        (data / "block_meta.json").write_text(json.dumps(meta))
     print(f"bench: rendered a {block_n}-frame block ({meta['renderer']}) in "
           f"{time.perf_counter() - t0:.1f} s", file=sys.stderr)
     for path, n, writer in todo:

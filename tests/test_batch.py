@@ -10,7 +10,6 @@ and the known list of inputs.
 from __future__ import annotations
 
 import json
-import math
 import os
 from pathlib import Path
 
@@ -84,6 +83,7 @@ def _check_outputs(out: Path, good, bad, order, table: pd.DataFrame | None, addr
     assert all_waves.columns[0] == "recording"
     per = {name_of[str(p)]: pd.read_csv(out / name_of[str(p)] / "waves.csv") for p in good}
     assert len(all_waves) == sum(len(w) for w in per.values())
+    assert len(all_waves) >= 1  # else the concatenation checks below check nothing
     counts = all_waves["recording"].value_counts().to_dict()
     for name, w in per.items():
         assert counts.get(name, 0) == len(w)
@@ -111,7 +111,7 @@ def _check_outputs(out: Path, good, bad, order, table: pd.DataFrame | None, addr
             assert r["analyze_s"] > 0 and r["task_s"] >= r["analyze_s"]
             # the folder's own summary agrees on the number of waves
             own = json.loads((out / r["recording"] / "summary.json").read_text())
-            assert own.get("n_waves", own.get("measurement", {}).get("n_waves", r["n_waves"])) == r["n_waves"]
+            assert own["counts"]["n_waves"] == r["n_waves"]
     tot = summary["totals"]
     assert (tot["n_recordings"], tot["n_ok"], tot["n_failed"]) == (len(order), len(good), len(bad))
     assert tot["n_waves"] == len(all_waves)
