@@ -85,6 +85,24 @@ def write_sequence(folder: Path, frames: Sequence[np.ndarray], stem: str = "rec_
     return paths
 
 
+def bcd(value: int) -> int:
+    """Two decimal digits as one BCD byte (PCO timestamps)."""
+    return ((value // 10) << 4) | (value % 10)
+
+
+def timestamp_pixels(counter: int, t_us: int, year: int = 2026, month: int = 12,
+                     day: int = 13) -> list[int]:
+    """The 14 PCO binary-timestamp pixels (two BCD digits in each low byte)."""
+    c = f"{counter:08d}"
+    sec_total = t_us // 1_000_000
+    us = t_us % 1_000_000
+    hour, minute, second = 10 + sec_total // 3600, (sec_total // 60) % 60, sec_total % 60
+    digits = [c[0:2], c[2:4], c[4:6], c[6:8], f"{year:04d}"[:2], f"{year:04d}"[2:],
+              f"{month:02d}", f"{day:02d}", f"{hour:02d}", f"{minute:02d}", f"{second:02d}",
+              f"{us:06d}"[0:2], f"{us:06d}"[2:4], f"{us:06d}"[4:6]]
+    return [bcd(int(d)) for d in digits]
+
+
 B16_HEADER_LEN = 1024
 
 
@@ -409,6 +427,25 @@ def _too_dark(root):
     return Prepared(_analyze(p, out), [p.name], out)
 
 
+def _saturated(root):
+    inp, out = _dirs(root)
+    p = write_tiff_stack(inp / "saturated.tif", np.full((12, 48, 128), 4095, np.uint16))
+    return Prepared(_analyze(p, out), [p.name], out)
+
+
+def _timestamp_frame0_corrupt(root):
+    """PCO timestamps on every frame but frame 0's is damaged, and no frame interval given."""
+    inp, out = _dirs(root)
+    frames = strip_frames(n=12)
+    for k in range(len(frames)):
+        frames[k, 0, :14] = timestamp_pixels(k + 1, 1_000_000 + 200 * k)
+    frames[0, 0, 6] = bcd(13)  # month 13
+    p = write_tiff_stack(inp / "stamped.tif", frames)
+    argv = ["analyze", os.fspath(p), "--out", os.fspath(out), *COMMON_FLAGS,
+            "--pixel-size-um", "2.8", "--v0-mm-s", "0.5"]
+    return Prepared(argv, [p.name], out)
+
+
 def _nothing_measurable(root):
     """A clean still contact: valid, and the answer is an empty wave table with a reason."""
     inp, out = _dirs(root)
@@ -701,6 +738,12 @@ CASES: list[Case] = [
     Case("too-dark", "frames at the dark level only (lens cap on)", _too_dark,
          fragment=r"dark|contrast|intensity|strip|contact|signal|exposure|bright|light",
          issue="reliability", input_label="frames at dark level (values ≈ 2 of 4095)"),
+    Case("saturated", "every pixel at the 12-bit maximum (overexposed)", _saturated,
+         fragment=r"saturat|bright|contrast|strip|contact|exposure|uniform",
+         issue="reliability", input_label="frames all at 4095 (overexposed)"),
+    Case("timestamp-frame0-corrupt", "timestamps present but frame 0's damaged, no frame interval",
+         _timestamp_frame0_corrupt, fragment=r"frame[ _-]?interval|timestamp",
+         issue="recordings", input_label="PCO timestamps, frame 0's month = 13, no `--frame-interval-ms`"),
     Case("nothing-measurable", "a still contact: no wave; empty table with a reason (exit 0)",
          _nothing_measurable, expected_exit=0, issue="analysis",
          input_label="still contact, no wave (valid: empty `waves.csv`, reason in `summary.json`)"),
@@ -852,11 +895,11 @@ def _default_errors(case: Case) -> tuple:
     cid = case.id
     if case.expected_exit != 2:
         return ()
-    if cid.startswith("no-pixel") or cid.startswith("no-frame"):
+    if cid.startswith("no-pixel") or cid.startswith("no-frame") or cid.startswith("timestamp"):
         return ("MetadataError",)
     if case.issue == "recordings":
         return ("RecordingError",)
-    if case.issue == "analysis" or cid in ("single-frame", "too-dark"):
+    if case.issue == "analysis" or cid in ("single-frame", "too-dark", "saturated"):
         return ("AnalysisError", "RecordingError")
     if cid.startswith("out-"):
         return ("OutputError",)

@@ -29,7 +29,7 @@ import tifffile
 from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
-from badinput_cases import b16_bytes, strip_frames
+from badinput_cases import b16_bytes, bcd, strip_frames, timestamp_pixels
 from pipeline.errors import DetwaveError
 
 CI = settings(max_examples=60, deadline=None, derandomize=False,
@@ -75,23 +75,6 @@ def seed_tiff(kind: str = "classic") -> tuple[bytes, tuple[int, ...]]:
 @lru_cache(maxsize=None)
 def seed_b16() -> bytes:
     return b16_bytes(_frames(n=1)[0])
-
-
-def bcd(value: int) -> int:
-    return ((value // 10) << 4) | (value % 10)
-
-
-def timestamp_pixels(counter: int, t_us: int, year: int = 2026, month: int = 12,
-                     day: int = 13) -> list[int]:
-    """The 14 PCO binary-timestamp pixels (two BCD digits in each low byte)."""
-    c = f"{counter:08d}"
-    sec_total = t_us // 1_000_000
-    us = t_us % 1_000_000
-    hour, minute, second = 10 + sec_total // 3600, (sec_total // 60) % 60, sec_total % 60
-    digits = [c[0:2], c[2:4], c[4:6], c[6:8], f"{year:04d}"[:2], f"{year:04d}"[2:],
-              f"{month:02d}", f"{day:02d}", f"{hour:02d}", f"{minute:02d}", f"{second:02d}",
-              f"{us:06d}"[0:2], f"{us:06d}"[2:4], f"{us:06d}"[4:6]]
-    return [bcd(int(d)) for d in digits]
 
 
 @lru_cache(maxsize=None)
