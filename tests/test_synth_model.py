@@ -241,3 +241,33 @@ def test_wave_nucleating_and_stopping_inside_the_view():
     for sl, expected in ((up, 0.0), (mid, dx / PX), (down, 0.0)):
         s = _shift(before[:, sl], after[:, sl], (top, bot))
         assert abs(s - expected) < 0.15, (sl, s, expected)
+
+
+def test_detached_truth_mask_sits_on_the_dark_zone():
+    """iter_detached's mask: centroid at mid-strip on truth's x_centre; zero outside the strip."""
+    from pipeline.synth import iter_detached, strip_fraction
+
+    cfg = _cfg(n_frames=20, waves=[WaveSpec("-", -0.03, 20e-6, t_cross_s=0.005)])
+    _, truth = render(cfg)
+    wv = truth["waves"][0]
+    yc = int(round(truth["strip"]["centre_row_at_centre_column"]))
+    strip = strip_fraction(cfg)
+    for j, det in enumerate(iter_detached(cfg)):
+        assert det.min() >= 0 and det.max() <= 1 and np.all(det <= strip + 1e-6)
+        x = wv["x_centre_px_by_frame"].get(j)
+        if x is not None and 10 < x < cfg.width - 10:
+            row = det[yc]
+            assert abs((row * np.arange(cfg.width)).sum() / row.sum() - x) < 0.3
+            assert abs(row.sum() - wv["zone_width_px"]) < 0.3  # a zone of width W, fully detached
+
+
+def test_camera_jitter_moves_everything_by_the_truth_shift():
+    """With vibration the whole image (strip, dust, material) shifts by truth's camera_shift_px_by_frame."""
+    cfg = _cfg(n_frames=8, jitter_px=1.5, snr=None)
+    frames, truth = render(cfg)
+    shifts = np.array(truth["camera_shift_px_by_frame"])
+    top = int(truth["strip"]["top_row_by_column"][0]) + 4
+    bot = int(truth["strip"]["bottom_row_by_column"][0]) - 4
+    for j in (3, 7):
+        s = _shift(frames[0], frames[j], (top, bot))
+        assert abs(s - (shifts[j, 0] - shifts[0, 0])) < 0.1

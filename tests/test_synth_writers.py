@@ -131,3 +131,11 @@ def test_cli_bad_values_exit_2(tmp_path, capsys):
     assert main(["synth", str(tmp_path / "a"), "--dx-um", "0", "--quiet"]) == 2
     assert "--dx-um" in capsys.readouterr().err
     assert not (tmp_path / "a").exists()
+
+
+def test_bigtiff_on_request(tmp_path):
+    cfg = _cfg(n_frames=3)
+    frames, _ = render(cfg)
+    write(cfg, tmp_path / "big", fmt="tiff", bigtiff=True)
+    with tifffile.TiffFile(tmp_path / "big" / "big.tif") as tf:
+        assert tf.is_bigtiff and np.array_equal(tf.asarray(), frames)

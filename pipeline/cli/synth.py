@@ -57,6 +57,8 @@ def register(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--dropped", type=int, default=0, help="number of frames the camera drops")
     p.add_argument("--format", choices=["tiff", "sequence", "b16"], default="tiff", dest="fmt")
     p.add_argument("--compress", action="store_true", help="zlib-compress TIFF pages")
+    p.add_argument("--bigtiff", action="store_true", help="write the multi-page TIFF as BigTIFF")
+    p.add_argument("--jitter-px", type=float, default=0.0, help="rms camera vibration, px (default 0)")
     p.add_argument("--steady-sliding", action="store_true",
                    help="no waves: everything translates uniformly at V0")
     p.add_argument("--seed", type=int, default=0)
@@ -136,7 +138,7 @@ def config_from_args(args):
         strip_tilt_deg=args.tilt_deg, strip_width_px=args.strip_width_px,
         waves=waves, nu=args.nu, tau_r_over_g=args.tau_r_over_g, snr=args.snr,
         bit_depth=args.bit_depth, msb_aligned=args.msb_aligned, timestamps=args.timestamps,
-        dropped_frames=args.dropped, seed=args.seed,
+        dropped_frames=args.dropped, seed=args.seed, jitter_px=args.jitter_px,
         description=args.description or f"detwave synth --branch {branch}",
     )
     return cfg.validate()
@@ -147,7 +149,7 @@ def run(args) -> int:
 
     cfg = config_from_args(args)
     truth = write(cfg, args.out_dir, fmt=args.fmt, compress=args.compress, overwrite=args.force,
-                  progress=not args.quiet)
+                  progress=not args.quiet, bigtiff=True if args.bigtiff else None)
     if not args.quiet:
         print(f"wrote {truth['n_files']} file(s), {truth['shape'][0]} frames of {truth['shape'][2]}x{truth['shape'][1]} "
               f"px, {truth['n_waves']} wave(s) ({truth['n_plus']} '+', {truth['n_minus']} '-'), "

@@ -36,6 +36,8 @@ __all__ = [
     "Scene",
     "render",
     "iter_frames",
+    "iter_detached",
+    "strip_fraction",
     "write",
     "build",
     "slip_profile",
@@ -76,11 +78,45 @@ def iter_frames(cfg: SynthConfig, progress: bool = False) -> Iterator[np.ndarray
 
     Identical, frame by frame, to :func:`render` (the noise of each frame is
     seeded by ``(seed, frame index)``).
+
+    Examples
+    --------
+    >>> from pipeline.synth import SynthConfig, iter_frames
+    >>> it = iter_frames(SynthConfig(width=64, height=32, n_frames=1000))
+    >>> next(it).shape
+    (32, 64)
     """
     from .camera import Camera
 
     scene = Scene(cfg)
     yield from _frames(scene, Camera(cfg), progress)
+
+
+def iter_detached(cfg: SynthConfig) -> Iterator[np.ndarray]:
+    """Yield the true detached fraction of each output frame ((h, w) float32, 0..1).
+
+    The exposure average of the detached zones (so a fast zone is a blurred,
+    partial value), zero outside the contact strip; the ground truth for a
+    detached-zone mask. The contact strip itself is :func:`strip_fraction`.
+
+    Examples
+    --------
+    >>> from pipeline.synth import SynthConfig, WaveSpec, iter_detached
+    >>> cfg = SynthConfig(width=64, height=32, n_frames=3, waves=[WaveSpec("-", -0.02, 20e-6, t_cross_s=3e-4)])
+    >>> d = list(iter_detached(cfg))[1]   # frame 1: the zone is at the centre column
+    >>> bool(d[16, 31] > 0.9), bool(d[2, 31] < 0.01)
+    (True, True)
+    """
+    scene = Scene(cfg)
+    for i in cfg.ideal_indices():
+        t0 = float(i) * cfg.frame_interval_s
+        _, det = scene.radiance(t0 + 0.5 * cfg.exposure)
+        yield det.astype(np.float32)
+
+
+def strip_fraction(cfg: SynthConfig) -> np.ndarray:
+    """The adhesive contact strip (light region) as a (h, w) float32 fraction 0..1 (soft edges)."""
+    return Scene(cfg).strip.astype(np.float32)
 
 
 def render(cfg: SynthConfig, progress: bool = False) -> tuple[np.ndarray, dict]:
@@ -92,6 +128,15 @@ def render(cfg: SynthConfig, progress: bool = False) -> tuple[np.ndarray, dict]:
         (n_frames, height, width) uint16.
     truth : dict
         What ``truth.json`` holds (see :mod:`pipeline.synth.truth`).
+
+    Examples
+    --------
+    >>> from pipeline.synth import SynthConfig, WaveSpec, render
+    >>> cfg = SynthConfig(width=96, height=32, n_frames=10, frame_interval_s=5e-4,
+    ...                   waves=[WaveSpec("-", -0.02, 20e-6, t_cross_s=2.5e-3)])
+    >>> frames, truth = render(cfg)
+    >>> int(frames.max()) <= 4095, truth["waves"][0]["branch"], truth["waves"][0]["frame_first"] is not None
+    (True, '-', True)
     """
     scene, camera, truth = build(cfg)
     frames = np.empty((cfg.n_frames, cfg.height, cfg.width), dtype=np.uint16)
@@ -115,7 +160,7 @@ def recording_toml_values(cfg: SynthConfig) -> dict:
 
 def write(cfg: SynthConfig, out_dir: str | os.PathLike, fmt: str = "tiff", compress: bool = False,
           prefix: str | None = None, overwrite: bool = False, progress: bool = False,
-          sidecar: bool = True) -> dict:
+          sidecar: bool = True, bigtiff: bool | None = None) -> dict:
     """Render and write a recording with its ``recording.toml`` and ``truth.json``.
 
     Parameters
@@ -132,11 +177,22 @@ def write(cfg: SynthConfig, out_dir: str | os.PathLike, fmt: str = "tiff", compr
         File name stem (default: the folder's name).
     sidecar : bool
         Write ``recording.toml`` (the truth is always written).
+    bigtiff : bool or None
+        Multi-page TIFF as BigTIFF (None: only when larger than 3.5 GiB).
 
     Returns
     -------
     dict
         The truth, with ``files`` (names written) added.
+
+    Examples
+    --------
+    >>> import tempfile, os
+    >>> from pipeline.synth import SynthConfig, write
+    >>> d = os.path.join(tempfile.mkdtemp(), "rec")
+    >>> truth = write(SynthConfig(width=64, height=32, n_frames=4), d, fmt="b16")
+    >>> sorted(os.listdir(d))[:2], truth["n_files"]
+    (['rec_000001.b16', 'rec_000002.b16'], 4)
     """
     from ..errors import ParameterError
     from .writers import (prepare_out_dir, write_b16_sequence, write_recording_toml, write_tiff_sequence,
@@ -155,7 +211,7 @@ def write(cfg: SynthConfig, out_dir: str | os.PathLike, fmt: str = "tiff", compr
     if fmt == "tiff":
         name = f"{prefix}.tif"
         write_tiff_stack(out / name, frames, n_frames=cfg.n_frames, frame_shape=(cfg.height, cfg.width),
-                         pixel_size_m=px, compress=compress)
+                         pixel_size_m=px, compress=compress, bigtiff=bigtiff)
         files = [name]
     elif fmt == "sequence":
         files = write_tiff_sequence(out, frames, prefix, pixel_size_m=px, compress=compress)

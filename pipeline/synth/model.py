@@ -231,6 +231,8 @@ class SynthConfig:
     flicker_hz: float = 6.0
     hot_pixel_fraction: float = 2e-4
     column_noise_dn: float = 0.8  # fixed-pattern column offsets (std)
+    psf_sigma_px: float = 0.7  # optical blur (Gaussian PSF sigma, px)
+    jitter_px: float = 0.0  # rms camera vibration along x (half of it along y), px
     bit_depth: int = 12
     msb_aligned: bool = False
     timestamps: bool = False
@@ -290,6 +292,7 @@ class SynthConfig:
         for name in ("gain_e_per_dn", "wave_dx_m", "strip_edge_px", "texture_scale_px"):
             pos(name, getattr(self, name))
         for name in ("read_noise_dn", "vignetting", "flicker", "hot_pixel_fraction", "texture_contrast",
+                     "psf_sigma_px", "jitter_px",
                      "marker_density", "dirt_density", "glass_dust_density", "wake_strength",
                      "black_level_dn", "column_noise_dn"):
             pos(name, getattr(self, name), allow_zero=True)
@@ -731,6 +734,8 @@ class Scene:
         self._dust_factor = 1.0 - self.glass_dust.astype(np.float64)
         self._map_y = np.broadcast_to(np.arange(self.h, dtype=np.float32)[:, None], (self.h, self.w)).copy()
         self._chevron()
+        self._jitter_f = rng.uniform(40.0, 250.0, 6)  # building/stage vibration, Hz
+        self._jitter_ph = rng.uniform(0, 2 * math.pi, 6)
 
     # ---- per-frame fields -------------------------------------------------
     def _columns(self, xi_lo: float, xi_hi: float) -> tuple[int, int]:
@@ -857,7 +862,25 @@ class Scene:
         inside = contact + A_tot * (detached - contact)
         rad = background + S * (inside - background)
         rad *= self._dust_factor
-        return rad, S * A_tot
+        det = S * A_tot
+        if c.psf_sigma_px > 0:  # optics: the objective's point-spread function
+            rad = cv2.GaussianBlur(rad, (0, 0), c.psf_sigma_px, borderType=cv2.BORDER_REFLECT)
+        if c.jitter_px > 0:  # the camera vibrates a little relative to the whole scene
+            jx, jy = self.jitter(t_mid)
+            m = np.array([[1, 0, jx], [0, 1, jy]], dtype=np.float64)
+            rad = cv2.warpAffine(rad, m, (w, h), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REFLECT)
+            det = cv2.warpAffine(det, m, (w, h), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REFLECT)
+        return rad, det
+
+    def jitter(self, t: float) -> tuple[float, float]:
+        """Image shift (px, x and y) from camera vibration at time t (zero unless ``jitter_px`` > 0)."""
+        a = self.cfg.jitter_px
+        if a <= 0:
+            return 0.0, 0.0
+        f, ph = self._jitter_f, self._jitter_ph
+        jx = a * float(np.sum(np.sin(2 * math.pi * f[:3] * t + ph[:3]))) / math.sqrt(1.5)
+        jy = 0.5 * a * float(np.sum(np.sin(2 * math.pi * f[3:] * t + ph[3:]))) / math.sqrt(1.5)
+        return jx, jy
 
     # ---- truth helpers ----------------------------------------------------
     def zone_x_px(self, wv: Wave, t: np.ndarray) -> np.ndarray:

@@ -170,6 +170,8 @@ def build_truth(scene, camera) -> dict:
         "dropped_frames_ideal": cfg.dropped_indices().tolist(),
         "start_datetime": cfg.start_datetime,
         "slip_at_centre_um_by_frame": (slip * px * 1e6).tolist(),
+        "camera_shift_px_by_frame": [list(scene.jitter(float(t))) for t in t_mid] if cfg.jitter_px > 0 else None,
+        "psf_sigma_px": cfg.psf_sigma_px,
         "markers": [{"x_rest_px": m["x_px"], "y_px": m["y_px"], "radius_px": m["radius_px"]}
                     for m in scene.markers if -20 <= m["x_px"] <= cfg.width + 20],
         "camera": camera.summary(),
