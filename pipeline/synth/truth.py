@@ -110,6 +110,14 @@ def build_truth(scene, camera) -> dict:
                                        and abs(wv.xi_death) > scene.x_mid + wv.zone_px),
             "theory_admissible": _admissible(cfg.v0_m_s / wv.c_m_s, wv.tau_r_over_g, cfg.nu, cfg.sigma_r_over_g),
             "chevron_lag_px_at_strip_edge": lag_max if wv.branch == "+" else 0.0,
+            "chevron_law": ("lag_px(q) = tan(chevron_deg) * half_width_px * (sqrt(q^2 + 0.04) - 0.2) / "
+                            "(sqrt(1.04) - 0.2), q = row offset from the centre line / half width; the zone "
+                            "at row q is centred lag_px behind the mid-strip centre (along V0)")
+            if wv.branch == "+" else None,
+            "slip_law": ("u_x(x, t) = dx * U(r), r = 2 (xi - xi_c(t) + lag) / zone_width_px, xi = image x "
+                         "along V0 from the centre column: the displacement of the material seen at pixel x "
+                         "(theory's u_x/dx with eta = alpha r, alpha = pi |V0/c|)"),
+            "slip_profile": {"r": wv.profile_r[::20].tolist(), "U": wv.profile_u[::20].tolist()},
             "shape": "chevron, wrinkled, patchy wake" if wv.branch == "+" else "lens, smooth, full re-adhesion",
         }
         waves.append(entry)
