@@ -72,3 +72,9 @@ def test_bad_input():
         pz.process_zone_size(2.0, 0.5, 0.1, 0.5, 0.0)
     with pytest.raises(ValueError, match="r_over_dx"):
         pz.normal_stress_ahead(-1.0, 0.1, 0.5)
+
+
+def test_claim_rc_larger_for_smaller_nu():
+    """Gradual decay of σ at small ν gives a larger process zone: r_c decreases with ν."""
+    t = pz.process_zone_table(nus=np.linspace(0.0, 0.5, 6), xis=(2.0,))
+    assert np.all(np.diff(t.rc_xi_2.values) < 0)

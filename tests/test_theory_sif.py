@@ -92,3 +92,61 @@ def test_dimensional_helper_and_table():
         sif.stress_intensity(0.1, 0.5, edge="front")
     with pytest.raises(ValueError, match="dx_m"):
         sif.stress_intensity_pa_sqrt_m(0.1, 1, 1, 1, -1.0)
+
+
+# --------------------------------------------------------------------------- paper claims
+def test_claim_rewritten_normal_stress_identity():
+    """σ = σ_r|tan η/2| sec(α/2)/√(tan²η/2 − tan²α/2) equals Eq. incomp_stresses (ν = 0.5)."""
+    from theory import existence
+
+    v = 0.1
+    alpha = np.pi * v
+    a = np.tan(alpha / 2)
+    eta = np.concatenate([np.linspace(alpha * 1.001, np.pi * 0.999, 50), -np.linspace(alpha * 1.001, np.pi * 0.999, 50)])
+    paper = np.abs(np.tan(eta / 2)) / np.cos(alpha / 2) / np.sqrt(np.tan(eta / 2) ** 2 - a * a)
+    s, _ = existence.tractions_over_g(np.tan(eta / 2) / a, v, 0.5, 0.5, 1.0)
+    np.testing.assert_allclose(s, paper, rtol=1e-12)
+
+
+def test_claim_erratum_near_tip_sigma_has_extra_sqrt2():
+    """Paper: σ → σ_r √(2 tan α/2)/(√k √r); the exact near-tip field is σ_r √(tan(α/2)/(k r)),
+    consistent with the paper's own K_I^LE = σ_r √(2π tan α/2)/√k (= σ √(2πr))."""
+    for v in (0.05, 0.2):
+        sol = solve(0.5, v, 0.5, 0.1)
+        alpha, a = sol.params.alpha, sol.params.a
+        k = 2 * alpha  # Δx = 1
+        r = 1e-9
+        p = np.tan((alpha + k * r) / 2) / a
+        sig = sol.sigma_over_g(p) / 0.1
+        assert abs(sig / np.sqrt(a / (k * r)) - 1) < 1e-6
+        assert abs(sig / np.sqrt(2 * a / (k * r)) - 1 / np.sqrt(2)) < 1e-6
+
+
+def test_claim_k_one_symmetric_only_at_half():
+    """'normal stress symmetric so both edges have the same K_I' — ν = 0.5 yes, ν < 0.5 no."""
+    k = [sif.stress_intensity(0.1, 0.5, 0.5, 0.1, edge=e).real for e in ("leading", "trailing")]
+    assert abs(k[0] - k[1]) < 1e-14
+    k = [sif.stress_intensity(0.1, 0.5, 0.35, 0.1, edge=e).real for e in ("leading", "trailing")]
+    assert abs(k[0] - k[1]) > 0.1
+
+
+def test_claim_oscillation_index_is_rigid_substrate_bimaterial_constant():
+    """ω = ln((1+m)/(1−m))/(2π) with m = (1−2ν)/(2(1−ν)) equals ε = ln(3−4ν)/(2π) (Rice 1988,
+    μ_substrate → ∞), and m is the second Dundurs parameter of that pair."""
+    for nu in (0.0, 0.2, 0.35, 0.49):
+        m = (1 - 2 * nu) / (2 * (1 - nu))
+        om = np.log((1 + m) / (1 - m)) / (2 * np.pi)
+        assert abs(om - np.log(3 - 4 * nu) / (2 * np.pi)) < 1e-15
+        assert abs(sif.oscillation_index(nu, -1) - om) < 1e-15
+
+
+def test_claim_2v0_over_a_tends_to_4_over_pi():
+    """The paper's '2V0/a → 4/π' holds for 2(V0/c)/a, a = tan(π|V0/c|/2)."""
+    v = 1e-6
+    assert abs(2 * v / np.tan(np.pi * v / 2) - 4 / np.pi) < 1e-10
+
+
+def test_claim_leading_magnitude_needs_mirrored_sigma_for_compressible():
+    kp = sif.stress_intensity(0.2, 0.5, 0.2, 0.1, edge="leading")
+    km = sif.stress_intensity(-0.2, 0.5, 0.2, 0.1, edge="leading")
+    assert abs(abs(kp) - abs(km)) > 1e-3
