@@ -139,3 +139,13 @@ def test_bigtiff_on_request(tmp_path):
     write(cfg, tmp_path / "big", fmt="tiff", bigtiff=True)
     with tifffile.TiffFile(tmp_path / "big" / "big.tif") as tf:
         assert tf.is_bigtiff and np.array_equal(tf.asarray(), frames)
+
+
+def test_cli_signed_speed_selects_the_branch(tmp_path, capsys):
+    out = tmp_path / "neg"
+    assert main(["synth", str(out), "--c-mm-s", "-25", "--frames", "4", "--width", "64", "--height", "32",
+                 "--n-waves", "1", "--quiet"]) == 0
+    w = json.loads((out / "truth.json").read_text())["waves"][0]
+    assert w["branch"] == "-" and w["c_m_s"] == pytest.approx(-0.025)
+    assert main(["synth", str(tmp_path / "bad"), "--branch", "+", "--c-mm-s", "-25", "--quiet"]) == 2
+    assert "--c-mm-s" in capsys.readouterr().err

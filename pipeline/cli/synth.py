@@ -27,11 +27,12 @@ def register(subparsers) -> argparse.ArgumentParser:
         "adhesive contact, with recording.toml and truth.json. Lab units: um, ms, mm/s.",
     )
     p.add_argument("out_dir", metavar="OUT_DIR", help="folder to create (must be empty unless --force)")
-    p.add_argument("--branch", choices=["+", "-", "both", "none"], default="+",
-                   help="'+' Schallamach waves, '-' separation waves, 'both' alternating, 'none' pure sticking")
+    p.add_argument("--branch", choices=["+", "-", "both", "none"], default=None,
+                   help="'+' Schallamach waves, '-' separation waves, 'both' alternating, 'none' pure sticking "
+                   "(default: from the sign of --c-mm-s, else '+')")
     p.add_argument("--c-mm-s", type=float, nargs="+", default=None, metavar="C",
-                   help="wave speed magnitude(s), mm/s (with --branch both: '+' then '-'); "
-                   "default 100 for '+', 30 for '-'")
+                   help="wave speed(s), mm/s, signed along V0 or as magnitudes (with --branch both: '+' then "
+                   "'-'); default 100 for '+', 30 for '-'")
     p.add_argument("--dx-um", type=float, default=20.0, help="unit slip (and zone width) per wave, um")
     p.add_argument("--zone-width-um", type=float, default=None, help="detached zone width, um (default: dx)")
     p.add_argument("--v0-mm-s", type=float, default=0.5, help="sliding speed V0, mm/s")
@@ -83,29 +84,40 @@ def config_from_args(args):
         _positive("--" + name.replace("_", "-"), getattr(args, name))
     if args.c_mm_s is not None:
         for c in args.c_mm_s:
-            _positive("--c-mm-s", c)
+            if not math.isfinite(c) or c == 0:
+                raise ParameterError("--c-mm-s", f"wave speed must be finite and non-zero, got {c!r}")
     if args.frames < 1:
         raise ParameterError("--frames", "must be at least 1")
-    if args.steady_sliding and args.branch not in ("none", "+") :
+    if args.steady_sliding and args.branch not in (None, "none"):
         raise ParameterError("--steady-sliding", "steady sliding has no waves; drop --branch")
     px = args.pixel_size_um * 1e-6
     dt = args.frame_interval_ms * 1e-3
     v0 = args.v0_mm_s * 1e-3
     dx = args.dx_um * 1e-6
     waves: list = []
-    branch = "none" if args.steady_sliding else args.branch
+    branch = args.branch
+    if branch is None:
+        branch = "-" if args.c_mm_s and all(c < 0 for c in args.c_mm_s) else "+"
+    if args.steady_sliding:
+        branch = "none"
+    if branch == "+" and args.c_mm_s:
+        for c in args.c_mm_s:  # magnitudes or signed speeds; a negative one is the '-' branch
+            if c < 0:
+                raise ParameterError("--c-mm-s", f"a negative speed ({c}) is the '-' branch, not '+'")
+    if branch == "both" and args.c_mm_s and len(args.c_mm_s) >= 2 and args.c_mm_s[1] > 0 and args.c_mm_s[0] < 0:
+        raise ParameterError("--c-mm-s", "with --branch both give the '+' speed first, then the '-' speed")
     if branch != "none":
         speeds = {"+": 100.0, "-": 30.0}
         cs = args.c_mm_s or []
         if branch == "both":
             if len(cs) >= 1:
-                speeds["+"] = cs[0]
+                speeds["+"] = abs(cs[0])
             if len(cs) >= 2:
-                speeds["-"] = cs[1]
+                speeds["-"] = abs(cs[1])
         elif cs:
             if len(cs) > 1:
                 raise ParameterError("--c-mm-s", "give one speed unless --branch both")
-            speeds[branch] = cs[0]
+            speeds[branch] = abs(cs[0])
         period = args.period_ms * 1e-3 if args.period_ms else dx / v0
         n_total = args.frames + max(0, args.dropped)
         duration = n_total * dt
@@ -139,7 +151,7 @@ def config_from_args(args):
         waves=waves, nu=args.nu, tau_r_over_g=args.tau_r_over_g, snr=args.snr,
         bit_depth=args.bit_depth, msb_aligned=args.msb_aligned, timestamps=args.timestamps,
         dropped_frames=args.dropped, seed=args.seed, jitter_px=args.jitter_px,
-        description=args.description or f"detwave synth --branch {branch}",
+        description=args.description or f"synthetic recording: detwave synth --branch {branch}",
     )
     return cfg.validate()
 
