@@ -89,6 +89,8 @@ def main(argv=None) -> int:
         size = f.stat().st_size
         r0 = h // 2 - args.band // 2
         r1 = r0 + args.band
+        if hasattr(os, "getloadavg"):
+            print(f"machine: {os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f} (shared machine)")
         print(f"file: {size / 1e9:.3f} GB BigTIFF, {n} frames of {h} x {w} uint16 (written in {t_write:.1f} s)")
         print(f"band: rows {r0}:{r1} ({args.band} rows) across all frames = "
               f"{n * args.band * w * 2 / 1e6:.1f} MB")

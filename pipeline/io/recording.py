@@ -611,7 +611,7 @@ class Recording:
         except OSError as exc:
             raise RecordingError(self.files[0], f"cannot be read: {exc.strerror or exc}") from None
         return {
-            "path": str(self.path),
+            "path": str(self.path.absolute()),
             "format": self.format,
             "n_frames": len(self),
             "shape": list(self.shape),
