@@ -383,3 +383,17 @@ def test_opencv_lzw_stack_reads_or_says_what_is_missing(tmp_path):
         assert "\n" not in str(e.value)
     else:
         np.testing.assert_array_equal(open_recording(f).read_all(), data)
+
+
+def test_ome_tiff_physical_size_and_time_increment(tmp_path):
+    f = tmp_path / "rec.ome.tif"
+    data = _frames()
+    tifffile.imwrite(f, data, ome=True, photometric="minisblack",
+                     metadata={"axes": "TYX", "PhysicalSizeX": 2.5, "PhysicalSizeXUnit": "µm",
+                               "PhysicalSizeY": 2.5, "PhysicalSizeYUnit": "µm",
+                               "TimeIncrement": 0.1, "TimeIncrementUnit": "ms"})
+    rec = open_recording(f)
+    np.testing.assert_array_equal(rec.read_all(), data)
+    md = rec.metadata
+    assert md.pixel_size_m == pytest.approx(2.5e-6) and md.sources["pixel_size_m"] == "tiff-tag"
+    assert md.frame_interval_s == pytest.approx(1e-4) and md.sources["frame_interval_s"] == "tiff-tag"

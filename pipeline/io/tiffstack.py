@@ -79,6 +79,44 @@ def _next_ifd_offset(tif, page) -> int:
     return struct.unpack(bo + "I", raw)[0] if len(raw) == 4 else -1
 
 
+def _ome_metadata(tif) -> dict:
+    """PhysicalSizeX/Y and TimeIncrement of an OME-TIFF (units as the OME schema defines: µm, s)."""
+    if not getattr(tif, "is_ome", False):
+        return {}
+    try:
+        import xml.etree.ElementTree as ET
+
+        root = ET.fromstring(tif.ome_metadata)
+    except Exception:  # malformed XML: no metadata, not an error
+        return {}
+    pixels = next((e for e in root.iter() if e.tag.rsplit("}", 1)[-1] == "Pixels"), None)
+    if pixels is None:
+        return {}
+    out: dict = {}
+
+    def number(name: str) -> float | None:
+        try:
+            v = float(pixels.get(name, "nan"))
+        except ValueError:
+            return None
+        return v if math.isfinite(v) and v > 0 else None
+
+    px, py = number("PhysicalSizeX"), number("PhysicalSizeY")
+    ux = pixels.get("PhysicalSizeXUnit", "µm")
+    uy = pixels.get("PhysicalSizeYUnit", ux)
+    fx, fy = _LENGTH_UNITS.get(ux.strip()), _LENGTH_UNITS.get(uy.strip())
+    if px is not None and fx is not None:
+        sx = px * fx
+        sy = py * fy if (py is not None and fy is not None) else sx
+        if abs(sx - sy) <= 1e-6 * sx:
+            out["pixel_size_m"] = sx
+    dt = number("TimeIncrement")
+    ft = _TIME_UNITS.get(pixels.get("TimeIncrementUnit", "s").strip())
+    if dt is not None and ft is not None:
+        out["frame_interval_s"] = dt * ft
+    return out
+
+
 def _tag_metadata(tif, page) -> dict:
     """Pixel size and frame interval from tags that carry a unit; nothing else."""
     out: dict = {}
@@ -112,8 +150,13 @@ def _tag_metadata(tif, page) -> dict:
                 unit_m = 0.0254
             if unit_m is not None:
                 pix = unit_m / xr
+    ome = _ome_metadata(tif)
+    if pix is None and "pixel_size_m" in ome:
+        pix = ome["pixel_size_m"]
     if pix is not None and math.isfinite(pix) and 1e-9 <= pix <= 1e-2:
         out["pixel_size_m"] = pix
+    if "frame_interval_s" in ome and 1e-9 <= ome["frame_interval_s"] <= 1e3:
+        out["frame_interval_s"] = ome["frame_interval_s"]
     if ij:
         fi = ij.get("finterval")
         if isinstance(fi, (int, float)) and math.isfinite(fi) and fi > 0:
