@@ -113,7 +113,7 @@ def test_snr_definition_holds_in_the_frames(mode):
     not available, so the contact-to-background step is measured and scaled by the
     known level ratio (levels are linear in the light).
     """
-    cfg = _cfg(width=128, height=64, n_frames=6, snr=3.0, noise_mode=mode, vignetting=0.0, flicker=0.0,
+    cfg = _cfg(width=128, height=64, n_frames=6, snr=3.0, noise_mode=mode, vignetting=0.0, flicker=0.0, illumination_gradient=0.0,
                hot_pixel_fraction=0.0, marker_density=0, dirt_density=0, glass_dust_density=0,
                texture_contrast=0.0, column_noise_dn=0.0, strip_width_px=40)
     frames, truth = render(cfg)

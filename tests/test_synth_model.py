@@ -67,7 +67,7 @@ def test_slip_profile_table_is_monotone_with_exact_ends():
 def test_strip_edges_where_truth_says():
     """Half-intensity rows of the time-averaged strip match truth's top/bottom rows within 1 px."""
     cfg = _cfg(n_frames=12, strip_tilt_deg=2.5, strip_bow_px=3.0, marker_density=0, dirt_density=0,
-               glass_dust_density=0, vignetting=0.0, hot_pixel_fraction=0)
+               glass_dust_density=0, vignetting=0.0, hot_pixel_fraction=0, illumination_gradient=0.0)
     frames, truth = render(cfg)
     img = frames.astype(float).mean(0)
     top_t = np.array(truth["strip"]["top_row_by_column"])
@@ -203,8 +203,11 @@ def test_motion_blur_widens_a_fast_zone():
         yc = int(round(truth["strip"]["centre_row_at_centre_column"]))
         j = min(wv["x_centre_px_by_frame"], key=lambda k: abs(wv["x_centre_px_by_frame"][k] - 128))
         prof = 1 - frames[int(j), yc - 1:yc + 2].mean(0) / ref[yc - 1:yc + 2].mean(0)
-        widths.append(prof.sum() / prof.max())  # equivalent width
-        areas.append(prof.sum())
+        near = np.abs(np.arange(prof.size) - wv["x_centre_px_by_frame"][j])
+        height = prof[near <= (1.0 if exp_s < 1e-4 else 4.0)].mean()  # the plateau, robust to noise
+        area = prof[near <= 20].sum()
+        widths.append(area / height)  # equivalent width
+        areas.append(area)
     assert abs(widths[0] - 5.0) < 1.0  # W = 5 px, sharp
     assert abs(widths[1] - 17.86) < 1.5  # L = 0.05 m/s * 1 ms / 2.8 um
     assert abs(areas[1] / areas[0] - 1) < 0.1

@@ -44,6 +44,10 @@ class Camera:
         yy, xx = np.mgrid[0:h, 0:w]
         r2 = ((xx - cx) ** 2 + (yy - cy) ** 2) / (((w - 1) / 2) ** 2 + ((h - 1) / 2) ** 2)
         self.vignetting = (1 - cfg.vignetting * r2).clip(0.05, None).astype(np.float64)
+        # the LED backlight is not uniform: a gentle linear ramp in a random direction (1 at the centre)
+        ang = rng.uniform(0, 2 * math.pi)
+        ramp = ((xx - (w - 1) / 2) * math.cos(ang) + (yy - (h - 1) / 2) * math.sin(ang)) / max(w, h)
+        self.vignetting *= 1 + cfg.illumination_gradient * ramp
         self.optical_centre = (float(cx), float(cy))
         # fixed pattern: column offsets and hot pixels
         self.column_offset = rng.normal(0, cfg.column_noise_dn, w)
@@ -131,6 +135,7 @@ class Camera:
                               "(shot + read) at their mean level",
             "light_scale": self.light_scale,
             "vignetting": self.cfg.vignetting,
+            "illumination_gradient": self.cfg.illumination_gradient,
             "optical_centre_px": list(self.optical_centre),
             "flicker": self.cfg.flicker,
             "flicker_hz": self.cfg.flicker_hz,

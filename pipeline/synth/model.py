@@ -227,6 +227,7 @@ class SynthConfig:
     noise_mode: str = "gain"  # or "light"
     read_noise_fraction: float = 0.25  # share of the variance from read noise when snr is set
     vignetting: float = 0.25  # relative fall-off at the image corners
+    illumination_gradient: float = 0.06  # relative linear ramp of the LED backlight across the view
     flicker: float = 0.03  # relative amplitude of the slow global flicker
     flicker_hz: float = 6.0
     hot_pixel_fraction: float = 2e-4
@@ -292,7 +293,7 @@ class SynthConfig:
         for name in ("gain_e_per_dn", "wave_dx_m", "strip_edge_px", "texture_scale_px"):
             pos(name, getattr(self, name))
         for name in ("read_noise_dn", "vignetting", "flicker", "hot_pixel_fraction", "texture_contrast",
-                     "psf_sigma_px", "jitter_px",
+                     "psf_sigma_px", "jitter_px", "illumination_gradient",
                      "marker_density", "dirt_density", "glass_dust_density", "wake_strength",
                      "black_level_dn", "column_noise_dn"):
             pos(name, getattr(self, name), allow_zero=True)
