@@ -397,3 +397,20 @@ def test_ome_tiff_physical_size_and_time_increment(tmp_path):
     md = rec.metadata
     assert md.pixel_size_m == pytest.approx(2.5e-6) and md.sources["pixel_size_m"] == "tiff-tag"
     assert md.frame_interval_s == pytest.approx(1e-4) and md.sources["frame_interval_s"] == "tiff-tag"
+
+
+def test_reads_without_positioned_io(tmp_path, monkeypatch):
+    """The seek + read fallback (platforms without os.preadv / posix_fadvise) gives the same frames."""
+    import pipeline.io.recording as recording
+
+    data = _frames()
+    f = tmp_path / "s.tif"
+    tifffile.imwrite(f, data, byteorder=">")
+    monkeypatch.setattr(recording, "_HAS_PREADV", False)
+    monkeypatch.setattr(recording, "_HAS_FADVISE", False)
+    rec = open_recording(f)
+    np.testing.assert_array_equal(rec.read_all(), data)
+    np.testing.assert_array_equal(rec.rows(3, 9, frames=[6, 1]), data[[6, 1], 3:9])
+    f.write_bytes(f.read_bytes()[: len(f.read_bytes()) // 2])
+    with pytest.raises(RecordingError, match="truncated"):
+        rec[N - 1]
