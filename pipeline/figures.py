@@ -8,9 +8,9 @@ diagram has τ_r/G horizontal and the signed V0/c vertical (+ branch above).
 
 Examples
 --------
->>> fig = figure_existence(pd.DataFrame(), nu=0.5)   # the boundary alone
+>>> fig = figure_existence(pd.DataFrame(), nu=0.5)   # the boundaries alone
 >>> len(fig.axes)
-1
+2
 """
 from __future__ import annotations
 
@@ -265,54 +265,70 @@ def figure_spacetime(m, waves: pd.DataFrame, *, pixel_size_m: float | None, fram
 
 
 # ----------------------------------------------------------------------------- existence
+def _finite(v) -> bool:
+    return isinstance(v, (float, int, np.floating)) and math.isfinite(float(v))
+
+
 def figure_existence(waves: pd.DataFrame, *, nu: float, sigma_r_over_g: float = 0.0) -> Figure:
-    """Existence diagram (theory.existence) with the measured waves placed on it."""
+    """Existence diagram (theory.existence) of both branches with the measured waves placed on it.
+
+    One panel per branch, |V0/c| on a log axis (measured waves have |V0/c| ≪ 1):
+    a wave is admissible below its branch's boundary. Squares: τ_r/G from the
+    force trace; circles: from the slip fit; a grey bar spans the τ_r/G for
+    which a wave without τ_r/G would be admissible.
+    """
     from theory import existence
 
-    fig = Figure(figsize=(7.0, 5.0), layout="constrained")
-    ax = fig.add_subplot(111)
-    tau = np.linspace(0.0, TAU_MAX, 161)
+    fig = Figure(figsize=(10.0, 4.6), layout="constrained")
+    axes = fig.subplots(1, 2, sharey=True)
+    tau = np.unique(np.concatenate([np.linspace(0.0, TAU_MAX, 121), TAU_MAX - np.geomspace(1e-4, 0.3, 60)]))
     b = existence.boundary(tau, nu=nu, sigma_r_over_g=sigma_r_over_g)
-    ax.fill_between(b["tau_r_over_g"], 0, b["v0_over_c_plus"], color=_BRANCH_COLOR["+"], alpha=0.18,
-                    label="+ branch admissible")
-    ax.fill_between(b["tau_r_over_g"], b["v0_over_c_minus"], 0, color=_BRANCH_COLOR["-"], alpha=0.18,
-                    label="− branch admissible")
-    ax.plot(b["tau_r_over_g"], b["v0_over_c_plus"], color=_BRANCH_COLOR["+"], lw=1.5)
-    ax.plot(b["tau_r_over_g"], b["v0_over_c_minus"], color=_BRANCH_COLOR["-"], lw=1.5)
-    ax.axvline(TAU_MAX, color="k", ls="--", lw=1, label="τr/G = 4/π")
-    ax.axhline(0, color="k", lw=0.5)
-    placed = 0
-    if len(waves) and "v0_over_c" in waves:
-        for _, w in waves.iterrows():
-            v = w.get("v0_over_c")
-            if not (isinstance(v, (float, int)) and math.isfinite(v)):
+    v = np.abs(waves["v0_over_c"].to_numpy(float)) if len(waves) and "v0_over_c" in waves else np.array([])
+    v = v[np.isfinite(v) & (v > 0)]
+    y_lo = min(1e-3, 0.3 * v.min()) if v.size else 1e-3
+    for ax, branch, col in ((axes[0], "+", "v0_over_c_plus"), (axes[1], "-", "v0_over_c_minus")):
+        bound = np.abs(b[col].to_numpy(float))
+        color = _BRANCH_COLOR[branch]
+        ax.fill_between(b["tau_r_over_g"], y_lo * 1e-3, np.maximum(bound, y_lo * 1e-3), color=color, alpha=0.18,
+                        label="admissible")
+        ax.plot(b["tau_r_over_g"], np.where(bound > 0, bound, np.nan), color=color, lw=1.6, label="boundary")
+        ax.axvline(TAU_MAX, color="k", ls="--", lw=1, label="τr/G = 4/π")
+        sel = waves[waves["branch"] == branch] if len(waves) and "branch" in waves else waves.iloc[0:0]
+        for _, w in sel.iterrows():
+            vv = abs(float(w.get("v0_over_c", math.nan)))
+            if not (math.isfinite(vv) and vv > 0):
                 continue
-            tf, tfit = w.get("tau_r_over_g_force"), w.get("tau_r_over_g_fit")
             ok = w.get("admissible")
-            color = "green" if ok is True else ("red" if ok is False else "gray")
-            if isinstance(tf, float) and math.isfinite(tf) and isinstance(tfit, float) and math.isfinite(tfit):
-                ax.plot([tf, tfit], [v, v], color=color, lw=0.8, alpha=0.6)
-            if isinstance(tf, float) and math.isfinite(tf):
-                ax.plot(tf, v, "s", color=color, ms=7)
-                placed += 1
-            if isinstance(tfit, float) and math.isfinite(tfit):
-                ax.plot(tfit, v, "o", mfc="none", mec=color, ms=8, mew=1.6)
-                placed += 1
-            else:
-                ax.plot(0.0, v, ">", color=color, ms=7, clip_on=False)
-            ax.annotate(str(w.get("wave_id")), (tfit if isinstance(tfit, float) and math.isfinite(tfit) else 0.0, v),
-                        textcoords="offset points", xytext=(5, 4), fontsize=7)
-    # legend entries for the markers
-    ax.plot([], [], "s", color="k", label="τr/G from force")
-    ax.plot([], [], "o", mfc="none", mec="k", label="τr/G from slip fit")
-    ax.plot([], [], "o", color="green", label="admissible")
-    ax.plot([], [], "o", color="red", label="not admissible")
-    ax.set_xlim(0, 1.35)
-    ax.set_ylim(-1, 1)
-    ax.set_xlabel("τr / G")
-    ax.set_ylabel("V0 / c   (+ branch above, − branch below)")
-    ax.set_title(f"Existence of ± detachment waves (ν = {nu:g}, σr/G = {sigma_r_over_g:g})", fontsize=10)
-    ax.legend(loc="upper right", fontsize=7, ncol=2)
+            mcol = "green" if ok is True else ("red" if ok is False else "0.4")
+            tf, tfit, tmax = w.get("tau_r_over_g_force"), w.get("tau_r_over_g_fit"), w.get("tau_r_over_g_admissible_max")
+            placed = False
+            if _finite(tf):
+                ax.plot(tf, vv, "s", color=mcol, ms=7, zorder=4)
+                placed = True
+            if _finite(tfit):
+                ax.plot(tfit, vv, "o", mfc="none", mec=mcol, ms=9, mew=1.6, zorder=4)
+                placed = True
+            if not placed and _finite(tmax):
+                # no τ_r/G: the range of τ_r/G for which the theory admits this |V0/c|
+                ax.plot([0, tmax], [vv, vv], "-", color="0.45", lw=2.5, alpha=0.7, zorder=3)
+                ax.plot(tmax, vv, "|", color="0.2", ms=12, mew=2, zorder=3)
+            x_lab = tf if _finite(tf) else (tfit if _finite(tfit) else (tmax if _finite(tmax) else 0.0))
+            ax.annotate(str(w.get("wave_id")), (x_lab, vv), textcoords="offset points", xytext=(5, 4), fontsize=7)
+        ax.set_yscale("log")
+        ax.set_ylim(y_lo, 1.0)
+        ax.set_xlim(0, 1.35)
+        ax.set_xlabel("τr / G")
+        name = "Schallamach (+)" if branch == "+" else "separation (−)"
+        ax.set_title(f"{name} branch", fontsize=10)
+    axes[0].set_ylabel("|V0 / c|")
+    axes[0].plot([], [], "s", color="k", label="τr/G from force")
+    axes[0].plot([], [], "o", mfc="none", mec="k", label="τr/G from slip fit")
+    axes[0].plot([], [], "-", color="0.45", lw=2.5, label="no τr/G: admissible range")
+    axes[0].plot([], [], "o", color="green", label="admissible")
+    axes[0].plot([], [], "o", color="red", label="not admissible")
+    axes[0].legend(loc="lower left", fontsize=7, ncol=2)
+    fig.suptitle(f"Existence of ± detachment waves (theory, ν = {nu:g}, σr/G = {sigma_r_over_g:g}) "
+                 "with the measured waves", fontsize=10)
     return fig
 
 
@@ -394,13 +410,14 @@ def figure_force_trace(trace, waves: pd.DataFrame, *, shear_modulus_pa: float | 
         for _, w in waves.sort_values("t_first_s").iterrows():
             color = _BRANCH_COLOR.get(w.get("branch"), "gray")
             ax.axvspan(w["t_first_s"], max(w["t_last_s"], w["t_first_s"]), color=color, alpha=0.35, lw=0)
-            ax.text(w["t_first_s"], 1.0, f"{w.get('wave_id')}{w.get('branch', '')}", transform=ax.get_xaxis_transform(),
-                    fontsize=7, va="bottom", color=color)
+            ax.text(w["t_first_s"], 0.98, f" {w.get('wave_id')}{w.get('branch', '')}",
+                    transform=ax.get_xaxis_transform(), fontsize=8, va="top", color="k")
             tf = w.get("tau_r_over_g_force")
             if isinstance(tf, float) and math.isfinite(tf) and norm:
                 # stick-phase mean: τ/G = F/(G A)
                 sign = 1.0 if np.nanmean(trace.force_n) >= 0 else -1.0
-                ax.hlines(sign * tf, max(prev, trace.time_s[0]), w["t_first_s"], colors=color, linestyles=":", lw=1.5)
+                ax.hlines(sign * tf, max(prev, trace.time_s[0]), w["t_first_s"], colors=color, linestyles=":",
+                          lw=2.5, zorder=3)
             prev = max(prev, w["t_last_s"])
     ax.set_xlabel("t (s)")
     ax.set_ylabel("F / (G A)" if norm else "F (N)")

@@ -25,9 +25,10 @@ FIGURE_CAPTIONS = {
     "spacetime": "Space–time diagrams along P1–P3 (x horizontal, time downwards): each wave is a dark "
                  "inclined band; the fitted band is the red dashed line, marker/dirt particle traces are yellow "
                  "(their step is the unit slip Δx).",
-    "existence": "Existence diagram of the theory: a wave is admissible when its |V0/c| lies inside the shaded "
-                 "region of its branch at its τr/G. Squares: τr/G from the shear force; circles: τr/G fitted "
-                 "to the slip profile; green admissible, red not.",
+    "existence": "Existence diagram of the theory, one panel per branch: a wave is admissible when its |V0/c| "
+                 "lies in the shaded region below its branch's boundary at its τr/G. Squares: τr/G from the shear "
+                 "force; circles: τr/G fitted to the slip profile; green admissible, red not. A grey bar marks a "
+                 "wave without τr/G: it spans the τr/G for which the theory would admit it.",
     "slip_profiles": "Observed slip u_x(t)/Δx at a few points (dots) and the theory's profile at the fitted τr/G "
                      "(lines).",
     "force_trace": "Shear force (normalised by G·A when both are known) with the wave events shaded and the "
