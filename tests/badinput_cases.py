@@ -659,6 +659,21 @@ def _unicode_sequence(root):
     return Prepared(_analyze(folder, out), [], out, after)
 
 
+def _other(argv_fn, names):
+    """A case for another subcommand: ``argv_fn(root)`` gives the argv after ``detwave``."""
+    def build(root):
+        inp, out = _dirs(root)
+        return Prepared(argv_fn(root), names, None)
+    return build
+
+
+def _synth_not_empty(root):
+    folder = root / "in" / "synth_here"
+    folder.mkdir(parents=True)
+    (folder / "keep.txt").write_text("mine\n", encoding="utf-8")
+    return ["synth", os.fspath(folder), "--quiet"]
+
+
 # --------------------------------------------------------------------------
 
 NOT_FOUND = r"not found|does not exist|no such|missing|cannot find"
@@ -881,6 +896,26 @@ CASES += [
         "time_s,force_n\n0.0,1.0\n0.001,1.1\n0.002,1.2\n", area="0",
         names=["--contact-area-mm2", "contact_area_mm2", "contact area"]),
         fragment=PARAM, issue="reliability", input_label="`--contact-area-mm2 0`"),
+    # the other subcommands
+    Case("synth-out-not-empty", "detwave synth into a folder that holds files",
+         _other(_synth_not_empty, ["synth_here"]), fragment=r"not empty|exist|--force",
+         issue="reliability", input_label="`synth synth_here/` (not empty)"),
+    Case("synth-nu", "detwave synth --nu 0.7",
+         _other(lambda r: ["synth", os.fspath(r / "out_parent" / "s"), "--nu", "0.7", "--quiet"],
+                ["nu"]), fragment=PARAM, issue="reliability", input_label="`synth --nu 0.7`"),
+    Case("synth-frames-not-int", "detwave synth --frames 1e9 (not an integer)",
+         _other(lambda r: ["synth", os.fspath(r / "out_parent" / "s"), "--frames", "1e9"],
+                ["--frames"]), fragment=r"int|whole|number|must", issue="reliability",
+         input_label="`synth --frames 1e9`"),
+    Case("theory-v0-over-c", "detwave theory solve --v0-over-c 1.0 (|V0/c| must be < 1)",
+         _other(lambda r: ["theory", "solve", "--nu", "0.35", "--v0-over-c", "1.0",
+                           "--tau-r-over-g", "0.5"], ["v0_over_c", "--v0-over-c"]),
+         fragment=r"< ?1|must|range", issue="reliability",
+         input_label="`theory solve --v0-over-c 1.0`"),
+    Case("theory-nu-nan", "detwave theory solve --nu nan",
+         _other(lambda r: ["theory", "solve", "--nu", "nan", "--v0-over-c", "0.1",
+                           "--tau-r-over-g", "0.5"], ["nu", "--nu"]), fragment=PARAM,
+         issue="reliability", input_label="`theory solve --nu nan`"),
     # must work
     Case("unicode-path", "spaces and non-ASCII characters in recording and --out paths",
          _unicode_path, expected_exit=0, issue="reliability",
@@ -903,6 +938,8 @@ def _default_errors(case: Case) -> tuple:
         return ("AnalysisError", "RecordingError")
     if cid.startswith("out-"):
         return ("OutputError",)
+    if cid.startswith("synth") or cid.startswith("theory"):
+        return ("ParameterError", "OutputError", "ValueError")
     if cid == "flag--sliding-direction=up":
         return ("ParameterError", "ConfigError")
     if cid.startswith("flag") or cid in ("toml-nu-out-of-range", "toml-pixel-nan",
