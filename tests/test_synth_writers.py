@@ -3,7 +3,6 @@ from __future__ import annotations
 
 import json
 import struct
-import tomllib
 from pathlib import Path
 
 import numpy as np
@@ -14,6 +13,11 @@ from pipeline.cli import main
 from pipeline.errors import OutputError
 from pipeline.synth import SynthConfig, render, write
 from pipeline.synth.writers import B16_HEADER_LENGTH, b16_bytes
+
+try:  # Python >= 3.11
+    import tomllib
+except ModuleNotFoundError:  # pragma: no cover - Python 3.10
+    tomllib = pytest.importorskip("tomli")
 
 
 def _cfg(**kw):

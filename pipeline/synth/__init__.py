@@ -28,7 +28,8 @@ from typing import Iterator
 
 import numpy as np
 
-from .model import DEFAULT_SPEED_M_S, Scene, SynthConfig, WaveSpec, closed_form_ux_over_dx, slip_profile
+from .model import (DEFAULT_SPEED_M_S, Scene, SynthConfig, WaveSpec, closed_form_ux_over_dx, random_config,
+                    slip_profile)
 
 __all__ = [
     "SynthConfig",
@@ -42,6 +43,7 @@ __all__ = [
     "build",
     "slip_profile",
     "closed_form_ux_over_dx",
+    "random_config",
     "DEFAULT_SPEED_M_S",
     "FORMATS",
 ]
