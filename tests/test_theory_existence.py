@@ -254,3 +254,18 @@ def test_boundary_table_and_vectorisation():
 def test_bad_input_names_parameter(call, name):
     with pytest.raises(ValueError, match=name):
         call()
+
+
+def test_fast_wave_limit_closed_form():
+    """c → ∞ (a → 0), σ_r = 0: τ_max/G → (4k1/π)/(1 + 2ω tan(ω L(1−δ))), L(p) = ln((1+p)/(1−p)).
+
+    Derived by hand from β0, β1 at a → 0 (β1 → A0/2, β0 → (V0/c)/a... see docs); an
+    independent check of the small-|V0/c| end, where measured waves sit.
+    """
+    for nu in (0.0, 0.2, 0.35, 0.46, 0.5):
+        k1 = 2 * (1 - nu) / (3 - 4 * nu)
+        om = np.log(3 - 4 * nu) / (2 * np.pi)
+        d = ex.TIP_ZONE
+        ref = (4 * k1 / np.pi) / (1 + 2 * om * np.tan(om * np.log((2 - d) / d)))
+        for b in (1, -1):
+            assert abs(ex.tau_max_over_g(b * 1e-7, nu) - ref) < 1e-5

@@ -421,7 +421,9 @@ def _s_interval(tau, b, sig, nu, tip_zone):
     interval reaches ``|V0/c| → 0``; ``s1 = s2 = 0`` marks "no admissible |V0/c|".
     """
     tau = np.asarray(tau, float)
-    s_grid = np.concatenate([[_S_MIN], np.linspace(0.0, 1.0, _N_S + 1)[1:-1], [1.0 - _S_MIN]])
+    # geometric below 1/N_S (measured waves have |V0/c| << 1), uniform above
+    s_grid = np.concatenate([np.geomspace(_S_MIN, 1.0 / _N_S, 40)[:-1], np.linspace(0.0, 1.0, _N_S + 1)[1:-1],
+                             [1.0 - _S_MIN]])
     lo, hi = _tau_interval(s_grid, b, sig, nu, tip_zone)
     ok = (lo[None, :] <= tau[:, None]) & (tau[:, None] <= hi[None, :])  # (n_tau, n_s)
     anyok = ok.any(axis=1)
