@@ -66,9 +66,14 @@ class FrameCache:
                 # flicker-corrected intensity (texture contrast kept, gain removed)
                 g = self.mm.gain(smooth(raw, *self.mm.sigma_px), self.r0, presmoothed=True)
                 self._d[f] = raw / g
-            while len(self._d) > self.max_frames:
-                self._d.pop(next(iter(self._d)))
-        return np.stack([self._d[f] for f in frames])
+        out = np.stack([self._d[f] for f in frames])
+        want = set(frames)
+        for f in list(self._d):
+            if len(self._d) <= self.max_frames:
+                break
+            if f not in want:
+                self._d.pop(f)
+        return out
 
 
 def prepare_texture(img: np.ndarray, valid: np.ndarray | None = None, taper: bool = True) -> np.ndarray:
@@ -254,27 +259,34 @@ def measure_slip(rec, mm: MaskModel, geom: WaveGeometry, times: np.ndarray,
                  win: int | None = None, n_avg: int = 8, rows_frac=(0.12, 0.88)) -> dict:
     """Unit slip of one wave from texture shifts in windows it crossed.
 
+    For each window: the mean of up to ``n_avg`` clean frames just before the
+    zone arrives and just after it (and its wake) left; a coarse integer shift
+    by template matching of the before-window in a wider after-strip; windows
+    disagreeing with the best-matching window, or whose displaced window would
+    leave the image, are dropped; the rest are refined to sub-pixel precision.
+
     Returns
     -------
     dict
         ``dx_px`` (along the strip, signed along +x), ``dx_stderr_px``, ``n_windows``,
-        ``windows`` (list of per-window dicts with before/after frames and shift), and
-        ``images`` (per window, the before/after mean images, for particle tracking).
+        ``windows`` (list of per-window dicts: frames, shifts, the before/after
+        mean images used by :func:`pipeline.tracks.particle_step`).
     """
     ch = mm.channel
     w = ch.width
     hw = geom.half_width
     if win is None:
-        win = int(np.clip(max(w // 5, 2 * (2 * hw) + 16), 48, 96))
+        win = int(np.clip(w // 5, 48, 96))
         win = min(win, w)
     # the slip is of the order of the zone width (paper); search generously
     search = int(max(3 * 2 * hw, 40))
     guard = max(4.0, 0.5 * hw)
     wake = max(2.0 * hw, 12.0)
     plans = window_plan(geom, times, w, win, guard, wake)
-    results = []
     slope = ch.slope
     cos = ch.cos_tilt
+    y_pad = 2
+    cands = []
     for p in plans:
         clean = clean_frames(covered, p["xa"] - 2, p["xb"] + 2)
         fb = _pick(clean, p["i_before"], -1, n_avg)
@@ -294,31 +306,41 @@ def measure_slip(rec, mm: MaskModel, geom: WaveGeometry, times: np.ndarray,
         stack_a = cache.get(fa).mean(axis=0)
         ib = stack_b[ra:rb, xa:xb]
         valid = mm.valid_mask[cache.r0 + ra:cache.r0 + rb, xa:xb]
-        pb = prepare_texture(ib, valid)
-        # 1) coarse integer shift: the before-window searched in a wider after-strip
-        #    (slip may be comparable to the window: a windowed correlation alone fails)
+        # coarse integer shift: the before-window searched in a wider after-strip
+        # (the slip may be comparable to the window: a windowed correlation alone fails)
         s0, s1 = max(0, xa - search), min(w, xb + search)
-        y_pad = 2
-        r_lo, r_hi = ra - y_pad, rb + y_pad
-        if r_lo >= 0 and r_hi <= stack_a.shape[0]:
-            wide = prepare_texture(stack_a[r_lo:r_hi, s0:s1], None, taper=False)
-            ky, kx, _ = coarse_shift(prepare_texture(ib, valid, taper=False), wide, xa - s0, y_pad)
-        else:
-            ky, kx = 0, 0
-        # 2) sub-pixel: the after-window taken where the texture went, so both overlap
-        if 0 <= xa + kx and xb + kx <= w and 0 <= ra + ky and rb + ky <= stack_a.shape[0]:
+        r_lo, r_hi = max(ra - y_pad, 0), min(rb + y_pad, stack_a.shape[0])
+        wide = prepare_texture(stack_a[r_lo:r_hi, s0:s1], None, taper=False)
+        ky, kx, cq = coarse_shift(prepare_texture(ib, valid, taper=False), wide, xa - s0, ra - r_lo)
+        cands.append(dict(p, fb=fb, fa=fa, ra=ra, rb=rb, ib=ib, stack_a=stack_a, valid=valid,
+                          ky=ky, kx=kx, cq=cq))
+    results = []
+    if cands:
+        kxs = np.array([c["kx"] for c in cands])
+        cqs = np.array([c["cq"] if np.isfinite(c["cq"]) else -1 for c in cands])
+        # reference shift: the median with many windows, else the best-matching window
+        k_ref = float(np.median(kxs)) if len(cands) >= 5 else float(kxs[int(np.argmax(cqs))])
+        for c in cands:
+            xa, xb, ra, rb, ky, kx = c["xa"], c["xb"], c["ra"], c["rb"], c["ky"], c["kx"]
+            if abs(kx - k_ref) > 3:
+                continue   # the match in this window is not the common slip
+            stack_a = c["stack_a"]
+            if not (0 <= xa + kx and xb + kx <= w and 0 <= ra + ky and rb + ky <= stack_a.shape[0]):
+                continue   # the displaced window leaves the image
+            # sub-pixel: the after-window taken where the texture went, so both overlap
             ia = stack_a[ra + ky:rb + ky, xa + kx:xb + kx]
             va = mm.valid_mask[cache.r0 + ra + ky:cache.r0 + rb + ky, xa + kx:xb + kx]
-            ry, rx, q = texture_shift(pb, prepare_texture(ia, valid & va))
+            ry, rx, q = texture_shift(prepare_texture(c["ib"], c["valid"]),
+                                      prepare_texture(ia, c["valid"] & va))
             if abs(rx) > 2 or abs(ry) > 2:
                 continue  # inconsistent: registration failed in this window
             dy, dx = ky + ry, kx + rx
-        else:
-            continue
-        s_along = (dx + dy * slope) * cos     # projection on the strip's axis
-        results.append({**p, "frames_before": fb, "frames_after": fa, "dy_px": dy, "dx_px": dx,
-                        "s_px": s_along, "quality": q, "rows": (cache.r0 + ra, cache.r0 + rb),
-                        "before": ib, "after": stack_a[ra:rb, xa:xb]})
+            s_along = (dx + dy * slope) * cos     # projection on the strip's axis
+            results.append({"xa": xa, "xb": xb, "i_before": c["i_before"], "i_after": c["i_after"],
+                            "frames_before": c["fb"], "frames_after": c["fa"], "dy_px": dy, "dx_px": dx,
+                            "s_px": s_along, "quality": q, "coarse_quality": c["cq"],
+                            "rows": (cache.r0 + ra, cache.r0 + rb),
+                            "before": c["ib"], "after": stack_a[ra:rb, xa:xb]})
     if not results:
         return {"dx_px": np.nan, "dx_stderr_px": np.nan, "n_windows": 0, "windows": []}
     s = np.array([r["s_px"] for r in results])

@@ -27,7 +27,7 @@ from scipy.ndimage import gaussian_filter1d
 from scipy.optimize import least_squares
 
 __all__ = ["Segment", "WaveTrack", "LineFit", "find_segments", "link_segments", "fit_line",
-           "detect_waves", "baseline_correct", "noise_level"]
+           "detect_waves", "baseline_correct", "piecewise_baseline_correct", "noise_level"]
 
 
 @dataclass
@@ -68,6 +68,7 @@ class WaveTrack:
     se_v_px_s: float = float("nan")
     width_px: float = float("nan")
     width_int_px: float = float("nan")
+    line_depth: np.ndarray | None = None
 
     @property
     def frames(self) -> np.ndarray:
@@ -79,10 +80,77 @@ class WaveTrack:
 
 
 # --------------------------------------------------------------------------- preprocessing
-def baseline_correct(diagram: np.ndarray) -> np.ndarray:
-    """Subtract the per-column temporal median (static dark things: edges, dirt, wake-free level)."""
-    base = np.median(diagram, axis=0)
+#: tuning switches (module level, documented in docs/analysis.md)
+BASELINE_Q = 25.0
+PIECEWISE_BASELINE = False
+EDGE_SCALE_BY_RUN = False
+
+
+def baseline_correct(diagram: np.ndarray, q: float | None = None) -> np.ndarray:
+    """Subtract a per-column temporal baseline: a low percentile, i.e. the contact state
+    (waves and their wakes are dark excursions above it; static dark things vanish)."""
+    base = np.percentile(diagram, BASELINE_Q if q is None else q, axis=0)
     return (diagram - base[None, :]).astype(np.float32)
+
+
+def piecewise_baseline_correct(diagram: np.ndarray, times: np.ndarray, laws, q: float | None = None) -> np.ndarray:
+    """Baseline per column *between wave passages*.
+
+    The interface sticks between waves, so each column's contact state is
+    constant between two passages, but it changes at each passage (particles
+    and texture have slipped by Δx). ``laws`` are (x0, v, t_ref, half_width)
+    of the waves found; frames while a zone covers the column are excluded and
+    get the mean of the baselines before and after.
+    """
+    q = BASELINE_Q if q is None else q
+    n, w = diagram.shape
+    out = np.empty_like(diagram, dtype=np.float32)
+    xs = np.arange(w, dtype=float)
+    # passage intervals per wave and column
+    spans = []
+    for x0, v, t_ref, hw, t_lo, t_hi in laws:
+        if v == 0:
+            continue
+        ta = t_ref + (xs - hw * np.sign(v) - x0) / v
+        tb = t_ref + (xs + hw * np.sign(v) - x0) / v
+        a = np.minimum(ta, tb)
+        b = np.maximum(ta, tb)
+        ok = (b >= t_lo) & (a <= t_hi)   # the wave was there (it may have entered mid-view)
+        spans.append((a, b, ok))
+    for x in range(w):
+        col = diagram[:, x]
+        cuts = []
+        covered = np.zeros(n, bool)
+        for a, b, ok in spans:
+            if ok[x]:
+                i0 = int(np.searchsorted(times, a[x]))
+                i1 = int(np.searchsorted(times, b[x], side="right"))
+                covered[i0:i1] = True
+                cuts.append((i0, i1))
+        if not cuts:
+            out[:, x] = col - np.percentile(col, q)
+            continue
+        cuts.sort()
+        edges = [0] + [c for ab in cuts for c in ab] + [n]
+        bases = []
+        for k in range(0, len(edges), 2):
+            seg = col[edges[k]:edges[k + 1]]
+            bases.append(np.percentile(seg, q) if seg.size >= 3 else np.nan)
+        bases = np.array(bases, float)
+        if np.all(np.isnan(bases)):
+            bases[:] = np.percentile(col, q)
+        # fill empty stick intervals from their neighbours
+        for k in range(bases.size):
+            if np.isnan(bases[k]):
+                nb = [bases[j] for j in (k - 1, k + 1) if 0 <= j < bases.size and np.isfinite(bases[j])]
+                bases[k] = np.mean(nb) if nb else np.nanmean(bases)
+        base = np.empty(n)
+        for k in range(0, len(edges), 2):
+            base[edges[k]:edges[k + 1]] = bases[k // 2]
+            if k + 2 < len(edges):
+                base[edges[k + 1]:edges[k + 2]] = 0.5 * (bases[k // 2] + bases[k // 2 + 1])
+        out[:, x] = col - base
+    return out
 
 
 def noise_level(diagram: np.ndarray) -> float:
@@ -107,7 +175,7 @@ def _half_crossing(p: np.ndarray, i: int, step: int, level: float) -> float:
 
 
 def find_segments(profiles, levels, frame: int, t: float, min_len: int = 2,
-                  close_gap: int = 3) -> list[Segment]:
+                  close_gap: int = 3, scales=None) -> list[Segment]:
     """Dark segments of one frame's darkness profile, found at several smoothing scales.
 
     Parameters
@@ -119,6 +187,9 @@ def find_segments(profiles, levels, frame: int, t: float, min_len: int = 2,
         significant gives its edges (at half its peak).
     levels : sequence of float
         Detection level for each profile (a multiple of its noise).
+    scales : sequence of float, optional
+        The smoothing scale of each profile (px); with it, wide runs take their
+        edges from a coarser profile.
     """
     if isinstance(profiles, np.ndarray) and profiles.ndim == 1:
         profiles, levels = [profiles], [levels]
@@ -141,13 +212,21 @@ def find_segments(profiles, levels, frame: int, t: float, min_len: int = 2,
     for s, e in runs:
         if e - s < min_len:
             continue
-        for p, lv in zip(profiles, levels):
+        # the edge scale: fine enough for the zone (about an eighth of the run), and
+        # coarse enough that the peak is clearly significant; a symmetric smoothing
+        # leaves the centre of a (motion-blurred, symmetric) zone where it is
+        found = False
+        for k, (p, lv) in enumerate(zip(profiles, levels)):
+            if EDGE_SCALE_BY_RUN and k + 1 < len(profiles) and scales is not None \
+                    and scales[k + 1] <= (e - s) / 8.0:
+                continue
             seg = p[s:e]
             ip = s + int(np.argmax(seg))
             peak = float(p[ip])
             if peak >= 2.0 * lv:
+                found = True
                 break
-        else:
+        if not found:
             continue
         half = 0.5 * peak
         lo = _half_crossing(p, ip, -1, half)
@@ -362,26 +441,50 @@ def detect_waves(darkness: np.ndarray, times_s: np.ndarray, line_darkness=(),
     """
     n_frames, w = darkness.shape
     times_s = np.asarray(times_s, float)
+    if max_jump_px is None:
+        max_jump_px = 0.5 * w
+    scales = [0.0] + [s for s in scales_px if s < w / 8]
+    # pass 1: one baseline per column; pass 2: baselines between the passages found
     D = baseline_correct(darkness)
+    lines = [(name, baseline_correct(arr)) for name, arr in line_darkness]
+    accepted, info = _detect_pass(D, lines, times_s, scales, level, min_frames, min_travel_px, max_jump_px)
+    if accepted and PIECEWISE_BASELINE:
+        laws = [_law(tr) for tr in accepted]
+        D2 = piecewise_baseline_correct(darkness, times_s, laws)
+        lines2 = [(name, piecewise_baseline_correct(arr, times_s, laws)) for name, arr in line_darkness]
+        acc2, info2 = _detect_pass(D2, lines2, times_s, scales, level, min_frames, min_travel_px, max_jump_px)
+        info2["pass1_n"] = len(accepted)
+        accepted, info = acc2, info2
+    return accepted, info
+
+
+def _law(tr: WaveTrack):
+    f = tr.fits["centre"]
+    hw = 0.5 * (tr.width_px if np.isfinite(tr.width_px) else 4.0) + 3.0
+    t = tr.times
+    # the zone's extent is known while it was seen; extend by its own crossing time
+    pad = (2 * hw) / max(abs(f.v), 1e-12)
+    return (f.x0, f.v, f.t_ref, hw, float(t.min()) - pad, float(t.max()) + pad)
+
+
+def _detect_pass(D, line_D, times_s, scales, level, min_frames, min_travel_px, max_jump_px):
+    n_frames, w = D.shape
     sigma = noise_level(D)
     if level is None:
         level = max(6.0 * sigma, 0.02)
-    if max_jump_px is None:
-        max_jump_px = 0.5 * w
     # multi-scale: a blurred fast zone is wide and shallow, smoothing along x keeps
     # its darkness and lowers the noise
-    scales = [0.0] + [s for s in scales_px if s < w / 8]
     Ds, levels = [], []
     for sc in scales:
         Dsc = D if sc == 0 else gaussian_filter1d(D, sc, axis=1, mode="nearest")
         Ds.append(Dsc)
         levels.append(level if sc == 0 else max(6.0 * noise_level(Dsc), 0.01))
-    segs = [find_segments([d[i] for d in Ds], levels, i, times_s[i]) for i in range(n_frames)]
+    segs = [find_segments([d[i] for d in Ds], levels, i, times_s[i], scales=scales) for i in range(n_frames)]
     tracks = _merge_fragments(link_segments(segs, max_jump_px))
-    info = {"level": float(level), "levels": [float(x) for x in levels], "noise": float(sigma), "n_candidates": len(tracks), "rejected": {}}
+    info = {"level": float(level), "levels": [float(x) for x in levels], "noise": float(sigma),
+            "n_candidates": len(tracks), "rejected": {}}
     lines = []
-    for name, arr in line_darkness:
-        Dl = baseline_correct(arr)
+    for name, Dl in line_D:
         versions = []
         for sc in scales:
             Dls = Dl if sc == 0 else gaussian_filter1d(Dl, sc, axis=1, mode="nearest")
@@ -458,15 +561,35 @@ def _fit_track(tr: WaveTrack, w: int, lines, level: float, min_frames: int,
             fl = fit_line(t[ok], 0.5 * (llo[ok] + lhi[ok]))
             if fl is not None:
                 fits[name] = fl
+    # a detached zone spans the whole channel width (the band is seen on every line,
+    # as in the paper's P1-P3); a marker or dirt particle darkens only some lines
+    if len(lines) >= 2:
+        depth = []
+        for name, versions in lines:
+            _, Dl, lv = versions[min(2, len(versions) - 1)]
+            vals = []
+            for s in tr.segments:
+                xp = float(f_c.x(s.t))
+                a = int(max(0, np.floor(xp - hw - margin)))
+                b = int(min(Dl.shape[1], np.ceil(xp + hw + margin) + 1))
+                if b > a:
+                    vals.append(float(np.max(Dl[s.frame, a:b])))
+            depth.append(float(np.median(vals)) if vals else 0.0)
+        depth = np.array(depth)
+        tr.line_depth = depth
+        if depth.max() <= 0 or depth.min() < 0.35 * depth.max():
+            return "not dark across the whole channel (a particle, not a detached zone)"
     tr.fits = fits
-    tr.v_px_s = f_c.v
-    # honest error: statistical error of the centre fit, spread between the other
-    # estimates (edges, lines), and a relative floor for time-base/pixel calibration
-    others = [f.v for k, f in fits.items() if k != "centre"]
-    spread2 = 0.0
-    if len(others) >= 1:
-        allv = np.array([f_c.v] + others)
-        spread2 = float(np.var(allv, ddof=1)) / len(allv) if allv.size > 1 else 0.0
-    floor = 1e-3 * abs(f_c.v)
-    tr.se_v_px_s = float(np.sqrt(f_c.se_v ** 2 + spread2 + floor ** 2))
+    # the speed: median of the centre estimates (channel-wide and on each line) —
+    # robust to one of them being pulled by a wake, a chevron arm or a particle
+    centres = np.array([f_c.v] + [f.v for k, f in fits.items() if k.startswith("P")])
+    v = float(np.median(centres))
+    tr.v_px_s = v
+    # honest error: statistical error of the fits, the spread between all the
+    # estimates (centres, edges), and a relative floor for calibration/quantisation
+    se_stat = float(np.median([f_c.se_v] + [f.se_v for k, f in fits.items() if k.startswith("P")]))
+    allv = np.array([f.v for f in fits.values()])
+    spread2 = float(np.var(allv, ddof=1)) / allv.size if allv.size > 1 else 0.0
+    floor = 1e-3 * abs(v)
+    tr.se_v_px_s = float(np.sqrt(se_stat ** 2 + spread2 + floor ** 2))
     return None

@@ -117,6 +117,7 @@ class Recording:
         frame_numbers: np.ndarray | None = None,
         tag_metadata: dict | None = None,
         options: dict | None = None,
+        strips: dict | None = None,
     ):
         self.path = Path(path)
         self.files = [Path(f) for f in files]
@@ -129,6 +130,7 @@ class Recording:
         self._pages = np.zeros(n, np.int32) if pages is None else np.asarray(pages, dtype=np.int32)
         self._frame_numbers = None if frame_numbers is None else np.asarray(frame_numbers, dtype=np.int64)
         self._tag_metadata = dict(tag_metadata or {})
+        self._strips = dict(strips or {})
         opts = dict(options or {})
         self._args = {k: check_argument(k, opts.get(k)) for k in ("pixel_size_m", "frame_interval_s", "bit_depth")}
         self._sidecar_path = opts.get("sidecar_path")
@@ -319,9 +321,13 @@ class Recording:
         with self._lock, _quiet_tifffile():
             tif = self._tiff(fi)
             try:
-                page = tif.pages[int(self._pages[i])]
-                key = page.keyframe
-                if key.is_tiled or len(page.dataoffsets) <= 1:
+                table = self._strips.get(i)
+                if table is not None:  # laid out like the file's first page (checked on open)
+                    key, (soffs, scnts), page = tif.pages.first, table, None
+                else:
+                    page = tif.pages[int(self._pages[i])]
+                    key, soffs, scnts = page.keyframe, page.dataoffsets, page.databytecounts
+                if page is not None and (key.is_tiled or len(soffs) <= 1):
                     arr = page.asarray()
                     nbytes = self._frame_bytes
                     arr = np.asarray(arr).reshape(self._h, self._w)[r0:r1]
@@ -333,7 +339,7 @@ class Recording:
                     fh = tif.filehandle
                     nbytes = 0
                     for k in range(k0, k1 + 1):
-                        off, cnt = int(page.dataoffsets[k]), int(page.databytecounts[k])
+                        off, cnt = int(soffs[k]), int(scnts[k])
                         fh.seek(off)
                         data = fh.read(cnt)
                         if len(data) < cnt:

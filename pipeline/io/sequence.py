@@ -216,6 +216,7 @@ def open_sequence(found: Found, *, path: "str | os.PathLike[str]", options: dict
 
         bar = tqdm(total=len(files), unit="file", desc="checking headers", leave=False)
     file_index, offsets, pages, counts = [], [], [], []
+    strips: dict = {}
     shape = dtype = None
     first = files[0]
     tag_md: dict = {}
@@ -234,6 +235,8 @@ def open_sequence(found: Found, *, path: "str | os.PathLike[str]", options: dict
                     info = scan_tiff(f, tags=(fi == 0))
                 fshape, fdtype, n = info.shape, info.dtype, info.n_frames
                 offs, pgs = info.offsets, info.pages
+                base = sum(counts)
+                strips.update({base + k: v for k, v in info.strips.items()})
                 if fi == 0:
                     tag_md = info.tag_metadata
             if shape is None:
@@ -261,7 +264,7 @@ def open_sequence(found: Found, *, path: "str | os.PathLike[str]", options: dict
         path, files, shape=shape, raw_dtype=dtype,
         file_index=np.concatenate(file_index), offsets=np.concatenate(offsets), pages=np.concatenate(pages),
         frame_numbers=np.asarray(numbers) if (numbers is not None and single_frames) else None,
-        tag_metadata=tag_md, options=options,
+        tag_metadata=tag_md, options=options, strips=strips,
     )
     rec.numbering_gaps = gaps
     return rec

@@ -56,6 +56,9 @@ class TiffInfo:
     offsets: np.ndarray  # (n,) int64, -1 where the page must be decoded
     pages: np.ndarray  # (n,) int32 page index in the file
     tag_metadata: dict = field(default_factory=dict)
+    # frame -> (strip offsets, strip byte counts) for compressed striped pages laid out like
+    # the file's first page: reading them then needs no IFD parsing
+    strips: dict = field(default_factory=dict)
 
     @property
     def n_frames(self) -> int:
@@ -279,6 +282,8 @@ def _scan_open_tiff(p: Path, tif, size: int, tags: bool = True) -> TiffInfo:
         pages[:] = 0  # not used for raw frames
         return TiffInfo(p, (h, w), raw_dtype, offsets, pages, _tag_metadata(tif, key) if tags else {})
     plist = list(s.pages)
+    strips: dict = {}
+    key_is_first = isinstance(key.index, int) and key.index == 0
     if len(plist) != n:
         raise RecordingError(p, f"is truncated or corrupt: {n} frames announced, {len(plist)} pages found")
     for i, page in enumerate(plist):
@@ -301,7 +306,9 @@ def _scan_open_tiff(p: Path, tif, size: int, tags: bool = True) -> TiffInfo:
             _check_decodable(p, pk.compression)
         if pk.compression == 1 and page.is_contiguous and sum(int(c) for c in bc) >= frame_bytes:
             offsets[i] = int(do[0])
-    return TiffInfo(p, (h, w), raw_dtype, offsets, pages, _tag_metadata(tif, key) if tags else {})
+        elif key_is_first and not pk.is_tiled and len(do) > 1 and pk.hash == key.hash:
+            strips[i] = (np.asarray(do, np.int64), np.asarray(bc, np.int64))
+    return TiffInfo(p, (h, w), raw_dtype, offsets, pages, _tag_metadata(tif, key) if tags else {}, strips)
 
 
 _TYPE_FMT = {3: "H", 4: "I", 16: "Q"}  # SHORT, LONG, LONG8: the only types the quick scan accepts
@@ -429,5 +436,5 @@ def open_tiff_stack(file: "str | os.PathLike[str]", *, path: "str | os.PathLike[
     return TiffStack(
         file if path is None else path, [info.path], shape=info.shape, raw_dtype=info.dtype,
         file_index=np.zeros(info.n_frames, np.int32), offsets=info.offsets, pages=info.pages,
-        tag_metadata=info.tag_metadata, options=options,
+        tag_metadata=info.tag_metadata, options=options, strips=info.strips,
     )

@@ -1,0 +1,88 @@
+"""Wave detection and speed fits on hand-made space–time diagrams with known motion."""
+import numpy as np
+
+from pipeline.waves import detect_waves, find_segments, fit_line
+
+
+def test_fit_line_recovers_slope_and_its_stderr_is_honest():
+    # compared with the generating law; the stated stderr must cover the error at the
+    # 2-sigma level in >= 90 % of independent trials (Gaussian noise, OLS theory)
+    rng = np.random.default_rng(0)
+    t = np.linspace(0, 0.02, 40)
+    hits = []
+    for _ in range(200):
+        x = 10 + 3000.0 * t + rng.normal(0, 0.4, t.size)
+        f = fit_line(t, x)
+        hits.append(abs(f.v - 3000.0) <= 2 * f.se_v)
+    assert np.mean(hits) >= 0.9
+    # with an outlier the robust fit stays close to the true slope
+    x = 10 + 3000.0 * t + rng.normal(0, 0.2, t.size)
+    x[5] += 40
+    assert abs(fit_line(t, x).v - 3000.0) < 30
+
+
+def test_segment_edges_of_a_box_at_half_level():
+    # a box from x=20.3 to 34.8 with soft (Gaussian, sigma 1.5 px) edges: its profile is
+    # 1/2 at the box edges (closed form with erf), so the half-level crossings are the edges
+    from scipy.special import erf
+    x = np.arange(64, dtype=float)
+    k = 1.5 * np.sqrt(2)
+    p = 0.5 * (erf((x - 20.3) / k) - erf((x - 34.8) / k))
+    segs = find_segments(p, 0.1, frame=0, t=0.0)
+    assert len(segs) == 1
+    s = segs[0]
+    assert abs(s.lead_lo - 20.3) < 0.03 and abs(s.lead_hi - 34.8) < 0.03
+
+
+def _moving_box(n, w, v_px_frame, width, x0, noise=0.01, seed=0, blur=False):
+    rng = np.random.default_rng(seed)
+    D = rng.normal(0, noise, (n, w))
+    x = np.arange(w)
+    for i in range(n):
+        c = x0 + v_px_frame * i
+        if blur:  # box smeared over the frame's motion
+            lo, hi = c - width / 2 - abs(v_px_frame) / 2, c + width / 2 + abs(v_px_frame) / 2
+            D[i] += np.clip(np.minimum(x + 0.5 - lo, hi - (x - 0.5)), 0, 1) * width / (width + abs(v_px_frame))
+        else:
+            D[i] += np.clip(np.minimum(x + 0.5 - (c - width / 2), (c + width / 2) - (x - 0.5)), 0, 1)
+    return D
+
+
+def test_slow_and_fast_bands_speed_within_stderr():
+    dt = 2e-4
+    for v, n, w, blur in ((0.3, 400, 160, False), (4.0, 60, 256, False), (40.0, 12, 512, True)):
+        D = _moving_box(n, w, v, 12, -10.0 if v > 0 else w + 10, blur=blur)
+        tracks, info = detect_waves(D, np.arange(n) * dt, [("P1", D), ("P2", D), ("P3", D)])
+        assert len(tracks) == 1, (v, info)
+        tr = tracks[0]
+        v_true = v / dt
+        assert abs(tr.v_px_s - v_true) / v_true < 0.01
+        assert abs(tr.v_px_s - v_true) <= 3 * tr.se_v_px_s + 1e-9
+
+
+def test_negative_direction_and_two_waves():
+    dt = 2e-4
+    n, w = 300, 200
+    D = _moving_box(n, w, -2.0, 10, w + 8) + _moving_box(n, w, 3.0, 10, -200.0, seed=1)
+    tracks, _ = detect_waves(D, np.arange(n) * dt, [("P1", D), ("P2", D), ("P3", D)])
+    vs = sorted(t.v_px_s * dt for t in tracks)
+    assert len(vs) == 2
+    assert abs(vs[0] + 2.0) < 0.02 and abs(vs[1] - 3.0) < 0.03
+
+
+def test_no_waves_in_noise_or_static_dark_spots():
+    rng = np.random.default_rng(3)
+    D = rng.normal(0, 0.02, (200, 160))
+    D[:, 50:56] += 0.5          # a static dark particle
+    D[100:, 80:86] += 0.5       # a particle that appears (slipped there) and stays
+    tracks, info = detect_waves(D, np.arange(200) * 2e-4, [("P1", D), ("P2", D), ("P3", D)])
+    assert tracks == []
+
+
+def test_particle_seen_on_one_line_only_is_not_a_wave():
+    # a dark blob moving steadily (steady sliding) darkens only one of the three lines
+    dt = 2e-4
+    blob = _moving_box(300, 160, 0.3, 8, 20.0, noise=0.005)
+    quiet = np.random.default_rng(5).normal(0, 0.005, blob.shape)
+    tracks, info = detect_waves(0.3 * blob, np.arange(300) * dt, [("P1", blob), ("P2", quiet), ("P3", quiet)])
+    assert tracks == []
