@@ -153,3 +153,17 @@ def test_cli_signed_speed_selects_the_branch(tmp_path, capsys):
     assert w["branch"] == "-" and w["c_m_s"] == pytest.approx(-0.025)
     assert main(["synth", str(tmp_path / "bad"), "--branch", "+", "--c-mm-s", "-25", "--quiet"]) == 2
     assert "--c-mm-s" in capsys.readouterr().err
+
+
+def test_config_rebuilt_from_truth_json_renders_the_same_frames(tmp_path):
+    """truth.json's config reproduces the recording (so masks can be regenerated for a written folder)."""
+    from pipeline.synth import iter_detached
+
+    cfg = _cfg(dropped_frames=[2], msb_aligned=True)
+    write(cfg, tmp_path / "r", fmt="b16")
+    cfg2 = SynthConfig.from_dict(json.loads((tmp_path / "r" / "truth.json").read_text())["config"])
+    assert cfg2 == cfg
+    files = sorted((tmp_path / "r").glob("*.b16"))
+    frames2, _ = render(cfg2)
+    assert all(np.array_equal(_read_b16(f), fr) for f, fr in zip(files, frames2))
+    assert len(list(iter_detached(cfg2))) == cfg.n_frames

@@ -31,6 +31,13 @@ patchy partial contact that re-adheres over some tens of frames; '−'
 (separation) waves are smooth lens-shaped dark zones with complete
 re-adhesion.
 
+Kinematic note. With the detached zone exactly Δx wide, the '−' branch
+cannot be one-to-one: material ahead (rest) and behind (slipped by Δx) meet
+at the zone's two edges, so the zone holds no material of its own. The image
+still shows the theory's ``u_x(x, t)`` at every fixed pixel; inside the dark
+'−' zone the texture is a faint fold of the material at its edges. The '+'
+branch is one-to-one (the buckle holds 2Δx of material in Δx).
+
 Everything here is in pixels and seconds internally; the public configuration
 (:class:`SynthConfig`) is in SI units.
 """
@@ -334,6 +341,27 @@ class SynthConfig:
         drop = self.dropped_indices()
         keep = np.setdiff1d(np.arange(self.n_frames + drop.size), drop)
         return keep
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "SynthConfig":
+        """Rebuild a config from :meth:`to_dict` output (e.g. ``truth.json["config"]``).
+
+        Examples
+        --------
+        >>> cfg = SynthConfig(n_waves=1, seed=4)
+        >>> SynthConfig.from_dict(cfg.to_dict()) == cfg
+        True
+        """
+        d = dict(d)
+        known = {f for f in cls.__dataclass_fields__}
+        unknown = set(d) - known
+        if unknown:
+            raise ParameterError(sorted(unknown)[0], "not a SynthConfig field")
+        if d.get("waves") is not None:
+            d["waves"] = [w if isinstance(w, WaveSpec) else WaveSpec(**w) for w in d["waves"]]
+        if "marker_radius_px" in d:
+            d["marker_radius_px"] = tuple(d["marker_radius_px"])
+        return cls(**d)
 
     def to_dict(self) -> dict:
         d = asdict(self)
