@@ -20,6 +20,7 @@ branches. Fields are compared with things computed here, independently of
 from __future__ import annotations
 
 import math
+import re
 
 import numpy as np
 import pytest
@@ -343,3 +344,39 @@ def test_margin_consistent_with_admissibility_near_edges(tau):
         np.testing.assert_allclose(m, bound - abs(v), atol=1e-7)
         if abs(m) > 1e-6:
             assert existence.is_admissible(v, tau, nu=0.5) == (m > 0)
+
+
+# ---------------------------------------------------------------------------
+# NaN positions: propagate as NaN or a ValueError naming p/eta; never 0, never IndexError
+# ---------------------------------------------------------------------------
+
+FIELDS = ["phi", "psi", "sigma_over_g", "tau_over_g", "ux_over_dx", "uz_over_dx",
+          "ux_velocity_over_v0", "uz_velocity_over_v0"]
+
+
+@pytest.mark.parametrize("method", ["exact", "jacobi"])
+def test_nan_position_is_not_silent(method):
+    """A NaN coordinate (e.g. from a NaN frame time upstream) must not become a number.
+
+    Every field, in p and in eta, either returns NaN there (finite elsewhere) or
+    raises a ValueError naming ``p``/``eta``; not 0.0 and not an IndexError.
+    """
+    sol = solve(nu=0.35, v0_over_c=0.1, tau_r_over_g=0.5, sigma_r_over_g=0.1, method=method)
+    wrong = []
+    for field in FIELDS + [f + "_eta" for f in FIELDS]:
+        arg = "eta" if field.endswith("_eta") else "p"
+        good = [0.05, 3.0] if arg == "eta" else [0.5, 2.0]  # one inside, one outside the zone
+        try:
+            out = np.asarray(getattr(sol, field)(np.array([np.nan, *good])), float)
+        except ValueError as exc:
+            if not re.search(rf"\b{arg}\b", str(exc)):
+                wrong.append(f"{field}: ValueError not naming {arg}: {exc}")
+            continue
+        except Exception as exc:  # noqa: BLE001 - what we are testing for
+            wrong.append(f"{field}: {type(exc).__name__}: {exc}")
+            continue
+        if not np.isnan(out[0]):
+            wrong.append(f"{field}(nan) = {out[0]!r}")
+        elif not np.all(np.isfinite(out[1:])):
+            wrong.append(f"{field}: non-finite at valid positions {out[1:]}")
+    assert not wrong, "\n".join(wrong)
