@@ -50,7 +50,8 @@ def test_save_all_writes_png(tmp_path, name):
 
 def test_save_all_rejects_unknown_names(tmp_path):
     with pytest.raises(ValueError, match="names"):
-        figures.save_all(tmp_path, ["nope"])
+        figures.save_all(tmp_path / "new", ["nope"])
+    assert not (tmp_path / "new").exists()
 
 
 # --------------------------------------------------------------------------- paper claims

@@ -336,12 +336,12 @@ def save_all(out_dir, names=None, dpi: int = 100) -> list[Path]:
     ...     [p.name for p in save_all(d, ["phaseDig"])]
     ['phaseDig.png']
     """
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
     names = list(FIGURES) if names is None else list(names)
     unknown = [n for n in names if n not in FIGURES]
     if unknown:
         raise ValueError(f"names: unknown figure(s) {unknown}; known: {list(FIGURES)}")
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
     paths = []
     for n in names:
         fig = FIGURES[n]()
