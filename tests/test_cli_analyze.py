@@ -199,3 +199,12 @@ def test_force_never_replaces_a_folder_holding_the_input(rec_path, tmp_path, cap
     err = capsys.readouterr().err
     assert err.startswith(f"detwave: error: {out}: holds the input") and err.count("\n") == 1
     assert _tree(rec_path.parent) == before
+
+
+def test_sliding_direction(rec_path, tmp_path, capsys):
+    assert main(["analyze", str(rec_path), "--out", str(tmp_path / "r"), *FLAGS, "--sliding-direction", "up"]) == 2
+    assert capsys.readouterr().err.startswith('detwave: error: --sliding-direction: must be "+x" or "-x"')
+    assert main(["analyze", str(rec_path), "--out", str(tmp_path / "r"), *FLAGS, "--sliding-direction=-x"]) == 0
+    s = json.loads((tmp_path / "r" / "summary.json").read_text())
+    assert s["parameters"]["sliding_direction"] == {**s["parameters"]["sliding_direction"], "value": "-x",
+                                                    "source": "flag"}

@@ -49,7 +49,8 @@ def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
     g.add_argument("--config", metavar="TOML", help="a recording.toml with parameters in lab units")
     g = p.add_argument_group("experiment and theory")
     g.add_argument("--v0-mm-s", type=_number, metavar="MM_S", help="sliding speed V0 (mm/s); measured if not given")
-    g.add_argument("--sliding-direction", choices=("+x", "-x"), help="direction of V0 in the image (default +x)")
+    g.add_argument("--sliding-direction", metavar="{+x,-x}",
+                   help="direction of V0 in the image (default +x); write --sliding-direction=-x")
     g.add_argument("--nu", type=_number, help="Poisson's ratio (default 0.46, PDMS)")
     g.add_argument("--shear-modulus-mpa", type=_number, metavar="MPA", help="shear modulus G (MPa)")
     g.add_argument("--sigma-r-over-g", type=_number, metavar="X", help="remote normal stress over G (default 0)")
@@ -74,6 +75,8 @@ def run(args: argparse.Namespace) -> int:
             continue
         check_parameter(name, value, flag, lab_factor=factor)
         kwargs[name] = float(value) * factor
+    if args.sliding_direction is not None:
+        check_parameter("sliding_direction", args.sliding_direction, "--sliding-direction")
     workers = args.workers
     if isinstance(workers, str) or workers != int(workers) or not 1 <= workers <= 256:
         raise ParameterError("--workers", f"must be an integer from 1 to 256, not {workers!r}")
