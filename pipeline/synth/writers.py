@@ -40,6 +40,7 @@ __all__ = [
     "write_recording_toml",
     "write_truth_json",
     "sequence_name",
+    "prepare_out_dir",
 ]
 
 B16_HEADER_LENGTH = 1024
