@@ -414,3 +414,17 @@ def test_reads_without_positioned_io(tmp_path, monkeypatch):
     f.write_bytes(f.read_bytes()[: len(f.read_bytes()) // 2])
     with pytest.raises(RecordingError, match="truncated"):
         rec[N - 1]
+
+
+def test_compressed_reads_use_the_strip_table_and_match(tmp_path):
+    """Strip positions cached on open (no IFD parsing per read) give the frames tifffile gives."""
+    data = _frames()
+    f = tmp_path / "z.tif"
+    tifffile.imwrite(f, data, compression="zlib", rowsperstrip=8)
+    rec = open_recording(f)
+    assert len(rec._strips) == N  # every page laid out like the first one
+    with tifffile.TiffFile(f) as t:
+        for i in (0, 3, N - 1):
+            np.testing.assert_array_equal(rec._strips[i][0], t.pages[i].dataoffsets)
+    np.testing.assert_array_equal(rec.rows(5, 30), data[:, 5:30])
+    np.testing.assert_array_equal(rec[N - 1], tifffile.imread(f, key=N - 1))
