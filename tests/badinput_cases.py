@@ -232,6 +232,20 @@ def _empty_folder(root):
     return Prepared(_analyze(p, out), ["empty_folder"], out)
 
 
+def _empty_file(root):
+    inp, out = _dirs(root)
+    p = inp / "zero_bytes.tif"
+    p.write_bytes(b"")
+    return Prepared(_analyze(p, out), [p.name], out)
+
+
+def _broken_symlink(root):
+    inp, out = _dirs(root)
+    p = inp / "link_to_unmounted_disk.tif"
+    p.symlink_to(root / "mnt" / "camera" / "rec.tif")
+    return Prepared(_analyze(p, out), [p.name], out)
+
+
 def _not_a_recording(root):
     inp, out = _dirs(root)
     p = inp / "notes.txt"
@@ -693,6 +707,12 @@ CASES: list[Case] = [
     Case("empty-folder", "a folder with no frames in it", _empty_folder,
          fragment=r"empty|no (frames|images|tiff|\.?b16|recording|files?)|nothing|found",
          issue="recordings", input_label="`analyze in/empty_folder/`"),
+    Case("empty-file", "a 0-byte .tif (a copy that never started)", _empty_file,
+         fragment=r"empty|0 bytes|truncat|short", issue="recordings",
+         input_label="`zero_bytes.tif` (0 bytes)"),
+    Case("broken-symlink", "a symbolic link to a file that is not there", _broken_symlink,
+         fragment=NOT_FOUND + r"|link", issue="recordings",
+         input_label="symlink to an unmounted disk"),
     Case("not-a-recording", "a text file given as the recording", _not_a_recording,
          fragment=NOT_FORMAT, issue="recordings", input_label="`analyze in/notes.txt` (plain text)"),
     Case("text-named-tif", "a text file called .tif", _text_named_tif, fragment=NOT_FORMAT,
