@@ -53,6 +53,8 @@ def test_figures_subset(tmp_path, capsys):
     (["theory", "sif", "--v0-over-c", "0.1", "--tau-r-over-g", "0.5", "--dx-um", "3"], "--shear-modulus-mpa"),
     (["theory", "existence", "--v0-over-c", "0.1"], "--tau-r-over-g"),
     (["theory", "figures", "--out", "X", "--only", "nope"], "names"),
+    (["theory", "solve", "--nu", "nan", "--v0-over-c", "0.1", "--tau-r-over-g", "0.5"], "--nu"),
+    (["theory", "phase", "--dx-scaled", "inf"], "--dx-scaled"),
 ])
 def test_bad_input_is_one_line_exit_2(argv, where, capsys, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)

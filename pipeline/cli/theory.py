@@ -28,13 +28,28 @@ examples:
 
 
 def _number(text: str) -> float:
+    # non-finite values pass here and are rejected in _checked() with the flag's
+    # name, so that the dispatcher prints one line (argparse would print usage)
     try:
-        value = float(text)
+        return float(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
-    if not math.isfinite(value):
-        raise argparse.ArgumentTypeError(f"not a finite number: {text!r}")
-    return value
+
+
+def _checked(run):
+    """Wrap a sub-command: reject NaN/inf in any numeric option, naming the flag."""
+
+    def wrapper(args) -> int:
+        for dest, value in vars(args).items():
+            values = value if isinstance(value, list) else [value]
+            for x in values:
+                if isinstance(x, float) and not math.isfinite(x):
+                    raise ParameterError("--" + dest.replace("_", "-"), f"must be a finite number, got {x!r}")
+        return run(args)
+
+    wrapper.__name__ = run.__name__
+    wrapper.__doc__ = run.__doc__
+    return wrapper
 
 
 def _wave_args(p, need_v=True):
@@ -67,7 +82,7 @@ def register(subparsers) -> None:
     s.add_argument("--n-terms", type=int, default=8, metavar="N", help="Jacobi terms (method jacobi)")
     s.add_argument("--n", type=int, default=401, metavar="N", help="points per zone in the CSV (default 401)")
     s.add_argument("--csv", metavar="FILE", help="write eta, p, Φ, Ψ, velocities, tractions, displacements")
-    s.set_defaults(func=_run_solve)
+    s.set_defaults(func=_checked(_run_solve))
 
     e = sub.add_parser("existence", help="existence boundary of both branches, or one wave's verdict")
     e.add_argument("--nu", type=_number, default=0.5, help="Poisson ratio (default 0.5)")
@@ -78,13 +93,13 @@ def register(subparsers) -> None:
     e.add_argument("--tip-zone", type=_number, default=None, metavar="D",
                    help="relative tip-zone size δ of the admissibility rule (default 0.01)")
     e.add_argument("--csv", metavar="FILE", help="write the boundary table")
-    e.set_defaults(func=_run_existence)
+    e.set_defaults(func=_checked(_run_existence))
 
     k = sub.add_parser("sif", help="exact stress intensity factors at both edges")
     _wave_args(k)
     k.add_argument("--dx-um", type=_number, metavar="UM", help="unit slip Δx (µm), for Pa·√m values")
     k.add_argument("--shear-modulus-mpa", type=_number, metavar="MPA", help="G (MPa), for Pa·√m values")
-    k.set_defaults(func=_run_sif)
+    k.set_defaults(func=_checked(_run_sif))
 
     z = sub.add_parser("process-zone", help="process-zone size r_c/Δx for cut-off stresses ξ = σ/σ_r")
     z.add_argument("--nu", type=_number, nargs="+", default=[0.2, 0.35, 0.5])
@@ -92,20 +107,20 @@ def register(subparsers) -> None:
     z.add_argument("--v0-over-c", type=_number, default=0.1, metavar="X", help="default 0.1 (α = π/10)")
     z.add_argument("--tau-r-over-g", type=_number, default=0.5, metavar="X", help="default 0.5")
     z.add_argument("--sigma-r-over-g", type=_number, default=0.1, metavar="X", help="default 0.1")
-    z.set_defaults(func=_run_process_zone)
+    z.set_defaults(func=_checked(_run_process_zone))
 
     h = sub.add_parser("phase", help="phase diagram: wave and crack thresholds, Δx_C")
     h.add_argument("--dx-scaled", type=_number, nargs="+", metavar="D", help="Δx (G/Γ)² value(s)")
     h.add_argument("--dx-um", type=_number, metavar="UM", help="unit slip Δx (µm)")
     h.add_argument("--shear-modulus-mpa", type=_number, metavar="MPA")
     h.add_argument("--toughness-pa-sqrt-m", type=_number, metavar="K", help="interface toughness Γ (Pa·√m)")
-    h.set_defaults(func=_run_phase)
+    h.set_defaults(func=_checked(_run_phase))
 
     f = sub.add_parser("figures", help="write the paper's theory figures as PNG")
     f.add_argument("--out", required=True, metavar="DIR", help="output folder (created)")
     f.add_argument("--only", nargs="+", metavar="NAME", help="subset of the figure names")
     f.add_argument("--dpi", type=int, default=100)
-    f.set_defaults(func=_run_figures)
+    f.set_defaults(func=_checked(_run_figures))
 
 
 # --------------------------------------------------------------------------- helpers
