@@ -252,9 +252,14 @@ class _LazyFigures(Mapping):
         if name not in self._names():
             raise KeyError(name)
         if name not in self._cache:
+            import warnings
+
             from . import figures
 
-            self._cache[name] = figures.make_figure(name, self._result)
+            with warnings.catch_warnings():
+                # matplotlib's cosmetic complaints (empty contours, layout) must not reach a --quiet terminal
+                warnings.simplefilter("ignore", UserWarning)
+                self._cache[name] = figures.make_figure(name, self._result)
         return self._cache[name]
 
     def __iter__(self) -> Iterator[str]:
