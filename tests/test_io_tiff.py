@@ -428,3 +428,29 @@ def test_compressed_reads_use_the_strip_table_and_match(tmp_path):
             np.testing.assert_array_equal(rec._strips[i][0], t.pages[i].dataoffsets)
     np.testing.assert_array_equal(rec.rows(5, 30), data[:, 5:30])
     np.testing.assert_array_equal(rec[N - 1], tifffile.imread(f, key=N - 1))
+
+
+def test_threads_decoding_compressed_frames(tmp_path):
+    """Strips are fetched under a lock and decoded outside it: concurrent reads stay correct."""
+    import threading
+
+    data = np.random.default_rng(4).integers(0, 4096, size=(40, 32, 24)).astype(np.uint16)
+    f = tmp_path / "z.tif"
+    tifffile.imwrite(f, data, compression="zlib", rowsperstrip=4)
+    rec = open_recording(f)
+    wrong = []
+
+    def work(seed):
+        rng = np.random.default_rng(seed)
+        for _ in range(60):
+            sel = rng.integers(0, 40, 3)
+            r0 = int(rng.integers(0, 30))
+            if not np.array_equal(rec.rows(r0, r0 + 2, frames=sel), data[sel, r0 : r0 + 2]):
+                wrong.append(seed)
+
+    threads = [threading.Thread(target=work, args=(s,)) for s in range(4)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert wrong == []

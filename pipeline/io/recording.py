@@ -318,6 +318,14 @@ class Recording:
     def _read_decoded(self, i: int, r0: int, r1: int) -> np.ndarray:
         fi = int(self._file_index[i])
         f = self.files[fi]
+
+        def failed(exc: Exception) -> RecordingError:
+            return RecordingError(f, f"cannot read frame {i} (page {int(self._pages[i])}): "
+                                  f"{type(exc).__name__}: {exc}; the file is truncated or corrupt")
+
+        # the file handle is shared: fetch the compressed strips under the lock, decode outside it
+        # (zlib & co. release the GIL, so threads decode in parallel)
+        chunks: list[tuple[int, bytes]] = []
         with self._lock, _quiet_tifffile():
             tif = self._tiff(fi)
             try:
@@ -328,38 +336,41 @@ class Recording:
                     page = tif.pages[int(self._pages[i])]
                     key, soffs, scnts = page.keyframe, page.dataoffsets, page.databytecounts
                 if page is not None and (key.is_tiled or len(soffs) <= 1):
-                    arr = page.asarray()
-                    nbytes = self._frame_bytes
-                    arr = np.asarray(arr).reshape(self._h, self._w)[r0:r1]
-                else:
-                    rps = int(key.rowsperstrip) if key.rowsperstrip else self._h
-                    rps = min(rps, self._h)
-                    k0, k1 = r0 // rps, (r1 - 1) // rps
-                    arr = np.empty((r1 - r0, self._w), dtype=self._raw_dtype)
-                    fh = tif.filehandle
-                    nbytes = 0
-                    for k in range(k0, k1 + 1):
-                        off, cnt = int(soffs[k]), int(scnts[k])
-                        fh.seek(off)
-                        data = fh.read(cnt)
-                        if len(data) < cnt:
-                            raise EOFError(f"strip {k} ends beyond the end of the file")
-                        seg, index, segshape = key.decode(data, k)
-                        if seg is None:
-                            raise EOFError(f"strip {k} is empty")
-                        seg = np.asarray(seg).reshape(-1, self._w)
-                        s0 = k * rps
-                        s1 = min(s0 + seg.shape[0], self._h)
-                        a, b = max(s0, r0), min(s1, r1)
-                        arr[a - r0 : b - r0] = seg[a - s0 : b - s0]
-                        nbytes += (s1 - s0) * self._w * self._raw_dtype.itemsize
+                    whole = np.asarray(page.asarray()).reshape(self._h, self._w)
+                    self._count(self._frame_bytes, 1)
+                    return whole[r0:r1].astype(self.dtype, copy=True)
+                rps = min(int(key.rowsperstrip) if key.rowsperstrip else self._h, self._h)
+                fh = tif.filehandle
+                for k in range(r0 // rps, (r1 - 1) // rps + 1):
+                    off, cnt = int(soffs[k]), int(scnts[k])
+                    fh.seek(off)
+                    data = fh.read(cnt)
+                    if len(data) < cnt:
+                        raise EOFError(f"strip {k} ends beyond the end of the file")
+                    chunks.append((k, data))
             except RecordingError:
                 raise
             except Exception as exc:
-                raise RecordingError(f, f"cannot read frame {i} (page {int(self._pages[i])}): "
-                                     f"{type(exc).__name__}: {exc}; the file is truncated or corrupt") from None
+                raise failed(exc) from None
+        try:
+            arr = np.empty((r1 - r0, self._w), dtype=self._raw_dtype)
+            nbytes = 0
+            for k, data in chunks:
+                seg = key.decode(data, k)[0]
+                if seg is None:
+                    raise EOFError(f"strip {k} is empty")
+                seg = np.asarray(seg).reshape(-1, self._w)
+                s0 = k * rps
+                s1 = min(s0 + rps, self._h)
+                if seg.shape[0] < s1 - s0:
+                    raise EOFError(f"strip {k} decodes to {seg.shape[0]} rows, not {s1 - s0}")
+                a, b = max(s0, r0), min(s1, r1)
+                arr[a - r0 : b - r0] = seg[a - s0 : b - s0]
+                nbytes += (s1 - s0) * self._w * self._raw_dtype.itemsize
+        except Exception as exc:
+            raise failed(exc) from None
         self._count(nbytes, 1)
-        return np.asarray(arr).astype(self.dtype, copy=True)
+        return arr.astype(self.dtype, copy=True)
 
     def _read_band(self, i: int, r0: int, r1: int) -> np.ndarray:
         if self._offsets[i] >= 0:
