@@ -10,9 +10,9 @@ Uncompressed pixels are read with positioned reads (``os.preadv``) of exactly
 the bytes of the requested rows, after telling the kernel which ranges are
 coming (``posix_fadvise(WILLNEED)``) so it fetches them in parallel. We
 measured this against a read-only ``numpy.memmap`` of the same byte ranges
-(``scripts/bench_io.py``): on a cold cache the memory map was ~20x slower,
-because every page fault waits for its own read-around, while the results are
-identical.
+(``scripts/bench_io.py``): on a cold cache the memory map was 5-20x slower
+in our runs, because every page fault waits for its own read-around; on a warm
+cache the two are within a factor 1.5; the results are identical.
 """
 from __future__ import annotations
 
