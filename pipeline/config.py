@@ -39,11 +39,15 @@ from __future__ import annotations
 
 import math
 import os
-import tomllib
 from pathlib import Path
 from typing import Any
 
 from .errors import ConfigError
+
+try:
+    import tomllib
+except ModuleNotFoundError:  # Python 3.10: the same parser, as the 'tomli' package
+    import tomli as tomllib  # type: ignore[no-redef]
 
 __all__ = ["SIDECAR_NAME", "KEYS", "load_config", "validate_config", "find_sidecar", "config_to_si"]
 
