@@ -259,8 +259,11 @@ def child_gen(data: Path, w: int, h: int, block_n: int, n_big: int, n_half: int,
         return json.loads((data / "meta.json").read_text())
     t0 = time.perf_counter()
     cache = data / f"block_{w}x{h}x{block_n}.npy"
-    if cache.exists() and (data / "block_meta.json").exists():
-        block = np.load(cache)
+    # a longer cached block of the same frame size serves too (its first frames)
+    cached = [p for p in data.glob(f"block_{w}x{h}x*.npy")
+              if int(p.stem.rsplit("x", 1)[1]) >= block_n]
+    if cached and (data / "block_meta.json").exists():
+        block = np.array(np.load(cached[0], mmap_mode="r")[:block_n])
         meta = json.loads((data / "block_meta.json").read_text())
     else:
         block, meta = _synth_block(w, h, block_n)
@@ -332,6 +335,7 @@ def run_measured(cmd: list[str], env=None) -> dict:
     """
     timer = "/usr/bin/time" if os.path.exists("/usr/bin/time") else None
     full = [timer, "-v", *cmd] if timer else cmd
+    load = os.getloadavg()[0]
     t0 = time.perf_counter()
     proc = subprocess.Popen(full, stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env,
                             text=True)
@@ -376,7 +380,7 @@ def run_measured(cmd: list[str], env=None) -> dict:
     for line in stdout.splitlines():
         if line.startswith("BENCH_JSON "):
             info = json.loads(line[len("BENCH_JSON "):])
-    return {"wall_s": wall, "cpu_s": cpu, "maxrss_b": maxrss,
+    return {"wall_s": wall, "cpu_s": cpu, "maxrss_b": maxrss, "load": load,
             "peak_anon_b": peak_anon, "peak_file_b": peak_file, "rc": proc.returncode,
             "stderr": stderr[-3000:], "stdout": stdout[-3000:], "info": info}
 
@@ -508,11 +512,11 @@ def main(argv=None) -> int:
                 frac = cached_fraction(path)
                 if frac is not None and frac < 0.99:  # make it warm
                     run_measured([sys.executable, str(HERE), "_child", "raw", str(path)])
-            out = data / f"out_{path.name}"
+            out = data / f"out_{path.name}_{'cold' if cold else 'warm'}"
             r = run_measured(analyze_cmd(path, out, meta, args.workers))
             nw = None
             try:
-                nw = json.loads((out / "summary.json").read_text()).get("n_waves")
+                nw = json.loads((out / "summary.json").read_text())["counts"]["n_waves"]
             except (OSError, ValueError, AttributeError):
                 pass
             r.update(what=f"(b) detwave analyze, {label}, {'cold' if cold else 'warm'}",
@@ -570,13 +574,14 @@ def print_table(rows, raw_w, raw_c, an_w, an_c, an_h, nv, shape):
     n, h, w = shape
     print(f"\nrecording {w} x {h} px x {n} frames uint16 = {n * h * w * 2 / 1e9:.2f} GB; "
           f"{os.cpu_count()} cores, load average now {os.getloadavg()[0]:.1f}")
-    head = (f"{'run':<44} {'s':>7} {'frames/s':>9} {'MB/s':>7} {'cpu s':>7} "
-            f"{'maxRSS MB':>9} {'anon MB':>8} {'file MB':>8}  note")
+    head = (f"{'run':<46} {'s':>7} {'frames/s':>9} {'MB/s':>7} {'cpu s':>7} {'MB/cpu-s':>8} "
+            f"{'maxRSS MB':>9} {'anon MB':>8} {'file MB':>8} {'load':>5}  note")
     print(head)
     print("-" * len(head))
     for r in rows:
         if "wall_s" not in r:
-            print(f"{r['what']:<44} {'':>7} {'':>9} {'':>7} {'':>7} {'':>9} {'':>8} {'':>8}  {r['note']}")
+            print(f"{r['what']:<46} {'':>7} {'':>9} {'':>7} {'':>7} {'':>8} {'':>9} {'':>8} {'':>8} "
+                  f"{'':>5}  {r['note']}")
             continue
         fps = r["frames"] / r["wall_s"]
         mbs = r["bytes"] / MB / r["wall_s"]
@@ -585,9 +590,10 @@ def print_table(rows, raw_w, raw_c, an_w, an_c, an_h, nv, shape):
             note = f"FAILED rc={r['rc']} " + note
         if r.get("n_waves") is not None:
             note = f"{r['n_waves']} waves " + note
-        print(f"{r['what']:<44} {r['wall_s']:7.1f} {fps:9.0f} {mbs:7.0f} {r['cpu_s']:7.1f} "
+        mbc = r["bytes"] / MB / r["cpu_s"] if r["cpu_s"] > 0 else float("nan")
+        print(f"{r['what']:<46} {r['wall_s']:7.1f} {fps:9.0f} {mbs:7.0f} {r['cpu_s']:7.1f} {mbc:8.0f} "
               f"{_fmt_mb(r['maxrss_b']):>9} {_fmt_mb(r['peak_anon_b']):>8} "
-              f"{_fmt_mb(r['peak_file_b']):>8}  {note}")
+              f"{_fmt_mb(r['peak_file_b']):>8} {r['load']:5.1f}  {note}")
 
     def thr(r):
         return r["bytes"] / r["wall_s"] if r and "wall_s" in r and not r.get("rc") else None
