@@ -190,19 +190,21 @@ def recording_names(paths: Sequence[str | os.PathLike]) -> list[str]:
 
     The name is the file name without its last extension (``run3.tif`` ->
     ``run3``; ``x.ome.tif`` -> ``x.ome``) or the folder name of a numbered
-    sequence. Two recordings with the same name get ``-2``, ``-3``... in the
-    order given.
+    sequence (given as the folder or as a glob pattern). Two recordings with the
+    same name get ``-2``, ``-3``... in the order given.
 
     Examples
     --------
-    >>> recording_names(["a/run.tif", "b/run.tif", "seq_dir", "c.b16"])
-    ['run', 'run-2', 'seq_dir', 'c']
+    >>> recording_names(["a/run.tif", "b/run.tif", "seq_dir", "c.b16", "d/day3/img_*.tif"])
+    ['run', 'run-2', 'seq_dir', 'c', 'day3']
     """
     names: list[str] = []
     seen: dict[str, int] = {}
     for p in paths:
         path = Path(os.fspath(p))
         base = path.name if path.is_dir() or not path.suffix else path.stem
+        if any(c in base for c in "*?["):  # a glob of a numbered sequence: its folder
+            base = path.parent.name
         base = base or "recording"
         count = seen.get(base, 0) + 1
         seen[base] = count

@@ -215,7 +215,8 @@ def test_cli_existing_results_without_force_exit_2(tmp_path, capsys):
 
 def test_recording_names_unique_in_order(tmp_path):
     (tmp_path / "seq_a").mkdir()
-    names = recording_names(["x/run.tif", "y/run.tif", str(tmp_path / "seq_a"), "z/run-2.tif", "c.b16"])
-    # two 'run' get run, run-2; a real 'run-2' then cannot reuse that name
-    assert names == ["run", "run-2", "seq_a", "run-2-2", "c"]
+    names = recording_names(["x/run.tif", "y/run.tif", str(tmp_path / "seq_a"), "z/run-2.tif", "c.b16",
+                             "d/day3/img_*.tif"])
+    # two 'run' get run, run-2; a real 'run-2' then cannot reuse that name; a glob is named by its folder
+    assert names == ["run", "run-2", "seq_a", "run-2-2", "c", "day3"]
     assert len(set(names)) == len(names)
