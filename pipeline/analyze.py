@@ -380,9 +380,12 @@ class Result:
         return [p for p in paths if p and not str(p).startswith("<")]
 
     def render_pngs(self, progress: bool = False) -> dict[str, bytes]:
-        """Every figure as PNG bytes (name -> bytes), in report order."""
+        """Every figure as PNG bytes (name -> bytes), in report order (rendered once per result)."""
         from . import figures
 
+        cached = getattr(self, "_pngs", None)
+        if cached is not None:
+            return dict(cached)
         names = list(self.figures)
         it = names
         if progress:
@@ -392,6 +395,7 @@ class Result:
         out = {}
         for name in it:
             out[name] = figures.to_png(self.figures[name])
+        self._pngs = dict(out)
         return out
 
     def report_html(self) -> str:
