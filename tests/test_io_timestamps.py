@@ -147,10 +147,18 @@ def test_valid_mask_hides_the_14_pixels(tmp_path):
 
 
 def test_bit_depth_inference_ignores_timestamp_pixels(tmp_path):
-    """MSB-aligned stamps reach 0x99 << 4 = 2448 only, but data at 3000 must give 12 bits, not more."""
-    f, *_ = _recording_with_stamps(tmp_path)
+    """Data below 1024 (10 bits) with stamps up to 0x99 << 4 = 2448: the stamps must not make it 12 bits."""
+    counters = list(range(1, 6))
+    times = [T0 + dt.timedelta(microseconds=100 * k) for k in range(5)]  # T0 ends in .999 -> a 0x99 pixel
+    frames = np.random.default_rng(1).integers(0, 1000, size=(5, 16, 32)).astype(np.uint16)
+    for k, (c, t) in enumerate(zip(counters, times)):
+        frames[k, 0, :14] = bcd_pixels(c, t, shift=4)
+    assert frames[:, 0, :14].max() >= 2048  # unmasked, the maximum would need 12 bits
+    f = tmp_path / "bd.tif"
+    tifffile.imwrite(f, frames)
     md = open_recording(f).metadata
-    assert md.bit_depth == 12 and md.sources["bit_depth"] == "data"
+    assert md.has_timestamps and md.timestamp_shift == 4
+    assert md.bit_depth == 10 and md.sources["bit_depth"] == "data"
 
 
 def test_reading_timestamps_reads_only_first_rows(tmp_path):
