@@ -230,7 +230,7 @@ def measure_recording(rec, *, v0_m_s: float | None = None, sliding_sign: int = +
         sl = measure_slip(rec, mm, g, times, covered, cache)
         dxp = sl["dx_px"]
         max_slip = max(3.0 * 2 * g.half_width, 40.0)
-        step, step_se, tdf = (particle_step(sl["windows"], mm, max_slip, ch.slope)
+        step, step_se, tdf = (particle_step(sl["windows"], mm, max_slip, ch.slope, sign=sliding_sign)
                               if sl["windows"] else (np.nan, np.nan, None))
         if tdf is not None and len(tdf):
             tdf = tdf.copy()

@@ -23,7 +23,7 @@ from scipy.ndimage import gaussian_filter1d
 from .masks import MaskModel, smooth
 from .spacetime import read_rows
 
-__all__ = ["WaveGeometry", "FrameCache", "texture_shift", "prepare_texture", "clean_frames", "coverage",
+__all__ = ["WaveGeometry", "FrameCache", "texture_shift", "shift_scores", "prepare_texture", "clean_frames", "coverage",
            "window_plan", "measure_slip", "slip_profile"]
 
 
@@ -121,20 +121,28 @@ def _upsampled_peak(X: np.ndarray, y0: float, x0: float, up: int, half: float = 
     return float(oy[iy] + fy / up), float(ox[ix] + fx / up), float(C[iy, ix])
 
 
-def coarse_shift(before: np.ndarray, after_wide: np.ndarray, x_off: int, y_pad: int = 2) -> tuple[int, int, float]:
-    """Integer displacement of a before-window inside a wider after-strip (template matching).
+def shift_scores(before: np.ndarray, after_wide: np.ndarray, x_off: int, y_off: int, search: int,
+                 y_trim: int = 2) -> tuple[np.ndarray, np.ndarray]:
+    """Normalised correlation of a before-window with an after-strip for every integer
+    x-shift in ``[-search, search]`` (NaN where the shifted window leaves the strip),
+    maximised over row shifts of up to ``y_trim``; returns (scores, row shift per x-shift).
 
-    ``before`` is the (band-passed, untapered) window; ``after_wide`` the after image
-    over the search columns, starting ``x_off`` columns left of the window; rows are
-    searched ``±y_pad``. Returns (dy, dx, normalised correlation).
+    ``x_off``/``y_off``: column/row of the window's origin inside ``after_wide``.
     """
-    tpl = np.ascontiguousarray(before[y_pad:before.shape[0] - y_pad], np.float32)
+    y_pad = y_trim
+    tpl = np.ascontiguousarray(before[y_trim:before.shape[0] - y_trim], np.float32)
     img = np.ascontiguousarray(after_wide, np.float32)
+    scores = np.full(2 * search + 1, np.nan)
+    dys = np.zeros(2 * search + 1, int)
     if tpl.shape[0] < 3 or img.shape[1] < tpl.shape[1] or img.shape[0] < tpl.shape[0]:
-        return 0, 0, float("nan")
-    res = cv2.matchTemplate(img, tpl, cv2.TM_CCORR_NORMED)
-    iy, ix = np.unravel_index(int(np.argmax(res)), res.shape)
-    return int(iy - y_pad), int(ix - x_off), float(res[iy, ix])
+        return scores, dys
+    res = cv2.matchTemplate(img, tpl, cv2.TM_CCORR_NORMED)     # (ny, nx)
+    kx = np.arange(res.shape[1]) - x_off
+    ok = np.abs(kx) <= search
+    scores[kx[ok] + search] = res.max(axis=0)[ok]
+    # template row 0 is window row y_trim, i.e. strip row y_off + y_trim at zero shift
+    dys[kx[ok] + search] = res.argmax(axis=0)[ok] - (y_off + y_pad)
+    return scores, dys
 
 
 def texture_shift(before: np.ndarray, after: np.ndarray, upsample: int = 20) -> tuple[float, float, float]:
@@ -311,21 +319,53 @@ def measure_slip(rec, mm: MaskModel, geom: WaveGeometry, times: np.ndarray,
         s0, s1 = max(0, xa - search), min(w, xb + search)
         r_lo, r_hi = max(ra - y_pad, 0), min(rb + y_pad, stack_a.shape[0])
         wide = prepare_texture(stack_a[r_lo:r_hi, s0:s1], None, taper=False)
-        ky, kx, cq = coarse_shift(prepare_texture(ib, valid, taper=False), wide, xa - s0, ra - r_lo)
+        sc, dys = shift_scores(prepare_texture(ib, valid, taper=False), wide, xa - s0, ra - r_lo, search, y_pad)
         cands.append(dict(p, fb=fb, fa=fa, ra=ra, rb=rb, ib=ib, stack_a=stack_a, valid=valid,
-                          ky=ky, kx=kx, cq=cq))
-    results = []
+                          scores=sc, dys=dys))
+    k_ref = None
     if cands:
-        kxs = np.array([c["kx"] for c in cands])
-        cqs = np.array([c["cq"] if np.isfinite(c["cq"]) else -1 for c in cands])
-        # reference shift: the median with many windows, else the best-matching window
-        k_ref = float(np.median(kxs)) if len(cands) >= 5 else float(kxs[int(np.argmax(cqs))])
+        # the common slip: the shift all windows agree on (mean correlation over windows;
+        # a window whose true match would leave the image only adds noise there)
+        # each window votes with its correlation in robust z-units (a window whose true
+        # match would leave the image has NaN there and does not vote)
+        Z = []
+        for c in cands:
+            sc = c["scores"]
+            f = np.isfinite(sc)
+            if f.sum() < 5:
+                continue
+            med = np.median(sc[f])
+            mad = 1.4826 * np.median(np.abs(sc[f] - med)) + 1e-6
+            Z.append(np.where(f, (sc - med) / mad, 0.0))
+        mean = np.sum(Z, axis=0) if Z else np.full(2 * search + 1, np.nan)
+        if np.isfinite(mean).any():
+            k_ref = int(np.nanargmax(mean)) - search
+        for c in cands:
+            sc = c["scores"]
+            if k_ref is None:
+                c["kx"], c["ky"], c["cq"] = 0, 0, np.nan
+                continue
+            lo, hi = k_ref - 2 + search, k_ref + 2 + search + 1
+            loc = sc[max(lo, 0):min(hi, sc.size)]
+            if not np.isfinite(loc).any():
+                c["kx"], c["ky"], c["cq"] = 10 ** 6, 0, np.nan
+                continue
+            j = max(lo, 0) + int(np.nanargmax(loc))
+            c["kx"], c["ky"], c["cq"] = j - search, int(c["dys"][j]), float(sc[j])
+            # this window's own best match should be (close to) the common one
+            c["own_best"] = int(np.nanargmax(sc)) - search if np.isfinite(sc).any() else None
+    results = []
+    why = {"plans": len(plans), "with_clean_frames": len(cands), "not_common_slip": 0,
+           "leaves_image": 0, "refine_failed": 0}
+    if cands and k_ref is not None:
         for c in cands:
             xa, xb, ra, rb, ky, kx = c["xa"], c["xb"], c["ra"], c["rb"], c["ky"], c["kx"]
             if abs(kx - k_ref) > 3:
+                why["not_common_slip"] += 1
                 continue   # the match in this window is not the common slip
             stack_a = c["stack_a"]
             if not (0 <= xa + kx and xb + kx <= w and 0 <= ra + ky and rb + ky <= stack_a.shape[0]):
+                why["leaves_image"] += 1
                 continue   # the displaced window leaves the image
             # sub-pixel: the after-window taken where the texture went, so both overlap
             ia = stack_a[ra + ky:rb + ky, xa + kx:xb + kx]
@@ -333,6 +373,7 @@ def measure_slip(rec, mm: MaskModel, geom: WaveGeometry, times: np.ndarray,
             ry, rx, q = texture_shift(prepare_texture(c["ib"], c["valid"]),
                                       prepare_texture(ia, c["valid"] & va))
             if abs(rx) > 2 or abs(ry) > 2:
+                why["refine_failed"] += 1
                 continue  # inconsistent: registration failed in this window
             dy, dx = ky + ry, kx + rx
             s_along = (dx + dy * slope) * cos     # projection on the strip's axis
@@ -342,7 +383,7 @@ def measure_slip(rec, mm: MaskModel, geom: WaveGeometry, times: np.ndarray,
                             "rows": (cache.r0 + ra, cache.r0 + rb),
                             "before": c["ib"], "after": stack_a[ra:rb, xa:xb]})
     if not results:
-        return {"dx_px": np.nan, "dx_stderr_px": np.nan, "n_windows": 0, "windows": []}
+        return {"dx_px": np.nan, "dx_stderr_px": np.nan, "n_windows": 0, "windows": [], "why": why}
     s = np.array([r["s_px"] for r in results])
     med = float(np.median(s))
     # drop windows whose registration failed (far from the others)
@@ -357,22 +398,24 @@ def measure_slip(rec, mm: MaskModel, geom: WaveGeometry, times: np.ndarray,
     else:
         se = 0.15
     se = float(np.hypot(se, 0.03))   # floor: registration precision of the upsampled DFT
-    return {"dx_px": med, "dx_stderr_px": se, "n_windows": int(sk.size), "windows": results}
+    return {"dx_px": med, "dx_stderr_px": se, "n_windows": int(sk.size), "windows": results, "why": why}
 
 
 def slip_profile(mm: MaskModel, geom: WaveGeometry, times: np.ndarray,
                  cache: FrameCache, window: dict, pixel_size_m: float,
-                 max_frames: int = 60, win: int = 32) -> pd.DataFrame:
+                 max_frames: int = 60, win: int = 40) -> pd.DataFrame:
     """u_x(t) of the material at one window during a wave's passage.
 
     Each frame between the window's before- and after-frames is registered
-    against the before-image; frames where the window is dark (texture hidden
-    by the detached zone) give NaN.
+    against the before-image (coarse integer shift within the range
+    ``[0, Δx]`` of that window, ± 3 px, then sub-pixel); frames where the zone
+    covers the window (texture hidden by the detached zone) give NaN.
     """
     ch = mm.channel
+    w = ch.width
     xc = 0.5 * (window["xa"] + window["xb"])
     xa = int(max(0, round(xc - win / 2)))
-    xb = min(ch.width, xa + win)
+    xb = min(w, xa + win)
     ra, rb = window["rows"][0] - cache.r0, window["rows"][1] - cache.r0
     f0 = window["frames_before"][-1]
     f1 = window["frames_after"][0]
@@ -380,15 +423,38 @@ def slip_profile(mm: MaskModel, geom: WaveGeometry, times: np.ndarray,
     ref = cache.get(window["frames_before"])[:, ra:rb, xa:xb].mean(axis=0)
     valid = mm.valid_mask[cache.r0 + ra:cache.r0 + rb, xa:xb]
     pref = prepare_texture(ref, valid)
+    pref_flat = prepare_texture(ref, valid, taper=False)
+    d_hint = float(window.get("dx_px", 0.0))
+    k_lo, k_hi = int(np.floor(min(0.0, d_hint))) - 3, int(np.ceil(max(0.0, d_hint))) + 3
+    search = max(abs(k_lo), abs(k_hi))
     xc_t = geom.x(times)
-    clean = (xc_t + geom.half_width < xa - 1) | (xc_t - geom.half_width > xb + 1)
+    hidden = ~((xc_t + geom.half_width < xa - 1) | (xc_t - geom.half_width > xb + 1))
+    y_pad = 2
     out = []
     for f in frames:
-        if not clean[f]:
+        if hidden[f]:
             out.append((times[f], np.nan, f))
             continue
-        img = cache.get([f])[0, ra:rb, xa:xb]
-        dy, dx, _ = texture_shift(pref, prepare_texture(img, valid))
+        img = cache.get([f])[0]
+        s0, s1 = max(0, xa - search), min(w, xb + search)
+        r_lo, r_hi = max(ra - y_pad, 0), min(rb + y_pad, img.shape[0])
+        sc, dys = shift_scores(pref_flat, prepare_texture(img[r_lo:r_hi, s0:s1], None, taper=False),
+                               xa - s0, ra - r_lo, search, y_pad)
+        ks = np.arange(-search, search + 1)
+        sc = np.where((ks >= k_lo) & (ks <= k_hi), sc, np.nan)
+        if not np.isfinite(sc).any():
+            out.append((times[f], np.nan, f))
+            continue
+        j = int(np.nanargmax(sc))
+        kx, ky = int(ks[j]), int(dys[j])
+        if not (0 <= xa + kx and xb + kx <= w and 0 <= ra + ky and rb + ky <= img.shape[0]):
+            out.append((times[f], np.nan, f))
+            continue
+        ry, rx, _ = texture_shift(pref, prepare_texture(img[ra + ky:rb + ky, xa + kx:xb + kx], valid))
+        if abs(rx) > 2 or abs(ry) > 2:
+            out.append((times[f], np.nan, f))
+            continue
+        dx, dy = kx + rx, ky + ry
         out.append((times[f], (dx + dy * ch.slope) * ch.cos_tilt, f))
     df = pd.DataFrame(out, columns=["t_s", "ux_px", "frame"])
     df.insert(1, "x_m", xc * pixel_size_m)

@@ -52,8 +52,8 @@ def detect_particles(img: np.ndarray, mm: MaskModel, r0: int, x0: int, *,
 
 
 def particle_step(windows: list[dict], mm: MaskModel, max_slip_px: float, slope: float,
-                  frame_before_key: str = "frames_before", frame_after_key: str = "frames_after",
-                  ) -> tuple[float, float, pd.DataFrame]:
+                  sign: int = +1, frame_before_key: str = "frames_before",
+                  frame_after_key: str = "frames_after") -> tuple[float, float, pd.DataFrame]:
     """Step of the particle trajectories across a wave (px along +x), its stderr and the tracks.
 
     Parameters
@@ -65,6 +65,8 @@ def particle_step(windows: list[dict], mm: MaskModel, max_slip_px: float, slope:
         Largest displacement searched.
     slope : float
         Strip tilt d(row)/dx: particles move along the strip.
+    sign : {+1, -1}
+        Direction of V0 along x: the interface slips along V0 for both branches.
 
     Returns
     -------
@@ -82,7 +84,8 @@ def particle_step(windows: list[dict], mm: MaskModel, max_slip_px: float, slope:
             continue
         d = pa[None, :, :] - pb[:, None, :]           # (nb, na, 2)
         dx, dy = d[..., 0], d[..., 1]
-        ok = (dx > -3) & (dx < max_slip_px) & (np.abs(dy - slope * dx) < 2.5)
+        # the interface slips along V0 for both branches (paper): only forward steps
+        ok = (sign * dx > 1.0) & (sign * dx < max_slip_px) & (np.abs(dy - slope * dx) < 2.5)
         for i, j in zip(*np.nonzero(ok)):
             votes.append((dx[i, j], dy[i, j], wi, i, j, pb[i, 0], pb[i, 1], pa[j, 0], pa[j, 1]))
     empty = pd.DataFrame(columns=["track_id", "frame", "x_px", "y_px"])
@@ -90,19 +93,31 @@ def particle_step(windows: list[dict], mm: MaskModel, max_slip_px: float, slope:
         return np.nan, np.nan, empty
     v = np.array(votes, dtype=float)
     # mode of the dx votes (0.5 px bins, lightly smoothed)
-    bins = np.arange(-3.0, max_slip_px + 0.5, 0.5)
+    bins = np.arange(0.0, max_slip_px + 0.5, 0.5) * (1 if sign > 0 else -1)
+    bins = np.sort(bins)
     hist, edges = np.histogram(v[:, 0], bins=bins)
     hist = ndimage.gaussian_filter1d(hist.astype(float), 1.0)
     mode = 0.5 * (edges[int(np.argmax(hist))] + edges[int(np.argmax(hist)) + 1])
     near = np.abs(v[:, 0] - mode) < 1.5
+    # the common step must stand out of the random pairings: >= 2 particles agreeing,
+    # and clearly more than a random 3-px band of the searched range would hold
+    n_near = int(near.sum())
+    expected = len(v) * 3.0 / max(max_slip_px, 3.0)
+    if n_near < 2 or n_near < 3.0 * expected:
+        return np.nan, np.nan, empty
     # one match per before-particle: the one closest to the mode
     best = {}
     for k in np.nonzero(near)[0]:
         key = (int(v[k, 2]), int(v[k, 3]))
         if key not in best or abs(v[k, 0] - mode) < abs(v[best[key], 0] - mode):
             best[key] = k
-    ks = np.array(sorted(best.values()), int)
-    if ks.size == 0:
+    # overlapping windows see the same particle twice: one vote per particle
+    uniq = {}
+    for k in best.values():
+        key = (round(v[k, 5] / 2.0), round(v[k, 6] / 2.0))
+        uniq.setdefault(key, k)
+    ks = np.array(sorted(uniq.values()), int)
+    if ks.size < 2:
         return np.nan, np.nan, empty
     d = v[ks, 0]
     step = float(np.mean(d))

@@ -592,4 +592,8 @@ def _fit_track(tr: WaveTrack, w: int, lines, level: float, min_frames: int,
     spread2 = float(np.var(allv, ddof=1)) / allv.size if allv.size > 1 else 0.0
     floor = 1e-3 * abs(v)
     tr.se_v_px_s = float(np.sqrt(se_stat ** 2 + spread2 + floor ** 2))
+    if not abs(v) > 5 * tr.se_v_px_s:
+        return "speed not significant"
+    if not np.isfinite(width) or both.sum() < 2:
+        return "never seen whole (no zone width)"
     return None

@@ -4,7 +4,7 @@ import pandas as pd
 from scipy.ndimage import shift as nd_shift
 
 from pipeline.frequency import branch_frequency, frequency_summary
-from pipeline.slip import coarse_shift, prepare_texture, texture_shift
+from pipeline.slip import prepare_texture, shift_scores, texture_shift
 
 
 def _texture(h, w, seed, scale=2.0):
@@ -34,8 +34,11 @@ def test_coarse_shift_finds_large_displacement():
     moved = np.roll(big, 57, axis=1)
     before = prepare_texture(big[:, 100:160], taper=False)
     after_wide = prepare_texture(moved[:, 40:280], taper=False)
-    dy, dx, q = coarse_shift(before, after_wide, x_off=60, y_pad=2)
-    assert dx == 57 and dy == 0
+    scores, dys = shift_scores(before, after_wide, x_off=60, y_off=0, search=80)
+    k = int(np.nanargmax(scores)) - 80
+    assert k == 57 and dys[k + 80] == 0
+    # shifts whose window would leave the strip are not scored
+    assert np.isnan(scores[0]) and np.isfinite(scores[80])
 
 
 def test_particle_step_from_blobs():

@@ -1,0 +1,147 @@
+"""measure_recording end to end on small synthetic recordings with known truth.
+
+Every expectation is compared with the truth of the forward model
+(``pipeline.synth``): wave count and branch, speed c within tolerance and within
+a few stated standard errors, unit slip Δx within 1 px, and no false waves.
+"""
+import numpy as np
+import pytest
+
+from pipeline.errors import AnalysisError, MetadataError
+from pipeline.measure import WAVE_COLUMNS, ArrayRecording, measure_recording
+from pipeline.synth import SynthConfig, WaveSpec, render
+
+PX = 2.8e-6
+
+
+def _measure(cfg, **kw):
+    frames, truth = render(cfg)
+    rec = ArrayRecording(frames, cfg.pixel_size_m, cfg.frame_interval_s)
+    return measure_recording(rec, progress=False, sliding_sign=cfg.direction_sign, workers=1, **kw), truth
+
+
+def _check_wave(row, tw, c_tol=0.02, k=4.0):
+    assert row["branch"] == tw["branch"]
+    err = row["c_m_s"] - tw["c_m_s"]
+    assert abs(err) / abs(tw["c_m_s"]) < c_tol
+    assert abs(err) <= k * row["c_stderr_m_s"]
+    assert abs(row["dx_um"] - tw["dx_um"]) < PX * 1e6          # within 1 px
+    if np.isfinite(row["dx_tracks_um"]):
+        assert abs(row["dx_tracks_um"] - tw["dx_um"]) < PX * 1e6
+
+
+@pytest.fixture(scope="module")
+def plus_wave():
+    cfg = SynthConfig(width=192, height=48, n_frames=60, frame_interval_s=2e-4, seed=21,
+                      waves=[WaveSpec("+", 0.05, 40e-6, t_start_s=6e-4)])
+    return _measure(cfg)
+
+
+def test_plus_wave_count_branch_speed_slip(plus_wave):
+    m, truth = plus_wave
+    assert list(m.waves.columns[:len(WAVE_COLUMNS)]) == WAVE_COLUMNS
+    assert m.summary["n_waves"] == 1 and m.summary["n_plus"] == 1 and m.summary["n_minus"] == 0
+    _check_wave(m.waves.iloc[0], truth["waves"][0])
+    # frames in which it is visible: close to the renderer's
+    row = m.waves.iloc[0]
+    assert abs(row["frame_first"] - truth["waves"][0]["frame_first"]) <= 3
+    # contract: lines, bands, slip profiles, tracks, mask model
+    assert [l.name for l in m.lines] == ["P1", "P2", "P3"]
+    assert m.lines[0].intensity.shape == (60, 192)
+    assert set(m.bands["line"]) >= {"centre", "P1", "P2", "P3"}
+    prof = m.slip_profiles[0]
+    assert list(prof.columns[:3]) == ["t_s", "x_m", "ux_m"]
+    # before the passage u_x = 0, after it u_x = dx (independent of the dx estimate: per frame)
+    good = prof.dropna()
+    assert abs(good["ux_m"].iloc[0]) < 1.5 * PX
+    assert abs(good["ux_m"].iloc[-1] - truth["waves"][0]["dx_m"]) < 1.5 * PX
+    assert m.mask_model.contact(np.asarray(m.mask_model.reference)).shape == (48, 192)
+
+
+def test_minus_wave_snr3():
+    cfg = SynthConfig(width=160, height=64, n_frames=90, frame_interval_s=2e-4, snr=3.0, seed=22,
+                      waves=[WaveSpec("-", -0.03, 30e-6, t_start_s=6e-4)])
+    m, truth = _measure(cfg)
+    assert m.summary["n_waves"] == 1 and m.summary["n_minus"] == 1
+    _check_wave(m.waves.iloc[0], truth["waves"][0])
+
+
+def test_both_branches_in_one_recording_and_frequency():
+    cfg = SynthConfig(width=192, height=48, n_frames=260, frame_interval_s=2e-4, v0_m_s=1e-3, seed=23,
+                      waves=[WaveSpec("+", 0.06, 30e-6, t_start_s=1e-3), WaveSpec("-", -0.04, 30e-6, t_start_s=26e-3)])
+    m, truth = _measure(cfg)
+    assert sorted(m.waves["branch"]) == ["+", "-"]
+    for tw in truth["waves"]:
+        row = m.waves[m.waves["branch"] == tw["branch"]].iloc[0]
+        _check_wave(row, tw)
+    # one wave per branch: no frequency, but V0 is measured from the long-time texture drift
+    assert np.isnan(m.summary["frequency_plus_hz"])
+    assert np.isfinite(m.summary["v0_measured_m_s"])
+
+
+def test_tilted_strip():
+    cfg = SynthConfig(width=192, height=64, n_frames=60, frame_interval_s=2e-4, strip_tilt_deg=3.0, snr=5.0,
+                      seed=24, waves=[WaveSpec("+", 0.05, 40e-6, t_start_s=6e-4)])
+    m, truth = _measure(cfg)
+    assert abs(m.channel.tilt_deg - 3.0) < 0.3
+    assert m.summary["n_waves"] == 1
+    _check_wave(m.waves.iloc[0], truth["waves"][0])
+
+
+def test_wave_already_in_view_at_the_start():
+    # the zone is mid-view in the first frame (entering the record mid-view): speed still right
+    cfg = SynthConfig(width=192, height=48, n_frames=45, frame_interval_s=2e-4, seed=25,
+                      waves=[WaveSpec("-", -0.04, 30e-6, t_cross_s=0.0)])
+    m, truth = _measure(cfg)
+    assert m.summary["n_waves"] == 1
+    row = m.waves.iloc[0]
+    assert row["branch"] == "-"
+    assert abs(row["c_m_s"] - truth["waves"][0]["c_m_s"]) / 0.04 < 0.02
+    assert row["frame_first"] == 0
+
+
+@pytest.mark.parametrize("kind", ["stick", "steady", "flicker"])
+def test_no_false_waves(kind):
+    kw = {"stick": dict(snr=3.0), "steady": dict(snr=3.0, steady_sliding=True, v0_m_s=5e-3),
+          "flicker": dict(flicker=0.1, flicker_hz=40.0)}[kind]
+    cfg = SynthConfig(width=192, height=64, n_frames=120, seed=26, **kw)
+    m, truth = _measure(cfg)
+    assert len(m.waves) == 0
+    assert "no detachment wave" in m.summary["reason"]
+    assert list(m.waves.columns[:len(WAVE_COLUMNS)]) == WAVE_COLUMNS
+
+
+def test_timestamps_and_dropped_frames_through_the_reader(tmp_path):
+    from pipeline.io import open_recording
+    from pipeline.synth import write
+    cfg = SynthConfig(width=160, height=48, n_frames=50, frame_interval_s=2e-4, timestamps=True,
+                      dropped_frames=[10, 11, 12, 20], seed=27, waves=[WaveSpec("+", 0.05, 40e-6, t_start_s=6e-4)])
+    truth = write(cfg, tmp_path / "rec", fmt="tiff")
+    rec = open_recording(tmp_path / "rec" / "rec.tif")
+    assert rec.metadata.has_timestamps
+    m = measure_recording(rec, progress=False, workers=1)
+    assert m.summary["n_waves"] == 1
+    # the speed is right only with the exact frame times (4 frames are missing in the middle)
+    _check_wave(m.waves.iloc[0], truth["waves"][0])
+    np.testing.assert_allclose(m.lines[0].times_s, truth["frame_times_s"], atol=2e-6)
+
+
+def test_sliding_to_minus_x_signs_along_v0():
+    cfg = SynthConfig(width=192, height=48, n_frames=60, frame_interval_s=2e-4, sliding_direction="-x",
+                      seed=28, waves=[WaveSpec("+", 0.05, 40e-6, t_start_s=6e-4)])
+    m, truth = _measure(cfg)
+    row = m.waves.iloc[0]
+    assert row["branch"] == "+" and row["c_m_s"] > 0 and row["dx_um"] > 0
+
+
+def test_bad_inputs():
+    frames, _ = render(SynthConfig(width=128, height=48, n_frames=10, seed=29))
+    with pytest.raises(MetadataError, match="pixel size"):
+        measure_recording(ArrayRecording(frames, None, 2e-4), progress=False)
+    with pytest.raises(MetadataError, match="frame interval"):
+        measure_recording(ArrayRecording(frames, 2.8e-6, None), progress=False)
+    with pytest.raises(AnalysisError, match="at least 3"):
+        measure_recording(ArrayRecording(frames[:2], 2.8e-6, 2e-4), progress=False)
+    dark = np.full((10, 48, 128), 100, np.uint16)
+    with pytest.raises(AnalysisError, match="no contact strip"):
+        measure_recording(ArrayRecording(dark, 2.8e-6, 2e-4), progress=False)
