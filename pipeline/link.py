@@ -461,7 +461,7 @@ def link_waves(
         else:
             tau_used, source = math.nan, "none"
         v = verdict(geo["v0_over_c"], tau_used, nu, sigma_r_over_g)
-        if v["note"]:
+        if v["note"] and not (fit.note and source == "none"):  # the fit's note already says why
             notes.append(v["note"])
         rows.append({
             "v0_m_s": v0_m_s,

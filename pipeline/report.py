@@ -44,7 +44,7 @@ margin-top:1.6em}
 .sub{color:#555;margin:0 0 1em}
 .verdict{padding:10px 14px;border-radius:6px;background:#eef5ff;border-left:5px solid #3a7bd5;margin:.6em 0}
 .ok{color:#19692c;font-weight:600}.no{color:#a11;font-weight:600}.und{color:#666;font-weight:600}
-table{border-collapse:collapse;font-size:.82em;margin:.5em 0;background:#fff}
+table{border-collapse:collapse;font-size:.78em;margin:.5em 0;background:#fff}
 th,td{border:1px solid #ddd;padding:3px 7px;text-align:right;white-space:nowrap}
 th{background:#f0f0f0;position:sticky;top:0}td.l,th.l{text-align:left}
 .scroll{overflow-x:auto;max-width:100%}
@@ -57,12 +57,14 @@ ul.v li{margin:.25em 0}
 """
 
 _WAVE_COLUMNS = (
-    ("wave_id", "wave"), ("branch", "branch"), ("c_m_s", "c (m/s)"), ("c_stderr_m_s", "± c"),
-    ("dx_um", "Δx (µm)"), ("dx_stderr_um", "± Δx"), ("t_first_s", "t first (s)"), ("v0_over_c", "V0/c"),
-    ("alpha", "α"), ("k_per_m", "k (1/m)"), ("tau_r_over_g_force", "τr/G force"), ("tau_r_over_g_fit", "τr/G fit"),
-    ("tau_source", "τ used"), ("max_abs_v0_over_c", "bound |V0/c|"), ("admissible", "admissible"),
-    ("margin", "margin"), ("slip_profile_rmse", "slip RMSE (Δx)"),
+    ("wave_id", "wave"), ("branch", "branch"), ("c_m_s", "c (m/s)"), ("dx_um", "Δx (µm)"),
+    ("t_first_s", "t first (s)"), ("v0_over_c", "V0/c"), ("alpha", "α"), ("k_per_m", "k (1/m)"),
+    ("tau_r_over_g_force", "τr/G force"), ("tau_r_over_g_fit", "τr/G fit"), ("tau_source", "τ used"),
+    ("max_abs_v0_over_c", "bound |V0/c|"), ("tau_r_over_g_admissible_max", "max τr/G"),
+    ("admissible", "admissible"), ("margin", "margin"), ("slip_profile_rmse", "slip RMSE (Δx)"),
 )
+# shown as "value ± error" in the table
+_WAVE_ERRORS = {"c_m_s": "c_stderr_m_s", "dx_um": "dx_stderr_um", "tau_r_over_g_fit": "tau_r_over_g_fit_stderr"}
 
 
 def _fmt(v: Any) -> str:
@@ -147,13 +149,21 @@ def render_html(result: Any, pngs: Mapping[str, bytes]) -> str:
     # waves table
     w = result.waves
     cols = [(c, h) for c, h in _WAVE_COLUMNS if c in w.columns]
-    rows = [[r.get(c) for c, _ in cols] for r in w.to_dict("records")]
+
+    def cell(r, c):
+        v, e = r.get(c), r.get(_WAVE_ERRORS.get(c, ""), None)
+        if isinstance(e, float) and math.isfinite(e) and isinstance(v, float) and math.isfinite(v):
+            return f"{_fmt(v)} ± {e:.2g}"
+        return v
+
+    rows = [[cell(r, c) for c, _ in cols] for r in w.to_dict("records")]
     counts = s.get("counts", {})
     freq = s.get("frequency_hz", {})
     head = (f"<p>{_e(counts.get('n_waves', 0))} waves: {_e(counts.get('n_plus', 0))} Schallamach (+), "
             f"{_e(counts.get('n_minus', 0))} separation (−). Frequency n+ = {_e(_fmt(freq.get('+')))} Hz, "
             f"n− = {_e(_fmt(freq.get('-')))} Hz. All columns are in <code>waves.csv</code>.</p>")
-    sections.append(("Waves", head + (_table([h for _, h in cols], rows, left=(1, 12)) if rows else "<p>No wave.</p>")))
+    left = [i for i, (c, _) in enumerate(cols) if c in ("branch", "tau_source")]
+    sections.append(("Waves", head + (_table([h for _, h in cols], rows, left=left) if rows else "<p>No wave.</p>")))
 
     bal = s.get("n_dx_vs_v0", {})
     if bal:
