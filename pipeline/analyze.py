@@ -100,7 +100,8 @@ LINK_COLUMN_DOC = {
     "tau_r_over_g_admissible_max": "largest τ_r/G at which the theory admits this V0/c (needs no τ_r/G)",
     "admissible": "whether the theory admits the wave on its branch (empty: undecided)",
     "margin": "distance to the existence boundary (theory.existence.margin; > 0 inside)",
-    "slip_profile_rmse": "RMSE of observed − predicted u_x, in units of Δx",
+    "slip_profile_rmse": "RMSE of observed − predicted u_x at the τ_r/G used (force if given, else fit), in units of Δx",
+    "slip_fit_rmse": "RMSE of the free fit of τ_r/G and time offset, in units of Δx",
     "slip_profile_points": "number of slip samples fitted",
     "link_note": "why a link quantity is missing",
 }

@@ -334,16 +334,16 @@ def figure_existence(waves: pd.DataFrame, *, nu: float, sigma_r_over_g: float = 
 
 # ----------------------------------------------------------------------------- slip profiles
 def predicted_profile(w: Mapping[str, Any], fit: Any, t_s: np.ndarray, x_m: np.ndarray, *, nu: float,
-                      sigma_r_over_g: float, sliding_sign: int) -> np.ndarray | None:
-    """The theory's u_x/Δx for one wave (at the fitted τ_r/G and time offset), or None."""
+                      sigma_r_over_g: float, sliding_sign: int, tau_column: str = "tau_r_over_g_fit") -> np.ndarray | None:
+    """The theory's u_x/Δx for one wave at ``w[tau_column]`` and the fit's time offset, or None."""
     from theory import solve
 
-    tau = w.get("tau_r_over_g_fit")
-    if fit is None or not (isinstance(tau, float) and math.isfinite(tau)):
+    tau = w.get(tau_column)
+    if fit is None or not _finite(tau) or not _finite(getattr(fit, "time_offset_s", math.nan)):
         return None
     c = float(w["c_m_s"])
     geo = wave_geometry(float(w["v0_m_s"]), c, float(w["dx_um"]) * 1e-6)
-    sol = solve(nu=nu, v0_over_c=geo["v0_over_c"], tau_r_over_g=tau, sigma_r_over_g=sigma_r_over_g)
+    sol = solve(nu=nu, v0_over_c=geo["v0_over_c"], tau_r_over_g=float(tau), sigma_r_over_g=sigma_r_over_g)
     return predict_slip(sol, t_s, np.asarray(x_m, float) * (1 if sliding_sign >= 0 else -1), c_m_s=c,
                         k_per_m=geo["k_per_m"], time_offset_s=fit.time_offset_s, x_ref_m=fit.x_ref_m,
                         alpha=geo["alpha"])
@@ -366,7 +366,9 @@ def figure_slip_profiles(waves: pd.DataFrame, profiles: Mapping[Any, pd.DataFram
         w = by_id[wid]
         prof = profiles[wid]
         dx = float(w["dx_um"]) * 1e-6
-        fit = fits.get(wid)
+        pair = fits.get(wid) or {}
+        fit = pair.get("fit") if isinstance(pair, Mapping) else pair
+        pred = pair.get("prediction") if isinstance(pair, Mapping) else None
         for j, (x, grp) in enumerate(prof.groupby("x_m", sort=True)):
             g = grp.sort_values("t_s")
             color = f"C{j % 10}"
@@ -374,14 +376,26 @@ def figure_slip_profiles(waves: pd.DataFrame, profiles: Mapping[Any, pd.DataFram
             ax.plot(t * 1e3, g["ux_m"].to_numpy(float) / dx, ".", color=color, ms=3,
                     label=f"x = {x * 1e3:.3g} mm")
             tt = np.linspace(t.min(), t.max(), 400)
-            pred = predicted_profile(w, fit, tt, np.full_like(tt, x), nu=nu, sigma_r_over_g=sigma_r_over_g,
-                                     sliding_sign=sliding_sign)
-            if pred is not None:
-                ax.plot(tt * 1e3, pred, "-", color=color, lw=1.2)
-        tau = w.get("tau_r_over_g_fit")
-        rmse = w.get("slip_profile_rmse")
-        fmt = lambda v: f"{v:.3g}" if isinstance(v, float) and math.isfinite(v) else "–"  # noqa: E731
-        ax.set_title(f"wave {wid} ({w.get('branch', '?')}): τr/G fit {fmt(tau)}, RMSE {fmt(rmse)} Δx", fontsize=9)
+            kw = dict(nu=nu, sigma_r_over_g=sigma_r_over_g, sliding_sign=sliding_sign)
+            if w.get("tau_source") == "force":
+                # the prediction at the force trace's τ_r/G (solid) and the free fit (dashed)
+                u_pred = predicted_profile(w, pred, tt, np.full_like(tt, x), tau_column="tau_r_over_g_force", **kw)
+                if u_pred is not None:
+                    ax.plot(tt * 1e3, u_pred, "-", color=color, lw=1.2)
+                u_fit = predicted_profile(w, fit, tt, np.full_like(tt, x), **kw)
+                if u_fit is not None:
+                    ax.plot(tt * 1e3, u_fit, "--", color=color, lw=0.9)
+            else:
+                u_fit = predicted_profile(w, fit, tt, np.full_like(tt, x), **kw)
+                if u_fit is not None:
+                    ax.plot(tt * 1e3, u_fit, "-", color=color, lw=1.2)
+        fmt = lambda v: f"{v:.3g}" if _finite(v) else "–"  # noqa: E731
+        if w.get("tau_source") == "force":
+            head = (f"τr/G force {fmt(w.get('tau_r_over_g_force'))} (RMSE {fmt(w.get('slip_profile_rmse'))} Δx), "
+                    f"fit {fmt(w.get('tau_r_over_g_fit'))}")
+        else:
+            head = f"τr/G fit {fmt(w.get('tau_r_over_g_fit'))}, RMSE {fmt(w.get('slip_profile_rmse'))} Δx"
+        ax.set_title(f"wave {wid} ({w.get('branch', '?')}): {head}", fontsize=8)
         ax.set_xlabel("t (ms)")
         ax.set_ylabel("u_x / Δx")
         ax.set_ylim(-0.15, 1.2)
@@ -390,7 +404,8 @@ def figure_slip_profiles(waves: pd.DataFrame, profiles: Mapping[Any, pd.DataFram
     for ax in axes[n:]:
         ax.axis("off")
     extra = f" (first {_MAX_SLIP_PANELS} of {len(ids)} waves)" if len(ids) > _MAX_SLIP_PANELS else ""
-    fig.suptitle(f"Slip profiles: observed (dots) vs theory at the fitted τr/G (lines){extra}", fontsize=10)
+    fig.suptitle("Slip profiles: observed (dots) vs theory (lines: at the force trace's τr/G when given, dashed: "
+                 f"free fit; else the fit){extra}", fontsize=10)
     return fig
 
 

@@ -14,7 +14,9 @@ the theory's wave parameters from the observation (paper, Sec. "Mechanics"):
 * whether the wave is admissible on its branch with the τ_r/G available (the
   force trace's if given, else the fit's) and its margin to the existence
   boundary (``theory.existence``);
-* the RMSE of the observed against the predicted slip profile, in units of Δx.
+* the RMSE of the observed against the predicted slip profile (at the τ_r/G
+  used: the force trace's, an independent test, else the fit's), in units of Δx,
+  and the RMSE of the free fit.
 
 The theory package is imported lazily so that a measurement can be linked
 (with missing verdicts, and a reason) even where part of it is unavailable.
@@ -67,6 +69,7 @@ LINK_COLUMNS = (
     "admissible",
     "margin",
     "slip_profile_rmse",
+    "slip_fit_rmse",
     "slip_profile_points",
     "link_note",
 )
@@ -223,8 +226,13 @@ def fit_slip_profile(
     nu: float,
     sigma_r_over_g: float = 0.0,
     sliding_sign: int = +1,
+    tau_fixed: float | None = None,
 ) -> SlipFit:
     """Fit τ_r/G and a time offset so that the theory's u_x matches the observed u_x(t).
+
+    With ``tau_fixed`` (e.g. τ_r/G from the force trace) only the time offset
+    is fitted: the result is the theory's *prediction* at that stress and its
+    residual, reported even when the slip is not resolved during the wave.
 
     Parameters
     ----------
@@ -238,6 +246,8 @@ def fit_slip_profile(
         Poisson's ratio and remote normal stress over G for ``theory.solve``.
     sliding_sign : {+1, -1}
         Direction of V0 in the image; the theory's x runs along V0.
+    tau_fixed : float, optional
+        Keep τ_r/G at this value and fit the time offset only.
 
     Returns
     -------
@@ -261,7 +271,7 @@ def fit_slip_profile(
         return SlipFit(n_points=len(prof), note="too few slip samples to fit")
     u_rel = prof["ux_m"].to_numpy() / dx_m
     n_during = int(np.sum((u_rel > 0.05) & (u_rel < 0.95)))
-    if n_during < MIN_SAMPLES_DURING_SLIP:
+    if n_during < MIN_SAMPLES_DURING_SLIP and tau_fixed is None:
         # only the plateaus before and after the wave: they fix the timing, not the shape (τ_r/G)
         return SlipFit(n_points=len(prof), note=f"slip not resolved while the wave passes ({n_during} samples "
                                                 f"between 5% and 95% of Δx, need {MIN_SAMPLES_DURING_SLIP})")
@@ -292,7 +302,10 @@ def fit_slip_profile(
             u0 = predict_slip(model.sol0, t, x, time_offset_s=t_off, **kw)
             d = predict_slip(model.sol1, t, x, time_offset_s=t_off, **kw) - u0
             dd = float(d @ d)
-            tau = float(np.clip((d @ (u_obs - u0)) / dd, 0.0, hi)) if dd > 0 else 0.0
+            if tau_fixed is not None:
+                tau = float(tau_fixed)
+            else:
+                tau = float(np.clip((d @ (u_obs - u0)) / dd, 0.0, hi)) if dd > 0 else 0.0
             return tau, u0 + tau * d - u_obs
 
         def cost(t_off: float) -> float:
@@ -311,7 +324,8 @@ def fit_slip_profile(
         sensitivity = float(np.sqrt(d @ d))
     else:
         def residual(params: np.ndarray) -> np.ndarray:
-            return model.predict(float(params[0]), t, x, time_offset_s=float(params[1]), **kw) - u_obs
+            tau_ = float(params[0]) if tau_fixed is None else float(tau_fixed)
+            return model.predict(tau_, t, x, time_offset_s=float(params[1]), **kw) - u_obs
 
         best = None
         for tau0 in (0.1 * hi, 0.5 * hi, 0.9 * hi):  # several starts: the residual need not be convex
@@ -322,6 +336,8 @@ def fit_slip_profile(
             if best is None or r.cost < best.cost:
                 best = r
         tau_best, t_best, resid = float(best.x[0]), float(best.x[1]), best.fun
+        if tau_fixed is not None:
+            tau_best = float(tau_fixed)
         h = 1e-3
         d = (model.predict(tau_best + h, t, x, time_offset_s=t_best, **kw)
              - model.predict(tau_best, t, x, time_offset_s=t_best, **kw)) / h
@@ -331,6 +347,9 @@ def fit_slip_profile(
     eta = k * ((x - x_ref) - c_m_s * (t - t_best))
     n_inside = int(np.sum(np.abs(eta) < alpha))
     se = rmse * math.sqrt(n / max(n - 2, 1)) / sensitivity if sensitivity > 0 else math.inf
+    if tau_fixed is not None:
+        return SlipFit(tau_r_over_g=tau_best, time_offset_s=t_best, x_ref_m=x_ref, rmse=rmse, n_points=n,
+                       n_inside=n_inside)
     if n_inside < MIN_SAMPLES_DURING_SLIP or not se <= MAX_TAU_STDERR:
         dt = float(np.median(np.diff(np.unique(t)))) if np.unique(t).size > 1 else math.nan
         return SlipFit(time_offset_s=t_best, x_ref_m=x_ref, n_points=n, n_inside=n_inside, tau_stderr=se,
@@ -463,6 +482,13 @@ def link_waves(
         v = verdict(geo["v0_over_c"], tau_used, nu, sigma_r_over_g)
         if v["note"] and not (fit.note and source == "none"):  # the fit's note already says why
             notes.append(v["note"])
+        # the theory's prediction at the τ_r/G used (from the force trace: an independent test of the theory)
+        pred = fit if source == "fit" else SlipFit()
+        if source == "force" and wave_id in profiles:
+            pred = fit_slip_profile(profiles.get(wave_id), c_m_s=c, dx_m=dx_m, v0_m_s=v0_m_s, nu=nu,
+                                    sigma_r_over_g=sigma_r_over_g, sliding_sign=sliding_sign, tau_fixed=tau_force)
+            if pred.note:
+                notes.append(f"prediction: {pred.note}")
         rows.append({
             "v0_m_s": v0_m_s,
             **geo,
@@ -476,10 +502,11 @@ def link_waves(
             "tau_r_over_g_admissible_max": tau_admissible_max(geo["v0_over_c"], nu, sigma_r_over_g),
             "admissible": v["admissible"],
             "margin": v["margin"],
-            "slip_profile_rmse": fit.rmse,
-            "slip_profile_points": fit.n_points,
+            "slip_profile_rmse": pred.rmse,
+            "slip_fit_rmse": fit.rmse,
+            "slip_profile_points": max(fit.n_points, pred.n_points),
             "link_note": "; ".join(notes),
-            "_fit": fit,
+            "_fit": {"fit": fit, "prediction": pred},
         })
     extra = pd.DataFrame(rows, index=waves.index) if rows else pd.DataFrame(columns=[*LINK_COLUMNS, "_fit"], index=waves.index)
     out = waves.copy()

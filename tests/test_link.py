@@ -162,3 +162,15 @@ def test_link_waves_columns_and_force_precedence():
         assert r["admissible"] == existence.is_admissible(r["v0_over_c"], r["tau_r_over_g_used"], nu=0.46)
         assert r["alpha"] == pytest.approx(math.pi * abs(0.5e-3 / r["c_m_s"]))
         assert math.copysign(1, r["v0_over_c"]) == (1 if r["branch"] == "+" else -1)
+
+
+def test_prediction_at_force_tau_is_an_independent_check():
+    """At the τ_r/G the profile was drawn with, the prediction matches (RMSE ≈ noise);
+    at a wrong τ_r/G from a force trace, the residual grows while the free fit stays good."""
+    prof, c = _profile(0.46, 0.05, 0.7, 40e-6, 0.01, noise=0.0)
+    waves = pd.DataFrame({"wave_id": [0, 1], "branch": ["+", "+"], "c_m_s": [c, c], "dx_um": [40.0, 40.0]})
+    out = link_waves(waves, {0: prof, 1: prof}, v0_m_s=0.5e-3, nu=0.46, tau_r_over_g_force={0: 0.7, 1: 0.1})
+    assert (out["tau_source"] == "force").all()
+    assert out.loc[0, "slip_profile_rmse"] < 1e-4          # only the offset search tolerance
+    assert out.loc[1, "slip_profile_rmse"] > 0.02
+    assert out.loc[1, "slip_fit_rmse"] < 1e-4 and out.loc[1, "tau_r_over_g_fit"] == pytest.approx(0.7, abs=1e-4)
