@@ -86,7 +86,8 @@ def test_success_writes_result(previous):
 @pytest.mark.parametrize("flag,value", [("--v0-mm-s", "0"), ("--v0-mm-s", "nan"), ("--pixel-size-um", "-1"),
                                         ("--frame-interval-ms", "1e12"), ("--nu", "0.51"),
                                         ("--shear-modulus-mpa", "abc"), ("--contact-area-mm2", "-3"),
-                                        ("--sigma-r-over-g", "inf"), ("--workers", "0"), ("--workers", "1.5")])
+                                        ("--sigma-r-over-g", "inf"), ("--workers", "0"), ("--workers", "1.5"),
+                                        ("--workers", "nan"), ("--bit-depth", "12.5"), ("--bit-depth", "nan")])
 def test_bad_number_is_one_line_naming_the_flag(rec_path, tmp_path, capsys, flag, value):
     out = tmp_path / "res"
     argv = ["analyze", str(rec_path), "--out", str(out), *FLAGS, flag, value]

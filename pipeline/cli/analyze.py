@@ -46,6 +46,7 @@ def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
     g = p.add_argument_group("recording")
     g.add_argument("--pixel-size-um", type=_number, metavar="UM", help="pixel size in the object plane (µm)")
     g.add_argument("--frame-interval-ms", type=_number, metavar="MS", help="time between frames (ms)")
+    g.add_argument("--bit-depth", type=_number, metavar="BITS", help="significant bits of the camera data (e.g. 12)")
     g.add_argument("--config", metavar="TOML", help="a recording.toml with parameters in lab units")
     g = p.add_argument_group("experiment and theory")
     g.add_argument("--v0-mm-s", type=_number, metavar="MM_S", help="sliding speed V0 (mm/s); measured if not given")
@@ -77,8 +78,13 @@ def run(args: argparse.Namespace) -> int:
         kwargs[name] = float(value) * factor
     if args.sliding_direction is not None:
         check_parameter("sliding_direction", args.sliding_direction, "--sliding-direction")
+    if args.bit_depth is not None:
+        bits = args.bit_depth
+        if isinstance(bits, str) or not float(bits).is_integer():
+            raise ParameterError("--bit-depth", f"must be an integer from 1 to 32, not {bits!r}")
+        kwargs["bit_depth"] = check_parameter("bit_depth", int(bits), "--bit-depth")
     workers = args.workers
-    if isinstance(workers, str) or workers != int(workers) or not 1 <= workers <= 256:
+    if isinstance(workers, str) or not float(workers).is_integer() or not 1 <= workers <= 256:
         raise ParameterError("--workers", f"must be an integer from 1 to 256, not {workers!r}")
     # fail before the long analysis if DIR cannot be used (nothing is touched)
     from ..analyze import _input_root
