@@ -186,3 +186,14 @@ def test_figures_are_lazy_and_named(rec_path):
     assert fig.axes and list(r.figures._cache) == ["existence"]
     with pytest.raises(KeyError):
         r.figures["force_trace"]
+
+
+def test_package_level_api(rec_path):
+    """``from pipeline import analyze`` works although the name is also the submodule's."""
+    import pipeline
+    from pipeline import Result, analyze
+
+    r = analyze(rec_path, pixel_size_m=fm.PX, frame_interval_s=fm.DT, v0_m_s=fm.V0, progress=False)
+    assert isinstance(r, Result) and isinstance(pipeline.analyze(rec_path, progress=False,
+                                                                 pixel_size_m=fm.PX, frame_interval_s=fm.DT), Result)
+    assert r.summary["parameters"]["nu"] == {**r.summary["parameters"]["nu"], "value": 0.46, "source": "default"}
