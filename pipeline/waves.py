@@ -23,7 +23,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.ndimage import gaussian_filter1d
+from scipy.ndimage import gaussian_filter1d, median_filter
 from scipy.optimize import least_squares
 
 __all__ = ["Segment", "WaveTrack", "LineFit", "find_segments", "link_segments", "fit_line",
@@ -69,6 +69,7 @@ class WaveTrack:
     width_px: float = float("nan")
     width_int_px: float = float("nan")
     line_depth: np.ndarray | None = None
+    source: str = "diagram"       # or "difference" (found in the frame-to-frame difference)
 
     @property
     def frames(self) -> np.ndarray:
@@ -448,6 +449,44 @@ def detect_waves(darkness: np.ndarray, times_s: np.ndarray, line_darkness=(),
     D = baseline_correct(darkness)
     lines = [(name, baseline_correct(arr)) for name, arr in line_darkness]
     accepted, info = _detect_pass(D, lines, times_s, scales, level, min_frames, min_travel_px, max_jump_px)
+    if FAST_PASS and n_frames >= 4:
+        # fast waves: in the frame-to-frame difference only what became dark since the
+        # previous frame remains — the moving zone, without its slowly fading wake
+        # (which can be darker than a motion-blurred zone) and without static texture
+        def dif(a):
+            d = np.zeros_like(a, dtype=np.float32)
+            d[1:] = a[1:] - a[:-1]
+            # a running median along x removes what is narrow (particles that jumped by
+            # the slip, wake patches) and keeps the wide, shallow smear of a fast zone
+            return median_filter(d, size=(1, FAST_MEDIAN_PX), mode="nearest")
+        Dd = dif(darkness)
+        lines_d = [(name, dif(arr)) for name, arr in line_darkness]
+        acc_d, info_d = _detect_pass(Dd, lines_d, times_s, scales, None, min_frames, min_travel_px,
+                                     max_jump_px)
+        dt = float(np.median(np.diff(times_s)))
+        fast = []
+        for tr in acc_d:
+            wd = tr.width_px if np.isfinite(tr.width_px) else 4.0
+            if abs(tr.v_px_s) * dt < max(0.5 * wd, 4.0):
+                continue      # slow: the plain diagram measures it (the difference only has edges)
+            tr.source = "difference"
+            fast.append(tr)
+        if fast:
+            keep = []
+            for a in accepted:
+                twin = [f for f in fast if _same_wave(f, a)]
+                if twin and np.sign(twin[0].v_px_s) == np.sign(a.v_px_s) and \
+                        a.se_v_px_s / abs(a.v_px_s) <= twin[0].se_v_px_s / abs(twin[0].v_px_s):
+                    fast.remove(twin[0])          # the plain-diagram fit is as good: keep it
+                    keep.append(a)
+                elif twin or any(_in_wake(a, f, times_s, compare_mass=False) for f in fast):
+                    info["rejected"]["superseded by the difference diagram"] = \
+                        info["rejected"].get("superseded by the difference diagram", 0) + 1
+                else:
+                    keep.append(a)
+            accepted = keep + fast
+        info["fast_pass_waves"] = len(fast)
+        accepted = _drop_wakes(accepted, times_s, info)
     if accepted and PIECEWISE_BASELINE:
         laws = [_law(tr) for tr in accepted]
         D2 = piecewise_baseline_correct(darkness, times_s, laws)
@@ -468,6 +507,7 @@ def _law(tr: WaveTrack):
 
 
 def _detect_pass(D, line_D, times_s, scales, level, min_frames, min_travel_px, max_jump_px):
+    """One detection pass: segments at several scales, linking, fits and acceptance."""
     n_frames, w = D.shape
     sigma = noise_level(D)
     if level is None:
@@ -497,7 +537,63 @@ def _detect_pass(D, line_D, times_s, scales, level, min_frames, min_travel_px, m
             info["rejected"][why] = info["rejected"].get(why, 0) + 1
         else:
             accepted.append(tr)
-    return accepted, info
+    return _drop_wakes(accepted, times_s, info), info
+
+
+def _drop_wakes(accepted, times_s, info):
+    """A '+' wave leaves a wake of imperfect contact that fades; its patches can line up
+    into a weak "band" behind it: drop a weaker track that lives in a stronger one's wake."""
+    accepted = sorted(accepted, key=lambda q: -sum(s.mass for s in q.segments))
+    kept = []
+    for tr in accepted:
+        if any(_in_wake(tr, k, times_s) for k in kept):
+            info["rejected"]["in the wake of a stronger wave"] = \
+                info["rejected"].get("in the wake of a stronger wave", 0) + 1
+        else:
+            kept.append(tr)
+    kept.sort(key=lambda q: q.segments[0].frame)
+    return kept
+
+
+def _same_wave(a: WaveTrack, b: WaveTrack) -> bool:
+    """Two tracks of one zone: close positions over their common frames."""
+    fa, fb = a.fits["centre"], b.fits["centre"]
+    t0 = max(a.times.min(), b.times.min())
+    t1 = min(a.times.max(), b.times.max())
+    if t1 < t0:
+        return False
+    tol = max(a.width_px if np.isfinite(a.width_px) else 4.0, b.width_px if np.isfinite(b.width_px) else 4.0)
+    tt = np.linspace(t0, t1, 5)
+    return bool(np.median(np.abs(fa.x(tt) - fb.x(tt))) < tol + 5)
+
+
+#: also detect in the frame-to-frame difference diagram (fast, motion-blurred waves)
+FAST_PASS = True
+FAST_MEDIAN_PX = 31
+
+#: frames a wake may linger behind a wave (for rejecting wake artefacts)
+WAKE_FRAMES = 30
+
+
+def _in_wake(tr: WaveTrack, strong: WaveTrack, times_s: np.ndarray, compare_mass: bool = True) -> bool:
+    """True when most of ``tr``'s segments lie behind ``strong``'s zone, in its wake."""
+    f = strong.fits["centre"]
+    v = f.v
+    hw = 0.5 * (strong.width_px if np.isfinite(strong.width_px) else 4.0)
+    t_first = strong.times.min()
+    dt = float(np.median(np.diff(times_s))) if times_s.size > 1 else 0.0
+    t_end = strong.times.max() + WAKE_FRAMES * dt
+    inside = 0
+    for s in tr.segments:
+        if not (t_first <= s.t <= t_end):
+            continue
+        xc = float(f.x(s.t))
+        behind = (xc - s.x_mass) * np.sign(v)          # > 0: behind the zone
+        reach = abs(v) * min(s.t - t_first, WAKE_FRAMES * dt) + 2 * hw
+        if -hw <= behind <= reach:
+            inside += 1
+    weaker = sum(q.mass for q in tr.segments) < sum(q.mass for q in strong.segments)
+    return inside >= 0.5 * len(tr.segments) and (weaker or not compare_mass)
 
 
 def _fit_track(tr: WaveTrack, w: int, lines, level: float, min_frames: int,

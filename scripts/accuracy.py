@@ -65,7 +65,10 @@ def suite(quick: bool = False) -> list[dict]:
                 if n > 1400:  # slow waves: keep the recording modest (narrow view)
                     w = 160
                     _, n = _view_and_frames(c, dt, dx, width=w)
-                add(f"plus c={c} dt={dt * 1e3:g}ms dx={dx * 1e6:g}um", width=w, height=48, n_frames=n,
+                # the synth's default height (strip 48 px; a real 1 mm contact is ~360 px) when
+                # the recording is short; narrow strips only for the long, slow recordings
+                hgt = 96 if n * w <= 60000 else 48
+                add(f"plus c={c} dt={dt * 1e3:g}ms dx={dx * 1e6:g}um", width=w, height=hgt, n_frames=n,
                     frame_interval_s=dt, v0_m_s=0.5e-3, seed=len(cases) + 1,
                     waves=[WaveSpec("+", c, dx, t_start_s=3 * dt)])
     for c in (-0.005, -0.03, -0.2):
