@@ -363,8 +363,11 @@ class Result:
             pngs = self.render_pngs(progress=progress)
             for name, data in pngs.items():
                 (tmp / "figures" / f"{name}.png").write_bytes(data)
+            from .provenance import utc_now
+
             run = self.summary.setdefault("run", {})
             run.setdefault("timings_s", {})["save"] = round(time.perf_counter() - t0, 3)
+            run["finished_utc"] = utc_now()
             (tmp / "summary.json").write_text(self.summary_json(), encoding="utf-8", newline="\n")
             (tmp / "report.html").write_text(report.render_html(self, pngs), encoding="utf-8", newline="\n")
             final = Path(os.path.abspath(os.fspath(out_dir)))
