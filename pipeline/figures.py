@@ -217,6 +217,14 @@ def _band_segments(bands: pd.DataFrame | None, line_name: str, line_index: int,
     return []
 
 
+def _band_time_at(segs, wave_id, x_m: float) -> float | None:
+    """Time (s) at which the band of ``wave_id`` passes ``x_m`` on a line, or None."""
+    for x0, t0, x1, t1, wid in segs:
+        if wid == wave_id and x1 != x0:
+            return t0 + (x_m - x0) * (t1 - t0) / (x1 - x0)
+    return None
+
+
 def figure_spacetime(m, waves: pd.DataFrame, *, pixel_size_m: float | None, frame_times_s: np.ndarray,
                      sliding_sign: int = 1) -> Figure:
     """Space-time diagrams of the lines P1-P3 with the fitted bands (red dashed) and marker traces (yellow)."""
@@ -241,16 +249,28 @@ def figure_spacetime(m, waves: pd.DataFrame, *, pixel_size_m: float | None, fram
                   extent=extent)
         for x0, t0, x1, t1, wid in _band_segments(bands, getattr(st, "name", f"P{i + 1}"), i, pixel_size_m):
             ax.plot([x0 * scale, x1 * scale], [t0 * 1e3, t1 * 1e3], "r--", lw=1.4)
-            ax.text(x1 * scale, t1 * 1e3, f" {wid}", color="red", fontsize=7, va="top", clip_on=True)
+            ax.text(0.5 * (x0 + x1) * scale, 0.5 * (t0 + t1) * 1e3, f" wave {wid} ", color="red", fontsize=7,
+                    va="bottom", ha="center", clip_on=True,
+                    bbox=dict(boxstyle="round,pad=0.1", fc="white", ec="none", alpha=0.7))
         if tracks is not None and len(tracks) and {"track_id", "frame", "x_px", "y_px"}.issubset(tracks.columns):
             rows = np.asarray(getattr(st, "rows", []), float).ravel()
+            segs = _band_segments(bands, getattr(st, "name", f"P{i + 1}"), i, pixel_size_m)
             if rows.size:
                 r0, r1 = rows.min() - 3, rows.max() + 3
                 near = tracks[(tracks["y_px"] >= r0) & (tracks["y_px"] <= r1)]
                 for _, tr in near.groupby("track_id", sort=True):
                     tr = tr.sort_values("frame")
                     fr = tr["frame"].to_numpy(int).clip(0, len(t) - 1)
-                    ax.plot((tr["x_px"].to_numpy(float) + 0.5) * px * scale, t[fr] * 1e3, color="yellow", lw=1.0)
+                    xs = (tr["x_px"].to_numpy(float) + 0.5) * px * scale
+                    ts = t[fr] * 1e3
+                    if len(tr) == 2:
+                        # before/after positions of a particle: a step when the wave's band passes it
+                        wid = tr["wave_id"].iloc[0] if "wave_id" in tr else None
+                        t_step = _band_time_at(segs, wid, xs.mean() / scale)
+                        t_step = 1e3 * t_step if t_step is not None and ts[0] < 1e3 * t_step < ts[1] else ts.mean()
+                        xs = np.array([xs[0], xs[0], xs[1], xs[1]])
+                        ts = np.array([ts[0], t_step, t_step, ts[1]])
+                    ax.plot(xs, ts, color="yellow", lw=1.2, ls="--")
         ax.set_xlim(extent[0], extent[1])
         ax.set_ylim(extent[2], extent[3])  # time runs downwards
         rows = np.asarray(getattr(st, "rows", []), float).ravel()
