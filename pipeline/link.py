@@ -473,6 +473,8 @@ def link_waves(
         if fit.note:
             notes.append(f"fit: {fit.note}")
         tau_force = float(force.get(wave_id, math.nan))
+        if wave_id in force and not math.isfinite(tau_force):
+            notes.append("force: the trace has no sample in the stick phase before this wave")
         if math.isfinite(tau_force):
             tau_used, source = tau_force, "force"
         elif math.isfinite(fit.tau_r_over_g):
