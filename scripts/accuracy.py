@@ -234,6 +234,20 @@ def main(argv=None) -> int:
         print(f"| dx error (particles), median / worst | | {np.median(dte):.3f} / {np.max(dte):.3f} px "
               f"({dte.size}/{len(W)} waves) |")
     print(f"| measure time, total | | {sum(r['t_measure'] for r in results):.0f} s for {len(results)} recordings |")
+    # ---- by speed class (px per frame), where the difficulties are
+    print()
+    print("| speed class (px/frame) | waves | abs c err median | abs c err worst | covered (2 se) | dx err median / worst (px) |")
+    print("| --- | --- | --- | --- | --- | --- |")
+    for lo, hi in ((0, 1), (1, 10), (10, 50), (50, 1e9)):
+        sub = [w for w in W if lo <= w["px_per_frame"] < hi]
+        if not sub:
+            continue
+        e = np.array([abs(w["c_err"]) for w in sub])
+        cv = np.mean([abs(w["c_err"]) <= 2 * w["c_se"] for w in sub])
+        d = np.array([abs(w["dx_err_px"]) for w in sub if np.isfinite(w["dx_err_px"])])
+        rng = f"{lo:g}-{hi:g}" if hi < 1e9 else f">= {lo:g}"
+        dtxt = f"{np.median(d):.3f} / {np.max(d):.3f}" if d.size else "n/a"
+        print(f"| {rng} | {len(sub)} | {100 * np.median(e):.3f} % | {100 * np.max(e):.3f} % | {100 * cv:.0f} % | {dtxt} |")
     return 0
 
 
