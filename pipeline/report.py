@@ -163,7 +163,13 @@ def render_html(result: Any, pngs: Mapping[str, bytes]) -> str:
             f"{_e(counts.get('n_minus', 0))} separation (−). Frequency n+ = {_e(_fmt(freq.get('+')))} Hz, "
             f"n− = {_e(_fmt(freq.get('-')))} Hz. All columns are in <code>waves.csv</code>.</p>")
     left = [i for i, (c, _) in enumerate(cols) if c in ("branch", "tau_source")]
-    sections.append(("Waves", head + (_table([h for _, h in cols], rows, left=left) if rows else "<p>No wave.</p>")))
+    docs = s.get("columns", {})
+    doc_html = ""
+    if docs:
+        doc_html = ("<details><summary>Theory columns of <code>waves.csv</code></summary>"
+                    + _table(["column", "meaning"], [[k, v] for k, v in docs.items()], left=(0, 1)) + "</details>")
+    sections.append(("Waves", head + (_table([h for _, h in cols], rows, left=left) if rows else "<p>No wave.</p>")
+                     + doc_html))
 
     bal = s.get("n_dx_vs_v0", {})
     if bal:
