@@ -79,47 +79,74 @@ def read_rows(rec, r0: int, r1: int, frames) -> np.ndarray:
     return np.stack([np.asarray(rec[int(i)])[r0:r1] for i in frames])
 
 
-def _process_chunk(mm: MaskModel, block: np.ndarray, r0: int, weights: np.ndarray,
-                   ch_mask_rows: np.ndarray):
-    """Per-frame work of the streaming pass for a (k, rows, w) block.
+class _Plan:
+    """Everything per pixel that the streaming pass needs, computed once.
 
-    ``weights`` is (n_lines, rows, w), each line's weights normalised to sum 1 per column.
+    The darkness of a line is linear in the smoothed frame ``s``:
+    ``1 - sum_r W n = 1 - (1/g) sum_r (W / span) s + sum_r W B / span``, so the
+    normalised image is never formed; a pixel is detached when ``s <= g (B + thr span)``.
     """
+
+    def __init__(self, mm: MaskModel, r0: int, r1: int, weights: list[np.ndarray],
+                 ch_mask_rows: np.ndarray):
+        self.mm, self.r0, self.r1 = mm, r0, r1
+        valid = mm.valid_mask[r0:r1]
+        B = mm.background_level[r0:r1].astype(np.float32)
+        span = mm._span(r0, r1).astype(np.float32)
+        self.lines = []
+        for W in weights:
+            W = np.where(valid, W, 0.0).astype(np.float32)
+            W /= np.maximum(W.sum(axis=0, keepdims=True), 1e-6)
+            rows = np.flatnonzero(W.any(axis=1))
+            a, b = (int(rows[0]), int(rows[-1]) + 1) if rows.size else (0, 1)
+            Wb = np.ascontiguousarray(W[a:b])
+            self.lines.append((a, b, Wb, np.ascontiguousarray(Wb / span[a:b]),
+                               (Wb * B[a:b] / span[a:b]).sum(axis=0)))
+        self.T = (B + mm.threshold * span).astype(np.float32)
+        self.det_mask = (ch_mask_rows & valid)
+        sel = mm._gain_sel[r0:r1]
+        if sel.sum() < 20:
+            sel = valid
+        idx = np.flatnonzero(sel)
+        if idx.size > 3000:
+            idx = idx[:: idx.size // 3000]
+        self.gidx = idx
+        self.ref = np.maximum(mm.reference[r0:r1].ravel()[idx], 1e-6)
+        self.B_sel = B.ravel()[idx]
+        self.span_sel = span.ravel()[idx]
+
+
+def _process_chunk(plan: _Plan, block: np.ndarray):
+    """Per-frame work of the streaming pass for a (k, rows, w) block."""
+    mm = plan.mm
     k, nr, w = block.shape
-    r1 = r0 + nr
     raw = np.asarray(block, np.float32)
     sm = np.empty_like(raw)
     for j in range(k):
         sm[j] = smooth(raw[j], *mm.sigma_px)
-    sel = mm._gain_sel[r0:r1]
-    if sel.sum() < 20:
-        sel = mm.valid_mask[r0:r1]
-    # a fixed, spread subsample of the contact pixels is plenty for a median gain
-    idx = np.flatnonzero(sel)
-    if idx.size > 3000:
-        idx = idx[:: idx.size // 3000]
-    sel = np.zeros(sel.shape, bool)
-    sel.ravel()[idx] = True
-    ref = np.maximum(mm.reference[r0:r1][sel], 1e-6)
-    B = mm.background_level[r0:r1]
-    span = mm._span(r0, r1)
-    ratio = sm[:, sel] / ref[None, :]
+    # flicker gain: median ratio to the median frame on contact pixels, then again on
+    # the pixels still in contact in this frame (a wide dark zone biases the first)
+    smf = sm.reshape(k, -1)[:, plan.gidx]
+    ratio = smf / plan.ref[None, :]
     g = np.median(ratio, axis=1)
-    # second pass on the pixels still in contact (a wide dark zone biases the first)
-    n_sel = (sm[:, sel] / g[:, None] - B[sel][None]) / span[sel][None]
+    n_sel = (smf / g[:, None] - plan.B_sel[None]) / plan.span_sel[None]
     keep = n_sel > mm.threshold + 0.15
     for j in range(k):
         if keep[j].sum() >= 20:
             g[j] = np.median(ratio[j, keep[j]])
     g = np.where(np.isfinite(g) & (g > 0), g, 1.0)
-    n = (sm / g[:, None, None].astype(np.float32) - B[None]) / span[None]
-    valid = mm.valid_mask[r0:r1]
-    if not valid.all():
-        n[:, ~valid] = 1.0
-    det = ((n <= mm.threshold) & ch_mask_rows[None]).astype(np.float32)
-    inten = np.einsum("krx,lrx->lkx", raw, weights, optimize=True)
-    detf = np.einsum("krx,lrx->lkx", det, weights, optimize=True)
-    dark = 1.0 - np.einsum("krx,lrx->lkx", n, weights, optimize=True)
+    det = (sm <= g[:, None, None].astype(np.float32) * plan.T[None]) & plan.det_mask[None]
+    det = det.astype(np.float32)
+    n_lines = len(plan.lines)
+    inten = np.empty((n_lines, k, w), np.float32)
+    detf = np.empty((n_lines, k, w), np.float32)
+    dark = np.empty((n_lines, k, w), np.float32)
+    inv_g = (1.0 / g).astype(np.float32)[:, None]
+    for li, (a, b, Wb, Ws, const) in enumerate(plan.lines):
+        # plain einsum (no BLAS): a weighted sum over rows per column
+        inten[li] = np.einsum("krx,rx->kx", raw[:, a:b], Wb)
+        detf[li] = np.einsum("krx,rx->kx", det[:, a:b], Wb)
+        dark[li] = 1.0 - inv_g * np.einsum("krx,rx->kx", sm[:, a:b], Ws) + const[None, :]
     return inten, detf, dark, g
 
 
@@ -170,9 +197,8 @@ def stream_spacetime(rec, mm: MaskModel, times_s: np.ndarray,
     lw_rows = float(line_width_px) / ch.cos_tilt
     weights = [ch.band_weights(r0, r1, f, lw_rows) for f in line_fractions]
     weights.append(ch.weights(r0, r1, *channel_fractions))
-    weights = np.stack(weights).astype(np.float32)
-    weights /= np.maximum(weights.sum(axis=1, keepdims=True), 1e-6)
     ch_mask_rows = ch.weights(r0, r1, 0.0, 1.0) > 0.5
+    plan = _Plan(mm, r0, r1, weights, ch_mask_rows)
     n_lines = len(weights)
     inten = np.empty((n_lines, n_frames, w), np.float32)
     det = np.empty((n_lines, n_frames, w), np.float32)
@@ -200,7 +226,7 @@ def stream_spacetime(rec, mm: MaskModel, times_s: np.ndarray,
             for i0 in starts:
                 i1 = min(i0 + chunk_frames, n_frames)
                 block = read_rows(rec, r0, r1, np.arange(i0, i1))
-                pending[ex.submit(_process_chunk, mm, block, r0, weights, ch_mask_rows)] = i0
+                pending[ex.submit(_process_chunk, plan, block)] = i0
                 # bounded memory: at most 2 chunks per worker in flight
                 while len(pending) >= 2 * workers:
                     done, _ = cf.wait(pending, return_when=cf.FIRST_COMPLETED)
@@ -212,7 +238,7 @@ def stream_spacetime(rec, mm: MaskModel, times_s: np.ndarray,
         for i0 in starts:
             i1 = min(i0 + chunk_frames, n_frames)
             block = read_rows(rec, r0, r1, np.arange(i0, i1))
-            store(i0, _process_chunk(mm, block, r0, weights, ch_mask_rows))
+            store(i0, _process_chunk(plan, block))
     if bar is not None:
         bar.close()
 
