@@ -50,10 +50,12 @@ def run_target(name, strategy_factory, fn, n, seed):
     from hypothesis import HealthCheck, given, seed as hseed, settings
 
     count = {"calls": 0}
+    outcomes: dict[str, int] = {}
 
     def counted(x):
         count["calls"] += 1
-        fn(x)
+        result = fn(x) or "ok"
+        outcomes[result] = outcomes.get(result, 0) + 1
 
     test = settings(max_examples=n, deadline=None, database=None, print_blob=True,
                     suppress_health_check=list(HealthCheck))(given(strategy_factory())(counted))
@@ -69,7 +71,13 @@ def run_target(name, strategy_factory, fn, n, seed):
         notes = "\n".join(getattr(exc, "__notes__", []))
         tb = "".join(traceback.format_exception_only(type(exc), exc)).strip()
         crash = f"{tb}\n{notes}".strip()
-    return count["calls"], time.perf_counter() - t0, crash
+    return count["calls"], time.perf_counter() - t0, crash, outcomes
+
+
+def _share(outcomes: dict[str, int]) -> str:
+    total = sum(outcomes.values()) or 1
+    items = sorted(outcomes.items(), key=lambda kv: -kv[1])
+    return ", ".join(f"{k} {100 * v / total:.0f}%" for k, v in items[:4])
 
 
 def main(argv=None) -> int:
@@ -95,17 +103,19 @@ def main(argv=None) -> int:
     rows = []
     for name in names:
         strategy, fn = targets[name]
-        calls, secs, crash = run_target(name, strategy, fn, args.examples, args.seed)
-        rows.append((name, calls, secs, crash))
+        calls, secs, crash, outcomes = run_target(name, strategy, fn, args.examples, args.seed)
+        rows.append((name, calls, secs, crash, outcomes))
         status = "ok" if crash is None else "CRASH"
-        print(f"{name:<22} {calls:>7} cases {secs:8.1f} s  {status}", flush=True)
+        print(f"{name:<22} {calls:>7} cases {secs:8.1f} s  {status}  ({_share(outcomes)})",
+              flush=True)
         if crash:
             print("    " + crash.replace("\n", "\n    "), flush=True)
     total = sum(r[1] for r in rows)
     n_crash = sum(1 for r in rows if r[3])
-    print(f"\n{'target':<22} {'cases':>7} {'seconds':>8}  result")
-    for name, calls, secs, crash in rows:
-        print(f"{name:<22} {calls:>7} {secs:8.1f}  {'ok' if crash is None else 'CRASH'}")
+    print(f"\n{'target':<22} {'cases':>7} {'seconds':>8}  result  outcomes")
+    for name, calls, secs, crash, outcomes in rows:
+        print(f"{name:<22} {calls:>7} {secs:8.1f}  {'ok' if crash is None else 'CRASH':<6}  "
+              f"{_share(outcomes)}")
     print(f"{'total':<22} {total:>7} {sum(r[2] for r in rows):8.1f}  {n_crash} target(s) crashed")
     return 1 if n_crash else 0
 

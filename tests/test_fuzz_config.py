@@ -58,7 +58,7 @@ def check_accepted(cfg, path: Path) -> None:
                 assert value > 0, f"accepted v0_mm_s = {value}"
 
 
-def run_config(data: bytes) -> None:
+def run_config(data: bytes) -> str:
     from pipeline.config import load_config
 
     with tempfile.TemporaryDirectory() as d:
@@ -68,8 +68,9 @@ def run_config(data: bytes) -> None:
             cfg = load_config(path)
         except DetwaveError as exc:
             assert exc.where, "the error names no file or key"
-            return
+            return f"rejected: {type(exc).__name__}"
         check_accepted(cfg, path)
+        return "accepted"
 
 
 # ---- strategies ------------------------------------------------------------
@@ -114,7 +115,23 @@ VALUES = st.one_of(SCALARS, st.lists(NUMBERS, max_size=3),
                    st.dictionaries(st.sampled_from(["a", "b"]), NUMBERS, max_size=2))
 BARE_KEY = st.from_regex(r"[A-Za-z0-9_-]{1,16}", fullmatch=True)
 
-FLAT_TOML = st.dictionaries(st.one_of(st.sampled_from(KEYS), BARE_KEY), VALUES, max_size=8)
+RANDOM_TOML = st.dictionaries(st.one_of(st.sampled_from(KEYS), BARE_KEY), VALUES, max_size=8)
+
+
+def _perturb(args):
+    """A valid file with one key changed, added or removed."""
+    key, value, drop = args
+    entries = {**VALID_TOML, "contact_area_mm2": 25.0, "normal_stress_kpa": 2.0}
+    if drop:
+        entries.pop(key, None)
+    else:
+        entries[key] = value
+    return entries
+
+
+PERTURBED_TOML = st.tuples(st.one_of(st.sampled_from(KEYS), BARE_KEY), VALUES,
+                           st.booleans()).map(_perturb)
+FLAT_TOML = st.one_of(RANDOM_TOML, PERTURBED_TOML)
 
 
 def flat_toml_bytes(entries: dict) -> bytes:
@@ -157,23 +174,23 @@ def mutate_text(data: bytes, muts) -> bytes:
 
 # ---- targets -----------------------------------------------------------------
 
-def target_config_text(text: str) -> None:
-    run_config(text.encode("utf-8", errors="surrogatepass"))
+def target_config_text(text: str) -> str:
+    return run_config(text.encode("utf-8", errors="surrogatepass"))
 
 
-def target_config_bytes(data: bytes) -> None:
-    run_config(data)
+def target_config_bytes(data: bytes) -> str:
+    return run_config(data)
 
 
-def target_config_flat(entries: dict) -> None:
-    run_config(flat_toml_bytes(entries))
+def target_config_flat(entries: dict) -> str:
+    return run_config(flat_toml_bytes(entries))
 
 
-def target_config_mutated(muts) -> None:
-    run_config(mutate_text(VALID_BYTES, muts))
+def target_config_mutated(muts) -> str:
+    return run_config(mutate_text(VALID_BYTES, muts))
 
 
-def run_force_csv(data: bytes) -> None:
+def run_force_csv(data: bytes) -> str:
     """``pipeline.forcetrace.read_force_csv``: a ForceTrace that makes sense, or a ConfigError."""
     import numpy as np
 
@@ -186,12 +203,13 @@ def run_force_csv(data: bytes) -> None:
             trace = read_force_csv(path)
         except DetwaveError as exc:
             assert exc.where, "the error names no file"
-            return
+            return f"rejected: {type(exc).__name__}"
     t = np.asarray(trace.time_s, float)
     f = np.asarray(trace.force_n, float)
     assert len(t) == len(f) >= 2
     assert np.all(np.isfinite(t)) and np.all(np.isfinite(f)), "non-finite samples accepted"
     assert np.all(np.diff(t) > 0), "time not increasing"
+    return "accepted"
 
 
 CSV_TOKEN = st.one_of(
@@ -200,20 +218,37 @@ CSV_TOKEN = st.one_of(
     st.floats(allow_nan=True, allow_infinity=True).map(repr),
     st.text(max_size=6),
 )
-CSV_LINES = st.lists(st.lists(CSV_TOKEN, min_size=0, max_size=4), max_size=8)
+RANDOM_LINES = st.lists(st.lists(CSV_TOKEN, min_size=0, max_size=4), max_size=8)
+
+
+def _valid_lines(args):
+    """A plausible trace (header, increasing times) with at most one damaged token."""
+    n, dt, damage = args
+    lines = [["time_s", "force_n"]] + [[repr(k * dt), repr(1.0 + 0.1 * k)] for k in range(n)]
+    if damage is not None:
+        row, col, tok = damage
+        line = lines[row % len(lines)]
+        line[col % len(line)] = tok
+    return lines
+
+
+VALID_LINES = st.tuples(st.integers(0, 8), st.sampled_from([1e-4, 1e-3, 0.0, -1e-3, 1e300]),
+                        st.one_of(st.none(), st.tuples(st.integers(0, 9), st.integers(0, 1),
+                                                       CSV_TOKEN))).map(_valid_lines)
+CSV_LINES = st.one_of(RANDOM_LINES, VALID_LINES)
 
 
 def force_csv_bytes(lines, sep=",") -> bytes:
     return ("\n".join(sep.join(tok) for tok in lines) + "\n").encode("utf-8", "surrogatepass")
 
 
-def target_force_text(data: bytes) -> None:
-    run_force_csv(data)
+def target_force_text(data: bytes) -> str:
+    return run_force_csv(data)
 
 
-def target_force_lines(args) -> None:
+def target_force_lines(args) -> str:
     lines, sep = args
-    run_force_csv(force_csv_bytes(lines, sep))
+    return run_force_csv(force_csv_bytes(lines, sep))
 
 
 TARGETS = {

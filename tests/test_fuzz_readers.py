@@ -90,7 +90,14 @@ def seed_timestamp_frames(n: int = 6) -> np.ndarray:
 # --------------------------------------------------------------------------
 
 def mutations(hot: tuple[int, ...] = (0,)):
-    """Strategy: a list of byte-level damages; positions biased towards ``hot`` offsets."""
+    """Strategy: a list of byte-level damages.
+
+    Half of the examples are destructive (positions biased towards ``hot``
+    offsets, i.e. IFDs/headers; 32-bit fields overwritten; bytes inserted,
+    deleted; truncation), so the reader's checks are exercised; the other half
+    are gentle (a few bits or bytes changed anywhere, mostly in pixel data), so
+    that files still open and the frame/row reading paths are exercised too.
+    """
     pos = st.one_of(
         st.integers(0, 2**20),                                     # anywhere (taken modulo size)
         st.tuples(st.sampled_from(hot), st.integers(0, 200)).map(sum),  # near an IFD / header
@@ -104,7 +111,12 @@ def mutations(hot: tuple[int, ...] = (0,)):
         st.tuples(st.just("delete"), pos, st.integers(1, 64)),
         st.tuples(st.just("truncate"), st.one_of(st.integers(0, 64), st.integers(0, 2**20))),
     )
-    return st.lists(one, min_size=1, max_size=4)
+    gentle = st.one_of(
+        st.tuples(st.just("flip"), st.integers(0, 2**20), st.integers(0, 7)),
+        st.tuples(st.just("set"), st.integers(0, 2**20), st.integers(0, 255)),
+    )
+    return st.one_of(st.lists(one, min_size=1, max_size=4),
+                     st.lists(gentle, min_size=1, max_size=3))
 
 
 def apply(data: bytes, muts) -> bytes:
@@ -141,8 +153,12 @@ def apply(data: bytes, muts) -> bytes:
 # the property
 # --------------------------------------------------------------------------
 
-def exercise(path: Path, **kwargs) -> None:
-    """Open ``path`` and read every part of it; only DetwaveError may escape."""
+def exercise(path: Path, **kwargs) -> str:
+    """Open ``path`` and read every part of it; only DetwaveError may escape.
+
+    Returns ``"read"`` when everything was read, else ``"rejected: <ErrorClass>"``
+    (``scripts/fuzz_long.py`` tallies these).
+    """
     from pipeline.io import open_recording
 
     rec = None
@@ -191,8 +207,9 @@ def exercise(path: Path, **kwargs) -> None:
         assert mask.shape == (h, w), mask.shape
         ident = rec.identity()
         assert isinstance(ident, dict)
-    except DetwaveError:
-        pass
+        outcome = "read"
+    except DetwaveError as exc:
+        outcome = f"rejected: {type(exc).__name__}"
     finally:
         close = getattr(rec, "close", None)
         if callable(close):
@@ -201,13 +218,14 @@ def exercise(path: Path, **kwargs) -> None:
             except DetwaveError:
                 pass
         del rec
+    return outcome
 
 
-def _in_tmp(name: str, data: bytes, **kwargs) -> None:
+def _in_tmp(name: str, data: bytes, **kwargs) -> str:
     with tempfile.TemporaryDirectory() as d:
         p = Path(d) / name
         p.write_bytes(data)
-        exercise(p, **kwargs)
+        return exercise(p, **kwargs)
 
 
 # --------------------------------------------------------------------------
@@ -216,23 +234,23 @@ def _in_tmp(name: str, data: bytes, **kwargs) -> None:
 
 def target_tiff(muts, kind="classic"):
     data, offsets = seed_tiff(kind)
-    _in_tmp("rec.tif", apply(data, muts), pixel_size_m=PIXEL, frame_interval_s=DT)
+    return _in_tmp("rec.tif", apply(data, muts), pixel_size_m=PIXEL, frame_interval_s=DT)
 
 
 def target_bigtiff(muts):
-    target_tiff(muts, "bigtiff")
+    return target_tiff(muts, "bigtiff")
 
 
 def target_imagej(muts):
-    target_tiff(muts, "imagej")
+    return target_tiff(muts, "imagej")
 
 
 def target_zlib(muts):
-    target_tiff(muts, "zlib")
+    return target_tiff(muts, "zlib")
 
 
 def target_tiled(muts):
-    target_tiff(muts, "tiled")
+    return target_tiff(muts, "tiled")
 
 
 def target_timestamp_decoder(args):
@@ -246,25 +264,46 @@ def target_timestamp_decoder(args):
     assert ts is None or hasattr(ts, "counter")
     found = find_timestamp_shift(rows[0], bit_depth)
     assert found is None or isinstance(found, (int, np.integer))
+    if found is not None:  # decode with the shift the detector found, as the reader does
+        shift = int(found)
     counters, times, bad = decode_timestamps(rows, shift)
     assert len(counters) == len(times) == len(rows)
     dropped = dropped_from_counters(np.asarray(counters))
     assert isinstance(dropped, list)
     dt = frame_interval_from_timestamps(np.asarray(counters), np.asarray(times))
     assert dt is None or (np.isfinite(dt) and dt > 0), dt
+    return "decoded" if np.any(np.asarray(counters) >= 0) else "no timestamp"
+
+
+def _damaged_valid_rows(edits):
+    rows = seed_timestamp_frames()[:, 0, :14].astype(np.int64).copy()
+    msb = False
+    for frame, pixel, value in edits:
+        if value is None:
+            msb = True
+        else:
+            rows[frame % len(rows), pixel] = value
+    if msb:
+        rows = (rows << 4) & 0xFFFF
+    return rows.ravel().tolist()
 
 
 def _ts_rows():
+    """Raw timestamp pixels: valid rows with a few damaged pixels, or random values."""
     good = st.sampled_from([bcd(k) for k in range(100)])
     px = st.one_of(good, st.integers(0, 65535), good.map(lambda v: v << 4))
     n = st.integers(1, 6)
-    return st.tuples(n.flatmap(lambda k: st.lists(px, min_size=14 * k, max_size=14 * k)),
+    random_rows = n.flatmap(lambda k: st.lists(px, min_size=14 * k, max_size=14 * k))
+    edit = st.tuples(st.integers(0, 5), st.integers(0, 13),
+                     st.one_of(good, st.integers(0, 65535), st.none()))
+    damaged = st.lists(edit, max_size=3).map(_damaged_valid_rows)
+    return st.tuples(st.one_of(damaged, random_rows),
                      st.sampled_from([0, 0, 4, 2, 8, 15, 16]),
                      st.sampled_from([None, 8, 12, 14, 16]))
 
 
 def target_b16(muts):
-    _in_tmp("rec.b16", apply(seed_b16(), muts), pixel_size_m=PIXEL, frame_interval_s=DT)
+    return _in_tmp("rec.b16", apply(seed_b16(), muts), pixel_size_m=PIXEL, frame_interval_s=DT)
 
 
 B16_FIELDS = st.fixed_dictionaries({
@@ -291,7 +330,7 @@ def target_b16_header(fields):
         data = bytes(raw)
     if cut:
         data = data[:cut]
-    _in_tmp("rec.b16", data, pixel_size_m=PIXEL, frame_interval_s=DT)
+    return _in_tmp("rec.b16", data, pixel_size_m=PIXEL, frame_interval_s=DT)
 
 
 SEQ_OPS = st.lists(st.one_of(
@@ -346,11 +385,11 @@ def target_sequence(ops, via_first_file=False):
         if via_first_file:
             files = sorted(folder.iterdir())
             target = files[0] if files else folder
-        exercise(target, pixel_size_m=PIXEL, frame_interval_s=DT)
+        return exercise(target, pixel_size_m=PIXEL, frame_interval_s=DT)
 
 
 def target_sequence_first_file(ops):
-    target_sequence(ops, via_first_file=True)
+    return target_sequence(ops, via_first_file=True)
 
 
 TS_OPS = st.lists(st.one_of(
@@ -385,11 +424,11 @@ def target_timestamps(ops, give_interval=False):
         kwargs = dict(pixel_size_m=PIXEL)
         if give_interval:
             kwargs["frame_interval_s"] = DT
-        exercise(p, **kwargs)
+        return exercise(p, **kwargs)
 
 
 def target_timestamps_with_interval(ops):
-    target_timestamps(ops, give_interval=True)
+    return target_timestamps(ops, give_interval=True)
 
 
 TARGETS = {
