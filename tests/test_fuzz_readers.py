@@ -59,8 +59,9 @@ def seed_tiff(kind: str = "classic") -> tuple[bytes, tuple[int, ...]]:
         kwargs = dict(photometric="minisblack")
         if kind == "bigtiff":
             kwargs["bigtiff"] = True
-        elif kind == "zlib":  # compressed pages: the decoder sees the damage, not a memmap
-            kwargs["compression"] = "zlib"
+        elif kind in ("zlib", "lzw", "zstd", "packbits"):
+            # compressed pages: the codec sees the damage, not a memmap
+            kwargs["compression"] = kind
         elif kind == "tiled":
             kwargs["tile"] = (16, 16)
         elif kind == "imagej":
@@ -247,6 +248,14 @@ def target_imagej(muts):
 
 def target_zlib(muts):
     return target_tiff(muts, "zlib")
+
+
+def target_lzw(muts):
+    return target_tiff(muts, "lzw")
+
+
+def target_zstd(muts):
+    return target_tiff(muts, "zstd")
 
 
 def target_tiled(muts):
@@ -437,6 +446,8 @@ TARGETS = {
     "imagej": (lambda: mutations(seed_tiff("imagej")[1] + (0,)), target_imagej),
     "tiff_zlib": (lambda: mutations(seed_tiff("zlib")[1] + (0,)), target_zlib),
     "tiff_tiled": (lambda: mutations(seed_tiff("tiled")[1] + (0,)), target_tiled),
+    "tiff_lzw": (lambda: mutations(seed_tiff("lzw")[1] + (0,)), target_lzw),
+    "tiff_zstd": (lambda: mutations(seed_tiff("zstd")[1] + (0,)), target_zstd),
     "timestamp_decoder": (_ts_rows, target_timestamp_decoder),
     "b16_bytes": (lambda: mutations((0, 4, 8, 12, 16)), target_b16),
     "b16_header": (lambda: B16_FIELDS, target_b16_header),
@@ -456,7 +467,7 @@ def test_seeds_are_valid_recordings():
     from pipeline.io import open_recording
 
     with tempfile.TemporaryDirectory() as d:
-        for kind in ("classic", "bigtiff", "imagej", "zlib", "tiled"):
+        for kind in ("classic", "bigtiff", "imagej", "zlib", "tiled", "lzw", "zstd"):
             p = Path(d) / f"{kind}.tif"
             p.write_bytes(seed_tiff(kind)[0])
             rec = open_recording(p, pixel_size_m=PIXEL, frame_interval_s=DT)
@@ -499,6 +510,18 @@ def test_fuzz_imagej_tiff(muts):
 @given(mutations(seed_tiff("zlib")[1] + (0,)))
 def test_fuzz_zlib_tiff(muts):
     target_zlib(muts)
+
+
+@CI
+@given(mutations(seed_tiff("lzw")[1] + (0,)))
+def test_fuzz_lzw_tiff(muts):
+    target_lzw(muts)
+
+
+@CI
+@given(mutations(seed_tiff("zstd")[1] + (0,)))
+def test_fuzz_zstd_tiff(muts):
+    target_zstd(muts)
 
 
 @CI
