@@ -280,10 +280,26 @@ def child_gen(data: Path, w: int, h: int, block_n: int, n_big: int, n_half: int,
     return meta
 
 
+def child_theory(nu: float) -> dict:
+    """Existence diagram over a 200 x 200 grid of (tau_r/G, V0/c) for one nu (best of 3)."""
+    from theory import existence
+
+    tau = np.linspace(0.0, 2.0, 200)
+    v = np.concatenate([np.linspace(-0.95, -0.005, 100), np.linspace(0.005, 0.95, 100)])
+    best = float("inf")
+    for _ in range(3):
+        t0 = time.perf_counter()
+        g = existence.admissibility_grid(tau, v, nu=nu)
+        best = min(best, time.perf_counter() - t0)
+    return {"grid_s": best, "shape": list(g.shape), "admissible_fraction": float(g.mean())}
+
+
 def child_main(argv: list[str]) -> int:
     kind, rest = argv[0], argv[1:]
     t0 = time.perf_counter()
-    if kind == "gen":
+    if kind == "theory":
+        info = child_theory(float(rest[0]))
+    elif kind == "gen":
         d, w, h, b, nb, nh, sq = rest
         info = child_gen(Path(d), int(w), int(h), int(b), int(nb), int(nh), sq == "1")
     elif kind == "raw":
@@ -553,6 +569,12 @@ def main(argv=None) -> int:
         nv = None if args.no_naive else naive(big, "BigTIFF")
 
         print_table(rows, raw_w, raw_c, an_w, an_c, an_h, nv, (n_big, h, w))
+        th = run_measured([sys.executable, str(HERE), "_child", "theory", "0.35"])
+        if th["rc"] == 0 and th["info"]:
+            print(f"theory: existence diagram, 200 x 200 grid (tau_r/G, V0/c), nu = 0.35: "
+                  f"{th['info']['grid_s']:.3f} s (best of 3; target < 1 s)")
+        else:
+            print(f"theory: existence diagram failed (rc {th['rc']}): {th['stderr'][-300:]}")
         if args.json:
             args.json.write_text(json.dumps(rows, indent=1, default=str))
     finally:
