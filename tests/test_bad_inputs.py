@@ -149,3 +149,27 @@ def test_wave_recording_in_non_ascii_path_works(tmp_path: Path) -> None:
     rows = [ln for ln in (out / "waves.csv").read_text(encoding="utf-8").splitlines() if ln.strip()]
     assert len(rows) == 2 and rows[1].split(",")[1] == "+", rows
     assert (out / "report.html").stat().st_size > 0
+
+
+API_BAD = [
+    ("pixel_size_m", float("nan")), ("pixel_size_m", -2.8e-6), ("frame_interval_s", 0.0),
+    ("v0_m_s", -5e-4), ("v0_m_s", float("inf")), ("nu", 0.7), ("nu", -0.1),
+    ("shear_modulus_pa", 0.0), ("sliding_direction", "up"), ("workers", 0),
+]
+
+
+@pytest.mark.parametrize("name,value", API_BAD, ids=[f"{n}={v}" for n, v in API_BAD])
+def test_python_api_rejects_bad_parameters(name, value, tmp_path: Path) -> None:
+    """pipeline.analyze (the notebook API) gives the same specific errors as the CLI."""
+    import pipeline
+
+    rec = bic.write_tiff_stack(tmp_path / "still.tif", bic.strip_frames())
+    kwargs = dict(pixel_size_m=2.8e-6, frame_interval_s=2e-4, v0_m_s=5e-4, progress=False,
+                  workers=1)
+    kwargs[name] = value
+    with pytest.raises(perrors.DetwaveError) as info:
+        pipeline.analyze(rec, **kwargs)
+    assert isinstance(info.value, (perrors.ParameterError, perrors.ConfigError)), type(info.value)
+    stem = name.rsplit("_", 1)[0] if name.endswith(("_m", "_s", "_pa")) else name
+    assert stem.split("_")[0] in str(info.value).lower(), str(info.value)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["still.tif"], "something was written"
