@@ -567,6 +567,10 @@ def _same_wave(a: WaveTrack, b: WaveTrack) -> bool:
     return bool(np.median(np.abs(fa.x(tt) - fb.x(tt))) < tol + 5)
 
 
+#: which slopes give the speed: "centres" (median of the centre slopes on the channel
+#: and the lines), "lead" (the leading edge), "lead+centres" (median of both, lead twice)
+SPEED_FROM = "lead+centres"
+
 #: also detect in the frame-to-frame difference diagram (fast, motion-blurred waves)
 FAST_PASS = True
 FAST_MEDIAN_PX = 31
@@ -678,8 +682,17 @@ def _fit_track(tr: WaveTrack, w: int, lines, level: float, min_frames: int,
     tr.fits = fits
     # the speed: median of the centre estimates (channel-wide and on each line) —
     # robust to one of them being pulled by a wake, a chevron arm or a particle
-    centres = np.array([f_c.v] + [f.v for k, f in fits.items() if k.startswith("P")])
-    v = float(np.median(centres))
+    centres = [f_c.v] + [f.v for k, f in fits.items() if k.startswith("P")]
+    # the leading edge (the detachment front) is sharp for both branches; the trailing
+    # side carries the wrinkles and the fading wake of '+' waves
+    sgn = np.sign(np.median(centres))
+    lead = fits.get("edge_hi" if sgn > 0 else "edge_lo")
+    if SPEED_FROM == "lead" and lead is not None and lead.n >= 3:
+        v = float(lead.v)
+    elif SPEED_FROM == "lead+centres" and lead is not None and lead.n >= 3:
+        v = float(np.median(centres + [lead.v, lead.v]))
+    else:
+        v = float(np.median(centres))
     tr.v_px_s = v
     # honest error: statistical error of the fits, the spread between all the
     # estimates (centres, edges), and a relative floor for calibration/quantisation
