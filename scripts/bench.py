@@ -11,7 +11,8 @@ memory is its own:
     memory map (summed as uint64 words, the cheapest computation that touches
     every byte), warm cache and cold cache (the files' pages evicted with
     ``posix_fadvise(DONTNEED)``, or ``/proc/sys/vm/drop_caches`` as root);
-(b) ``analyze``: ``detwave analyze RECORDING --out DIR`` (the real command);
+(b) ``analyze``: ``detwave analyze RECORDING --out DIR`` (the real command),
+    warm cache (``--cold-analyze`` adds a cold-cache run);
 (c) ``naive``: ``tifffile.imread`` of the whole stack, then the same per-frame
     work detwave's streaming pass does (contact/detached masks and the detached
     fraction along the space-time lines), on the in-memory array.
@@ -476,6 +477,8 @@ def main(argv=None) -> int:
     ap.add_argument("--no-sequence", action="store_true", help="skip the numbered-sequence format")
     ap.add_argument("--no-naive", action="store_true", help="skip the naive baseline")
     ap.add_argument("--no-cold", action="store_true", help="skip cold-cache runs")
+    ap.add_argument("--cold-analyze", action="store_true",
+                    help="also run (b) on a cold cache (the raw read always is, unless --no-cold)")
     ap.add_argument("--json", type=Path, help="also write the measurements as JSON here")
     args = ap.parse_args(argv)
     if args.small:
@@ -565,7 +568,7 @@ def main(argv=None) -> int:
         an_h = analyze(half, f"BigTIFF {n_half} frames", cold=False)
         if not args.no_sequence:
             analyze(seq, "sequence", cold=False)
-        an_c = None if args.no_cold else analyze(big, "BigTIFF", cold=True)
+        an_c = analyze(big, "BigTIFF", cold=True) if args.cold_analyze and not args.no_cold else None
         nv = None if args.no_naive else naive(big, "BigTIFF")
 
         print_table(rows, raw_w, raw_c, an_w, an_c, an_h, nv, (n_big, h, w))
@@ -625,6 +628,8 @@ def print_table(rows, raw_w, raw_c, an_w, an_c, an_h, nv, shape):
         print(f"(b)/(a) throughput, warm cache: {thr(an_w) / thr(raw_w):.3f}   (target >= 0.5)")
     if thr(an_c) and thr(raw_c):
         print(f"(b)/(a) throughput, cold cache: {thr(an_c) / thr(raw_c):.3f}   (target >= 0.5)")
+    elif thr(an_w) and thr(raw_c):
+        print(f"(b) warm / (a) cold (the disk's own speed): {thr(an_w) / thr(raw_c):.3f}")
     if thr(an_w) and thr(nv):
         print(f"speed-up of (b) over (c), warm: {nv['wall_s'] / an_w['wall_s']:.2f} x")
     if an_w and "maxrss_b" in an_w:
