@@ -59,7 +59,7 @@ PARAMETERS: dict[str, tuple[str, Any, str | None, str | None]] = {
     "shear_modulus_pa": ("Pa", None, "--shear-modulus-mpa", "shear_modulus_mpa"),
     "contact_area_m2": ("m^2", None, "--contact-area-mm2", "contact_area_mm2"),
     "sigma_r_over_g": ("", 0.0, "--sigma-r-over-g", None),
-    "shear_force": ("", None, "--shear-force", None),
+    "shear_force": ("", None, "--shear-force", "shear_force_csv"),
 }
 
 # plausible ranges in SI: (low, high, low_inclusive)
@@ -202,6 +202,8 @@ def _si_layer(si: dict) -> dict:
     out = {k: v for k, v in si.items() if k in PARAMETERS}
     if "sliding_sign" in si:
         out["sliding_direction"] = "+x" if si["sliding_sign"] > 0 else "-x"
+    if "shear_force_path" in si:  # recording.toml key shear_force_csv
+        out["shear_force"] = si["shear_force_path"]
     return out
 
 
@@ -481,6 +483,8 @@ def analyze(
         Remote normal stress over G for the theory (default 0).
     shear_force : path or ForceTrace, optional
         Shear-force trace (time, force); needs ``contact_area_m2`` and ``shear_modulus_pa``.
+        Default: the ``shear_force_csv`` of ``config``, else of the sidecar
+        (with its ``shear_modulus_mpa`` and ``contact_area_mm2``).
     contact_area_m2 : float, optional
         Nominal contact area A.
     config : path or mapping, optional

@@ -16,6 +16,9 @@ key                  type     meaning                                      accep
 ``shear_modulus_mpa`` number  shear modulus G, MPa                         > 0 .. 1e5
 ``contact_area_mm2`` number   apparent contact area, mm²                   > 0 .. 1e6
 ``normal_stress_kpa`` number  mean normal stress, kPa                      > 0 .. 1e6
+``shear_force_csv``  string   shear-force trace (time, force) of the same  an existing file
+                              run, e.g. a Kistler export; relative to the
+                              folder of the TOML file, or absolute
 ``description``      string   free text                                    any
 ==================== ======== ============================================ ===================
 
@@ -29,10 +32,14 @@ Example::
     sliding_direction = "+x"
     nu = 0.5
     shear_modulus_mpa = 0.3
+    contact_area_mm2 = 25
+    shear_force_csv = "shear_force.csv"   # next to this file
     description = "PDMS 10:1 on glass lens, R = 25 mm"
 
-Unknown keys, wrong types, non-finite, zero, negative or absurd values raise
+Unknown keys, wrong types, non-finite, zero, negative or absurd values, and a
+``shear_force_csv`` that names no existing file, raise
 :class:`pipeline.errors.ConfigError` naming the file and the key.
+:func:`load_config` returns ``shear_force_csv`` as an absolute path.
 :func:`config_to_si` converts a validated dict to SI units for the code.
 """
 from __future__ import annotations
@@ -65,6 +72,7 @@ _SPEC: dict[str, tuple[str, float | None, float | None, bool, str]] = {
     "shear_modulus_mpa": ("float", 0.0, 1e5, False, "MPa"),
     "contact_area_mm2": ("float", 0.0, 1e6, False, "mm²"),
     "normal_stress_kpa": ("float", 0.0, 1e6, False, "kPa"),
+    "shear_force_csv": ("path", None, None, True, ""),
     "description": ("str", None, None, True, ""),
 }
 
@@ -72,8 +80,31 @@ _SPEC: dict[str, tuple[str, float | None, float | None, bool, str]] = {
 KEYS: tuple[str, ...] = tuple(_SPEC)
 
 
+def _check_path(where: str, key: str, value: Any) -> str:
+    """An existing file, relative to the folder of the TOML file `where`; returned absolute."""
+    if not isinstance(value, str):
+        raise ConfigError(where, f"key '{key}' must be a string (a file path), not {type(value).__name__}")
+    if not value.strip() or "\x00" in value:
+        raise ConfigError(where, f"key '{key}' must name a file, not {value!r}")
+    p = Path(value).expanduser()
+    if not p.is_absolute():
+        p = Path(where).parent / p
+    p = Path(os.path.abspath(p))
+    try:
+        exists, is_dir = p.is_file(), p.is_dir()
+    except OSError as exc:  # e.g. a name too long for the file system
+        raise ConfigError(where, f"key '{key}' = {value!r}: cannot be used as a path ({exc.strerror or exc})") from None
+    if is_dir:
+        raise ConfigError(where, f"key '{key}' = {value!r} is a folder, not a shear-force file ({p})")
+    if not exists:
+        raise ConfigError(where, f"key '{key}' = {value!r}: file not found ({p})")
+    return os.fspath(p)
+
+
 def _check_value(path: str, key: str, value: Any) -> Any:
     kind, low, high, low_inclusive, unit = _SPEC[key]
+    if kind == "path":
+        return _check_path(path, key, value)
     if kind == "str":
         if not isinstance(value, str):
             raise ConfigError(path, f"key '{key}' must be a string, not {type(value).__name__}")
@@ -110,12 +141,14 @@ def validate_config(cfg: dict, path: "str | os.PathLike[str]" = "recording.toml"
     cfg : dict
         Key/value pairs as read from the TOML file.
     path : str or path-like
-        Where they came from (used in error messages).
+        Where they came from (used in error messages; a relative
+        ``shear_force_csv`` is taken relative to its folder).
 
     Returns
     -------
     dict
-        The same keys with floats as ``float`` and ``bit_depth`` as ``int``.
+        The same keys with floats as ``float``, ``bit_depth`` as ``int`` and
+        ``shear_force_csv`` as an absolute path.
 
     Raises
     ------
@@ -215,7 +248,7 @@ def config_to_si(cfg: dict) -> dict:
     Only keys present in ``cfg`` appear in the result:
     ``pixel_size_m, frame_interval_s, bit_depth, v0_m_s, sliding_sign`` (+1 for
     "+x", -1 for "-x"), ``nu, shear_modulus_pa, contact_area_m2, normal_stress_pa,
-    description``.
+    shear_force_path`` (absolute path of ``shear_force_csv``), ``description``.
 
     Examples
     --------
@@ -240,6 +273,8 @@ def config_to_si(cfg: dict) -> dict:
             out["sliding_sign"] = +1 if value == "+x" else -1
         elif key in ("bit_depth", "nu", "description"):
             out[key] = value
+        elif key == "shear_force_csv":
+            out["shear_force_path"] = os.path.abspath(os.fspath(value))
         else:
             raise KeyError(key)
     return out

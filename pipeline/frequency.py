@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from .masks import MaskModel
-from .slip import FrameCache, _pick, clean_frames, prepare_texture, texture_shift
+from .slip import FrameCache, _pick, clean_frames, prepare_texture, shift_scores, texture_shift
 
 __all__ = ["branch_frequency", "texture_drift_v0", "frequency_summary"]
 
@@ -34,7 +34,11 @@ def branch_frequency(t_centre_s: np.ndarray) -> float:
 
 def texture_drift_v0(mm: MaskModel, times: np.ndarray, covered: np.ndarray,
                      cache: FrameCache, n_avg: int = 4) -> tuple[float, float]:
-    """V0 from the texture's displacement between the first and last clean frames.
+    """V0 from the texture's displacement over whole stick-slip cycles.
+
+    Between the clean frames just after the first wave and those just after the
+    last wave, the interface has slipped by the sum of the unit slips in between
+    during whole cycles: their ratio is the long-time sliding speed.
 
     Registers the whole width of the channel's inner rows; returns (the drift speed in
     px/s along the strip, signed along +x; the time span used). NaN when no clean frames exist at both ends.
@@ -42,8 +46,16 @@ def texture_drift_v0(mm: MaskModel, times: np.ndarray, covered: np.ndarray,
     ch = mm.channel
     w = ch.width
     clean = clean_frames(covered, 0, w)
-    fb = _pick(clean, 0, +1, n_avg)
-    fa = _pick(clean, times.size - 1, -1, n_avg)
+    # same phase of the stick-slip cycle at both ends: just after the first wave and
+    # just after the last one, so the span holds whole cycles (slip steps, stick phases)
+    busy = np.flatnonzero(~clean)
+    if busy.size == 0:
+        return float("nan"), float("nan")
+    runs = np.split(busy, np.flatnonzero(np.diff(busy) > 1) + 1)
+    if len(runs) < 2:
+        return float("nan"), float("nan")
+    fb = _pick(clean, int(runs[0][-1]) + 1, +1, n_avg)
+    fa = _pick(clean, int(runs[-1][-1]) + 1, +1, n_avg)
     if not fb or not fa or fa[0] <= fb[-1]:
         return float("nan"), float("nan")
     xs = np.array([0.0, w - 1.0])
@@ -51,10 +63,29 @@ def texture_drift_v0(mm: MaskModel, times: np.ndarray, covered: np.ndarray,
     rb = int(np.floor(min(ch.line_rows(0.88, xs)))) + 1 - cache.r0
     if rb - ra < 4:
         return float("nan"), float("nan")
-    ib = cache.get(fb)[:, ra:rb].mean(axis=0)
-    ia = cache.get(fa)[:, ra:rb].mean(axis=0)
-    valid = mm.valid_mask[cache.r0 + ra:cache.r0 + rb]
-    dy, dx, _ = texture_shift(prepare_texture(ib, valid), prepare_texture(ia, valid))
+    ib_full = cache.get(fb).mean(axis=0)
+    ia_full = cache.get(fa).mean(axis=0)
+    # a central quarter of the before-band is searched over +-3w/8 in the after-band
+    # (coarse, integer), then refined on the aligned windows (sub-pixel); a drift
+    # larger than that (many waves in a narrow view) is not measured
+    q = max(w // 4, 16)
+    xa, xb = (w - q) // 2, (w - q) // 2 + q
+    search = xa
+    y_pad = 2
+    r_lo, r_hi = max(ra - y_pad, 0), min(rb + y_pad, ia_full.shape[0])
+    valid = mm.valid_mask[cache.r0 + ra:cache.r0 + rb, xa:xb]
+    sc, dys = shift_scores(prepare_texture(ib_full[ra:rb, xa:xb], valid, taper=False),
+                           prepare_texture(ia_full[r_lo:r_hi], None, taper=False), xa, ra - r_lo, search, y_pad)
+    if not np.isfinite(sc).any():
+        return float("nan"), float("nan")
+    j = int(np.nanargmax(sc))
+    kx, ky = j - search, int(dys[j])
+    if not (0 <= ra + ky and rb + ky <= ia_full.shape[0]):
+        return float("nan"), float("nan")
+    va = mm.valid_mask[cache.r0 + ra + ky:cache.r0 + rb + ky, xa + kx:xb + kx]
+    ry, rx, _ = texture_shift(prepare_texture(ib_full[ra:rb, xa:xb], valid),
+                              prepare_texture(ia_full[ra + ky:rb + ky, xa + kx:xb + kx], valid & va))
+    dx, dy = kx + rx, ky + ry
     s = (dx + dy * ch.slope) * ch.cos_tilt
     span = float(np.mean(times[fa]) - np.mean(times[fb]))
     return s / span, span

@@ -531,13 +531,46 @@ def _detect_pass(D, line_D, times_s, scales, level, min_frames, min_travel_px, m
             versions.append((sc, Dls, max(6.0 * noise_level(Dls), 0.02)))
         lines.append((name, versions))
     accepted = []
-    for tr in tracks:
+    todo = [(tr, 0) for tr in tracks]
+    while todo:
+        tr, depth = todo.pop()
         why = _fit_track(tr, w, lines, level, min_frames, min_travel_px)
+        if why == "inconsistent velocity" and depth < 2 and len(tr.segments) >= 2 * min_frames:
+            # a static dark spot (a particle that slipped) can capture a passing zone:
+            # split the track where two straight pieces fit best and judge each piece
+            parts = _split_track(tr)
+            if parts:
+                todo.extend((p, depth + 1) for p in parts)
+                continue
         if why:
             info["rejected"][why] = info["rejected"].get(why, 0) + 1
         else:
             accepted.append(tr)
     return _drop_wakes(accepted, times_s, info), info
+
+
+def _split_track(tr: WaveTrack) -> list[WaveTrack] | None:
+    """Split a track in two where two straight lines x(t) fit it best (None if no gain)."""
+    segs = tr.segments
+    t = np.array([s.t for s in segs])
+    x = np.array([s.x_mass for s in segs])
+    n = t.size
+    best, best_k = np.inf, None
+    step = max(1, n // 40)
+    for k in range(3, n - 2, step):
+        cost = 0.0
+        for a, b in ((0, k), (k, n)):
+            tt, xx = t[a:b], x[a:b]
+            if np.ptp(tt) <= 0:
+                cost += np.sum((xx - xx.mean()) ** 2)
+                continue
+            v, c0 = np.polyfit(tt - tt[0], xx, 1)
+            cost += float(np.sum(np.abs(xx - (c0 + v * (tt - tt[0])))))
+        if cost < best:
+            best, best_k = cost, k
+    if best_k is None:
+        return None
+    return [WaveTrack(segments=list(segs[:best_k])), WaveTrack(segments=list(segs[best_k:]))]
 
 
 def _drop_wakes(accepted, times_s, info):

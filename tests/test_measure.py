@@ -145,3 +145,16 @@ def test_bad_inputs():
     dark = np.full((10, 48, 128), 100, np.uint16)
     with pytest.raises(AnalysisError, match="no contact strip"):
         measure_recording(ArrayRecording(dark, 2.8e-6, 2e-4), progress=False)
+
+
+def test_wave_train_frequency_v0_and_check():
+    # 4 '+' waves at the renderer's period dx/V0 (n = 62.5 Hz): n, V0 from the texture drift,
+    # and n dx / V0 = 1 are compared with the truth
+    v0 = 30e-6 / 0.016
+    cfg = SynthConfig(width=160, height=48, n_frames=300, frame_interval_s=2e-4, seed=31, n_waves=4,
+                      wave_c_m_s=0.08, wave_dx_m=30e-6, v0_m_s=v0, wave_jitter=0.0)
+    m, truth = _measure(cfg)
+    assert m.summary["n_waves"] == 4 and m.summary["n_plus"] == 4
+    assert abs(m.summary["frequency_plus_hz"] - truth["wave_frequency_hz"]["+"]) < 0.02 * 62.5
+    assert abs(m.summary["v0_measured_m_s"] - v0) < 0.03 * v0
+    assert abs(m.summary["n_dx_over_v0"]["+"] - 1.0) < 0.03

@@ -7,6 +7,7 @@ Examples::
     detwave synth out/plus --branch + --c-mm-s 100 --dx-um 25 --v0-mm-s 0.5 --frames 200
     detwave synth out/none --branch none --frames 100 --format b16 --timestamps
     detwave synth out/slide --steady-sliding --v0-mm-s 5 --frames 300
+    detwave synth out/force --branch - --c-mm-s 40 --dx-um 40 --v0-mm-s 2 --shear-force --tau-r-over-g 0.6
 """
 from __future__ import annotations
 
@@ -62,6 +63,11 @@ def register(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--jitter-px", type=float, default=0.0, help="rms camera vibration, px (default 0)")
     p.add_argument("--steady-sliding", action="store_true",
                    help="no waves: everything translates uniformly at V0")
+    p.add_argument("--shear-force", action="store_true",
+                   help="also write shear_force.csv, the dynamometer's shear-force trace (time_s, force_n), "
+                   "referenced from recording.toml")
+    p.add_argument("--shear-modulus-mpa", type=float, default=0.6, help="shear modulus G for the force trace, MPa")
+    p.add_argument("--contact-area-mm2", type=float, default=25.0, help="nominal contact area for the force trace, mm2")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--description", default="")
     p.add_argument("--force", action="store_true", help="overwrite a non-empty OUT_DIR")
@@ -80,7 +86,7 @@ def config_from_args(args):
     from ..synth import SynthConfig, WaveSpec
 
     for name in ("dx_um", "v0_mm_s", "pixel_size_um", "frame_interval_ms", "exposure_ms", "period_ms",
-                 "zone_width_um", "snr"):
+                 "zone_width_um", "snr", "shear_modulus_mpa", "contact_area_mm2"):
         _positive("--" + name.replace("_", "-"), getattr(args, name))
     if args.c_mm_s is not None:
         for c in args.c_mm_s:
@@ -160,8 +166,10 @@ def run(args) -> int:
     from ..synth import write
 
     cfg = config_from_args(args)
+    force = {"shear_modulus_pa": args.shear_modulus_mpa * 1e6, "contact_area_m2": args.contact_area_mm2 * 1e-6} \
+        if args.shear_force else False
     truth = write(cfg, args.out_dir, fmt=args.fmt, compress=args.compress, overwrite=args.force,
-                  progress=not args.quiet, bigtiff=True if args.bigtiff else None)
+                  progress=not args.quiet, bigtiff=True if args.bigtiff else None, shear_force=force)
     if not args.quiet:
         print(f"wrote {truth['n_files']} file(s), {truth['shape'][0]} frames of {truth['shape'][2]}x{truth['shape'][1]} "
               f"px, {truth['n_waves']} wave(s) ({truth['n_plus']} '+', {truth['n_minus']} '-'), "

@@ -9,7 +9,9 @@ profile. The camera (:mod:`.camera`): vignetting, flicker, motion blur over the
 exposure, shot and read noise, hot pixels, 12-bit data (optionally MSB-aligned),
 PCO binary timestamps, dropped frames. Writers (:mod:`.writers`): multi-page
 TIFF, numbered TIFF sequence, PCO ``.b16``; plus ``recording.toml`` and
-``truth.json`` (:mod:`.truth`).
+``truth.json`` (:mod:`.truth`). The shear-force trace a dynamometer would
+record alongside (:mod:`.force`): elastic loading towards each wave's τ_r,
+release as the wave sweeps the contact, sensor noise and drift.
 
 Examples
 --------
@@ -27,6 +29,7 @@ from typing import Iterator
 
 import numpy as np
 
+from .force import FORCE_CSV_NAME, FORCE_DEFAULTS, force_trace, write_force_csv
 from .model import (DEFAULT_SPEED_M_S, Scene, SynthConfig, WaveSpec, closed_form_ux_over_dx, random_config,
                     slip_profile)
 
@@ -40,6 +43,10 @@ __all__ = [
     "strip_fraction",
     "write",
     "build",
+    "force_trace",
+    "write_force_csv",
+    "FORCE_CSV_NAME",
+    "FORCE_DEFAULTS",
     "slip_profile",
     "closed_form_ux_over_dx",
     "random_config",
@@ -161,7 +168,7 @@ def recording_toml_values(cfg: SynthConfig) -> dict:
 
 def write(cfg: SynthConfig, out_dir: str | os.PathLike, fmt: str = "tiff", compress: bool = False,
           prefix: str | None = None, overwrite: bool = False, progress: bool = False,
-          sidecar: bool = True, bigtiff: bool | None = None) -> dict:
+          sidecar: bool = True, bigtiff: bool | None = None, shear_force: bool | dict = False) -> dict:
     """Render and write a recording with its ``recording.toml`` and ``truth.json``.
 
     Parameters
@@ -180,6 +187,12 @@ def write(cfg: SynthConfig, out_dir: str | os.PathLike, fmt: str = "tiff", compr
         Write ``recording.toml`` (the truth is always written).
     bigtiff : bool or None
         Multi-page TIFF as BigTIFF (None: only when larger than 3.5 GiB).
+    shear_force : bool or dict
+        Also write the shear-force trace ``shear_force.csv`` (:func:`force_trace`;
+        a dict gives its keyword arguments, e.g. ``shear_modulus_pa``,
+        ``contact_area_m2``), reference it from ``recording.toml``
+        (``shear_force_csv``, ``shear_modulus_mpa``, ``contact_area_mm2``) and put
+        its model and per-wave τ_r/G under ``truth["shear_force"]``.
 
     Returns
     -------
@@ -218,10 +231,19 @@ def write(cfg: SynthConfig, out_dir: str | os.PathLike, fmt: str = "tiff", compr
         files = write_tiff_sequence(out, frames, prefix, pixel_size_m=px, compress=compress)
     else:
         files = write_b16_sequence(out, frames, prefix, bw_max=bw_max)
+    toml = recording_toml_values(cfg)
+    if shear_force:
+        kw = dict(shear_force) if isinstance(shear_force, dict) else {}
+        df = force_trace(cfg, truth, **kw)
+        write_force_csv(out / FORCE_CSV_NAME, df)
+        truth["shear_force"] = df.attrs["truth"]
+        toml["shear_force_csv"] = FORCE_CSV_NAME
+        toml["shear_modulus_mpa"] = float(f"{df.attrs['truth']['shear_modulus_mpa']:.12g}")
+        toml["contact_area_mm2"] = float(f"{df.attrs['truth']['contact_area_mm2']:.12g}")
     truth["format"] = fmt
     truth["files"] = files if len(files) <= 3 else [files[0], "...", files[-1]]
     truth["n_files"] = len(files)
     if sidecar:
-        write_recording_toml(out / "recording.toml", recording_toml_values(cfg))
+        write_recording_toml(out / "recording.toml", toml)
     write_truth_json(out / "truth.json", truth)
     return truth

@@ -225,7 +225,7 @@ def prepare_out_dir(out_dir: str | os.PathLike, overwrite: bool) -> Path:
             raise OutputError(p, "folder is not empty; choose another or pass --force to overwrite")
         for child in p.iterdir():  # only what a previous synth run writes
             if child.is_file() and (child.suffix.lower() in (".tif", ".tiff", ".b16")
-                                    or child.name in ("truth.json", "recording.toml")):
+                                    or child.name in ("truth.json", "recording.toml", "shear_force.csv")):
                 child.unlink()
     try:
         p.mkdir(parents=True, exist_ok=True)
