@@ -92,8 +92,9 @@ def _check_path(where: str, key: str, value: Any) -> str:
     p = Path(os.path.abspath(p))
     try:
         exists, is_dir = p.is_file(), p.is_dir()
-    except OSError as exc:  # e.g. a name too long for the file system
-        raise ConfigError(where, f"key '{key}' = {value!r}: cannot be used as a path ({exc.strerror or exc})") from None
+    except (OSError, ValueError) as exc:  # a name too long for the file system, unencodable characters
+        raise ConfigError(where, f"key '{key}' = {value!r}: cannot be used as a path "
+                          f"({getattr(exc, 'strerror', None) or exc})") from None
     if is_dir:
         raise ConfigError(where, f"key '{key}' = {value!r} is a folder, not a shear-force file ({p})")
     if not exists:

@@ -20,6 +20,7 @@ nu = 0.49
 shear_modulus_mpa = 0.3
 contact_area_mm2 = 12
 normal_stress_kpa = 40.0
+shear_force_csv = "force/kistler.csv"
 description = "PDMS on glass, Ø 25 mm lens"
 """
 
@@ -30,7 +31,15 @@ def _write(tmp_path, text, name="recording.toml"):
     return p
 
 
+def _force_file(folder, name="force/kistler.csv"):
+    p = folder / name
+    p.parent.mkdir(parents=True, exist_ok=True)
+    p.write_text("time_s,force_n\n0,1\n0.001,1\n", encoding="utf-8")
+    return p
+
+
 def test_full_file_and_si_conversion(tmp_path):
+    force = _force_file(tmp_path)
     cfg = load_config(_write(tmp_path, FULL))
     assert set(cfg) == set(KEYS)
     assert cfg["bit_depth"] == 12 and isinstance(cfg["bit_depth"], int)
@@ -46,6 +55,8 @@ def test_full_file_and_si_conversion(tmp_path):
     assert si["normal_stress_pa"] == pytest.approx(4e4)
     assert si["sliding_sign"] == -1 and si["nu"] == 0.49 and si["bit_depth"] == 12
     assert si["description"].startswith("PDMS")
+    # the relative path is taken from the TOML file's folder, returned absolute
+    assert si["shear_force_path"] == str(force.resolve())
     assert config_to_si({"sliding_direction": "+x"}) == {"sliding_sign": 1}
     assert config_to_si({}) == {}
 
@@ -94,6 +105,37 @@ def test_bad_values_name_the_key(tmp_path, line, key, words):
     with pytest.raises(ConfigError, match=words) as e:
         load_config(_write(tmp_path, line + "\n"))
     assert f"'{key}'" in str(e.value) and "\n" not in str(e.value)
+
+
+def test_shear_force_csv_relative_to_the_toml_folder_not_the_cwd(tmp_path, monkeypatch):
+    d = tmp_path / "run1"
+    d.mkdir()
+    force = _force_file(d, "shear_force.csv")
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    monkeypatch.chdir(elsewhere)
+    cfg = load_config(_write(d, 'shear_force_csv = "shear_force.csv"\n'))
+    assert cfg["shear_force_csv"] == str(force.resolve())
+    # an absolute path is kept as it is
+    other = _force_file(tmp_path, "abs.csv")
+    cfg = load_config(_write(d, f'shear_force_csv = "{other.as_posix()}"\n'))
+    assert cfg["shear_force_csv"] == str(other)
+
+
+@pytest.mark.parametrize("value, words", [
+    ('"missing.csv"', "not found"),
+    ('"sub"', "folder"),
+    ('""', "must name a file"),
+    ("3", "string"),
+])
+def test_bad_shear_force_csv_names_key_and_path(tmp_path, value, words):
+    (tmp_path / "sub").mkdir()
+    with pytest.raises(ConfigError, match=words) as e:
+        load_config(_write(tmp_path, f"shear_force_csv = {value}\n"))
+    msg = str(e.value)
+    assert "'shear_force_csv'" in msg and "recording.toml" in msg and "\n" not in msg
+    if words in ("not found", "folder"):
+        assert str(tmp_path / value.strip('"')) in msg  # the resolved path, so the user sees where it looked
 
 
 def test_edges_that_are_valid(tmp_path):
