@@ -525,11 +525,7 @@ def _detect_pass(D, line_D, times_s, scales, level, min_frames, min_travel_px, m
             "n_candidates": len(tracks), "rejected": {}}
     lines = []
     for name, Dl in line_D:
-        versions = []
-        for sc in scales:
-            Dls = Dl if sc == 0 else gaussian_filter1d(Dl, sc, axis=1, mode="nearest")
-            versions.append((sc, Dls, max(6.0 * noise_level(Dls), 0.02)))
-        lines.append((name, versions))
+        lines.append((name, _Scales(Dl, scales)))
     accepted = []
     todo = [(tr, 0) for tr in tracks]
     while todo:
@@ -547,6 +543,20 @@ def _detect_pass(D, line_D, times_s, scales, level, min_frames, min_travel_px, m
         else:
             accepted.append(tr)
     return _drop_wakes(accepted, times_s, info), info
+
+
+class _Scales:
+    """A diagram smoothed along x at several scales, computed on first use (memory)."""
+
+    def __init__(self, D: np.ndarray, scales):
+        self.D, self.scales, self._c = D, list(scales), {}
+
+    def __getitem__(self, k: int):
+        if k not in self._c:
+            sc = self.scales[k]
+            Ds = self.D if sc == 0 else gaussian_filter1d(self.D, sc, axis=1, mode="nearest")
+            self._c[k] = (sc, Ds, max(6.0 * noise_level(Ds), 0.02))
+        return self._c[k]
 
 
 def _split_track(tr: WaveTrack) -> list[WaveTrack] | None:
@@ -680,8 +690,8 @@ def _fit_track(tr: WaveTrack, w: int, lines, level: float, min_frames: int,
     margin = max(4.0, 0.5 * hw + 2)
     for name, versions in lines:
         # the finest smoothing scale that is small against the (blurred) zone
-        sc_ok = [v for v in versions if v[0] <= 0.25 * max(2 * hw, 1.0)] or versions[:1]
-        _, Dl, lv = sc_ok[-1]
+        k_ok = [k for k, sc in enumerate(versions.scales) if sc <= 0.25 * max(2 * hw, 1.0)] or [0]
+        _, Dl, lv = versions[k_ok[-1]]
         llo, lhi = [], []
         for s in tr.segments:
             xp = float(f_c.x(s.t))
@@ -699,7 +709,7 @@ def _fit_track(tr: WaveTrack, w: int, lines, level: float, min_frames: int,
     if len(lines) >= 2:
         depth = []
         for name, versions in lines:
-            _, Dl, lv = versions[min(2, len(versions) - 1)]
+            _, Dl, lv = versions[min(2, len(versions.scales) - 1)]
             vals = []
             for s in tr.segments:
                 xp = float(f_c.x(s.t))

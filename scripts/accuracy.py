@@ -97,6 +97,8 @@ def suite(quick: bool = False) -> list[dict]:
         seed=500, waves=[WaveSpec("+", 0.08, 40e-6, t_start_s=t) for t in (1e-3, 30e-3, 60e-3)])
     add("both branches", width=256, height=48, n_frames=420, frame_interval_s=dt, v0_m_s=1e-3,
         seed=501, waves=[WaveSpec("+", 0.06, 30e-6, t_start_s=1e-3), WaveSpec("-", -0.04, 30e-6, t_start_s=35e-3)])
+    add("plus train 6 waves", width=192, height=64, n_frames=700, frame_interval_s=dt, v0_m_s=1.5e-3,
+        seed=503, n_waves=6, wave_c_m_s=0.08, wave_dx_m=30e-6, waves=[])
     if not quick:
         add("minus train snr=5", width=256, height=48, n_frames=600, frame_interval_s=dt, v0_m_s=1e-3,
             snr=5.0, seed=502, waves=[WaveSpec("-", -0.03, 20e-6, t_start_s=t) for t in (1e-3, 40e-3, 80e-3)])
@@ -134,6 +136,11 @@ def _match(truth_waves, m):
     return pairs
 
 
+def _true_frequency(truth: dict, branch: str) -> float:
+    t = sorted(w["t_cross_centre_s"] for w in truth["waves"] if w["branch"] == branch)
+    return (len(t) - 1) / (t[-1] - t[0]) if len(t) >= 2 else float("nan")
+
+
 def run_case(case: dict, progress: bool = False) -> dict:
     kw = {k: v for k, v in case.items() if k not in ("name", "_via_file")}
     waves = kw.pop("waves", None)
@@ -154,7 +161,11 @@ def run_case(case: dict, progress: bool = False) -> dict:
     pairs = _match(truth["waves"], m)
     out = {"name": case["name"], "n_true": truth["n_waves"], "n_found": int(m.summary["n_waves"]),
            "t_render": t_render, "t_measure": t_meas, "waves": [], "shape": truth["shape"],
-           "reason": m.summary.get("reason", "")}
+           "reason": m.summary.get("reason", ""),
+           "freq": {br: (m.summary["frequency_plus_hz" if br == "+" else "frequency_minus_hz"],
+                         _true_frequency(truth, br)) for br in truth["wave_frequency_hz"]},
+           "v0": (m.summary["v0_measured_m_s"], truth["v0_m_s"]),
+           "check": m.summary["n_dx_over_v0"]}
     for r, tw in pairs:
         ec = (r["c_m_s"] - tw["c_m_s"]) / abs(tw["c_m_s"])
         se = r["c_stderr_m_s"] / abs(tw["c_m_s"])
@@ -234,6 +245,16 @@ def main(argv=None) -> int:
         print(f"| dx error (particles), median / worst | | {np.median(dte):.3f} / {np.max(dte):.3f} px "
               f"({dte.size}/{len(W)} waves) |")
     print(f"| measure time, total | | {sum(r['t_measure'] for r in results):.0f} s for {len(results)} recordings |")
+    # ---- trains: frequency, V0 from the texture drift, n dx / V0
+    trains = [r for r in results if "train" in r["name"]]
+    if trains:
+        print()
+        print("| train | n measured / true (Hz) | V0 measured / set (mm/s) | n dx / V0 (V0 measured) |")
+        print("| --- | --- | --- | --- |")
+        for r in trains:
+            fr = "; ".join(f"{br}: {a:.2f} / {b:.2f}" for br, (a, b) in r["freq"].items())
+            ck = "; ".join(f"{br}: {v:.3f}" for br, v in r["check"].items())
+            print(f"| {r['name']} | {fr} | {1e3 * r['v0'][0]:.3f} / {1e3 * r['v0'][1]:.3f} | {ck} |")
     # ---- by speed class (px per frame), where the difficulties are
     print()
     print("| speed class (px/frame) | waves | abs c err median | abs c err worst | covered (2 se) | dx err median / worst (px) |")
