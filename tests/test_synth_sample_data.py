@@ -10,7 +10,10 @@ import numpy as np
 import pytest
 import tifffile
 
-from pipeline.synth import build, iter_frames
+from pipeline.config import load_config
+from pipeline.forcetrace import read_force_csv
+from pipeline.synth import build, force_trace, iter_frames
+from theory import existence
 
 ROOT = Path(__file__).resolve().parents[1]
 SAMPLE = ROOT / "sample_data"
@@ -41,7 +44,7 @@ def test_sample_data_under_10_mb():
 
 @pytest.mark.parametrize("case", ["plus_wave", "minus_wave", "no_wave"])
 def test_sample_data_matches_the_script(case):
-    make, fmt, _ = _script().CASES[case]
+    make, fmt, _, _ = _script().CASES[case]
     cfg = make()
     truth = json.loads((SAMPLE / case / "truth.json").read_text())
     _, _, fresh = build(cfg)
@@ -50,7 +53,38 @@ def test_sample_data_matches_the_script(case):
            [(w["branch"], w["c_m_s"], w["dx_m"], w["frame_first"], w["frame_last"]) for w in fresh["waves"]]
     first = next(iter_frames(cfg))
     assert np.array_equal(_first_frame(case, fmt), first)
-    expected_waves = {"plus_wave": ["+", "+"], "minus_wave": ["-", "-"], "no_wave": []}[case]
+    expected_waves = {"plus_wave": ["+", "+"], "minus_wave": ["-"], "no_wave": []}[case]
     assert [w["branch"] for w in truth["waves"]] == expected_waves
     for w in truth["waves"]:  # complete passages, visible long enough to measure
         assert w["crosses_whole_view"] and w["n_frames_visible"] >= 8
+        # the slip of a point during the passage is resolved in time: Δx/|c| >= 5 frame intervals
+        assert w["dx_m"] / abs(w["c_m_s"]) >= 5 * truth["frame_interval_s"] * (1 - 1e-9)
+
+
+@pytest.mark.parametrize("case, verdicts", [("plus_wave", [False, True]), ("minus_wave", [True])])
+def test_samples_carry_a_force_trace_and_both_verdicts(case, verdicts):
+    """recording.toml points at shear_force.csv; the theory (recomputed here) admits/rejects as intended."""
+    d = SAMPLE / case
+    cfg = load_config(d / "recording.toml")
+    assert cfg["shear_force_csv"] == str((d / "shear_force.csv").resolve())
+    assert cfg["nu"] == 0.46 and cfg["shear_modulus_mpa"] > 0 and cfg["contact_area_mm2"] > 0
+    truth = json.loads((d / "truth.json").read_text())
+    sf = truth["shear_force"]
+    assert sf["shear_modulus_mpa"] == cfg["shear_modulus_mpa"] and sf["contact_area_mm2"] == cfg["contact_area_mm2"]
+    # the verdicts at ν = 0.46, σr/G = 0 (detwave analyze's defaults), from the theory directly
+    got = [bool(existence.is_admissible(truth["v0_m_s"] / w["c_m_s"], w["tau_r_over_g"], nu=0.46))
+           for w in truth["waves"]]
+    assert got == verdicts == [w["theory_admissible"] for w in truth["waves"]]
+    # the trace read by the analysis' own reader: on the frames' clock, covering the recording, and the
+    # force when each wave enters the contact is its τr/G · G · A (the τr/G its slip profile was drawn with)
+    trace = read_force_csv(d / "shear_force.csv")
+    assert trace.time_s[0] <= 0.0 and trace.time_s[-1] >= truth["frame_times_s"][-1]
+    GA = cfg["shear_modulus_mpa"] * 1e6 * cfg["contact_area_mm2"] * 1e-6
+    for w, fw in zip(truth["waves"], sf["waves"]):
+        assert fw["tau_r_over_g"] == w["tau_r_over_g"]
+        near = np.abs(trace.time_s - fw["t_contact_enter_s"]) < 1e-3
+        assert np.mean(trace.force_n[near]) / GA == pytest.approx(w["tau_r_over_g"], abs=0.01)
+    # the file is what the script's keywords render (byte-identical regeneration)
+    make, _, _, force_kw = _script().CASES[case]
+    df = force_trace(make(), **force_kw)
+    np.testing.assert_allclose(trace.force_n, df.force_n, atol=1e-6)
