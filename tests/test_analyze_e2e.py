@@ -133,7 +133,8 @@ def _sample(tmp_path_factory) -> Path:
     import make_sample_data
 
     out = tmp_path_factory.mktemp("sample") / "plus_wave"
-    write(make_sample_data.plus_wave(), out, fmt="tiff", compress=True)
+    make, fmt, compress, force = make_sample_data.CASES["plus_wave"]
+    write(make(), out, fmt=fmt, compress=compress, shear_force=force)
     return out
 
 
@@ -142,14 +143,22 @@ def test_readme_command_on_the_sample(tmp_path_factory, capsys):
     out = tmp_path_factory.mktemp("res") / "results" / "plus_wave"
     assert main(["analyze", str(sample), "--out", str(out)]) == 0
     assert "report.html" in capsys.readouterr().err
-    for name in ("waves.csv", "summary.json", "report.html", "figures/existence.png", "figures/spacetime.png"):
+    for name in ("waves.csv", "summary.json", "report.html", "figures/existence.png", "figures/spacetime.png",
+                 "figures/force_trace.png"):
         assert (out / name).is_file() and (out / name).stat().st_size > 0
     truth = json.loads((sample / "truth.json").read_text())
     waves = pd.read_csv(out / "waves.csv")
     for tw, row in _match(truth["waves"], waves):
         assert row["c_m_s"] == pytest.approx(tw["c_m_s"], rel=0.03)
         assert row["dx_um"] == pytest.approx(tw["dx_um"], rel=0.15)
+        # the sample's recording.toml names its shear-force trace: τr/G from it is the one the renderer used,
+        # and the verdict is the theory's at the true V0/c (one wave admitted, one not)
+        assert row["tau_source"] == "force"
+        assert row["tau_r_over_g_force"] == pytest.approx(tw["tau_r_over_g"], abs=0.02)
+        assert row["admissible"] == existence.is_admissible(tw["v0_over_c"], tw["tau_r_over_g"], nu=NU)
     s = json.loads((out / "summary.json").read_text())
+    assert s["parameters"]["shear_force"]["source"] == "sidecar"
+    assert s["theory"]["n_admissible"] == 1 and s["theory"]["n_not_admissible"] == 1
     assert s["counts"]["n_plus"] == int((waves["branch"] == "+").sum()) and s["counts"]["n_minus"] == 0
     assert s["provenance"]["input"]["path"].endswith("plus_wave")
     assert set(s["run"]) >= {"timings_s", "command_line", "started_utc"}

@@ -103,6 +103,48 @@ def test_force_trace_gives_tau_and_takes_precedence(rec_path, tmp_path):
     assert "force_trace" in r.figures
 
 
+def _const_force(path, tau_over_g, G=0.6e6, A_m2=25e-6):
+    t = np.arange(-0.02, 0.04, 1e-4)
+    path.write_text("time_s,force_n\n" + "".join(f"{a:.6f},{tau_over_g * G * A_m2:.9g}\n" for a in t),
+                    encoding="utf-8")
+    return path
+
+
+def test_force_trace_from_recording_toml_and_precedence(rec_path, tmp_path):
+    """shear_force_csv in the sidecar is used (relative to it) with its G and A; --config beats it, a flag beats both."""
+    _const_force(rec_path.parent / "kistler.csv", 0.3)
+    (rec_path.parent / "recording.toml").write_text(
+        'shear_force_csv = "kistler.csv"\nshear_modulus_mpa = 0.6\ncontact_area_mm2 = 25\n', encoding="utf-8")
+    r = _run(rec_path)
+    p = r.summary["parameters"]
+    assert p["shear_force"]["source"] == "sidecar" and p["shear_force"]["config_key"] == "shear_force_csv"
+    assert p["shear_force"]["value"] == str((rec_path.parent / "kistler.csv").resolve())
+    assert p["shear_modulus_pa"]["source"] == "sidecar" and p["contact_area_m2"]["source"] == "sidecar"
+    assert r.waves["tau_r_over_g_force"].iloc[0] == pytest.approx(0.3)
+    assert r.waves["tau_source"].iloc[0] == "force" and "force_trace" in r.figures
+    # an explicit config file names another trace (relative to the config's folder)
+    cfg_dir = tmp_path / "cfg"
+    cfg_dir.mkdir()
+    _const_force(cfg_dir / "other.csv", 0.5)
+    (cfg_dir / "run.toml").write_text('shear_force_csv = "other.csv"\n', encoding="utf-8")
+    r = _run(rec_path, config=cfg_dir / "run.toml")
+    assert r.summary["parameters"]["shear_force"]["source"] == "config"
+    assert r.summary["parameters"]["shear_modulus_pa"]["source"] == "sidecar"
+    assert r.waves["tau_r_over_g_force"].iloc[0] == pytest.approx(0.5)
+    # the argument (--shear-force) wins
+    r = _run(rec_path, config=cfg_dir / "run.toml", shear_force=_const_force(tmp_path / "flag.csv", 0.7))
+    assert r.summary["parameters"]["shear_force"]["source"] == "argument"
+    assert r.waves["tau_r_over_g_force"].iloc[0] == pytest.approx(0.7)
+
+
+def test_sidecar_naming_a_missing_force_file_is_a_config_error(rec_path):
+    from pipeline.errors import ConfigError
+
+    (rec_path.parent / "recording.toml").write_text('shear_force_csv = "gone.csv"\n', encoding="utf-8")
+    with pytest.raises(ConfigError, match="shear_force_csv.*gone.csv"):
+        _run(rec_path)
+
+
 def test_force_trace_needs_area_and_g(rec_path, tmp_path):
     csv = tmp_path / "force.csv"
     csv.write_text("0,1\n1,2\n", encoding="utf-8")
