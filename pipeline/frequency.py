@@ -65,28 +65,52 @@ def texture_drift_v0(mm: MaskModel, times: np.ndarray, covered: np.ndarray,
         return float("nan"), float("nan")
     ib_full = cache.get(fb).mean(axis=0)
     ia_full = cache.get(fa).mean(axis=0)
-    # a central quarter of the before-band is searched over +-3w/8 in the after-band
-    # (coarse, integer), then refined on the aligned windows (sub-pixel); a drift
-    # larger than that (many waves in a narrow view) is not measured
-    q = max(w // 4, 16)
-    xa, xb = (w - q) // 2, (w - q) // 2 + q
-    search = xa
+    # windows across the view, each searched over +-3/8 of the view in the after-band;
+    # they vote (robust z-scores) for the common integer shift, which each refines
+    # to sub-pixel; the median over windows is the drift
+    win = int(np.clip(w // 5, 32, 96))
+    search = max(int(0.375 * w), 8)
     y_pad = 2
     r_lo, r_hi = max(ra - y_pad, 0), min(rb + y_pad, ia_full.shape[0])
-    valid = mm.valid_mask[cache.r0 + ra:cache.r0 + rb, xa:xb]
-    sc, dys = shift_scores(prepare_texture(ib_full[ra:rb, xa:xb], valid, taper=False),
-                           prepare_texture(ia_full[r_lo:r_hi], None, taper=False), xa, ra - r_lo, search, y_pad)
-    if not np.isfinite(sc).any():
+    wide = prepare_texture(ia_full[r_lo:r_hi], None, taper=False)
+    cands = []
+    for xa in range(0, w - win + 1, max(win // 2, 1)):
+        xb = xa + win
+        valid = mm.valid_mask[cache.r0 + ra:cache.r0 + rb, xa:xb]
+        sc_full, dys_full = shift_scores(prepare_texture(ib_full[ra:rb, xa:xb], valid, taper=False), wide,
+                                         xa, ra - r_lo, w, y_pad)
+        # keep shifts within +-search, expressed on the common axis
+        ks = np.arange(-w, w + 1)
+        keep = np.abs(ks) <= search
+        cands.append((xa, xb, valid, sc_full[keep], dys_full[keep]))
+    Z = []
+    for _, _, _, sc, _ in cands:
+        f = np.isfinite(sc)
+        if f.sum() >= 5:
+            med = np.median(sc[f])
+            mad = 1.4826 * np.median(np.abs(sc[f] - med)) + 1e-6
+            Z.append(np.where(f, (sc - med) / mad, 0.0))
+    if not Z:
         return float("nan"), float("nan")
-    j = int(np.nanargmax(sc))
-    kx, ky = j - search, int(dys[j])
-    if not (0 <= ra + ky and rb + ky <= ia_full.shape[0]):
+    k_ref = int(np.argmax(np.sum(Z, axis=0))) - search
+    shifts = []
+    for xa, xb, valid, sc, dys in cands:
+        lo, hi = k_ref - 2 + search, k_ref + 3 + search
+        loc = sc[max(lo, 0):min(hi, sc.size)]
+        if not np.isfinite(loc).any():
+            continue
+        j = max(lo, 0) + int(np.nanargmax(loc))
+        kx, ky = j - search, int(dys[j])
+        if not (0 <= xa + kx and xb + kx <= w and 0 <= ra + ky and rb + ky <= ia_full.shape[0]):
+            continue
+        va = mm.valid_mask[cache.r0 + ra + ky:cache.r0 + rb + ky, xa + kx:xb + kx]
+        ry, rx, _ = texture_shift(prepare_texture(ib_full[ra:rb, xa:xb], valid),
+                                  prepare_texture(ia_full[ra + ky:rb + ky, xa + kx:xb + kx], valid & va))
+        if abs(rx) <= 2 and abs(ry) <= 2:
+            shifts.append(((kx + rx) + (ky + ry) * ch.slope) * ch.cos_tilt)
+    if not shifts:
         return float("nan"), float("nan")
-    va = mm.valid_mask[cache.r0 + ra + ky:cache.r0 + rb + ky, xa + kx:xb + kx]
-    ry, rx, _ = texture_shift(prepare_texture(ib_full[ra:rb, xa:xb], valid),
-                              prepare_texture(ia_full[ra + ky:rb + ky, xa + kx:xb + kx], valid & va))
-    dx, dy = kx + rx, ky + ry
-    s = (dx + dy * ch.slope) * ch.cos_tilt
+    s = float(np.median(shifts))
     span = float(np.mean(times[fa]) - np.mean(times[fb]))
     return s / span, span
 

@@ -141,6 +141,14 @@ def _true_frequency(truth: dict, branch: str) -> float:
     return (len(t) - 1) / (t[-1] - t[0]) if len(t) >= 2 else float("nan")
 
 
+def _true_drift(truth: dict) -> float:
+    """Slip of the waves after the first over the time between the first and the last."""
+    ws = sorted(truth["waves"], key=lambda w: w["t_cross_centre_s"])
+    if len(ws) < 2:
+        return float("nan")
+    return sum(w["dx_m"] for w in ws[1:]) / (ws[-1]["t_cross_centre_s"] - ws[0]["t_cross_centre_s"])
+
+
 def run_case(case: dict, progress: bool = False) -> dict:
     kw = {k: v for k, v in case.items() if k not in ("name", "_via_file")}
     waves = kw.pop("waves", None)
@@ -164,7 +172,7 @@ def run_case(case: dict, progress: bool = False) -> dict:
            "reason": m.summary.get("reason", ""),
            "freq": {br: (m.summary["frequency_plus_hz" if br == "+" else "frequency_minus_hz"],
                          _true_frequency(truth, br)) for br in truth["wave_frequency_hz"]},
-           "v0": (m.summary["v0_measured_m_s"], truth["v0_m_s"]),
+           "v0": (m.summary["v0_measured_m_s"], _true_drift(truth)),
            "check": m.summary["n_dx_over_v0"]}
     for r, tw in pairs:
         ec = (r["c_m_s"] - tw["c_m_s"]) / abs(tw["c_m_s"])
@@ -249,7 +257,7 @@ def main(argv=None) -> int:
     trains = [r for r in results if "train" in r["name"]]
     if trains:
         print()
-        print("| train | n measured / true (Hz) | V0 measured / set (mm/s) | n dx / V0 (V0 measured) |")
+        print("| train | n measured / true (Hz) | V0 measured / true drift (mm/s) | n dx / V0 (V0 measured) |")
         print("| --- | --- | --- | --- |")
         for r in trains:
             fr = "; ".join(f"{br}: {a:.2f} / {b:.2f}" for br, (a, b) in r["freq"].items())
