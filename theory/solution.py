@@ -11,6 +11,7 @@ Ahead of the wave is ``eta > alpha`` (``p > 1``) on the '+' branch and
 """
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -20,6 +21,26 @@ from .params import WaveParameters
 __all__ = ["solve", "Solution"]
 
 _METHODS = ("exact", "jacobi")
+
+
+def _nan_passes_through(method):
+    """Wrap a field method of ``p`` so that a NaN position gives NaN, never a number.
+
+    A NaN coordinate usually comes from a NaN time or position upstream; turning
+    it into 0 (or an index error in the displacement tables) would hide that.
+    """
+
+    @functools.wraps(method)
+    def wrapper(self, p):
+        p = np.asarray(p, dtype=float)
+        bad = np.isnan(p)
+        if not bad.any():
+            return method(self, p)
+        out = np.array(method(self, np.where(bad, 0.0, p)))
+        out[bad] = complex(np.nan, np.nan) if np.iscomplexobj(out) else np.nan
+        return out
+
+    return wrapper
 
 
 class Solution:
@@ -51,6 +72,7 @@ class Solution:
         )
 
     # ------------------------------------------------------------ velocities
+    @_nan_passes_through
     def chi(self, p):
         """``chi = Phi + i Psi`` for ``|p| < 1``; 0 for ``|p| > 1``; nan at ``|p| = 1``."""
         p = np.asarray(p, dtype=float)
@@ -68,6 +90,7 @@ class Solution:
         """Paper's ``Psi(p) = u_x'/(c (1 + a^2 p^2))`` (zero where the interface sticks)."""
         return self.chi(p).imag
 
+    @_nan_passes_through
     def ux_velocity_over_v0(self, p):
         """``u_x'/V0 = (c/V0)(1 + a^2 p^2) Psi(p)`` (>= 0 on an admissible wave)."""
         p = np.asarray(p, dtype=float)
@@ -75,6 +98,7 @@ class Solution:
             out = self.params.c_over_v0 * (1 + self.params.a ** 2 * p * p) * self.psi(p)
         return np.where(np.abs(p) > 1, 0.0, out)
 
+    @_nan_passes_through
     def uz_velocity_over_v0(self, p):
         """``u_z'/V0 = (c/V0)(1 + a^2 p^2) Phi(p)``."""
         p = np.asarray(p, dtype=float)
@@ -95,10 +119,12 @@ class Solution:
         tau[edge] = np.nan
         return sig, tau
 
+    @_nan_passes_through
     def sigma_over_g(self, p):
         """Normal traction ``sigma/G`` for ``|p| > 1`` (RHS of Eq. governingSIE); 0 inside."""
         return self._tractions(p)[0]
 
+    @_nan_passes_through
     def tau_over_g(self, p):
         """Shear traction ``tau/G`` for ``|p| > 1`` (RHS of Eq. governingSIE); 0 inside."""
         return self._tractions(p)[1]
@@ -112,6 +138,7 @@ class Solution:
         # du/dp = -(2a/k) (Phi or Psi),  k dx = 2 pi |V0/c|
         return self.params.a / (math.pi * self.params.abs_v0_over_c)
 
+    @_nan_passes_through
     def ux_over_dx(self, p):
         """``u_x/dx``: 0 ahead of the wave, 1 behind it (constant for ``|p| > 1``)."""
         p = np.asarray(p, dtype=float)
@@ -121,6 +148,7 @@ class Solution:
         out = np.where(p <= -1, start, np.where(p >= 1, 1.0 - start, out))
         return out
 
+    @_nan_passes_through
     def uz_over_dx(self, p):
         """``u_z/dx``: 0 at both edges of the detached zone and outside it."""
         p = np.asarray(p, dtype=float)
