@@ -209,3 +209,33 @@ def test_sliding_direction(rec_path, tmp_path, capsys):
     s = json.loads((tmp_path / "r" / "summary.json").read_text())
     assert s["parameters"]["sliding_direction"] == {**s["parameters"]["sliding_direction"], "value": "-x",
                                                     "source": "flag"}
+
+
+def test_force_trace_named_in_recording_toml_then_flag_wins(rec_path, tmp_path, capsys):
+    """The sidecar's shear_force_csv is used with its G and area; --shear-force overrides it (source 'flag')."""
+    G, A_m2 = 0.6e6, 25e-6
+    t = np.arange(-0.02, 0.04, 1e-4)
+    for name, tau in (("sidecar.csv", 0.3), ("flag.csv", 0.8)):
+        (rec_path.parent / name).write_text(
+            "time_s,force_n\n" + "".join(f"{a:.6f},{tau * G * A_m2:.9g}\n" for a in t), encoding="utf-8")
+    (rec_path.parent / "recording.toml").write_text(
+        'shear_force_csv = "sidecar.csv"\nshear_modulus_mpa = 0.6\ncontact_area_mm2 = 25\n', encoding="utf-8")
+    assert main(["analyze", str(rec_path), "--out", str(tmp_path / "a"), *FLAGS]) == 0
+    s = json.loads((tmp_path / "a" / "summary.json").read_text())
+    assert s["parameters"]["shear_force"]["source"] == "sidecar"
+    assert s["theory"]["verdicts"][0]["tau_source"] == "force"
+    assert s["theory"]["verdicts"][0]["tau_r_over_g"] == pytest.approx(0.3)
+    assert (tmp_path / "a" / "figures" / "force_trace.png").is_file()
+    assert main(["analyze", str(rec_path), "--out", str(tmp_path / "b"), *FLAGS,
+                 "--shear-force", str(rec_path.parent / "flag.csv")]) == 0
+    s = json.loads((tmp_path / "b" / "summary.json").read_text())
+    assert s["parameters"]["shear_force"]["source"] == "flag"
+    assert s["theory"]["verdicts"][0]["tau_r_over_g"] == pytest.approx(0.8)
+
+
+def test_recording_toml_naming_a_missing_force_file_is_one_line(rec_path, tmp_path, capsys):
+    (rec_path.parent / "recording.toml").write_text('shear_force_csv = "nope.csv"\n', encoding="utf-8")
+    assert main(["analyze", str(rec_path), "--out", str(tmp_path / "a"), *FLAGS]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "shear_force_csv" in err[0] and "nope.csv" in err[0]
+    assert not (tmp_path / "a").exists()

@@ -55,7 +55,9 @@ def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
     g.add_argument("--nu", type=_number, help="Poisson's ratio (default 0.46, PDMS)")
     g.add_argument("--shear-modulus-mpa", type=_number, metavar="MPA", help="shear modulus G (MPa)")
     g.add_argument("--sigma-r-over-g", type=_number, metavar="X", help="remote normal stress over G (default 0)")
-    g.add_argument("--shear-force", metavar="CSV", help="shear-force trace: time, force (s, N unless the header says)")
+    g.add_argument("--shear-force", metavar="CSV",
+                   help="shear-force trace: time, force (s, N unless the header says); default: the "
+                   "shear_force_csv of --config, else of the recording.toml next to the data")
     g.add_argument("--contact-area-mm2", type=_number, metavar="MM2", help="nominal contact area A (mm²)")
     g = p.add_argument_group("run")
     g.add_argument("--workers", type=_number, default=2, help="threads (results do not depend on it; default 2)")
