@@ -20,6 +20,33 @@ from ..errors import ParameterError
 __all__ = ["register", "run", "config_from_args"]
 
 
+def _number(text: str) -> float | str:
+    # keep the raw text of a non-number so config_from_args names the flag in one line (exit 2)
+    try:
+        return float(text)
+    except ValueError:
+        return text
+
+
+def _integer(text: str) -> int | str:
+    try:
+        return int(text)
+    except ValueError:
+        return text
+
+
+def _check_types(args) -> None:
+    """Every numeric flag parsed: a one-line ParameterError naming the flag otherwise."""
+    for action in getattr(args, "_synth_actions", []):
+        dest, flag, kind = action
+        value = getattr(args, dest, None)
+        values = value if isinstance(value, list) else [value]
+        for v in values:
+            if isinstance(v, str):
+                what = "a whole number" if kind == "int" else "a number"
+                raise ParameterError(flag, f"must be {what}, not {v!r}")
+
+
 def register(subparsers) -> argparse.ArgumentParser:
     p = subparsers.add_parser(
         "synth",
@@ -31,48 +58,51 @@ def register(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--branch", choices=["+", "-", "both", "none"], default=None,
                    help="'+' Schallamach waves, '-' separation waves, 'both' alternating, 'none' pure sticking "
                    "(default: from the sign of --c-mm-s, else '+')")
-    p.add_argument("--c-mm-s", type=float, nargs="+", default=None, metavar="C",
+    p.add_argument("--c-mm-s", type=_number, nargs="+", default=None, metavar="C",
                    help="wave speed(s), mm/s, signed along V0 or as magnitudes (with --branch both: '+' then "
                    "'-'); default 100 for '+', 30 for '-'")
-    p.add_argument("--dx-um", type=float, default=20.0, help="unit slip (and zone width) per wave, um")
-    p.add_argument("--zone-width-um", type=float, default=None, help="detached zone width, um (default: dx)")
-    p.add_argument("--v0-mm-s", type=float, default=0.5, help="sliding speed V0, mm/s")
+    p.add_argument("--dx-um", type=_number, default=20.0, help="unit slip (and zone width) per wave, um")
+    p.add_argument("--zone-width-um", type=_number, default=None, help="detached zone width, um (default: dx)")
+    p.add_argument("--v0-mm-s", type=_number, default=0.5, help="sliding speed V0, mm/s")
     p.add_argument("--direction", choices=["+x", "-x"], default="+x", help="direction of V0 in the image")
-    p.add_argument("--n-waves", type=int, default=None,
+    p.add_argument("--n-waves", type=_integer, default=None,
                    help="number of waves (default: as many as fit, one every dx/V0)")
-    p.add_argument("--period-ms", type=float, default=None, help="time between waves, ms (default dx/V0)")
-    p.add_argument("--frames", type=int, default=200, help="number of frames written")
-    p.add_argument("--width", type=int, default=384)
-    p.add_argument("--height", type=int, default=96)
-    p.add_argument("--pixel-size-um", type=float, default=2.8)
-    p.add_argument("--frame-interval-ms", type=float, default=0.2)
-    p.add_argument("--exposure-ms", type=float, default=None, help="exposure, ms (default: the frame interval)")
-    p.add_argument("--tilt-deg", type=float, default=0.0, help="tilt of the contact strip, degrees")
-    p.add_argument("--strip-width-px", type=float, default=None)
-    p.add_argument("--snr", type=float, default=None,
+    p.add_argument("--period-ms", type=_number, default=None, help="time between waves, ms (default dx/V0)")
+    p.add_argument("--frames", type=_integer, default=200, help="number of frames written")
+    p.add_argument("--width", type=_integer, default=384)
+    p.add_argument("--height", type=_integer, default=96)
+    p.add_argument("--pixel-size-um", type=_number, default=2.8)
+    p.add_argument("--frame-interval-ms", type=_number, default=0.2)
+    p.add_argument("--exposure-ms", type=_number, default=None, help="exposure, ms (default: the frame interval)")
+    p.add_argument("--tilt-deg", type=_number, default=0.0, help="tilt of the contact strip, degrees")
+    p.add_argument("--strip-width-px", type=_number, default=None)
+    p.add_argument("--snr", type=_number, default=None,
                    help="(contact - detached level) / noise std; default: camera noise only (~100)")
-    p.add_argument("--nu", type=float, default=0.5, help="Poisson ratio used for the slip profile")
-    p.add_argument("--tau-r-over-g", type=float, default=0.5, help="tau_r/G used for the slip profile")
-    p.add_argument("--bit-depth", type=int, default=12)
+    p.add_argument("--nu", type=_number, default=0.5, help="Poisson ratio used for the slip profile")
+    p.add_argument("--tau-r-over-g", type=_number, default=0.5, help="tau_r/G used for the slip profile")
+    p.add_argument("--bit-depth", type=_integer, default=12)
     p.add_argument("--msb-aligned", action="store_true", help="store data MSB-aligned in uint16")
     p.add_argument("--timestamps", action="store_true", help="PCO binary timestamp in row 0, pixels 0-13")
-    p.add_argument("--dropped", type=int, default=0, help="number of frames the camera drops")
+    p.add_argument("--dropped", type=_integer, default=0, help="number of frames the camera drops")
     p.add_argument("--format", choices=["tiff", "sequence", "b16"], default="tiff", dest="fmt")
     p.add_argument("--compress", action="store_true", help="zlib-compress TIFF pages")
     p.add_argument("--bigtiff", action="store_true", help="write the multi-page TIFF as BigTIFF")
-    p.add_argument("--jitter-px", type=float, default=0.0, help="rms camera vibration, px (default 0)")
+    p.add_argument("--jitter-px", type=_number, default=0.0, help="rms camera vibration, px (default 0)")
     p.add_argument("--steady-sliding", action="store_true",
                    help="no waves: everything translates uniformly at V0")
     p.add_argument("--shear-force", action="store_true",
                    help="also write shear_force.csv, the dynamometer's shear-force trace (time_s, force_n), "
                    "referenced from recording.toml")
-    p.add_argument("--shear-modulus-mpa", type=float, default=0.6, help="shear modulus G for the force trace, MPa")
-    p.add_argument("--contact-area-mm2", type=float, default=25.0, help="nominal contact area for the force trace, mm2")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--shear-modulus-mpa", type=_number, default=0.6, help="shear modulus G for the force trace, MPa")
+    p.add_argument("--contact-area-mm2", type=_number, default=25.0, help="nominal contact area for the force trace, mm2")
+    p.add_argument("--seed", type=_integer, default=0)
     p.add_argument("--description", default="")
     p.add_argument("--force", action="store_true", help="overwrite a non-empty OUT_DIR")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
-    p.set_defaults(func=run)
+    typed = [(a.dest, a.option_strings[0] if a.option_strings else a.dest,
+              "int" if a.type is _integer else "float")
+             for a in p._actions if a.type in (_number, _integer)]
+    p.set_defaults(func=run, _synth_actions=typed)
     return p
 
 
@@ -85,6 +115,7 @@ def config_from_args(args):
     """Build a :class:`pipeline.synth.SynthConfig` from parsed arguments (lab units -> SI)."""
     from ..synth import SynthConfig, WaveSpec
 
+    _check_types(args)
     for name in ("dx_um", "v0_mm_s", "pixel_size_um", "frame_interval_ms", "exposure_ms", "period_ms",
                  "zone_width_um", "snr", "shear_modulus_mpa", "contact_area_mm2"):
         _positive("--" + name.replace("_", "-"), getattr(args, name))
