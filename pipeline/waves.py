@@ -39,6 +39,8 @@ class Segment:
     x_mass: float     # darkness-weighted centroid (always defined)
     peak: float
     mass: float       # integrated darkness (px)
+    x_run: float = float("nan")   # centroid over the whole run (coarse profile)
+    run_touches: bool = False     # the run reaches the view's border
 
 
 @dataclass
@@ -70,6 +72,7 @@ class WaveTrack:
     width_int_px: float = float("nan")
     line_depth: np.ndarray | None = None
     source: str = "diagram"       # or "difference" (found in the frame-to-frame difference)
+    use_run: bool = False         # also fit the centroid of the whole run (fast pass)
 
     @property
     def frames(self) -> np.ndarray:
@@ -236,7 +239,10 @@ def find_segments(profiles, levels, frame: int, t: float, min_len: int = 2,
         b = int(np.ceil(hi)) + 1 if np.isfinite(hi) else p.size
         wgt = np.clip(profiles[0][a:b], 0, None)
         xm = float(np.sum(wgt * np.arange(a, b)) / wgt.sum()) if wgt.sum() > 0 else float(ip)
-        segs.append(Segment(frame, float(t), lo, hi, xm, peak, float(wgt.sum())))
+        pc = np.clip(profiles[-1][s:e], 0, None)
+        xr = float(np.sum(pc * np.arange(s, e)) / pc.sum()) if pc.sum() > 0 else float(ip)
+        segs.append(Segment(frame, float(t), lo, hi, xm, peak, float(wgt.sum()), xr,
+                            bool(s == 0 or e == p.size)))
     return segs
 
 
@@ -462,7 +468,7 @@ def detect_waves(darkness: np.ndarray, times_s: np.ndarray, line_darkness=(),
         Dd = dif(darkness)
         lines_d = [(name, dif(arr)) for name, arr in line_darkness]
         acc_d, info_d = _detect_pass(Dd, lines_d, times_s, scales, None, min_frames, min_travel_px,
-                                     max_jump_px)
+                                     max_jump_px, centroid=FAST_CENTROID)
         dt = float(np.median(np.diff(times_s)))
         fast = []
         for tr in acc_d:
@@ -506,7 +512,8 @@ def _law(tr: WaveTrack):
     return (f.x0, f.v, f.t_ref, hw, float(t.min()) - pad, float(t.max()) + pad)
 
 
-def _detect_pass(D, line_D, times_s, scales, level, min_frames, min_travel_px, max_jump_px):
+def _detect_pass(D, line_D, times_s, scales, level, min_frames, min_travel_px, max_jump_px,
+                 centroid: bool = False):
     """One detection pass: segments at several scales, linking, fits and acceptance."""
     n_frames, w = D.shape
     sigma = noise_level(D)
@@ -530,6 +537,8 @@ def _detect_pass(D, line_D, times_s, scales, level, min_frames, min_travel_px, m
     todo = [(tr, 0) for tr in tracks]
     while todo:
         tr, depth = todo.pop()
+        if centroid:
+            _use_run_centroid(tr)
         why = _fit_track(tr, w, lines, level, min_frames, min_travel_px)
         if why == "inconsistent velocity" and depth < 2 and len(tr.segments) >= 2 * min_frames:
             # a static dark spot (a particle that slipped) can capture a passing zone:
@@ -543,6 +552,21 @@ def _detect_pass(D, line_D, times_s, scales, level, min_frames, min_travel_px, m
         else:
             accepted.append(tr)
     return _drop_wakes(accepted, times_s, info), info
+
+
+def _use_run_centroid(tr: WaveTrack) -> None:
+    """For wide, shallow (motion-blurred) runs the half-peak edges follow noise and
+    particles, while the centroid of the whole run is comoving: re-centre the edges on
+    it (the half-peak centres are kept; their slope enters the error as a spread)."""
+    tr.use_run = True
+    for s in tr.segments:
+        s.orig_centre = (0.5 * (s.lead_lo + s.lead_hi) if np.isfinite(s.lead_lo) and np.isfinite(s.lead_hi)
+                         else np.nan)
+        if s.run_touches or not np.isfinite(s.x_run):
+            continue
+        if np.isfinite(s.lead_lo) and np.isfinite(s.lead_hi):
+            half = 0.5 * (s.lead_hi - s.lead_lo)
+            s.lead_lo, s.lead_hi = s.x_run - half, s.x_run + half
 
 
 class _Scales:
@@ -617,6 +641,7 @@ SPEED_FROM = "lead+centres"
 #: also detect in the frame-to-frame difference diagram (fast, motion-blurred waves)
 FAST_PASS = True
 FAST_MEDIAN_PX = 31
+FAST_CENTROID = True
 
 #: frames a wake may linger behind a wave (for rejecting wake artefacts)
 WAKE_FRAMES = 30
@@ -725,6 +750,11 @@ def _fit_track(tr: WaveTrack, w: int, lines, level: float, min_frames: int,
     tr.fits = fits
     # the speed: median of the centre estimates (channel-wide and on each line) —
     # robust to one of them being pulled by a wake, a chevron arm or a particle
+    if tr.use_run:
+        oc = np.array([getattr(s, "orig_centre", np.nan) for s in tr.segments])
+        f_h = fit_line(t, oc) if np.isfinite(oc).sum() >= 3 else None
+        if f_h is not None:
+            fits["halfpeak"] = f_h      # enters the spread (error), not the estimate
     centres = [f_c.v] + [f.v for k, f in fits.items() if k.startswith("P")]
     # the leading edge (the detachment front) is sharp for both branches; the trailing
     # side carries the wrinkles and the fading wake of '+' waves
@@ -741,6 +771,10 @@ def _fit_track(tr: WaveTrack, w: int, lines, level: float, min_frames: int,
     # estimates (centres, edges), and a relative floor for calibration/quantisation
     se_stat = float(np.median([f_c.se_v] + [f.se_v for k, f in fits.items() if k.startswith("P")]))
     allv = np.array([f.v for f in fits.values()])
+    if "halfpeak" in fits:
+        # few frames of a blurred zone: the two centre definitions differ by more than
+        # their statistics say; take their whole difference as an error term
+        se_stat = float(np.hypot(se_stat, fits["halfpeak"].v - f_c.v))
     spread2 = float(np.var(allv, ddof=1)) / allv.size if allv.size > 1 else 0.0
     floor = 1e-3 * abs(v)
     tr.se_v_px_s = float(np.sqrt(se_stat ** 2 + spread2 + floor ** 2))
