@@ -96,7 +96,9 @@ class WaveSpec:
         identification 2α ↔ Δx).
     tau_r_over_g : float or None
         Remote shear stress over shear modulus for the slip profile (default:
-        the config's value).
+        the config's value); also the stress at which the shear-force trace
+        (:func:`pipeline.synth.force_trace`) finds the interface when this
+        wave enters the contact.
     x_start_px, x_end_px : float or None
         Image columns (at mid-strip) where the wave nucleates and where it
         stops, if inside the view (None: it comes from / goes beyond the view).

@@ -14,6 +14,11 @@ Conventions
   mid-exposure, listed in ``x_centre_px_by_frame``.
 * ``c_m_s`` is signed along V0 (> 0: '+' branch); ``vx_px_s`` is signed along
   the image x axis.
+* ``tau_r_over_g`` of a wave is the τ_r/G its slip profile was drawn with; when
+  a shear-force trace is written (``write(..., shear_force=...)``),
+  ``truth["shear_force"]`` holds its model (G, contact area and length, block
+  height, sensor noise) and, per wave, that τ_r/G, the force when the wave
+  enters the contact and the stress it releases (:mod:`pipeline.synth.force`).
 """
 from __future__ import annotations
 
