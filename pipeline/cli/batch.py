@@ -46,7 +46,9 @@ def register(subparsers) -> None:
     p.add_argument("--n-workers", type=int, default=2, metavar="N",
                    help="worker processes of the local cluster (default 2)")
     p.add_argument("--threads-per-worker", type=int, default=1, metavar="N",
-                   help="threads per worker and per analysis (default 1)")
+                   help="threads per worker of the local cluster, and threads each analysis "
+                   "uses (with --scheduler: only the latter; the cluster's workers keep theirs) "
+                   "(default 1)")
     g = p.add_argument_group("analysis options, the same for every recording",
                              "as for detwave analyze; each recording's recording.toml "
                              "sidecar still applies where a flag is not given")
