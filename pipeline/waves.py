@@ -25,6 +25,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.ndimage import gaussian_filter1d, median_filter
 from scipy.optimize import least_squares
+from scipy.stats import t as student_t
 
 __all__ = ["Segment", "WaveTrack", "LineFit", "find_segments", "link_segments", "fit_line",
            "detect_waves", "baseline_correct", "piecewise_baseline_correct", "noise_level"]
@@ -281,8 +282,11 @@ def fit_line(t: np.ndarray, x: np.ndarray, point_floor_px: float = 0.15) -> Line
     infl = (1 + rho) / (1 - rho) if rho > 0 else 1.0
     infl = min(infl, float(r.size))
     stt = float(np.sum((tt - tt.mean()) ** 2))
-    dof_corr = np.sqrt(r.size / max(r.size - 2, 1))
-    se = s * dof_corr * np.sqrt(infl / stt)
+    dof = max(r.size - 2, 1)
+    dof_corr = np.sqrt(r.size / dof)
+    # few points: the residual scale is itself uncertain; widen to Student's t
+    t_corr = float(student_t.ppf(0.975, dof) / 1.959964)
+    se = s * dof_corr * t_corr * np.sqrt(infl / stt)
     return LineFit(float(v), float(a), t_ref, float(se), int(r.size), float(s), rho)
 
 
@@ -485,7 +489,8 @@ def detect_waves(darkness: np.ndarray, times_s: np.ndarray, line_darkness=(),
                         a.se_v_px_s / abs(a.v_px_s) <= twin[0].se_v_px_s / abs(twin[0].v_px_s):
                     fast.remove(twin[0])          # the plain-diagram fit is as good: keep it
                     keep.append(a)
-                elif twin or any(_in_wake(a, f, times_s, compare_mass=False) for f in fast):
+                elif twin or any(_in_wake(a, f, times_s, compare_mass=False) for f in fast) or \
+                        any(_short_and_concurrent(a, f) for f in fast):
                     info["rejected"]["superseded by the difference diagram"] = \
                         info["rejected"].get("superseded by the difference diagram", 0) + 1
                 else:
@@ -620,6 +625,12 @@ def _drop_wakes(accepted, times_s, info):
             kept.append(tr)
     kept.sort(key=lambda q: q.segments[0].frame)
     return kept
+
+
+def _short_and_concurrent(a: WaveTrack, fast: WaveTrack) -> bool:
+    """A short plain-diagram track while a fast blurred wave crosses the view: in that
+    time the wake and the slipping particles change everywhere; it is an artefact."""
+    return len(a.segments) < 6 and a.times.min() <= fast.times.max() and a.times.max() >= fast.times.min()
 
 
 def _same_wave(a: WaveTrack, b: WaveTrack) -> bool:
