@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import datetime as dt
 import json
+import os
 import math
 import tempfile
 from pathlib import Path
@@ -28,7 +29,8 @@ CI = settings(max_examples=60, deadline=None,
               suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
 
 KEYS = ["pixel_size_um", "frame_interval_ms", "bit_depth", "v0_mm_s", "sliding_direction", "nu",
-        "shear_modulus_mpa", "contact_area_mm2", "normal_stress_kpa", "description"]
+        "shear_modulus_mpa", "contact_area_mm2", "normal_stress_kpa", "shear_force_csv",
+        "description"]
 POSITIVE = ["pixel_size_um", "frame_interval_ms", "shear_modulus_mpa", "contact_area_mm2"]
 
 
@@ -42,6 +44,8 @@ def check_accepted(cfg, path: Path) -> None:
             continue
         if key == "description":
             assert isinstance(value, str), (key, value)
+        elif key == "shear_force_csv":  # documented: an existing file, returned absolute
+            assert os.path.isabs(os.fspath(value)) and os.path.isfile(value), (key, value)
         elif key == "sliding_direction":
             assert value in ("+x", "-x"), (key, value)
         elif key == "bit_depth":
