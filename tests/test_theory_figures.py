@@ -57,7 +57,7 @@ def test_save_all_rejects_unknown_names(tmp_path):
 # --------------------------------------------------------------------------- paper claims
 # Claims of the theory sections about the fields drawn in the figures, decided on
 # THEORY-A's exact solution (theory.solve) at the paper's α = π/10, τ_r = 5σ_r,
-# σ_r/G = 0.1 (docs/theory-checks.md cites these tests).
+# σ_r/G = 0.1 (docs/theory.md cites these tests).
 from theory import solve  # noqa: E402
 
 ALPHA = np.pi * figures.V0_OVER_C

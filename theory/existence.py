@@ -4,7 +4,7 @@ A wave is physically admissible when every point of the detached zone moves
 along the imposed sliding velocity, ``u̇_x / V0 >= 0`` (the paper's Eq. slipBC).
 With ``u̇_x = c (1 + a² p²) Ψ(p)`` the exact solution of the singular integral
 equations gives, for every Poisson ratio ν (derivation in ``docs/theory.md``
-and ``docs/theory-checks.md``)
+and ``docs/theory.md``)
 
 .. math::
 
@@ -28,7 +28,7 @@ with two complex constants ``β0, β1`` that are linear in ``V0/c``, ``τ_r/G``,
 so the condition only has to hold at ``p = ±1`` and reduces to
 ``tan(x)/x <= 4G/(π τ_r)``, ``x = π|V0/c|/2``. The paper prints ``>=``
 (Eq. incomp_bifDig); that contradicts its own Ψ and the description of
-Fig. bifDig (erratum, see ``docs/theory-checks.md``).
+Fig. bifDig (erratum, see ``docs/theory.md``).
 
 **Compressible case (ν < 0.5): the tip-zone rule.** ``e^{iωL(p)}`` rotates
 infinitely often as ``p → ±1`` (the oscillatory interface-crack singularity),

@@ -19,7 +19,7 @@ limit, nothing moves until the crack threshold, and sliding is steady. This is
 the reading of the paper's text consistent with its equations (the text does
 not give ``Δx_C`` explicitly).
 
-Note (see ``docs/theory-checks.md``): the exact edge fields (:mod:`theory.sif`)
+Note (see ``docs/theory.md``): the exact edge fields (:mod:`theory.sif`)
 put ``τ_r + 4G/π`` at the *trailing* edge and ``τ_r − 4G/π`` at the leading
 edge, so Eq. pd1 is the trailing-edge condition; the diagram here follows the
 paper's equations as printed.
