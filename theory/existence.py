@@ -3,8 +3,7 @@ r"""Existence (admissibility) of detachment waves: where u̇_x/V0 >= 0 holds.
 A wave is physically admissible when every point of the detached zone moves
 along the imposed sliding velocity, ``u̇_x / V0 >= 0`` (the paper's Eq. slipBC).
 With ``u̇_x = c (1 + a² p²) Ψ(p)`` the exact solution of the singular integral
-equations gives, for every Poisson ratio ν (derivation in ``docs/theory.md``
-and ``docs/theory.md``)
+equations gives, for every Poisson ratio ν (derivation in ``docs/theory.md``, sections 3 and 9)
 
 .. math::
 
