@@ -345,11 +345,13 @@ def build_mask_model(rec, n_samples: int = 40, sigma_px: tuple[float, float] = (
     --------
     >>> import numpy as np
     >>> from pipeline.measure import ArrayRecording
-    >>> img = np.full((5, 40, 64), 200, np.uint16); img[:, 12:28] = 2000
+    >>> rng = np.random.default_rng(0)
+    >>> img = np.full((5, 40, 64), 200.0); img[:, 12:28] = 2000
+    >>> img = (img + rng.normal(0, 60, img.shape)).astype(np.uint16)
     >>> rec = ArrayRecording(img, pixel_size_m=2.8e-6, frame_interval_s=1e-3)
     >>> mm = build_mask_model(rec)
-    >>> round(mm.channel.width_px)
-    16
+    >>> abs(mm.channel.width_px - 16) < 1.0, abs(mm.channel.tilt_deg) < 0.5
+    (True, True)
     """
     where = where or str(getattr(rec, "path", None) or "recording")
     n_frames, h, w = (int(s) for s in rec.shape)
