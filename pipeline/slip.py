@@ -403,13 +403,16 @@ def measure_slip(rec, mm: MaskModel, geom: WaveGeometry, times: np.ndarray,
 
 def slip_profile(mm: MaskModel, geom: WaveGeometry, times: np.ndarray,
                  cache: FrameCache, window: dict, pixel_size_m: float,
-                 max_frames: int = 60, win: int = 40) -> pd.DataFrame:
+                 max_frames: int = 60, win: int = 40, min_quality: float = 0.5,
+                 through_zone: bool = False) -> pd.DataFrame:
     """u_x(t) of the material at one window during a wave's passage.
 
     Each frame between the window's before- and after-frames is registered
     against the before-image (coarse integer shift within the range
     ``[0, Δx]`` of that window, ± 3 px, then sub-pixel); frames where the zone
-    covers the window (texture hidden by the detached zone) give NaN.
+    covers the window are registered too when ``through_zone`` (the texture may
+    show, weakly, through a detached zone) and kept only when the correlation
+    quality reaches ``min_quality``; the column ``in_zone`` flags them.
     """
     ch = mm.channel
     w = ch.width
@@ -428,12 +431,13 @@ def slip_profile(mm: MaskModel, geom: WaveGeometry, times: np.ndarray,
     k_lo, k_hi = int(np.floor(min(0.0, d_hint))) - 3, int(np.ceil(max(0.0, d_hint))) + 3
     search = max(abs(k_lo), abs(k_hi))
     xc_t = geom.x(times)
-    hidden = ~((xc_t + geom.half_width < xa - 1) | (xc_t - geom.half_width > xb + 1))
+    g = geom.half_width + max(4.0, 0.5 * geom.half_width)   # zone, chevron arms, blur
+    hidden = ~((xc_t + g < xa - 1) | (xc_t - g > xb + 1))
     y_pad = 2
     out = []
     for f in frames:
-        if hidden[f]:
-            out.append((times[f], np.nan, f))
+        if hidden[f] and not through_zone:
+            out.append((times[f], np.nan, f, True))
             continue
         img = cache.get([f])[0]
         s0, s1 = max(0, xa - search), min(w, xb + search)
@@ -443,20 +447,23 @@ def slip_profile(mm: MaskModel, geom: WaveGeometry, times: np.ndarray,
         ks = np.arange(-search, search + 1)
         sc = np.where((ks >= k_lo) & (ks <= k_hi), sc, np.nan)
         if not np.isfinite(sc).any():
-            out.append((times[f], np.nan, f))
+            out.append((times[f], np.nan, f, bool(hidden[f])))
             continue
         j = int(np.nanargmax(sc))
         kx, ky = int(ks[j]), int(dys[j])
         if not (0 <= xa + kx and xb + kx <= w and 0 <= ra + ky and rb + ky <= img.shape[0]):
-            out.append((times[f], np.nan, f))
+            out.append((times[f], np.nan, f, bool(hidden[f])))
             continue
-        ry, rx, _ = texture_shift(pref, prepare_texture(img[ra + ky:rb + ky, xa + kx:xb + kx], valid))
-        if abs(rx) > 2 or abs(ry) > 2:
-            out.append((times[f], np.nan, f))
+        ry, rx, q = texture_shift(pref, prepare_texture(img[ra + ky:rb + ky, xa + kx:xb + kx], valid))
+        if abs(rx) > 2 or abs(ry) > 2 or (hidden[f] and not q >= min_quality):
+            out.append((times[f], np.nan, f, bool(hidden[f])))
             continue
         dx, dy = kx + rx, ky + ry
-        out.append((times[f], (dx + dy * ch.slope) * ch.cos_tilt, f))
-    df = pd.DataFrame(out, columns=["t_s", "ux_px", "frame"])
+        u = (dx + dy * ch.slope) * ch.cos_tilt
+        if not (min(0.0, d_hint) - 1.5 <= u <= max(0.0, d_hint) + 1.5):
+            u = np.nan     # the material only moves between 0 and the unit slip
+        out.append((times[f], u, f, bool(hidden[f])))
+    df = pd.DataFrame(out, columns=["t_s", "ux_px", "frame", "in_zone"])
     df.insert(1, "x_m", xc * pixel_size_m)
     df["ux_m"] = df.pop("ux_px") * pixel_size_m
-    return df[["t_s", "x_m", "ux_m", "frame"]]
+    return df[["t_s", "x_m", "ux_m", "frame", "in_zone"]]
