@@ -205,7 +205,7 @@ def measure_recording(rec, *, v0_m_s: float | None = None, sliding_sign: int = +
 
     t0 = time.perf_counter()
     from .slip import FrameCache, WaveGeometry, coverage, measure_slip, slip_profile
-    from .tracks import particle_step
+    from .tracks import marker_profile, particle_step
     from .frequency import frequency_summary, texture_drift_v0
 
     ch = mm.channel
@@ -241,9 +241,15 @@ def measure_recording(rec, *, v0_m_s: float | None = None, sliding_sign: int = +
         wins = sl["windows"]
         if wins:
             pick = sorted({int(round(q * (len(wins) - 1))) for q in (0.25, 0.5, 0.75)})
-            dfs = [slip_profile(mm, g, times, cache, wins[j], px) for j in pick]
+            dfs = [slip_profile(mm, g, times, cache, wins[j], px).assign(method="texture") for j in pick]
+            if tdf is not None and len(tdf):
+                # markers stay visible inside the zone: they give the slip during the passage
+                mid = wins[len(wins) // 2]
+                mp = marker_profile(cache, mm, tdf, mid, times, px)
+                if len(mp):
+                    dfs.append(mp.assign(method="marker"))
             prof = pd.concat(dfs, ignore_index=True)
-            prof["ux_m"] *= sliding_sign
+            prof["ux_m"] = prof["ux_m"].astype(float) * sliding_sign
             profiles[k] = prof
         else:
             profiles[k] = pd.DataFrame(columns=["t_s", "x_m", "ux_m", "frame"])

@@ -128,3 +128,65 @@ def particle_step(windows: list[dict], mm: MaskModel, max_slip_px: float, slope:
         rows.append((tid, int(np.median(win[frame_before_key])), v[k, 5], v[k, 6]))
         rows.append((tid, int(np.median(win[frame_after_key])), v[k, 7], v[k, 8]))
     return step, float(np.hypot(se, 0.05)), pd.DataFrame(rows, columns=["track_id", "frame", "x_px", "y_px"])
+
+
+def marker_profile(cache, mm: MaskModel, tracks: pd.DataFrame, window: dict, times: np.ndarray,
+                   pixel_size_m: float, max_frames: int = 60, radius: int = 6,
+                   min_score: float = 0.6) -> pd.DataFrame:
+    """u_x(t) of marker particles *through* the passage, from template matching.
+
+    The texture is hidden while the detached zone covers a point, but a black
+    marker stays visible (dark on dark): its before-image patch is matched, frame
+    by frame, along the segment between its before and after positions.
+    Returns rows (t_s, x_m, ux_m, frame, in_zone=True) for frames whose match
+    correlates at least ``min_score``; ux is along +x.
+    """
+    import cv2
+
+    from .slip import prepare_texture
+
+    out = []
+    if tracks is None or len(tracks) == 0:
+        return pd.DataFrame(columns=["t_s", "x_m", "ux_m", "frame", "in_zone"])
+    f0 = int(window["frames_before"][-1])
+    f1 = int(window["frames_after"][0])
+    frames = np.unique(np.round(np.linspace(f0, f1, min(max_frames, f1 - f0 + 1))).astype(int))
+    ref = cache.get(window["frames_before"]).mean(axis=0)
+    h, w = ref.shape
+    for tid, g in tracks.groupby("track_id"):
+        if len(g) < 2:
+            continue
+        (xb, yb), (xa, ya) = g[["x_px", "y_px"]].to_numpy()[[0, -1]]
+        yb_r, ya_r = yb - cache.r0, ya - cache.r0
+        cx, cy = int(round(xb)), int(round(yb_r))
+        if not (radius <= cx < w - radius and radius <= cy < h - radius):
+            continue
+        tpl = prepare_texture(ref[cy - radius:cy + radius + 1, cx - radius:cx + radius + 1], None, taper=False)
+        lo_x = int(np.floor(min(xb, xa))) - radius - 3
+        hi_x = int(np.ceil(max(xb, xa))) + radius + 4
+        lo_y = int(np.floor(min(yb_r, ya_r))) - radius - 3
+        hi_y = int(np.ceil(max(yb_r, ya_r))) + radius + 4
+        if lo_x < 0 or lo_y < 0 or hi_x > w or hi_y > h:
+            continue
+        rows = []
+        for f in frames:
+            img = cache.get([f])[0]
+            area = prepare_texture(img[lo_y:hi_y, lo_x:hi_x], None, taper=False)
+            res = cv2.matchTemplate(np.ascontiguousarray(area), np.ascontiguousarray(tpl), cv2.TM_CCOEFF_NORMED)
+            iy, ix = np.unravel_index(int(np.argmax(res)), res.shape)
+            if res[iy, ix] < min_score:
+                continue
+            # parabolic sub-pixel peak along x
+            fx = 0.0
+            if 0 < ix < res.shape[1] - 1:
+                a, b, c = res[iy, ix - 1], res[iy, ix], res[iy, ix + 1]
+                d = a - 2 * b + c
+                fx = 0.5 * (a - c) / d if d < 0 else 0.0
+            x_f = lo_x + ix + fx + radius
+            rows.append((times[f], xb * pixel_size_m, (x_f - xb) * pixel_size_m, int(f), True))
+        # keep a marker only if it starts at rest and ends displaced by its own step
+        if len(rows) >= 4:
+            u = np.array([r[2] for r in rows]) / pixel_size_m
+            if abs(np.median(u[:2])) < 1.5 and abs(np.median(u[-3:]) - (xa - xb)) < 1.5:
+                out.extend(rows)
+    return pd.DataFrame(out, columns=["t_s", "x_m", "ux_m", "frame", "in_zone"])

@@ -158,3 +158,19 @@ def test_wave_train_frequency_v0_and_check():
     assert abs(m.summary["frequency_plus_hz"] - truth["wave_frequency_hz"]["+"]) < 0.02 * 62.5
     assert abs(m.summary["v0_measured_m_s"] - v0) < 0.03 * v0
     assert abs(m.summary["n_dx_over_v0"]["+"] - 1.0) < 0.03
+
+
+def test_marker_slip_profile_through_the_passage():
+    # markers stay visible in the detached zone: u_x(t) rises from 0 to the true unit slip
+    # with samples in between (the texture profile is hidden there)
+    cfg = SynthConfig(width=256, height=96, n_frames=90, frame_interval_s=2e-4, seed=7, marker_density=4.0,
+                      waves=[WaveSpec("+", 0.05, 40e-6, t_start_s=6e-4)])
+    m, truth = _measure(cfg)
+    prof = m.slip_profiles[0]
+    mk = prof[prof["method"] == "marker"]
+    assert len(mk) > 0
+    dx = truth["waves"][0]["dx_m"]
+    for _, d in mk.groupby("x_m"):
+        u = d.sort_values("t_s")["ux_m"].to_numpy()
+        assert abs(u[0]) < 1.5 * PX and abs(u[-1] - dx) < 1.5 * PX
+        assert np.any((u > 0.15 * dx) & (u < 0.85 * dx))
