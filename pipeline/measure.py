@@ -205,7 +205,7 @@ def measure_recording(rec, *, v0_m_s: float | None = None, sliding_sign: int = +
 
     t0 = time.perf_counter()
     from .slip import FrameCache, WaveGeometry, coverage, measure_slip, slip_profile
-    from .tracks import marker_profile, particle_step
+    from .tracks import marker_profile, particle_step, particles_with_step
     from .frequency import frequency_summary, texture_drift_v0
 
     ch = mm.channel
@@ -242,10 +242,13 @@ def measure_recording(rec, *, v0_m_s: float | None = None, sliding_sign: int = +
         if wins:
             pick = sorted({int(round(q * (len(wins) - 1))) for q in (0.25, 0.5, 0.75)})
             dfs = [slip_profile(mm, g, times, cache, wins[j], px).assign(method="texture") for j in pick]
-            if tdf is not None and len(tdf):
-                # markers stay visible inside the zone: they give the slip during the passage
+            # markers stay visible inside the zone: they give the slip during the passage
+            follow = tdf
+            if (follow is None or not len(follow)) and np.isfinite(dxp):
+                follow = particles_with_step(wins, mm, dxp / cos, ch.slope)
+            if follow is not None and len(follow):
                 mid = wins[len(wins) // 2]
-                mp = marker_profile(cache, mm, tdf, mid, times, px)
+                mp = marker_profile(cache, mm, follow.drop(columns=["wave_id"], errors="ignore"), mid, times, px)
                 if len(mp):
                     dfs.append(mp.assign(method="marker"))
             prof = pd.concat(dfs, ignore_index=True)

@@ -132,7 +132,7 @@ def particle_step(windows: list[dict], mm: MaskModel, max_slip_px: float, slope:
 
 def marker_profile(cache, mm: MaskModel, tracks: pd.DataFrame, window: dict, times: np.ndarray,
                    pixel_size_m: float, max_frames: int = 60, radius: int = 6,
-                   min_score: float = 0.6) -> pd.DataFrame:
+                   min_score: float = 0.45) -> pd.DataFrame:
     """u_x(t) of marker particles *through* the passage, from template matching.
 
     The texture is hidden while the detached zone covers a point, but a black
@@ -183,6 +183,9 @@ def marker_profile(cache, mm: MaskModel, tracks: pd.DataFrame, window: dict, tim
                 d = a - 2 * b + c
                 fx = 0.5 * (a - c) / d if d < 0 else 0.0
             x_f = lo_x + ix + fx + radius
+            step = xa - xb
+            if not (min(0.0, step) - 1.5 <= x_f - xb <= max(0.0, step) + 1.5):
+                continue       # the material only moves between rest and the unit slip
             rows.append((times[f], xb * pixel_size_m, (x_f - xb) * pixel_size_m, int(f), True))
         # keep a marker only if it starts at rest and ends displaced by its own step
         if len(rows) >= 4:
@@ -190,3 +193,30 @@ def marker_profile(cache, mm: MaskModel, tracks: pd.DataFrame, window: dict, tim
             if abs(np.median(u[:2])) < 1.5 and abs(np.median(u[-3:]) - (xa - xb)) < 1.5:
                 out.extend(rows)
     return pd.DataFrame(out, columns=["t_s", "x_m", "ux_m", "frame", "in_zone"])
+
+
+def particles_with_step(windows: list[dict], mm: MaskModel, step_px: float, slope: float,
+                        tol_px: float = 1.5) -> pd.DataFrame:
+    """Before/after pairs of dark blobs displaced by a known step (e.g. the texture's Δx).
+
+    Not an independent slip measurement (that is :func:`particle_step`): it finds
+    the markers to follow through the passage in :func:`marker_profile`.
+    """
+    rows, tid, seen = [], 0, set()
+    for win in windows:
+        r0 = win["rows"][0]
+        pb = detect_particles(win["before"], mm, r0, win["xa"])
+        pa = detect_particles(win["after"], mm, r0, win["xa"])
+        for xb, yb in pb:
+            key = (round(xb / 2.0), round(yb / 2.0))
+            if key in seen or len(pa) == 0:
+                continue
+            d = pa - np.array([xb, yb])
+            err = np.hypot(d[:, 0] - step_px, d[:, 1] - slope * step_px)
+            j = int(np.argmin(err))
+            if err[j] < tol_px:
+                seen.add(key)
+                rows.append((tid, int(np.median(win["frames_before"])), xb, yb))
+                rows.append((tid, int(np.median(win["frames_after"])), pa[j, 0], pa[j, 1]))
+                tid += 1
+    return pd.DataFrame(rows, columns=["track_id", "frame", "x_px", "y_px"])
