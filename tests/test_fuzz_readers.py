@@ -32,7 +32,7 @@ from hypothesis import strategies as st
 from badinput_cases import b16_bytes, bcd, strip_frames, timestamp_pixels
 from pipeline.errors import DetwaveError
 
-CI = settings(max_examples=60, deadline=None, derandomize=False,
+CI = settings(max_examples=60, deadline=None,
               suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
 
 PIXEL = 2.8e-6

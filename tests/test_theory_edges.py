@@ -102,15 +102,6 @@ def max_abs_closed(tau):
     return 2 * x / math.pi
 
 
-def _close(actual, expected, rtol=1e-8):
-    actual = np.asarray(actual, float)
-    expected = np.asarray(expected, float)
-    assert np.all(np.isfinite(actual)), "non-finite values from theory"
-    scale = np.maximum(np.abs(expected), np.max(np.abs(expected)) * 1e-12 + 1e-300)
-    err = np.abs(actual - expected) / scale
-    assert np.max(err) < rtol, f"max rel err {np.max(err):.3g} at index {int(np.argmax(err))}"
-
-
 # ---------------------------------------------------------------------------
 # invalid input: a clear ValueError naming the parameter
 # ---------------------------------------------------------------------------
