@@ -150,10 +150,10 @@ def check_parameter(name: str, value: Any, where: str | None = None, *, lab_fact
     low, high, low_incl = _RANGES[name]
     si = v * lab_factor
     if si < low or (si == low and not low_incl):
-        what = "must be positive" if low == 0 and not low_incl else f"must be at least {low / lab_factor:g}"
-        raise ParameterError(where, f"{what}, not {v:g}")
+        what = "must be positive" if low == 0 and not low_incl else f"must be at least {low / lab_factor:.10g}"
+        raise ParameterError(where, f"{what}, not {v:.10g}")
     if si > high:
-        raise ParameterError(where, f"= {v:g} is absurd (at most {high / lab_factor:g})")
+        raise ParameterError(where, f"must be at most {high / lab_factor:.10g}, not {v:.10g}")
     return v
 
 

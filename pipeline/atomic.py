@@ -50,6 +50,18 @@ _TMP_TAG = ".tmp-"
 _OLD_TAG = ".old-"
 
 
+RESULT_MARKERS = ("summary.json", "batch_summary.json")
+
+
+def _is_replaceable_result(folder: Path) -> bool:
+    """An empty folder, or one that a detwave run wrote (it holds a summary)."""
+    try:
+        next(folder.iterdir())
+    except StopIteration:
+        return True
+    return any((folder / name).is_file() for name in RESULT_MARKERS)
+
+
 def check_output_target(out_dir: "str | os.PathLike[str]", force: bool = False,
                         protect: "Iterable[str | os.PathLike[str]]" = ()) -> Path:
     """Check, without touching anything, that a result can be written to ``out_dir``.
@@ -89,6 +101,9 @@ def check_output_target(out_dir: "str | os.PathLike[str]", force: bool = False,
             raise OutputError(out, "already exists; use --force to replace it (nothing was changed)")
         if not out.is_dir() or out.is_symlink():
             raise OutputError(out, "exists and is not a folder; it will not be replaced")
+        if not _is_replaceable_result(out):
+            raise OutputError(out, "exists and is not a detwave result (no summary.json or batch_summary.json); "
+                                   "--force only replaces results: choose another --out (nothing was changed)")
     parent = out.parent
     while not parent.exists():
         if parent.parent == parent:

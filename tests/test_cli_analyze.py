@@ -105,11 +105,20 @@ def test_out_exists_without_force_touches_nothing(rec_path, tmp_path, capsys):
     err = capsys.readouterr().err
     assert "already exists" in err and "--force" in err
     assert _tree(out) == {"mine.txt": b"keep"}
-    # --force replaces it; without --quiet the command says where the result is
-    assert main(["analyze", str(rec_path), "--out", str(out), *FLAGS[:-1], "--force"]) == 0
+    # --force does not replace a folder that is not a detwave result either
+    assert main(["analyze", str(rec_path), "--out", str(out), *FLAGS, "--force"]) == 2
+    err = capsys.readouterr().err
+    assert "not a detwave result" in err and err.count("\n") == 1
+    assert _tree(out) == {"mine.txt": b"keep"}
+    # ... but it replaces a previous result; without --quiet the command says where it is
+    res = tmp_path / "res2"
+    assert main(["analyze", str(rec_path), "--out", str(res), *FLAGS]) == 0
+    (res / "stale.txt").write_text("from the previous run")
+    capsys.readouterr()
+    assert main(["analyze", str(rec_path), "--out", str(res), *FLAGS[:-1], "--force"]) == 0
     cap = capsys.readouterr()
-    assert cap.out == "" and "report.html" in cap.err and str(out) in cap.err
-    assert (out / "waves.csv").is_file() and not (out / "mine.txt").exists()
+    assert cap.out == "" and "report.html" in cap.err and str(res) in cap.err
+    assert (res / "waves.csv").is_file() and not (res / "stale.txt").exists()
 
 
 def test_malformed_force_csv_names_file_and_line(rec_path, tmp_path, capsys):
