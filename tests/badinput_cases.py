@@ -516,6 +516,20 @@ def _out_exists(root):
     return Prepared(_analyze(p, out), ["results", "--force"], out, after)
 
 
+def _out_force_not_a_result(root):
+    """--force over a folder that no detwave run wrote (no summary.json): refused."""
+    inp, out = _dirs(root)
+    p = _valid_stack(inp)
+    out.mkdir()
+    (out / "thesis.txt").write_text("chapter 1", encoding="utf-8")
+    before = _snapshot(out.parent)
+
+    def after(root_: Path) -> None:
+        assert _snapshot(out.parent) == before, "a folder that is not a result was changed"
+
+    return Prepared(_analyze(p, out) + ["--force"], ["results"], out, after)
+
+
 def _out_under_file(root):
     """Unwritable output place. Tests run as root in CI, where permission bits do not
     stop anything, so the parent of --out is a regular FILE: nobody can create it."""
@@ -785,6 +799,9 @@ CASES: list[Case] = [
     # output
     Case("out-exists", "--out exists and no --force: nothing in it touched", _out_exists,
          fragment=r"exist|--force", issue="link", input_label="`--out results/` exists, no `--force`"),
+    Case("out-force-not-a-result", "--force over a folder that is not a detwave result: nothing touched",
+         _out_force_not_a_result, fragment=r"not a detwave result", issue="reliability",
+         input_label="`--out my_documents/ --force` (no summary.json in it)"),
     Case("out-under-file", "--out inside a regular file (unwritable place, also as root)",
          _out_under_file, fragment=r"writ|creat|director|folder|not a|cannot|exist",
          issue="reliability", input_label="`--out a_regular_file.txt/results`"),
