@@ -28,7 +28,7 @@ from scipy.optimize import least_squares
 from scipy.stats import t as student_t
 
 __all__ = ["Segment", "WaveTrack", "LineFit", "find_segments", "link_segments", "fit_line",
-           "detect_waves", "baseline_correct", "piecewise_baseline_correct", "noise_level"]
+           "detect_waves", "pair_xcorr_speed", "baseline_correct", "piecewise_baseline_correct", "noise_level"]
 
 
 @dataclass
@@ -74,6 +74,8 @@ class WaveTrack:
     line_depth: np.ndarray | None = None
     source: str = "diagram"       # or "difference" (found in the frame-to-frame difference)
     use_run: bool = False         # also fit the centroid of the whole run (fast pass)
+    v_xcorr_px_s: float = float("nan")   # frame-to-frame shift speed (fast pass check)
+    se_xcorr_px_s: float = float("nan")
 
     @property
     def frames(self) -> np.ndarray:
@@ -497,6 +499,9 @@ def detect_waves(darkness: np.ndarray, times_s: np.ndarray, line_darkness=(),
                     keep.append(a)
             accepted = keep + fast
         info["fast_pass_waves"] = len(fast)
+        for tr in fast:
+            if FAST_XCORR_CHECK and tr in accepted:
+                _xcorr_check(tr, [Dd] + [arr for _, arr in lines_d], times_s)
         accepted = _drop_wakes(accepted, times_s, info)
     if accepted and PIECEWISE_BASELINE:
         laws = [_law(tr) for tr in accepted]
@@ -506,6 +511,73 @@ def detect_waves(darkness: np.ndarray, times_s: np.ndarray, line_darkness=(),
         info2["pass1_n"] = len(accepted)
         accepted, info = acc2, info2
     return accepted, info
+
+
+def pair_xcorr_speed(diagrams, times_s: np.ndarray, frames, v_guess_px_s: float,
+                     rel: float = 0.25, min_corr: float = 0.5) -> tuple[float, float, int]:
+    """Speed from the shift between consecutive frames' (difference) profiles.
+
+    A wave moving at constant speed carries everything tied to it — the
+    motion-blurred zone and the wake, whose darkness depends only on the time since
+    the zone passed — as a pattern ``F(x - v t)``; the shift between frames ``j`` and
+    ``j + 1`` is then ``v (t[j+1] - t[j])`` whatever the blur (exposure) and the zone
+    shape. Per consecutive pair, the normalised cross-correlation of the rows of
+    every diagram is searched within ``rel`` of the guessed shift (sub-pixel by a
+    parabola); the pair's speed is the median over the diagrams whose peak
+    correlation exceeds ``min_corr``. Returns (speed, its standard error from the
+    scatter between pairs, number of pairs); NaN with fewer than 3 pairs.
+    """
+    times_s = np.asarray(times_s, float)
+    per_pair = []
+    for j in frames:
+        if j < 0 or j + 1 >= times_s.size:
+            continue
+        dtj = times_s[j + 1] - times_s[j]
+        s0 = v_guess_px_s * dtj
+        lo, hi = sorted((int(np.floor(s0 * (1 - rel))), int(np.ceil(s0 * (1 + rel)))))
+        vals = []
+        for P in diagrams:
+            a, b = np.asarray(P[j], float), np.asarray(P[j + 1], float)
+            n = a.size
+            ss = np.arange(lo, hi + 1)
+            cc = np.full(ss.size, -np.inf)
+            for k, sh in enumerate(ss):
+                x, y = (a[:n - sh], b[sh:]) if sh >= 0 else (a[-sh:], b[:n + sh])
+                if x.size < 20:
+                    continue
+                x = x - x.mean()
+                y = y - y.mean()
+                den = np.sqrt(np.sum(x * x) * np.sum(y * y))
+                if den > 0:
+                    cc[k] = np.sum(x * y) / den
+            k = int(np.argmax(cc))
+            if k == 0 or k == ss.size - 1 or not cc[k] > min_corr:
+                continue      # no interior peak: no shift measured in this diagram
+            y0, y1, y2 = cc[k - 1], cc[k], cc[k + 1]
+            den = y0 - 2 * y1 + y2
+            off = 0.5 * (y0 - y2) / den if den < 0 else 0.0
+            vals.append((ss[k] + off) / dtj)
+        if vals:
+            per_pair.append(float(np.median(vals)))
+    if len(per_pair) < 3:
+        return float("nan"), float("nan"), len(per_pair)
+    vs = np.array(per_pair)
+    return float(vs.mean()), float(vs.std(ddof=1) / np.sqrt(vs.size)), int(vs.size)
+
+
+def _xcorr_check(tr: WaveTrack, diagrams, times_s: np.ndarray) -> None:
+    """Independent check of a fast (motion-blurred) wave's speed: the frame-to-frame
+    shift of the difference profiles. Few frames of a shallow smear make both the
+    edge/centre fits and this estimate uncertain by more than their own statistics
+    say; their disagreement enters the standard error (the estimate is unchanged)."""
+    f = tr.fits["centre"]
+    w = diagrams[0].shape[1]
+    xs = f.x(times_s)
+    frames = [j for j in range(times_s.size - 1) if 0 <= xs[j] <= w - 1 or 0 <= xs[j + 1] <= w - 1]
+    v, se, n = pair_xcorr_speed(diagrams, times_s, frames, tr.v_px_s)
+    tr.v_xcorr_px_s, tr.se_xcorr_px_s = v, se
+    if np.isfinite(v):
+        tr.se_v_px_s = float(np.hypot(tr.se_v_px_s, v - tr.v_px_s))
 
 
 def _law(tr: WaveTrack):
@@ -653,6 +725,8 @@ SPEED_FROM = "lead+centres"
 FAST_PASS = True
 FAST_MEDIAN_PX = 31
 FAST_CENTROID = True
+#: cross-check fast waves' speed by the frame-to-frame shift (enters the stderr)
+FAST_XCORR_CHECK = True
 
 #: frames a wake may linger behind a wave (for rejecting wake artefacts)
 WAKE_FRAMES = 30

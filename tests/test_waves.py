@@ -86,3 +86,27 @@ def test_particle_seen_on_one_line_only_is_not_a_wave():
     quiet = np.random.default_rng(5).normal(0, 0.005, blob.shape)
     tracks, info = detect_waves(0.3 * blob, np.arange(300) * dt, [("P1", blob), ("P2", quiet), ("P3", quiet)])
     assert tracks == []
+
+
+def test_pair_xcorr_speed_of_a_blurred_travelling_pattern():
+    # a smooth pattern moving at a known 150.3 px/frame (sub-pixel shifts by Fourier
+    # interpolation of the same periodic pattern), box-blurred over a whole frame
+    # interval as a camera with exposure = interval would see it: the frame-to-frame
+    # shift must give the generating speed, within its stated error (3 se) and 1 %
+    from scipy.ndimage import gaussian_filter1d, uniform_filter1d
+    from pipeline.waves import pair_xcorr_speed
+    rng = np.random.default_rng(3)
+    n, nf, v, dt = 1024, 7, 150.3, 1e-3
+    base = gaussian_filter1d(rng.normal(0, 1, n), 6, mode="wrap")
+    k = np.fft.rfftfreq(n)
+    def shifted(s):
+        return np.fft.irfft(np.fft.rfft(base) * np.exp(-2j * np.pi * k * s), n)
+    times = np.arange(nf) * dt
+    rows = np.array([uniform_filter1d(shifted(v * j), int(v), mode="wrap") for j in range(nf)])
+    rows += rng.normal(0, 0.02 * rows.std(), rows.shape)
+    est, se, npair = pair_xcorr_speed([rows], times, range(nf - 1), 1.1 * v / dt)
+    assert npair == nf - 1
+    assert abs(est - v / dt) <= max(3 * se, 1e-9) and abs(est / (v / dt) - 1) < 0.01
+    # fewer than three measurable pairs: no estimate
+    est2, _, n2 = pair_xcorr_speed([rows], times, range(2), v / dt)
+    assert n2 == 2 and np.isnan(est2)
