@@ -448,7 +448,8 @@ def _saturated(root):
 
 
 def _timestamp_frame0_corrupt(root):
-    """PCO timestamps on every frame but frame 0's is damaged, and no frame interval given."""
+    """PCO timestamps on every frame but frame 0's is damaged, and no frame interval given:
+    the stamps of the other frames still give the frame interval."""
     inp, out = _dirs(root)
     frames = strip_frames(n=12)
     for k in range(len(frames)):
@@ -457,7 +458,15 @@ def _timestamp_frame0_corrupt(root):
     p = write_tiff_stack(inp / "stamped.tif", frames)
     argv = ["analyze", os.fspath(p), "--out", os.fspath(out), *COMMON_FLAGS,
             "--pixel-size-um", "2.8", "--v0-mm-s", "0.5"]
-    return Prepared(argv, [p.name], out)
+
+    def after(root_: Path) -> None:
+        import json
+
+        params = json.loads((out / "summary.json").read_text(encoding="utf-8"))["parameters"]
+        text = json.dumps(params["frame_interval_s"])
+        assert "timestamp" in text, f"frame interval not from the timestamps: {text}"
+
+    return Prepared(argv, [p.name], out, after)
 
 
 def _nothing_measurable(root):
@@ -790,8 +799,8 @@ CASES: list[Case] = [
     Case("saturated", "every pixel at the 12-bit maximum (overexposed)", _saturated,
          fragment=r"saturat|bright|contrast|strip|contact|exposure|uniform",
          issue="reliability", input_label="frames all at 4095 (overexposed)"),
-    Case("timestamp-frame0-corrupt", "timestamps present but frame 0's damaged, no frame interval",
-         _timestamp_frame0_corrupt, fragment=r"frame[ _-]?interval|timestamp",
+    Case("timestamp-frame0-corrupt", "frame 0's PCO timestamp damaged: the others give the frame interval (exit 0)",
+         _timestamp_frame0_corrupt, expected_exit=0,
          issue="recordings", input_label="PCO timestamps, frame 0's month = 13, no `--frame-interval-ms`"),
     Case("nothing-measurable", "a still contact: no wave; empty table with a reason (exit 0)",
          _nothing_measurable, expected_exit=0, issue="analysis",

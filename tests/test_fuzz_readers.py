@@ -198,11 +198,9 @@ def exercise(path: Path, **kwargs) -> str:
         if times is not None:
             times = np.asarray(times, dtype=float)
             assert times.shape == (n,), f"frame_times_s shape {times.shape} for {n} frames"
-            # documented: a frame whose timestamp did not decode has time NaN and is
-            # listed in bad_timestamps; every other time must be finite
-            bad = np.zeros(n, bool)
-            bad[[i for i in getattr(md, "bad_timestamps", []) if 0 <= i < n]] = True
-            assert np.all(np.isfinite(times) | bad), "non-finite frame times not flagged"
+            # documented: a frame whose timestamp did not decode is listed in
+            # bad_timestamps and gets an interpolated time: every time is finite
+            assert np.all(np.isfinite(times)), "non-finite frame times"
         _ = md.dropped_frames
         mask = np.asarray(rec.valid_mask)
         assert mask.shape == (h, w), mask.shape

@@ -192,5 +192,22 @@ def test_a_frame_with_a_broken_stamp(tmp_path):
     frames[5, 0, 6] = 0x13  # month 13
     tifffile.imwrite(f, frames)
     md = open_recording(f).metadata
-    assert md.bad_timestamps == [5] and np.isnan(md.frame_times_s[5])
+    assert md.bad_timestamps == [5]
+    # its time is interpolated from its neighbours (a NaN would poison every fit downstream)
+    assert md.frame_times_s[5] == pytest.approx((md.frame_times_s[4] + md.frame_times_s[6]) / 2, abs=1e-12)
     assert md.dropped_frames == [] and md.frame_interval_s == pytest.approx(125e-6)
+
+
+def test_a_broken_stamp_in_frame_0_does_not_hide_the_others(tmp_path):
+    """Detection looks at the first few frames, so one damaged first stamp costs
+    only that frame's time (was: the whole recording lost its timestamps)."""
+    f, frames, counters, times = _recording_with_stamps(tmp_path)
+    frames[0, 0, 6] = 0x13  # month 13 in frame 0 only
+    tifffile.imwrite(f, frames)
+    rec = open_recording(f)
+    md = rec.metadata
+    assert rec.has_timestamps and md.bad_timestamps == [0]
+    assert md.frame_times_s[0] == pytest.approx(md.frame_times_s[1] - 125e-6, abs=1e-12)  # extrapolated
+    assert md.frame_interval_s == pytest.approx(125e-6, rel=1e-12)
+    assert md.sources["frame_interval_s"] == "timestamp"
+    assert not rec.valid_mask[0, :14].any()

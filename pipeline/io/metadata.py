@@ -60,7 +60,8 @@ class Metadata:
     timestamp_shift : int or None
         0 for LSB-aligned timestamps, ``16 - bit_depth`` for MSB-aligned data.
     bad_timestamps : list of int
-        Frames whose timestamp did not decode (their time is NaN).
+        Frames whose timestamp did not decode (their time in ``frame_times_s`` is
+        interpolated from the neighbouring frames).
     sidecar_path : str or None
         The ``recording.toml`` used, if any.
     sidecar : dict

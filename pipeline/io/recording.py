@@ -34,12 +34,37 @@ from .metadata import HOW_TO_SUPPLY, Metadata, bit_depth_from_max, check_argumen
 __all__ = ["Recording", "SINGLE_CHANNEL_ONLY"]
 
 SINGLE_CHANNEL_ONLY = "detwave reads single-channel integer frames"
+TIMESTAMP_PROBE_FRAMES = 3  # frames tried when looking for a PCO timestamp
 
 _MAX_FDS = 32
 _PREFETCH_BYTES = 64 << 20  # announce at most this much ahead to the kernel
 _HAS_PREADV = hasattr(os, "preadv")
 _HAS_FADVISE = hasattr(os, "posix_fadvise")
 _MAX_TIFFS = 4
+
+
+def _fill_undecoded_times(times: np.ndarray, interval: float | None) -> np.ndarray:
+    """Frame times with those of undecodable stamps interpolated from their neighbours.
+
+    A NaN time would poison every fit and figure downstream; the frames whose
+    stamp did not decode stay listed in ``Metadata.bad_timestamps``.
+    """
+    times = np.asarray(times, dtype=float).copy()
+    bad = ~np.isfinite(times)
+    if not bad.any():
+        return times
+    index = np.arange(len(times), dtype=float)
+    good = ~bad
+    if good.sum() >= 2:
+        slope = np.polyfit(index[good], times[good], 1)[0] if interval is None else interval
+    else:
+        slope = interval if interval is not None else np.nan
+    times[bad] = np.interp(index[bad], index[good], times[good])
+    first, last = np.flatnonzero(good)[[0, -1]]
+    head, tail = bad & (index < first), bad & (index > last)
+    times[head] = times[first] - (first - index[head]) * slope
+    times[tail] = times[last] + (index[tail] - last) * slope
+    return times
 
 
 class _Collect(logging.Filter):
@@ -502,13 +527,17 @@ class Recording:
     def _detect_timestamps(self) -> None:
         if self._w < _ts.N_TIMESTAMP_PIXELS:
             return
-        first = self._read_band(0, 0, 1)[0, : _ts.N_TIMESTAMP_PIXELS]
         hint = self._args.get("bit_depth") or self._sidecar_si.get("bit_depth")
-        self._ts_shift = _ts.find_timestamp_shift(first, hint)
+        # a damaged stamp in frame 0 alone must not hide the timestamps of the rest
+        for index in range(min(len(self), TIMESTAMP_PROBE_FRAMES)):
+            pixels = self._read_band(index, 0, 1)[0, : _ts.N_TIMESTAMP_PIXELS]
+            self._ts_shift = _ts.find_timestamp_shift(pixels, hint)
+            if self._ts_shift is not None:
+                return
 
     @property
     def has_timestamps(self) -> bool:
-        """Whether frame 0 carries a PCO binary timestamp."""
+        """Whether the recording carries PCO binary timestamps (one of its first frames decodes)."""
         return self._ts_shift is not None
 
     def timestamp_pixels(self) -> np.ndarray:
@@ -550,8 +579,11 @@ class Recording:
             setattr(md, name, value)
             src[name] = source if value is not None else None
         n = len(self)
+        filled = None
         if counters is not None and np.any(counters >= 0):
-            md.frame_times_s = times
+            filled = _fill_undecoded_times(times, md.frame_interval_s)
+        if filled is not None and np.all(np.isfinite(filled)):
+            md.frame_times_s = filled
             src["frame_times_s"] = "timestamp"
             md.dropped_frames = _ts.dropped_from_counters(counters)
             src["dropped_frames"] = "timestamp"
