@@ -1,0 +1,45 @@
+"""The dispatcher's contract: user errors exit 2 in one line, bugs exit 1 in one line."""
+from __future__ import annotations
+
+import argparse
+
+import pytest
+
+import pipeline.cli as cli
+from pipeline.errors import RecordingError
+
+
+def _parser_with(func):
+    parser = argparse.ArgumentParser(prog="detwave")
+    parser.add_argument("--debug", action="store_true")
+    sub = parser.add_subparsers(dest="command")
+    p = sub.add_parser("boom")
+    p.set_defaults(func=func)
+    return parser
+
+
+@pytest.mark.parametrize(
+    "exc, status, start",
+    [
+        (RecordingError("/data/run.tif", "is truncated"), 2, "detwave: error: /data/run.tif: is truncated"),
+        (ValueError("Axis limits cannot be NaN or Inf"), 1, "detwave: internal error: ValueError:"),
+        (KeyError("wave_id"), 1, "detwave: internal error: KeyError:"),
+    ],
+)
+def test_errors_are_one_line_with_the_right_status(monkeypatch, capsys, exc, status, start):
+    def func(args):
+        raise exc
+
+    monkeypatch.setattr(cli, "build_parser", lambda: _parser_with(func))
+    assert cli.main(["boom"]) == status
+    err = capsys.readouterr().err
+    assert err.startswith(start) and err.count("\n") == 1 and "Traceback" not in err
+    with pytest.raises(type(exc)):
+        cli.main(["--debug", "boom"])
+
+
+def test_theory_parameter_errors_are_user_errors(capsys):
+    """A ValueError raised by theory's own validation is the user's input: exit 2."""
+    assert cli.main(["theory", "existence", "--nu", "0.7", "--v0-over-c", "0.1", "--tau-r-over-g", "0.5"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("detwave: error:") and "nu" in err and err.count("\n") == 1
