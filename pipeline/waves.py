@@ -503,6 +503,10 @@ def detect_waves(darkness: np.ndarray, times_s: np.ndarray, line_darkness=(),
             if FAST_XCORR_CHECK and tr in accepted:
                 _xcorr_check(tr, [Dd] + [arr for _, arr in lines_d], times_s)
         accepted = _drop_wakes(accepted, times_s, info)
+        if XCORR_COMBINE_PX is not None:
+            for tr in accepted:
+                if tr.source == "diagram" and abs(tr.v_px_s) * dt >= XCORR_COMBINE_PX:
+                    _xcorr_combine(tr, [Dd] + [arr for _, arr in lines_d], times_s)
     if accepted and PIECEWISE_BASELINE:
         laws = [_law(tr) for tr in accepted]
         D2 = piecewise_baseline_correct(darkness, times_s, laws)
@@ -570,14 +574,36 @@ def _xcorr_check(tr: WaveTrack, diagrams, times_s: np.ndarray) -> None:
     shift of the difference profiles. Few frames of a shallow smear make both the
     edge/centre fits and this estimate uncertain by more than their own statistics
     say; their disagreement enters the standard error (the estimate is unchanged)."""
+    _xcorr_estimate(tr, diagrams, times_s)
+    v = tr.v_xcorr_px_s
+    if np.isfinite(v):
+        tr.se_v_px_s = float(np.hypot(tr.se_v_px_s, v - tr.v_px_s))
+
+
+def _xcorr_combine(tr: WaveTrack, diagrams, times_s: np.ndarray) -> None:
+    """Moderately fast waves (blur of several px per frame, dashed bands): the edge and
+    centre fits and the frame-to-frame shift are two estimates of the speed; combine
+    them by inverse variance, the error scaled up (Birge ratio) when they disagree
+    beyond their errors."""
+    _xcorr_estimate(tr, diagrams, times_s)
+    v2, s2 = tr.v_xcorr_px_s, tr.se_xcorr_px_s
+    v1, s1 = tr.v_px_s, tr.se_v_px_s
+    if not (np.isfinite(v2) and s2 > 0 and s1 > 0) or np.sign(v2) != np.sign(v1):
+        return
+    w1, w2 = 1.0 / s1 ** 2, 1.0 / s2 ** 2
+    v = (w1 * v1 + w2 * v2) / (w1 + w2)
+    se = 1.0 / np.sqrt(w1 + w2)
+    chi2 = (v1 - v2) ** 2 / (s1 ** 2 + s2 ** 2)
+    tr.v_px_s = float(v)
+    tr.se_v_px_s = float(max(se * max(1.0, np.sqrt(chi2)), 1e-3 * abs(v)))
+
+
+def _xcorr_estimate(tr: WaveTrack, diagrams, times_s: np.ndarray) -> None:
     f = tr.fits["centre"]
     w = diagrams[0].shape[1]
     xs = f.x(times_s)
     frames = [j for j in range(times_s.size - 1) if 0 <= xs[j] <= w - 1 or 0 <= xs[j + 1] <= w - 1]
-    v, se, n = pair_xcorr_speed(diagrams, times_s, frames, tr.v_px_s)
-    tr.v_xcorr_px_s, tr.se_xcorr_px_s = v, se
-    if np.isfinite(v):
-        tr.se_v_px_s = float(np.hypot(tr.se_v_px_s, v - tr.v_px_s))
+    tr.v_xcorr_px_s, tr.se_xcorr_px_s, _ = pair_xcorr_speed(diagrams, times_s, frames, tr.v_px_s)
 
 
 def _law(tr: WaveTrack):
@@ -727,6 +753,9 @@ FAST_MEDIAN_PX = 31
 FAST_CENTROID = True
 #: cross-check fast waves' speed by the frame-to-frame shift (enters the stderr)
 FAST_XCORR_CHECK = True
+#: plain-diagram waves moving at least this many px per frame: combine the fitted speed
+#: with the frame-to-frame shift speed (None: off)
+XCORR_COMBINE_PX = 8.0
 
 #: frames a wake may linger behind a wave (for rejecting wake artefacts)
 WAKE_FRAMES = 30
