@@ -645,6 +645,12 @@ def _wave_sentence(row: Mapping[str, Any]) -> str:
     if adm:
         text = (f"{head}: admitted by the theory — |V0/c| = {fmt(abs(v0c))} is within the bound "
                 f"{fmt(bound)} at τr/G = {fmt(tau)} ({src}), margin {fmt(row.get('margin'))}.")
+    elif isinstance(bound, (int, float)) and bound == 0:
+        tmax = row.get("tau_r_over_g_admissible_max")
+        limit = (f"; at its |V0/c| = {fmt(abs(v0c))} the theory admits τr/G up to {fmt(tmax)}"
+                 if isinstance(tmax, float) and math.isfinite(tmax) and tmax > 0 else "")
+        text = (f"{head}: NOT admitted by the theory — no wave of this branch exists at τr/G = {fmt(tau)} "
+                f"({src}){limit}, margin {fmt(row.get('margin'))}.")
     else:
         text = (f"{head}: NOT admitted by the theory — |V0/c| = {fmt(abs(v0c))} exceeds the bound "
                 f"{fmt(bound)} at τr/G = {fmt(tau)} ({src}), margin {fmt(row.get('margin'))}.")
