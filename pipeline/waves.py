@@ -28,7 +28,7 @@ from scipy.optimize import least_squares
 from scipy.stats import t as student_t
 
 __all__ = ["Segment", "WaveTrack", "LineFit", "find_segments", "link_segments", "fit_line",
-           "detect_waves", "pair_xcorr_speed", "baseline_correct", "piecewise_baseline_correct", "noise_level"]
+           "detect_waves", "pair_xcorr_speed", "windowed_centroid_fit", "baseline_correct", "piecewise_baseline_correct", "noise_level"]
 
 
 @dataclass
@@ -76,6 +76,7 @@ class WaveTrack:
     use_run: bool = False         # also fit the centroid of the whole run (fast pass)
     v_xcorr_px_s: float = float("nan")   # frame-to-frame shift speed (fast pass check)
     se_xcorr_px_s: float = float("nan")
+    v_windowed_px_s: float = float("nan")   # windowed smear centroid speed (fast pass)
 
     @property
     def frames(self) -> np.ndarray:
@@ -576,8 +577,64 @@ def _xcorr_check(tr: WaveTrack, diagrams, times_s: np.ndarray) -> None:
     say; their disagreement enters the standard error (the estimate is unchanged)."""
     _xcorr_estimate(tr, diagrams, times_s)
     v = tr.v_xcorr_px_s
+    v_fit, se_fit = tr.v_px_s, tr.se_v_px_s
     if np.isfinite(v):
-        tr.se_v_px_s = float(np.hypot(tr.se_v_px_s, v - tr.v_px_s))
+        tr.se_v_px_s = float(np.hypot(se_fit, v - v_fit))
+    if not FAST_WINDOWED:
+        return
+    # the smear's centroid in a window of the blur length that follows the fitted law
+    # (iterated): every frame in view counts, and the wake and the previous smear,
+    # outside the window, do not pull it
+    vs, ses = [], []
+    for P in diagrams:
+        fl = windowed_centroid_fit(P, times_s, tr.fits["centre"], v_fit)
+        if fl is not None and np.sign(fl.v) == np.sign(v_fit):
+            vs.append(fl.v)
+            ses.append(fl.se_v)
+    if len(vs) < 2:
+        return
+    v_w = float(np.median(vs))
+    se_w = float(np.hypot(np.median(ses), np.std(vs, ddof=1) / np.sqrt(len(vs))))
+    tr.v_windowed_px_s = v_w
+    est = [v_w, v_fit] + ([v] if np.isfinite(v) else [])
+    # the three estimates share the frames: their scatter is an error term as a whole
+    tr.v_px_s = v_w
+    tr.se_v_px_s = float(np.sqrt(se_w ** 2 + np.var(est, ddof=1) + (1e-3 * v_w) ** 2))
+
+
+def windowed_centroid_fit(P: np.ndarray, times_s: np.ndarray, law: LineFit, v_px_s: float,
+                          n_iter: int = 4, pad_px: float = 10.0) -> LineFit | None:
+    """Speed of a motion-blurred zone from the centroid of each frame's (difference)
+    profile in a window of the blur length (``|v| dt`` + 2 ``pad_px``) that follows
+    the law; the window is re-centred on the centroid (a few mean-shift steps) and the
+    law refitted, ``n_iter`` times. Frames whose window leaves the view are not used."""
+    times_s = np.asarray(times_s, float)
+    n = P.shape[1]
+    dt = float(np.median(np.diff(times_s)))
+    vv, x0, t_ref = float(v_px_s), float(law.x(law.t_ref)), law.t_ref
+    fl = None
+    for _ in range(n_iter):
+        half = 0.5 * abs(vv) * dt + pad_px
+        ts, xs = [], []
+        for j in range(1, times_s.size):
+            c = x0 + vv * (times_s[j] - t_ref)
+            if c - half < 0 or c + half > n - 1:
+                continue
+            for _ in range(5):
+                a, b = int(np.floor(c - half)), int(np.ceil(c + half)) + 1
+                seg = np.clip(np.asarray(P[j, a:b], float), 0, None)
+                if seg.sum() <= 0:
+                    break
+                c = float(np.sum(seg * np.arange(a, b)) / seg.sum())
+                c = min(max(c, half), n - 1 - half)
+            ts.append(times_s[j])
+            xs.append(c)
+        f_new = fit_line(np.array(ts), np.array(xs)) if len(ts) >= 3 else None
+        if f_new is None:
+            break
+        fl = f_new
+        vv, x0 = fl.v, float(fl.x(t_ref))
+    return fl
 
 
 def _xcorr_combine(tr: WaveTrack, diagrams, times_s: np.ndarray) -> None:
@@ -753,6 +810,8 @@ FAST_MEDIAN_PX = 31
 FAST_CENTROID = True
 #: cross-check fast waves' speed by the frame-to-frame shift (enters the stderr)
 FAST_XCORR_CHECK = True
+#: fast-pass waves: speed from the windowed centroid of the difference profiles
+FAST_WINDOWED = True
 #: plain-diagram waves moving at least this many px per frame: combine the fitted speed
 #: with the frame-to-frame shift speed (None: off)
 XCORR_COMBINE_PX = 8.0

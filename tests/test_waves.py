@@ -110,3 +110,35 @@ def test_pair_xcorr_speed_of_a_blurred_travelling_pattern():
     # fewer than three measurable pairs: no estimate
     est2, _, n2 = pair_xcorr_speed([rows], times, range(2), v / dt)
     assert n2 == 2 and np.isnan(est2)
+
+
+def test_windowed_centroid_follows_a_blurred_zone_with_a_wake():
+    # a zone of 12 px moving 170.4 px/frame, box-blurred over the whole frame interval
+    # (exposure = interval, smear 2-4 % deep), followed by a wake 4x darker fading over
+    # 10 frames; in the frame-to-frame difference the windowed centroid must recover
+    # the generating speed (within 1 % and 3 stated se) from a guess 4 % off
+    from pipeline.waves import LineFit, windowed_centroid_fit
+    rng = np.random.default_rng(5)
+    n, nf, v, dt, W = 1024, 8, 170.4, 1e-3, 12.0
+    x = np.arange(n, dtype=float)
+    times = np.arange(nf) * dt
+    sub = np.linspace(0, 1, 64, endpoint=False)
+    def frame(j):
+        # average over the exposure [t_j, t_j + dt] of the zone and of the wake behind it
+        acc = np.zeros(n)
+        for u in sub:
+            xc = -150.0 + v * (j + u)
+            zone = (np.abs(x - xc) <= W / 2).astype(float)
+            age = (xc - W / 2 - x) / v              # frames since the zone passed x
+            wake = np.where(age > 0, 0.12 * np.exp(-age / 10.0), 0.0)
+            acc += 0.6 * zone + wake
+        return acc / sub.size
+    D = np.array([frame(j) for j in range(nf)])
+    D += rng.normal(0, 0.002, D.shape)
+    P = np.zeros_like(D)
+    P[1:] = D[1:] - D[:-1]
+    guess = LineFit(v=1.04 * v / dt, x0=-150.0 + v * 4.5 + 6.0, t_ref=4 * dt, se_v=0.0, n=0,
+                    resid_scale=0.0, rho1=0.0)
+    fl = windowed_centroid_fit(P, times, guess, guess.v)
+    assert fl is not None
+    assert abs(fl.v / (v / dt) - 1) < 0.01 and abs(fl.v - v / dt) <= 3 * fl.se_v
