@@ -375,8 +375,13 @@ def build_mask_model(rec, n_samples: int = 40, sigma_px: tuple[float, float] = (
     hi = cv2.blur(hi.astype(np.float32)[None, :], (k, 1), borderType=cv2.BORDER_REFLECT).ravel()
     span = hi - lo
     noise = float(1.4826 * np.median(np.abs(np.diff(frames[len(frames) // 2], axis=1)))) / np.sqrt(2)
-    if not np.isfinite(span).all() or np.median(span) < max(3.0 * noise / np.sqrt(50), 1e-3) \
-            or np.median(span) <= 0:
+    min_span = max(3.0 * noise / np.sqrt(50), 1e-3)
+    if not np.isfinite(span).all() or np.median(span) < min_span or np.median(span) <= 0:
+        # no contrast down the columns: is there a light band across them (a strip along y)?
+        row_span = np.percentile(ref_s, 95, axis=1) - np.percentile(ref_s, 5, axis=1)
+        if np.isfinite(row_span).all() and np.median(row_span) >= max(min_span, 5.0 * noise):
+            raise AnalysisError(where, "contact strip is not along x: the light band runs along the "
+                                       "image columns (y); rotate the recording so the strip runs along x.")
         raise AnalysisError(where, "no contact strip found: looked for a light band along x "
                                    "brighter than the dark background, but the image has no contrast "
                                    "(too dark or uniform).")
