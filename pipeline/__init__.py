@@ -12,8 +12,8 @@ from ._version import __version__
 _LAZY = {
     "open_recording": "pipeline.io",
     "Recording": "pipeline.io",
-    "analyze": "pipeline.analyze",
-    "Result": "pipeline.analyze",
+    "analyze": "pipeline.job",
+    "Result": "pipeline.job",
     "synth": "pipeline.synth",
     "errors": "pipeline.errors",
 }

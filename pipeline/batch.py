@@ -9,7 +9,7 @@ dask-jobqueue, Kubernetes via dask-kubernetes, ``dask scheduler`` by hand)
 when its address is given — and collects, on the client:
 
 * ``DIR/<name>/``: each recording's result folder, written atomically by the
-  worker through :meth:`pipeline.analyze.Result.save`;
+  worker through :meth:`pipeline.job.Result.save`;
 * ``DIR/all_waves.csv``: every wave of every recording, with a ``recording``
   column first;
 * ``DIR/batch_summary.json``: per recording its status, error (one line and
@@ -116,7 +116,7 @@ def _one_line(exc: BaseException) -> str:
 
 
 def _waves_of(result) -> pd.DataFrame:
-    """The per-wave table of an analysis result (see pipeline.analyze.Result)."""
+    """The per-wave table of an analysis result (see pipeline.job.Result)."""
     waves = getattr(result, "waves", None)
     if waves is None and getattr(result, "measurement", None) is not None:
         waves = result.measurement.waves
@@ -163,7 +163,7 @@ def analyze_one(path: str, out_dir: str, *, force: bool, n_threads: int,
     }
     try:
         _cap_threads(n_threads)
-        from .analyze import analyze
+        from .job import analyze
 
         result = analyze(path, workers=n_threads, progress=False, **dict(analyze_kwargs))
         t1 = time.perf_counter()
@@ -230,13 +230,13 @@ def _check_analyze_kwargs(kwargs: Mapping[str, Any]) -> dict:
         if key in kwargs:
             raise ParameterError(key, "is set by the batch itself "
                                       "(use threads_per_worker / progress / force).")
-    from . import analyze as _analyze
+    from . import job as _analyze
 
     params = inspect.signature(_analyze.analyze).parameters
     if not any(p.kind is p.VAR_KEYWORD for p in params.values()):
         for key in kwargs:
             if key not in params:
-                raise ParameterError(key, "is not an option of pipeline.analyze.")
+                raise ParameterError(key, "is not an option of pipeline.job.")
     if "argv" in params:  # each result's provenance then names the batch command
         kwargs.setdefault("argv", list(sys.argv))
     checked = getattr(_analyze, "PARAMETERS", {})

@@ -2,7 +2,7 @@
 
 Each ``figure_*`` function takes the pieces it needs and returns a
 :class:`matplotlib.figure.Figure`; :func:`make_figure` dispatches by name for
-:class:`pipeline.analyze.Result`. Conventions follow the paper: in the
+:class:`pipeline.job.Result`. Conventions follow the paper: in the
 space-time diagrams x is horizontal and time runs downwards; the existence
 diagram has τ_r/G horizontal and the signed V0/c vertical (+ branch above).
 
@@ -51,7 +51,7 @@ def to_png(fig: Figure, dpi: int = 100) -> bytes:
 
 
 def make_figure(name: str, result: Any) -> Figure:
-    """The figure ``name`` of an analysis :class:`~pipeline.analyze.Result`."""
+    """The figure ``name`` of an analysis :class:`~pipeline.job.Result`."""
     m = result.measurement
     p = result.parameters
     if name == "montage":

@@ -122,8 +122,8 @@ def _img(name: str, png: bytes, title: str) -> str:
 
 
 def render_html(result: Any, pngs: Mapping[str, bytes]) -> str:
-    """The report of a :class:`pipeline.analyze.Result` with its figures as PNG bytes."""
-    from .analyze import _FIGURE_TITLES, _jsonable
+    """The report of a :class:`pipeline.job.Result` with its figures as PNG bytes."""
+    from .job import _FIGURE_TITLES, _jsonable
 
     s = result.summary
     th = s.get("theory", {})

@@ -16,7 +16,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from pipeline.analyze import analyze
+from pipeline.job import analyze
 from pipeline.cli import main
 from pipeline.synth import SynthConfig, WaveSpec, write
 from theory import existence

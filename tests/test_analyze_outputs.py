@@ -20,7 +20,7 @@ import tifffile
 sys.path.insert(0, str(Path(__file__).parent))
 import _fake_measurement as fm  # noqa: E402
 
-import pipeline.analyze as A  # noqa: E402
+import pipeline.job as A  # noqa: E402
 from pipeline.errors import OutputError, ParameterError  # noqa: E402
 from pipeline.link import LINK_COLUMNS  # noqa: E402
 from theory import existence  # noqa: E402

@@ -138,7 +138,7 @@ def test_run_batch_on_local_cluster(cluster, recordings, tmp_path):
 
     # the batch passes the options through: one recording analysed directly, in
     # this process, gives the same waves
-    from pipeline.analyze import analyze
+    from pipeline.job import analyze
 
     direct = analyze(good[0], pixel_size_m=PIXEL_SIZE_M, frame_interval_s=FRAME_INTERVAL_S,
                      workers=1, progress=False).waves

@@ -22,7 +22,7 @@ TESTS = Path(__file__).parent
 sys.path.insert(0, str(TESTS))
 import _fake_measurement as fm  # noqa: E402
 
-import pipeline.analyze as A  # noqa: E402
+import pipeline.job as A  # noqa: E402
 from pipeline.atomic import atomic_folder  # noqa: E402
 from pipeline.cli import main  # noqa: E402
 
@@ -32,7 +32,7 @@ CHILD = f"""
 import sys
 sys.path.insert(0, {str(TESTS)!r})
 import _fake_measurement as fm
-import pipeline.analyze as A
+import pipeline.job as A
 A._measure_recording = lambda rec, **kw: fm.make()
 from pipeline.cli import main
 sys.exit(main(sys.argv[1:]))

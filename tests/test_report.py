@@ -19,7 +19,7 @@ from matplotlib import image as mpimg
 sys.path.insert(0, str(Path(__file__).parent))
 import _fake_measurement as fm  # noqa: E402
 
-import pipeline.analyze as A  # noqa: E402
+import pipeline.job as A  # noqa: E402
 from pipeline.report import render_page  # noqa: E402
 
 

@@ -1,6 +1,6 @@
 """``detwave analyze RECORDING --out DIR``: the main job, from a recording to a report.
 
-Lab units are read here and converted once to SI for :func:`pipeline.analyze.analyze`.
+Lab units are read here and converted once to SI for :func:`pipeline.job.analyze`.
 """
 from __future__ import annotations
 
@@ -69,7 +69,7 @@ def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
 def run(args: argparse.Namespace) -> int:
     """Execute ``detwave analyze``; returns the exit status."""
     from .. import atomic
-    from ..analyze import analyze, check_parameter
+    from ..job import analyze, check_parameter
 
     kwargs: dict[str, Any] = {}
     for dest, (name, factor, flag) in _NUMERIC_FLAGS.items():
@@ -89,7 +89,7 @@ def run(args: argparse.Namespace) -> int:
     if isinstance(workers, str) or not float(workers).is_integer() or not 1 <= workers <= 256:
         raise ParameterError("--workers", f"must be an integer from 1 to 256, not {workers!r}")
     # fail before the long analysis if DIR cannot be used (nothing is touched)
-    from ..analyze import _input_root
+    from ..job import _input_root
 
     atomic.check_output_target(args.out, force=args.force,
                                protect=[_input_root(args.recording), args.config, args.shear_force])

@@ -95,7 +95,7 @@ def analyze_kwargs_from_args(args) -> dict:
     Each value is checked here, naming its flag, so that a bad value is a usage
     error (exit 2) before any cluster starts rather than N identical failures.
     """
-    from ..analyze import check_parameter
+    from ..job import check_parameter
 
     kwargs = {}
     for dest, (name, factor, flag) in _NUMERIC_FLAGS.items():

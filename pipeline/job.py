@@ -32,7 +32,6 @@ import io
 import json
 import math
 import os
-import sys
 import time
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -727,20 +726,3 @@ def _build_summary(rec, m, msum, linked, values, sources, files, v0_used, v0_sou
         "measurement": msum,
         "columns": LINK_COLUMN_DOC,
     }
-
-
-# ``pipeline.analyze`` names both this module and its main function: importing the
-# submodule makes the package attribute the module. Making the module callable keeps
-# ``from pipeline import analyze; analyze(path, ...)`` working either way.
-class _CallableModule(sys.modules[__name__].__class__):
-    def __call__(self, *args, **kwargs):
-        return analyze(*args, **kwargs)
-
-    @property
-    def __signature__(self):
-        import inspect
-
-        return inspect.signature(analyze)
-
-
-sys.modules[__name__].__class__ = _CallableModule
