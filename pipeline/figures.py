@@ -225,6 +225,33 @@ def _band_time_at(segs, wave_id, x_m: float) -> float | None:
     return None
 
 
+#: space-time images are drawn with at most this many time rows
+MAX_IMAGE_ROWS = 2000
+
+
+def decimate_rows(img, max_rows: int = MAX_IMAGE_ROWS, reduce=np.minimum) -> np.ndarray:
+    """Bin the rows (time) of an image by the smallest integer factor giving at most
+    ``max_rows`` rows, keeping per bin the ``reduce`` (default the minimum: the dark
+    bands of intensity diagrams stay visible); float32.
+
+    Examples
+    --------
+    >>> a = np.arange(10.0)[:, None] * np.ones((1, 2))
+    >>> decimate_rows(a, 4)[:, 0]
+    array([0., 3., 6., 9.], dtype=float32)
+    """
+    a = np.asarray(img)
+    n = a.shape[0]
+    if n <= max_rows:
+        return np.asarray(a, np.float32)
+    k = -(-n // max_rows)
+    nb = -(-n // k)
+    out = np.empty((nb,) + a.shape[1:], np.float32)
+    for j in range(nb):   # bin by bin: no full-size float copy
+        out[j] = reduce.reduce(np.asarray(a[j * k:(j + 1) * k], np.float32), axis=0)
+    return out
+
+
 def figure_spacetime(m, waves: pd.DataFrame, *, pixel_size_m: float | None, frame_times_s: np.ndarray,
                      sliding_sign: int = 1) -> Figure:
     """Space-time diagrams of the lines P1-P3 with the fitted bands (red dashed) and marker traces (yellow)."""
@@ -240,8 +267,10 @@ def figure_spacetime(m, waves: pd.DataFrame, *, pixel_size_m: float | None, fram
     bands = getattr(m, "bands", None)
     t = np.asarray(frame_times_s, float)
     for i, (ax, st) in enumerate(zip(axes, lines)):
-        img = np.asarray(st.intensity, dtype=float)
-        n_t, n_x = img.shape
+        n_t, n_x = np.shape(st.intensity)
+        # a long recording is drawn from a time-decimated image (memory independent of
+        # the number of frames); the minimum per bin keeps the dark bands visible
+        img = decimate_rows(st.intensity, MAX_IMAGE_ROWS)
         t_end = t[min(n_t, len(t)) - 1] if len(t) else n_t
         lo, hi = np.nanpercentile(img, [1, 99.5])
         extent = [0, n_x * px * scale, t_end * 1e3, t[0] * 1e3 if len(t) else 0]

@@ -97,3 +97,21 @@ def test_self_contained_and_says_the_verdicts(report):
 def test_render_page_escapes():
     html = render_page("<b>x</b>", [("a & b", "<p>ok</p>")])
     assert "&lt;b&gt;x&lt;/b&gt;" in html and "a &amp; b" in html and "<p>ok</p>" in html
+
+
+def test_decimate_rows_keeps_the_darkest_value_of_each_bin():
+    """Compared with a direct reshape-and-min of the same data (an independent route)."""
+    import numpy as np
+    from pipeline.figures import decimate_rows
+
+    rng = np.random.default_rng(0)
+    a = rng.random((4500, 9)).astype(np.float32)
+    a[1234, 4] = -5.0                               # one dark frame: a band must survive
+    d = decimate_rows(a, 2000)
+    k = 3                                           # smallest factor giving <= 2000 rows
+    full = a[: (a.shape[0] // k) * k].reshape(-1, k, 9).min(axis=1)
+    assert d.shape == (1500, 9) and d.dtype == np.float32
+    np.testing.assert_array_equal(d, full)
+    assert d.min() == -5.0
+    small = a[:100]
+    np.testing.assert_array_equal(decimate_rows(small, 2000), small)
