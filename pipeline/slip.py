@@ -65,8 +65,12 @@ class FrameCache:
                 raw = np.asarray(img, np.float32)
                 # flicker-corrected intensity (texture contrast kept, gain removed)
                 g = self.mm.gain(smooth(raw, *self.mm.sigma_px), self.r0, presmoothed=True)
-                self._d[f] = raw / g
-        out = np.stack([self._d[f] for f in frames])
+                img = raw / g
+                img.flags.writeable = False     # handed out without a copy (see below)
+                self._d[f] = img
+        # one frame (the per-frame loops of the slip and marker profiles): a read-only
+        # view, not a copy of the channel's rows
+        out = self._d[frames[0]][None] if len(frames) == 1 else np.stack([self._d[f] for f in frames])
         want = set(frames)
         for f in list(self._d):
             if len(self._d) <= self.max_frames:

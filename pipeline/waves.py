@@ -20,6 +20,7 @@ connected in space–time. The method therefore works per frame and then links:
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -320,9 +321,13 @@ def link_segments(segments_per_frame: list[list[Segment]], max_jump_px: float,
     done: list[dict] = []
 
     def width_hint(tr):
-        ws = tr["widths"][-20:]
-        ws = [x for x in ws if np.isfinite(x)]
-        return float(np.median(ws)) if ws else np.nan
+        # median of the last 20 finite widths, in plain Python (called per track and
+        # frame: np.median's overhead dominated the linking); same value as np.median
+        ws = sorted(x for x in tr["widths"][-20:] if math.isfinite(x))
+        n = len(ws)
+        if not n:
+            return np.nan
+        return float(ws[n // 2]) if n % 2 else float((ws[n // 2 - 1] + ws[n // 2]) / 2)
 
     for i, segs in enumerate(segments_per_frame):
         if not segs and not active:
