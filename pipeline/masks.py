@@ -412,17 +412,20 @@ def build_mask_model(rec, n_samples: int = 40, sigma_px: tuple[float, float] = (
     contrast = float(np.median((C - B)[contact_core])) if contact_core.any() else float("nan")
 
     # ---- threshold: Otsu on normalised, smoothed, flicker-corrected sample frames
-    norm = []
     sel = contact_core.copy()
     idx = np.flatnonzero(sel)
     if idx.size > 4000:
         sel[:] = False
         sel.ravel()[idx[:: idx.size // 4000]] = True
-    for f in frames:
+    norm = None
+    for j, f in enumerate(frames):
         fs = smooth(f, *sigma_px)
         g = float(np.median(fs[sel] / np.maximum(ref[sel], 1e-6))) if sel.any() else 1.0
-        norm.append((fs / g - B) / (C - B))
-    norm = np.stack(norm)
+        nj = (fs / g - B) / (C - B)
+        if norm is None:     # filled in place: no list of frames plus its stacked copy
+            norm = np.empty((len(frames),) + nj.shape, nj.dtype)
+        norm[j] = nj
+    del frames, nj, fs       # the raw sample frames are not needed any more (memory)
     thr = otsu_threshold(norm[:, valid][:, ::3])
     if not np.isfinite(thr) or not 0.25 <= thr <= 0.75:
         thr = 0.5

@@ -99,7 +99,12 @@ def baseline_correct(diagram: np.ndarray, q: float | None = None) -> np.ndarray:
     """Subtract a per-column temporal baseline: a low percentile, i.e. the contact state
     (waves and their wakes are dark excursions above it; static dark things vanish)."""
     base = np.percentile(diagram, BASELINE_Q if q is None else q, axis=0)
-    return (diagram - base[None, :]).astype(np.float32)
+    out = np.empty(np.shape(diagram), np.float32)
+    # in blocks of rows: the float64 difference is never made at full size (memory),
+    # the values are those of the whole-array expression
+    for a in range(0, out.shape[0], 1024):
+        out[a:a + 1024] = diagram[a:a + 1024] - base[None, :]
+    return out
 
 
 def piecewise_baseline_correct(diagram: np.ndarray, times: np.ndarray, laws, q: float | None = None) -> np.ndarray:
@@ -467,6 +472,7 @@ def detect_waves(darkness: np.ndarray, times_s: np.ndarray, line_darkness=(),
     D = baseline_correct(darkness)
     lines = [(name, baseline_correct(arr)) for name, arr in line_darkness]
     accepted, info = _detect_pass(D, lines, times_s, scales, level, min_frames, min_travel_px, max_jump_px)
+    del D, lines     # the fast pass works on other diagrams: free these (memory)
     if FAST_PASS and n_frames >= 4:
         # fast waves: in the frame-to-frame difference only what became dark since the
         # previous frame remains — the moving zone, without its slowly fading wake
