@@ -41,7 +41,9 @@ def sample_indices(n_frames: int, n_samples: int = 40) -> np.ndarray:
 def otsu_threshold(values: np.ndarray, bins: int = 256) -> float:
     """Otsu's threshold of a 1-D sample (maximises the between-class variance)."""
     v = np.asarray(values, dtype=np.float64).ravel()
-    v = v[np.isfinite(v)]
+    fin = np.isfinite(v)
+    if not fin.all():        # (no copy when all are finite)
+        v = v[fin]
     if v.size < 2:
         return float("nan")
     lo, hi = np.percentile(v, [0.5, 99.5])
@@ -103,7 +105,10 @@ def _fit_surface(img: np.ndarray, select: np.ndarray, deg_x: int = 4, deg_y: int
     xg = 2.0 * np.arange(w) / max(w - 1, 1) - 1.0
     yg = 2.0 * np.arange(h) / max(h - 1, 1) - 1.0
     X, Y = np.meshgrid(xg, yg)
-    return (_poly_basis(X, Y, deg_x, deg_y) @ coef).astype(np.float32)
+    out = np.empty((h, w), np.float32)
+    for r in range(0, h, 64):   # in blocks of rows: the (h, w, terms) basis is never whole (memory)
+        out[r:r + 64] = _poly_basis(X[r:r + 64], Y[r:r + 64], deg_x, deg_y) @ coef
+    return out
 
 
 def _longest_run(col: np.ndarray) -> tuple[int, int]:
@@ -316,6 +321,15 @@ class MaskModel:
         return (n <= self.threshold) & self.channel.mask() & self.valid_mask
 
 
+def _median0(a: np.ndarray, block: int = 64) -> np.ndarray:
+    """``np.median(a, axis=0)`` of a (k, h, w) stack in blocks of rows: the same values,
+    without the full-size copy that the partition makes (memory)."""
+    out = np.empty(a.shape[1:], np.result_type(a.dtype, np.float64) if a.dtype.kind in "iub" else a.dtype)
+    for r in range(0, a.shape[1], block):
+        out[r:r + block] = np.median(a[:, r:r + block], axis=0)
+    return out
+
+
 def _read_frame(rec, i: int) -> np.ndarray:
     return np.asarray(rec[int(i)], dtype=np.float32)
 
@@ -358,13 +372,15 @@ def build_mask_model(rec, n_samples: int = 40, sigma_px: tuple[float, float] = (
     valid = np.asarray(getattr(rec, "valid_mask", None) if getattr(rec, "valid_mask", None) is not None
                        else np.ones((h, w), bool), bool)
     idx = sample_indices(n_frames, n_samples)
-    frames = np.stack([_read_frame(rec, i) for i in idx])           # (k, h, w) float32
+    frames = np.empty((len(idx), h, w), np.float32)                  # (k, h, w), filled in place
+    for j, i in enumerate(idx):
+        frames[j] = _read_frame(rec, i)
     # invalid pixels (PCO timestamp) -> neighbour column median of the frame, so they
     # neither look like contact nor like background
     if not valid.all():
-        fill = np.median(frames[:, valid], axis=1)
+        fill = np.array([np.median(f[valid]) for f in frames])   # per frame: no (k, n) copy
         frames[:, ~valid] = fill[:, None]
-    ref = np.median(frames, axis=0).astype(np.float32)
+    ref = _median0(frames).astype(np.float32)
     ref_s = smooth(ref, 3.0, 3.0)
 
     # ---- pass 1: per-column normalisation (handles vignetting along x) -> rough classes
@@ -425,15 +441,17 @@ def build_mask_model(rec, n_samples: int = 40, sigma_px: tuple[float, float] = (
         if norm is None:     # filled in place: no list of frames plus its stacked copy
             norm = np.empty((len(frames),) + nj.shape, nj.dtype)
         norm[j] = nj
-    del frames, nj, fs       # the raw sample frames are not needed any more (memory)
-    thr = otsu_threshold(norm[:, valid][:, ::3])
+    del frames, f, nj, fs    # the raw sample frames are not needed any more (memory)
+    # every third valid pixel of each frame (as norm[:, valid][:, ::3], without the copy
+    # of all valid pixels first)
+    thr = otsu_threshold(norm.reshape(norm.shape[0], -1)[:, np.flatnonzero(valid)[::3]])
     if not np.isfinite(thr) or not 0.25 <= thr <= 0.75:
         thr = 0.5
 
     # ---- channel: per column the rows in contact in most sampled frames
     pc = ((norm > thr) & valid[None]).mean(axis=0) >= 0.5
     pc = cv2.morphologyEx(pc.astype(np.uint8), cv2.MORPH_OPEN, np.ones((3, 3), np.uint8)).astype(bool)
-    n_ref = np.median(norm, axis=0)
+    n_ref = _median0(norm)
     tops = np.full(w, np.nan)
     bots = np.full(w, np.nan)
     run_len = np.zeros(w)
