@@ -152,7 +152,7 @@ def _process_chunk(plan: _Plan, block: np.ndarray):
 
 def stream_spacetime(rec, mm: MaskModel, times_s: np.ndarray,
                      line_fractions=(0.25, 0.5, 0.75), line_width_px: float | None = None,
-                     chunk_frames: int = 32, workers: int = 2, progress: bool = True,
+                     chunk_frames: int = 16, workers: int = 2, progress: bool = True,
                      channel_fractions: tuple[float, float] = (0.05, 0.95)) -> SpaceTimeSet:
     """One streaming pass over the recording: diagrams along lines and over the channel.
 
