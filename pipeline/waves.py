@@ -393,9 +393,15 @@ def link_segments(segments_per_frame: list[list[Segment]], max_jump_px: float,
 def _merge_fragments(tracks: list[WaveTrack], max_gap_frames: int = 6) -> list[WaveTrack]:
     """Join consecutive fragments of one wave (a few missed frames in between)."""
     out: list[WaveTrack] = []
+    # tracks come in order of their first frame, so a track that ended more than the
+    # gap before the current one can never be joined again: only the others ("live",
+    # in the order of ``out``) are looked at — linear in the number of tracks, not quadratic
+    live: list[WaveTrack] = []
     for tr in sorted(tracks, key=lambda q: q.segments[0].frame):
         merged = False
-        for prev in out:
+        f0 = tr.segments[0].frame
+        live = [q for q in live if f0 - q.segments[-1].frame <= max_gap_frames + 1]
+        for prev in live:
             if prev.segments[-1].frame >= tr.segments[0].frame:
                 continue
             if tr.segments[0].frame - prev.segments[-1].frame > max_gap_frames + 1:
@@ -414,6 +420,7 @@ def _merge_fragments(tracks: list[WaveTrack], max_gap_frames: int = 6) -> list[W
                 break
         if not merged:
             out.append(tr)
+            live.append(tr)
     return out
 
 
