@@ -47,6 +47,8 @@ def to_png(fig: Figure, dpi: int = 100) -> bytes:
         # layout-engine complaints are cosmetic; they must not reach a --quiet user's terminal
         warnings.simplefilter("ignore", UserWarning)
         fig.savefig(buf, format="png", dpi=dpi, metadata={"Software": None})
+    from .measure import release_memory
+    release_memory()      # the renderer's large temporaries (memory peak of the save)
     return buf.getvalue()
 
 
@@ -226,7 +228,7 @@ def _band_time_at(segs, wave_id, x_m: float) -> float | None:
 
 
 #: space-time images are drawn with at most this many time rows
-MAX_IMAGE_ROWS = 2000
+MAX_IMAGE_ROWS = 1000
 
 
 def decimate_rows(img, max_rows: int = MAX_IMAGE_ROWS, reduce=np.minimum) -> np.ndarray:

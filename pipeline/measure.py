@@ -106,6 +106,18 @@ class Measurement:
     detection: dict = field(default_factory=dict)
 
 
+def release_memory() -> None:
+    """Give the heap's freed pages back to the system (glibc ``malloc_trim``; a no-op
+    elsewhere): the large temporaries of one stage otherwise stay resident, and the
+    next stage's peak adds to them."""
+    try:
+        import ctypes
+
+        ctypes.CDLL("libc.so.6").malloc_trim(0)
+    except (OSError, AttributeError):
+        pass
+
+
 def _require(rec, name: str, where: str):
     if hasattr(rec, "require"):
         return rec.require(name)
@@ -193,15 +205,18 @@ def measure_recording(rec, *, v0_m_s: float | None = None, sliding_sign: int = +
     t0 = time.perf_counter()
     mm = build_mask_model(rec, where=where)
     timings["mask_s"] = time.perf_counter() - t0
+    release_memory()
 
     t0 = time.perf_counter()
     st = stream_spacetime(rec, mm, times, line_fractions=line_fractions, line_width_px=line_width_px,
                           workers=workers, progress=progress)
     timings["spacetime_s"] = time.perf_counter() - t0
+    release_memory()
 
     t0 = time.perf_counter()
     tracks, det = detect_waves(st.channel.darkness, times, [(l.name, l.darkness) for l in st.lines])
     timings["waves_s"] = time.perf_counter() - t0
+    release_memory()
 
     t0 = time.perf_counter()
     from .slip import FrameCache, WaveGeometry, coverage, measure_slip, slip_profile
