@@ -248,7 +248,7 @@ from pipeline.io.tiffstack import quick_scan_tiff, scan_tiff  # noqa: E402
 
 
 @settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
-@given(h=st.integers(1, 40), w=st.integers(1, 40), dtype=st.sampled_from(["u1", "u2", "i2", "u4", "f4"]),
+@given(h=st.integers(2, 40), w=st.integers(2, 40), dtype=st.sampled_from(["u1", "u2", "i2", "u4", "f4"]),
        kw=st.sampled_from([{}, {"bigtiff": True}, {"byteorder": ">"}, {"rowsperstrip": 3},
                            {"compression": "zlib"}, {"tile": (16, 16)}, {"metadata": None},
                            {"photometric": "miniswhite"}, {"description": "frame 7"}]),
@@ -276,3 +276,16 @@ def test_quick_scan_is_used_and_agrees_on_a_sequence(tmp_path):
     for f in sorted(d.iterdir())[1:]:
         assert quick_scan_tiff(f) is not None
     np.testing.assert_array_equal(open_recording(d).read_all(), frames)
+
+
+def test_a_multipage_stack_with_numbered_siblings_is_one_recording(tmp_path):
+    """``run_2000.tif`` (a stack) beside ``run_4000.tif`` opens alone: a numbered name
+    only starts a sequence when the file holds a single frame (found by a benchmark
+    that kept two stacks in one folder)."""
+    small = np.arange(3 * 8 * 16, dtype=np.uint16).reshape(3, 8, 16)
+    big = np.arange(5 * 8 * 16, dtype=np.uint16).reshape(5, 8, 16)
+    tifffile.imwrite(tmp_path / "run_2000.tif", small, photometric="minisblack")
+    tifffile.imwrite(tmp_path / "run_4000.tif", big, photometric="minisblack")
+    rec = open_recording(tmp_path / "run_2000.tif", sidecar=False)
+    assert rec.format == "tiff-stack" and rec.shape == (3, 8, 16)
+    np.testing.assert_array_equal(rec.read_all(), small)

@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Sequence
 
 import numpy as np
+import tifffile
 
 from ..errors import RecordingError
 from .b16 import B16_DTYPE, B16Recording, is_b16, scan_b16
@@ -168,7 +169,9 @@ def discover(path: "str | os.PathLike[str]") -> Found:
         raise RecordingError(p, "is an empty file (0 bytes)" if empty else
                              "is neither a TIFF nor a PCO .b16 file (unknown signature)")
     s = _split_number(p)
-    if s is not None:
+    if s is not None and not (kind == "tiff" and _has_several_pages(p)):
+        # a numbered single-frame file starts a sequence; a multi-page stack named
+        # like run_2000.tif is a recording of its own, whatever lies beside it
         prefix, number, ext = s
         sibs = []
         for f in _visible_files(p.parent):
@@ -180,6 +183,15 @@ def discover(path: "str | os.PathLike[str]") -> Found:
             fs, nums = _group_numbered(p.parent, [f for _, f in sibs])
             return Found(kind, fs, nums, single=False)
     return Found(kind, [p], None, single=True)
+
+
+def _has_several_pages(path: Path) -> bool:
+    """Whether a TIFF file holds more than one image page (a stack, not a sequence frame)."""
+    try:
+        with tifffile.TiffFile(path) as tif:
+            return len(tif.pages) > 1
+    except Exception:  # noqa: BLE001 - unreadable here: let the reader report it properly
+        return False
 
 
 class TiffSequence(Recording):
