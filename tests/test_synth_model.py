@@ -57,7 +57,7 @@ def test_closed_form_matches_arcsine_limit():
 def test_slip_profile_table_is_monotone_with_exact_ends():
     for br, v in (("+", 0.004), ("-", -0.004)):
         r, U, src = slip_profile(br, v, 0.5)
-        assert src in ("theory", "closed_form_nu0.5")
+        assert src == "theory"
         assert (U[0], U[-1]) == ((1.0, 0.0) if br == "+" else (0.0, 1.0))
         d = np.diff(U)
         assert np.all(d <= 0) if br == "+" else np.all(d >= 0)

@@ -49,6 +49,7 @@ from typing import Callable, Sequence
 
 import numpy as np
 from scipy.special import erf
+from theory import solve
 
 from ..errors import ParameterError
 
@@ -418,29 +419,16 @@ def slip_profile(branch: str, v0_over_c: float, tau_r_over_g: float, nu: float =
     Returns ``(r, U, source)`` with ``r = η/α`` in [−1, 1] (``r = 2 s / W``
     for a position ``s`` from the zone centre along V0), ``U`` monotone
     (made so by a running extremum if the solution is slightly off), and
-    the source: ``"theory"`` (:func:`theory.solve`) or ``"closed_form_nu0.5"``.
+    the source, ``"theory"`` (:func:`theory.solve`, the exact solution for this ν).
     """
     r = np.linspace(-1.0, 1.0, n)
     alpha = math.pi * abs(v0_over_c)
     eta = r * alpha
-    U = None
-    source = "closed_form_nu0.5"
-    try:  # the theory package, once it provides the displacement field
-        from theory import solve  # type: ignore
-
-        sol = solve(nu=nu, v0_over_c=v0_over_c, tau_r_over_g=tau_r_over_g, sigma_r_over_g=sigma_r_over_g)
-        if hasattr(sol, "ux_over_dx_eta"):
-            U = np.asarray(sol.ux_over_dx_eta(eta), dtype=float)
-            if U.shape != eta.shape or not np.all(np.isfinite(U)):
-                U = None
-            else:
-                source = "theory"
-    except ImportError:
-        U = None
-    except (AttributeError, NotImplementedError, TypeError):
-        U = None
-    if U is None:
-        U = closed_form_ux_over_dx(eta, v0_over_c, tau_r_over_g)
+    sol = solve(nu=nu, v0_over_c=v0_over_c, tau_r_over_g=tau_r_over_g, sigma_r_over_g=sigma_r_over_g)
+    U = np.asarray(sol.ux_over_dx_eta(eta), dtype=float)
+    if not np.all(np.isfinite(U)):  # a theory bug must not turn into a quietly different slip
+        raise ValueError(f"theory.solve gave a non-finite u_x profile for nu={nu}, v0_over_c={v0_over_c}")
+    source = "theory"
     # end values exactly as the boundary conditions say
     if branch == "+":
         U[0], U[-1] = 1.0, 0.0
