@@ -533,14 +533,16 @@ def main(argv=None) -> int:
                     run_measured([sys.executable, str(HERE), "_child", "raw", str(path)])
             out = data / f"out_{path.name}_{'cold' if cold else 'warm'}"
             r = run_measured(analyze_cmd(path, out, meta, args.workers))
-            nw = None
+            nw, stages = None, {}
             try:
-                nw = json.loads((out / "summary.json").read_text())["counts"]["n_waves"]
-            except (OSError, ValueError, AttributeError):
+                summ = json.loads((out / "summary.json").read_text())
+                nw = summ["counts"]["n_waves"]
+                stages = _stage_timings(summ)
+            except (OSError, ValueError, AttributeError, KeyError, TypeError):
                 pass
             r.update(what=f"(b) detwave analyze, {label}, {'cold' if cold else 'warm'}",
                      frames=n_of[path], bytes=size_of(path), note=note,
-                     n_waves=nw)
+                     n_waves=nw, stages=stages)
             rows.append(r)
             if r["rc"] != 0:
                 print(f"bench: detwave analyze failed (rc {r['rc']}):\n{r['stderr']}", file=sys.stderr)
@@ -589,6 +591,18 @@ def main(argv=None) -> int:
             for p in data.glob("out_*"):
                 shutil.rmtree(p, ignore_errors=True)
     return 0
+
+
+def _stage_timings(summary: dict) -> dict:
+    """Wall seconds per stage from a result's summary.json (``run.timings_s``), flattened."""
+    run = summary.get("run", {}) if isinstance(summary, dict) else {}
+    out = {}
+    for k, v in (run.get("timings_s") or {}).items():
+        if isinstance(v, dict):
+            out.update({f"{k}.{kk}": vv for kk, vv in v.items() if isinstance(vv, (int, float))})
+        elif isinstance(v, (int, float)):
+            out[k] = v
+    return out
 
 
 def _fmt_mb(b):
@@ -642,6 +656,23 @@ def print_table(rows, raw_w, raw_c, an_w, an_c, an_h, nv, shape):
         print(f"linearity: {an_h['frames']} frames {an_h['wall_s']:.1f} s, {an_w['frames']} frames "
               f"{an_w['wall_s']:.1f} s; time ratio {an_w['wall_s'] / an_h['wall_s']:.2f} for 2x frames "
               f"({per_half:.2f} vs {per_big:.2f} ms/frame)")
+        # The cost of one more frame, fixed costs (start-up, mask model, figures) removed:
+        # what a long recording converges to.
+        d_frames = an_w["frames"] - an_h["frames"]
+        d_s = an_w["wall_s"] - an_h["wall_s"]
+        if d_frames > 0 and d_s > 0:
+            d_bytes = an_w["bytes"] - an_h["bytes"]
+            line = (f"marginal cost: {d_s / d_frames * 1e3:.2f} ms per extra frame = "
+                    f"{d_frames / d_s:.0f} frames/s, {d_bytes / MB / d_s:.0f} MB/s")
+            if thr(raw_c):
+                line += f"; / (a) cold: {d_bytes / d_s / thr(raw_c):.3f}"
+            if thr(raw_w):
+                line += f", / (a) warm: {d_bytes / d_s / thr(raw_w):.3f}"
+            print(line)
+    for r in (an_w, an_h):
+        if r and r.get("stages"):
+            st = ", ".join(f"{k} {v:.2f}" for k, v in r["stages"].items())
+            print(f"stages of {r['what']} (s): {st}")
 
 
 if __name__ == "__main__":
