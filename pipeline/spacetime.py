@@ -18,8 +18,10 @@ of frames, on ``workers`` threads; its memory is the chunk plus the
 from __future__ import annotations
 
 import concurrent.futures as cf
+import threading
 from dataclasses import dataclass, field
 
+import cv2
 import numpy as np
 
 from .masks import MaskModel, smooth
@@ -102,8 +104,17 @@ class _Plan:
             Wb = np.ascontiguousarray(W[a:b])
             self.lines.append((a, b, Wb, np.ascontiguousarray(Wb / span[a:b]),
                                (Wb * B[a:b] / span[a:b]).sum(axis=0)))
-        self.T = (B + mm.threshold * span).astype(np.float32)
-        self.det_mask = (ch_mask_rows & valid)
+        # detached pixels are only ever read inside the lines' rows: the threshold map
+        # covers those rows, -inf outside the channel (never detached)
+        a_all = min(a for a, *_ in self.lines)
+        b_all = max(b for _, b, *_ in self.lines)
+        self.det_rows = (a_all, b_all)
+        T = (B + mm.threshold * span).astype(np.float32)
+        self.T = np.ascontiguousarray(np.where(ch_mask_rows & valid, T, -np.inf)[a_all:b_all], np.float32)
+        sy, sx = mm.sigma_px
+        self._smooth = (sx > 0 or sy > 0)
+        self._ksize = (2 * int(np.ceil(3 * max(sx, 0.3))) + 1, 2 * int(np.ceil(3 * max(sy, 0.3))) + 1)
+        self._sigma = (max(sx, 1e-3), max(sy, 1e-3))
         sel = mm._gain_sel[r0:r1]
         if sel.sum() < 20:
             sel = valid
@@ -115,39 +126,83 @@ class _Plan:
         self.B_sel = B.ravel()[idx]
         self.span_sel = span.ravel()[idx]
 
+    def smooth_into(self, src: np.ndarray, dst: np.ndarray) -> None:
+        """``dst[...] = masks.smooth(src, *sigma_px)`` without allocating."""
+        if not self._smooth:
+            np.copyto(dst, src)
+            return
+        cv2.GaussianBlur(src, self._ksize, sigmaX=self._sigma[0], sigmaY=self._sigma[1], dst=dst,
+                         borderType=cv2.BORDER_REFLECT)
 
-def _process_chunk(plan: _Plan, block: np.ndarray):
-    """Per-frame work of the streaming pass for a (k, rows, w) block."""
+
+def median_f32(x: np.ndarray):
+    """``np.median`` of a 1-D array by one partition (same value, same dtype, less overhead)."""
+    n = x.size
+    if n == 0:
+        return np.float32(np.nan) if x.dtype == np.float32 else np.nan
+    m = n // 2
+    if n % 2:
+        return np.partition(x, m)[m]
+    p = np.partition(x, (m - 1, m))
+    return (p[m - 1] + p[m]) / x.dtype.type(2)
+
+
+class _Workspace:
+    """Per-thread scratch images of one frame's slab, allocated once and reused.
+
+    Fresh multi-MB temporaries per frame cost page faults that used to take more time
+    than the arithmetic itself; one frame's buffers (~1 MB each) also stay in cache.
+    """
+
+    def __init__(self, nr: int, w: int, d0: int, d1: int):
+        self.raw = np.empty((nr, w), np.float32)
+        self.sm = np.empty((nr, w), np.float32)
+        self.gT = np.empty((d1 - d0, w), np.float32)
+        self.det = np.empty((d1 - d0, w), bool)
+
+
+def _process_chunk(plan: _Plan, block: np.ndarray, ws: _Workspace):
+    """Per-frame work of the streaming pass for a (k, rows, w) block.
+
+    Returns ``(intensity, detached, darkness, gain)``, the first three
+    (n_lines, k, w) float32. Each frame is smoothed once into a reused buffer;
+    detached pixels are one compare against the precomputed threshold map
+    ``g T`` (``T = B + thr (C - B)``, -inf outside the channel); every line is a
+    weighted sum over its band of rows (einsum, no BLAS, releases the GIL).
+    """
     mm = plan.mm
     k, nr, w = block.shape
-    raw = np.asarray(block, np.float32)
-    sm = np.empty_like(raw)
-    for j in range(k):
-        sm[j] = smooth(raw[j], *mm.sigma_px)
-    # flicker gain: median ratio to the median frame on contact pixels, then again on
-    # the pixels still in contact in this frame (a wide dark zone biases the first)
-    smf = sm.reshape(k, -1)[:, plan.gidx]
-    ratio = smf / plan.ref[None, :]
-    g = np.median(ratio, axis=1)
-    n_sel = (smf / g[:, None] - plan.B_sel[None]) / plan.span_sel[None]
-    keep = n_sel > mm.threshold + 0.15
-    for j in range(k):
-        if keep[j].sum() >= 20:
-            g[j] = np.median(ratio[j, keep[j]])
-    g = np.where(np.isfinite(g) & (g > 0), g, 1.0)
-    det = (sm <= g[:, None, None].astype(np.float32) * plan.T[None]) & plan.det_mask[None]
-    det = det.astype(np.float32)
     n_lines = len(plan.lines)
     inten = np.empty((n_lines, k, w), np.float32)
     detf = np.empty((n_lines, k, w), np.float32)
     dark = np.empty((n_lines, k, w), np.float32)
-    inv_g = (1.0 / g).astype(np.float32)[:, None]
-    for li, (a, b, Wb, Ws, const) in enumerate(plan.lines):
-        # plain einsum (no BLAS): a weighted sum over rows per column
-        inten[li] = np.einsum("krx,rx->kx", raw[:, a:b], Wb)
-        detf[li] = np.einsum("krx,rx->kx", det[:, a:b], Wb)
-        dark[li] = 1.0 - inv_g * np.einsum("krx,rx->kx", sm[:, a:b], Ws) + const[None, :]
-    return inten, detf, dark, g
+    gains = np.empty(k, np.float64)
+    raw, sm, gT, det = ws.raw, ws.sm, ws.gT, ws.det
+    d0, d1 = plan.det_rows
+    thr2 = mm.threshold + 0.15
+    for j in range(k):
+        np.copyto(raw, block[j], casting="unsafe")
+        plan.smooth_into(raw, sm)
+        # flicker gain: median ratio to the median frame on contact pixels, then again on
+        # the pixels still in contact in this frame (a wide dark zone biases the first)
+        smf = sm.ravel()[plan.gidx]
+        ratio = smf / plan.ref
+        g = median_f32(ratio)
+        keep = (smf / g - plan.B_sel) / plan.span_sel > thr2
+        if np.count_nonzero(keep) >= 20:
+            g = median_f32(ratio[keep])
+        if not (np.isfinite(g) and g > 0):
+            g = np.float32(1.0)
+        g = np.float32(g)
+        gains[j] = g
+        np.multiply(plan.T, g, out=gT)
+        np.less_equal(sm[d0:d1], gT, out=det)
+        inv_g = np.float32(1.0) / g
+        for li, (a, b, Wb, Ws, const) in enumerate(plan.lines):
+            inten[li, j] = np.einsum("rx,rx->x", raw[a:b], Wb)
+            detf[li, j] = np.einsum("rx,rx->x", det[a - d0:b - d0], Wb)
+            dark[li, j] = 1.0 - inv_g * np.einsum("rx,rx->x", sm[a:b], Ws) + const
+    return inten, detf, dark, gains
 
 
 def stream_spacetime(rec, mm: MaskModel, times_s: np.ndarray,
@@ -211,6 +266,13 @@ def stream_spacetime(rec, mm: MaskModel, times_s: np.ndarray,
         bar = tqdm(total=n_frames, desc="space-time", unit="frame", leave=False)
 
     starts = list(range(0, n_frames, chunk_frames))
+    local = threading.local()     # one workspace per worker thread
+
+    def work(block):
+        ws = getattr(local, "ws", None)
+        if ws is None:
+            ws = local.ws = _Workspace(r1 - r0, w, *plan.det_rows)
+        return _process_chunk(plan, block, ws)
 
     def store(i0, res):
         a, b, c, g = res
@@ -226,7 +288,7 @@ def stream_spacetime(rec, mm: MaskModel, times_s: np.ndarray,
             for i0 in starts:
                 i1 = min(i0 + chunk_frames, n_frames)
                 block = read_rows(rec, r0, r1, np.arange(i0, i1))
-                pending[ex.submit(_process_chunk, plan, block)] = i0
+                pending[ex.submit(work, block)] = i0
                 # bounded memory: at most 2 chunks per worker in flight
                 while len(pending) >= 2 * workers:
                     done, _ = cf.wait(pending, return_when=cf.FIRST_COMPLETED)
@@ -238,7 +300,7 @@ def stream_spacetime(rec, mm: MaskModel, times_s: np.ndarray,
         for i0 in starts:
             i1 = min(i0 + chunk_frames, n_frames)
             block = read_rows(rec, r0, r1, np.arange(i0, i1))
-            store(i0, _process_chunk(plan, block))
+            store(i0, work(block))
     if bar is not None:
         bar.close()
 
