@@ -22,6 +22,7 @@ The detached zone of a frame is then the non-contact part of the channel.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import lru_cache
 
 import cv2
 import numpy as np
@@ -102,13 +103,24 @@ def _fit_surface(img: np.ndarray, select: np.ndarray, deg_x: int = 4, deg_y: int
         ok = np.abs(r) < 3 * mad
         if ok.sum() < A.shape[1] * 3:
             break
+    return _eval_surface(coef, h, w, deg_x, deg_y)
+
+
+def _eval_surface(coef: np.ndarray, h: int, w: int, deg_x: int, deg_y: int) -> np.ndarray:
+    """The polynomial surface on the (h, w) pixel grid, as float32.
+
+    ``sum_ij c_ij x^i y^j = sum_j y^j P_j(x)``: a sum of deg_y + 1 outer products of
+    a column and a row (the (h, w, terms) basis is never formed).
+    """
     xg = 2.0 * np.arange(w) / max(w - 1, 1) - 1.0
     yg = 2.0 * np.arange(h) / max(h - 1, 1) - 1.0
-    X, Y = np.meshgrid(xg, yg)
-    out = np.empty((h, w), np.float32)
-    for r in range(0, h, 64):   # in blocks of rows: the (h, w, terms) basis is never whole (memory)
-        out[r:r + 64] = _poly_basis(X[r:r + 64], Y[r:r + 64], deg_x, deg_y) @ coef
-    return out
+    c = np.asarray(coef, float).reshape(deg_x + 1, deg_y + 1)      # basis order: i outer, j inner
+    px = np.stack([xg ** i for i in range(deg_x + 1)])              # (deg_x + 1, w)
+    rows = c.T @ px                                                  # (deg_y + 1, w): P_j(x)
+    out = np.multiply.outer(yg ** 0, rows[0])
+    for j in range(1, deg_y + 1):
+        out += np.multiply.outer(yg ** j, rows[j])
+    return out.astype(np.float32)
 
 
 def _longest_run(col: np.ndarray) -> tuple[int, int]:
@@ -120,6 +132,29 @@ def _longest_run(col: np.ndarray) -> tuple[int, int]:
     stops = np.nonzero(d == -1)[0]
     k = int(np.argmax(stops - starts))
     return int(starts[k]), int(stops[k])
+
+
+def _longest_runs(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`_longest_run` of every row of a 2-D bool array: (starts, stops), vectorised.
+
+    Ties go to the first run, as with ``np.argmax``; rows without True get (0, 0).
+    """
+    m = np.asarray(mask, bool)
+    n, L = m.shape
+    padded = np.zeros((n, L + 2), np.int8)
+    padded[:, 1:-1] = m
+    d = np.diff(padded, axis=1)
+    sr, sc = np.nonzero(d == 1)        # row-major: grouped by row, in order along it
+    _, ec = np.nonzero(d == -1)
+    starts = np.zeros(n, np.intp)
+    stops = np.zeros(n, np.intp)
+    if sr.size:
+        length = ec - sc
+        order = np.lexsort((sc, -length, sr))       # per row: longest first, then leftmost
+        rows, first = np.unique(sr[order], return_index=True)
+        starts[rows] = sc[order][first]
+        stops[rows] = ec[order][first]
+    return starts, stops
 
 
 def _crossing(profile: np.ndarray, i_inside: int, step: int, level: float) -> float:
@@ -134,6 +169,41 @@ def _crossing(profile: np.ndarray, i_inside: int, step: int, level: float) -> fl
     a, b = profile[i], profile[j]
     frac = (a - level) / (a - b) if a != b else 0.5
     return float(i + step * np.clip(frac, 0.0, 1.0))
+
+
+class _LazyMedian:
+    """``_median0(frames)`` computed on demand, in blocks of rows.
+
+    The channel edges only look at the median normalised frame near the edges of
+    the contact run of each column: a few blocks of rows, not the whole image.
+    """
+
+    def __init__(self, frames: list, block: int = 16):
+        self.frames, self.block = frames, block
+        self.h = frames[0].shape[0]
+        self.out = np.empty(frames[0].shape, np.float32)
+        self.done = np.zeros(-(-self.h // block), bool)
+
+    def rows(self, r: int) -> np.ndarray:
+        b = r // self.block
+        if not self.done[b]:
+            r0, r1 = b * self.block, min((b + 1) * self.block, self.h)
+            self.out[r0:r1] = _median0([f[r0:r1] for f in self.frames], block=self.block)
+            self.done[b] = True
+        return self.out[r]
+
+    def column(self, x: int) -> "_LazyColumn":
+        return _LazyColumn(self, x)
+
+
+class _LazyColumn:
+    """Column ``x`` of a :class:`_LazyMedian`, indexable like a 1-D array (for ``_crossing``)."""
+
+    def __init__(self, med: _LazyMedian, x: int):
+        self.med, self.x, self.size = med, x, med.h
+
+    def __getitem__(self, r: int):
+        return self.med.rows(int(r))[self.x]
 
 
 def _robust_line(x: np.ndarray, y: np.ndarray) -> tuple[float, float, float]:
@@ -321,12 +391,88 @@ class MaskModel:
         return (n <= self.threshold) & self.channel.mask() & self.valid_mask
 
 
-def _median0(a: np.ndarray, block: int = 64) -> np.ndarray:
-    """``np.median(a, axis=0)`` of a (k, h, w) stack in blocks of rows: the same values,
-    without the full-size copy that the partition makes (memory)."""
-    out = np.empty(a.shape[1:], np.result_type(a.dtype, np.float64) if a.dtype.kind in "iub" else a.dtype)
-    for r in range(0, a.shape[1], block):
-        out[r:r + block] = np.median(a[:, r:r + block], axis=0)
+def _batcher_pairs(n2: int) -> list[tuple[int, int]]:
+    """Comparators of Batcher's odd-even merge sort of ``n2`` (a power of two) wires."""
+    pairs = []
+    p = 1
+    while p < n2:
+        k = p
+        while k >= 1:
+            for j in range(k % p, n2 - k, 2 * k):
+                for i in range(min(k, n2 - j - k)):
+                    if (i + j) // (2 * p) == (i + j + k) // (2 * p):
+                        pairs.append((i + j, i + j + k))
+            k //= 2
+        p *= 2
+    return pairs
+
+
+@lru_cache(maxsize=None)
+def _median_network(n: int) -> tuple[tuple[tuple[bool, int, int], ...], tuple[int, ...]]:
+    """A selection network for the median of ``n`` values.
+
+    Batcher's sorting network on the next power of two, with the padding wires
+    (+inf) folded away and every comparator that cannot reach the middle
+    output(s) pruned (248 compare-exchanges for n = 40). Returns the operations
+    ``(is_swap, a, b)`` and the output wire(s): one for odd ``n``, the two middle
+    ones for even ``n``.
+    """
+    n2 = 1
+    while n2 < n:
+        n2 *= 2
+    inf = [i >= n for i in range(n2)]
+    net = []
+    for a, b in _batcher_pairs(n2):
+        if inf[b]:
+            continue                        # min(x, +inf) = x stays where it is
+        if inf[a]:
+            inf[a], inf[b] = False, True    # the finite value moves down: relabel
+            net.append((True, a, b))
+            continue
+        net.append((False, a, b))
+    m = n // 2
+    outs = (m,) if n % 2 else (m - 1, m)
+    need, keep = set(outs), []
+    for op in reversed(net):
+        if op[1] in need or op[2] in need:
+            keep.append(op)
+            need |= {op[1], op[2]}
+    return tuple(reversed(keep)), outs
+
+
+def _median0(a, block: int = 16) -> np.ndarray:
+    """``np.median(a, axis=0)`` of a (k, h, w) stack or a list of k (h, w) frames, as
+    float32 (exactly the same values).
+
+    Evaluated with a median selection network of element-wise minima and maxima
+    over blocks of rows (vectorised across pixels, cache-sized, no full-size
+    copy): ~8x faster than ``np.median``'s per-pixel partition of 40 values.
+    Stacks of more than 64 frames use ``np.median``.
+    """
+    k = len(a)
+    if k == 0:
+        raise ValueError("a: need at least one frame for a median")
+    h = a[0].shape[0]
+    out = np.empty(a[0].shape, np.float32)
+    if k > 64 or a[0].dtype.kind not in "uif":
+        for r in range(0, h, block):
+            out[r:r + block] = np.median(np.stack([f[r:r + block] for f in a]), axis=0)
+        return out
+    ops, outs = _median_network(k)
+    for r in range(0, h, block):
+        wires = [a[i][r:r + block] for i in range(k)]
+        for is_swap, i, j in ops:
+            if is_swap:
+                wires[i], wires[j] = wires[j], wires[i]
+            else:
+                x, y = wires[i], wires[j]
+                wires[i], wires[j] = np.minimum(x, y), np.maximum(x, y)
+        if len(outs) == 1:
+            out[r:r + block] = wires[outs[0]]
+        else:   # np.median: mean of the two middle values, in the input's float precision
+            lo = wires[outs[0]]
+            ft = np.float64 if lo.dtype == np.float64 else np.float32
+            out[r:r + block] = (lo.astype(ft) + wires[outs[1]]) / ft(2)
     return out
 
 
@@ -372,25 +518,34 @@ def build_mask_model(rec, n_samples: int = 40, sigma_px: tuple[float, float] = (
     valid = np.asarray(getattr(rec, "valid_mask", None) if getattr(rec, "valid_mask", None) is not None
                        else np.ones((h, w), bool), bool)
     idx = sample_indices(n_frames, n_samples)
-    frames = np.empty((len(idx), h, w), np.float32)                  # (k, h, w), filled in place
-    for j, i in enumerate(idx):
-        frames[j] = _read_frame(rec, i)
+    # the sample frames as a list of (h, w) arrays in their stored dtype: half the memory
+    # of float32 for uint16 data, and each one is dropped as soon as it is normalised
+    frames = [np.asarray(rec[int(i)]) for i in idx]
+    if any(f.dtype.kind not in "ui" or f.dtype.itemsize > 2 for f in frames):
+        frames = [np.asarray(f, np.float32) for f in frames]
     # invalid pixels (PCO timestamp) -> neighbour column median of the frame, so they
     # neither look like contact nor like background
     if not valid.all():
-        fill = np.array([np.median(f[valid]) for f in frames])   # per frame: no (k, n) copy
-        frames[:, ~valid] = fill[:, None]
-    ref = _median0(frames).astype(np.float32)
+        frames = [np.asarray(f, np.float32) for f in frames]
+        for f in frames:
+            f[~valid] = np.median(f[valid])
+    k_s = len(frames)
+    ref = _median0(frames)
     ref_s = smooth(ref, 3.0, 3.0)
 
     # ---- pass 1: per-column normalisation (handles vignetting along x) -> rough classes
-    lo = np.percentile(ref_s, 5, axis=0)
-    hi = np.percentile(ref_s, 95, axis=0)
+    # (percentiles along the contiguous axis of the transposed image: the same values)
+    ref_sT = np.ascontiguousarray(ref_s.T)
+    lo = np.percentile(ref_sT, 5, axis=1)
+    hi = np.percentile(ref_sT, 95, axis=1)
+    del ref_sT
     k = max(3, (w // 8) | 1)
     lo = cv2.blur(lo.astype(np.float32)[None, :], (k, 1), borderType=cv2.BORDER_REFLECT).ravel()
     hi = cv2.blur(hi.astype(np.float32)[None, :], (k, 1), borderType=cv2.BORDER_REFLECT).ravel()
     span = hi - lo
-    noise = float(1.4826 * np.median(np.abs(np.diff(frames[len(frames) // 2], axis=1)))) / np.sqrt(2)
+    mid = np.asarray(frames[k_s // 2], np.float32)
+    noise = float(1.4826 * np.median(np.abs(np.diff(mid, axis=1)))) / np.sqrt(2)
+    del mid
     min_span = max(3.0 * noise / np.sqrt(50), 1e-3)
     if not np.isfinite(span).all() or np.median(span) < min_span or np.median(span) <= 0:
         # no contrast down the columns: is there a light band across them (a strip along y)?
@@ -431,39 +586,55 @@ def build_mask_model(rec, n_samples: int = 40, sigma_px: tuple[float, float] = (
     sel = contact_core.copy()
     idx = np.flatnonzero(sel)
     if idx.size > 4000:
-        sel[:] = False
-        sel.ravel()[idx[:: idx.size // 4000]] = True
-    norm = None
-    for j, f in enumerate(frames):
-        fs = smooth(f, *sigma_px)
-        g = float(np.median(fs[sel] / np.maximum(ref[sel], 1e-6))) if sel.any() else 1.0
-        nj = (fs / g - B) / (C - B)
-        if norm is None:     # filled in place: no list of frames plus its stacked copy
-            norm = np.empty((len(frames),) + nj.shape, nj.dtype)
-        norm[j] = nj
-    del frames, f, nj, fs    # the raw sample frames are not needed any more (memory)
-    # every third valid pixel of each frame (as norm[:, valid][:, ::3], without the copy
-    # of all valid pixels first)
-    thr = otsu_threshold(norm.reshape(norm.shape[0], -1)[:, np.flatnonzero(valid)[::3]])
+        idx = idx[:: idx.size // 4000]
+    ref_sel = np.maximum(ref.ravel()[idx], 1e-6)
+    span_cb = C - B
+    # Otsu sample: every third valid pixel of each frame, thinned further on big frames
+    # (at most ~1e6 values in all: the histogram's shape does not need more)
+    vidx = np.flatnonzero(valid)
+    step = max(3, int(np.ceil(k_s * vidx.size / 1_000_000)))
+    vidx = vidx[::step]
+    sample = np.empty((k_s, vidx.size), np.float32)
+    norm = []
+    for j in range(k_s):
+        fs = smooth(frames[j], *sigma_px)
+        frames[j] = None            # the raw sample frame is not needed any more (memory)
+        g = float(np.median(fs.ravel()[idx] / ref_sel)) if idx.size else 1.0
+        # n = (fs / g - B) / (C - B), in place
+        np.divide(fs, g, out=fs)
+        np.subtract(fs, B, out=fs)
+        np.divide(fs, span_cb, out=fs)
+        sample[j] = fs.ravel()[vidx]
+        norm.append(fs)
+    del frames
+    thr = otsu_threshold(sample)
+    del sample
     if not np.isfinite(thr) or not 0.25 <= thr <= 0.75:
         thr = 0.5
 
     # ---- channel: per column the rows in contact in most sampled frames
-    pc = ((norm > thr) & valid[None]).mean(axis=0) >= 0.5
+    count = np.zeros((h, w), np.uint16)
+    for nj in norm:
+        count += nj > thr
+    pc = (count >= 0.5 * k_s) & valid
+    del count
     pc = cv2.morphologyEx(pc.astype(np.uint8), cv2.MORPH_OPEN, np.ones((3, 3), np.uint8)).astype(bool)
-    n_ref = _median0(norm)
+    n_ref = _LazyMedian(norm)     # the median normalised frame, where the edges need it
     tops = np.full(w, np.nan)
     bots = np.full(w, np.nan)
     run_len = np.zeros(w)
+    col_s, col_e = _longest_runs(pc.T)
     for x in range(w):
-        s, e = _longest_run(pc[:, x])
+        s, e = int(col_s[x]), int(col_e[x])
         run_len[x] = e - s
         if e - s >= 3:
-            tops[x] = _crossing(n_ref[:, x], s, -1, thr) if s > 0 else np.nan
-            bots[x] = _crossing(n_ref[:, x], e - 1, +1, thr) if e < h else np.nan
+            tops[x] = _crossing(n_ref.column(x), s, -1, thr) if s > 0 else np.nan
+            bots[x] = _crossing(n_ref.column(x), e - 1, +1, thr) if e < h else np.nan
     good = run_len >= 3
     # is it a band along y instead (light columns spanning the whole height)?
-    row_runs = np.array([_longest_run(pc[r, :])[1] - _longest_run(pc[r, :])[0] for r in range(h)])
+    del norm, n_ref
+    row_s, row_e = _longest_runs(pc)
+    row_runs = row_e - row_s
     full_cols = (run_len >= 0.95 * h).mean()
     if good.mean() < 0.5 or full_cols > 0.3:
         if (row_runs >= 3).mean() > 0.5 and good.mean() < 0.9:
