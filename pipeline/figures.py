@@ -6,6 +6,13 @@ Each ``figure_*`` function takes the pieces it needs and returns a
 space-time diagrams x is horizontal and time runs downwards; the existence
 diagram has τ_r/G horizontal and the signed V0/c vertical (+ branch above).
 
+Cost: a figure's size and time do not grow with the recording. Images are
+drawn from copies reduced block by block to about the figure's own pixels
+(:func:`decimate_image`: the full-length space-time diagrams are never
+copied), the axes sit on a fixed grid in inches (no layout engine: that
+measured pass drew every text twice), outlines are traced once with contourpy
+and kept as lines.
+
 Examples
 --------
 >>> fig = figure_existence(pd.DataFrame(), nu=0.5)   # the boundaries alone
@@ -21,6 +28,7 @@ from typing import Any, Mapping
 import numpy as np
 import pandas as pd
 from matplotlib.figure import Figure
+from matplotlib.ticker import MaxNLocator
 
 from .link import TAU_MAX, predict_slip, wave_geometry
 
@@ -36,17 +44,24 @@ __all__ = [
 
 _BRANCH_COLOR = {"+": "tab:blue", "-": "tab:orange"}
 _MAX_SLIP_PANELS = 12
+#: observation points of one slip panel named one by one in its legend; more are coloured by x
+_MAX_SLIP_LEGEND = 6
+#: resolution of the figures (dots per inch): sizes in inches below are chosen for it
+DPI = 100
+#: zlib level of the PNGs: 3 costs ~30 % less time than the default 6 for ~3 % larger files
+PNG_COMPRESS_LEVEL = 3
 
 
-def to_png(fig: Figure, dpi: int = 100) -> bytes:
+def to_png(fig: Figure, dpi: int = DPI) -> bytes:
     """PNG bytes of a figure (no software/date metadata, so bytes depend only on content)."""
     import warnings
 
     buf = io.BytesIO()
     with warnings.catch_warnings():
-        # layout-engine complaints are cosmetic; they must not reach a --quiet user's terminal
+        # matplotlib's cosmetic complaints must not reach a --quiet user's terminal
         warnings.simplefilter("ignore", UserWarning)
-        fig.savefig(buf, format="png", dpi=dpi, metadata={"Software": None})
+        fig.savefig(buf, format="png", dpi=dpi, metadata={"Software": None},
+                    pil_kwargs={"compress_level": PNG_COMPRESS_LEVEL})
     from .measure import release_memory
     release_memory()      # the renderer's large temporaries (memory peak of the save)
     return buf.getvalue()
@@ -79,6 +94,28 @@ def _frame_times(rec) -> np.ndarray:
         return np.asarray(times, float)
     fi = rec.metadata.frame_interval_s or 1.0
     return np.arange(len(rec)) * fi
+
+
+def _grid(fig: Figure, nrow: int, ncol: int, *, left: float = 0.7, right: float = 0.2, bottom: float = 0.55,
+          top: float = 0.6, wgap: float = 0.55, hgap: float = 0.65, **kw):
+    """An ``nrow`` x ``ncol`` array of axes with margins and gaps in inches (a fixed
+    layout: no layout engine pass, which costs as much as drawing the figure)."""
+    width, height = fig.get_size_inches()
+    aw = max((width - left - right - (ncol - 1) * wgap) / ncol, 0.1)
+    ah = max((height - top - bottom - (nrow - 1) * hgap) / nrow, 0.1)
+    gs = dict(left=left / width, right=1 - right / width, bottom=bottom / height, top=1 - top / height,
+              wspace=wgap / aw, hspace=hgap / ah)
+    return fig.subplots(nrow, ncol, squeeze=False, gridspec_kw=gs, **kw)
+
+
+# Axes titles are given ``y=1.0``: a title at a fixed position, instead of one placed
+# above the tick labels of a top axis we never draw, spares matplotlib measuring every
+# tick label of the axes once more (a third of the drawing time of a 12-panel figure).
+
+
+def _suptitle(fig: Figure, text: str, fontsize: float = 10) -> None:
+    """A figure title 0.08 inch below the top edge."""
+    fig.suptitle(text, fontsize=fontsize, y=1 - 0.08 / fig.get_size_inches()[1], va="top")
 
 
 def _message(fig: Figure, text: str) -> Figure:
@@ -141,21 +178,48 @@ def _large_components(mask: np.ndarray, fraction: float = 0.2) -> np.ndarray:
     return np.isin(lab, keep)
 
 
+def _outline(ax, mask: np.ndarray, color: str, lw: float = 0.9) -> None:
+    """Draw the 0.5 level of a boolean mask (pixel-centre coordinates, as ``ax.contour``
+    would) as one line collection: only the lines are kept, not the contour's float64 grids."""
+    import contourpy
+    from matplotlib.collections import LineCollection
+
+    gen = contourpy.contour_generator(z=np.asarray(mask, np.float64), line_type=contourpy.LineType.Separate)
+    lines = [seg for seg in gen.lines(0.5) if len(seg) > 1]
+    if lines:
+        ax.add_collection(LineCollection(lines, colors=color, linewidths=lw), autolim=False)
+
+
+def _bin_mean(img: np.ndarray, k: int) -> np.ndarray:
+    """Mean over k x k blocks (float32); the last partial row/column of blocks is dropped."""
+    if k <= 1:
+        return np.asarray(img, np.float32)
+    h, w = (img.shape[0] // k) * k, (img.shape[1] // k) * k
+    return np.asarray(img[:h, :w], np.float32).reshape(h // k, k, w // k, k).mean(axis=(1, 3))
+
+
 def figure_montage(rec, m, waves: pd.DataFrame, *, pixel_size_m: float | None = None, n: int = 4) -> Figure:
-    """A few frames during the first wave, contact (cyan) and detached zone (red) outlined."""
+    """A few frames during the first wave, contact (cyan) and detached zone (red) outlined.
+
+    Frames are shown binned to about the panel's pixels (mean of k x k blocks);
+    the outlines are traced on the full-resolution masks.
+    """
     h, w = rec.shape[1], rec.shape[2]
     times = _frame_times(rec)
     frames, what = _montage_frames(len(rec), w, waves, getattr(m, "bands", None), times, n)
     ncol = len(frames)
     panel_w = min(4.2, 12.8 / ncol)
-    fig = Figure(figsize=(panel_w * ncol, panel_w * h / w + 0.9), layout="constrained")
-    axes = fig.subplots(1, ncol, squeeze=False)[0]
+    fig = Figure(figsize=(panel_w * ncol, panel_w * h / w + 0.9), dpi=DPI)
+    axes = _grid(fig, 1, ncol, left=0.04, right=0.04, bottom=0.3, top=0.62, wgap=0.08)[0]
+    k = max(1, int(w // (panel_w * DPI)))   # image pixels per displayed pixel
     mask_model = getattr(m, "mask_model", None)
     for ax, f in zip(axes, frames):
         raw = np.asarray(rec[f])
-        img = raw.astype(float)
+        img = _bin_mean(raw, k)
         lo, hi = np.percentile(img, [1, 99.5])
-        ax.imshow(img, cmap="gray", vmin=lo, vmax=hi if hi > lo else lo + 1, interpolation="nearest")
+        # over the whole frame (the < k dropped pixels of a partial block stretch it by < 1 %)
+        ax.imshow(img, cmap="gray", vmin=lo, vmax=hi if hi > lo else lo + 1, interpolation="nearest",
+                  extent=(-0.5, w - 0.5, h - 0.5, -0.5))
         if mask_model is not None:
             for name, color in (("contact", "cyan"), ("detached", "red")):
                 mask = _mask_of(mask_model, name, raw, f)
@@ -164,13 +228,13 @@ def figure_montage(rec, m, waves: pd.DataFrame, *, pixel_size_m: float | None = 
                 if name == "detached":
                     mask = _large_components(mask)
                 if 0 < mask.mean() < 1:
-                    ax.contour(mask.astype(float), levels=[0.5], colors=color, linewidths=0.9)
-        ax.set_title(f"frame {f}, t = {1e3 * times[f]:.3g} ms", fontsize=9)
+                    _outline(ax, mask, color)
+        ax.set_title(f"frame {f}, t = {1e3 * times[f]:.3g} ms", fontsize=9, y=1.0)
         ax.set_xticks([])
         ax.set_yticks([])
     if pixel_size_m:
         axes[0].set_xlabel(f"{w} × {h} px, pixel = {pixel_size_m * 1e6:.3g} µm", fontsize=8)
-    fig.suptitle(f"Frames during {what} — contact outlined cyan, detached zone red", fontsize=10)
+    _suptitle(fig, f"Frames during {what} — contact outlined cyan, detached zone red")
     return fig
 
 
@@ -227,14 +291,65 @@ def _band_time_at(segs, wave_id, x_m: float) -> float | None:
     return None
 
 
-#: space-time images are drawn with at most this many time rows
+#: space-time images are drawn with at most this many time rows (by default)
 MAX_IMAGE_ROWS = 1000
+
+
+def decimate_image(img, max_rows: int | None = MAX_IMAGE_ROWS, max_cols: int | None = None,
+                   reduce=np.minimum, block_bytes: int = 1 << 22) -> np.ndarray:
+    """Bin an image (rows: time, columns: x) by the smallest integer factors giving at
+    most ``max_rows`` rows and ``max_cols`` columns, keeping per bin the ``reduce``
+    (default the minimum: the dark bands and particle traces of intensity diagrams
+    stay visible); float32.
+
+    The image is read block by block (about ``block_bytes`` of float32 at a
+    time), so a full-length diagram of any dtype (float16, float32...) is never
+    copied at full size. The last bin of each axis may be partial.
+
+    Examples
+    --------
+    >>> a = np.arange(20.0).reshape(10, 2)
+    >>> decimate_image(a, 4, 1)[:, 0]
+    array([ 0.,  6., 12., 18.], dtype=float32)
+    """
+    a = img if hasattr(img, "shape") and hasattr(img, "__getitem__") else np.asarray(img)
+    n, n_x = a.shape[0], (a.shape[1] if len(a.shape) > 1 else 1)
+    kr = -(-n // max_rows) if (max_rows and n > max_rows) else 1
+    kc = -(-n_x // max_cols) if (max_cols and len(a.shape) > 1 and n_x > max_cols) else 1
+    if kr == 1 and kc == 1:
+        return np.asarray(a, np.float32)
+    nb = -(-n // kr)
+    nbc = -(-n_x // kc)
+    out = np.empty((nb, nbc) + tuple(a.shape[2:]), np.float32)
+    # whole bins per block, at least one
+    per_block = max(1, block_bytes // max(1, 4 * kr * n_x))
+    for j0 in range(0, nb, per_block):
+        j1 = min(nb, j0 + per_block)
+        block = np.asarray(a[j0 * kr:min(n, j1 * kr)], np.float32)
+        rows = _reduce_axis(block, kr, 0, reduce)
+        out[j0:j1] = _reduce_axis(rows, kc, 1, reduce)
+    return out
+
+
+def _reduce_axis(a: np.ndarray, k: int, axis: int, reduce) -> np.ndarray:
+    """``reduce`` over consecutive groups of ``k`` along ``axis`` (the last group may be partial)."""
+    if k <= 1:
+        return a
+    n = a.shape[axis]
+    full = (n // k) * k
+    a = np.moveaxis(a, axis, 0)
+    parts = []
+    if full:
+        parts.append(reduce.reduce(a[:full].reshape((full // k, k) + a.shape[1:]), axis=1))
+    if full < n:
+        parts.append(reduce.reduce(a[full:], axis=0, keepdims=True))
+    return np.moveaxis(np.concatenate(parts, axis=0) if len(parts) > 1 else parts[0], 0, axis)
 
 
 def decimate_rows(img, max_rows: int = MAX_IMAGE_ROWS, reduce=np.minimum) -> np.ndarray:
     """Bin the rows (time) of an image by the smallest integer factor giving at most
     ``max_rows`` rows, keeping per bin the ``reduce`` (default the minimum: the dark
-    bands of intensity diagrams stay visible); float32.
+    bands of intensity diagrams stay visible); float32. See :func:`decimate_image`.
 
     Examples
     --------
@@ -242,26 +357,23 @@ def decimate_rows(img, max_rows: int = MAX_IMAGE_ROWS, reduce=np.minimum) -> np.
     >>> decimate_rows(a, 4)[:, 0]
     array([0., 3., 6., 9.], dtype=float32)
     """
-    a = np.asarray(img)
-    n = a.shape[0]
-    if n <= max_rows:
-        return np.asarray(a, np.float32)
-    k = -(-n // max_rows)
-    nb = -(-n // k)
-    out = np.empty((nb,) + a.shape[1:], np.float32)
-    for j in range(nb):   # bin by bin: no full-size float copy
-        out[j] = reduce.reduce(np.asarray(a[j * k:(j + 1) * k], np.float32), axis=0)
-    return out
+    return decimate_image(img, max_rows, None, reduce=reduce)
 
 
 def figure_spacetime(m, waves: pd.DataFrame, *, pixel_size_m: float | None, frame_times_s: np.ndarray,
                      sliding_sign: int = 1) -> Figure:
     """Space-time diagrams of the lines P1-P3 with the fitted bands (red dashed) and marker traces (yellow)."""
+    from matplotlib.collections import LineCollection
+
     lines = list(getattr(m, "lines", None) or [])
-    fig = Figure(figsize=(4.2 * max(len(lines), 1), 5.2), layout="constrained")
+    fig = Figure(figsize=(4.2 * max(len(lines), 1), 5.2), dpi=DPI)
     if not lines:
         return _message(fig, "No space–time diagram was computed.")
-    axes = fig.subplots(1, len(lines), squeeze=False)[0]
+    left, right, bottom, top, wgap = 0.7, 0.2, 0.55, 0.6, 0.55
+    axes = _grid(fig, 1, len(lines), left=left, right=right, bottom=bottom, top=top, wgap=wgap)[0]
+    # the axes' size in pixels: images are reduced to at most twice that
+    ax_w = (fig.get_size_inches()[0] - left - right - (len(lines) - 1) * wgap) / len(lines) * DPI
+    ax_h = (fig.get_size_inches()[1] - top - bottom) * DPI
     px = pixel_size_m or 1.0
     unit = "mm" if pixel_size_m else "px"
     scale = 1e3 if pixel_size_m else 1.0
@@ -270,9 +382,9 @@ def figure_spacetime(m, waves: pd.DataFrame, *, pixel_size_m: float | None, fram
     t = np.asarray(frame_times_s, float)
     for i, (ax, st) in enumerate(zip(axes, lines)):
         n_t, n_x = np.shape(st.intensity)
-        # a long recording is drawn from a time-decimated image (memory independent of
-        # the number of frames); the minimum per bin keeps the dark bands visible
-        img = decimate_rows(st.intensity, MAX_IMAGE_ROWS)
+        # drawn from an image decimated block by block to about the axes' pixels (memory and
+        # time independent of the number of frames); the minimum per bin keeps the dark bands visible
+        img = decimate_image(st.intensity, int(2 * ax_h), int(2 * ax_w))
         t_end = t[min(n_t, len(t)) - 1] if len(t) else n_t
         lo, hi = np.nanpercentile(img, [1, 99.5])
         extent = [0, n_x * px * scale, t_end * 1e3, t[0] * 1e3 if len(t) else 0]
@@ -289,6 +401,7 @@ def figure_spacetime(m, waves: pd.DataFrame, *, pixel_size_m: float | None, fram
             if rows.size:
                 r0, r1 = rows.min() - 3, rows.max() + 3
                 near = tracks[(tracks["y_px"] >= r0) & (tracks["y_px"] <= r1)]
+                traces = []
                 for _, tr in near.groupby("track_id", sort=True):
                     tr = tr.sort_values("frame")
                     fr = tr["frame"].to_numpy(int).clip(0, len(t) - 1)
@@ -301,17 +414,20 @@ def figure_spacetime(m, waves: pd.DataFrame, *, pixel_size_m: float | None, fram
                         t_step = 1e3 * t_step if t_step is not None and ts[0] < 1e3 * t_step < ts[1] else ts.mean()
                         xs = np.array([xs[0], xs[0], xs[1], xs[1]])
                         ts = np.array([ts[0], t_step, t_step, ts[1]])
-                    ax.plot(xs, ts, color="yellow", lw=1.2, ls="--")
+                    traces.append(np.column_stack([xs, ts]))
+                if traces:   # one collection: drawn as the separate dashed lines were, at a fraction of the cost
+                    ax.add_collection(LineCollection(traces, colors="yellow", linewidths=1.2, linestyles="--"),
+                                      autolim=False)
         ax.set_xlim(extent[0], extent[1])
         ax.set_ylim(extent[2], extent[3])  # time runs downwards
         rows = np.asarray(getattr(st, "rows", []), float).ravel()
         where = f"rows {int(rows.min())}–{int(rows.max())}" if rows.size else ""
-        ax.set_title(f"{getattr(st, 'name', f'P{i + 1}')}  {where}", fontsize=10)
+        ax.set_title(f"{getattr(st, 'name', f'P{i + 1}')}  {where}", fontsize=10, y=1.0)
         ax.set_xlabel(f"x ({unit})")
         if i == 0:
             ax.set_ylabel("t (ms)")
     arrow = "→" if sliding_sign > 0 else "←"
-    fig.suptitle(f"Space–time diagrams (V0 {arrow}); fitted bands red dashed, marker traces yellow", fontsize=10)
+    _suptitle(fig, f"Space–time diagrams (V0 {arrow}); fitted bands red dashed, marker traces yellow")
     return fig
 
 
@@ -330,8 +446,8 @@ def figure_existence(waves: pd.DataFrame, *, nu: float, sigma_r_over_g: float = 
     """
     from theory import existence
 
-    fig = Figure(figsize=(10.0, 4.6), layout="constrained")
-    axes = fig.subplots(1, 2, sharey=True)
+    fig = Figure(figsize=(10.0, 4.6), dpi=DPI)
+    axes = _grid(fig, 1, 2, left=0.75, right=0.2, bottom=0.55, top=0.6, wgap=0.3, sharey=True)[0]
     tau = np.unique(np.concatenate([np.linspace(0.0, TAU_MAX, 121), TAU_MAX - np.geomspace(1e-4, 0.3, 60)]))
     b = existence.boundary(tau, nu=nu, sigma_r_over_g=sigma_r_over_g)
     v = np.abs(waves["v0_over_c"].to_numpy(float)) if len(waves) and "v0_over_c" in waves else np.array([])
@@ -370,7 +486,7 @@ def figure_existence(waves: pd.DataFrame, *, nu: float, sigma_r_over_g: float = 
         ax.set_xlim(0, 1.35)
         ax.set_xlabel("τr / G")
         name = "Schallamach (+)" if branch == "+" else "separation (−)"
-        ax.set_title(f"{name} branch", fontsize=10)
+        ax.set_title(f"{name} branch", fontsize=10, y=1.0)
     axes[0].set_ylabel("|V0 / c|")
     axes[0].plot([], [], "s", color="k", label="τr/G from force")
     axes[0].plot([], [], "o", mfc="none", mec="k", label="τr/G from slip fit")
@@ -378,15 +494,19 @@ def figure_existence(waves: pd.DataFrame, *, nu: float, sigma_r_over_g: float = 
     axes[0].plot([], [], "o", color="green", label="admissible")
     axes[0].plot([], [], "o", color="red", label="not admissible")
     axes[0].legend(loc="lower left", fontsize=7, ncol=2)
-    fig.suptitle(f"Existence of ± detachment waves (theory, ν = {nu:g}, σr/G = {sigma_r_over_g:g}) "
-                 "with the measured waves", fontsize=10)
+    _suptitle(fig, f"Existence of ± detachment waves (theory, ν = {nu:g}, σr/G = {sigma_r_over_g:g}) "
+                   "with the measured waves")
     return fig
 
 
 # ----------------------------------------------------------------------------- slip profiles
 def predicted_profile(w: Mapping[str, Any], fit: Any, t_s: np.ndarray, x_m: np.ndarray, *, nu: float,
                       sigma_r_over_g: float, sliding_sign: int, tau_column: str = "tau_r_over_g_fit") -> np.ndarray | None:
-    """The theory's u_x/Δx for one wave at ``w[tau_column]`` and the fit's time offset, or None."""
+    """The theory's u_x/Δx for one wave at ``w[tau_column]`` and the fit's time offset, or None.
+
+    ``t_s`` and ``x_m`` are arrays of the same shape (any number of observation
+    points at once: the theory is solved once per call).
+    """
     from theory import solve
 
     tau = w.get(tau_column)
@@ -400,19 +520,35 @@ def predicted_profile(w: Mapping[str, Any], fit: Any, t_s: np.ndarray, x_m: np.n
                         alpha=geo["alpha"])
 
 
+def _curves(w, fit, points, n: int, tau_column: str, kw) -> list[np.ndarray] | None:
+    """Predicted u_x/Δx on ``n`` times spanning each observation point's samples, all points
+    in one call of :func:`predicted_profile` (one theory solution per wave)."""
+    if fit is None:
+        return None
+    tt = np.concatenate([np.linspace(t.min(), t.max(), n) for _, t, _ in points])
+    xx = np.repeat([x for x, _, _ in points], n)
+    u = predicted_profile(w, fit, tt, xx, tau_column=tau_column, **kw)
+    return None if u is None else np.split(u, len(points))
+
+
 def figure_slip_profiles(waves: pd.DataFrame, profiles: Mapping[Any, pd.DataFrame], *, fits: Mapping[Any, Any],
                          nu: float, sigma_r_over_g: float = 0.0, sliding_sign: int = 1) -> Figure:
-    """Observed u_x(t)/Δx (dots, one colour per observation point) and the theory's (lines)."""
+    """Observed u_x(t)/Δx (dots, one colour per observation point) and the theory's (lines).
+
+    A panel with more than a few observation points colours them by x
+    (viridis) and names their range instead of each one.
+    """
     ids = [wid for wid in (waves["wave_id"].tolist() if len(waves) else []) if wid in profiles]
     shown = ids[:_MAX_SLIP_PANELS]
     n = len(shown)
     if n == 0:
-        return _message(Figure(figsize=(6, 2.5)), "No slip profile was observed.")
+        return _message(Figure(figsize=(6, 2.5), dpi=DPI), "No slip profile was observed.")
     ncol = min(n, 3)
     nrow = math.ceil(n / ncol)
-    fig = Figure(figsize=(4.2 * ncol, 3.2 * nrow), layout="constrained")
-    axes = fig.subplots(nrow, ncol, squeeze=False).ravel()
+    fig = Figure(figsize=(4.2 * ncol, 3.2 * nrow), dpi=DPI)
+    axes = _grid(fig, nrow, ncol, left=0.65, right=0.15, bottom=0.5, top=0.6, wgap=0.6, hgap=0.75).ravel()
     by_id = {w["wave_id"]: w for w in waves.to_dict("records")}
+    n_line = 400
     for ax, wid in zip(axes, shown):
         w = by_id[wid]
         prof = profiles[wid]
@@ -420,43 +556,72 @@ def figure_slip_profiles(waves: pd.DataFrame, profiles: Mapping[Any, pd.DataFram
         pair = fits.get(wid) or {}
         fit = pair.get("fit") if isinstance(pair, Mapping) else pair
         pred = pair.get("prediction") if isinstance(pair, Mapping) else None
-        for j, (x, grp) in enumerate(prof.groupby("x_m", sort=True)):
+        points = []
+        for x, grp in prof.groupby("x_m", sort=True):
             g = grp.sort_values("t_s")
-            color = f"C{j % 10}"
-            t = g["t_s"].to_numpy(float)
-            ax.plot(t * 1e3, g["ux_m"].to_numpy(float) / dx, ".", color=color, ms=3,
-                    label=f"x = {x * 1e3:.3g} mm")
-            tt = np.linspace(t.min(), t.max(), 400)
-            kw = dict(nu=nu, sigma_r_over_g=sigma_r_over_g, sliding_sign=sliding_sign)
-            if w.get("tau_source") == "force":
-                # the prediction at the force trace's τ_r/G (solid) and the free fit (dashed)
-                u_pred = predicted_profile(w, pred, tt, np.full_like(tt, x), tau_column="tau_r_over_g_force", **kw)
-                if u_pred is not None:
-                    ax.plot(tt * 1e3, u_pred, "-", color=color, lw=1.2)
-                u_fit = predicted_profile(w, fit, tt, np.full_like(tt, x), **kw)
-                if u_fit is not None:
-                    ax.plot(tt * 1e3, u_fit, "--", color=color, lw=0.9)
-            else:
-                u_fit = predicted_profile(w, fit, tt, np.full_like(tt, x), **kw)
-                if u_fit is not None:
-                    ax.plot(tt * 1e3, u_fit, "-", color=color, lw=1.2)
+            points.append((float(x), g["t_s"].to_numpy(float), g["ux_m"].to_numpy(float) / dx))
+        many = len(points) > _MAX_SLIP_LEGEND
+        if many:
+            from matplotlib import colormaps
+
+            cmap = colormaps["viridis"]
+            colors = [cmap(v) for v in np.linspace(0.0, 0.9, len(points))]
+        else:
+            colors = [f"C{j % 10}" for j in range(len(points))]
+        kw = dict(nu=nu, sigma_r_over_g=sigma_r_over_g, sliding_sign=sliding_sign)
+        if w.get("tau_source") == "force":
+            # the prediction at the force trace's τ_r/G (solid) and the free fit (dashed)
+            styles = [(_curves(w, pred, points, n_line, "tau_r_over_g_force", kw), "-", 1.2),
+                      (_curves(w, fit, points, n_line, "tau_r_over_g_fit", kw), "--", 0.9)]
+        else:
+            styles = [(_curves(w, fit, points, n_line, "tau_r_over_g_fit", kw), "-", 1.2)]
+        if many:
+            # one scatter and one line collection per style instead of an artist per point and curve
+            from matplotlib.collections import LineCollection
+
+            ax.scatter(np.concatenate([t for _, t, _ in points]) * 1e3, np.concatenate([u for _, _, u in points]),
+                       s=9, marker=".", linewidths=0,
+                       c=np.repeat(np.asarray(colors), [len(t) for _, t, _ in points], axis=0))
+            for curves, ls, lw in styles:
+                if curves is not None:
+                    segs = [np.column_stack([np.linspace(t.min(), t.max(), n_line) * 1e3, cu])
+                            for (_, t, _), cu in zip(points, curves)]
+                    ax.add_collection(LineCollection(segs, colors=colors, linewidths=lw,
+                                                     linestyles="-" if ls == "-" else "--"))
+            ax.autoscale_view()
+        else:
+            for j, (x, t, u) in enumerate(points):
+                ax.plot(t * 1e3, u, ".", color=colors[j], ms=3, label=f"x = {x * 1e3:.3g} mm")
+                tt = np.linspace(t.min(), t.max(), n_line)
+                for curves, ls, lw in styles:
+                    if curves is not None:
+                        ax.plot(tt * 1e3, curves[j], ls, color=colors[j], lw=lw)
+        # fewer ticks: each tick is an artist, and twelve panels draw many
+        ax.xaxis.set_major_locator(MaxNLocator(6))
+        ax.yaxis.set_major_locator(MaxNLocator(6))
+        if many:
+            xs = [p[0] for p in points]
+            ax.text(0.98, 0.04, f"{len(points)} points, x = {min(xs) * 1e3:.3g}–{max(xs) * 1e3:.3g} mm\n"
+                                "(colour: dark → light with x)",
+                    transform=ax.transAxes, ha="right", va="bottom", fontsize=6,
+                    bbox=dict(boxstyle="round,pad=0.2", fc="white", ec="0.8", alpha=0.85))
         fmt = lambda v: f"{v:.3g}" if _finite(v) else "–"  # noqa: E731
         if w.get("tau_source") == "force":
             head = (f"τr/G force {fmt(w.get('tau_r_over_g_force'))} (RMSE {fmt(w.get('slip_profile_rmse'))} Δx), "
                     f"fit {fmt(w.get('tau_r_over_g_fit'))}")
         else:
             head = f"τr/G fit {fmt(w.get('tau_r_over_g_fit'))}, RMSE {fmt(w.get('slip_profile_rmse'))} Δx"
-        ax.set_title(f"wave {wid} ({w.get('branch', '?')}): {head}", fontsize=8)
+        ax.set_title(f"wave {wid} ({w.get('branch', '?')}): {head}", fontsize=8, y=1.0)
         ax.set_xlabel("t (ms)")
         ax.set_ylabel("u_x / Δx")
         ax.set_ylim(-0.15, 1.2)
-        if ax.get_legend_handles_labels()[0]:
+        if not many and ax.get_legend_handles_labels()[0]:
             ax.legend(fontsize=6, loc="lower right")
     for ax in axes[n:]:
         ax.axis("off")
     extra = f" (first {_MAX_SLIP_PANELS} of {len(ids)} waves)" if len(ids) > _MAX_SLIP_PANELS else ""
-    fig.suptitle("Slip profiles: observed (dots) vs theory (lines: at the force trace's τr/G when given, dashed: "
-                 f"free fit; else the fit){extra}", fontsize=10)
+    _suptitle(fig, "Slip profiles: observed (dots) vs theory (lines: at the force trace's τr/G when given, dashed: "
+                   f"free fit; else the fit){extra}")
     return fig
 
 
@@ -464,10 +629,10 @@ def figure_slip_profiles(waves: pd.DataFrame, profiles: Mapping[Any, pd.DataFram
 def figure_force_trace(trace, waves: pd.DataFrame, *, shear_modulus_pa: float | None,
                        contact_area_m2: float | None) -> Figure:
     """Shear force against time with the wave events shaded and each stick-phase mean marked."""
-    fig = Figure(figsize=(9.0, 3.8), layout="constrained")
-    ax = fig.add_subplot(111)
+    fig = Figure(figsize=(9.0, 3.8), dpi=DPI)
     if trace is None:
         return _message(fig, "No shear-force trace was given.")
+    ax = _grid(fig, 1, 1, left=0.8, right=0.2, bottom=0.55, top=0.35)[0, 0]
     norm = (shear_modulus_pa * contact_area_m2) if (shear_modulus_pa and contact_area_m2) else None
     y = trace.force_n / norm if norm else trace.force_n
     ax.plot(trace.time_s, y, color="k", lw=0.9)
@@ -487,5 +652,5 @@ def figure_force_trace(trace, waves: pd.DataFrame, *, shear_modulus_pa: float | 
             prev = max(prev, w["t_last_s"])
     ax.set_xlabel("t (s)")
     ax.set_ylabel("F / (G A)" if norm else "F (N)")
-    ax.set_title("Shear force; wave events shaded (+ blue, − orange), stick-phase means dotted", fontsize=10)
+    ax.set_title("Shear force; wave events shaded (+ blue, − orange), stick-phase means dotted", fontsize=10, y=1.0)
     return fig
