@@ -20,12 +20,13 @@ connected in space–time. The method therefore works per frame and then links:
 """
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 
 import numpy as np
+import cv2
 from scipy.ndimage import gaussian_filter1d, median_filter
-from scipy.optimize import least_squares
 from scipy.stats import t as student_t
 
 __all__ = ["Segment", "WaveTrack", "LineFit", "find_segments", "link_segments", "fit_line",
@@ -169,10 +170,184 @@ def piecewise_baseline_correct(diagram: np.ndarray, times: np.ndarray, laws, q: 
 
 def noise_level(diagram: np.ndarray) -> float:
     """Robust noise of a space–time diagram (MAD of the frame-to-frame differences / sqrt 2)."""
-    d = np.diff(diagram, axis=0)
-    if d.size == 0:
+    diagram = np.asarray(diagram)
+    if diagram.dtype == np.float16:
+        diagram = diagram.astype(np.float32)
+    if diagram.shape[0] < 2 or diagram.size == 0:
         return float(1.4826 * np.median(np.abs(diagram - np.median(diagram))))
-    return float(1.4826 * np.median(np.abs(d - np.median(d))) / np.sqrt(2))
+    return _mad_destroy(np.diff(diagram, axis=0).ravel()) / np.sqrt(2)
+
+
+def _median_destroy(a: np.ndarray) -> float:
+    """Median of a 1-D array, reordering it in place (``np.median``'s value, one partition)."""
+    n = a.size
+    h = n // 2
+    a.partition(h)
+    if np.isnan(a[h:].max()):
+        return float("nan")     # NaNs are sorted last: np.median would give NaN
+    hi = float(a[h])
+    return hi if n % 2 else 0.5 * (float(a[:h].max()) + hi)
+
+
+def _mad_destroy(d: np.ndarray) -> float:
+    """1.4826 x median absolute deviation of a 1-D array, overwriting it (no copies)."""
+    med = _median_destroy(d)
+    np.subtract(d, d.dtype.type(med), out=d)
+    np.abs(d, out=d)
+    return float(1.4826 * _median_destroy(d))
+
+
+# ---- bounded-memory array helpers: diagrams are processed in blocks of rows (frames),
+# float32 working precision; inputs may be float16/float32/float64.
+_BLOCK = 256          # rows per block
+
+
+def _f32(a) -> np.ndarray:
+    return np.ascontiguousarray(a, dtype=np.float32)
+
+
+@functools.lru_cache(maxsize=None)
+def _gauss_kernel(sigma: float) -> np.ndarray:
+    # the kernel of scipy.ndimage.gaussian_filter1d (order 0, truncate 4)
+    radius = int(4.0 * float(sigma) + 0.5)
+    x = np.arange(-radius, radius + 1, dtype=float)
+    phi = np.exp(-0.5 / (sigma * sigma) * x * x)
+    return phi / phi.sum()
+
+
+_ONE = np.ones(1)
+
+
+def smooth_x(a: np.ndarray, sigma: float) -> np.ndarray:
+    """Gaussian smoothing along x (the last axis) with 'nearest' borders, float32.
+
+    The values of ``scipy.ndimage.gaussian_filter1d(a, sigma, axis=-1, mode="nearest")``
+    (same kernel, truncated at 4 sigma) to float32 rounding, computed by OpenCV's
+    separable filter (several times faster).
+    """
+    a = _f32(a)
+    if sigma == 0:
+        return a
+    k = _gauss_kernel(float(sigma))
+    if a.size == 0 or k.size // 2 >= a.shape[-1]:
+        return gaussian_filter1d(a, sigma, axis=-1, mode="nearest")
+    if a.ndim == 1:
+        return cv2.sepFilter2D(a[None, :], cv2.CV_32F, k, _ONE, borderType=cv2.BORDER_REPLICATE)[0]
+    return cv2.sepFilter2D(a, cv2.CV_32F, k, _ONE, borderType=cv2.BORDER_REPLICATE)
+
+
+def running_median_x(a: np.ndarray, size: int) -> np.ndarray:
+    """Running median of odd ``size`` along x (the rows), 'nearest' borders, float32.
+
+    The values of ``scipy.ndimage.median_filter(a, size=(1, size), mode="nearest")``:
+    each row is edge-padded by ``size // 2`` and the padded rows are filtered as one
+    1-D signal, for which scipy has a fast (sorted-window) algorithm — no window ever
+    spans two rows. Done in blocks of rows (memory).
+    """
+    a = np.asarray(a)
+    n, w = a.shape
+    h = size // 2
+    out = np.empty((n, w), np.float32)
+    step = max(1, (1 << 18) // (w + 2 * h))
+    for r0 in range(0, n, step):
+        p = np.pad(_f32(a[r0:r0 + step]), ((0, 0), (h, h)), mode="edge")
+        m = median_filter(p.ravel(), size=size, mode="nearest").reshape(p.shape)
+        out[r0:r0 + p.shape[0]] = m[:, h:h + w]
+    return out
+
+
+def column_percentile(diagram: np.ndarray, q: float) -> np.ndarray:
+    """``np.percentile(diagram, q, axis=0)`` (linear interpolation) in float32, by blocks
+    of columns made contiguous (a strided percentile over axis 0 is several times slower)."""
+    diagram = np.asarray(diagram)
+    n, w = diagram.shape
+    out = np.empty(w, np.float32)
+    vi = q / 100.0 * (n - 1)
+    lo = int(np.floor(vi))
+    hi = min(lo + 1, n - 1)
+    g = np.float32(vi - lo)
+    step = max(1, (1 << 20) // max(n, 1))
+    for c0 in range(0, w, step):
+        X = np.ascontiguousarray(diagram[:, c0:c0 + step].T, dtype=np.float32)
+        X.partition([lo, hi] if hi != lo else [lo], axis=1)
+        a, b = X[:, lo], X[:, hi]
+        d = b - a
+        v = a + d * g
+        if g >= 0.5:
+            v = b - d * (np.float32(1) - g)
+        out[c0:c0 + X.shape[0]] = v
+    return out
+
+
+class _Rows:
+    """A diagram derived from an input one, row by row, computed in blocks on demand.
+
+    ``kind`` "base": ``raw - base[None, :]`` (baseline-corrected darkness);
+    "diff": the running median along x of the frame-to-frame difference (row 0 is 0).
+    ``materialize()`` keeps the whole derived diagram (one float32 copy) when it is
+    read many times.
+    """
+
+    def __init__(self, raw: np.ndarray, kind: str, base=None, median_px: int = 31):
+        self.raw, self.kind, self.base, self.median_px = raw, kind, base, median_px
+        self.shape = raw.shape
+        self.full = None
+
+    def materialize(self):
+        if self.full is None:
+            self.full = self.block(0, self.shape[0])
+        return self
+
+    def release(self):
+        self.full = None
+
+    def block(self, a: int, b: int) -> np.ndarray:
+        if self.full is not None:
+            return self.full[a:b]
+        if self.kind == "base":
+            return _f32(self.raw[a:b]) - self.base[None, :]
+        if self.kind == "array":
+            return _f32(self.raw[a:b])
+        a0 = max(a - 1, 0)
+        r = _f32(self.raw[a0:b])
+        d = np.empty((b - a, r.shape[1]), np.float32)
+        if a == 0:
+            d[0] = 0.0
+            np.subtract(r[1:], r[:-1], out=d[1:])
+        else:
+            np.subtract(r[1:], r[:-1], out=d)
+        return running_median_x(d, self.median_px)
+
+    def take(self, frames) -> np.ndarray:
+        frames = np.asarray(frames, int)
+        if self.full is not None:
+            return self.full[frames]
+        if self.kind == "base":
+            return _f32(self.raw[frames]) - self.base[None, :]
+        if self.kind == "array":
+            return _f32(self.raw[frames])
+        prev = np.maximum(frames - 1, 0)
+        d = _f32(self.raw[frames]) - _f32(self.raw[prev])
+        return running_median_x(d, self.median_px)
+
+    def __getitem__(self, j):
+        if isinstance(j, tuple):
+            return self.take([int(j[0])])[0][j[1:]]
+        return self.take([int(j)])[0]
+
+
+def _noise_of(src: _Rows, sigma: float) -> float:
+    """noise_level(smoothed diagram), computed by blocks into one float32 buffer."""
+    n, w = src.shape
+    if n < 2:
+        return noise_level(smooth_x(src.block(0, n), sigma))
+    buf = np.empty((n - 1, w), np.float32)
+    for a in range(0, n, _BLOCK):
+        b = min(n, a + _BLOCK)
+        a0 = max(a - 1, 0)
+        s = smooth_x(src.block(a0, b), sigma)
+        np.subtract(s[1:], s[:-1], out=buf[a0:b - 1])
+    return _mad_destroy(buf.ravel()) / np.sqrt(2)
 
 
 def _half_crossing(p: np.ndarray, i: int, step: int, level: float) -> float:
@@ -204,81 +379,248 @@ def find_segments(profiles, levels, frame: int, t: float, min_len: int = 2,
     scales : sequence of float, optional
         The smoothing scale of each profile (px); with it, wide runs take their
         edges from a coarser profile.
+
+    Examples
+    --------
+    >>> p = np.zeros(40); p[10:20] = 1.0
+    >>> [(s.lead_lo, s.lead_hi) for s in find_segments(p, 0.1, frame=0, t=0.0)]
+    [(9.5, 19.5)]
     """
     if isinstance(profiles, np.ndarray) and profiles.ndim == 1:
         profiles, levels = [profiles], [levels]
-    profiles = [np.asarray(p, float) for p in profiles]
-    above = np.zeros(profiles[0].size, bool)
-    for p, lv in zip(profiles, levels):
-        above |= p > lv
+    P = [np.asarray(p, float)[None, :] for p in profiles]
+    return find_segments_block(P, levels, [frame], [t], min_len, close_gap, scales)[0]
+
+
+def find_segments_block(profiles, levels, frames, times, min_len: int = 2, close_gap: int = 3,
+                        scales=None) -> list[list[Segment]]:
+    """:func:`find_segments` for a block of frames at once (vectorised over the block).
+
+    ``profiles`` is a sequence (one per smoothing scale) of 2-D arrays (frames, x);
+    returns one list of segments per frame, the same as :func:`find_segments` on each
+    frame's rows (``frames`` and ``times`` label the rows).
+    """
+    P = [np.asarray(p) for p in profiles]
+    K = len(P)
+    B, w = P[0].shape
+    out: list[list[Segment]] = [[] for _ in range(B)]
+    lv = [np.float64(x) for x in levels]      # compare in float64, as the per-frame code
+    above = P[0] > lv[0]
+    for k in range(1, K):
+        above |= P[k] > lv[k]
     if not above.any():
-        return []
-    d = np.diff(np.concatenate([[0], above.astype(np.int8), [0]]))
-    starts = list(np.nonzero(d == 1)[0])
-    stops = list(np.nonzero(d == -1)[0])
-    runs = []
-    for s, e in zip(starts, stops):  # close small gaps (zone split by noise or a wrinkle)
-        if runs and s - runs[-1][1] <= close_gap:
-            runs[-1][1] = e
-        else:
-            runs.append([s, e])
-    segs = []
-    for s, e in runs:
-        if e - s < min_len:
-            continue
-        # the edge scale: fine enough for the zone (about an eighth of the run), and
-        # coarse enough that the peak is clearly significant; a symmetric smoothing
-        # leaves the centre of a (motion-blurred, symmetric) zone where it is
-        found = False
-        for k, (p, lv) in enumerate(zip(profiles, levels)):
-            if EDGE_SCALE_BY_RUN and k + 1 < len(profiles) and scales is not None \
-                    and scales[k + 1] <= (e - s) / 8.0:
-                continue
-            seg = p[s:e]
-            ip = s + int(np.argmax(seg))
-            peak = float(p[ip])
-            if peak >= 2.0 * lv:
-                found = True
-                break
-        if not found:
-            continue
-        half = 0.5 * peak
-        lo = _half_crossing(p, ip, -1, half)
-        hi = _half_crossing(p, ip, +1, half)
-        a = int(np.floor(lo)) if np.isfinite(lo) else 0
-        b = int(np.ceil(hi)) + 1 if np.isfinite(hi) else p.size
-        wgt = np.clip(profiles[0][a:b], 0, None)
-        xm = float(np.sum(wgt * np.arange(a, b)) / wgt.sum()) if wgt.sum() > 0 else float(ip)
-        pc = np.clip(profiles[-1][s:e], 0, None)
-        xr = float(np.sum(pc * np.arange(s, e)) / pc.sum()) if pc.sum() > 0 else float(ip)
-        segs.append(Segment(frame, float(t), lo, hi, xm, peak, float(wgt.sum()), xr,
-                            bool(s == 0 or e == p.size)))
-    return segs
+        return out
+    pad = np.zeros((B, w + 2), np.int8)
+    pad[:, 1:-1] = above
+    dd = np.diff(pad, axis=1)
+    rr, ss = np.nonzero(dd == 1)          # row-major: sorted by frame, then x
+    _, ee = np.nonzero(dd == -1)
+    # close small gaps (zone split by noise or a wrinkle)
+    merge = np.zeros(rr.size, bool)
+    merge[1:] = (rr[1:] == rr[:-1]) & (ss[1:] - ee[:-1] <= close_gap)
+    first = np.flatnonzero(~merge)
+    last = np.r_[first[1:] - 1, rr.size - 1]
+    rr, ss, ee = rr[first], ss[first], ee[last]
+    keep = ee - ss >= min_len
+    rr, ss, ee = rr[keep], ss[keep], ee[keep]
+    if not rr.size:
+        return out
+    # the pixels of all runs, as one compact array per scale
+    lens = ee - ss
+    offs = np.zeros(lens.size, np.int64)
+    np.cumsum(lens[:-1], out=offs[1:])
+    npix = int(lens.sum())
+    pix = np.repeat(rr * w + ss - offs, lens) + np.arange(npix)
+    V = np.stack([p.reshape(-1)[pix] for p in P]).astype(np.float64)   # (K, n_pix)
+    peaks = np.maximum.reduceat(V, offs, axis=1)                        # (K, n_runs)
+    # the edge scale: the finest at which the peak is clearly significant (>= 2 levels)
+    ok = peaks >= 2.0 * np.array(lv, float)[:, None]
+    if EDGE_SCALE_BY_RUN and scales is not None:
+        sc = np.asarray(scales, float)
+        for k in range(K - 1):
+            ok[k] &= ~(sc[k + 1] <= lens / 8.0)
+    sel = np.flatnonzero(ok.any(axis=0))
+    if not sel.size:
+        return out
+    kc_all = np.argmax(ok, axis=0)
+    # first position of the chosen profile's peak in each run (as np.argmax)
+    vsel = V[np.repeat(kc_all, lens), np.arange(npix)]
+    pk_all = peaks[kc_all, np.arange(lens.size)]
+    hit = np.flatnonzero(vsel == np.repeat(pk_all, lens))
+    rid = np.repeat(np.arange(lens.size), lens)[hit]
+    firsts = hit[np.r_[True, rid[1:] != rid[:-1]]]
+    # every run has its maximum, so ``firsts`` has one entry per run
+    rr, ss, ee, kc = rr[sel], ss[sel], ee[sel], kc_all[sel]
+    peak = pk_all[sel]
+    ip = ss + (firsts[sel] - offs[sel])
+    half = 0.5 * peak
+    # half-peak crossings on the chosen profile: walk out from the peak (all runs in step)
+    flat = np.stack(P).reshape(-1)             # (K, B, w) flattened
+    rowbase = (kc * B + rr) * w
+    lo = _walk_half(flat, rowbase, ip, -1, half, w)
+    hi = _walk_half(flat, rowbase, ip, +1, half, w)
+    # darkness-weighted centroids: finest profile over the half-peak span, coarsest over the run
+    fa = np.where(np.isfinite(lo), np.floor(np.nan_to_num(lo)), 0).astype(np.int64)
+    fb = np.where(np.isfinite(hi), np.ceil(np.nan_to_num(hi)) + 1, w).astype(np.int64)
+    urow, ri = np.unique(rr, return_inverse=True)
+    c0, cx0 = _clip_cumsums(P[0], urow)
+    cK, cxK = (c0, cx0) if K == 1 else _clip_cumsums(P[-1], urow)
+    m0 = c0[ri, fb] - c0[ri, fa]
+    mx0 = cx0[ri, fb] - cx0[ri, fa]
+    mK = cK[ri, ee] - cK[ri, ss]
+    mxK = cxK[ri, ee] - cxK[ri, ss]
+    fr = [int(f) for f in frames]
+    tm = [float(t) for t in times]
+    for j in range(rr.size):
+        r = int(rr[j])
+        m0j, mKj = float(m0[j]), float(mK[j])
+        xm = float(mx0[j]) / m0j if m0j > 0 else float(ip[j])
+        xr = float(mxK[j]) / mKj if mKj > 0 else float(ip[j])
+        out[r].append(Segment(fr[r], tm[r], float(lo[j]), float(hi[j]), xm, float(peak[j]),
+                              m0j, xr, bool(ss[j] == 0 or ee[j] == w)))
+    return out
+
+
+def _clip_cumsums(P: np.ndarray, urow: np.ndarray):
+    """Cumulative sums (with a leading 0) along x of max(P, 0) and of x max(P, 0), for
+    the rows ``urow`` (float64): any span's mass and first moment by two lookups."""
+    c = np.clip(np.asarray(P[urow], np.float64), 0, None)
+    w = c.shape[1]
+    S = np.zeros((urow.size, w + 1))
+    np.cumsum(c, axis=1, out=S[:, 1:])
+    SX = np.zeros((urow.size, w + 1))
+    np.cumsum(c * np.arange(w), axis=1, out=SX[:, 1:])
+    return S, SX
+
+
+def _walk_half(flat: np.ndarray, rowbase: np.ndarray, ip: np.ndarray, step: int,
+               half: np.ndarray, w: int) -> np.ndarray:
+    """Vectorised :func:`_half_crossing` for many runs: from ``ip`` walk by ``step``
+    while the profile stays above ``half``; sub-pixel crossing by linear interpolation,
+    NaN when the zone reaches the border."""
+    j = ip.astype(np.int64).copy()
+    idx = np.arange(j.size)
+    while idx.size:
+        jn = j[idx] + step
+        inside = (jn >= 0) & (jn < w)
+        idx, jn = idx[inside], jn[inside]
+        go = flat[rowbase[idx] + jn].astype(np.float64) > half[idx]
+        idx, jn = idx[go], jn[go]
+        j[idx] = jn
+    k = j + step
+    res = np.full(j.size, np.nan)
+    okk = (k >= 0) & (k < w)
+    a = flat[rowbase[okk] + j[okk]].astype(np.float64)
+    b = flat[rowbase[okk] + k[okk]].astype(np.float64)
+    lvl = half[okk]
+    den = a - b
+    safe = np.where(den != 0, den, 1.0)
+    frac = np.where(den != 0, (a - lvl) / safe, 0.5)
+    res[okk] = j[okk] + step * np.clip(frac, 0.0, 1.0)
+    return res
 
 
 # --------------------------------------------------------------------------- fitting
+@functools.lru_cache(maxsize=None)
+def _t_corr(dof: int) -> float:
+    """Student's t 97.5 % quantile over the normal one (scipy.stats is slow per call)."""
+    return float(student_t.ppf(0.975, dof) / 1.959964)
+
+
+def _median1(a: np.ndarray) -> float:
+    """Median of a small 1-D float array (same value as ``np.median``, less overhead)."""
+    s = np.sort(a)
+    n = s.size
+    h = n // 2
+    return float(s[h]) if n % 2 else 0.5 * (float(s[h - 1]) + float(s[h]))
+
+
+def _mad(r: np.ndarray) -> float:
+    return 1.4826 * _median1(np.abs(r - _median1(r)))
+
+
+def _soft_l1_line(tt: np.ndarray, x: np.ndarray, a: float, v: float, scale: float,
+                  max_iter: int = 60) -> tuple[float, float]:
+    """Minimise sum(sqrt(1 + r^2 / scale^2)), r = a + v tt - x (soft-L1 / pseudo-Huber).
+
+    The loss is strictly convex, so the minimum is unique: damped Newton steps (closed
+    form 2 x 2) from the least-squares start converge to it in a few iterations. It is
+    the same minimum ``scipy.optimize.least_squares(loss="soft_l1", f_scale=scale)``
+    converges to (to its tolerance), at a fraction of the cost.
+    """
+    c2 = scale * scale
+
+    def cost(a, v):
+        r = a + v * tt - x
+        return float(np.sum(np.sqrt(1.0 + r * r / c2)))
+
+    f = cost(a, v)
+    span = float(np.max(np.abs(tt))) or 1.0
+    for _ in range(max_iter):
+        r = a + v * tt - x
+        q = 1.0 / np.sqrt(1.0 + r * r / c2)      # d(loss)/dr / r
+        rq = r * q
+        g0, g1 = float(rq.sum()), float(rq @ tt)
+        h = q * q * q                              # d2(loss)/dr2
+        ht = h * tt
+        h00, h01, h11 = float(h.sum()), float(ht.sum()), float(ht @ tt)
+        det = h00 * h11 - h01 * h01
+        if not det > 0:
+            break
+        da = -(h11 * g0 - h01 * g1) / det
+        dv = -(h00 * g1 - h01 * g0) / det
+        step = 1.0
+        while True:
+            fn = cost(a + step * da, v + step * dv)
+            if fn <= f or step < 1e-8:
+                break
+            step *= 0.5
+        if fn > f:
+            break
+        a, v = a + step * da, v + step * dv
+        small = abs(step * da) + abs(step * dv) * span <= 1e-11 * scale
+        f = fn
+        if small:
+            break
+    return a, v
+
+
 def fit_line(t: np.ndarray, x: np.ndarray, point_floor_px: float = 0.15) -> LineFit | None:
     """Robust (soft-L1) fit of x(t) = x0 + v (t - t_ref), with an honest standard error.
 
     The standard error uses the robust residual scale (at least ``point_floor_px``,
     the quantisation floor of a sub-pixel edge) and is inflated by
     ``(1 + rho) / (1 - rho)`` for a lag-1 autocorrelation ``rho`` of the residuals.
+
+    Examples
+    --------
+    >>> t = np.arange(10) * 1e-3
+    >>> f = fit_line(t, 5.0 + 2000.0 * t)
+    >>> round(f.v, 6), f.n
+    (2000.0, 10)
     """
     t = np.asarray(t, float)
     x = np.asarray(x, float)
     ok = np.isfinite(t) & np.isfinite(x)
-    t, x = t[ok], x[ok]
-    if t.size < 3 or np.ptp(t) <= 0:
+    if not ok.all():
+        t, x = t[ok], x[ok]
+    if t.size < 3:
+        return None
+    tmin, tmax = float(t.min()), float(t.max())
+    if not tmax - tmin > 0:
         return None
     t_ref = float(np.mean(t))
     tt = t - t_ref
-    v0, a0 = np.polyfit(tt, x, 1)
+    # least-squares start (closed form of np.polyfit(tt, x, 1))
+    tc = tt - tt.mean()
+    stt = float(tc @ tc)
+    v0 = float(tc @ x) / stt
+    a0 = float(x.mean()) - v0 * float(tt.mean())
     r0 = x - (a0 + v0 * tt)
-    scale = max(1.4826 * np.median(np.abs(r0 - np.median(r0))), point_floor_px)
-    res = least_squares(lambda p: p[0] + p[1] * tt - x, [a0, v0], loss="soft_l1", f_scale=scale)
-    a, v = res.x
+    scale = max(_mad(r0), point_floor_px)
+    a, v = _soft_l1_line(tt, x, a0, v0, scale)
     r = x - (a + v * tt)
-    s = max(1.4826 * np.median(np.abs(r - np.median(r))), np.sqrt(np.mean(r ** 2)) * 0.0, point_floor_px)
+    s = max(_mad(r), point_floor_px)
     # robust scale can under-state with few points: use the larger of MAD and a trimmed rms
     if r.size >= 4:
         q = np.sort(np.abs(r))[: max(3, int(0.9 * r.size))]
@@ -286,16 +628,14 @@ def fit_line(t: np.ndarray, x: np.ndarray, point_floor_px: float = 0.15) -> Line
     rho = 0.0
     if r.size >= 6:
         rr = r - r.mean()
-        den = float(np.sum(rr * rr))
-        rho = float(np.sum(rr[1:] * rr[:-1]) / den) if den > 0 else 0.0
+        den = float(rr @ rr)
+        rho = float(rr[1:] @ rr[:-1]) / den if den > 0 else 0.0
     infl = (1 + rho) / (1 - rho) if rho > 0 else 1.0
     infl = min(infl, float(r.size))
-    stt = float(np.sum((tt - tt.mean()) ** 2))
     dof = max(r.size - 2, 1)
     dof_corr = np.sqrt(r.size / dof)
     # few points: the residual scale is itself uncertain; widen to Student's t
-    t_corr = float(student_t.ppf(0.975, dof) / 1.959964)
-    se = s * dof_corr * t_corr * np.sqrt(infl / stt)
+    se = s * dof_corr * _t_corr(dof) * np.sqrt(infl / stt)
     return LineFit(float(v), float(a), t_ref, float(se), int(r.size), float(s), rho)
 
 
@@ -324,15 +664,47 @@ def link_segments(segments_per_frame: list[list[Segment]], max_jump_px: float,
     """
     active: list[dict] = []
     done: list[dict] = []
+    isfinite = math.isfinite
+    nan = float("nan")
 
-    def width_hint(tr):
-        # median of the last 20 finite widths, in plain Python (called per track and
-        # frame: np.median's overhead dominated the linking); same value as np.median
-        ws = sorted(x for x in tr["widths"][-20:] if math.isfinite(x))
+    def width_hint(widths):
+        # median of the last 20 finite widths, in plain Python (np.median's overhead
+        # dominated the linking); same value as np.median
+        ws = sorted(x for x in widths[-20:] if isfinite(x))
         n = len(ws)
         if not n:
-            return np.nan
+            return nan
         return float(ws[n // 2]) if n % 2 else float((ws[n // 2 - 1] + ws[n // 2]) / 2)
+
+    def xc_of(c, lo, hi, xm, wh):
+        # _track_xc on plain floats
+        if c is not None:
+            return c
+        if isfinite(lo) and isfinite(wh):
+            return lo + 0.5 * wh
+        if isfinite(hi) and isfinite(wh):
+            return hi - 0.5 * wh
+        return xm
+
+    def line_of(pts):
+        # np.polyfit(tt - tt[-1], xx, 1) over the last 12 points, closed form (plain floats)
+        tail = pts[-12:]
+        t_last = tail[-1][0]
+        tt = [q[0] - t_last for q in tail]
+        xx = [q[1] for q in tail]
+        if max(tt) - min(tt) <= 0:
+            return 0.0, xx[-1], t_last
+        m = len(tt)
+        mt = sum(tt) / m
+        mx = sum(xx) / m
+        stt = sum((u - mt) ** 2 for u in tt)
+        v = sum((u - mt) * (x - mx) for u, x in zip(tt, xx)) / stt
+        return v, mx - v * mt, t_last
+
+    def new_track(s, c, lo, hi, xm, i):
+        widths = [_seg_width(s)]
+        return {"segs": [s], "pts": [(s.t, xm)], "widths": widths, "last": i,
+                "wh": width_hint(widths), "line": None}
 
     for i, segs in enumerate(segments_per_frame):
         if not segs and not active:
@@ -344,29 +716,38 @@ def link_segments(segments_per_frame: list[list[Segment]], max_jump_px: float,
         if not segs:
             continue
         t_i = segs[0].t
+        info = []
+        for s in segs:
+            lo, hi = s.lead_lo, s.lead_hi
+            c = 0.5 * (lo + hi) if isfinite(lo) and isfinite(hi) else None
+            info.append((c, lo, hi, s.x_mass))
         cands = []
         for ti, tr in enumerate(active):
             pts = tr["pts"]
-            wh = width_hint(tr)
-            last = tr["segs"][-1]
+            wh = tr["wh"]
             if len(pts) >= 2:
-                tt = np.array([p[0] for p in pts[-12:]])
-                xx = np.array([p[1] for p in pts[-12:]])
-                v, a = np.polyfit(tt - tt[-1], xx, 1) if np.ptp(tt) > 0 else (0.0, xx[-1])
-                dt = t_i - tt[-1]
+                if tr["line"] is None:
+                    tr["line"] = line_of(pts)
+                v, a, t_last = tr["line"]
+                dt = t_i - t_last
                 pred = a + v * dt
-                gate = max(4.0, 0.6 * (wh if np.isfinite(wh) else 4.0), 0.35 * abs(v) * dt)
+                gate = max(4.0, 0.6 * (wh if isfinite(wh) else 4.0), 0.35 * abs(v) * dt)
+                for si, (c, lo, hi, xm) in enumerate(info):
+                    cost = abs(xc_of(c, lo, hi, xm, wh) - pred) / gate
+                    if cost < 1.0:
+                        cands.append((cost, ti, si))
             else:
                 pred = pts[-1][1]
                 gate = max_jump_px
-            lo_l = last.lead_lo if np.isfinite(last.lead_lo) else -np.inf
-            hi_l = last.lead_hi if np.isfinite(last.lead_hi) else np.inf
-            for si, s in enumerate(segs):
-                cost = abs(_track_xc(s, wh) - pred) / gate
-                if len(pts) < 2 and lo_l - 2 <= s.x_mass <= hi_l + 2:
-                    cost = min(cost, 0.01)   # overlapping: the same zone
-                if cost < 1.0:
-                    cands.append((cost, ti, si))
+                last = tr["segs"][-1]
+                lo_l = last.lead_lo if isfinite(last.lead_lo) else -math.inf
+                hi_l = last.lead_hi if isfinite(last.lead_hi) else math.inf
+                for si, (c, lo, hi, xm) in enumerate(info):
+                    cost = abs(xc_of(c, lo, hi, xm, wh) - pred) / gate
+                    if lo_l - 2 <= xm <= hi_l + 2:
+                        cost = min(cost, 0.01)   # overlapping: the same zone
+                    if cost < 1.0:
+                        cands.append((cost, ti, si))
         cands.sort()
         used_t, used_s = set(), set()
         for cost, ti, si in cands:
@@ -376,14 +757,16 @@ def link_segments(segments_per_frame: list[list[Segment]], max_jump_px: float,
             used_s.add(si)
             tr = active[ti]
             s = segs[si]
+            c, lo, hi, xm = info[si]
             tr["segs"].append(s)
             tr["widths"].append(_seg_width(s))
-            tr["pts"].append((s.t, _track_xc(s, width_hint(tr))))
+            tr["wh"] = width_hint(tr["widths"])
+            tr["pts"].append((s.t, xc_of(c, lo, hi, xm, tr["wh"])))
+            tr["line"] = None
             tr["last"] = i
         for si, s in enumerate(segs):
             if si not in used_s:
-                active.append({"segs": [s], "pts": [(s.t, s.x_mass)], "widths": [_seg_width(s)],
-                               "last": i})
+                active.append(new_track(s, *info[si], i))
     done.extend(active)
     tracks = [WaveTrack(segments=tr["segs"]) for tr in done]
     tracks.sort(key=lambda tr: tr.segments[0].frame)
@@ -476,22 +859,19 @@ def detect_waves(darkness: np.ndarray, times_s: np.ndarray, line_darkness=(),
         max_jump_px = 0.5 * w
     scales = [0.0] + [s for s in scales_px if s < w / 8]
     # pass 1: one baseline per column; pass 2: baselines between the passages found
-    D = baseline_correct(darkness)
-    lines = [(name, baseline_correct(arr)) for name, arr in line_darkness]
+    # (the corrected diagrams are made by blocks of rows from the inputs, never whole)
+    D = _Rows(darkness, "base", column_percentile(darkness, BASELINE_Q))
+    lines = [(name, _Rows(arr, "base", column_percentile(arr, BASELINE_Q))) for name, arr in line_darkness]
     accepted, info = _detect_pass(D, lines, times_s, scales, level, min_frames, min_travel_px, max_jump_px)
-    del D, lines     # the fast pass works on other diagrams: free these (memory)
+    del D, lines
     if FAST_PASS and n_frames >= 4:
         # fast waves: in the frame-to-frame difference only what became dark since the
         # previous frame remains — the moving zone, without its slowly fading wake
-        # (which can be darker than a motion-blurred zone) and without static texture
-        def dif(a):
-            d = np.zeros_like(a, dtype=np.float32)
-            d[1:] = a[1:] - a[:-1]
-            # a running median along x removes what is narrow (particles that jumped by
-            # the slip, wake patches) and keeps the wide, shallow smear of a fast zone
-            return median_filter(d, size=(1, FAST_MEDIAN_PX), mode="nearest")
-        Dd = dif(darkness)
-        lines_d = [(name, dif(arr)) for name, arr in line_darkness]
+        # (which can be darker than a motion-blurred zone) and without static texture;
+        # a running median along x removes what is narrow (particles that jumped by
+        # the slip, wake patches) and keeps the wide, shallow smear of a fast zone
+        Dd = _Rows(darkness, "diff", median_px=FAST_MEDIAN_PX).materialize()
+        lines_d = [(name, _Rows(arr, "diff", median_px=FAST_MEDIAN_PX)) for name, arr in line_darkness]
         acc_d, info_d = _detect_pass(Dd, lines_d, times_s, scales, None, min_frames, min_travel_px,
                                      max_jump_px, centroid=FAST_CENTROID)
         dt = float(np.median(np.diff(times_s)))
@@ -520,16 +900,18 @@ def detect_waves(darkness: np.ndarray, times_s: np.ndarray, line_darkness=(),
         info["fast_pass_waves"] = len(fast)
         for tr in fast:
             if FAST_XCORR_CHECK and tr in accepted:
-                _xcorr_check(tr, [Dd] + [arr for _, arr in lines_d], times_s)
+                _xcorr_check(tr, [Dd.materialize().full] + [r.materialize().full for _, r in lines_d], times_s)
         accepted = _drop_wakes(accepted, times_s, info)
         if XCORR_COMBINE_PX is not None:
             for tr in accepted:
                 if tr.source == "diagram" and abs(tr.v_px_s) * dt >= XCORR_COMBINE_PX:
-                    _xcorr_combine(tr, [Dd] + [arr for _, arr in lines_d], times_s)
+                    _xcorr_combine(tr, [Dd.materialize().full] + [r.materialize().full for _, r in lines_d],
+                                   times_s)
     if accepted and PIECEWISE_BASELINE:
         laws = [_law(tr) for tr in accepted]
-        D2 = piecewise_baseline_correct(darkness, times_s, laws)
-        lines2 = [(name, piecewise_baseline_correct(arr, times_s, laws)) for name, arr in line_darkness]
+        D2 = _Rows(piecewise_baseline_correct(darkness, times_s, laws), "array")
+        lines2 = [(name, _Rows(piecewise_baseline_correct(arr, times_s, laws), "array"))
+                  for name, arr in line_darkness]
         acc2, info2 = _detect_pass(D2, lines2, times_s, scales, level, min_frames, min_travel_px, max_jump_px)
         info2["pass1_n"] = len(accepted)
         accepted, info = acc2, info2
@@ -690,27 +1072,31 @@ def _law(tr: WaveTrack):
     return (f.x0, f.v, f.t_ref, hw, float(t.min()) - pad, float(t.max()) + pad)
 
 
-def _detect_pass(D, line_D, times_s, scales, level, min_frames, min_travel_px, max_jump_px,
-                 centroid: bool = False):
-    """One detection pass: segments at several scales, linking, fits and acceptance."""
-    n_frames, w = D.shape
-    sigma = noise_level(D)
+def _detect_pass(src: "_Rows", line_src, times_s, scales, level, min_frames, min_travel_px,
+                 max_jump_px, centroid: bool = False):
+    """One detection pass: segments at several scales, linking, fits and acceptance.
+
+    ``src`` and ``line_src`` give the diagram's rows by blocks (:class:`_Rows`); the
+    smoothed versions are made block by block, never whole (memory).
+    """
+    n_frames, w = src.shape
+    sigma = _noise_of(src, 0.0)
     if level is None:
         level = max(6.0 * sigma, 0.02)
     # multi-scale: a blurred fast zone is wide and shallow, smoothing along x keeps
     # its darkness and lowers the noise
-    Ds, levels = [], []
-    for sc in scales:
-        Dsc = D if sc == 0 else gaussian_filter1d(D, sc, axis=1, mode="nearest")
-        Ds.append(Dsc)
-        levels.append(level if sc == 0 else max(6.0 * noise_level(Dsc), 0.01))
-    segs = [find_segments([d[i] for d in Ds], levels, i, times_s[i], scales=scales) for i in range(n_frames)]
+    levels = [level if sc == 0 else max(6.0 * _noise_of(src, sc), 0.01) for sc in scales]
+    segs: list[list[Segment]] = []
+    for a in range(0, n_frames, _BLOCK):
+        b = min(n_frames, a + _BLOCK)
+        blk = src.block(a, b)
+        P = [blk if sc == 0 else smooth_x(blk, sc) for sc in scales]
+        segs.extend(find_segments_block(P, levels, range(a, b), times_s[a:b], scales=scales))
+        del blk, P
     tracks = _merge_fragments(link_segments(segs, max_jump_px))
     info = {"level": float(level), "levels": [float(x) for x in levels], "noise": float(sigma),
             "n_candidates": len(tracks), "rejected": {}}
-    lines = []
-    for name, Dl in line_D:
-        lines.append((name, _Scales(Dl, scales)))
+    lines = [(name, _Scales(Dl, scales)) for name, Dl in line_src]
     accepted = []
     todo = [(tr, 0) for tr in tracks]
     while todo:
@@ -748,17 +1134,22 @@ def _use_run_centroid(tr: WaveTrack) -> None:
 
 
 class _Scales:
-    """A diagram smoothed along x at several scales, computed on first use (memory)."""
+    """A line diagram (:class:`_Rows`) smoothed along x at several scales: its detection
+    level at each scale (the noise of the whole smoothed diagram) and the smoothed rows
+    of given frames, each computed on first use (memory: no smoothed copy is kept)."""
 
-    def __init__(self, D: np.ndarray, scales):
-        self.D, self.scales, self._c = D, list(scales), {}
+    def __init__(self, D: "_Rows", scales):
+        self.D, self.scales, self._lv = D, list(scales), {}
 
-    def __getitem__(self, k: int):
-        if k not in self._c:
-            sc = self.scales[k]
-            Ds = self.D if sc == 0 else gaussian_filter1d(self.D, sc, axis=1, mode="nearest")
-            self._c[k] = (sc, Ds, max(6.0 * noise_level(Ds), 0.02))
-        return self._c[k]
+    def level(self, k: int) -> float:
+        if k not in self._lv:
+            if self.D.kind == "diff":
+                self.D.materialize()     # its running median is costly: made once
+            self._lv[k] = max(6.0 * _noise_of(self.D, self.scales[k]), 0.02)
+        return self._lv[k]
+
+    def rows(self, k: int, frames) -> np.ndarray:
+        return smooth_x(self.D.take(frames), self.scales[k])
 
 
 def _split_track(tr: WaveTrack) -> list[WaveTrack] | None:
@@ -907,11 +1298,12 @@ def _fit_track(tr: WaveTrack, w: int, lines, level: float, min_frames: int,
     for name, versions in lines:
         # the finest smoothing scale that is small against the (blurred) zone
         k_ok = [k for k, sc in enumerate(versions.scales) if sc <= 0.25 * max(2 * hw, 1.0)] or [0]
-        _, Dl, lv = versions[k_ok[-1]]
+        lv = versions.level(k_ok[-1])
+        R = versions.rows(k_ok[-1], [s.frame for s in tr.segments])
         llo, lhi = [], []
-        for s in tr.segments:
+        for j, s in enumerate(tr.segments):
             xp = float(f_c.x(s.t))
-            a, b, _ = _edges_near(Dl[s.frame], xp, hw, margin, lv)
+            a, b, _ = _edges_near(R[j], xp, hw, margin, lv)
             llo.append(a)
             lhi.append(b)
         llo, lhi = np.array(llo), np.array(lhi)
@@ -925,14 +1317,14 @@ def _fit_track(tr: WaveTrack, w: int, lines, level: float, min_frames: int,
     if len(lines) >= 2:
         depth = []
         for name, versions in lines:
-            _, Dl, lv = versions[min(2, len(versions.scales) - 1)]
+            R = versions.rows(min(2, len(versions.scales) - 1), [s.frame for s in tr.segments])
             vals = []
-            for s in tr.segments:
+            for j, s in enumerate(tr.segments):
                 xp = float(f_c.x(s.t))
                 a = int(max(0, np.floor(xp - hw - margin)))
-                b = int(min(Dl.shape[1], np.ceil(xp + hw + margin) + 1))
+                b = int(min(R.shape[1], np.ceil(xp + hw + margin) + 1))
                 if b > a:
-                    vals.append(float(np.max(Dl[s.frame, a:b])))
+                    vals.append(float(np.max(R[j, a:b])))
             depth.append(float(np.median(vals)) if vals else 0.0)
         depth = np.array(depth)
         tr.line_depth = depth
