@@ -29,7 +29,7 @@ import numpy as np
 
 from .errors import AnalysisError
 
-__all__ = ["Channel", "MaskModel", "build_mask_model", "otsu_threshold", "sample_indices"]
+__all__ = ["Channel", "MaskModel", "build_mask_model", "median_1d", "otsu_threshold", "sample_indices"]
 
 
 # --------------------------------------------------------------------------- helpers
@@ -37,6 +37,20 @@ def sample_indices(n_frames: int, n_samples: int = 40) -> np.ndarray:
     """Frame indices spread evenly over the recording (first and last included)."""
     n_samples = int(max(1, min(n_frames, n_samples)))
     return np.unique(np.round(np.linspace(0, n_frames - 1, n_samples)).astype(int))
+
+
+def median_1d(x: np.ndarray):
+    """``np.median`` of a 1-D array by one partition: the same value and dtype, less overhead."""
+    n = x.size
+    if n == 0:
+        return x.dtype.type(np.nan) if x.dtype.kind == "f" else np.nan
+    m = n // 2
+    if x.dtype.kind != "f":     # integers: np.median gives float64
+        x = x.astype(np.float64)
+    if n % 2:
+        return np.partition(x, m)[m]
+    p = np.partition(x, (m - 1, m))
+    return (p[m - 1] + p[m]) / p.dtype.type(2)
 
 
 def otsu_threshold(values: np.ndarray, bins: int = 256) -> float:
@@ -329,6 +343,7 @@ class MaskModel:
     contrast: float = float("nan")  # median C - B in counts
     noise: float = float("nan")     # per-pixel noise in counts (robust estimate)
     _gain_sel: np.ndarray = field(default=None, repr=False)
+    _gain_cache: dict = field(default_factory=dict, repr=False, compare=False)
 
     def __post_init__(self):
         if self._gain_sel is None:
@@ -346,22 +361,41 @@ class MaskModel:
         return np.maximum(self.contact_level[r0:r1] - self.background_level[r0:r1], 1e-6)
 
     # -- per frame -------------------------------------------------------------------
+    def _gain_pixels(self, r0: int, r1: int):
+        """Flat indices (within rows r0:r1) of the gain pixels and their reference,
+        background and span values, computed once per band of rows."""
+        key = (r0, r1)
+        got = self._gain_cache.get(key)
+        if got is None:
+            sel = self._gain_sel[r0:r1]
+            if sel.sum() < 20:
+                sel = self.valid_mask[r0:r1]
+            idx = np.flatnonzero(sel)
+            got = (idx, np.maximum(self.reference[r0:r1].ravel()[idx], 1e-6),
+                   self.background_level[r0:r1].ravel()[idx], self._span(r0, r1).ravel()[idx])
+            self._gain_cache[key] = got
+        return got
+
     def gain(self, frame: np.ndarray, r0: int = 0, presmoothed: bool = False) -> float:
-        """Flicker gain of a frame (or of rows ``r0:r0+len(frame)`` of one)."""
+        """Flicker gain of a frame (or of rows ``r0:r0+len(frame)`` of one).
+
+        The median ratio of the (smoothed) frame to the median frame on a fixed
+        subsample of contact pixels, then again on those still in contact in this
+        frame. Only those pixels are read (their indices are computed once per
+        band of rows), so this costs little more than the smoothing.
+        """
         r1 = r0 + frame.shape[0]
-        sel = self._gain_sel[r0:r1]
-        if sel.sum() < 20:
-            sel = self.valid_mask[r0:r1]
+        idx, ref_sel, b_sel, span_sel = self._gain_pixels(r0, r1)
         f = frame if presmoothed else smooth(frame, *self.sigma_px)
-        ref = self.reference[r0:r1]
-        ratio = f[sel] / np.maximum(ref[sel], 1e-6)
-        g = float(np.median(ratio))
+        fs = np.asarray(f).reshape(-1)[idx]
+        ratio = fs / ref_sel
+        g = float(median_1d(ratio))
         # second pass: only pixels still in contact in this frame (a wide dark zone
         # would otherwise pull the median down)
-        n = (f[sel] / max(g, 1e-6) - self.background_level[r0:r1][sel]) / self._span(r0, r1)[sel]
+        n = (fs / max(g, 1e-6) - b_sel) / span_sel
         keep = n > self.threshold + 0.15
-        if keep.sum() >= 20:
-            g = float(np.median(ratio[keep]))
+        if np.count_nonzero(keep) >= 20:
+            g = float(median_1d(ratio[keep]))
         return g if np.isfinite(g) and g > 0 else 1.0
 
     def normalize(self, frame: np.ndarray, r0: int = 0, smoothed: bool = True,

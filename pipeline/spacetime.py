@@ -24,7 +24,7 @@ from dataclasses import dataclass, field
 import cv2
 import numpy as np
 
-from .masks import MaskModel, smooth
+from .masks import MaskModel, median_1d, smooth
 
 __all__ = ["SpaceTime", "SpaceTimeSet", "stream_spacetime", "read_rows"]
 
@@ -81,6 +81,31 @@ def read_rows(rec, r0: int, r1: int, frames) -> np.ndarray:
     return np.stack([np.asarray(rec[int(i)])[r0:r1] for i in frames])
 
 
+def _core_split(O: np.ndarray, Wb: np.ndarray, a: int):
+    """Split a line's band of rows into a core (rows whose pixels all lie wholly in the
+    line: there the weight is one number per column, so the weighted sum is a plain
+    column sum times it) and the ragged rows at its ends (weighted sums).
+
+    Returns ``(c0, c1, s, ragged)`` in slab rows: core rows ``c0:c1``, column weights
+    ``s`` (w,), and ``[(r0, r1, Wb[r0 - a:r1 - a]), ...]``.
+    """
+    full = np.all(O == 1.0, axis=1)
+    c0 = c1 = a
+    if full.any():
+        d = np.diff(np.concatenate([[0], full.astype(np.int8), [0]]))
+        st, sp = np.flatnonzero(d == 1), np.flatnonzero(d == -1)
+        k = int(np.argmax(sp - st))
+        c0, c1 = a + int(st[k]), a + int(sp[k])
+    b = a + O.shape[0]
+    if c1 - c0 < 4:     # nothing to gain: all rows weighted
+        c0 = c1 = a
+    s = np.ascontiguousarray(Wb[c0 - a]) if c1 > c0 else None
+    ragged = [(r0, r1, np.ascontiguousarray(Wb[r0 - a:r1 - a])) for r0, r1 in ((a, c0), (c1, b)) if r1 > r0]
+    if c1 == c0:
+        ragged = [(a, b, Wb)]
+    return c0, c1, s, ragged
+
+
 class _Plan:
     """Everything per pixel that the streaming pass needs, computed once.
 
@@ -96,14 +121,16 @@ class _Plan:
         B = mm.background_level[r0:r1].astype(np.float32)
         span = mm._span(r0, r1).astype(np.float32)
         self.lines = []
+        self.cores = []
         for W in weights:
-            W = np.where(valid, W, 0.0).astype(np.float32)
-            W /= np.maximum(W.sum(axis=0, keepdims=True), 1e-6)
+            O = np.where(valid, W, 0.0).astype(np.float32)      # pixel overlaps with the line
+            W = O / np.maximum(O.sum(axis=0, keepdims=True), 1e-6)
             rows = np.flatnonzero(W.any(axis=1))
             a, b = (int(rows[0]), int(rows[-1]) + 1) if rows.size else (0, 1)
             Wb = np.ascontiguousarray(W[a:b])
             self.lines.append((a, b, Wb, np.ascontiguousarray(Wb / span[a:b]),
                                (Wb * B[a:b] / span[a:b]).sum(axis=0)))
+            self.cores.append(_core_split(O[a:b], Wb, a))
         # detached pixels are only ever read inside the lines' rows: the threshold map
         # covers those rows, -inf outside the channel (never detached)
         a_all = min(a for a, *_ in self.lines)
@@ -133,18 +160,6 @@ class _Plan:
             return
         cv2.GaussianBlur(src, self._ksize, sigmaX=self._sigma[0], sigmaY=self._sigma[1], dst=dst,
                          borderType=cv2.BORDER_REFLECT)
-
-
-def median_f32(x: np.ndarray):
-    """``np.median`` of a 1-D array by one partition (same value, same dtype, less overhead)."""
-    n = x.size
-    if n == 0:
-        return np.float32(np.nan) if x.dtype == np.float32 else np.nan
-    m = n // 2
-    if n % 2:
-        return np.partition(x, m)[m]
-    p = np.partition(x, (m - 1, m))
-    return (p[m - 1] + p[m]) / x.dtype.type(2)
 
 
 class _Workspace:
@@ -187,10 +202,10 @@ def _process_chunk(plan: _Plan, block: np.ndarray, ws: _Workspace):
         # the pixels still in contact in this frame (a wide dark zone biases the first)
         smf = sm.ravel()[plan.gidx]
         ratio = smf / plan.ref
-        g = median_f32(ratio)
+        g = median_1d(ratio)
         keep = (smf / g - plan.B_sel) / plan.span_sel > thr2
         if np.count_nonzero(keep) >= 20:
-            g = median_f32(ratio[keep])
+            g = median_1d(ratio[keep])
         if not (np.isfinite(g) and g > 0):
             g = np.float32(1.0)
         g = np.float32(g)
@@ -198,9 +213,23 @@ def _process_chunk(plan: _Plan, block: np.ndarray, ws: _Workspace):
         np.multiply(plan.T, g, out=gT)
         np.less_equal(sm[d0:d1], gT, out=det)
         inv_g = np.float32(1.0) / g
-        for li, (a, b, Wb, Ws, const) in enumerate(plan.lines):
-            inten[li, j] = np.einsum("rx,rx->x", raw[a:b], Wb)
-            detf[li, j] = np.einsum("rx,rx->x", det[a - d0:b - d0], Wb)
+        det8 = det.view(np.uint8)
+        for li, ((a, b, Wb, Ws, const), (c0, c1, s, ragged)) in enumerate(zip(plan.lines, plan.cores)):
+            # weighted sums over the line's rows: column sums over its core rows (cv2.reduce),
+            # weighted sums over the ragged rows at its ends
+            if s is not None:
+                ti = cv2.reduce(raw[c0:c1], 0, cv2.REDUCE_SUM).reshape(-1)
+                td = cv2.reduce(det8[c0 - d0:c1 - d0], 0, cv2.REDUCE_SUM, dtype=cv2.CV_32F).reshape(-1)
+                ti *= s
+                td *= s
+            else:
+                ti = np.zeros(w, np.float32)
+                td = np.zeros(w, np.float32)
+            for r0_, r1_, Wr in ragged:
+                ti += np.einsum("rx,rx->x", raw[r0_:r1_], Wr)
+                td += np.einsum("rx,rx->x", det[r0_ - d0:r1_ - d0], Wr)
+            inten[li, j] = ti
+            detf[li, j] = td
             dark[li, j] = 1.0 - inv_g * np.einsum("rx,rx->x", sm[a:b], Ws) + const
     return inten, detf, dark, gains
 
