@@ -183,7 +183,8 @@ def predict_slip(
 
     ``η = k((x − x_ref) − c (t − t_offset))`` so that the centre of the
     detached zone passes ``x_ref`` at ``t_offset``; η is clipped to [−π, π]
-    (u_x is flat outside the detached zone |η| < α).
+    (u_x is flat outside the detached zone |η| < α). ``t_s``, ``x_m`` and
+    ``time_offset_s`` broadcast (e.g. many offsets as a column at once).
     """
     eta = k_per_m * ((np.asarray(x_m, float) - x_ref_m) - c_m_s * (np.asarray(t_s, float) - time_offset_s))
     eta = np.clip(eta, -math.pi, math.pi)
@@ -312,7 +313,21 @@ def fit_slip_profile(
             return float(np.sum(best_tau(t_off)[1] ** 2))
 
         grid = np.linspace(lo_t, hi_t, 81)
-        costs = [cost(g) for g in grid]
+        # the grid in two calls of the theory (one per solution), every offset at once; then per offset
+        # the same arithmetic as best_tau/cost, so the costs are bit-identical to calling cost(g)
+        g_col = grid[:, None]
+        u0_all = predict_slip(model.sol0, t[None, :], x[None, :], time_offset_s=g_col, **kw)
+        u1_all = predict_slip(model.sol1, t[None, :], x[None, :], time_offset_s=g_col, **kw)
+        costs = []
+        for u0, u1 in zip(u0_all, u1_all):
+            d = u1 - u0
+            dd = float(d @ d)
+            if tau_fixed is not None:
+                tau = float(tau_fixed)
+            else:
+                tau = float(np.clip((d @ (u_obs - u0)) / dd, 0.0, hi)) if dd > 0 else 0.0
+            costs.append(float(np.sum((u0 + tau * d - u_obs) ** 2)))
+        del u0_all, u1_all
         i = int(np.argmin(costs))
         step = grid[1] - grid[0]
         res = minimize_scalar(cost, bounds=(max(lo_t, grid[i] - step), min(hi_t, grid[i] + step)),
@@ -393,6 +408,40 @@ def verdict(v0_over_c: float, tau_r_over_g: float, nu: float, sigma_r_over_g: fl
         if abs(v0_over_c) >= 1:
             out["admissible"] = False
     return out
+
+
+def _verdicts(v0_over_c: np.ndarray, tau_r_over_g: np.ndarray, nu: float,
+              sigma_r_over_g: float = 0.0) -> list[dict[str, Any]]:
+    """:func:`verdict` of many waves, the theory called once per branch with arrays.
+
+    The existence functions are vectorised elementwise (the same bisection per
+    element), so each result equals :func:`verdict` of that wave alone; a wave
+    the theory refuses (ValueError) is redone alone to get its own note.
+    """
+    v = np.asarray(v0_over_c, float)
+    tau = np.asarray(tau_r_over_g, float)
+    out: list[dict[str, Any] | None] = [None] * len(v)
+    ok = np.isfinite(v) & np.isfinite(tau) & (np.abs(v) > 0) & (np.abs(v) < 1)
+    try:
+        from theory import existence
+    except ImportError:  # pragma: no cover - theory not installed
+        ok[:] = False
+    kw = dict(nu=nu, sigma_r_over_g=sigma_r_over_g)
+    for branch, sign in (("+", 1.0), ("-", -1.0)):
+        idx = np.flatnonzero(ok & (np.sign(v) == sign))
+        if idx.size == 0:
+            continue
+        try:
+            bound = np.atleast_1d(existence.max_abs_v0_over_c(tau[idx], branch=branch, **kw))
+            adm = np.atleast_1d(existence.is_admissible(v[idx], tau[idx], **kw))
+            mar = np.atleast_1d(existence.margin(v[idx], tau[idx], **kw))
+        except ValueError:
+            continue  # one at a time below
+        for j, i in enumerate(idx):
+            out[i] = {"admissible": bool(adm[j]), "max_abs_v0_over_c": float(bound[j]),
+                      "margin": float(mar[j]), "note": ""}
+    return [o if o is not None else verdict(float(vi), float(ti), nu, sigma_r_over_g)
+            for o, vi, ti in zip(out, v, tau)]
 
 
 def tau_admissible_max(v0_over_c: float, nu: float, sigma_r_over_g: float = 0.0) -> float:
@@ -481,9 +530,6 @@ def link_waves(
             tau_used, source = fit.tau_r_over_g, "fit"
         else:
             tau_used, source = math.nan, "none"
-        v = verdict(geo["v0_over_c"], tau_used, nu, sigma_r_over_g)
-        if v["note"] and not (fit.note and source == "none"):  # the fit's note already says why
-            notes.append(v["note"])
         # the theory's prediction at the τ_r/G used (from the force trace: an independent test of the theory)
         pred = fit if source == "fit" else SlipFit()
         if source == "force" and wave_id in profiles:
@@ -500,16 +546,28 @@ def link_waves(
             "tau_r_over_g_force": tau_force,
             "tau_r_over_g_used": tau_used,
             "tau_source": source,
-            "max_abs_v0_over_c": v["max_abs_v0_over_c"],
-            "tau_r_over_g_admissible_max": tau_admissible_max(geo["v0_over_c"], nu, sigma_r_over_g),
-            "admissible": v["admissible"],
-            "margin": v["margin"],
             "slip_profile_rmse": pred.rmse,
             "slip_fit_rmse": fit.rmse,
             "slip_profile_points": max(fit.n_points, pred.n_points),
-            "link_note": "; ".join(notes),
+            "_notes": notes,
+            "_fit_note": bool(fit.note),
             "_fit": {"fit": fit, "prediction": pred},
         })
+    # the verdicts of all waves at once (the theory is vectorised over waves)
+    if rows:
+        v0c = np.array([r["v0_over_c"] for r in rows], float)
+        verdicts = _verdicts(v0c, np.array([r["tau_r_over_g_used"] for r in rows], float), nu, sigma_r_over_g)
+        # one wave at a time: tau_range over an array differs from the scalar call in the last bit
+        tmax = [tau_admissible_max(float(v), nu, sigma_r_over_g) for v in v0c]
+        for r, v, tm in zip(rows, verdicts, tmax):
+            notes = r.pop("_notes")
+            fit_note = r.pop("_fit_note")
+            if v["note"] and not (fit_note and r["tau_source"] == "none"):  # the fit's note already says why
+                # in the order of the per-wave code: fit note, force note, verdict note, prediction note
+                at = len(notes) - (1 if notes and notes[-1].startswith("prediction: ") else 0)
+                notes.insert(at, v["note"])
+            r.update({"max_abs_v0_over_c": v["max_abs_v0_over_c"], "tau_r_over_g_admissible_max": tm,
+                      "admissible": v["admissible"], "margin": v["margin"], "link_note": "; ".join(notes)})
     extra = pd.DataFrame(rows, index=waves.index) if rows else pd.DataFrame(columns=[*LINK_COLUMNS, "_fit"], index=waves.index)
     out = waves.copy()
     for col in LINK_COLUMNS:

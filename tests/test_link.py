@@ -174,3 +174,24 @@ def test_prediction_at_force_tau_is_an_independent_check():
     assert out.loc[0, "slip_profile_rmse"] < 1e-4          # only the offset search tolerance
     assert out.loc[1, "slip_profile_rmse"] > 0.02
     assert out.loc[1, "slip_fit_rmse"] < 1e-4 and out.loc[1, "tau_r_over_g_fit"] == pytest.approx(0.7, abs=1e-4)
+
+
+def test_batched_verdicts_equal_the_per_wave_verdicts():
+    """link_waves decides all waves with one vectorised theory call per branch; compared
+    with verdict() called wave by wave (the scalar route), exactly, including waves the
+    theory refuses (|V0/c| >= 1), undecided ones (no τ_r/G) and both branches."""
+    from pipeline.link import _verdicts
+
+    v = np.array([0.004, -0.02, 0.3, -0.6, 1.2, 0.05, float("nan"), -0.004, 0.1])
+    tau = np.array([0.5, 1.16, 0.9, 0.2, 0.5, float("nan"), 0.3, 1.3, 0.0])
+    for nu, sig in ((0.46, 0.0), (0.35, 0.1), (0.5, 0.0)):
+        batch = _verdicts(v, tau, nu, sig)
+        single = [verdict(float(a), float(b), nu, sig) for a, b in zip(v, tau)]
+        for got, want in zip(batch, single):
+            assert got.keys() == want.keys()
+            for key in want:
+                g, w = got[key], want[key]
+                if isinstance(w, float) and math.isnan(w):
+                    assert isinstance(g, float) and math.isnan(g), key
+                else:
+                    assert g == w, (key, g, w)
