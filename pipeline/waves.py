@@ -548,20 +548,16 @@ def _soft_l1_line(tt: np.ndarray, x: np.ndarray, a: float, v: float, scale: floa
     the same minimum ``scipy.optimize.least_squares(loss="soft_l1", f_scale=scale)``
     converges to (to its tolerance), at a fraction of the cost.
     """
-    c2 = scale * scale
-
-    def cost(a, v):
-        r = a + v * tt - x
-        return float(np.sum(np.sqrt(1.0 + r * r / c2)))
-
-    f = cost(a, v)
+    inv = 1.0 / (scale * scale)
+    r = a + v * tt - x
+    s = np.sqrt(1.0 + r * r * inv)
+    f = float(s.sum())
     span = float(np.max(np.abs(tt))) or 1.0
     for _ in range(max_iter):
-        r = a + v * tt - x
-        q = 1.0 / np.sqrt(1.0 + r * r / c2)      # d(loss)/dr / r
+        q = 1.0 / s                               # d(loss)/dr / r
         rq = r * q
         g0, g1 = float(rq.sum()), float(rq @ tt)
-        h = q * q * q                              # d2(loss)/dr2
+        h = q * q * q                             # d2(loss)/dr2
         ht = h * tt
         h00, h01, h11 = float(h.sum()), float(ht.sum()), float(ht @ tt)
         det = h00 * h11 - h01 * h01
@@ -571,16 +567,17 @@ def _soft_l1_line(tt: np.ndarray, x: np.ndarray, a: float, v: float, scale: floa
         dv = -(h00 * g1 - h01 * g0) / det
         step = 1.0
         while True:
-            fn = cost(a + step * da, v + step * dv)
+            rn = r + step * (da + dv * tt)
+            sn = np.sqrt(1.0 + rn * rn * inv)
+            fn = float(sn.sum())
             if fn <= f or step < 1e-8:
                 break
             step *= 0.5
         if fn > f:
             break
         a, v = a + step * da, v + step * dv
-        small = abs(step * da) + abs(step * dv) * span <= 1e-11 * scale
-        f = fn
-        if small:
+        r, s, f = rn, sn, fn
+        if abs(step * da) + abs(step * dv) * span <= 1e-11 * scale:
             break
     return a, v
 
@@ -780,6 +777,7 @@ def _merge_fragments(tracks: list[WaveTrack], max_gap_frames: int = 6) -> list[W
     # gap before the current one can never be joined again: only the others ("live",
     # in the order of ``out``) are looked at — linear in the number of tracks, not quadratic
     live: list[WaveTrack] = []
+    cache: dict[int, tuple] = {}
     for tr in sorted(tracks, key=lambda q: q.segments[0].frame):
         merged = False
         f0 = tr.segments[0].frame
@@ -791,9 +789,16 @@ def _merge_fragments(tracks: list[WaveTrack], max_gap_frames: int = 6) -> list[W
                 continue
             if len(prev.segments) < 3:
                 continue
-            wh = np.nanmedian([_seg_width(s) for s in prev.segments]) if any(
-                np.isfinite(_seg_width(s)) for s in prev.segments) else 4.0
-            f = fit_line(prev.times, [_track_xc(s, wh) for s in prev.segments])
+            # the fit of a fragment changes only when it grows: cached by its length
+            key = len(prev.segments)
+            hit = cache.get(id(prev))
+            if hit is None or hit[0] != key:
+                ws = [_seg_width(s) for s in prev.segments]
+                fin = [x for x in ws if math.isfinite(x)]
+                wh = _median1(np.array(fin)) if fin else 4.0
+                hit = (key, wh, fit_line(prev.times, [_track_xc(s, wh) for s in prev.segments]))
+                cache[id(prev)] = hit
+            _, wh, f = hit
             if f is None:
                 continue
             s0 = tr.segments[0]
