@@ -163,27 +163,41 @@ class _Plan:
 
 
 class _Workspace:
-    """Per-thread scratch images of one frame's slab, allocated once and reused.
+    """Per-thread scratch images of a few frames' slabs, allocated once and reused.
 
-    Fresh multi-MB temporaries per frame cost page faults that used to take more time
-    than the arithmetic itself; one frame's buffers (~1 MB each) also stay in cache.
+    Fresh multi-MB temporaries per frame cost page faults that used to take more
+    time than the arithmetic itself; a few frames at a time (not a whole chunk)
+    keep the working set near the cache and the Python overhead per frame low.
     """
 
-    def __init__(self, nr: int, w: int, d0: int, d1: int):
-        self.raw = np.empty((nr, w), np.float32)
-        self.sm = np.empty((nr, w), np.float32)
-        self.gT = np.empty((d1 - d0, w), np.float32)
-        self.det = np.empty((d1 - d0, w), bool)
+    def __init__(self, nr: int, w: int, d0: int, d1: int, frames: int = 4):
+        self.raw = np.empty((frames, nr, w), np.float32)
+        self.sm = np.empty((frames, nr, w), np.float32)
+        self.gT = np.empty((frames, d1 - d0, w), np.float32)
+        self.det = np.empty((frames, d1 - d0, w), bool)
+
+
+def _row_medians(x: np.ndarray) -> np.ndarray:
+    """``np.median(x, axis=1)`` of a 2-D array by one partition (same values and dtype)."""
+    n = x.shape[1]
+    m = n // 2
+    p = np.partition(x, m, axis=1)
+    if n % 2:
+        return p[:, m]
+    return (p[:, :m].max(axis=1) + p[:, m]) / x.dtype.type(2)
 
 
 def _process_chunk(plan: _Plan, block: np.ndarray, ws: _Workspace):
     """Per-frame work of the streaming pass for a (k, rows, w) block.
 
     Returns ``(intensity, detached, darkness, gain)``, the first three
-    (n_lines, k, w) float32. Each frame is smoothed once into a reused buffer;
-    detached pixels are one compare against the precomputed threshold map
+    (n_lines, k, w) float32. A few frames at a time go through reused buffers:
+    each frame is smoothed once (OpenCV); the flicker gain is the median ratio to
+    the median frame on a fixed subsample of contact pixels (then on those still in
+    contact); detached pixels are one compare against the precomputed threshold map
     ``g T`` (``T = B + thr (C - B)``, -inf outside the channel); every line is a
-    weighted sum over its band of rows (einsum, no BLAS, releases the GIL).
+    column sum over its core rows times its weight plus weighted sums over its
+    ragged end rows (no BLAS; numpy and OpenCV release the GIL).
     """
     mm = plan.mm
     k, nr, w = block.shape
@@ -192,45 +206,48 @@ def _process_chunk(plan: _Plan, block: np.ndarray, ws: _Workspace):
     detf = np.empty((n_lines, k, w), np.float32)
     dark = np.empty((n_lines, k, w), np.float32)
     gains = np.empty(k, np.float64)
-    raw, sm, gT, det = ws.raw, ws.sm, ws.gT, ws.det
     d0, d1 = plan.det_rows
     thr2 = mm.threshold + 0.15
-    for j in range(k):
-        np.copyto(raw, block[j], casting="unsafe")
-        plan.smooth_into(raw, sm)
+    sb = ws.raw.shape[0]
+    for j0 in range(0, k, sb):
+        j1 = min(j0 + sb, k)
+        m = j1 - j0
+        raw, sm, gT, det = ws.raw[:m], ws.sm[:m], ws.gT[:m], ws.det[:m]
+        np.copyto(raw, block[j0:j1], casting="unsafe")
+        for j in range(m):
+            plan.smooth_into(raw[j], sm[j])
         # flicker gain: median ratio to the median frame on contact pixels, then again on
         # the pixels still in contact in this frame (a wide dark zone biases the first)
-        smf = sm.ravel()[plan.gidx]
+        smf = sm.reshape(m, -1)[:, plan.gidx]
         ratio = smf / plan.ref
-        g = median_1d(ratio)
-        keep = (smf / g - plan.B_sel) / plan.span_sel > thr2
-        if np.count_nonzero(keep) >= 20:
-            g = median_1d(ratio[keep])
-        if not (np.isfinite(g) and g > 0):
-            g = np.float32(1.0)
-        g = np.float32(g)
-        gains[j] = g
-        np.multiply(plan.T, g, out=gT)
-        np.less_equal(sm[d0:d1], gT, out=det)
-        inv_g = np.float32(1.0) / g
+        g = _row_medians(ratio)
+        keep = (smf / g[:, None] - plan.B_sel) / plan.span_sel > thr2
+        for j in range(m):
+            nk = np.count_nonzero(keep[j])
+            if 20 <= nk < keep.shape[1]:      # (all kept: the same median)
+                g[j] = median_1d(ratio[j, keep[j]])
+        g = np.where(np.isfinite(g) & (g > 0), g, np.float32(1.0)).astype(np.float32)
+        gains[j0:j1] = g
+        np.multiply(plan.T, g[:, None, None], out=gT)
+        np.less_equal(sm[:, d0:d1], gT, out=det)
+        inv_g = (np.float32(1.0) / g)[:, None]
         det8 = det.view(np.uint8)
         for li, ((a, b, Wb, Ws, const), (c0, c1, s, ragged)) in enumerate(zip(plan.lines, plan.cores)):
-            # weighted sums over the line's rows: column sums over its core rows (cv2.reduce),
-            # weighted sums over the ragged rows at its ends
             if s is not None:
-                ti = cv2.reduce(raw[c0:c1], 0, cv2.REDUCE_SUM).reshape(-1)
-                td = cv2.reduce(det8[c0 - d0:c1 - d0], 0, cv2.REDUCE_SUM, dtype=cv2.CV_32F).reshape(-1)
+                ti = np.add.reduce(raw[:, c0:c1], axis=1)
                 ti *= s
+                td = np.add.reduce(det8[:, c0 - d0:c1 - d0], axis=1,
+                                   dtype=np.uint16 if c1 - c0 < 65536 else np.uint32).astype(np.float32)
                 td *= s
             else:
-                ti = np.zeros(w, np.float32)
-                td = np.zeros(w, np.float32)
+                ti = np.zeros((m, w), np.float32)
+                td = np.zeros((m, w), np.float32)
             for r0_, r1_, Wr in ragged:
-                ti += np.einsum("rx,rx->x", raw[r0_:r1_], Wr)
-                td += np.einsum("rx,rx->x", det[r0_ - d0:r1_ - d0], Wr)
-            inten[li, j] = ti
-            detf[li, j] = td
-            dark[li, j] = 1.0 - inv_g * np.einsum("rx,rx->x", sm[a:b], Ws) + const
+                ti += np.einsum("krx,rx->kx", raw[:, r0_:r1_], Wr)
+                td += np.einsum("krx,rx->kx", det[:, r0_ - d0:r1_ - d0], Wr)
+            inten[li, j0:j1] = ti
+            detf[li, j0:j1] = td
+            dark[li, j0:j1] = 1.0 - inv_g * np.einsum("krx,rx->kx", sm[:, a:b], Ws) + const
     return inten, detf, dark, gains
 
 
