@@ -219,9 +219,54 @@ def measure_recording(rec, *, v0_m_s: float | None = None, sliding_sign: int = +
     release_memory()
 
     t0 = time.perf_counter()
+    waves_df, bands_df, profiles, tracks_df, v0_meas = measure_waves(
+        rec, mm, tracks, times, px, dt, sliding_sign=sliding_sign, gains=st.gain, progress=progress)
+    timings["slip_s"] = time.perf_counter() - t0
+    from .frequency import frequency_summary
+
+    ch = mm.channel
+    freq = frequency_summary(waves_df, v0_m_s, v0_meas if np.isfinite(v0_meas) else None)
+    summary = {
+        "n_waves": int(len(waves_df)),
+        "n_plus": int((waves_df["branch"] == "+").sum()) if len(waves_df) else 0,
+        "n_minus": int((waves_df["branch"] == "-").sum()) if len(waves_df) else 0,
+        "frequency_plus_hz": freq["frequency_plus_hz"],
+        "frequency_minus_hz": freq["frequency_minus_hz"],
+        "v0_measured_m_s": v0_meas,
+        "v0_given_m_s": v0_m_s,
+        "n_dx_over_v0": freq["n_dx_over_v0"],
+        "pixel_size_m": px, "frame_interval_s": dt, "n_frames": n_frames,
+        "duration_s": float(times[-1] - times[0]),
+        "channel_tilt_deg": ch.tilt_deg, "channel_width_um": ch.width_px * px * 1e6,
+        "threshold": mm.threshold,
+        "detection_level": det["level"], "diagram_noise": det["noise"],
+        "rejected_candidates": det["rejected"],
+    }
+    if not len(waves_df):
+        why = ", ".join(f"{n} {r}" for r, n in det["rejected"].items())
+        summary["reason"] = ("no detachment wave found: no dark band moved coherently along the strip "
+                             f"(darker than {det['level']:.3f} of the contact contrast, seen in >= 3 frames)"
+                             + (f"; candidates rejected: {why}" if why else ""))
+    return Measurement(waves=waves_df, summary=summary, channel=ch, lines=st.lines, bands=bands_df,
+                       slip_profiles=profiles, tracks=tracks_df, mask_model=mm, timings=timings,
+                       channel_diagram=st.channel, detection=det)
+
+
+def measure_waves(rec, mm: MaskModel, tracks: list[WaveTrack], times: np.ndarray, px: float, dt: float, *,
+                  sliding_sign: int = +1, gains: np.ndarray | None = None, progress: bool = False):
+    """The per-wave stage of :func:`measure_recording`: slip, particles, slip profiles, V0 drift.
+
+    Reads back only the frames (and channel rows) around each wave. ``gains``: the
+    streaming pass's flicker gain per frame (else computed again per frame read).
+
+    Returns
+    -------
+    waves_df, bands_df, profiles, tracks_df, v0_measured_m_s
+    """
+    n_frames, h, w = (int(s) for s in rec.shape)
     from .slip import FrameCache, WaveGeometry, coverage, measure_slip, slip_profile
     from .tracks import marker_profile, particle_step, particles_with_step
-    from .frequency import frequency_summary, texture_drift_v0
+    from .frequency import texture_drift_v0
 
     ch = mm.channel
     cos = ch.cos_tilt
@@ -235,7 +280,7 @@ def measure_recording(rec, *, v0_m_s: float | None = None, sliding_sign: int = +
                                   int(tr.frames.min()), int(tr.frames.max())))
     covered = coverage(geoms, times, w)
     ra, rb = ch.row_range(margin=0)
-    cache = FrameCache(rec, mm, ra, rb)
+    cache = FrameCache(rec, mm, ra, rb, gains=gains)
     rows, bands, profiles, all_tracks = [], [], {}, []
     bar = None
     if progress and tracks:
@@ -263,7 +308,8 @@ def measure_recording(rec, *, v0_m_s: float | None = None, sliding_sign: int = +
                 follow = particles_with_step(wins, mm, dxp / cos, ch.slope)
             if follow is not None and len(follow):
                 mid = wins[len(wins) // 2]
-                mp = marker_profile(cache, mm, follow.drop(columns=["wave_id"], errors="ignore"), mid, times, px)
+                mp = marker_profile(cache, mm, follow.drop(columns=["wave_id"], errors="ignore"), mid, times, px,
+                                    geom=g)
                 if len(mp):
                     dfs.append(mp.assign(method="marker"))
             prof = pd.concat(dfs, ignore_index=True)
@@ -304,7 +350,6 @@ def measure_recording(rec, *, v0_m_s: float | None = None, sliding_sign: int = +
             bar.update(1)
     if bar is not None:
         bar.close()
-    timings["slip_s"] = time.perf_counter() - t0
 
     waves_df = pd.DataFrame(rows, columns=WAVE_COLUMNS) if rows else _empty_waves()
     bands_df = pd.DataFrame(bands, columns=["wave_id", "line", "v_px_s", "x0_px", "t_ref_s", "se_v_px_s",
@@ -318,28 +363,4 @@ def measure_recording(rec, *, v0_m_s: float | None = None, sliding_sign: int = +
         drift, span = texture_drift_v0(mm, times, covered, cache)
         if np.isfinite(drift):
             v0_meas = drift * px * sliding_sign
-    freq = frequency_summary(waves_df, v0_m_s, v0_meas if np.isfinite(v0_meas) else None)
-    summary = {
-        "n_waves": int(len(waves_df)),
-        "n_plus": int((waves_df["branch"] == "+").sum()) if len(waves_df) else 0,
-        "n_minus": int((waves_df["branch"] == "-").sum()) if len(waves_df) else 0,
-        "frequency_plus_hz": freq["frequency_plus_hz"],
-        "frequency_minus_hz": freq["frequency_minus_hz"],
-        "v0_measured_m_s": v0_meas,
-        "v0_given_m_s": v0_m_s,
-        "n_dx_over_v0": freq["n_dx_over_v0"],
-        "pixel_size_m": px, "frame_interval_s": dt, "n_frames": n_frames,
-        "duration_s": float(times[-1] - times[0]),
-        "channel_tilt_deg": ch.tilt_deg, "channel_width_um": ch.width_px * px * 1e6,
-        "threshold": mm.threshold,
-        "detection_level": det["level"], "diagram_noise": det["noise"],
-        "rejected_candidates": det["rejected"],
-    }
-    if not len(waves_df):
-        why = ", ".join(f"{n} {r}" for r, n in det["rejected"].items())
-        summary["reason"] = ("no detachment wave found: no dark band moved coherently along the strip "
-                             f"(darker than {det['level']:.3f} of the contact contrast, seen in >= 3 frames)"
-                             + (f"; candidates rejected: {why}" if why else ""))
-    return Measurement(waves=waves_df, summary=summary, channel=ch, lines=st.lines, bands=bands_df,
-                       slip_profiles=profiles, tracks=tracks_df, mask_model=mm, timings=timings,
-                       channel_diagram=st.channel, detection=det)
+    return waves_df, bands_df, profiles, tracks_df, v0_meas

@@ -13,6 +13,7 @@ precision).
 """
 from __future__ import annotations
 
+from collections import OrderedDict
 from dataclasses import dataclass
 
 import cv2
@@ -23,8 +24,9 @@ from scipy.ndimage import gaussian_filter1d
 from .masks import MaskModel, smooth
 from .spacetime import read_rows
 
-__all__ = ["WaveGeometry", "FrameCache", "texture_shift", "shift_scores", "prepare_texture", "clean_frames", "coverage",
-           "window_plan", "measure_slip", "slip_profile"]
+__all__ = ["WaveGeometry", "FrameCache", "texture_shift", "texture_shift_stack", "shift_scores", "shift_scores_stack",
+           "prepare_texture", "prepare_texture_stack", "clean_frames", "coverage", "window_plan", "measure_slip",
+           "slip_profile"]
 
 
 @dataclass
@@ -49,35 +51,82 @@ class WaveGeometry:
 
 
 class FrameCache:
-    """Reads channel rows of single frames through ``rec.rows`` and keeps the last few."""
+    """Channel rows ``r0:r1`` of single frames, read through ``rec.rows`` on demand.
 
-    def __init__(self, rec, mm: MaskModel, r0: int, r1: int, max_frames: int = 96):
+    The last ``max_frames`` frames are kept as stored (uint16 for a camera: half
+    the memory of float32); :meth:`crop` and :meth:`mean` hand out
+    flicker-corrected float32 sub-images ``raw / gain`` of only the rows and
+    columns asked for. The per-frame flicker gains are those of the streaming
+    pass when given (``gains``, one per frame of the recording), otherwise
+    computed here once per frame with :meth:`MaskModel.gain`.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from pipeline.measure import ArrayRecording
+    >>> from pipeline.masks import build_mask_model
+    >>> img = np.full((6, 40, 64), 200, np.uint16); img[:, 12:28] = 2000
+    >>> rec = ArrayRecording(img, pixel_size_m=2.8e-6, frame_interval_s=1e-3)
+    >>> cache = FrameCache(rec, build_mask_model(rec), 10, 30, gains=np.ones(6))
+    >>> cache.crop([0, 1], (2, 6), (5, 9)).shape, float(cache.mean([2, 3], (4, 5), (0, 1))[0, 0])
+    ((2, 4, 4), 2000.0)
+    """
+
+    def __init__(self, rec, mm: MaskModel, r0: int, r1: int, max_frames: int = 48,
+                 gains: np.ndarray | None = None):
         self.rec, self.mm, self.r0, self.r1 = rec, mm, r0, r1
-        self.max_frames = max_frames
-        self._d: dict[int, np.ndarray] = {}
+        self.max_frames = int(max_frames)
+        self.gains = None if gains is None else np.asarray(gains, float)
+        self._raw: OrderedDict[int, np.ndarray] = OrderedDict()
+        self._gain: dict[int, float] = {}
+        self.frames_read = 0
 
-    def get(self, frames) -> np.ndarray:
-        frames = [int(f) for f in frames]
-        missing = [f for f in frames if f not in self._d]
+    def _load(self, frames: list[int]) -> None:
+        missing = sorted({f for f in frames if f not in self._raw})
         if missing:
             block = read_rows(self.rec, self.r0, self.r1, missing)
+            self.frames_read += len(missing)
             for f, img in zip(missing, block):
-                raw = np.asarray(img, np.float32)
-                # flicker-corrected intensity (texture contrast kept, gain removed)
-                g = self.mm.gain(smooth(raw, *self.mm.sigma_px), self.r0, presmoothed=True)
-                img = raw / g
-                img.flags.writeable = False     # handed out without a copy (see below)
-                self._d[f] = img
-        # one frame (the per-frame loops of the slip and marker profiles): a read-only
-        # view, not a copy of the channel's rows
-        out = self._d[frames[0]][None] if len(frames) == 1 else np.stack([self._d[f] for f in frames])
-        want = set(frames)
-        for f in list(self._d):
-            if len(self._d) <= self.max_frames:
-                break
-            if f not in want:
-                self._d.pop(f)
+                img = np.array(img)          # own copy: the block is not kept
+                if f not in self._gain:
+                    if self.gains is not None:
+                        g = float(self.gains[f])
+                        g = g if np.isfinite(g) and g > 0 else 1.0
+                    else:
+                        g = self.mm.gain(smooth(np.asarray(img, np.float32), *self.mm.sigma_px), self.r0,
+                                         presmoothed=True)
+                    self._gain[f] = float(g)
+                self._raw[f] = img
+        for f in frames:
+            self._raw.move_to_end(f)
+        keep = max(self.max_frames, len(set(frames)))
+        while len(self._raw) > keep:
+            self._raw.popitem(last=False)
+
+    def gain(self, f: int) -> float:
+        """Flicker gain of frame ``f``."""
+        self._load([int(f)])
+        return self._gain[int(f)]
+
+    def crop(self, frames, rows=(0, None), cols=(0, None)) -> np.ndarray:
+        """(n, rows, cols) float32 flicker-corrected sub-images; ``rows`` relative to ``r0``."""
+        frames = [int(f) for f in frames]
+        self._load(frames)
+        ys, xs = slice(*rows), slice(*cols)
+        first = self._raw[frames[0]][ys, xs]
+        out = np.empty((len(frames),) + first.shape, np.float32)
+        for i, f in enumerate(frames):
+            # float32(raw) / g exactly as a whole frame would be corrected, only on the crop
+            np.divide(self._raw[f][ys, xs], self._gain[f], out=out[i], dtype=np.float32, casting="unsafe")
         return out
+
+    def mean(self, frames, rows=(0, None), cols=(0, None)) -> np.ndarray:
+        """Mean of :meth:`crop` over the frames."""
+        return self.crop(frames, rows, cols).mean(axis=0)
+
+    def get(self, frames) -> np.ndarray:
+        """(n, r1 - r0, width) float32: the whole channel rows of the frames."""
+        return self.crop(frames)
 
 
 def prepare_texture(img: np.ndarray, valid: np.ndarray | None = None, taper: bool = True) -> np.ndarray:
@@ -103,26 +152,68 @@ def prepare_texture(img: np.ndarray, valid: np.ndarray | None = None, taper: boo
     return (bp * wy[:, None] * wx[None, :]).astype(np.float32)
 
 
-def _upsampled_peak(X: np.ndarray, y0: float, x0: float, up: int, half: float = 1.0) -> tuple[float, float, float]:
-    """Maximum of the inverse DFT of ``X`` on a fine grid (step 1/up px) around (y0, x0)."""
-    H, W = X.shape
-    n = int(round(2 * half * up)) + 1
-    oy = y0 + (np.arange(n) - (n - 1) / 2) / up
-    ox = x0 + (np.arange(n) - (n - 1) / 2) / up
-    ky = np.fft.fftfreq(H)
-    kx = np.fft.fftfreq(W)
-    Ey = np.exp(2j * np.pi * oy[:, None] * ky[None, :])       # (n, H)
-    Ex = np.exp(2j * np.pi * kx[:, None] * ox[None, :])       # (W, n)
-    # einsum (not BLAS): tiny products, and BLAS threads contend on a busy machine
-    C = np.einsum("aw,wb->ab", np.einsum("ah,hw->aw", Ey, X), Ex).real
-    iy, ix = np.unravel_index(int(np.argmax(C)), C.shape)
-    # parabolic refinement on the fine grid
-    def para(a, b, c):
-        d = a - 2 * b + c
-        return 0.0 if d >= 0 else 0.5 * (a - c) / d
-    fy = para(C[iy - 1, ix], C[iy, ix], C[iy + 1, ix]) if 0 < iy < n - 1 else 0.0
-    fx = para(C[iy, ix - 1], C[iy, ix], C[iy, ix + 1]) if 0 < ix < n - 1 else 0.0
-    return float(oy[iy] + fy / up), float(ox[ix] + fx / up), float(C[iy, ix])
+def _ksize(sigma: float) -> int:
+    # the kernel size of masks.smooth
+    return 2 * int(np.ceil(3 * max(sigma, 0.3))) + 1
+
+
+def _tiled(stack: np.ndarray, pad: int, mode: str) -> np.ndarray:
+    """Slices of ``stack`` (n, h, w) one above the other, each padded by ``pad`` rows
+    (numpy ``mode``): a 2-D filter of this image equals, on the unpadded rows, the
+    filter of every slice alone (the pad plays the border)."""
+    n, h, w = stack.shape
+    return np.pad(stack, ((0, 0), (pad, pad), (0, 0)), mode=mode).reshape(n * (h + 2 * pad), w)
+
+
+def _untiled(img: np.ndarray, n: int, h: int, pad: int) -> np.ndarray:
+    return img.reshape(n, h + 2 * pad, -1)[:, pad:pad + h]
+
+
+def _smooth_stack(stack: np.ndarray, sigma: float) -> np.ndarray:
+    """``masks.smooth(s, sigma, sigma)`` of every slice, in one OpenCV call."""
+    n, h, w = stack.shape
+    k = _ksize(sigma)
+    r = k // 2
+    # numpy 'symmetric' is OpenCV's BORDER_REFLECT (also when the pad exceeds the slice)
+    img = cv2.GaussianBlur(_tiled(stack, r, "symmetric"), (k, k), sigmaX=max(sigma, 1e-3),
+                           sigmaY=max(sigma, 1e-3), borderType=cv2.BORDER_REFLECT)
+    return _untiled(img, n, h, r)
+
+
+def prepare_texture_stack(stack: np.ndarray, valid: np.ndarray | None = None, taper: bool = True) -> np.ndarray:
+    """:func:`prepare_texture` of every slice of a (n, h, w) stack (same result, a few
+    OpenCV calls instead of a few per slice: the slices are filtered as one tiled image
+    and the robust scale is one median over the stacked axis).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> s = np.random.default_rng(0).normal(size=(3, 20, 30)).astype(np.float32)
+    >>> ref = np.stack([prepare_texture(x) for x in s])
+    >>> bool(np.allclose(prepare_texture_stack(s), ref, atol=1e-5))
+    True
+    """
+    stack = np.asarray(stack, np.float32)
+    n, h, w = stack.shape
+    if n == 0:
+        return stack.copy()
+    if min(h, w) >= 3:
+        # OpenCV's 3x3 median replicates the border: a replicated pad row per slice
+        stack = _untiled(cv2.medianBlur(np.ascontiguousarray(_tiled(stack, 1, "edge")), 3), n, h, 1)
+    hp = stack - _smooth_stack(stack, 6.0)
+    bp = _smooth_stack(hp, 0.8)
+    if valid is not None:
+        bp = np.where(valid[None], bp, np.float32(0.0))
+    flat = bp.reshape(n, -1)
+    med = np.median(flat, axis=1)
+    s = 1.4826 * np.median(np.abs(flat - med[:, None]), axis=1).astype(np.float64) + 1e-12
+    lim = (4 * s).astype(np.float32)[:, None, None]
+    bp = np.clip(bp, -lim, lim)
+    if not taper:
+        return bp.astype(np.float32)
+    wy = np.hanning(h + 2)[1:-1]
+    wx = np.hanning(w + 2)[1:-1]
+    return (bp * (wy[:, None] * wx[None, :])[None]).astype(np.float32)
 
 
 def shift_scores(before: np.ndarray, after_wide: np.ndarray, x_off: int, y_off: int, search: int,
@@ -149,6 +240,116 @@ def shift_scores(before: np.ndarray, after_wide: np.ndarray, x_off: int, y_off: 
     return scores, dys
 
 
+def shift_scores_stack(before: np.ndarray, after_stack: np.ndarray, x_off: int, y_off: int, search: int,
+                       y_trim: int = 2) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`shift_scores` of one before-window against every strip of a (n, H, W) stack:
+    (n, 2 search + 1) scores and row shifts. One template matching over the strips
+    stacked one above the other (only placements inside one strip are kept)."""
+    after_stack = np.asarray(after_stack, np.float32)
+    n, H, W = after_stack.shape
+    tpl = np.ascontiguousarray(before[y_trim:before.shape[0] - y_trim], np.float32)
+    scores = np.full((n, 2 * search + 1), np.nan)
+    dys = np.zeros((n, 2 * search + 1), int)
+    th = tpl.shape[0]
+    if n == 0 or th < 3 or W < tpl.shape[1] or H < th:
+        return scores, dys
+    res = cv2.matchTemplate(np.ascontiguousarray(after_stack.reshape(n * H, W)), tpl, cv2.TM_CCORR_NORMED)
+    ny = H - th + 1
+    rows = (np.arange(n)[:, None] * H + np.arange(ny)[None, :]).ravel()
+    res = res[rows].reshape(n, ny, -1)                                   # (n, ny, nx)
+    kx = np.arange(res.shape[2]) - x_off
+    ok = np.abs(kx) <= search
+    scores[:, kx[ok] + search] = res.max(axis=1)[:, ok]
+    dys[:, kx[ok] + search] = res.argmax(axis=1)[:, ok] - (y_off + y_trim)
+    return scores, dys
+
+
+def _para(a, b, c):
+    """Vertex offset of the parabola through (-1, a), (0, b), (1, c); 0 unless a maximum."""
+    d = a - 2 * b + c
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(d < 0, 0.5 * (a - c) / np.where(d < 0, d, -1.0), 0.0)
+
+
+def _rows_matmul(E: np.ndarray, X: np.ndarray) -> np.ndarray:
+    """``E @ X`` ((n,) m, k) @ ((n,) k, q) in slabs of rows small enough that OpenBLAS
+    runs each on one thread: on a busy machine its threads wait for each other (and
+    burn CPU) on such small products."""
+    m, k, q = E.shape[-2], E.shape[-1], X.shape[-1]
+    step = max(1, 40_000 // max(k * q, 1))
+    if step >= m:
+        return E @ X
+    return np.concatenate([E[..., a:a + step, :] @ X for a in range(0, m, step)], axis=-2)
+
+
+def texture_shift_stack(before: np.ndarray, afters: np.ndarray, upsample: int = 20) -> np.ndarray:
+    """:func:`texture_shift` of one before-window against every window of a (n, h, w)
+    stack (batched FFTs): (n, 3) array of (dy, dx, quality).
+
+    The cross-power spectrum of real images is Hermitian, so only its half (real
+    FFTs) enters the upsampled DFT; the result equals the full-spectrum sum.
+    """
+    from scipy import fft as sfft
+
+    afters = np.asarray(afters)
+    n, H, W = afters.shape
+    out = np.full((n, 3), np.nan)
+    if n == 0:
+        return out
+    A = sfft.rfft2(np.asarray(before, np.float64))
+    B = sfft.rfft2(np.asarray(afters, np.float64), axes=(-2, -1))
+    X = B * np.conj(A)[None]                                             # (n, H, Wh)
+    Wh = X.shape[2]
+    cc = sfft.irfft2(X, s=(H, W), axes=(-2, -1))
+    idx = cc.reshape(n, -1).argmax(axis=1)
+    iy, ix = np.unravel_index(idx, (H, W))
+    y0 = np.where(iy <= H // 2, iy, iy - H).astype(float)
+    x0 = np.where(ix <= W // 2, ix, ix - W).astype(float)
+    m = int(round(2 * 1.0 * upsample)) + 1
+    grid = (np.arange(m) - (m - 1) / 2) / upsample
+    oy = y0[:, None] + grid[None]                                        # (n, m)
+    ox = x0[:, None] + grid[None]
+    ky = np.fft.fftfreq(H)
+    kx = np.fft.fftfreq(W)[:Wh]           # the Nyquist column keeps fftfreq's -1/2
+    Ey = np.exp(2j * np.pi * oy[:, :, None] * ky[None, None, :])         # (n, m, H)
+    Ex = np.exp(2j * np.pi * kx[None, :, None] * ox[:, None, :])         # (n, Wh, m)
+    # columns 1..W/2-1 stand for themselves and their conjugate partners (w -> W - w)
+    cw = np.full(Wh, 2.0)
+    cw[0] = 1.0
+    if W % 2 == 0:
+        cw[-1] = 1.0
+    Exw = Ex * cw[None, :, None]
+    C = _rows_matmul(_rows_matmul(Ey, X), Exw).real                                # (n, m, m)
+    if H % 2 == 0:
+        # the Nyquist row (ky = -1/2 for h and for its partner H - h = h) does not pair:
+        # replace its half-spectrum term by the full sum over its columns
+        hN = H // 2
+        full_x = np.conj(X[:, hN, 1:W - Wh + 1][:, ::-1])                # X[hN, W - w], w = Wh..W-1
+        kx_rest = np.fft.fftfreq(W)[Wh:]
+        Ex_rest = np.exp(2j * np.pi * kx_rest[None, :, None] * ox[:, None, :])
+        row_full = np.einsum("nw,nwb->nb", X[:, hN], Ex) + np.einsum("nw,nwb->nb", full_x, Ex_rest)
+        row_half = np.einsum("nw,nwb->nb", X[:, hN], Exw)
+        C += (Ey[:, :, hN][:, :, None] * (row_full - row_half)[:, None, :]).real
+    j = C.reshape(n, -1).argmax(axis=1)
+    jy, jx = np.unravel_index(j, (m, m))
+    r = np.arange(n)
+    inner_y = (jy > 0) & (jy < m - 1)
+    inner_x = (jx > 0) & (jx < m - 1)
+    jy1, jy2 = np.clip(jy - 1, 0, m - 1), np.clip(jy + 1, 0, m - 1)
+    jx1, jx2 = np.clip(jx - 1, 0, m - 1), np.clip(jx + 1, 0, m - 1)
+    peak = C[r, jy, jx]
+    fy = np.where(inner_y, _para(C[r, jy1, jx], peak, C[r, jy2, jx]), 0.0)
+    fx = np.where(inner_x, _para(C[r, jy, jx1], peak, C[r, jy, jx2]), 0.0)
+    out[:, 0] = oy[r, jy] + fy / upsample
+    out[:, 1] = ox[r, jx] + fx / upsample
+    e_b = float(np.sum(before ** 2))
+    e_a = np.sum(afters.reshape(n, -1) ** 2, axis=1).astype(float)
+    norm = np.sqrt(e_b * e_a) * H * W
+    with np.errstate(invalid="ignore", divide="ignore"):
+        out[:, 2] = np.where(norm > 0, peak / np.where(norm > 0, norm, 1.0), np.nan)
+    return out
+
+
 def texture_shift(before: np.ndarray, after: np.ndarray, upsample: int = 20) -> tuple[float, float, float]:
     """Displacement (dy, dx) of the texture from ``before`` to ``after`` (px), and a quality.
 
@@ -169,18 +370,8 @@ def texture_shift(before: np.ndarray, after: np.ndarray, upsample: int = 20) -> 
     >>> round(dx, 1)
     3.3
     """
-    A = np.fft.fft2(before)
-    B = np.fft.fft2(after)
-    X = B * np.conj(A)
-    cc = np.fft.ifft2(X).real
-    H, W = cc.shape
-    iy, ix = np.unravel_index(int(np.argmax(cc)), cc.shape)
-    y0 = iy if iy <= H // 2 else iy - H
-    x0 = ix if ix <= W // 2 else ix - W
-    dy, dx, peak = _upsampled_peak(X, float(y0), float(x0), upsample)
-    norm = np.sqrt(float(np.sum(before ** 2)) * float(np.sum(after ** 2))) * H * W
-    q = peak / norm if norm > 0 else float("nan")
-    return dy, dx, float(q)
+    dy, dx, q = texture_shift_stack(before, np.asarray(after)[None], upsample)[0]
+    return float(dy), float(dx), float(q)
 
 
 def clean_frames(covered: np.ndarray, x0: int, x1: int) -> np.ndarray:
@@ -314,17 +505,20 @@ def measure_slip(rec, mm: MaskModel, geom: WaveGeometry, times: np.ndarray,
             rb = int(np.floor(min(ch.bottom(xs)))) + 1 - cache.r0
         if rb - ra < 3:
             continue
-        stack_b = cache.get(fb).mean(axis=0)
-        stack_a = cache.get(fa).mean(axis=0)
-        ib = stack_b[ra:rb, xa:xb]
+        hc = cache.r1 - cache.r0
+        r_lo, r_hi = max(ra - y_pad, 0), min(rb + y_pad, hc)
+        s0, s1 = max(0, xa - search), min(w, xb + search)
+        # only the rows/columns used: the before-window, and the after-strip searched
+        # (with the rows a row shift of the match may reach)
+        ib = cache.mean(fb, (ra, rb), (xa, xb))
+        a0, a1 = max(r_lo - y_pad, 0), min(r_hi + y_pad, hc)
+        stack_a = cache.mean(fa, (a0, a1), (s0, s1))
         valid = mm.valid_mask[cache.r0 + ra:cache.r0 + rb, xa:xb]
         # coarse integer shift: the before-window searched in a wider after-strip
         # (the slip may be comparable to the window: a windowed correlation alone fails)
-        s0, s1 = max(0, xa - search), min(w, xb + search)
-        r_lo, r_hi = max(ra - y_pad, 0), min(rb + y_pad, stack_a.shape[0])
-        wide = prepare_texture(stack_a[r_lo:r_hi, s0:s1], None, taper=False)
+        wide = prepare_texture(stack_a[r_lo - a0:r_hi - a0], None, taper=False)
         sc, dys = shift_scores(prepare_texture(ib, valid, taper=False), wide, xa - s0, ra - r_lo, search, y_pad)
-        cands.append(dict(p, fb=fb, fa=fa, ra=ra, rb=rb, ib=ib, stack_a=stack_a, valid=valid,
+        cands.append(dict(p, fb=fb, fa=fa, ra=ra, rb=rb, ib=ib, stack_a=stack_a, a0=a0, s0=s0, valid=valid,
                           scores=sc, dys=dys))
     k_ref = None
     if cands:
@@ -367,12 +561,12 @@ def measure_slip(rec, mm: MaskModel, geom: WaveGeometry, times: np.ndarray,
             if abs(kx - k_ref) > 3:
                 why["not_common_slip"] += 1
                 continue   # the match in this window is not the common slip
-            stack_a = c["stack_a"]
-            if not (0 <= xa + kx and xb + kx <= w and 0 <= ra + ky and rb + ky <= stack_a.shape[0]):
+            stack_a, a0, s0 = c["stack_a"], c["a0"], c["s0"]
+            if not (0 <= xa + kx and xb + kx <= w and 0 <= ra + ky and rb + ky <= cache.r1 - cache.r0):
                 why["leaves_image"] += 1
                 continue   # the displaced window leaves the image
             # sub-pixel: the after-window taken where the texture went, so both overlap
-            ia = stack_a[ra + ky:rb + ky, xa + kx:xb + kx]
+            ia = stack_a[ra + ky - a0:rb + ky - a0, xa + kx - s0:xb + kx - s0]
             va = mm.valid_mask[cache.r0 + ra + ky:cache.r0 + rb + ky, xa + kx:xb + kx]
             ry, rx, q = texture_shift(prepare_texture(c["ib"], c["valid"]),
                                       prepare_texture(ia, c["valid"] & va))
@@ -385,7 +579,7 @@ def measure_slip(rec, mm: MaskModel, geom: WaveGeometry, times: np.ndarray,
                             "frames_before": c["fb"], "frames_after": c["fa"], "dy_px": dy, "dx_px": dx,
                             "s_px": s_along, "quality": q, "coarse_quality": c["cq"],
                             "rows": (cache.r0 + ra, cache.r0 + rb),
-                            "before": c["ib"], "after": stack_a[ra:rb, xa:xb]})
+                            "before": c["ib"], "after": stack_a[ra - a0:rb - a0, xa - s0:xb - s0]})
     if not results:
         return {"dx_px": np.nan, "dx_stderr_px": np.nan, "n_windows": 0, "windows": [], "why": why}
     s = np.array([r["s_px"] for r in results])
@@ -427,7 +621,7 @@ def slip_profile(mm: MaskModel, geom: WaveGeometry, times: np.ndarray,
     f0 = window["frames_before"][-1]
     f1 = window["frames_after"][0]
     frames = np.unique(np.round(np.linspace(f0, f1, min(max_frames, f1 - f0 + 1))).astype(int))
-    ref = cache.get(window["frames_before"])[:, ra:rb, xa:xb].mean(axis=0)
+    ref = cache.mean(window["frames_before"], (ra, rb), (xa, xb))
     valid = mm.valid_mask[cache.r0 + ra:cache.r0 + rb, xa:xb]
     pref = prepare_texture(ref, valid)
     pref_flat = prepare_texture(ref, valid, taper=False)
@@ -438,35 +632,44 @@ def slip_profile(mm: MaskModel, geom: WaveGeometry, times: np.ndarray,
     g = geom.half_width + max(4.0, 0.5 * geom.half_width)   # zone, chevron arms, blur
     hidden = ~((xc_t + g < xa - 1) | (xc_t - g > xb + 1))
     y_pad = 2
-    out = []
-    for f in frames:
-        if hidden[f] and not through_zone:
-            out.append((times[f], np.nan, f, True))
-            continue
-        img = cache.get([f])[0]
-        s0, s1 = max(0, xa - search), min(w, xb + search)
-        r_lo, r_hi = max(ra - y_pad, 0), min(rb + y_pad, img.shape[0])
-        sc, dys = shift_scores(pref_flat, prepare_texture(img[r_lo:r_hi, s0:s1], None, taper=False),
-                               xa - s0, ra - r_lo, search, y_pad)
+    hc = cache.r1 - cache.r0
+    s0, s1 = max(0, xa - search), min(w, xb + search)
+    r_lo, r_hi = max(ra - y_pad, 0), min(rb + y_pad, hc)
+    a0, a1 = max(r_lo - y_pad, 0), min(r_hi + y_pad, hc)     # rows a row shift may reach
+    u_px = {int(f): np.nan for f in frames}
+    todo = [int(f) for f in frames if through_zone or not hidden[f]]
+    if todo:
+        # every frame's after-strip at once: one band-pass, one template matching,
+        # one batch of sub-pixel registrations
+        crops = cache.crop(todo, (a0, a1), (s0, s1))
+        sc, dys = shift_scores_stack(pref_flat, prepare_texture_stack(crops[:, r_lo - a0:r_hi - a0], None, taper=False),
+                                     xa - s0, ra - r_lo, search, y_pad)
         ks = np.arange(-search, search + 1)
-        sc = np.where((ks >= k_lo) & (ks <= k_hi), sc, np.nan)
-        if not np.isfinite(sc).any():
-            out.append((times[f], np.nan, f, bool(hidden[f])))
-            continue
-        j = int(np.nanargmax(sc))
-        kx, ky = int(ks[j]), int(dys[j])
-        if not (0 <= xa + kx and xb + kx <= w and 0 <= ra + ky and rb + ky <= img.shape[0]):
-            out.append((times[f], np.nan, f, bool(hidden[f])))
-            continue
-        ry, rx, q = texture_shift(pref, prepare_texture(img[ra + ky:rb + ky, xa + kx:xb + kx], valid))
-        if abs(rx) > 2 or abs(ry) > 2 or (hidden[f] and not q >= min_quality):
-            out.append((times[f], np.nan, f, bool(hidden[f])))
-            continue
-        dx, dy = kx + rx, ky + ry
-        u = (dx + dy * ch.slope) * ch.cos_tilt
-        if not (min(0.0, d_hint) - 1.5 <= u <= max(0.0, d_hint) + 1.5):
-            u = np.nan     # the material only moves between 0 and the unit slip
-        out.append((times[f], u, f, bool(hidden[f])))
+        sc = np.where(((ks >= k_lo) & (ks <= k_hi))[None], sc, np.nan)
+        sel, kxy = [], []
+        for i, f in enumerate(todo):
+            if not np.isfinite(sc[i]).any():
+                continue
+            j = int(np.nanargmax(sc[i]))
+            kx, ky = int(ks[j]), int(dys[i, j])
+            if not (0 <= xa + kx and xb + kx <= w and 0 <= ra + ky and rb + ky <= hc):
+                continue
+            sel.append(i)
+            kxy.append((kx, ky))
+        if sel:
+            wins = np.stack([crops[i, ra + ky - a0:rb + ky - a0, xa + kx - s0:xb + kx - s0]
+                             for i, (kx, ky) in zip(sel, kxy)])
+            reg = texture_shift_stack(pref, prepare_texture_stack(wins, valid))
+            for i, (kx, ky), (ry, rx, q) in zip(sel, kxy, reg):
+                f = todo[i]
+                if abs(rx) > 2 or abs(ry) > 2 or (hidden[f] and not q >= min_quality):
+                    continue
+                dx, dy = kx + rx, ky + ry
+                u = (dx + dy * ch.slope) * ch.cos_tilt
+                if not (min(0.0, d_hint) - 1.5 <= u <= max(0.0, d_hint) + 1.5):
+                    u = np.nan     # the material only moves between 0 and the unit slip
+                u_px[f] = u
+    out = [(times[f], u_px[int(f)], int(f), bool(hidden[f])) for f in frames]
     df = pd.DataFrame(out, columns=["t_s", "ux_px", "frame", "in_zone"])
     df.insert(1, "x_m", xc * pixel_size_m)
     df["ux_m"] = df.pop("ux_px") * pixel_size_m

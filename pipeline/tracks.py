@@ -14,7 +14,7 @@ from scipy import ndimage
 
 from .masks import MaskModel
 
-__all__ = ["detect_particles", "particle_step"]
+__all__ = ["detect_particles", "particle_step", "particles_with_step", "marker_profile"]
 
 
 def detect_particles(img: np.ndarray, mm: MaskModel, r0: int, x0: int, *,
@@ -35,12 +35,14 @@ def detect_particles(img: np.ndarray, mm: MaskModel, r0: int, x0: int, *,
     lab, nlab = ndimage.label(dark)
     if nlab == 0:
         return np.zeros((0, 2))
-    idx = np.arange(1, nlab + 1)
-    area = ndimage.sum(np.ones_like(n), lab, idx)
-    wgt = np.clip(level - n, 0, None)
-    m = ndimage.sum(wgt, lab, idx)
-    cy = ndimage.sum(wgt * np.arange(h)[:, None], lab, idx) / np.maximum(m, 1e-12)
-    cx = ndimage.sum(wgt * np.arange(w)[None, :], lab, idx) / np.maximum(m, 1e-12)
+    lab_f = lab.ravel()
+    wgt = np.clip(level - n, 0, None).astype(np.float64).ravel()
+    yy, xx = np.indices((h, w))
+    # per-blob sums in one pass each (np.bincount, as ndimage.sum does inside)
+    area = np.bincount(lab_f, minlength=nlab + 1)[1:]
+    m = np.bincount(lab_f, wgt, minlength=nlab + 1)[1:]
+    cy = np.bincount(lab_f, wgt * yy.ravel(), minlength=nlab + 1)[1:] / np.maximum(m, 1e-12)
+    cx = np.bincount(lab_f, wgt * xx.ravel(), minlength=nlab + 1)[1:] / np.maximum(m, 1e-12)
     sl = ndimage.find_objects(lab)
     out = []
     for k in range(nlab):
@@ -132,7 +134,7 @@ def particle_step(windows: list[dict], mm: MaskModel, max_slip_px: float, slope:
 
 def marker_profile(cache, mm: MaskModel, tracks: pd.DataFrame, window: dict, times: np.ndarray,
                    pixel_size_m: float, max_frames: int = 60, radius: int = 6,
-                   min_score: float = 0.45) -> pd.DataFrame:
+                   min_score: float = 0.45, geom=None) -> pd.DataFrame:
     """u_x(t) of marker particles *through* the passage, from template matching.
 
     The texture is hidden while the detached zone covers a point, but a black
@@ -140,19 +142,29 @@ def marker_profile(cache, mm: MaskModel, tracks: pd.DataFrame, window: dict, tim
     by frame, along the segment between its before and after positions.
     Returns rows (t_s, x_m, ux_m, frame, in_zone=True) for frames whose match
     correlates at least ``min_score``; ux is along +x.
+
+    ``geom`` (a :class:`pipeline.slip.WaveGeometry`), when given, skips the markers
+    the wave's zone does not reach during the window's frames: such a marker is at
+    rest (or already displaced) in all of them and would be dropped by the
+    rest-then-displaced check anyway (kept when the step is too small to tell).
     """
     import cv2
 
-    from .slip import prepare_texture
+    from .slip import prepare_texture_stack
 
-    out = []
+    cols = ["t_s", "x_m", "ux_m", "frame", "in_zone"]
     if tracks is None or len(tracks) == 0:
-        return pd.DataFrame(columns=["t_s", "x_m", "ux_m", "frame", "in_zone"])
+        return pd.DataFrame(columns=cols)
     f0 = int(window["frames_before"][-1])
     f1 = int(window["frames_after"][0])
     frames = np.unique(np.round(np.linspace(f0, f1, min(max_frames, f1 - f0 + 1))).astype(int))
-    ref = cache.get(window["frames_before"]).mean(axis=0)
-    h, w = ref.shape
+    h, w = cache.r1 - cache.r0, mm.channel.width
+    if geom is not None:
+        xc = geom.x(times[frames])
+        # generous: twice the zone with its guard, plus the zone's travel between two sampled frames
+        reach = 2.0 * (geom.half_width + max(4.0, 0.5 * geom.half_width)) + abs(geom.v) * float(
+            np.max(np.diff(times[frames]), initial=0.0))
+    markers = []
     for tid, g in tracks.groupby("track_id"):
         if len(g) < 2:
             continue
@@ -161,29 +173,59 @@ def marker_profile(cache, mm: MaskModel, tracks: pd.DataFrame, window: dict, tim
         cx, cy = int(round(xb)), int(round(yb_r))
         if not (radius <= cx < w - radius and radius <= cy < h - radius):
             continue
-        tpl = prepare_texture(ref[cy - radius:cy + radius + 1, cx - radius:cx + radius + 1], None, taper=False)
         lo_x = int(np.floor(min(xb, xa))) - radius - 3
         hi_x = int(np.ceil(max(xb, xa))) + radius + 4
         lo_y = int(np.floor(min(yb_r, ya_r))) - radius - 3
         hi_y = int(np.ceil(max(yb_r, ya_r))) + radius + 4
         if lo_x < 0 or lo_y < 0 or hi_x > w or hi_y > h:
             continue
+        if geom is not None and abs(xa - xb) > 4.0:
+            # the zone never comes near the marker's segment in these frames
+            if not np.any((xc + reach >= lo_x) & (xc - reach <= hi_x)):
+                continue
+        markers.append((xb, yb, xa, cx, cy, lo_x, hi_x, lo_y, hi_y))
+    if not markers:
+        return pd.DataFrame(columns=cols)
+    # templates from the mean before-image, areas from every frame: each prepared in
+    # stacks (same result as one by one), each marker matched in all its frames at once
+    ref_frames = window["frames_before"]
+    tpls = prepare_texture_stack(np.stack([cache.mean(ref_frames, (cy - radius, cy + radius + 1),
+                                                      (cx - radius, cx + radius + 1))
+                                           for (_, _, _, cx, cy, *_) in markers]), None, taper=False)
+    n = frames.size
+    by_shape: dict[tuple, list[int]] = {}
+    for k, mk in enumerate(markers):
+        by_shape.setdefault((mk[8] - mk[7], mk[6] - mk[5]), []).append(k)
+    areas: dict[int, np.ndarray] = {}
+    for (ah, aw), ks in by_shape.items():
+        stack = np.concatenate([cache.crop(frames, (markers[k][7], markers[k][8]), (markers[k][5], markers[k][6]))
+                                for k in ks])
+        prep = prepare_texture_stack(stack, None, taper=False)
+        for i, k in enumerate(ks):
+            areas[k] = prep[i * n:(i + 1) * n]
+    out = []
+    side = 2 * radius + 1
+    for k, (xb, yb, xa, cx, cy, lo_x, hi_x, lo_y, hi_y) in enumerate(markers):
+        A = areas[k]
+        ah = A.shape[1]
+        res = cv2.matchTemplate(np.ascontiguousarray(A.reshape(n * ah, -1)), np.ascontiguousarray(tpls[k]),
+                                cv2.TM_CCOEFF_NORMED)
+        ny = ah - side + 1
+        res = res[(np.arange(n)[:, None] * ah + np.arange(ny)[None, :]).ravel()].reshape(n, ny, -1)
         rows = []
-        for f in frames:
-            img = cache.get([f])[0]
-            area = prepare_texture(img[lo_y:hi_y, lo_x:hi_x], None, taper=False)
-            res = cv2.matchTemplate(np.ascontiguousarray(area), np.ascontiguousarray(tpl), cv2.TM_CCOEFF_NORMED)
-            iy, ix = np.unravel_index(int(np.argmax(res)), res.shape)
-            if res[iy, ix] < min_score:
+        step = xa - xb
+        for i, f in enumerate(frames):
+            r = res[i]
+            iy, ix = np.unravel_index(int(np.argmax(r)), r.shape)
+            if r[iy, ix] < min_score:
                 continue
             # parabolic sub-pixel peak along x
             fx = 0.0
-            if 0 < ix < res.shape[1] - 1:
-                a, b, c = res[iy, ix - 1], res[iy, ix], res[iy, ix + 1]
+            if 0 < ix < r.shape[1] - 1:
+                a, b, c = r[iy, ix - 1], r[iy, ix], r[iy, ix + 1]
                 d = a - 2 * b + c
                 fx = 0.5 * (a - c) / d if d < 0 else 0.0
             x_f = lo_x + ix + fx + radius
-            step = xa - xb
             if not (min(0.0, step) - 1.5 <= x_f - xb <= max(0.0, step) + 1.5):
                 continue       # the material only moves between rest and the unit slip
             rows.append((times[f], xb * pixel_size_m, (x_f - xb) * pixel_size_m, int(f), True))
@@ -192,7 +234,7 @@ def marker_profile(cache, mm: MaskModel, tracks: pd.DataFrame, window: dict, tim
             u = np.array([r[2] for r in rows]) / pixel_size_m
             if abs(np.median(u[:2])) < 1.5 and abs(np.median(u[-3:]) - (xa - xb)) < 1.5:
                 out.extend(rows)
-    return pd.DataFrame(out, columns=["t_s", "x_m", "ux_m", "frame", "in_zone"])
+    return pd.DataFrame(out, columns=cols)
 
 
 def particles_with_step(windows: list[dict], mm: MaskModel, step_px: float, slope: float,
