@@ -292,6 +292,7 @@ class _Rows:
         self.raw, self.kind, self.base, self.median_px = raw, kind, base, median_px
         self.shape = raw.shape
         self.full = None
+        self._cache: dict[int, np.ndarray] = {}
 
     def materialize(self):
         if self.full is None:
@@ -322,6 +323,18 @@ class _Rows:
         frames = np.asarray(frames, int)
         if self.full is not None:
             return self.full[frames]
+        if self.kind == "diff" and frames.size == 1:
+            # single rows are read again and again by the speed checks: keep the last few
+            j = int(frames[0])
+            row = self._cache.get(j)
+            if row is None:
+                if len(self._cache) >= 256:
+                    self._cache.pop(next(k for k in self._cache if not isinstance(k, tuple)))
+                row = self._cache[j] = self._take(frames)[0]
+            return row[None, :]
+        return self._take(frames)
+
+    def _take(self, frames: np.ndarray) -> np.ndarray:
         if self.kind == "base":
             return _f32(self.raw[frames]) - self.base[None, :]
         if self.kind == "array":
@@ -336,11 +349,36 @@ class _Rows:
         return self.take([int(j)])[0]
 
 
-def _noise_of(src: _Rows, sigma: float) -> float:
-    """noise_level(smoothed diagram), computed by blocks into one float32 buffer."""
+#: the detection noise levels are the MAD of frame-to-frame differences over at most
+#: this many frame pairs, evenly spread over the recording (all pairs up to 1001 frames):
+#: the same estimator, its cost bounded for long recordings
+NOISE_MAX_PAIRS = 1000
+
+
+def _noise_of(src: _Rows, sigma: float, max_pairs: int | None = None) -> float:
+    """noise_level(diagram smoothed along x at ``sigma``), by blocks into one float32
+    buffer, over at most ``max_pairs`` (default :data:`NOISE_MAX_PAIRS`) evenly spread
+    frame pairs."""
     n, w = src.shape
     if n < 2:
         return noise_level(smooth_x(src.block(0, n), sigma))
+    max_pairs = NOISE_MAX_PAIRS if max_pairs is None else max_pairs
+    if n - 1 > max_pairs:
+        # the sampled rows are the same for every scale: taken (and cached) once
+        key = ("pairs", max_pairs)
+        if key not in src._cache:
+            pairs = np.unique(np.linspace(0, n - 2, max_pairs).round().astype(np.int64))
+            rows = np.unique(np.concatenate([pairs, pairs + 1]))
+            src._cache[key] = (np.searchsorted(rows, pairs), np.searchsorted(rows, pairs + 1),
+                               src.take(rows))
+        i0, i1, R = src._cache[key]
+        buf = np.empty((i0.size, w), np.float32)
+        step = _BLOCK
+        for a in range(0, i0.size, step):
+            s0 = smooth_x(R[i0[a:a + step]], sigma)
+            s1 = smooth_x(R[i1[a:a + step]], sigma)
+            np.subtract(s1, s0, out=buf[a:a + s0.shape[0]])
+        return _mad_destroy(buf.ravel()) / np.sqrt(2)
     buf = np.empty((n - 1, w), np.float32)
     for a in range(0, n, _BLOCK):
         b = min(n, a + _BLOCK)
@@ -667,10 +705,11 @@ def link_segments(segments_per_frame: list[list[Segment]], max_jump_px: float,
     def width_hint(widths):
         # median of the last 20 finite widths, in plain Python (np.median's overhead
         # dominated the linking); same value as np.median
-        ws = sorted(x for x in widths[-20:] if isfinite(x))
+        ws = [x for x in widths[-20:] if x == x]
         n = len(ws)
         if not n:
             return nan
+        ws.sort()
         return float(ws[n // 2]) if n % 2 else float((ws[n // 2 - 1] + ws[n // 2]) / 2)
 
     def xc_of(c, lo, hi, xm, wh):
@@ -687,15 +726,26 @@ def link_segments(segments_per_frame: list[list[Segment]], max_jump_px: float,
         # np.polyfit(tt - tt[-1], xx, 1) over the last 12 points, closed form (plain floats)
         tail = pts[-12:]
         t_last = tail[-1][0]
-        tt = [q[0] - t_last for q in tail]
-        xx = [q[1] for q in tail]
-        if max(tt) - min(tt) <= 0:
-            return 0.0, xx[-1], t_last
-        m = len(tt)
-        mt = sum(tt) / m
-        mx = sum(xx) / m
-        stt = sum((u - mt) ** 2 for u in tt)
-        v = sum((u - mt) * (x - mx) for u, x in zip(tt, xx)) / stt
+        m = len(tail)
+        su = sx = 0.0
+        umin = umax = 0.0
+        for tq, xq in tail:
+            u = tq - t_last
+            su += u
+            sx += xq
+            if u < umin:
+                umin = u
+            elif u > umax:
+                umax = u
+        if umax - umin <= 0:
+            return 0.0, tail[-1][1], t_last
+        mt, mx = su / m, sx / m
+        suu = sux = 0.0
+        for tq, xq in tail:
+            u = tq - t_last - mt
+            suu += u * u
+            sux += u * (xq - mx)
+        v = sux / suu
         return v, mx - v * mt, t_last
 
     def new_track(s, c, lo, hi, xm, i):
@@ -730,7 +780,7 @@ def link_segments(segments_per_frame: list[list[Segment]], max_jump_px: float,
                 pred = a + v * dt
                 gate = max(4.0, 0.6 * (wh if isfinite(wh) else 4.0), 0.35 * abs(v) * dt)
                 for si, (c, lo, hi, xm) in enumerate(info):
-                    cost = abs(xc_of(c, lo, hi, xm, wh) - pred) / gate
+                    cost = abs((c if c is not None else xc_of(c, lo, hi, xm, wh)) - pred) / gate
                     if cost < 1.0:
                         cands.append((cost, ti, si))
             else:
@@ -831,6 +881,45 @@ def _edges_near(profile: np.ndarray, x_pred: float, half_width: float, margin: f
     return lo, hi, peak
 
 
+def _windows(xp: np.ndarray, half_width: float, margin: float, n: int):
+    """The windows [a, b) of :func:`_edges_near` around the predicted positions ``xp``."""
+    a = np.maximum(0, np.floor(xp - half_width - margin)).astype(np.int64)
+    b = np.minimum(n, np.ceil(xp + half_width + margin) + 1).astype(np.int64)
+    return a, b
+
+
+def _window_max(R: np.ndarray, a: np.ndarray, b: np.ndarray):
+    """Per row j of ``R``: the maximum of R[j, a_j:b_j] and its first position (-inf / a_j
+    for an empty window)."""
+    L = int(max(1, (b - a).max(initial=1)))
+    idx = a[:, None] + np.arange(L)[None, :]
+    inside = idx < b[:, None]
+    vals = np.where(inside, R[np.arange(R.shape[0])[:, None], np.minimum(idx, R.shape[1] - 1)], -np.inf)
+    k = np.argmax(vals, axis=1)
+    rows = np.arange(R.shape[0])
+    return vals[rows, k].astype(np.float64), a + k
+
+
+def _edges_near_rows(R: np.ndarray, xp: np.ndarray, half_width: float, margin: float,
+                     level: float) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`_edges_near` for every row j of ``R`` around ``xp[j]`` (vectorised)."""
+    n = R.shape[1]
+    a, b = _windows(np.asarray(xp, float), half_width, margin, n)
+    lo = np.full(R.shape[0], np.nan)
+    hi = np.full(R.shape[0], np.nan)
+    if not R.shape[0]:
+        return lo, hi
+    peak, ip = _window_max(R, a, b)
+    ok = (b - a >= 2) & ~(peak < 2 * level)
+    if ok.any():
+        j = np.flatnonzero(ok)
+        flat = np.ascontiguousarray(R).reshape(-1)
+        half = 0.5 * peak[j]
+        lo[j] = _walk_half(flat, j * n, ip[j], -1, half, n)
+        hi[j] = _walk_half(flat, j * n, ip[j], +1, half, n)
+    return lo, hi
+
+
 def detect_waves(darkness: np.ndarray, times_s: np.ndarray, line_darkness=(),
                  min_frames: int = 3, min_travel_px: float = 8.0, level: float | None = None,
                  max_jump_px: float | None = None,
@@ -905,13 +994,12 @@ def detect_waves(darkness: np.ndarray, times_s: np.ndarray, line_darkness=(),
         info["fast_pass_waves"] = len(fast)
         for tr in fast:
             if FAST_XCORR_CHECK and tr in accepted:
-                _xcorr_check(tr, [Dd.materialize().full] + [r.materialize().full for _, r in lines_d], times_s)
+                _xcorr_check(tr, [Dd.full] + [r for _, r in lines_d], times_s)
         accepted = _drop_wakes(accepted, times_s, info)
         if XCORR_COMBINE_PX is not None:
             for tr in accepted:
                 if tr.source == "diagram" and abs(tr.v_px_s) * dt >= XCORR_COMBINE_PX:
-                    _xcorr_combine(tr, [Dd.materialize().full] + [r.materialize().full for _, r in lines_d],
-                                   times_s)
+                    _xcorr_combine(tr, [Dd.full] + [r for _, r in lines_d], times_s)
     if accepted and PIECEWISE_BASELINE:
         laws = [_law(tr) for tr in accepted]
         D2 = _Rows(piecewise_baseline_correct(darkness, times_s, laws), "array")
@@ -1144,17 +1232,18 @@ class _Scales:
     of given frames, each computed on first use (memory: no smoothed copy is kept)."""
 
     def __init__(self, D: "_Rows", scales):
-        self.D, self.scales, self._lv = D, list(scales), {}
+        self.D, self.scales, self._lv, self._last = D, list(scales), {}, None
 
     def level(self, k: int) -> float:
         if k not in self._lv:
-            if self.D.kind == "diff":
-                self.D.materialize()     # its running median is costly: made once
             self._lv[k] = max(6.0 * _noise_of(self.D, self.scales[k]), 0.02)
         return self._lv[k]
 
     def rows(self, k: int, frames) -> np.ndarray:
-        return smooth_x(self.D.take(frames), self.scales[k])
+        key = tuple(frames)
+        if self._last is None or self._last[0] != key:
+            self._last = (key, self.D.take(frames))
+        return smooth_x(self._last[1], self.scales[k])
 
 
 def _split_track(tr: WaveTrack) -> list[WaveTrack] | None:
@@ -1305,13 +1394,7 @@ def _fit_track(tr: WaveTrack, w: int, lines, level: float, min_frames: int,
         k_ok = [k for k, sc in enumerate(versions.scales) if sc <= 0.25 * max(2 * hw, 1.0)] or [0]
         lv = versions.level(k_ok[-1])
         R = versions.rows(k_ok[-1], [s.frame for s in tr.segments])
-        llo, lhi = [], []
-        for j, s in enumerate(tr.segments):
-            xp = float(f_c.x(s.t))
-            a, b, _ = _edges_near(R[j], xp, hw, margin, lv)
-            llo.append(a)
-            lhi.append(b)
-        llo, lhi = np.array(llo), np.array(lhi)
+        llo, lhi = _edges_near_rows(R, f_c.x(t), hw, margin, lv)
         ok = np.isfinite(llo) & np.isfinite(lhi)
         if ok.sum() >= 3:
             fl = fit_line(t[ok], 0.5 * (llo[ok] + lhi[ok]))
@@ -1323,14 +1406,10 @@ def _fit_track(tr: WaveTrack, w: int, lines, level: float, min_frames: int,
         depth = []
         for name, versions in lines:
             R = versions.rows(min(2, len(versions.scales) - 1), [s.frame for s in tr.segments])
-            vals = []
-            for j, s in enumerate(tr.segments):
-                xp = float(f_c.x(s.t))
-                a = int(max(0, np.floor(xp - hw - margin)))
-                b = int(min(R.shape[1], np.ceil(xp + hw + margin) + 1))
-                if b > a:
-                    vals.append(float(np.max(R[j, a:b])))
-            depth.append(float(np.median(vals)) if vals else 0.0)
+            a, b = _windows(f_c.x(t), hw, margin, R.shape[1])
+            vals, _ = _window_max(R, a, b)
+            vals = vals[b > a]
+            depth.append(_median1(vals) if vals.size else 0.0)
         depth = np.array(depth)
         tr.line_depth = depth
         if depth.max() <= 0 or depth.min() < 0.35 * depth.max():
