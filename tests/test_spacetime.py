@@ -77,3 +77,117 @@ def test_lines_follow_the_tilt_and_times_pass_through():
     st = stream_spacetime(rec, mm, times, progress=False)
     assert abs(st.lines[1].rows[-1] - st.lines[1].rows[0] - 2.0) < 0.7
     np.testing.assert_array_equal(st.times_s, times)
+
+
+# --------------------------------------------------------------------------- fast path vs reference
+# The streaming pass's per-frame work (pipeline.spacetime._process_chunk, reused buffers,
+# core-row column sums, one-partition medians) is compared with the straightforward numpy
+# implementation it replaced (commit 94af27b), kept here verbatim as the reference.
+def _reference_plan(mm, r0, r1, weights, ch_mask_rows):
+    valid = mm.valid_mask[r0:r1]
+    B = mm.background_level[r0:r1].astype(np.float32)
+    span = mm._span(r0, r1).astype(np.float32)
+    lines = []
+    for W in weights:
+        W = np.where(valid, W, 0.0).astype(np.float32)
+        W /= np.maximum(W.sum(axis=0, keepdims=True), 1e-6)
+        rows = np.flatnonzero(W.any(axis=1))
+        a, b = (int(rows[0]), int(rows[-1]) + 1) if rows.size else (0, 1)
+        Wb = np.ascontiguousarray(W[a:b])
+        lines.append((a, b, Wb, np.ascontiguousarray(Wb / span[a:b]), (Wb * B[a:b] / span[a:b]).sum(axis=0)))
+    sel = mm._gain_sel[r0:r1]
+    if sel.sum() < 20:
+        sel = valid
+    idx = np.flatnonzero(sel)
+    if idx.size > 3000:
+        idx = idx[:: idx.size // 3000]
+    return dict(lines=lines, T=(B + mm.threshold * span).astype(np.float32), det_mask=ch_mask_rows & valid,
+                gidx=idx, ref=np.maximum(mm.reference[r0:r1].ravel()[idx], 1e-6), B_sel=B.ravel()[idx],
+                span_sel=span.ravel()[idx])
+
+
+def _reference_chunk(mm, plan, block):
+    from pipeline.masks import smooth
+    k, nr, w = block.shape
+    raw = np.asarray(block, np.float32)
+    sm = np.stack([smooth(raw[j], *mm.sigma_px) for j in range(k)])
+    smf = sm.reshape(k, -1)[:, plan["gidx"]]
+    ratio = smf / plan["ref"][None, :]
+    g = np.median(ratio, axis=1)
+    n_sel = (smf / g[:, None] - plan["B_sel"][None]) / plan["span_sel"][None]
+    keep = n_sel > mm.threshold + 0.15
+    for j in range(k):
+        if keep[j].sum() >= 20:
+            g[j] = np.median(ratio[j, keep[j]])
+    g = np.where(np.isfinite(g) & (g > 0), g, 1.0)
+    det = ((sm <= g[:, None, None].astype(np.float32) * plan["T"][None]) & plan["det_mask"][None]).astype(np.float32)
+    inv_g = (1.0 / g).astype(np.float32)[:, None]
+    out = []
+    for a, b, Wb, Ws, const in plan["lines"]:
+        out.append((np.einsum("krx,rx->kx", raw[:, a:b], Wb), np.einsum("krx,rx->kx", det[:, a:b], Wb),
+                    1.0 - inv_g * np.einsum("krx,rx->kx", sm[:, a:b], Ws) + const))
+    return out, g
+
+
+def _random_recording(seed, n=23, h=72, w=150, tilt_px=0.0, timestamp=False):
+    """Random strip (random edges, tilt, vignetting, flicker, noise, dark zones of random
+    depth and width): values anywhere between contact and background."""
+    rng = np.random.default_rng(seed)
+    y = np.arange(h)[:, None]
+    x = np.arange(w)[None, :]
+    top = 20 + rng.uniform(0, 4) + tilt_px * x / w
+    bot = 50 + rng.uniform(0, 4) + tilt_px * x / w
+    strip = 1.0 / (1 + np.exp(-(y - top) / 1.2)) / (1 + np.exp((y - bot) / 1.2))
+    vign = 1 - 0.4 * ((x - w / 2) / w) ** 2
+    frames = np.empty((n, h, w))
+    for i in range(n):
+        img = strip.copy()
+        for _ in range(rng.integers(0, 3)):          # dark zones: partial and full
+            x0 = rng.uniform(0, w)
+            half = rng.uniform(3, 25)
+            img *= 1 - rng.uniform(0.3, 1.0) * np.exp(-((x - x0) / half) ** 4)
+        frames[i] = (300 + 2000 * img) * vign * (1 + rng.uniform(-0.08, 0.08))
+    frames += rng.normal(0, rng.uniform(10, 60), frames.shape)
+    frames = frames.clip(0, 4095).astype(np.uint16)
+    return ArrayRecording(frames, 2.8e-6, 1e-3)
+
+
+import pytest  # noqa: E402
+
+
+@pytest.mark.parametrize("seed,tilt_px,sub", [(1, 0.0, 4), (2, 6.0, 3), (3, -9.0, 1), (4, 0.5, 16)])
+def test_fast_chunk_matches_reference_implementation(seed, tilt_px, sub):
+    from pipeline import spacetime as S
+    rec = _random_recording(seed, tilt_px=tilt_px)
+    mm = build_mask_model(rec)
+    ch = mm.channel
+    n, h, w = rec.shape
+    r0, r1 = ch.row_range(margin=int(np.ceil(max(mm.sigma_px) * 3)) + 1)
+    lw = max(3.0, 0.1 * ch.width_px) / ch.cos_tilt
+    weights = [ch.band_weights(r0, r1, f, lw) for f in (0.25, 0.5, 0.75)] + [ch.weights(r0, r1, 0.05, 0.95)]
+    chm = ch.weights(r0, r1, 0.0, 1.0) > 0.5
+    block = rec.rows(r0, r1, np.arange(n))
+    ref, g_ref = _reference_chunk(mm, _reference_plan(mm, r0, r1, weights, chm), block)
+    plan = S._Plan(mm, r0, r1, weights, chm)
+    inten, det, dark, g = S._process_chunk(plan, block, S._Workspace(r1 - r0, w, *plan.det_rows, frames=sub))
+    # the gains are the same numbers (same pixels, same medians)
+    np.testing.assert_array_equal(g, g_ref.astype(np.float32))
+    for li, (ri, rd, rk) in enumerate(ref):
+        # float32 sums in another order: ~1e-7 relative
+        np.testing.assert_allclose(inten[li], ri, rtol=2e-6, atol=1e-3)
+        np.testing.assert_allclose(det[li], rd, atol=2e-6)
+        np.testing.assert_allclose(dark[li], rk, atol=2e-6)
+    # the recording really has detached pixels, partial fractions and a ragged/core split
+    assert 0.0 < float(det[-1].max()) and np.any((det[-1] > 0.05) & (det[-1] < 0.95))
+
+
+def test_stream_threads_and_chunking_give_the_same_diagrams():
+    rec = _random_recording(7, n=41, tilt_px=3.0)
+    mm = build_mask_model(rec)
+    t = np.arange(41) * 1e-3
+    a = stream_spacetime(rec, mm, t, progress=False, workers=1, chunk_frames=16)
+    b = stream_spacetime(rec, mm, t, progress=False, workers=2, chunk_frames=5)
+    for la, lb in zip(a.lines + [a.channel], b.lines + [b.channel]):
+        for q in ("intensity", "detached", "darkness"):
+            np.testing.assert_array_equal(getattr(la, q), getattr(lb, q))
+    np.testing.assert_array_equal(a.gain, b.gain)
