@@ -43,7 +43,9 @@ class SpaceTime:
         Position of the line across the channel (0 = top edge, 1 = bottom edge).
     line_width_px : float
         Width averaged over (pixels, across the strip).
-    intensity, detached, darkness : ndarray (n_frames, width) float32
+    intensity, detached, darkness : ndarray (n_frames, width)
+        float32 (``detached`` and ``darkness`` float16 when the pass was asked to store
+        them compactly: cast per block of rows before arithmetic).
     times_s : ndarray (n_frames,)
         Exact frame times.
     """
@@ -254,7 +256,8 @@ def _process_chunk(plan: _Plan, block: np.ndarray, ws: _Workspace):
 def stream_spacetime(rec, mm: MaskModel, times_s: np.ndarray,
                      line_fractions=(0.25, 0.5, 0.75), line_width_px: float | None = None,
                      chunk_frames: int = 16, workers: int = 2, progress: bool = True,
-                     channel_fractions: tuple[float, float] = (0.05, 0.95)) -> SpaceTimeSet:
+                     channel_fractions: tuple[float, float] = (0.05, 0.95),
+                     dtype=np.float32) -> SpaceTimeSet:
     """One streaming pass over the recording: diagrams along lines and over the channel.
 
     Parameters
@@ -273,6 +276,13 @@ def stream_spacetime(rec, mm: MaskModel, times_s: np.ndarray,
         Frames per read, threads computing (OpenCV/numpy release the GIL).
     progress : bool
         tqdm progress bar on stderr.
+    channel_fractions : (float, float)
+        Part of the channel width averaged by the ``"channel"`` diagram.
+    dtype : numpy dtype
+        Storage of the ``detached`` and ``darkness`` diagrams: ``np.float16`` halves
+        their memory (abs. rounding error <= 2.4e-4 on [0, 1], <= 4.9e-4 up to 2; the
+        values are computed in float32 and rounded once when stored). ``intensity``
+        stays float32 (raw counts up to 65535 exceed float16's range).
 
     Returns
     -------
@@ -302,8 +312,11 @@ def stream_spacetime(rec, mm: MaskModel, times_s: np.ndarray,
     plan = _Plan(mm, r0, r1, weights, ch_mask_rows)
     n_lines = len(weights)
     inten = np.empty((n_lines, n_frames, w), np.float32)
-    det = np.empty((n_lines, n_frames, w), np.float32)
-    dark = np.empty((n_lines, n_frames, w), np.float32)
+    dtype = np.dtype(dtype)
+    if dtype not in (np.float16, np.float32, np.float64):
+        raise ValueError(f"dtype: must be float16, float32 or float64, not {dtype}")
+    det = np.empty((n_lines, n_frames, w), dtype)
+    dark = np.empty((n_lines, n_frames, w), dtype)
     gains = np.empty(n_frames, np.float64)
 
     bar = None

@@ -191,3 +191,21 @@ def test_stream_threads_and_chunking_give_the_same_diagrams():
         for q in ("intensity", "detached", "darkness"):
             np.testing.assert_array_equal(getattr(la, q), getattr(lb, q))
     np.testing.assert_array_equal(a.gain, b.gain)
+
+
+def test_float16_storage_rounds_once():
+    # compared with the float32 pass: the same numbers rounded to float16 (nearest)
+    rec = _random_recording(8, n=20, tilt_px=2.0)
+    mm = build_mask_model(rec)
+    t = np.arange(20) * 1e-3
+    a = stream_spacetime(rec, mm, t, progress=False, workers=1)
+    b = stream_spacetime(rec, mm, t, progress=False, workers=1, dtype=np.float16)
+    for la, lb in zip(a.lines + [a.channel], b.lines + [b.channel]):
+        assert lb.darkness.dtype == np.float16 and lb.detached.dtype == np.float16
+        assert lb.intensity.dtype == np.float32
+        np.testing.assert_array_equal(lb.darkness, la.darkness.astype(np.float16))
+        np.testing.assert_array_equal(lb.detached, la.detached.astype(np.float16))
+        np.testing.assert_array_equal(lb.intensity, la.intensity)
+        assert np.abs(lb.darkness.astype(np.float32) - la.darkness).max() <= 4.9e-4
+    with pytest.raises(ValueError, match="dtype"):
+        stream_spacetime(rec, mm, t, progress=False, dtype=np.int16)
