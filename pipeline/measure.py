@@ -219,8 +219,12 @@ def measure_recording(rec, *, v0_m_s: float | None = None, sliding_sign: int = +
     release_memory()
 
     t0 = time.perf_counter()
-    waves_df, bands_df, profiles, tracks_df, v0_meas = measure_waves(
-        rec, mm, tracks, times, px, dt, sliding_sign=sliding_sign, gains=st.gain, progress=progress)
+    from .slip import single_thread_blas
+
+    # thousands of tiny matrix products: multi-threaded OpenBLAS only slows them down
+    with single_thread_blas():
+        waves_df, bands_df, profiles, tracks_df, v0_meas = measure_waves(
+            rec, mm, tracks, times, px, dt, sliding_sign=sliding_sign, gains=st.gain, progress=progress)
     timings["slip_s"] = time.perf_counter() - t0
     from .frequency import frequency_summary
 
@@ -271,13 +275,7 @@ def measure_waves(rec, mm: MaskModel, tracks: list[WaveTrack], times: np.ndarray
     ch = mm.channel
     cos = ch.cos_tilt
     x_mid = 0.5 * (w - 1)
-    geoms = []
-    for tr in tracks:
-        f = tr.fits["centre"]
-        xs_seen = f.x(tr.times)
-        hw = 0.5 * (tr.width_px if np.isfinite(tr.width_px) else 4.0)
-        geoms.append(WaveGeometry(f.x0, f.v, f.t_ref, hw, float(np.min(xs_seen)), float(np.max(xs_seen)),
-                                  int(tr.frames.min()), int(tr.frames.max())))
+    geoms = [WaveGeometry.from_track(tr) for tr in tracks]
     covered = coverage(geoms, times, w)
     ra, rb = ch.row_range(margin=0)
     cache = FrameCache(rec, mm, ra, rb, gains=gains)

@@ -14,6 +14,7 @@ precision).
 from __future__ import annotations
 
 from collections import OrderedDict
+from contextlib import contextmanager
 from dataclasses import dataclass
 
 import cv2
@@ -24,7 +25,7 @@ from scipy.ndimage import gaussian_filter1d
 from .masks import MaskModel, smooth
 from .spacetime import read_rows
 
-__all__ = ["WaveGeometry", "FrameCache", "texture_shift", "texture_shift_stack", "shift_scores", "shift_scores_stack",
+__all__ = ["WaveGeometry", "FrameCache", "single_thread_blas", "texture_shift", "texture_shift_stack", "shift_scores", "shift_scores_stack",
            "prepare_texture", "prepare_texture_stack", "clean_frames", "coverage", "window_plan", "measure_slip",
            "slip_profile"]
 
@@ -42,6 +43,15 @@ class WaveGeometry:
     x_seen_max: float
     frame_first: int
     frame_last: int
+
+    @classmethod
+    def from_track(cls, tr) -> "WaveGeometry":
+        """From a :class:`pipeline.waves.WaveTrack` (its centre fit, width and frames)."""
+        f = tr.fits["centre"]
+        xs_seen = f.x(tr.times)
+        hw = 0.5 * (tr.width_px if np.isfinite(tr.width_px) else 4.0)
+        return cls(f.x0, f.v, f.t_ref, hw, float(np.min(xs_seen)), float(np.max(xs_seen)),
+                   int(tr.frames.min()), int(tr.frames.max()))
 
     def x(self, t):
         return self.x0 + self.v * (np.asarray(t, float) - self.t_ref)
@@ -129,6 +139,20 @@ class FrameCache:
         return self.crop(frames)
 
 
+def _median_rows(a: np.ndarray) -> np.ndarray:
+    """``np.median(a, axis=-1)`` (same values) by one single-kth partition: for an even
+    count the lower middle element is the largest of the partition's left part."""
+    a = np.asarray(a)
+    n = a.shape[-1]
+    k = n // 2
+    p = np.partition(a, k, axis=-1)
+    hi = p[..., k]
+    if n % 2:
+        return hi
+    lo = p[..., :k].max(axis=-1)
+    return (lo + hi) / 2
+
+
 def prepare_texture(img: np.ndarray, valid: np.ndarray | None = None, taper: bool = True) -> np.ndarray:
     """Band-pass a texture window for registration.
 
@@ -143,10 +167,14 @@ def prepare_texture(img: np.ndarray, valid: np.ndarray | None = None, taper: boo
     bp = smooth(hp, 0.8, 0.8)
     if valid is not None:
         bp = np.where(valid, bp, 0.0)
-    s = 1.4826 * float(np.median(np.abs(bp - np.median(bp)))) + 1e-12
-    bp = np.clip(bp, -4 * s, 4 * s)
-    if not taper:
-        return bp.astype(np.float32)
+    flat = bp.ravel()
+    s = 1.4826 * float(_median_rows(np.abs(flat - _median_rows(flat)))) + 1e-12
+    bp = np.clip(bp, -4 * s, 4 * s).astype(np.float32)
+    return _taper(bp) if taper else bp
+
+
+def _taper(bp: np.ndarray) -> np.ndarray:
+    """The Hann taper of :func:`prepare_texture` applied to an untapered result."""
     wy = np.hanning(bp.shape[0] + 2)[1:-1]
     wx = np.hanning(bp.shape[1] + 2)[1:-1]
     return (bp * wy[:, None] * wx[None, :]).astype(np.float32)
@@ -205,8 +233,8 @@ def prepare_texture_stack(stack: np.ndarray, valid: np.ndarray | None = None, ta
     if valid is not None:
         bp = np.where(valid[None], bp, np.float32(0.0))
     flat = bp.reshape(n, -1)
-    med = np.median(flat, axis=1)
-    s = 1.4826 * np.median(np.abs(flat - med[:, None]), axis=1).astype(np.float64) + 1e-12
+    med = _median_rows(flat)
+    s = 1.4826 * _median_rows(np.abs(flat - med[:, None])).astype(np.float64) + 1e-12
     lim = (4 * s).astype(np.float32)[:, None, None]
     bp = np.clip(bp, -lim, lim)
     if not taper:
@@ -269,6 +297,54 @@ def _para(a, b, c):
     d = a - 2 * b + c
     with np.errstate(invalid="ignore", divide="ignore"):
         return np.where(d < 0, 0.5 * (a - c) / np.where(d < 0, d, -1.0), 0.0)
+
+
+def _openblas_thread_calls():
+    """(get, set) of the OpenBLAS thread count of the libraries numpy loaded, or None."""
+    import ctypes
+
+    try:
+        with open("/proc/self/maps") as fh:
+            paths = {ln.split()[-1] for ln in fh if "openblas" in ln.lower() and ".so" in ln}
+    except OSError:
+        return None
+    for path in sorted(paths):
+        try:
+            lib = ctypes.CDLL(path)
+        except OSError:
+            continue
+        for get, put in (("scipy_openblas_get_num_threads64_", "scipy_openblas_set_num_threads64_"),
+                         ("openblas_get_num_threads64_", "openblas_set_num_threads64_"),
+                         ("openblas_get_num_threads", "openblas_set_num_threads")):
+            if hasattr(lib, get) and hasattr(lib, put):
+                return getattr(lib, get), getattr(lib, put)
+    return None
+
+
+@contextmanager
+def single_thread_blas():
+    """Run the block with OpenBLAS on one thread, then restore its thread count.
+
+    The per-wave stage makes thousands of tiny matrix products (upsampled DFTs);
+    multi-threaded OpenBLAS makes each of them 10-50x slower on a busy machine
+    (its threads wait for each other and spin). A no-op where numpy does not use
+    OpenBLAS.
+    """
+    calls = _openblas_thread_calls()
+    if calls is None:
+        yield
+        return
+    get, put = calls
+    try:
+        old = int(get())
+        put(1)
+    except Exception:       # an unexpected ABI: leave BLAS alone
+        yield
+        return
+    try:
+        yield
+    finally:
+        put(old)
 
 
 def _rows_matmul(E: np.ndarray, X: np.ndarray) -> np.ndarray:
@@ -517,8 +593,9 @@ def measure_slip(rec, mm: MaskModel, geom: WaveGeometry, times: np.ndarray,
         # coarse integer shift: the before-window searched in a wider after-strip
         # (the slip may be comparable to the window: a windowed correlation alone fails)
         wide = prepare_texture(stack_a[r_lo - a0:r_hi - a0], None, taper=False)
-        sc, dys = shift_scores(prepare_texture(ib, valid, taper=False), wide, xa - s0, ra - r_lo, search, y_pad)
-        cands.append(dict(p, fb=fb, fa=fa, ra=ra, rb=rb, ib=ib, stack_a=stack_a, a0=a0, s0=s0, valid=valid,
+        pb = prepare_texture(ib, valid, taper=False)
+        sc, dys = shift_scores(pb, wide, xa - s0, ra - r_lo, search, y_pad)
+        cands.append(dict(p, fb=fb, fa=fa, ra=ra, rb=rb, ib=ib, pb=pb, stack_a=stack_a, a0=a0, s0=s0, valid=valid,
                           scores=sc, dys=dys))
     k_ref = None
     if cands:
@@ -568,8 +645,7 @@ def measure_slip(rec, mm: MaskModel, geom: WaveGeometry, times: np.ndarray,
             # sub-pixel: the after-window taken where the texture went, so both overlap
             ia = stack_a[ra + ky - a0:rb + ky - a0, xa + kx - s0:xb + kx - s0]
             va = mm.valid_mask[cache.r0 + ra + ky:cache.r0 + rb + ky, xa + kx:xb + kx]
-            ry, rx, q = texture_shift(prepare_texture(c["ib"], c["valid"]),
-                                      prepare_texture(ia, c["valid"] & va))
+            ry, rx, q = texture_shift(_taper(c["pb"]), prepare_texture(ia, c["valid"] & va))
             if abs(rx) > 2 or abs(ry) > 2:
                 why["refine_failed"] += 1
                 continue  # inconsistent: registration failed in this window

@@ -165,10 +165,15 @@ def marker_profile(cache, mm: MaskModel, tracks: pd.DataFrame, window: dict, tim
         reach = 2.0 * (geom.half_width + max(4.0, 0.5 * geom.half_width)) + abs(geom.v) * float(
             np.max(np.diff(times[frames]), initial=0.0))
     markers = []
-    for tid, g in tracks.groupby("track_id"):
-        if len(g) < 2:
+    # the tracks' first and last positions, track by track (as groupby would give them)
+    tid = tracks["track_id"].to_numpy()
+    xy = tracks[["x_px", "y_px"]].to_numpy(float)
+    order = np.argsort(tid, kind="stable")
+    cuts = np.flatnonzero(np.diff(tid[order])) + 1
+    for grp in np.split(order, cuts):
+        if len(grp) < 2:
             continue
-        (xb, yb), (xa, ya) = g[["x_px", "y_px"]].to_numpy()[[0, -1]]
+        (xb, yb), (xa, ya) = xy[grp[0]], xy[grp[-1]]
         yb_r, ya_r = yb - cache.r0, ya - cache.r0
         cx, cy = int(round(xb)), int(round(yb_r))
         if not (radius <= cx < w - radius and radius <= cy < h - radius):
