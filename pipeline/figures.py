@@ -28,7 +28,7 @@ from typing import Any, Mapping
 import numpy as np
 import pandas as pd
 from matplotlib.figure import Figure
-from matplotlib.ticker import MaxNLocator
+from matplotlib.ticker import FixedLocator, MaxNLocator
 
 from .link import TAU_MAX, predict_slip, wave_geometry
 
@@ -48,20 +48,31 @@ _MAX_SLIP_PANELS = 12
 _MAX_SLIP_LEGEND = 6
 #: resolution of the figures (dots per inch): sizes in inches below are chosen for it
 DPI = 100
-#: zlib level of the PNGs: 3 costs ~30 % less time than the default 6 for ~3 % larger files
+#: zlib level of the PNGs: 3 costs about half the time of the default 6 for files within a few %
 PNG_COMPRESS_LEVEL = 3
 
 
 def to_png(fig: Figure, dpi: int = DPI) -> bytes:
-    """PNG bytes of a figure (no software/date metadata, so bytes depend only on content)."""
+    """PNG bytes of a figure: opaque RGB (the figures have a white background), no
+    software/date metadata, so the bytes depend only on the content."""
     import warnings
 
-    buf = io.BytesIO()
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from PIL import Image
+
+    if dpi != fig.dpi:
+        fig.set_dpi(dpi)
+    canvas = FigureCanvasAgg(fig)
     with warnings.catch_warnings():
         # matplotlib's cosmetic complaints must not reach a --quiet user's terminal
         warnings.simplefilter("ignore", UserWarning)
-        fig.savefig(buf, format="png", dpi=dpi, metadata={"Software": None},
-                    pil_kwargs={"compress_level": PNG_COMPRESS_LEVEL})
+        canvas.draw()
+    rgba = canvas.buffer_rgba()
+    h, w = int(rgba.shape[0]), int(rgba.shape[1])
+    img = Image.frombuffer("RGBA", (w, h), rgba, "raw", "RGBA", 0, 1).convert("RGB")
+    buf = io.BytesIO()
+    img.save(buf, format="png", compress_level=PNG_COMPRESS_LEVEL)
+    del img, rgba
     from .measure import release_memory
     release_memory()      # the renderer's large temporaries (memory peak of the save)
     return buf.getvalue()
@@ -461,7 +472,13 @@ def figure_existence(waves: pd.DataFrame, *, nu: float, sigma_r_over_g: float = 
         ax.plot(b["tau_r_over_g"], np.where(bound > 0, bound, np.nan), color=color, lw=1.6, label="boundary")
         ax.axvline(TAU_MAX, color="k", ls="--", lw=1, label="τr/G = 4/π")
         sel = waves[waves["branch"] == branch] if len(waves) and "branch" in waves else waves.iloc[0:0]
-        for _, w in sel.iterrows():
+        # markers of one kind and colour are drawn as one artist, the labels of waves at the
+        # same place as one label ("0,2,4"): the same picture, cheaper and legible
+        squares: dict[str, list] = {}
+        circles: dict[str, list] = {}
+        bars: list[tuple[float, float]] = []
+        labels: dict[tuple[float, float], list[str]] = {}
+        for w in sel.to_dict("records"):
             vv = abs(float(w.get("v0_over_c", math.nan)))
             if not (math.isfinite(vv) and vv > 0):
                 continue
@@ -470,17 +487,35 @@ def figure_existence(waves: pd.DataFrame, *, nu: float, sigma_r_over_g: float = 
             tf, tfit, tmax = w.get("tau_r_over_g_force"), w.get("tau_r_over_g_fit"), w.get("tau_r_over_g_admissible_max")
             placed = False
             if _finite(tf):
-                ax.plot(tf, vv, "s", color=mcol, ms=7, zorder=4)
+                squares.setdefault(mcol, []).append((tf, vv))
                 placed = True
             if _finite(tfit):
-                ax.plot(tfit, vv, "o", mfc="none", mec=mcol, ms=9, mew=1.6, zorder=4)
+                circles.setdefault(mcol, []).append((tfit, vv))
                 placed = True
             if not placed and _finite(tmax):
                 # no τ_r/G: the range of τ_r/G for which the theory admits this |V0/c|
-                ax.plot([0, tmax], [vv, vv], "-", color="0.45", lw=2.5, alpha=0.7, zorder=3)
-                ax.plot(tmax, vv, "|", color="0.2", ms=12, mew=2, zorder=3)
+                bars.append((float(tmax), vv))
             x_lab = tf if _finite(tf) else (tfit if _finite(tfit) else (tmax if _finite(tmax) else 0.0))
-            ax.annotate(str(w.get("wave_id")), (x_lab, vv), textcoords="offset points", xytext=(5, 4), fontsize=7)
+            # waves closer than ~1 % of the axes share a label
+            key = (round(float(x_lab) / 0.0135), round(math.log10(vv) * 100 / max(1e-9, -math.log10(y_lo))))
+            labels.setdefault(key, [(float(x_lab), vv)]).append(str(w.get("wave_id")))
+        for mcol, pts in squares.items():
+            xy = np.array(pts, float)
+            ax.plot(xy[:, 0], xy[:, 1], "s", color=mcol, ms=7, zorder=4, ls="none")
+        for mcol, pts in circles.items():
+            xy = np.array(pts, float)
+            ax.plot(xy[:, 0], xy[:, 1], "o", mfc="none", mec=mcol, ms=9, mew=1.6, zorder=4, ls="none")
+        if bars:
+            xy = np.array(bars, float)
+            seg_x = np.column_stack([np.zeros(len(xy)), xy[:, 0], np.full(len(xy), np.nan)]).ravel()
+            seg_y = np.repeat(xy[:, 1], 3)
+            ax.plot(seg_x, seg_y, "-", color="0.45", lw=2.5, alpha=0.7, zorder=3)
+            ax.plot(xy[:, 0], xy[:, 1], "|", color="0.2", ms=12, mew=2, zorder=3, ls="none")
+        for (pos, *ids) in labels.values():
+            text = ",".join(ids) if len(ids) <= 6 else f"{','.join(ids[:3])},…,{ids[-1]} ({len(ids)})"
+            right = pos[0] > 0.75   # near the right edge the label goes to the left of its point
+            ax.annotate(text, pos, textcoords="offset points", xytext=(-6 if right else 5, 4), fontsize=7,
+                        ha="right" if right else "left")
         ax.set_yscale("log")
         ax.set_ylim(y_lo, 1.0)
         ax.set_xlim(0, 1.35)
@@ -531,6 +566,21 @@ def _curves(w, fit, points, n: int, tau_column: str, kw) -> list[np.ndarray] | N
     return None if u is None else np.split(u, len(points))
 
 
+def _points(prof: pd.DataFrame, dx: float) -> list[tuple[float, np.ndarray, np.ndarray]]:
+    """(x, t, u_x/Δx) of each observation point, x ascending, t ascending (as a groupby by x
+    then a sort by t, without their per-group cost)."""
+    x = prof["x_m"].to_numpy(float)
+    t = prof["t_s"].to_numpy(float)
+    u = prof["ux_m"].to_numpy(float) / dx
+    keep = ~np.isnan(x)
+    x, t, u = x[keep], t[keep], u[keep]
+    order = np.lexsort((t, x))
+    x, t, u = x[order], t[order], u[order]
+    cuts = np.flatnonzero(np.diff(x)) + 1
+    return [(float(xs[0]), ts, us) for xs, ts, us in zip(np.split(x, cuts), np.split(t, cuts), np.split(u, cuts))
+            if xs.size]
+
+
 def figure_slip_profiles(waves: pd.DataFrame, profiles: Mapping[Any, pd.DataFrame], *, fits: Mapping[Any, Any],
                          nu: float, sigma_r_over_g: float = 0.0, sliding_sign: int = 1) -> Figure:
     """Observed u_x(t)/Δx (dots, one colour per observation point) and the theory's (lines).
@@ -546,7 +596,8 @@ def figure_slip_profiles(waves: pd.DataFrame, profiles: Mapping[Any, pd.DataFram
     ncol = min(n, 3)
     nrow = math.ceil(n / ncol)
     fig = Figure(figsize=(4.2 * ncol, 3.2 * nrow), dpi=DPI)
-    axes = _grid(fig, nrow, ncol, left=0.65, right=0.15, bottom=0.5, top=0.6, wgap=0.6, hgap=0.75).ravel()
+    # one u_x/Δx scale for all panels: its tick labels on the left column only (fewer texts to draw)
+    axes = _grid(fig, nrow, ncol, left=0.65, right=0.15, bottom=0.5, top=0.6, wgap=0.3, hgap=0.75).ravel()
     by_id = {w["wave_id"]: w for w in waves.to_dict("records")}
     n_line = 400
     for ax, wid in zip(axes, shown):
@@ -556,10 +607,7 @@ def figure_slip_profiles(waves: pd.DataFrame, profiles: Mapping[Any, pd.DataFram
         pair = fits.get(wid) or {}
         fit = pair.get("fit") if isinstance(pair, Mapping) else pair
         pred = pair.get("prediction") if isinstance(pair, Mapping) else None
-        points = []
-        for x, grp in prof.groupby("x_m", sort=True):
-            g = grp.sort_values("t_s")
-            points.append((float(x), g["t_s"].to_numpy(float), g["ux_m"].to_numpy(float) / dx))
+        points = _points(prof, dx)
         many = len(points) > _MAX_SLIP_LEGEND
         if many:
             from matplotlib import colormaps
@@ -580,7 +628,7 @@ def figure_slip_profiles(waves: pd.DataFrame, profiles: Mapping[Any, pd.DataFram
             from matplotlib.collections import LineCollection
 
             ax.scatter(np.concatenate([t for _, t, _ in points]) * 1e3, np.concatenate([u for _, _, u in points]),
-                       s=9, marker=".", linewidths=0,
+                       s=9, marker=".", linewidths=1.0, edgecolors="face",   # as plot(".", ms=3)
                        c=np.repeat(np.asarray(colors), [len(t) for _, t, _ in points], axis=0))
             for curves, ls, lw in styles:
                 if curves is not None:
@@ -597,8 +645,7 @@ def figure_slip_profiles(waves: pd.DataFrame, profiles: Mapping[Any, pd.DataFram
                     if curves is not None:
                         ax.plot(tt * 1e3, curves[j], ls, color=colors[j], lw=lw)
         # fewer ticks: each tick is an artist, and twelve panels draw many
-        ax.xaxis.set_major_locator(MaxNLocator(6))
-        ax.yaxis.set_major_locator(MaxNLocator(6))
+        ax.xaxis.set_major_locator(MaxNLocator(5))
         if many:
             xs = [p[0] for p in points]
             ax.text(0.98, 0.04, f"{len(points)} points, x = {min(xs) * 1e3:.3g}–{max(xs) * 1e3:.3g} mm\n"
@@ -613,8 +660,12 @@ def figure_slip_profiles(waves: pd.DataFrame, profiles: Mapping[Any, pd.DataFram
             head = f"τr/G fit {fmt(w.get('tau_r_over_g_fit'))}, RMSE {fmt(w.get('slip_profile_rmse'))} Δx"
         ax.set_title(f"wave {wid} ({w.get('branch', '?')}): {head}", fontsize=8, y=1.0)
         ax.set_xlabel("t (ms)")
-        ax.set_ylabel("u_x / Δx")
         ax.set_ylim(-0.15, 1.2)
+        ax.yaxis.set_major_locator(FixedLocator([0.0, 0.25, 0.5, 0.75, 1.0]))
+        if ax.get_subplotspec().is_first_col():
+            ax.set_ylabel("u_x / Δx")
+        else:
+            ax.tick_params(labelleft=False)
         if not many and ax.get_legend_handles_labels()[0]:
             ax.legend(fontsize=6, loc="lower right")
     for ax in axes[n:]:

@@ -272,11 +272,11 @@ class _LazyFigures(Mapping):
         return len(self._names())
 
     def close(self) -> None:
-        import matplotlib.pyplot as plt
-
-        for fig in self._cache.values():
-            plt.close(fig)
+        """Forget the figures made so far (they are plain Figures, unknown to pyplot)."""
         self._cache.clear()
+
+    def _drop(self, name: str) -> None:
+        self._cache.pop(name, None)
 
 
 @dataclass
@@ -398,9 +398,24 @@ class Result:
             from tqdm.auto import tqdm
 
             it = tqdm(names, desc="figures", unit="fig", leave=False)
+        import gc
+
         out = {}
-        for name in it:
-            out[name] = figures.to_png(self.figures[name])
+        # the objects alive now (data frames, the measurement, modules: ~10^5) are left out of
+        # the garbage collector's passes while the figures are drawn; those passes otherwise
+        # cost up to a third of the drawing time. Each figure is collected as soon as its PNG is made.
+        gc.freeze()
+        try:
+            for name in it:
+                made_here = name not in self.figures._cache
+                out[name] = figures.to_png(self.figures[name])
+                if made_here:
+                    # a figure drawn only for its PNG is dropped at once: the figures of a
+                    # result are not all held in memory together (it is remade if asked for)
+                    self.figures._drop(name)
+                    gc.collect()     # a figure and its canvas form a cycle: free its buffers now
+        finally:
+            gc.unfreeze()
         self._pngs = dict(out)
         return out
 

@@ -230,6 +230,17 @@ def test_figures_are_lazy_and_named(rec_path):
         r.figures["force_trace"]
 
 
+def test_save_does_not_hold_the_figures_it_draws(rec_path, tmp_path):
+    """Figures made only for their PNG are dropped after it (memory of the save); one the
+    user asked for stays; the PNGs are all written and each figure can be made again."""
+    r = _run(rec_path)
+    kept = r.figures["existence"]
+    out = r.save(tmp_path / "res")
+    assert list(r.figures._cache) == ["existence"] and r.figures["existence"] is kept
+    assert sorted(p.stem for p in (out / "figures").iterdir()) == sorted(r.figures)
+    assert r.figures["spacetime"].axes                    # made again on request
+
+
 def test_package_level_api(rec_path):
     """``from pipeline import analyze`` works although the name is also the submodule's."""
     import pipeline
