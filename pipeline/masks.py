@@ -512,10 +512,6 @@ def _median0(a, block: int = 16) -> np.ndarray:
     return out
 
 
-def _read_frame(rec, i: int) -> np.ndarray:
-    return np.asarray(rec[int(i)], dtype=np.float32)
-
-
 def build_mask_model(rec, n_samples: int = 40, sigma_px: tuple[float, float] = (2.0, 1.0),
                      where: str | None = None) -> MaskModel:
     """Estimate illumination, threshold and channel from frames spread over ``rec``.
@@ -536,6 +532,16 @@ def build_mask_model(rec, n_samples: int = 40, sigma_px: tuple[float, float] = (
     ------
     AnalysisError
         When there is no light strip along x, or the strip is not along x.
+
+    Notes
+    -----
+    Reads ``n_samples`` whole frames (the strip has to be found first). Memory is
+    about ``n_samples`` normalised float32 frames (the raw ones, kept in their
+    stored dtype, are dropped one by one as they are normalised): ~90 MB for 40
+    frames of 1024 x 512. The temporal medians use a selection network
+    (:func:`_median0`, the same values as ``np.median``); Otsu's threshold is taken
+    on every third valid pixel of each sampled frame, thinned to ~1e6 values on
+    large frames.
 
     Examples
     --------
