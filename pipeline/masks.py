@@ -512,8 +512,18 @@ def _median0(a, block: int = 16) -> np.ndarray:
     return out
 
 
+def _map(fn, items, workers: int) -> list:
+    """``[fn(x) for x in items]``, on ``workers`` threads when > 1 (numpy/OpenCV release the GIL)."""
+    items = list(items)
+    if workers is None or workers <= 1 or len(items) < 2:
+        return [fn(x) for x in items]
+    import concurrent.futures as cf
+    with cf.ThreadPoolExecutor(max_workers=int(workers)) as ex:
+        return list(ex.map(fn, items))
+
+
 def build_mask_model(rec, n_samples: int = 40, sigma_px: tuple[float, float] = (2.0, 1.0),
-                     where: str | None = None) -> MaskModel:
+                     where: str | None = None, workers: int = 1) -> MaskModel:
     """Estimate illumination, threshold and channel from frames spread over ``rec``.
 
     Parameters
@@ -527,6 +537,9 @@ def build_mask_model(rec, n_samples: int = 40, sigma_px: tuple[float, float] = (
         Gaussian smoothing (rows, columns) applied before thresholding, against noise.
     where : str, optional
         Name used in error messages (the recording's path).
+    workers : int
+        Threads reading, smoothing and normalising the sample frames and computing
+        the median frame (the result does not depend on it).
 
     Raises
     ------
@@ -562,7 +575,7 @@ def build_mask_model(rec, n_samples: int = 40, sigma_px: tuple[float, float] = (
     idx = sample_indices(n_frames, n_samples)
     # the sample frames as a list of (h, w) arrays in their stored dtype: half the memory
     # of float32 for uint16 data, and each one is dropped as soon as it is normalised
-    frames = [np.asarray(rec[int(i)]) for i in idx]
+    frames = _map(lambda i: np.asarray(rec[int(i)]), idx, workers)
     if any(f.dtype.kind not in "ui" or f.dtype.itemsize > 2 for f in frames):
         frames = [np.asarray(f, np.float32) for f in frames]
     # invalid pixels (PCO timestamp) -> neighbour column median of the frame, so they
@@ -572,7 +585,13 @@ def build_mask_model(rec, n_samples: int = 40, sigma_px: tuple[float, float] = (
         for f in frames:
             f[~valid] = np.median(f[valid])
     k_s = len(frames)
-    ref = _median0(frames)
+    if workers and workers > 1:      # the median frame in bands of rows, one per thread
+        bands = np.array_split(np.arange(h), min(int(workers) * 4, max(1, h // 16)))
+        parts = _map(lambda rr: _median0([f[rr[0]:rr[-1] + 1] for f in frames]), [b for b in bands if b.size],
+                     workers)
+        ref = np.concatenate(parts, axis=0)
+    else:
+        ref = _median0(frames)
     ref_s = smooth(ref, 3.0, 3.0)
 
     # ---- pass 1: per-column normalisation (handles vignetting along x) -> rough classes
@@ -637,8 +656,8 @@ def build_mask_model(rec, n_samples: int = 40, sigma_px: tuple[float, float] = (
     step = max(3, int(np.ceil(k_s * vidx.size / 1_000_000)))
     vidx = vidx[::step]
     sample = np.empty((k_s, vidx.size), np.float32)
-    norm = []
-    for j in range(k_s):
+
+    def normalise(j):
         fs = smooth(frames[j], *sigma_px)
         frames[j] = None            # the raw sample frame is not needed any more (memory)
         g = float(np.median(fs.ravel()[idx] / ref_sel)) if idx.size else 1.0
@@ -647,7 +666,9 @@ def build_mask_model(rec, n_samples: int = 40, sigma_px: tuple[float, float] = (
         np.subtract(fs, B, out=fs)
         np.divide(fs, span_cb, out=fs)
         sample[j] = fs.ravel()[vidx]
-        norm.append(fs)
+        return fs
+
+    norm = _map(normalise, range(k_s), workers)
     del frames
     thr = otsu_threshold(sample)
     del sample

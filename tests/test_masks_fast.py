@@ -308,3 +308,12 @@ def test_gain_equals_direct_computation():
         # whole frames too (another band of rows: its own cached indices)
         full = np.asarray(rec[i], np.float32)
         assert mm.gain(full) == pytest.approx(mm.gain(smooth(full, *mm.sigma_px), presmoothed=True))
+
+
+def test_mask_model_threads_give_the_same_model():
+    rec = _random_strip(6, n=25, tilt_px=3.0, timestamp=True)
+    a = build_mask_model(rec)
+    b = build_mask_model(rec, workers=2)
+    for k in ("reference", "contact_level", "background_level"):
+        np.testing.assert_array_equal(getattr(a, k), getattr(b, k))
+    assert a.threshold == b.threshold and a.channel == b.channel
