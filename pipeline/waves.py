@@ -309,15 +309,19 @@ class _Rows:
             return _f32(self.raw[a:b]) - self.base[None, :]
         if self.kind == "array":
             return _f32(self.raw[a:b])
-        a0 = max(a - 1, 0)
-        r = _f32(self.raw[a0:b])
-        d = np.empty((b - a, r.shape[1]), np.float32)
-        if a == 0:
-            d[0] = 0.0
-            np.subtract(r[1:], r[:-1], out=d[1:])
-        else:
-            np.subtract(r[1:], r[:-1], out=d)
-        return running_median_x(d, self.median_px)
+        out = np.empty((b - a, self.shape[1]), np.float32)
+        for c in range(a, b, _BLOCK):       # by blocks: no whole-size difference array
+            e = min(b, c + _BLOCK)
+            c0 = max(c - 1, 0)
+            r = _f32(self.raw[c0:e])
+            d = np.empty((e - c, r.shape[1]), np.float32)
+            if c == 0:
+                d[0] = 0.0
+                np.subtract(r[1:], r[:-1], out=d[1:])
+            else:
+                np.subtract(r[1:], r[:-1], out=d)
+            out[c - a:e - a] = running_median_x(d, self.median_px)
+        return out
 
     def take(self, frames) -> np.ndarray:
         frames = np.asarray(frames, int)
@@ -350,8 +354,8 @@ class _Rows:
 
 
 #: the detection noise levels are the MAD of frame-to-frame differences over at most
-#: this many frame pairs, evenly spread over the recording (all pairs up to 1001 frames):
-#: the same estimator, its cost bounded for long recordings
+#: this many frame pairs (runs of 20 consecutive pairs evenly spread over the recording;
+#: all pairs up to 1001 frames): the same estimator, its cost bounded for long recordings
 NOISE_MAX_PAIRS = 1000
 
 
@@ -367,7 +371,11 @@ def _noise_of(src: _Rows, sigma: float, max_pairs: int | None = None) -> float:
         # the sampled rows are the same for every scale: taken (and cached) once
         key = ("pairs", max_pairs)
         if key not in src._cache:
-            pairs = np.unique(np.linspace(0, n - 2, max_pairs).round().astype(np.int64))
+            # runs of 20 consecutive pairs (21 rows each), evenly spread: half the rows
+            # of isolated pairs for the same number of differences
+            run = 20
+            starts = np.linspace(0, n - 1 - run, max(1, max_pairs // run)).round().astype(np.int64)
+            pairs = np.unique((starts[:, None] + np.arange(run)[None, :]).ravel())
             rows = np.unique(np.concatenate([pairs, pairs + 1]))
             src._cache[key] = (np.searchsorted(rows, pairs), np.searchsorted(rows, pairs + 1),
                                src.take(rows))
@@ -493,20 +501,26 @@ def find_segments_block(profiles, levels, frames, times, min_len: int = 2, close
     ip = ss + (firsts[sel] - offs[sel])
     half = 0.5 * peak
     # half-peak crossings on the chosen profile: walk out from the peak (all runs in step)
-    flat = np.stack(P).reshape(-1)             # (K, B, w) flattened
-    rowbase = (kc * B + rr) * w
-    lo = _walk_half(flat, rowbase, ip, -1, half, w)
-    hi = _walk_half(flat, rowbase, ip, +1, half, w)
+    lo = np.empty(rr.size)
+    hi = np.empty(rr.size)
+    for k in np.unique(kc):
+        m = kc == k
+        flat = P[k].reshape(-1)
+        rb = rr[m] * w
+        lo[m] = _walk_half(flat, rb, ip[m], -1, half[m], w)
+        hi[m] = _walk_half(flat, rb, ip[m], +1, half[m], w)
     # darkness-weighted centroids: finest profile over the half-peak span, coarsest over the run
     fa = np.where(np.isfinite(lo), np.floor(np.nan_to_num(lo)), 0).astype(np.int64)
     fb = np.where(np.isfinite(hi), np.ceil(np.nan_to_num(hi)) + 1, w).astype(np.int64)
-    urow, ri = np.unique(rr, return_inverse=True)
-    c0, cx0 = _clip_cumsums(P[0], urow)
-    cK, cxK = (c0, cx0) if K == 1 else _clip_cumsums(P[-1], urow)
-    m0 = c0[ri, fb] - c0[ri, fa]
-    mx0 = cx0[ri, fb] - cx0[ri, fa]
-    mK = cK[ri, ee] - cK[ri, ss]
-    mxK = cxK[ri, ee] - cxK[ri, ss]
+    m0, mx0 = _span_moments(P[0], rr, fa, fb, w)
+    if K == 1:
+        mK, mxK = _span_moments(P[0], rr, ss, ee, w)
+    else:
+        # the coarsest profile over the runs: its pixels are already gathered
+        vK = np.clip(V[K - 1], 0, None)
+        xs = pix % w
+        mK = np.add.reduceat(vK, offs)[sel]
+        mxK = np.add.reduceat(vK * xs, offs)[sel]
     fr = [int(f) for f in frames]
     tm = [float(t) for t in times]
     for j in range(rr.size):
@@ -519,16 +533,17 @@ def find_segments_block(profiles, levels, frames, times, min_len: int = 2, close
     return out
 
 
-def _clip_cumsums(P: np.ndarray, urow: np.ndarray):
-    """Cumulative sums (with a leading 0) along x of max(P, 0) and of x max(P, 0), for
-    the rows ``urow`` (float64): any span's mass and first moment by two lookups."""
-    c = np.clip(np.asarray(P[urow], np.float64), 0, None)
-    w = c.shape[1]
-    S = np.zeros((urow.size, w + 1))
-    np.cumsum(c, axis=1, out=S[:, 1:])
-    SX = np.zeros((urow.size, w + 1))
-    np.cumsum(c * np.arange(w), axis=1, out=SX[:, 1:])
-    return S, SX
+def _span_moments(P: np.ndarray, rows: np.ndarray, a: np.ndarray, b: np.ndarray, w: int):
+    """Sum of max(P, 0) and of x max(P, 0) over the spans P[rows, a:b] (float64)."""
+    lens = b - a
+    offs = np.zeros(lens.size, np.int64)
+    np.cumsum(lens[:-1], out=offs[1:])
+    n = int(lens.sum())
+    pix = np.repeat(rows * w + a - offs, lens) + np.arange(n)
+    v = np.clip(P.reshape(-1)[pix].astype(np.float64), 0, None)
+    xs = pix % w
+    # a zero-length span would make reduceat return its next element: none here (b > a)
+    return np.add.reduceat(v, offs), np.add.reduceat(v * xs, offs)
 
 
 def _walk_half(flat: np.ndarray, rowbase: np.ndarray, ip: np.ndarray, step: int,
@@ -1328,20 +1343,31 @@ def _in_wake(tr: WaveTrack, strong: WaveTrack, times_s: np.ndarray, compare_mass
     f = strong.fits["centre"]
     v = f.v
     hw = 0.5 * (strong.width_px if np.isfinite(strong.width_px) else 4.0)
-    t_first = strong.times.min()
+    st = strong.times
+    t_first = st.min()
     dt = float(np.median(np.diff(times_s))) if times_s.size > 1 else 0.0
-    t_end = strong.times.max() + WAKE_FRAMES * dt
-    inside = 0
-    for s in tr.segments:
-        if not (t_first <= s.t <= t_end):
-            continue
-        xc = float(f.x(s.t))
-        behind = (xc - s.x_mass) * np.sign(v)          # > 0: behind the zone
-        reach = abs(v) * min(s.t - t_first, WAKE_FRAMES * dt) + 2 * hw
-        if -hw <= behind <= reach:
-            inside += 1
+    t_end = st.max() + WAKE_FRAMES * dt
+    ts = tr.times
+    xm = np.array([s.x_mass for s in tr.segments])
+    near = (t_first <= ts) & (ts <= t_end)
+    behind = (f.x(ts) - xm) * np.sign(v)          # > 0: behind the zone
+    reach = abs(v) * np.minimum(ts - t_first, WAKE_FRAMES * dt) + 2 * hw
+    inside = int(np.count_nonzero(near & (-hw <= behind) & (behind <= reach)))
     weaker = sum(q.mass for q in tr.segments) < sum(q.mass for q in strong.segments)
     return inside >= 0.5 * len(tr.segments) and (weaker or not compare_mass)
+
+
+def _motion_check(f_c: LineFit, t: np.ndarray, width: float, min_travel_px: float) -> str | None:
+    """The verdicts of a track's centre fit alone: coherent travel, consistent and
+    significant velocity."""
+    travel = abs(f_c.v) * np.ptp(t)
+    if travel < max(min_travel_px, 0.5 * (width if np.isfinite(width) else 0)):
+        return "did not move coherently (travel too small)"
+    if f_c.resid_scale > max(2.0, 0.15 * travel):
+        return "inconsistent velocity"
+    if not abs(f_c.v) > 4 * f_c.se_v:
+        return "speed not significant"
+    return None
 
 
 def _fit_track(tr: WaveTrack, w: int, lines, level: float, min_frames: int,
@@ -1360,6 +1386,12 @@ def _fit_track(tr: WaveTrack, w: int, lines, level: float, min_frames: int,
     xc = np.where(both, 0.5 * (lo + hi), np.nan)
     fits = {}
     f_c = fit_line(t[both], xc[both]) if both.sum() >= 3 else None
+    if f_c is not None:
+        # most candidates (static texture, particles) fail on the centre fit alone:
+        # judge it before fitting the edges (same verdict, two fits fewer)
+        why = _motion_check(f_c, t, width, min_travel_px)
+        if why:
+            return why
     f_lo = fit_line(t, lo)
     f_hi = fit_line(t, hi)
     if f_c is None and f_lo is not None and f_hi is not None:
@@ -1379,13 +1411,9 @@ def _fit_track(tr: WaveTrack, w: int, lines, level: float, min_frames: int,
         fits["edge_lo"] = f_lo
     if f_hi is not None:
         fits["edge_hi"] = f_hi
-    travel = abs(f_c.v) * np.ptp(t)
-    if travel < max(min_travel_px, 0.5 * (width if np.isfinite(width) else 0)):
-        return "did not move coherently (travel too small)"
-    if f_c.resid_scale > max(2.0, 0.15 * travel):
-        return "inconsistent velocity"
-    if not abs(f_c.v) > 4 * f_c.se_v:
-        return "speed not significant"
+    why = _motion_check(f_c, t, width, min_travel_px)
+    if why:
+        return why
     # lines P1-P3: edges near the channel track
     hw = 0.5 * (width if np.isfinite(width) else 4.0)
     margin = max(4.0, 0.5 * hw + 2)
