@@ -25,6 +25,7 @@ import io
 import math
 import os
 import re
+import warnings
 from dataclasses import dataclass
 from typing import Iterable
 
@@ -119,6 +120,75 @@ def read_force_csv(source: "str | os.PathLike[str] | io.TextIOBase") -> ForceTra
 
 
 def _parse(lines: Iterable[str], name: str) -> ForceTrace:
+    lines = list(lines)
+    fast = _parse_fast(lines, name)
+    return fast if fast is not None else _parse_lines(lines, name)
+
+
+def _parse_fast(lines: list[str], name: str) -> ForceTrace | None:
+    """The common case (an optional header, then rows of numbers with one delimiter, no
+    comments) parsed by numpy's C reader; None when anything is unusual, and then the
+    line-by-line parser reads the file (and names the offending line)."""
+    first = next((i for i, ln in enumerate(lines) if ln.strip()), None)
+    if first is None or len(lines) - first < 64:      # small files: the plain parser is as fast
+        return None
+    body = lines[first:]
+    if "#" in body[0]:
+        return None
+    tokens = _split(body[0].strip())
+    t_factor = f_factor = 1.0
+    try:
+        float(tokens[0]), float(tokens[1])
+        start = 0
+        for tok in tokens[2:]:
+            float(tok)   # a first line "1, 2, abc" is an error for the line parser: let it say so
+    except IndexError:
+        return None
+    except ValueError:
+        if len(tokens) >= 2 and all(_is_number(tok) for tok in tokens[:2]):
+            return None
+        start = 1   # a header: its units as the line parser reads them
+        if len(tokens) < 2:
+            return None
+        t_factor = _unit_factor(tokens[0], _TIME_UNITS, 1.0)
+        f_factor = _unit_factor(tokens[1], _FORCE_UNITS, 1.0)
+        if t_factor is None or f_factor is None:
+            return None
+    if start >= len(body):
+        return None
+    text = "\n".join(body[start:])
+    if "#" in text:
+        return None
+    probe = body[start].strip()
+    sep = next((s for s in (",", ";", "\t") if s in probe), None)
+    # one delimiter in the whole file, as in its first data line (the line parser decides per line;
+    # a line without it has one column and fails below)
+    if any(o in text for o in (",", ";", "\t") if o != sep):
+        return None
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            arr = np.loadtxt(io.StringIO(text), delimiter=sep, usecols=(0, 1), dtype=float, ndmin=2,
+                             comments=None)
+    except (ValueError, IndexError):
+        return None
+    if arr.shape[0] < 2 or not np.all(np.isfinite(arr)):
+        return None
+    t = arr[:, 0] * t_factor
+    if not np.all(t[1:] > t[:-1]):
+        return None
+    return ForceTrace(np.ascontiguousarray(t), np.ascontiguousarray(arr[:, 1] * f_factor), name)
+
+
+def _is_number(tok: str) -> bool:
+    try:
+        float(tok)
+    except ValueError:
+        return False
+    return True
+
+
+def _parse_lines(lines: Iterable[str], name: str) -> ForceTrace:
     t_factor, f_factor = 1.0, 1.0
     times: list[float] = []
     forces: list[float] = []
