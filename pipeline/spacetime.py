@@ -220,10 +220,13 @@ def _process_chunk(plan: _Plan, block: np.ndarray, ws: _Workspace):
             plan.smooth_into(raw[j], sm[j])
         # flicker gain: median ratio to the median frame on contact pixels, then again on
         # the pixels still in contact in this frame (a wide dark zone biases the first)
-        smf = sm.reshape(m, -1)[:, plan.gidx]
+        smf = np.take(sm.reshape(m, -1), plan.gidx, axis=1)      # (3x faster than fancy indexing)
         ratio = smf / plan.ref
         g = _row_medians(ratio)
-        keep = (smf / g[:, None] - plan.B_sel) / plan.span_sel > thr2
+        nsel = np.divide(smf, g[:, None])
+        nsel -= plan.B_sel
+        nsel /= plan.span_sel
+        keep = nsel > thr2
         for j in range(m):
             nk = np.count_nonzero(keep[j])
             if 20 <= nk < keep.shape[1]:      # (all kept: the same median)
