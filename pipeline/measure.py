@@ -278,7 +278,14 @@ def measure_waves(rec, mm: MaskModel, tracks: list[WaveTrack], times: np.ndarray
     geoms = [WaveGeometry.from_track(tr) for tr in tracks]
     covered = coverage(geoms, times, w)
     ra, rb = ch.row_range(margin=0)
-    cache = FrameCache(rec, mm, ra, rb, gains=gains)
+    # the cache keeps only the rows the windows (and the markers in them) can reach:
+    # 12-88 % across the channel, plus the row shifts of a match and a marker's patch
+    xs_end = np.array([0.0, w - 1.0])
+    lo = int(np.floor(min(ch.line_rows(0.12, xs_end)))) - 12
+    hi = int(np.ceil(max(ch.line_rows(0.88, xs_end)))) + 13
+    if hi - lo >= 40:
+        ra, rb = max(ra, lo), min(rb, hi)
+    cache = FrameCache(rec, mm, ra, rb, max_frames=128, gains=gains)
     rows, bands, profiles, all_tracks = [], [], {}, []
     bar = None
     if progress and tracks:

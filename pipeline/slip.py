@@ -16,6 +16,7 @@ from __future__ import annotations
 from collections import OrderedDict
 from contextlib import contextmanager
 from dataclasses import dataclass
+from functools import lru_cache
 
 import cv2
 import numpy as np
@@ -82,7 +83,7 @@ class FrameCache:
     ((2, 4, 4), 2000.0)
     """
 
-    def __init__(self, rec, mm: MaskModel, r0: int, r1: int, max_frames: int = 48,
+    def __init__(self, rec, mm: MaskModel, r0: int, r1: int, max_frames: int = 64,
                  gains: np.ndarray | None = None):
         self.rec, self.mm, self.r0, self.r1 = rec, mm, r0, r1
         self.max_frames = int(max_frames)
@@ -131,8 +132,18 @@ class FrameCache:
         return out
 
     def mean(self, frames, rows=(0, None), cols=(0, None)) -> np.ndarray:
-        """Mean of :meth:`crop` over the frames."""
-        return self.crop(frames, rows, cols).mean(axis=0)
+        """Mean of :meth:`crop` over the frames (the same float32 sums, without the stack)."""
+        frames = [int(f) for f in frames]
+        self._load(frames)
+        ys, xs = slice(*rows), slice(*cols)
+        acc = np.divide(self._raw[frames[0]][ys, xs], self._gain[frames[0]], dtype=np.float32, casting="unsafe")
+        if len(frames) > 1:
+            tmp = np.empty_like(acc)
+            for f in frames[1:]:
+                np.divide(self._raw[f][ys, xs], self._gain[f], out=tmp, dtype=np.float32, casting="unsafe")
+                acc += tmp
+        # np.mean's float32 sum over the frame axis, then the division by their number
+        return np.true_divide(acc, len(frames), dtype=np.float32)
 
     def get(self, frames) -> np.ndarray:
         """(n, r1 - r0, width) float32: the whole channel rows of the frames."""
@@ -190,11 +201,51 @@ def _tiled(stack: np.ndarray, pad: int, mode: str) -> np.ndarray:
     (numpy ``mode``): a 2-D filter of this image equals, on the unpadded rows, the
     filter of every slice alone (the pad plays the border)."""
     n, h, w = stack.shape
-    return np.pad(stack, ((0, 0), (pad, pad), (0, 0)), mode=mode).reshape(n * (h + 2 * pad), w)
+    if pad > h:
+        return np.pad(stack, ((0, 0), (pad, pad), (0, 0)), mode=mode).reshape(n * (h + 2 * pad), w)
+    out = np.empty((n, h + 2 * pad, w), stack.dtype)
+    out[:, pad:pad + h] = stack
+    if pad:
+        if mode == "edge":
+            out[:, :pad] = stack[:, :1]
+            out[:, pad + h:] = stack[:, -1:]
+        else:                        # "symmetric": the edge row repeated, then inwards
+            out[:, :pad] = stack[:, pad - 1::-1] if pad < h else stack[:, ::-1]
+            out[:, pad + h:] = stack[:, :h - pad - 1:-1] if pad < h else stack[:, ::-1]
+    return out.reshape(n * (h + 2 * pad), w)
 
 
 def _untiled(img: np.ndarray, n: int, h: int, pad: int) -> np.ndarray:
     return img.reshape(n, h + 2 * pad, -1)[:, pad:pad + h]
+
+
+@lru_cache(maxsize=64)
+def _gauss_matrix(length: int, sigma: float) -> np.ndarray:
+    """(length, length) float32 matrix of OpenCV's Gaussian filter along one axis with its
+    BORDER_REFLECT border folded in: ``M @ v`` is ``masks.smooth`` of the vector ``v``."""
+    k = _ksize(sigma)
+    r = k // 2
+    kern = cv2.getGaussianKernel(k, max(sigma, 1e-3), cv2.CV_32F).ravel().astype(np.float64)
+    M = np.zeros((length, length))
+    for i in range(length):
+        for t in range(-r, r + 1):
+            j = i + t
+            while not 0 <= j < length:        # OpenCV's borderInterpolate for BORDER_REFLECT
+                j = -j - 1 if j < 0 else 2 * length - 1 - j
+            M[i, j] += kern[t + r]
+    return M.astype(np.float32)
+
+
+def _smooth_stack_dense(stack: np.ndarray, sigma: float) -> np.ndarray:
+    """:func:`_smooth_stack` for small slices: both passes as one matrix product each
+    (fewer operations than the padded tiles when the slices are smaller than the kernel)."""
+    n, h, w = stack.shape
+    c = stack.reshape(n, -1).mean(axis=1, dtype=np.float64).astype(np.float32)[:, None, None]
+    x = stack - c                     # the filter keeps constants: smaller numbers, less rounding
+    gy, gx = _gauss_matrix(h, float(sigma)), _gauss_matrix(w, float(sigma))
+    x = (x.reshape(n * h, w) @ gx.T).reshape(n, h, w)
+    x = (gy @ x.transpose(1, 0, 2).reshape(h, n * w)).reshape(h, n, w).transpose(1, 0, 2)
+    return x + c
 
 
 def _smooth_stack(stack: np.ndarray, sigma: float) -> np.ndarray:
@@ -202,6 +253,8 @@ def _smooth_stack(stack: np.ndarray, sigma: float) -> np.ndarray:
     n, h, w = stack.shape
     k = _ksize(sigma)
     r = k // 2
+    if h <= 48 and w <= 48 and k > h:
+        return _smooth_stack_dense(stack, sigma)
     # numpy 'symmetric' is OpenCV's BORDER_REFLECT (also when the pad exceeds the slice)
     img = cv2.GaussianBlur(_tiled(stack, r, "symmetric"), (k, k), sigmaX=max(sigma, 1e-3),
                            sigmaY=max(sigma, 1e-3), borderType=cv2.BORDER_REFLECT)
@@ -321,6 +374,22 @@ def _openblas_thread_calls():
     return None
 
 
+def _blas_threads() -> int:
+    """OpenBLAS's current thread count (0 when unknown)."""
+    global _BLAS_CALLS
+    if _BLAS_CALLS is None:
+        _BLAS_CALLS = _openblas_thread_calls() or False
+    if not _BLAS_CALLS:
+        return 0
+    try:
+        return int(_BLAS_CALLS[0]())
+    except Exception:
+        return 0
+
+
+_BLAS_CALLS = None
+
+
 @contextmanager
 def single_thread_blas():
     """Run the block with OpenBLAS on one thread, then restore its thread count.
@@ -353,17 +422,27 @@ def _rows_matmul(E: np.ndarray, X: np.ndarray) -> np.ndarray:
     burn CPU) on such small products."""
     m, k, q = E.shape[-2], E.shape[-1], X.shape[-1]
     step = max(1, 40_000 // max(k * q, 1))
-    if step >= m:
+    if step >= m or _blas_threads() == 1:
         return E @ X
     return np.concatenate([E[..., a:a + step, :] @ X for a in range(0, m, step)], axis=-2)
 
 
-def texture_shift_stack(before: np.ndarray, afters: np.ndarray, upsample: int = 20) -> np.ndarray:
-    """:func:`texture_shift` of one before-window against every window of a (n, h, w)
-    stack (batched FFTs): (n, 3) array of (dy, dx, quality).
+@lru_cache(maxsize=32)
+def _grid_dft(n_freq: int, length: int, m: int, upsample: int, start: int = 0, stop: int | None = None):
+    """exp(2 pi i g k) for the fine grid g (m points, step 1/upsample, centred on 0) and
+    the DFT frequencies k = fftfreq(length)[start:stop]: (m, K) complex."""
+    k = np.fft.fftfreq(length)[start:stop]
+    g = (np.arange(m) - (m - 1) / 2) / upsample
+    return np.exp(2j * np.pi * g[:, None] * k[None, :])
 
-    The cross-power spectrum of real images is Hermitian, so only its half (real
-    FFTs) enters the upsampled DFT; the result equals the full-spectrum sum.
+
+def texture_shift_stack(before: np.ndarray, afters: np.ndarray, upsample: int = 20) -> np.ndarray:
+    """:func:`texture_shift` of a before-window (h, w) — or one before-window per after-window,
+    (n, h, w) — against every window of a (n, h, w) stack: (n, 3) array of (dy, dx, quality).
+
+    Batched FFTs; the cross-power spectrum of real images is Hermitian, so only its
+    half (real FFTs) enters the upsampled DFT, whose grid part is one matrix product
+    for the whole stack; the result equals the full-spectrum sum.
     """
     from scipy import fft as sfft
 
@@ -372,9 +451,10 @@ def texture_shift_stack(before: np.ndarray, afters: np.ndarray, upsample: int = 
     out = np.full((n, 3), np.nan)
     if n == 0:
         return out
-    A = sfft.rfft2(np.asarray(before, np.float64))
+    before = np.asarray(before)
+    A = sfft.rfft2(np.asarray(before, np.float64), axes=(-2, -1))
     B = sfft.rfft2(np.asarray(afters, np.float64), axes=(-2, -1))
-    X = B * np.conj(A)[None]                                             # (n, H, Wh)
+    X = B * np.conj(A if A.ndim == 3 else A[None])                       # (n, H, Wh)
     Wh = X.shape[2]
     cc = sfft.irfft2(X, s=(H, W), axes=(-2, -1))
     idx = cc.reshape(n, -1).argmax(axis=1)
@@ -386,26 +466,35 @@ def texture_shift_stack(before: np.ndarray, afters: np.ndarray, upsample: int = 
     oy = y0[:, None] + grid[None]                                        # (n, m)
     ox = x0[:, None] + grid[None]
     ky = np.fft.fftfreq(H)
-    kx = np.fft.fftfreq(W)[:Wh]           # the Nyquist column keeps fftfreq's -1/2
-    Ey = np.exp(2j * np.pi * oy[:, :, None] * ky[None, None, :])         # (n, m, H)
-    Ex = np.exp(2j * np.pi * kx[None, :, None] * ox[:, None, :])         # (n, Wh, m)
+    kx_all = np.fft.fftfreq(W)
+    kx = kx_all[:Wh]                      # the Nyquist column keeps fftfreq's -1/2
+    # exp(2 pi i (y0 + g) ky) = exp(2 pi i y0 ky) exp(2 pi i g ky): a phase per window
+    # times a grid matrix shared by all windows
+    Gy = _grid_dft(H, H, m, upsample)                                    # (m, H)
+    Gx = _grid_dft(W, W, m, upsample, 0, Wh).T                           # (Wh, m)
+    py = np.exp(2j * np.pi * y0[:, None] * ky[None])                     # (n, H)
+    px = np.exp(2j * np.pi * x0[:, None] * kx[None])                     # (n, Wh)
     # columns 1..W/2-1 stand for themselves and their conjugate partners (w -> W - w)
     cw = np.full(Wh, 2.0)
     cw[0] = 1.0
     if W % 2 == 0:
         cw[-1] = 1.0
-    Exw = Ex * cw[None, :, None]
-    C = _rows_matmul(_rows_matmul(Ey, X), Exw).real                                # (n, m, m)
+    Xp = (X * py[:, :, None]).transpose(1, 0, 2).reshape(H, n * Wh)
+    Y = _rows_matmul(Gy, Xp).reshape(m, n, Wh).transpose(1, 0, 2)       # (n, m, Wh)
+    Y = Y * (px * cw[None])[:, None, :]
+    C = (Y.reshape(n * m, Wh) @ Gx).real.reshape(n, m, m)                # (n, m, m)
     if H % 2 == 0:
         # the Nyquist row (ky = -1/2 for h and for its partner H - h = h) does not pair:
         # replace its half-spectrum term by the full sum over its columns
         hN = H // 2
         full_x = np.conj(X[:, hN, 1:W - Wh + 1][:, ::-1])                # X[hN, W - w], w = Wh..W-1
-        kx_rest = np.fft.fftfreq(W)[Wh:]
-        Ex_rest = np.exp(2j * np.pi * kx_rest[None, :, None] * ox[:, None, :])
-        row_full = np.einsum("nw,nwb->nb", X[:, hN], Ex) + np.einsum("nw,nwb->nb", full_x, Ex_rest)
-        row_half = np.einsum("nw,nwb->nb", X[:, hN], Exw)
-        C += (Ey[:, :, hN][:, :, None] * (row_full - row_half)[:, None, :]).real
+        Gx_rest = _grid_dft(W, W, m, upsample, Wh, None).T               # (W - Wh, m)
+        px_rest = np.exp(2j * np.pi * x0[:, None] * kx_all[None, Wh:])
+        xr = X[:, hN] * px
+        row_full = xr @ Gx + (full_x * px_rest) @ Gx_rest
+        row_half = (xr * cw[None]) @ Gx
+        e_hn = py[:, hN][:, None] * Gy[None, :, hN]                       # (n, m)
+        C += (e_hn[:, :, None] * (row_full - row_half)[:, None, :]).real
     j = C.reshape(n, -1).argmax(axis=1)
     jy, jx = np.unravel_index(j, (m, m))
     r = np.arange(n)
@@ -418,7 +507,8 @@ def texture_shift_stack(before: np.ndarray, afters: np.ndarray, upsample: int = 
     fx = np.where(inner_x, _para(C[r, jy, jx1], peak, C[r, jy, jx2]), 0.0)
     out[:, 0] = oy[r, jy] + fy / upsample
     out[:, 1] = ox[r, jx] + fx / upsample
-    e_b = float(np.sum(before ** 2))
+    e_b = (np.sum(before.reshape(n, -1) ** 2, axis=1).astype(float) if before.ndim == 3
+           else float(np.sum(before ** 2)))
     e_a = np.sum(afters.reshape(n, -1) ** 2, axis=1).astype(float)
     norm = np.sqrt(e_b * e_a) * H * W
     with np.errstate(invalid="ignore", divide="ignore"):
