@@ -297,7 +297,8 @@ class Result:
     parameters : dict
         Resolved parameter values (SI) by name.
     figures : Mapping[str, matplotlib.figure.Figure]
-        Created lazily on first access.
+        Created lazily on first access and kept; the ones :meth:`save` draws
+        only for their PNG are not kept (memory), and are made again if asked for.
     """
 
     waves: pd.DataFrame
