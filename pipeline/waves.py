@@ -266,11 +266,12 @@ def column_percentile(diagram: np.ndarray, q: float) -> np.ndarray:
     lo = int(np.floor(vi))
     hi = min(lo + 1, n - 1)
     g = np.float32(vi - lo)
-    step = max(1, (1 << 20) // max(n, 1))
+    step = 64
     for c0 in range(0, w, step):
         X = np.ascontiguousarray(diagram[:, c0:c0 + step].T, dtype=np.float32)
-        X.partition([lo, hi] if hi != lo else [lo], axis=1)
-        a, b = X[:, lo], X[:, hi]
+        X.partition(lo, axis=1)
+        a = X[:, lo]
+        b = X[:, lo + 1:].min(axis=1) if hi != lo else a    # the next order statistic
         d = b - a
         v = a + d * g
         if g >= 0.5:
@@ -360,40 +361,37 @@ NOISE_MAX_PAIRS = 1000
 
 
 def _noise_of(src: _Rows, sigma: float, max_pairs: int | None = None) -> float:
-    """noise_level(diagram smoothed along x at ``sigma``), by blocks into one float32
-    buffer, over at most ``max_pairs`` (default :data:`NOISE_MAX_PAIRS`) evenly spread
-    frame pairs."""
+    """noise_level(diagram smoothed along x at ``sigma``) over at most ``max_pairs``
+    (default :data:`NOISE_MAX_PAIRS`) frame pairs: all of them for a short diagram,
+    else runs of 20 consecutive pairs evenly spread. The rows read are the same at
+    every scale: taken once (at most ~1000 rows) and kept with ``src``."""
     n, w = src.shape
     if n < 2:
         return noise_level(smooth_x(src.block(0, n), sigma))
     max_pairs = NOISE_MAX_PAIRS if max_pairs is None else max_pairs
-    if n - 1 > max_pairs:
-        # the sampled rows are the same for every scale: taken (and cached) once
-        key = ("pairs", max_pairs)
-        if key not in src._cache:
-            # runs of 20 consecutive pairs (21 rows each), evenly spread: half the rows
-            # of isolated pairs for the same number of differences
+    key = ("pairs", max_pairs)
+    if key not in src._cache:
+        if n - 1 > max_pairs:
+            # runs of 20 consecutive pairs (21 rows each): half the rows of isolated
+            # pairs for the same number of differences
             run = 20
             starts = np.linspace(0, n - 1 - run, max(1, max_pairs // run)).round().astype(np.int64)
             pairs = np.unique((starts[:, None] + np.arange(run)[None, :]).ravel())
             rows = np.unique(np.concatenate([pairs, pairs + 1]))
-            src._cache[key] = (np.searchsorted(rows, pairs), np.searchsorted(rows, pairs + 1),
-                               src.take(rows))
-        i0, i1, R = src._cache[key]
-        buf = np.empty((i0.size, w), np.float32)
-        step = _BLOCK
-        for a in range(0, i0.size, step):
-            s0 = smooth_x(R[i0[a:a + step]], sigma)
-            s1 = smooth_x(R[i1[a:a + step]], sigma)
-            np.subtract(s1, s0, out=buf[a:a + s0.shape[0]])
-        return _mad_destroy(buf.ravel()) / np.sqrt(2)
-    buf = np.empty((n - 1, w), np.float32)
-    for a in range(0, n, _BLOCK):
-        b = min(n, a + _BLOCK)
-        a0 = max(a - 1, 0)
-        s = smooth_x(src.block(a0, b), sigma)
-        np.subtract(s[1:], s[:-1], out=buf[a0:b - 1])
-    return _mad_destroy(buf.ravel()) / np.sqrt(2)
+            R = src.take(rows)
+        else:
+            pairs = np.arange(n - 1)
+            rows = np.arange(n)
+            R = src.block(0, n)
+        src._cache[key] = (np.searchsorted(rows, pairs), np.searchsorted(rows, pairs + 1), R)
+    i0, i1, R = src._cache[key]
+    S = np.empty(R.shape, np.float32)
+    for a in range(0, R.shape[0], _BLOCK):
+        S[a:a + _BLOCK] = smooth_x(R[a:a + _BLOCK], sigma)
+    d = S[i1]
+    d -= S[i0]
+    del S
+    return _mad_destroy(d.ravel()) / np.sqrt(2)
 
 
 def _half_crossing(p: np.ndarray, i: int, step: int, level: float) -> float:
