@@ -33,7 +33,9 @@ def test_prepare_texture_stack_equals_per_slice(shape):
             ref = np.stack([prepare_texture(x, v, taper) for x in stack])
             new = prepare_texture_stack(stack, v, taper)
             assert new.dtype == np.float32
-            np.testing.assert_allclose(new, ref, rtol=0, atol=1e-5 * np.abs(ref).max())
+            # float32 rounding: relative to the result, and to the input's magnitude (the
+            # high-pass subtracts two numbers of the input's size)
+            np.testing.assert_allclose(new, ref, rtol=0, atol=1e-5 * np.abs(ref).max() + 1e-8 * np.abs(stack).max())
 
 
 def test_median_rows_equals_numpy_median():
