@@ -20,6 +20,7 @@ connected in space–time. The method therefore works per frame and then links:
 """
 from __future__ import annotations
 
+import bisect
 import functools
 import math
 from dataclasses import dataclass, field
@@ -736,30 +737,23 @@ def link_segments(segments_per_frame: list[list[Segment]], max_jump_px: float,
         return xm
 
     def line_of(pts):
-        # np.polyfit(tt - tt[-1], xx, 1) over the last 12 points, closed form (plain floats)
+        # np.polyfit(tt - tt[-1], xx, 1) over the last 12 points, closed form (plain
+        # floats, one pass; the times of a track increase, so the span is last - first)
         tail = pts[-12:]
         t_last = tail[-1][0]
+        if not t_last - tail[0][0] > 0:
+            return 0.0, tail[-1][1], t_last
         m = len(tail)
-        su = sx = 0.0
-        umin = umax = 0.0
+        su = sx = suu = sux = 0.0
         for tq, xq in tail:
             u = tq - t_last
             su += u
             sx += xq
-            if u < umin:
-                umin = u
-            elif u > umax:
-                umax = u
-        if umax - umin <= 0:
-            return 0.0, tail[-1][1], t_last
-        mt, mx = su / m, sx / m
-        suu = sux = 0.0
-        for tq, xq in tail:
-            u = tq - t_last - mt
             suu += u * u
-            sux += u * (xq - mx)
-        v = sux / suu
-        return v, mx - v * mt, t_last
+            sux += u * xq
+        mt = su / m
+        v = (sux - mt * sx) / (suu - mt * su)
+        return v, sx / m - v * mt, t_last
 
     def new_track(s, c, lo, hi, xm, i):
         widths = [_seg_width(s)]
@@ -781,6 +775,11 @@ def link_segments(segments_per_frame: list[list[Segment]], max_jump_px: float,
             lo, hi = s.lead_lo, s.lead_hi
             c = 0.5 * (lo + hi) if isfinite(lo) and isfinite(hi) else None
             info.append((c, lo, hi, s.x_mass))
+        # segments seen whole, sorted by centre: a predicting track looks only at those
+        # near its prediction (the others cost >= 1); the rest are looked at one by one
+        whole = sorted((q[0], si) for si, q in enumerate(info) if q[0] is not None)
+        whole_c = [q[0] for q in whole]
+        partial = [si for si, q in enumerate(info) if q[0] is None]
         cands = []
         for ti, tr in enumerate(active):
             pts = tr["pts"]
@@ -792,8 +791,15 @@ def link_segments(segments_per_frame: list[list[Segment]], max_jump_px: float,
                 dt = t_i - t_last
                 pred = a + v * dt
                 gate = max(4.0, 0.6 * (wh if isfinite(wh) else 4.0), 0.35 * abs(v) * dt)
-                for si, (c, lo, hi, xm) in enumerate(info):
-                    cost = abs((c if c is not None else xc_of(c, lo, hi, xm, wh)) - pred) / gate
+                pad = gate * (1.0 + 1e-9)
+                for k in range(bisect.bisect_left(whole_c, pred - pad), bisect.bisect_right(whole_c, pred + pad)):
+                    c, si = whole[k]
+                    cost = abs(c - pred) / gate
+                    if cost < 1.0:
+                        cands.append((cost, ti, si))
+                for si in partial:
+                    c, lo, hi, xm = info[si]
+                    cost = abs(xc_of(c, lo, hi, xm, wh) - pred) / gate
                     if cost < 1.0:
                         cands.append((cost, ti, si))
             else:
@@ -819,7 +825,7 @@ def link_segments(segments_per_frame: list[list[Segment]], max_jump_px: float,
             s = segs[si]
             c, lo, hi, xm = info[si]
             tr["segs"].append(s)
-            tr["widths"].append(_seg_width(s))
+            tr["widths"].append(hi - lo if c is not None else nan)
             tr["wh"] = width_hint(tr["widths"])
             tr["pts"].append((s.t, xc_of(c, lo, hi, xm, tr["wh"])))
             tr["line"] = None
