@@ -522,13 +522,14 @@ def find_segments_block(profiles, levels, frames, times, min_len: int = 2, close
         mxK = np.add.reduceat(vK * xs, offs)[sel]
     fr = [int(f) for f in frames]
     tm = [float(t) for t in times]
-    for j in range(rr.size):
-        r = int(rr[j])
-        m0j, mKj = float(m0[j]), float(mK[j])
-        xm = float(mx0[j]) / m0j if m0j > 0 else float(ip[j])
-        xr = float(mxK[j]) / mKj if mKj > 0 else float(ip[j])
-        out[r].append(Segment(fr[r], tm[r], float(lo[j]), float(hi[j]), xm, float(peak[j]),
-                              m0j, xr, bool(ss[j] == 0 or ee[j] == w)))
+    # plain Python floats for the segment objects (numpy scalar access is slow)
+    ipf = ip.astype(np.float64)
+    xm = np.where(m0 > 0, mx0 / np.where(m0 > 0, m0, 1.0), ipf)
+    xr = np.where(mK > 0, mxK / np.where(mK > 0, mK, 1.0), ipf)
+    touch = (ss == 0) | (ee == w)
+    for r, lo_j, hi_j, xm_j, pk_j, m_j, xr_j, tc_j in zip(rr.tolist(), lo.tolist(), hi.tolist(), xm.tolist(),
+                                                          peak.tolist(), m0.tolist(), xr.tolist(), touch.tolist()):
+        out[r].append(Segment(fr[r], tm[r], lo_j, hi_j, xm_j, pk_j, m_j, xr_j, tc_j))
     return out
 
 
