@@ -63,8 +63,8 @@ def texture_drift_v0(mm: MaskModel, times: np.ndarray, covered: np.ndarray,
     rb = int(np.floor(min(ch.line_rows(0.88, xs)))) + 1 - cache.r0
     if rb - ra < 4:
         return float("nan"), float("nan")
-    ib_full = cache.get(fb).mean(axis=0)
-    ia_full = cache.get(fa).mean(axis=0)
+    ib_full = cache.mean(fb)
+    ia_full = cache.mean(fa)
     # windows across the view, each searched over +-3/8 of the view in the after-band;
     # they vote (robust z-scores) for the common integer shift, which each refines
     # to sub-pixel; the median over windows is the drift

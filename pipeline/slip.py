@@ -284,7 +284,8 @@ def prepare_texture_stack(stack: np.ndarray, valid: np.ndarray | None = None, ta
     hp = stack - _smooth_stack(stack, 6.0)
     bp = _smooth_stack(hp, 0.8)
     if valid is not None:
-        bp = np.where(valid[None], bp, np.float32(0.0))
+        # one mask for every slice (h, w), or one per slice (n, h, w)
+        bp = np.where(valid if valid.ndim == 3 else valid[None], bp, np.float32(0.0))
     flat = bp.reshape(n, -1)
     med = _median_rows(flat)
     s = 1.4826 * _median_rows(np.abs(flat - med[:, None])).astype(np.float64) + 1e-12
@@ -680,13 +681,25 @@ def measure_slip(rec, mm: MaskModel, geom: WaveGeometry, times: np.ndarray,
         a0, a1 = max(r_lo - y_pad, 0), min(r_hi + y_pad, hc)
         stack_a = cache.mean(fa, (a0, a1), (s0, s1))
         valid = mm.valid_mask[cache.r0 + ra:cache.r0 + rb, xa:xb]
+        cands.append(dict(p, fb=fb, fa=fa, ra=ra, rb=rb, ib=ib, stack_a=stack_a, a0=a0, s0=s0, valid=valid,
+                          r_lo=r_lo, r_hi=r_hi))
+    # band-pass the windows and after-strips of equal shape together (as one by one)
+    for key, src, dst, with_valid in (("ib", "ib", "pb", True), ("wide", "stack_a", "wide", False)):
+        groups: dict = {}
+        for i, c in enumerate(cands):
+            img = c[src] if src == "ib" else c[src][c["r_lo"] - c["a0"]:c["r_hi"] - c["a0"]]
+            groups.setdefault(img.shape, []).append((i, img))
+        for members in groups.values():
+            stack = np.stack([img for _, img in members])
+            valid = np.stack([cands[i]["valid"] for i, _ in members]) if with_valid else None
+            prep = prepare_texture_stack(stack, valid, taper=False)
+            for (i, _), pr in zip(members, prep):
+                cands[i][dst] = pr
+    for c in cands:
         # coarse integer shift: the before-window searched in a wider after-strip
         # (the slip may be comparable to the window: a windowed correlation alone fails)
-        wide = prepare_texture(stack_a[r_lo - a0:r_hi - a0], None, taper=False)
-        pb = prepare_texture(ib, valid, taper=False)
-        sc, dys = shift_scores(pb, wide, xa - s0, ra - r_lo, search, y_pad)
-        cands.append(dict(p, fb=fb, fa=fa, ra=ra, rb=rb, ib=ib, pb=pb, stack_a=stack_a, a0=a0, s0=s0, valid=valid,
-                          scores=sc, dys=dys))
+        c["scores"], c["dys"] = shift_scores(c["pb"], c.pop("wide"), c["xa"] - c["s0"], c["ra"] - c["r_lo"],
+                                             search, y_pad)
     k_ref = None
     if cands:
         # the common slip: the shift all windows agree on (mean correlation over windows;
@@ -723,6 +736,7 @@ def measure_slip(rec, mm: MaskModel, geom: WaveGeometry, times: np.ndarray,
     why = {"plans": len(plans), "with_clean_frames": len(cands), "not_common_slip": 0,
            "leaves_image": 0, "refine_failed": 0}
     if cands and k_ref is not None:
+        fine = []
         for c in cands:
             xa, xb, ra, rb, ky, kx = c["xa"], c["xb"], c["ra"], c["rb"], c["ky"], c["kx"]
             if abs(kx - k_ref) > 3:
@@ -735,7 +749,22 @@ def measure_slip(rec, mm: MaskModel, geom: WaveGeometry, times: np.ndarray,
             # sub-pixel: the after-window taken where the texture went, so both overlap
             ia = stack_a[ra + ky - a0:rb + ky - a0, xa + kx - s0:xb + kx - s0]
             va = mm.valid_mask[cache.r0 + ra + ky:cache.r0 + rb + ky, xa + kx:xb + kx]
-            ry, rx, q = texture_shift(_taper(c["pb"]), prepare_texture(ia, c["valid"] & va))
+            fine.append((c, ia, c["valid"] & va))
+        # the sub-pixel registrations, windows of equal shape in one batch
+        reg = {}
+        groups: dict = {}
+        for j, (c, ia, v) in enumerate(fine):
+            groups.setdefault(ia.shape, []).append(j)
+        for members in groups.values():
+            ias = prepare_texture_stack(np.stack([fine[j][1] for j in members]),
+                                        np.stack([fine[j][2] for j in members]))
+            pbs = np.stack([_taper(fine[j][0]["pb"]) for j in members])
+            for j, r in zip(members, texture_shift_stack(pbs, ias)):
+                reg[j] = r
+        for j, (c, ia, v) in enumerate(fine):
+            xa, xb, ra, rb, ky, kx = c["xa"], c["xb"], c["ra"], c["rb"], c["ky"], c["kx"]
+            stack_a, a0, s0 = c["stack_a"], c["a0"], c["s0"]
+            ry, rx, q = (float(t) for t in reg[j])
             if abs(rx) > 2 or abs(ry) > 2:
                 why["refine_failed"] += 1
                 continue  # inconsistent: registration failed in this window

@@ -43,14 +43,11 @@ def detect_particles(img: np.ndarray, mm: MaskModel, r0: int, x0: int, *,
     m = np.bincount(lab_f, wgt, minlength=nlab + 1)[1:]
     cy = np.bincount(lab_f, wgt * yy.ravel(), minlength=nlab + 1)[1:] / np.maximum(m, 1e-12)
     cx = np.bincount(lab_f, wgt * xx.ravel(), minlength=nlab + 1)[1:] / np.maximum(m, 1e-12)
-    sl = ndimage.find_objects(lab)
-    out = []
-    for k in range(nlab):
-        ys, xs = sl[k]
-        touches = ys.start == 0 or xs.start == 0 or ys.stop == h or xs.stop == w
-        if min_area <= area[k] <= max_area and not touches:
-            out.append((x0 + cx[k], r0 + cy[k]))
-    return np.array(out).reshape(-1, 2)
+    # a blob touching the window's border is cut: left out
+    touches = np.zeros(nlab + 1, bool)
+    touches[lab[0]] = touches[lab[-1]] = touches[lab[:, 0]] = touches[lab[:, -1]] = True
+    keep = (area >= min_area) & (area <= max_area) & ~touches[1:]
+    return np.column_stack([x0 + cx[keep], r0 + cy[keep]]).reshape(-1, 2)
 
 
 def particle_step(windows: list[dict], mm: MaskModel, max_slip_px: float, slope: float,
@@ -217,28 +214,30 @@ def marker_profile(cache, mm: MaskModel, tracks: pd.DataFrame, window: dict, tim
                                 cv2.TM_CCOEFF_NORMED)
         ny = ah - side + 1
         res = res[(np.arange(n)[:, None] * ah + np.arange(ny)[None, :]).ravel()].reshape(n, ny, -1)
-        rows = []
+        # per frame: best match, its score and a parabolic sub-pixel peak along x
+        flat = res.reshape(n, -1)
+        j = flat.argmax(axis=1)
+        iy, ix = np.unravel_index(j, res.shape[1:])
+        r_ = np.arange(n)
+        best = res[r_, iy, ix]
+        nx = res.shape[2]
+        inner = (ix > 0) & (ix < nx - 1)
+        a = res[r_, iy, np.clip(ix - 1, 0, nx - 1)]
+        c = res[r_, iy, np.clip(ix + 1, 0, nx - 1)]
+        d = a - 2 * best + c
+        with np.errstate(invalid="ignore", divide="ignore"):
+            fx = np.where(inner & (d < 0), 0.5 * (a - c) / np.where(d < 0, d, -1.0), 0.0)
+        x_f = lo_x + ix + fx + radius
         step = xa - xb
-        for i, f in enumerate(frames):
-            r = res[i]
-            iy, ix = np.unravel_index(int(np.argmax(r)), r.shape)
-            if r[iy, ix] < min_score:
-                continue
-            # parabolic sub-pixel peak along x
-            fx = 0.0
-            if 0 < ix < r.shape[1] - 1:
-                a, b, c = r[iy, ix - 1], r[iy, ix], r[iy, ix + 1]
-                d = a - 2 * b + c
-                fx = 0.5 * (a - c) / d if d < 0 else 0.0
-            x_f = lo_x + ix + fx + radius
-            if not (min(0.0, step) - 1.5 <= x_f - xb <= max(0.0, step) + 1.5):
-                continue       # the material only moves between rest and the unit slip
-            rows.append((times[f], xb * pixel_size_m, (x_f - xb) * pixel_size_m, int(f), True))
+        # the material only moves between rest and the unit slip
+        ok = (best >= min_score) & (min(0.0, step) - 1.5 <= x_f - xb) & (x_f - xb <= max(0.0, step) + 1.5)
+        if ok.sum() < 4:
+            continue
+        u = (x_f - xb)[ok]
         # keep a marker only if it starts at rest and ends displaced by its own step
-        if len(rows) >= 4:
-            u = np.array([r[2] for r in rows]) / pixel_size_m
-            if abs(np.median(u[:2])) < 1.5 and abs(np.median(u[-3:]) - (xa - xb)) < 1.5:
-                out.extend(rows)
+        if abs(np.median(u[:2])) < 1.5 and abs(np.median(u[-3:]) - (xa - xb)) < 1.5:
+            for f, uu in zip(frames[ok], u):
+                out.append((times[f], xb * pixel_size_m, uu * pixel_size_m, int(f), True))
     return pd.DataFrame(out, columns=cols)
 
 
