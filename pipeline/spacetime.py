@@ -175,7 +175,7 @@ class _Workspace:
     def __init__(self, nr: int, w: int, d0: int, d1: int, frames: int = 4):
         self.raw = np.empty((frames, nr, w), np.float32)
         self.sm = np.empty((frames, nr, w), np.float32)
-        self.gT = np.empty((frames, d1 - d0, w), np.float32)
+        self.gT = np.empty((d1 - d0, w), np.float32)
         self.det = np.empty((frames, d1 - d0, w), bool)
 
 
@@ -214,7 +214,7 @@ def _process_chunk(plan: _Plan, block: np.ndarray, ws: _Workspace):
     for j0 in range(0, k, sb):
         j1 = min(j0 + sb, k)
         m = j1 - j0
-        raw, sm, gT, det = ws.raw[:m], ws.sm[:m], ws.gT[:m], ws.det[:m]
+        raw, sm, gT, det = ws.raw[:m], ws.sm[:m], ws.gT, ws.det[:m]
         np.copyto(raw, block[j0:j1], casting="unsafe")
         for j in range(m):
             plan.smooth_into(raw[j], sm[j])
@@ -233,8 +233,9 @@ def _process_chunk(plan: _Plan, block: np.ndarray, ws: _Workspace):
                 g[j] = median_1d(ratio[j, keep[j]])
         g = np.where(np.isfinite(g) & (g > 0), g, np.float32(1.0)).astype(np.float32)
         gains[j0:j1] = g
-        np.multiply(plan.T, g[:, None, None], out=gT)
-        np.less_equal(sm[:, d0:d1], gT, out=det)
+        for j in range(m):      # frame by frame: the threshold map stays in cache for the compare
+            np.multiply(plan.T, g[j], out=gT)
+            np.less_equal(sm[j, d0:d1], gT, out=det[j])
         inv_g = (np.float32(1.0) / g)[:, None]
         det8 = det.view(np.uint8)
         for li, ((a, b, Wb, Ws, const), (c0, c1, s, ragged)) in enumerate(zip(plan.lines, plan.cores)):
