@@ -1262,8 +1262,11 @@ class _Scales:
     def rows(self, k: int, frames) -> np.ndarray:
         key = tuple(frames)
         if self._last is None or self._last[0] != key:
-            self._last = (key, self.D.take(frames))
-        return smooth_x(self._last[1], self.scales[k])
+            self._last = (key, self.D.take(frames), {})
+        sm = self._last[2]
+        if k not in sm:
+            sm[k] = smooth_x(self._last[1], self.scales[k])
+        return sm[k]
 
 
 def _split_track(tr: WaveTrack) -> list[WaveTrack] | None:
