@@ -415,8 +415,10 @@ def _verdicts(v0_over_c: np.ndarray, tau_r_over_g: np.ndarray, nu: float,
     """:func:`verdict` of many waves, the theory called once per branch with arrays.
 
     The existence functions are vectorised elementwise (the same bisection per
-    element), so each result equals :func:`verdict` of that wave alone; a wave
-    the theory refuses (ValueError) is redone alone to get its own note.
+    element), so each result equals :func:`verdict` of that wave alone (the
+    margin is ``theory.existence.margin``'s formula on the interval of
+    ``v0_over_c_interval``; tests/test_link.py compares); a wave the theory
+    refuses (ValueError) is redone alone to get its own note.
     """
     v = np.asarray(v0_over_c, float)
     tau = np.asarray(tau_r_over_g, float)
@@ -432,11 +434,15 @@ def _verdicts(v0_over_c: np.ndarray, tau_r_over_g: np.ndarray, nu: float,
         if idx.size == 0:
             continue
         try:
-            bound = np.atleast_1d(existence.max_abs_v0_over_c(tau[idx], branch=branch, **kw))
+            # the admissible interval [s1, s2] of |V0/c| once: s2 is max_abs_v0_over_c, and the margin
+            # is theory.existence.margin's formula on the same interval (one boundary search, not two)
+            s1, s2 = (np.atleast_1d(a) for a in existence.v0_over_c_interval(tau[idx], branch=branch, **kw))
             adm = np.atleast_1d(existence.is_admissible(v[idx], tau[idx], **kw))
-            mar = np.atleast_1d(existence.margin(v[idx], tau[idx], **kw))
         except ValueError:
             continue  # one at a time below
+        s = np.abs(v[idx])
+        bound = s2
+        mar = np.where(s2 == 0.0, -s, np.where(s1 > 0, np.minimum(s2 - s, s - s1), s2 - s))
         for j, i in enumerate(idx):
             out[i] = {"admissible": bool(adm[j]), "max_abs_v0_over_c": float(bound[j]),
                       "margin": float(mar[j]), "note": ""}
