@@ -651,15 +651,14 @@ def fit_line(t: np.ndarray, x: np.ndarray, point_floor_px: float = 0.15) -> Line
     """
     t = np.asarray(t, float)
     x = np.asarray(x, float)
-    ok = np.isfinite(t) & np.isfinite(x)
+    ok = np.isfinite(t + x)
     if not ok.all():
         t, x = t[ok], x[ok]
     if t.size < 3:
         return None
-    tmin, tmax = float(t.min()), float(t.max())
-    if not tmax - tmin > 0:
+    if not float(t.max()) - float(t.min()) > 0:
         return None
-    t_ref = float(np.mean(t))
+    t_ref = float(t.mean())
     tt = t - t_ref
     # least-squares start (closed form of np.polyfit(tt, x, 1))
     tc = tt - tt.mean()
@@ -674,7 +673,7 @@ def fit_line(t: np.ndarray, x: np.ndarray, point_floor_px: float = 0.15) -> Line
     # robust scale can under-state with few points: use the larger of MAD and a trimmed rms
     if r.size >= 4:
         q = np.sort(np.abs(r))[: max(3, int(0.9 * r.size))]
-        s = max(s, float(np.sqrt(np.mean(q ** 2))))
+        s = max(s, math.sqrt(float(q @ q) / q.size))
     rho = 0.0
     if r.size >= 6:
         rr = r - r.mean()
@@ -683,9 +682,9 @@ def fit_line(t: np.ndarray, x: np.ndarray, point_floor_px: float = 0.15) -> Line
     infl = (1 + rho) / (1 - rho) if rho > 0 else 1.0
     infl = min(infl, float(r.size))
     dof = max(r.size - 2, 1)
-    dof_corr = np.sqrt(r.size / dof)
+    dof_corr = math.sqrt(r.size / dof)
     # few points: the residual scale is itself uncertain; widen to Student's t
-    se = s * dof_corr * _t_corr(dof) * np.sqrt(infl / stt)
+    se = s * dof_corr * _t_corr(dof) * math.sqrt(infl / stt)
     return LineFit(float(v), float(a), t_ref, float(se), int(r.size), float(s), rho)
 
 
