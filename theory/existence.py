@@ -413,6 +413,23 @@ def _admissible_pointwise(v, tau, sig, nu, tip_zone):
     return np.all(np.sign(v) * q >= -1e-12 * scale, axis=0)
 
 
+@lru_cache(maxsize=64)
+def _bracket_grid(b, sig, nu, tip_zone):
+    """The coarse |V0/c| grid of _s_interval and its admissible τ_r/G intervals.
+
+    They do not depend on τ_r/G, so one computation serves every call with the
+    same (branch, σ_r, ν, δ): the existence figure and the per-wave verdicts
+    call _s_interval many times with these fixed.
+    """
+    # geometric below 1/N_S (measured waves have |V0/c| << 1), uniform above
+    s_grid = np.concatenate([np.geomspace(_S_MIN, 1.0 / _N_S, 40)[:-1], np.linspace(0.0, 1.0, _N_S + 1)[1:-1],
+                             [1.0 - _S_MIN]])
+    lo, hi = _tau_interval(s_grid, b, sig, nu, tip_zone)
+    for a in (s_grid, lo, hi):
+        a.setflags(write=False)
+    return s_grid, lo, hi
+
+
 def _s_interval(tau, b, sig, nu, tip_zone):
     """Vectorised admissible interval [s1, s2] of |V0/c| for one branch.
 
@@ -420,10 +437,7 @@ def _s_interval(tau, b, sig, nu, tip_zone):
     interval reaches ``|V0/c| → 0``; ``s1 = s2 = 0`` marks "no admissible |V0/c|".
     """
     tau = np.asarray(tau, float)
-    # geometric below 1/N_S (measured waves have |V0/c| << 1), uniform above
-    s_grid = np.concatenate([np.geomspace(_S_MIN, 1.0 / _N_S, 40)[:-1], np.linspace(0.0, 1.0, _N_S + 1)[1:-1],
-                             [1.0 - _S_MIN]])
-    lo, hi = _tau_interval(s_grid, b, sig, nu, tip_zone)
+    s_grid, lo, hi = _bracket_grid(b, float(sig), float(nu), float(tip_zone))
     ok = (lo[None, :] <= tau[:, None]) & (tau[:, None] <= hi[None, :])  # (n_tau, n_s)
     anyok = ok.any(axis=1)
     n = len(s_grid)
