@@ -1292,13 +1292,19 @@ def _split_track(tr: WaveTrack) -> list[WaveTrack] | None:
     return [WaveTrack(segments=list(segs[:best_k])), WaveTrack(segments=list(segs[best_k:]))]
 
 
+def _frame_dt(times_s: np.ndarray) -> float:
+    """The median frame interval (0 for a single frame)."""
+    return float(np.median(np.diff(times_s))) if times_s.size > 1 else 0.0
+
+
 def _drop_wakes(accepted, times_s, info):
     """A '+' wave leaves a wake of imperfect contact that fades; its patches can line up
     into a weak "band" behind it: drop a weaker track that lives in a stronger one's wake."""
+    dt = _frame_dt(times_s)
     accepted = sorted(accepted, key=lambda q: -sum(s.mass for s in q.segments))
     kept = []
     for tr in accepted:
-        if any(_in_wake(tr, k, times_s) for k in kept):
+        if any(_in_wake(tr, k, times_s, dt=dt) for k in kept):
             info["rejected"]["in the wake of a stronger wave"] = \
                 info["rejected"].get("in the wake of a stronger wave", 0) + 1
         else:
@@ -1345,14 +1351,16 @@ XCORR_COMBINE_PX = 8.0
 WAKE_FRAMES = 30
 
 
-def _in_wake(tr: WaveTrack, strong: WaveTrack, times_s: np.ndarray, compare_mass: bool = True) -> bool:
+def _in_wake(tr: WaveTrack, strong: WaveTrack, times_s: np.ndarray, compare_mass: bool = True,
+             dt: float | None = None) -> bool:
     """True when most of ``tr``'s segments lie behind ``strong``'s zone, in its wake."""
     f = strong.fits["centre"]
     v = f.v
     hw = 0.5 * (strong.width_px if np.isfinite(strong.width_px) else 4.0)
     st = strong.times
     t_first = st.min()
-    dt = float(np.median(np.diff(times_s))) if times_s.size > 1 else 0.0
+    if dt is None:
+        dt = _frame_dt(times_s)
     t_end = st.max() + WAKE_FRAMES * dt
     ts = tr.times
     xm = np.array([s.x_mass for s in tr.segments])
