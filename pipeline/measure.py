@@ -219,10 +219,10 @@ def measure_recording(rec, *, v0_m_s: float | None = None, sliding_sign: int = +
     release_memory()
 
     t0 = time.perf_counter()
-    from .slip import single_thread_blas
+    from .slip import single_threaded
 
-    # thousands of tiny matrix products: multi-threaded OpenBLAS only slows them down
-    with single_thread_blas():
+    # thousands of small matrix products and filters: extra BLAS/OpenCV threads only cost CPU
+    with single_threaded():
         waves_df, bands_df, profiles, tracks_df, v0_meas = measure_waves(
             rec, mm, tracks, times, px, dt, sliding_sign=sliding_sign, gains=st.gain, progress=progress)
     timings["slip_s"] = time.perf_counter() - t0
@@ -285,7 +285,7 @@ def measure_waves(rec, mm: MaskModel, tracks: list[WaveTrack], times: np.ndarray
     hi = int(np.ceil(max(ch.line_rows(0.88, xs_end)))) + 13
     if hi - lo >= 40:
         ra, rb = max(ra, lo), min(rb, hi)
-    cache = FrameCache(rec, mm, ra, rb, max_frames=128, gains=gains)
+    cache = FrameCache(rec, mm, ra, rb, max_frames=64, gains=gains)
     rows, bands, profiles, all_tracks = [], [], {}, []
     bar = None
     if progress and tracks:

@@ -26,7 +26,7 @@ from scipy.ndimage import gaussian_filter1d
 from .masks import MaskModel, smooth
 from .spacetime import read_rows
 
-__all__ = ["WaveGeometry", "FrameCache", "single_thread_blas", "texture_shift", "texture_shift_stack", "shift_scores", "shift_scores_stack",
+__all__ = ["WaveGeometry", "FrameCache", "single_threaded", "texture_shift", "texture_shift_stack", "shift_scores", "shift_scores_stack",
            "prepare_texture", "prepare_texture_stack", "clean_frames", "coverage", "window_plan", "measure_slip",
            "slip_profile"]
 
@@ -93,11 +93,21 @@ class FrameCache:
         self.frames_read = 0
 
     def _load(self, frames: list[int]) -> None:
-        missing = sorted({f for f in frames if f not in self._raw})
-        if missing:
-            block = read_rows(self.rec, self.r0, self.r1, missing)
-            self.frames_read += len(missing)
-            for f, img in zip(missing, block):
+        want = set(frames)
+        missing = sorted(f for f in want if f not in self._raw)
+        keep = max(self.max_frames, len(want))
+        # make room first (least recently used frames not asked for): never more than
+        # ``keep`` frames held, not even while reading
+        for f in list(self._raw):
+            if len(self._raw) + len(missing) <= keep:
+                break
+            if f not in want:
+                del self._raw[f]
+        for i in range(0, len(missing), 16):          # bounded read blocks
+            chunk = missing[i:i + 16]
+            block = read_rows(self.rec, self.r0, self.r1, chunk)
+            self.frames_read += len(chunk)
+            for f, img in zip(chunk, block):
                 img = np.array(img)          # own copy: the block is not kept
                 if f not in self._gain:
                     if self.gains is not None:
@@ -110,9 +120,6 @@ class FrameCache:
                 self._raw[f] = img
         for f in frames:
             self._raw.move_to_end(f)
-        keep = max(self.max_frames, len(set(frames)))
-        while len(self._raw) > keep:
-            self._raw.popitem(last=False)
 
     def gain(self, f: int) -> float:
         """Flicker gain of frame ``f``."""
@@ -392,29 +399,31 @@ _BLAS_CALLS = None
 
 
 @contextmanager
-def single_thread_blas():
-    """Run the block with OpenBLAS on one thread, then restore its thread count.
+def single_threaded():
+    """Run the block with OpenBLAS and OpenCV on one thread each, then restore them.
 
-    The per-wave stage makes thousands of tiny matrix products (upsampled DFTs);
-    multi-threaded OpenBLAS makes each of them 10-50x slower on a busy machine
-    (its threads wait for each other and spin). A no-op where numpy does not use
-    OpenBLAS.
+    The per-wave stage makes thousands of small matrix products (upsampled DFTs)
+    and small filters; multi-threaded OpenBLAS makes each product 10-50x slower
+    on a busy machine (its threads wait for each other and spin), and OpenCV's
+    threads cost ~10 % more CPU than they save on such small images. OpenBLAS
+    is left alone where numpy does not use it.
     """
+    n_cv = cv2.getNumThreads()
+    cv2.setNumThreads(1)
     calls = _openblas_thread_calls()
-    if calls is None:
-        yield
-        return
-    get, put = calls
-    try:
-        old = int(get())
-        put(1)
-    except Exception:       # an unexpected ABI: leave BLAS alone
-        yield
-        return
+    old = None
+    if calls is not None:
+        try:
+            old = int(calls[0]())
+            calls[1](1)
+        except Exception:       # an unexpected ABI: leave BLAS alone
+            old = None
     try:
         yield
     finally:
-        put(old)
+        if old is not None:
+            calls[1](old)
+        cv2.setNumThreads(n_cv)
 
 
 def _rows_matmul(E: np.ndarray, X: np.ndarray) -> np.ndarray:
@@ -689,12 +698,14 @@ def measure_slip(rec, mm: MaskModel, geom: WaveGeometry, times: np.ndarray,
         for i, c in enumerate(cands):
             img = c[src] if src == "ib" else c[src][c["r_lo"] - c["a0"]:c["r_hi"] - c["a0"]]
             groups.setdefault(img.shape, []).append((i, img))
-        for members in groups.values():
-            stack = np.stack([img for _, img in members])
-            valid = np.stack([cands[i]["valid"] for i, _ in members]) if with_valid else None
-            prep = prepare_texture_stack(stack, valid, taper=False)
-            for (i, _), pr in zip(members, prep):
-                cands[i][dst] = pr
+        for group in groups.values():
+            for k in range(0, len(group), 4):        # a few at a time: bounded temporaries
+                members = group[k:k + 4]
+                stack = np.stack([img for _, img in members])
+                valid = np.stack([cands[i]["valid"] for i, _ in members]) if with_valid else None
+                prep = prepare_texture_stack(stack, valid, taper=False)
+                for (i, _), pr in zip(members, prep):
+                    cands[i][dst] = pr
     for c in cands:
         # coarse integer shift: the before-window searched in a wider after-strip
         # (the slip may be comparable to the window: a windowed correlation alone fails)
@@ -774,7 +785,7 @@ def measure_slip(rec, mm: MaskModel, geom: WaveGeometry, times: np.ndarray,
                             "frames_before": c["fb"], "frames_after": c["fa"], "dy_px": dy, "dx_px": dx,
                             "s_px": s_along, "quality": q, "coarse_quality": c["cq"],
                             "rows": (cache.r0 + ra, cache.r0 + rb),
-                            "before": c["ib"], "after": stack_a[ra - a0:rb - a0, xa - s0:xb - s0]})
+                            "before": c["ib"], "after": stack_a[ra - a0:rb - a0, xa - s0:xb - s0].copy()})
     if not results:
         return {"dx_px": np.nan, "dx_stderr_px": np.nan, "n_windows": 0, "windows": [], "why": why}
     s = np.array([r["s_px"] for r in results])

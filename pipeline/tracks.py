@@ -199,12 +199,14 @@ def marker_profile(cache, mm: MaskModel, tracks: pd.DataFrame, window: dict, tim
     for k, mk in enumerate(markers):
         by_shape.setdefault((mk[8] - mk[7], mk[6] - mk[5]), []).append(k)
     areas: dict[int, np.ndarray] = {}
-    for (ah, aw), ks in by_shape.items():
-        stack = np.concatenate([cache.crop(frames, (markers[k][7], markers[k][8]), (markers[k][5], markers[k][6]))
-                                for k in ks])
-        prep = prepare_texture_stack(stack, None, taper=False)
-        for i, k in enumerate(ks):
-            areas[k] = prep[i * n:(i + 1) * n]
+    for (ah, aw), ks_all in by_shape.items():
+        for j in range(0, len(ks_all), 16):          # bounded temporaries
+            ks = ks_all[j:j + 16]
+            stack = np.concatenate([cache.crop(frames, (markers[k][7], markers[k][8]),
+                                               (markers[k][5], markers[k][6])) for k in ks])
+            prep = prepare_texture_stack(stack, None, taper=False)
+            for i, k in enumerate(ks):
+                areas[k] = prep[i * n:(i + 1) * n]
     out = []
     side = 2 * radius + 1
     for k, (xb, yb, xa, cx, cy, lo_x, hi_x, lo_y, hi_y) in enumerate(markers):

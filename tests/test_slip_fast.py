@@ -13,7 +13,7 @@ from scipy.ndimage import gaussian_filter, shift as nd_shift
 from pipeline.masks import Channel, MaskModel, smooth
 from pipeline.measure import ArrayRecording
 from pipeline.slip import (FrameCache, _median_rows, prepare_texture, prepare_texture_stack, shift_scores,
-                           shift_scores_stack, single_thread_blas, texture_shift, texture_shift_stack)
+                           shift_scores_stack, single_threaded, texture_shift, texture_shift_stack)
 
 
 def _texture(h, w, seed, scale=2.0):
@@ -103,7 +103,7 @@ def test_texture_shift_stack_equals_full_spectrum_reference(shape):
     afters = np.stack([prepare_texture(nd_shift(big, (rng.uniform(-2, 2), rng.uniform(-3, 3)), order=3,
                                                 mode="nearest")[:, 50:50 + W]
                                        + rng.normal(0, 0.3, (H, W)).astype(np.float32)) for _ in range(5)])
-    with single_thread_blas():
+    with single_threaded():
         res = texture_shift_stack(before, afters)
     for k in range(len(afters)):
         ref = _reference_shift(before, afters[k])
@@ -206,3 +206,14 @@ def test_marker_preselection_keeps_the_marker_profile():
     selected = marker_profile(cache, mm, follow, mid, times, cfg.pixel_size_m, geom=g)
     assert len(all_markers) > 0
     assert selected.reset_index(drop=True).equals(all_markers.reset_index(drop=True))
+
+
+def test_single_threaded_restores_thread_counts():
+    import cv2
+
+    from pipeline.slip import _blas_threads
+    before = (cv2.getNumThreads(), _blas_threads())
+    with single_threaded():
+        assert cv2.getNumThreads() == 1
+        assert _blas_threads() in (0, 1)       # 0: numpy does not use OpenBLAS here
+    assert (cv2.getNumThreads(), _blas_threads()) == before
