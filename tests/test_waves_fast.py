@@ -186,3 +186,34 @@ def test_float16_diagrams_give_the_float32_detections():
     assert len(t32) == len(t16) == 1
     assert t32[0].v_px_s == t16[0].v_px_s and t32[0].se_v_px_s == t16[0].se_v_px_s
     assert abs(t32[0].v_px_s * dt - 2.5) < 0.03
+
+
+def test_sampled_noise_level_estimates_the_whole_diagram_noise():
+    # a long diagram (more frame pairs than NOISE_MAX_PAIRS): the level from the evenly
+    # spread runs of pairs must agree with noise_level over all pairs (white noise of
+    # known sigma 0.01 plus static texture, which the frame differences remove)
+    rng = np.random.default_rng(8)
+    n, w = 3 * waves.NOISE_MAX_PAIRS, 300
+    D = (rng.normal(0, 0.01, (n, w)) + rng.normal(0, 0.3, w)[None, :]).astype(np.float32)
+    r = waves._Rows(D, "base", column_percentile(D, 25.0))
+    full = noise_level(D)
+    assert full == pytest.approx(0.01, rel=0.01)
+    assert waves._noise_of(r, 0.0) == pytest.approx(full, rel=0.01)
+    sm = noise_level(gaussian_filter1d(D, 6.0, axis=1, mode="nearest"))
+    assert waves._noise_of(r, 6.0) == pytest.approx(sm, rel=0.03)
+
+
+def test_vectorised_line_edges_equal_the_per_row_reference():
+    # reference: waves._edges_near applied row by row
+    rng = np.random.default_rng(9)
+    k, w = 40, 200
+    x = np.arange(w)
+    R = rng.normal(0, 0.01, (k, w)).astype(np.float32)
+    xp = rng.uniform(-5, w + 5, k)
+    for j in range(k):
+        R[j] += (0.4 * np.exp(-0.5 * ((x - xp[j] - rng.normal(0, 2)) / 5.0) ** 2)).astype(np.float32)
+    lo, hi = waves._edges_near_rows(R, xp, 6.0, 5.0, 0.05)
+    for j in range(k):
+        a, b, _ = waves._edges_near(R[j].astype(np.float64), float(xp[j]), 6.0, 5.0, 0.05)
+        np.testing.assert_allclose([lo[j], hi[j]], [a, b], rtol=0, atol=1e-9)
+    assert np.isfinite(lo).sum() > 20
