@@ -1395,9 +1395,9 @@ def _fit_track(tr: WaveTrack, w: int, lines, level: float, min_frames: int,
     hi = np.array([s.lead_hi for s in tr.segments])
     both = np.isfinite(lo) & np.isfinite(hi)
     widths = hi - lo
-    width = float(np.nanmedian(widths[both])) if both.any() else np.nan
+    width = _median1(widths[both]) if both.any() else np.nan     # finite there: = np.nanmedian
     tr.width_px = width
-    tr.width_int_px = float(np.median([s.mass for s in tr.segments]))
+    tr.width_int_px = _median1(np.array([s.mass for s in tr.segments]))
     xc = np.where(both, 0.5 * (lo + hi), np.nan)
     fits = {}
     f_c = fit_line(t[both], xc[both]) if both.sum() >= 3 else None
