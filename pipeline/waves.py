@@ -862,10 +862,16 @@ def _merge_fragments(tracks: list[WaveTrack], max_gap_frames: int = 6) -> list[W
             key = len(prev.segments)
             hit = cache.get(id(prev))
             if hit is None or hit[0] != key:
-                ws = [_seg_width(s) for s in prev.segments]
-                fin = [x for x in ws if math.isfinite(x)]
-                wh = _median1(np.array(fin)) if fin else 4.0
-                hit = (key, wh, fit_line(prev.times, [_track_xc(s, wh) for s in prev.segments]))
+                sg = prev.segments
+                lo = np.array([s.lead_lo for s in sg])
+                hi = np.array([s.lead_hi for s in sg])
+                flo, fhi = np.isfinite(lo), np.isfinite(hi)
+                both = flo & fhi
+                wh = _median1((hi - lo)[both]) if both.any() else 4.0
+                # _track_xc of every segment (wh is finite)
+                xm = np.array([s.x_mass for s in sg])
+                xc = np.where(both, 0.5 * (lo + hi), np.where(flo, lo + 0.5 * wh, np.where(fhi, hi - 0.5 * wh, xm)))
+                hit = (key, wh, fit_line(prev.times, xc))
                 cache[id(prev)] = hit
             _, wh, f = hit
             if f is None:
