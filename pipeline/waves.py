@@ -17,6 +17,15 @@ connected in space–time. The method therefore works per frame and then links:
    symmetrically and leaves the centre), its standard error combines the fit's
    error (inflated for autocorrelated residuals, with a per-point floor for
    pixel quantisation) with the spread between edges and lines.
+
+Cost and memory: the diagrams are read by blocks of rows (float16/32/64 inputs,
+float32 working precision); the baseline-corrected and smoothed diagrams are
+never made whole (only the median-filtered frame difference of the channel, one
+float32 copy, during the fast pass), the line diagrams' rows are derived when a
+candidate needs them, and the noise levels use at most :data:`NOISE_MAX_PAIRS`
+frame pairs. The kernels (running median, Gaussian smoothing, column
+percentiles, the soft-L1 line fit, the segment finder) give the values of the
+straightforward scipy/numpy implementations (tests/test_waves_fast.py).
 """
 from __future__ import annotations
 
@@ -30,8 +39,9 @@ import cv2
 from scipy.ndimage import gaussian_filter1d, median_filter
 from scipy.stats import t as student_t
 
-__all__ = ["Segment", "WaveTrack", "LineFit", "find_segments", "link_segments", "fit_line",
-           "detect_waves", "pair_xcorr_speed", "windowed_centroid_fit", "baseline_correct", "piecewise_baseline_correct", "noise_level"]
+__all__ = ["Segment", "WaveTrack", "LineFit", "find_segments", "find_segments_block", "link_segments", "fit_line",
+           "detect_waves", "pair_xcorr_speed", "windowed_centroid_fit", "baseline_correct", "piecewise_baseline_correct",
+           "noise_level", "smooth_x", "running_median_x", "column_percentile"]
 
 
 @dataclass
