@@ -18,7 +18,7 @@ from .masks import Channel, MaskModel, build_mask_model
 from .spacetime import SpaceTime, stream_spacetime
 from .waves import WaveTrack, baseline_correct, detect_waves
 
-__all__ = ["Measurement", "measure_recording", "ArrayRecording", "WAVE_COLUMNS"]
+__all__ = ["Measurement", "measure_recording", "measure_waves", "ArrayRecording", "WAVE_COLUMNS"]
 
 WAVE_COLUMNS = ["wave_id", "branch", "c_m_s", "c_stderr_m_s", "dx_um", "dx_stderr_um", "dx_tracks_um",
                 "zone_width_um", "frame_first", "frame_last", "t_first_s", "t_last_s",
@@ -260,12 +260,39 @@ def measure_waves(rec, mm: MaskModel, tracks: list[WaveTrack], times: np.ndarray
                   sliding_sign: int = +1, gains: np.ndarray | None = None, progress: bool = False):
     """The per-wave stage of :func:`measure_recording`: slip, particles, slip profiles, V0 drift.
 
-    Reads back only the frames (and channel rows) around each wave. ``gains``: the
-    streaming pass's flicker gain per frame (else computed again per frame read).
+    Reads back only the frames (and the channel rows the windows reach) around
+    each wave, through a bounded cache (:class:`pipeline.slip.FrameCache`, 64 frames
+    of raw rows). Call it inside :func:`pipeline.slip.single_threaded` for speed.
+
+    Parameters
+    ----------
+    rec : Recording-like
+        The recording (``rows(r0, r1, frames)``).
+    mm : MaskModel
+        From :func:`pipeline.masks.build_mask_model`.
+    tracks : list of WaveTrack
+        From :func:`pipeline.waves.detect_waves`.
+    times : ndarray (n_frames,)
+        Frame times (s).
+    px, dt : float
+        Pixel size (m) and frame interval (s).
+    sliding_sign : {+1, -1}
+        Direction of V0 along x.
+    gains : ndarray (n_frames,), optional
+        The streaming pass's flicker gain per frame (else computed again for each frame read).
+    progress : bool
+        tqdm progress on stderr.
 
     Returns
     -------
-    waves_df, bands_df, profiles, tracks_df, v0_measured_m_s
+    waves_df, bands_df : DataFrame
+        One row per wave (:data:`WAVE_COLUMNS`) and per wave and line.
+    profiles : dict
+        wave_id -> DataFrame of the slip profiles.
+    tracks_df : DataFrame
+        Marker/dirt particle positions.
+    v0_measured_m_s : float
+        V0 from the texture drift (NaN with fewer than 2 waves).
     """
     n_frames, h, w = (int(s) for s in rec.shape)
     from .slip import FrameCache, WaveGeometry, coverage, measure_slip, slip_profile
@@ -306,17 +333,24 @@ def measure_waves(rec, mm: MaskModel, tracks: list[WaveTrack], times: np.ndarray
         wins = sl["windows"]
         if wins:
             pick = sorted({int(round(q * (len(wins) - 1))) for q in (0.25, 0.5, 0.75)})
-            dfs = [slip_profile(mm, g, times, cache, wins[j], px).assign(method="texture") for j in pick]
+            j_mid = len(wins) // 2
+            # in time order, the markers right after the texture profile of (about) the same
+            # window: its frames are still in the cache
+            texture = {j: slip_profile(mm, g, times, cache, wins[j], px).assign(method="texture")
+                       for j in pick if j <= j_mid}
             # markers stay visible inside the zone: they give the slip during the passage
             follow = tdf
             if (follow is None or not len(follow)) and np.isfinite(dxp):
                 follow = particles_with_step(wins, mm, dxp / cos, ch.slope)
+            mp = None
             if follow is not None and len(follow):
-                mid = wins[len(wins) // 2]
-                mp = marker_profile(cache, mm, follow.drop(columns=["wave_id"], errors="ignore"), mid, times, px,
-                                    geom=g)
-                if len(mp):
-                    dfs.append(mp.assign(method="marker"))
+                mp = marker_profile(cache, mm, follow.drop(columns=["wave_id"], errors="ignore"), wins[j_mid],
+                                    times, px, geom=g)
+            texture.update({j: slip_profile(mm, g, times, cache, wins[j], px).assign(method="texture")
+                            for j in pick if j > j_mid})
+            dfs = [texture[j] for j in pick]
+            if mp is not None and len(mp):
+                dfs.append(mp.assign(method="marker"))
             prof = pd.concat(dfs, ignore_index=True)
             prof["ux_m"] = prof["ux_m"].astype(float) * sliding_sign
             profiles[k] = prof

@@ -10,6 +10,13 @@ removes illumination and pixel noise). The displacement is projected on the
 strip's axis (the strip may be tilted). Δx is the median over windows, its
 standard error from their scatter (with a floor for the registration's own
 precision).
+
+Cost: the frames around a wave are read back into a small cache of raw channel
+rows (:class:`FrameCache`, flicker gains from the streaming pass); the per-frame
+work of a slip profile or a marker (band-pass, template matching, sub-pixel
+registration) runs on stacks of equal-shaped windows in a few OpenCV/FFT calls
+(:func:`prepare_texture_stack`, :func:`shift_scores_stack`,
+:func:`texture_shift_stack`), with the same results as window by window.
 """
 from __future__ import annotations
 
@@ -21,7 +28,6 @@ from functools import lru_cache
 import cv2
 import numpy as np
 import pandas as pd
-from scipy.ndimage import gaussian_filter1d
 
 from .masks import MaskModel, smooth
 from .spacetime import read_rows
