@@ -158,6 +158,30 @@ class FrameCache:
         # np.mean's float32 sum over the frame axis, then the division by their number
         return np.true_divide(acc, len(frames), dtype=np.float32)
 
+    def means(self, requests) -> list[np.ndarray]:
+        """:meth:`mean` of several ``(frames, rows, cols)`` requests, each frame read once:
+        the frames are visited in ascending order and added to every request that
+        uses them (the same float32 sums, in the same order, as :meth:`mean`)."""
+        need: dict[int, list[int]] = {}
+        for k, (frames, _, _) in enumerate(requests):
+            for f in frames:
+                need.setdefault(int(f), []).append(k)
+        acc: list = [None] * len(requests)
+        order = sorted(need)
+        for i in range(0, len(order), 16):
+            chunk = order[i:i + 16]
+            self._load(chunk)
+            for f in chunk:
+                raw, g = self._raw[f], self._gain[f]
+                for k in need[f]:
+                    _, rows, cols = requests[k]
+                    part = np.divide(raw[slice(*rows), slice(*cols)], g, dtype=np.float32, casting="unsafe")
+                    if acc[k] is None:
+                        acc[k] = part
+                    else:
+                        acc[k] += part
+        return [np.true_divide(a, len(req[0]), dtype=np.float32) for a, req in zip(acc, requests)]
+
     def get(self, frames) -> np.ndarray:
         """(n, r1 - r0, width) float32: the whole channel rows of the frames."""
         return self.crop(frames)
@@ -690,14 +714,19 @@ def measure_slip(rec, mm: MaskModel, geom: WaveGeometry, times: np.ndarray,
         hc = cache.r1 - cache.r0
         r_lo, r_hi = max(ra - y_pad, 0), min(rb + y_pad, hc)
         s0, s1 = max(0, xa - search), min(w, xb + search)
-        # only the rows/columns used: the before-window, and the after-strip searched
-        # (with the rows a row shift of the match may reach)
-        ib = cache.mean(fb, (ra, rb), (xa, xb))
         a0, a1 = max(r_lo - y_pad, 0), min(r_hi + y_pad, hc)
-        stack_a = cache.mean(fa, (a0, a1), (s0, s1))
         valid = mm.valid_mask[cache.r0 + ra:cache.r0 + rb, xa:xb]
-        cands.append(dict(p, fb=fb, fa=fa, ra=ra, rb=rb, ib=ib, stack_a=stack_a, a0=a0, s0=s0, valid=valid,
+        cands.append(dict(p, fb=fb, fa=fa, ra=ra, rb=rb, a0=a0, a1=a1, s0=s0, s1=s1, valid=valid,
                           r_lo=r_lo, r_hi=r_hi))
+    # the mean images, only the rows/columns used: the before-window, and the after-strip
+    # searched (with the rows a row shift of the match may reach); every frame read once
+    reqs = []
+    for c in cands:
+        reqs.append((c["fb"], (c["ra"], c["rb"]), (c["xa"], c["xb"])))
+        reqs.append((c["fa"], (c["a0"], c["a1"]), (c["s0"], c["s1"])))
+    means = cache.means(reqs)
+    for i, c in enumerate(cands):
+        c["ib"], c["stack_a"] = means[2 * i], means[2 * i + 1]
     # band-pass the windows and after-strips of equal shape together (as one by one)
     for key, src, dst, with_valid in (("ib", "ib", "pb", True), ("wide", "stack_a", "wide", False)):
         groups: dict = {}

@@ -140,6 +140,10 @@ def test_frame_cache_crops_equal_whole_frame_correction():
         assert np.array_equal(cache.crop(fr, (2, 20), (7, 50)), ref[:, 2:20, 7:50])
         assert np.array_equal(cache.mean(fr, (0, 30), (0, 64)), ref.mean(axis=0))
         assert np.array_equal(cache.get(fr), ref)
+    # several means at once, each frame read once: the same arrays as one mean at a time
+    reqs = [([1, 2, 3], (0, 10), (5, 20)), ([2, 3, 4, 5], (3, 30), (0, 64)), ([27], (0, 30), (1, 2))]
+    for got, (fr, rows, cols) in zip(cache.means(reqs), reqs):
+        assert np.array_equal(got, cache.mean(fr, rows, cols))
     # bounded: at most max_frames frames (or the frames of one request) kept, as stored (uint16)
     assert len(cache._raw) <= 12 and all(a.dtype == np.uint16 for a in cache._raw.values())
     # without the streaming pass's gains: the mask model's gain of each frame
