@@ -359,6 +359,23 @@ class _Rows:
         d = _f32(self.raw[frames]) - _f32(self.raw[prev])
         return running_median_x(d, self.median_px)
 
+    def take_cols(self, frames, c0: int, c1: int) -> np.ndarray:
+        """Columns c0:c1 of rows ``frames`` (the same values as ``take(frames)[:, c0:c1]``,
+        reading only those columns and, for the running median, its half window beyond)."""
+        frames = np.asarray(frames, int)
+        n = self.shape[1]
+        if self.full is not None:
+            return self.full[frames, c0:c1]
+        if self.kind == "base":
+            return _f32(self.raw[frames, c0:c1]) - self.base[None, c0:c1]
+        if self.kind == "array":
+            return _f32(self.raw[frames, c0:c1])
+        h = self.median_px // 2
+        s0, s1 = max(0, c0 - h), min(n, c1 + h)
+        prev = np.maximum(frames - 1, 0)
+        d = _f32(self.raw[frames, s0:s1]) - _f32(self.raw[prev, s0:s1])
+        return np.ascontiguousarray(running_median_x(d, self.median_px)[:, c0 - s0:c1 - s0])
+
     def __getitem__(self, j):
         if isinstance(j, tuple):
             return self.take([int(j[0])])[0][j[1:]]
@@ -936,22 +953,31 @@ def _window_max(R: np.ndarray, a: np.ndarray, b: np.ndarray):
 
 
 def _edges_near_rows(R: np.ndarray, xp: np.ndarray, half_width: float, margin: float,
-                     level: float) -> tuple[np.ndarray, np.ndarray]:
-    """:func:`_edges_near` for every row j of ``R`` around ``xp[j]`` (vectorised)."""
-    n = R.shape[1]
+                     level: float, c0: int = 0, n_full: int | None = None):
+    """:func:`_edges_near` for every row j of ``R`` around ``xp[j]`` (vectorised).
+
+    ``R`` may hold only the columns ``c0 : c0 + R.shape[1]`` of rows ``n_full`` wide
+    (a band around the track); positions are in full-row coordinates. Returns
+    (lo, hi), or None when a half-peak walk reached a band edge that is not a
+    border of the row (the band was too narrow: the caller uses whole rows).
+    """
+    nb = R.shape[1]
+    n = nb if n_full is None else n_full
     a, b = _windows(np.asarray(xp, float), half_width, margin, n)
     lo = np.full(R.shape[0], np.nan)
     hi = np.full(R.shape[0], np.nan)
     if not R.shape[0]:
         return lo, hi
-    peak, ip = _window_max(R, a, b)
+    peak, ip = _window_max(R, a - c0, b - c0)
     ok = (b - a >= 2) & ~(peak < 2 * level)
     if ok.any():
         j = np.flatnonzero(ok)
         flat = np.ascontiguousarray(R).reshape(-1)
         half = 0.5 * peak[j]
-        lo[j] = _walk_half(flat, j * n, ip[j], -1, half, n)
-        hi[j] = _walk_half(flat, j * n, ip[j], +1, half, n)
+        lo[j] = _walk_half(flat, j * nb, ip[j], -1, half, nb) + c0
+        hi[j] = _walk_half(flat, j * nb, ip[j], +1, half, nb) + c0
+        if (c0 > 0 and np.isnan(lo[j]).any()) or (c0 + nb < n and np.isnan(hi[j]).any()):
+            return None
     return lo, hi
 
 
@@ -1274,14 +1300,32 @@ class _Scales:
             self._lv[k] = max(6.0 * _noise_of(self.D, self.scales[k]), 0.02)
         return self._lv[k]
 
-    def rows(self, k: int, frames) -> np.ndarray:
+    def rows(self, k: int, frames, band: tuple[int, int] | None = None) -> np.ndarray:
+        """Rows ``frames`` smoothed at scale ``k``; only the columns ``band = (c0, c1)``
+        if given (made from the columns a kernel radius beyond, so the values are those
+        of the whole smoothed rows)."""
+        n = self.D.shape[1]
+        if band is None or (band[0] <= 0 and band[1] >= n):
+            band = (0, n)
+        c0, c1 = band
+        sc = self.scales[k]
+        r = int(4.0 * sc + 0.5) if sc else 0
+        s0, s1 = max(0, c0 - r), min(n, c1 + r)
         key = tuple(frames)
         if self._last is None or self._last[0] != key:
-            self._last = (key, self.D.take(frames), {})
-        sm = self._last[2]
-        if k not in sm:
-            sm[k] = smooth_x(self._last[1], self.scales[k])
-        return sm[k]
+            self._last = (key, {}, {})
+        raws, sm = self._last[1], self._last[2]
+        if (k, band) not in sm:
+            # the widest slab asked for these frames serves the narrower ones
+            src = next(((a, b, R) for (a, b), R in raws.items() if a <= s0 and b >= s1), None)
+            if src is None:
+                R = self.D.take(frames) if (s0, s1) == (0, n) else self.D.take_cols(frames, s0, s1)
+                raws[(s0, s1)] = R
+                src = (s0, s1, R)
+            a, _, R = src
+            sl = R[:, s0 - a:s1 - a]
+            sm[(k, band)] = np.ascontiguousarray(smooth_x(sl, sc)[:, c0 - s0:c1 - s0])
+        return sm[(k, band)]
 
 
 def _split_track(tr: WaveTrack) -> list[WaveTrack] | None:
@@ -1448,12 +1492,22 @@ def _fit_track(tr: WaveTrack, w: int, lines, level: float, min_frames: int,
     # lines P1-P3: edges near the channel track
     hw = 0.5 * (width if np.isfinite(width) else 4.0)
     margin = max(4.0, 0.5 * hw + 2)
+    # the columns the track's windows reach, and a margin for the half-peak walks:
+    # the line rows are smoothed only there (the same values as whole rows)
+    xp_all = f_c.x(t)
+    n_cols = lines[0][1].D.shape[1] if lines else w
+    wa, wb = _windows(xp_all, hw, margin, n_cols)
+    ext = int(max(16.0, 2.0 * hw)) + 2
+    band = (max(0, int(wa.min()) - ext), min(n_cols, int(wb.max()) + ext))
     for name, versions in lines:
         # the finest smoothing scale that is small against the (blurred) zone
         k_ok = [k for k, sc in enumerate(versions.scales) if sc <= 0.25 * max(2 * hw, 1.0)] or [0]
         lv = versions.level(k_ok[-1])
-        R = versions.rows(k_ok[-1], [s.frame for s in tr.segments])
-        llo, lhi = _edges_near_rows(R, f_c.x(t), hw, margin, lv)
+        frames = [s.frame for s in tr.segments]
+        res = _edges_near_rows(versions.rows(k_ok[-1], frames, band), xp_all, hw, margin, lv, band[0], n_cols)
+        if res is None:      # a zone wider than the band: whole rows
+            res = _edges_near_rows(versions.rows(k_ok[-1], frames), xp_all, hw, margin, lv)
+        llo, lhi = res
         ok = np.isfinite(llo) & np.isfinite(lhi)
         if ok.sum() >= 3:
             fl = fit_line(t[ok], 0.5 * (llo[ok] + lhi[ok]))
@@ -1464,10 +1518,9 @@ def _fit_track(tr: WaveTrack, w: int, lines, level: float, min_frames: int,
     if len(lines) >= 2:
         depth = []
         for name, versions in lines:
-            R = versions.rows(min(2, len(versions.scales) - 1), [s.frame for s in tr.segments])
-            a, b = _windows(f_c.x(t), hw, margin, R.shape[1])
-            vals, _ = _window_max(R, a, b)
-            vals = vals[b > a]
+            R = versions.rows(min(2, len(versions.scales) - 1), [s.frame for s in tr.segments], band)
+            vals, _ = _window_max(R, wa - band[0], wb - band[0])
+            vals = vals[wb > wa]
             depth.append(_median1(vals) if vals.size else 0.0)
         depth = np.array(depth)
         tr.line_depth = depth
