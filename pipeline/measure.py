@@ -203,13 +203,16 @@ def measure_recording(rec, *, v0_m_s: float | None = None, sliding_sign: int = +
     timings = {}
 
     t0 = time.perf_counter()
-    mm = build_mask_model(rec, where=where)
+    mm = build_mask_model(rec, where=where, workers=workers)
     timings["mask_s"] = time.perf_counter() - t0
     release_memory()
 
     t0 = time.perf_counter()
     st = stream_spacetime(rec, mm, times, line_fractions=line_fractions, line_width_px=line_width_px,
-                          workers=workers, progress=progress)
+                          workers=workers, progress=progress,
+                          # detached fraction and darkness lie in [0, 1]: float16 keeps 3 significant
+                          # digits (far below the diagrams' noise) in half the memory
+                          dtype=np.float16)
     timings["spacetime_s"] = time.perf_counter() - t0
     release_memory()
 

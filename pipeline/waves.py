@@ -37,7 +37,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import cv2
 from scipy.ndimage import gaussian_filter1d, median_filter
-from scipy.stats import t as student_t
+from scipy.special import stdtrit
 
 __all__ = ["Segment", "WaveTrack", "LineFit", "find_segments", "find_segments_block", "link_segments", "fit_line",
            "detect_waves", "pair_xcorr_speed", "windowed_centroid_fit", "baseline_correct", "piecewise_baseline_correct",
@@ -603,8 +603,12 @@ def _walk_half(flat: np.ndarray, rowbase: np.ndarray, ip: np.ndarray, step: int,
 # --------------------------------------------------------------------------- fitting
 @functools.lru_cache(maxsize=None)
 def _t_corr(dof: int) -> float:
-    """Student's t 97.5 % quantile over the normal one (scipy.stats is slow per call)."""
-    return float(student_t.ppf(0.975, dof) / 1.959964)
+    """Student's t 97.5 % quantile over the normal one.
+
+    ``scipy.special.stdtrit`` equals ``scipy.stats.t.ppf`` (bit-identical for
+    1-2000 degrees of freedom) without importing scipy.stats (~0.8 s).
+    """
+    return float(stdtrit(dof, 0.975) / 1.959964)
 
 
 def _median1(a: np.ndarray) -> float:
