@@ -575,6 +575,9 @@ def analyze(
     m = _measure_recording(rec, v0_m_s=values["v0_m_s"], sliding_sign=sliding_sign, workers=int(workers),
                            progress=progress)
     timings["measure"] = time.perf_counter() - t0
+    # the measurement's own stages (mask model, streaming pass, detection, per-wave stage)
+    timings.update({f"measure.{k.removesuffix('_s')}": float(v)
+                    for k, v in (getattr(m, "timings", None) or {}).items()})
 
     msum = dict(getattr(m, "summary", {}) or {})
     waves = m.waves.copy() if m.waves is not None else pd.DataFrame()
