@@ -7,6 +7,7 @@ fitted in the diagrams; then only the frames around each wave are read back
 """
 from __future__ import annotations
 
+import threading
 import time
 from dataclasses import dataclass, field
 
@@ -227,7 +228,8 @@ def measure_recording(rec, *, v0_m_s: float | None = None, sliding_sign: int = +
     # thousands of small matrix products and filters: extra BLAS/OpenCV threads only cost CPU
     with single_threaded():
         waves_df, bands_df, profiles, tracks_df, v0_meas = measure_waves(
-            rec, mm, tracks, times, px, dt, sliding_sign=sliding_sign, gains=st.gain, progress=progress)
+            rec, mm, tracks, times, px, dt, sliding_sign=sliding_sign, gains=st.gain, workers=workers,
+            progress=progress)
     timings["slip_s"] = time.perf_counter() - t0
     from .frequency import frequency_summary
 
@@ -260,7 +262,8 @@ def measure_recording(rec, *, v0_m_s: float | None = None, sliding_sign: int = +
 
 
 def measure_waves(rec, mm: MaskModel, tracks: list[WaveTrack], times: np.ndarray, px: float, dt: float, *,
-                  sliding_sign: int = +1, gains: np.ndarray | None = None, progress: bool = False):
+                  sliding_sign: int = +1, gains: np.ndarray | None = None, workers: int = 1,
+                  progress: bool = False):
     """The per-wave stage of :func:`measure_recording`: slip, particles, slip profiles, V0 drift.
 
     Reads back only the frames (and the channel rows the windows reach) around
@@ -283,6 +286,9 @@ def measure_waves(rec, mm: MaskModel, tracks: list[WaveTrack], times: np.ndarray
         Direction of V0 along x.
     gains : ndarray (n_frames,), optional
         The streaming pass's flicker gain per frame (else computed again for each frame read).
+    workers : int
+        Threads measuring waves at once (one frame cache each); the output does not
+        depend on it.
     progress : bool
         tqdm progress on stderr.
 
@@ -298,12 +304,10 @@ def measure_waves(rec, mm: MaskModel, tracks: list[WaveTrack], times: np.ndarray
         V0 from the texture drift (NaN with fewer than 2 waves).
     """
     n_frames, h, w = (int(s) for s in rec.shape)
-    from .slip import FrameCache, WaveGeometry, coverage, measure_slip, slip_profile
-    from .tracks import marker_profile, particle_step, particles_with_step
+    from .slip import FrameCache, WaveGeometry, coverage
     from .frequency import texture_drift_v0
 
     ch = mm.channel
-    cos = ch.cos_tilt
     x_mid = 0.5 * (w - 1)
     geoms = [WaveGeometry.from_track(tr) for tr in tracks]
     covered = coverage(geoms, times, w)
@@ -315,83 +319,64 @@ def measure_waves(rec, mm: MaskModel, tracks: list[WaveTrack], times: np.ndarray
     hi = int(np.ceil(max(ch.line_rows(0.88, xs_end)))) + 13
     if hi - lo >= 40:
         ra, rb = max(ra, lo), min(rb, hi)
-    cache = FrameCache(rec, mm, ra, rb, max_frames=64, gains=gains)
-    rows, bands, profiles, all_tracks = [], [], {}, []
+    # one bounded frame cache per worker thread (a cache is not shared between threads):
+    # each holds at most 64 frames of these rows
+    local = threading.local()
+
+    def cache_of_thread():
+        c = getattr(local, "cache", None)
+        if c is None:
+            c = local.cache = FrameCache(rec, mm, ra, rb, max_frames=64, gains=gains)
+        return c
+
+    def one(k):
+        return _measure_one_wave(rec, mm, tracks[k], geoms[k], times, covered, cache_of_thread(), px, dt,
+                                 sliding_sign, x_mid)
+
+    def drift():
+        return texture_drift_v0(mm, times, covered, cache_of_thread()) if len(tracks) >= 2 else (np.nan, np.nan)
+
     bar = None
     if progress and tracks:
         from tqdm import tqdm
         bar = tqdm(total=len(tracks), desc="waves", unit="wave", leave=False)
-    for k, (tr, g) in enumerate(zip(tracks, geoms)):
-        sl = measure_slip(rec, mm, g, times, covered, cache)
-        dxp = sl["dx_px"]
-        max_slip = max(3.0 * 2 * g.half_width, 40.0)
-        step, step_se, tdf = (particle_step(sl["windows"], mm, max_slip, ch.slope, sign=sliding_sign)
-                              if sl["windows"] else (np.nan, np.nan, None))
-        if tdf is not None and len(tdf):
-            tdf = tdf.copy()
-            tdf["track_id"] = tdf["track_id"] + sum(len(t["track_id"].unique()) for t in all_tracks)
-            tdf.insert(0, "wave_id", k)
-            all_tracks.append(tdf)
-        # slip profiles at up to three windows spread along the crossing
-        wins = sl["windows"]
-        if wins:
-            pick = sorted({int(round(q * (len(wins) - 1))) for q in (0.25, 0.5, 0.75)})
-            j_mid = len(wins) // 2
-            # in time order, the markers right after the texture profile of (about) the same
-            # window: its frames are still in the cache
-            texture = {j: slip_profile(mm, g, times, cache, wins[j], px).assign(method="texture")
-                       for j in pick if j <= j_mid}
-            # markers stay visible inside the zone: they give the slip during the passage
-            follow = tdf
-            if (follow is None or not len(follow)) and np.isfinite(dxp):
-                follow = particles_with_step(wins, mm, dxp / cos, ch.slope)
-            mp = None
-            if follow is not None and len(follow):
-                mp = marker_profile(cache, mm, follow.drop(columns=["wave_id"], errors="ignore"), wins[j_mid],
-                                    times, px, geom=g)
-            texture.update({j: slip_profile(mm, g, times, cache, wins[j], px).assign(method="texture")
-                            for j in pick if j > j_mid})
-            dfs = [texture[j] for j in pick]
-            if mp is not None and len(mp):
-                dfs.append(mp.assign(method="marker"))
-            prof = pd.concat(dfs, ignore_index=True)
-            prof["ux_m"] = prof["ux_m"].astype(float) * sliding_sign
-            profiles[k] = prof
-        else:
-            profiles[k] = pd.DataFrame(columns=["t_s", "x_m", "ux_m", "frame"])
-        f = tr.fits["centre"]
-        c = tr.v_px_s * px / cos * sliding_sign
-        se_c = tr.se_v_px_s * px / cos
-        t_c = float(f.t_at(x_mid))
-        tt = tr.times
-        if not (tt.min() - dt <= t_c <= tt.max() + dt):
-            t_c = float("nan")
-        dx_um = dxp * px * 1e6 * sliding_sign
-        dx_se_um = sl["dx_stderr_px"] * px * 1e6
-        dxt_um = step / cos * px * 1e6 * sliding_sign if np.isfinite(step) else np.nan
-        lines_used = [n for n in tr.fits if n.startswith("P")]
-        rows.append({
-            "wave_id": k, "branch": "+" if c > 0 else "-", "c_m_s": c, "c_stderr_m_s": se_c,
-            "dx_um": dx_um, "dx_stderr_um": dx_se_um, "dx_tracks_um": dxt_um,
-            "zone_width_um": tr.width_px * cos * px * 1e6,
-            "frame_first": int(tr.frames.min()), "frame_last": int(tr.frames.max()),
-            "t_first_s": float(times[tr.frames.min()]), "t_last_s": float(times[tr.frames.max()]),
-            "t_center_s": t_c, "x_first_px": float(f.x(tt.min())), "x_last_px": float(f.x(tt.max())),
-            "n_frames_fit": int(f.n), "lines_used": ",".join(lines_used),
-            "dx_agreement_um": dxt_um - dx_um if np.isfinite(dxt_um) and np.isfinite(dx_um) else np.nan,
-            "dx_tracks_stderr_um": step_se * px * 1e6 if np.isfinite(step_se) else np.nan,
-            "n_slip_windows": int(sl["n_windows"]),
-            "zone_width_int_um": tr.width_int_px * cos * px * 1e6,
-            "c_lines_m_s": ";".join(f"{n}={tr.fits[n].v * px / cos * sliding_sign:.6g}" for n in lines_used),
-        })
-        for name, fl in tr.fits.items():
-            bands.append({"wave_id": k, "line": name, "v_px_s": fl.v, "x0_px": fl.x0, "t_ref_s": fl.t_ref,
-                          "se_v_px_s": fl.se_v, "t_first_s": float(tt.min()), "t_last_s": float(tt.max()),
-                          "n": fl.n})
-        if bar is not None:
-            bar.update(1)
+    n_workers = max(1, min(int(workers), len(tracks) + 1))
+    if n_workers == 1:
+        outs = []
+        for k in range(len(tracks)):
+            outs.append(one(k))
+            if bar is not None:
+                bar.update(1)
+        drift_res = drift()
+    else:
+        # the waves are independent: cv2, the FFTs and BLAS release the GIL, so they run on
+        # ``workers`` threads; results are collected in wave order (same output as serial)
+        from concurrent.futures import ThreadPoolExecutor, as_completed
+
+        with ThreadPoolExecutor(n_workers) as pool:
+            futs = {pool.submit(one, k): k for k in range(len(tracks))}
+            fut_drift = pool.submit(drift)
+            outs = [None] * len(tracks)
+            for fu in as_completed(futs):
+                outs[futs[fu]] = fu.result()
+                if bar is not None:
+                    bar.update(1)
+            drift_res = fut_drift.result()
     if bar is not None:
         bar.close()
+    rows, bands, profiles, all_tracks = [], [], {}, []
+    n_ids = 0
+    for k, (row, bnd, prof, tdf) in enumerate(outs):
+        rows.append(dict(row, wave_id=k))
+        bands.extend(dict(b, wave_id=k) for b in bnd)
+        profiles[k] = prof
+        if tdf is not None and len(tdf):
+            # track ids unique over the recording, in wave order
+            tdf = tdf.copy()
+            tdf["track_id"] = tdf["track_id"] + n_ids
+            n_ids += len(tdf["track_id"].unique())
+            tdf.insert(0, "wave_id", k)
+            all_tracks.append(tdf)
 
     waves_df = pd.DataFrame(rows, columns=WAVE_COLUMNS) if rows else _empty_waves()
     bands_df = pd.DataFrame(bands, columns=["wave_id", "line", "v_px_s", "x0_px", "t_ref_s", "se_v_px_s",
@@ -401,8 +386,77 @@ def measure_waves(rec, mm: MaskModel, tracks: list[WaveTrack], times: np.ndarray
 
     # V0 from the long-time drift of the texture (needs >= 2 waves for a meaningful mean)
     v0_meas = float("nan")
-    if len(tracks) >= 2:
-        drift, span = texture_drift_v0(mm, times, covered, cache)
-        if np.isfinite(drift):
-            v0_meas = drift * px * sliding_sign
+    drift_px_s, _span = drift_res
+    if len(tracks) >= 2 and np.isfinite(drift_px_s):
+        v0_meas = drift_px_s * px * sliding_sign
     return waves_df, bands_df, profiles, tracks_df, v0_meas
+
+
+def _measure_one_wave(rec, mm: MaskModel, tr: WaveTrack, g, times: np.ndarray, covered: np.ndarray, cache,
+                      px: float, dt: float, sliding_sign: int, x_mid: float):
+    """One wave of :func:`measure_waves`: (row of the waves table, band rows, slip profiles,
+    particle tracks with this wave's own track ids from 0, or None)."""
+    from .slip import measure_slip, slip_profile
+    from .tracks import marker_profile, particle_step, particles_with_step
+
+    ch = mm.channel
+    cos = ch.cos_tilt
+    sl = measure_slip(rec, mm, g, times, covered, cache)
+    dxp = sl["dx_px"]
+    max_slip = max(3.0 * 2 * g.half_width, 40.0)
+    step, step_se, tdf = (particle_step(sl["windows"], mm, max_slip, ch.slope, sign=sliding_sign)
+                          if sl["windows"] else (np.nan, np.nan, None))
+    # slip profiles at up to three windows spread along the crossing
+    wins = sl["windows"]
+    if wins:
+        pick = sorted({int(round(q * (len(wins) - 1))) for q in (0.25, 0.5, 0.75)})
+        j_mid = len(wins) // 2
+        # in time order, the markers right after the texture profile of (about) the same
+        # window: its frames are still in the cache
+        texture = {j: slip_profile(mm, g, times, cache, wins[j], px).assign(method="texture")
+                   for j in pick if j <= j_mid}
+        # markers stay visible inside the zone: they give the slip during the passage
+        follow = tdf
+        if (follow is None or not len(follow)) and np.isfinite(dxp):
+            follow = particles_with_step(wins, mm, dxp / cos, ch.slope)
+        mp = None
+        if follow is not None and len(follow):
+            mp = marker_profile(cache, mm, follow, wins[j_mid], times, px, geom=g)
+        texture.update({j: slip_profile(mm, g, times, cache, wins[j], px).assign(method="texture")
+                        for j in pick if j > j_mid})
+        dfs = [texture[j] for j in pick]
+        if mp is not None and len(mp):
+            dfs.append(mp.assign(method="marker"))
+        prof = pd.concat(dfs, ignore_index=True)
+        prof["ux_m"] = prof["ux_m"].astype(float) * sliding_sign
+    else:
+        prof = pd.DataFrame(columns=["t_s", "x_m", "ux_m", "frame"])
+    f = tr.fits["centre"]
+    c = tr.v_px_s * px / cos * sliding_sign
+    se_c = tr.se_v_px_s * px / cos
+    t_c = float(f.t_at(x_mid))
+    tt = tr.times
+    if not (tt.min() - dt <= t_c <= tt.max() + dt):
+        t_c = float("nan")
+    dx_um = dxp * px * 1e6 * sliding_sign
+    dx_se_um = sl["dx_stderr_px"] * px * 1e6
+    dxt_um = step / cos * px * 1e6 * sliding_sign if np.isfinite(step) else np.nan
+    lines_used = [n for n in tr.fits if n.startswith("P")]
+    row = {
+        "wave_id": None, "branch": "+" if c > 0 else "-", "c_m_s": c, "c_stderr_m_s": se_c,
+        "dx_um": dx_um, "dx_stderr_um": dx_se_um, "dx_tracks_um": dxt_um,
+        "zone_width_um": tr.width_px * cos * px * 1e6,
+        "frame_first": int(tr.frames.min()), "frame_last": int(tr.frames.max()),
+        "t_first_s": float(times[tr.frames.min()]), "t_last_s": float(times[tr.frames.max()]),
+        "t_center_s": t_c, "x_first_px": float(f.x(tt.min())), "x_last_px": float(f.x(tt.max())),
+        "n_frames_fit": int(f.n), "lines_used": ",".join(lines_used),
+        "dx_agreement_um": dxt_um - dx_um if np.isfinite(dxt_um) and np.isfinite(dx_um) else np.nan,
+        "dx_tracks_stderr_um": step_se * px * 1e6 if np.isfinite(step_se) else np.nan,
+        "n_slip_windows": int(sl["n_windows"]),
+        "zone_width_int_um": tr.width_int_px * cos * px * 1e6,
+        "c_lines_m_s": ";".join(f"{n}={tr.fits[n].v * px / cos * sliding_sign:.6g}" for n in lines_used),
+    }
+    bands = [{"wave_id": None, "line": name, "v_px_s": fl.v, "x0_px": fl.x0, "t_ref_s": fl.t_ref,
+              "se_v_px_s": fl.se_v, "t_first_s": float(tt.min()), "t_last_s": float(tt.max()), "n": fl.n}
+             for name, fl in tr.fits.items()]
+    return row, bands, prof, tdf

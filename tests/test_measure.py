@@ -5,6 +5,7 @@ Every expectation is compared with the truth of the forward model
 a few stated standard errors, unit slip Δx within 1 px, and no false waves.
 """
 import numpy as np
+import pandas as pd
 import pytest
 
 from pipeline.errors import AnalysisError, MetadataError
@@ -174,3 +175,24 @@ def test_marker_slip_profile_through_the_passage():
         u = d.sort_values("t_s")["ux_m"].to_numpy()
         assert abs(u[0]) < 1.5 * PX and abs(u[-1] - dx) < 1.5 * PX
         assert np.any((u > 0.15 * dx) & (u < 0.85 * dx))
+
+
+def test_waves_on_threads_equal_the_serial_loop():
+    # the reference is the serial per-wave loop (workers=1): waves measured on 3 threads
+    # give the same table, profiles, particle tracks (ids in wave order) and V0 drift
+    cfg = SynthConfig(width=224, height=96, n_frames=300, frame_interval_s=2e-4, seed=32, n_waves=4,
+                      wave_c_m_s=0.08, wave_dx_m=30e-6, v0_m_s=30e-6 / 0.016, wave_jitter=0.0,
+                      marker_density=4.0)
+    frames, _ = render(cfg)
+    rec = ArrayRecording(frames, cfg.pixel_size_m, cfg.frame_interval_s)
+    serial = measure_recording(rec, progress=False, workers=1)
+    threaded = measure_recording(rec, progress=False, workers=3)
+    assert serial.summary["n_waves"] >= 3
+    pd.testing.assert_frame_equal(serial.waves, threaded.waves)
+    pd.testing.assert_frame_equal(serial.bands, threaded.bands)
+    pd.testing.assert_frame_equal(serial.tracks, threaded.tracks)
+    assert len(serial.tracks) > 0 and serial.tracks["track_id"].is_monotonic_increasing
+    assert serial.slip_profiles.keys() == threaded.slip_profiles.keys()
+    for k in serial.slip_profiles:
+        pd.testing.assert_frame_equal(serial.slip_profiles[k], threaded.slip_profiles[k])
+    assert serial.summary["v0_measured_m_s"] == threaded.summary["v0_measured_m_s"]
