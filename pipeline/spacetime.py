@@ -108,6 +108,17 @@ def _core_split(O: np.ndarray, Wb: np.ndarray, a: int):
     return c0, c1, s, ragged
 
 
+def _blur_kernels(sigma_y: float, sigma_x: float):
+    """``(needed, kx, ky)``: the float32 kernels of :func:`pipeline.masks.smooth`'s
+    ``cv2.GaussianBlur``. ``sepFilter2D`` with them gives its values bit for bit (tested)
+    at about half the cost (no per-call kernel set-up)."""
+    kx = 2 * int(np.ceil(3 * max(sigma_x, 0.3))) + 1
+    ky = 2 * int(np.ceil(3 * max(sigma_y, 0.3))) + 1
+    return (sigma_x > 0 or sigma_y > 0,
+            cv2.getGaussianKernel(kx, max(sigma_x, 1e-3), cv2.CV_32F),
+            cv2.getGaussianKernel(ky, max(sigma_y, 1e-3), cv2.CV_32F))
+
+
 class _Plan:
     """Everything per pixel that the streaming pass needs, computed once.
 
@@ -140,10 +151,7 @@ class _Plan:
         self.det_rows = (a_all, b_all)
         T = (B + mm.threshold * span).astype(np.float32)
         self.T = np.ascontiguousarray(np.where(ch_mask_rows & valid, T, -np.inf)[a_all:b_all], np.float32)
-        sy, sx = mm.sigma_px
-        self._smooth = (sx > 0 or sy > 0)
-        self._ksize = (2 * int(np.ceil(3 * max(sx, 0.3))) + 1, 2 * int(np.ceil(3 * max(sy, 0.3))) + 1)
-        self._sigma = (max(sx, 1e-3), max(sy, 1e-3))
+        self._smooth, self._kx, self._ky = _blur_kernels(*mm.sigma_px)
         sel = mm._gain_sel[r0:r1]
         if sel.sum() < 20:
             sel = valid
@@ -160,8 +168,7 @@ class _Plan:
         if not self._smooth:
             np.copyto(dst, src)
             return
-        cv2.GaussianBlur(src, self._ksize, sigmaX=self._sigma[0], sigmaY=self._sigma[1], dst=dst,
-                         borderType=cv2.BORDER_REFLECT)
+        cv2.sepFilter2D(src, cv2.CV_32F, self._kx, self._ky, dst=dst, borderType=cv2.BORDER_REFLECT)
 
 
 class _Workspace:
@@ -345,25 +352,35 @@ def stream_spacetime(rec, mm: MaskModel, times_s: np.ndarray,
         if bar is not None:
             bar.update(k)
 
-    if workers and workers > 1:
-        with cf.ThreadPoolExecutor(max_workers=workers) as ex:
-            pending = {}
+    def _run(starts):
+        if workers and workers > 1:
+            with cf.ThreadPoolExecutor(max_workers=workers) as ex:
+                pending = {}
+                for i0 in starts:
+                    i1 = min(i0 + chunk_frames, n_frames)
+                    block = read_rows(rec, r0, r1, np.arange(i0, i1))
+                    pending[ex.submit(work, block)] = i0
+                    # bounded memory: at most 2 chunks per worker in flight
+                    while len(pending) >= 2 * workers:
+                        done, _ = cf.wait(pending, return_when=cf.FIRST_COMPLETED)
+                        for f in done:
+                            store(pending.pop(f), f.result())
+                for f in cf.as_completed(list(pending)):
+                    store(pending.pop(f), f.result())
+        else:
             for i0 in starts:
                 i1 = min(i0 + chunk_frames, n_frames)
                 block = read_rows(rec, r0, r1, np.arange(i0, i1))
-                pending[ex.submit(work, block)] = i0
-                # bounded memory: at most 2 chunks per worker in flight
-                while len(pending) >= 2 * workers:
-                    done, _ = cf.wait(pending, return_when=cf.FIRST_COMPLETED)
-                    for f in done:
-                        store(pending.pop(f), f.result())
-            for f in cf.as_completed(list(pending)):
-                store(pending.pop(f), f.result())
-    else:
-        for i0 in starts:
-            i1 = min(i0 + chunk_frames, n_frames)
-            block = read_rows(rec, r0, r1, np.arange(i0, i1))
-            store(i0, work(block))
+                store(i0, work(block))
+    # the workers are the parallelism: OpenCV's own threads inside each worker's filter
+    # calls would only oversubscribe the cores (the call is global: restored after)
+    n_cv = cv2.getNumThreads()
+    if workers and workers > 1:
+        cv2.setNumThreads(1)
+    try:
+        _run(starts)
+    finally:
+        cv2.setNumThreads(n_cv)
     if bar is not None:
         bar.close()
 

@@ -209,3 +209,28 @@ def test_float16_storage_rounds_once():
         assert np.abs(lb.darkness.astype(np.float32) - la.darkness).max() <= 4.9e-4
     with pytest.raises(ValueError, match="dtype"):
         stream_spacetime(rec, mm, t, progress=False, dtype=np.int16)
+
+
+@pytest.mark.parametrize("sigma", [(2.0, 1.0), (1.0, 1.0), (0.7, 2.5), (3.0, 0.0)])
+def test_plan_smoothing_is_gaussian_blur_bit_for_bit(sigma):
+    # compared with pipeline.masks.smooth (cv2.GaussianBlur): the pass's separable filter
+    # with GaussianBlur's own kernels must give the very same float32 values
+    from pipeline import spacetime as S
+    from pipeline.masks import smooth
+
+    rng = np.random.default_rng(11)
+    img = rng.integers(0, 4096, (37, 83)).astype(np.float32)
+    plan = S._Plan.__new__(S._Plan)
+    plan._smooth, plan._kx, plan._ky = S._blur_kernels(*sigma)
+    out = np.empty_like(img)
+    plan.smooth_into(img, out)
+    np.testing.assert_array_equal(out, smooth(img, *sigma))
+
+
+def test_pass_restores_opencv_threads():
+    import cv2
+    rec = _random_recording(9, n=12)
+    mm = build_mask_model(rec)
+    n_cv = cv2.getNumThreads()
+    stream_spacetime(rec, mm, np.arange(12) * 1e-3, progress=False, workers=2, chunk_frames=4)
+    assert cv2.getNumThreads() == n_cv
