@@ -665,7 +665,8 @@ def window_plan(geom: WaveGeometry, times: np.ndarray, width: int, win: int,
 
 def measure_slip(rec, mm: MaskModel, geom: WaveGeometry, times: np.ndarray,
                  covered: np.ndarray, cache: FrameCache, *,
-                 win: int | None = None, n_avg: int = 8, rows_frac=(0.12, 0.88)) -> dict:
+                 win: int | None = None, n_avg: int = 8, rows_frac=(0.12, 0.88),
+                 two_stage: bool = True, refine_px: int = 8) -> dict:
     """Unit slip of one wave from texture shifts in windows it crossed.
 
     For each window: the mean of up to ``n_avg`` clean frames just before the
@@ -673,6 +674,15 @@ def measure_slip(rec, mm: MaskModel, geom: WaveGeometry, times: np.ndarray,
     by template matching of the before-window in a wider after-strip; windows
     disagreeing with the best-matching window, or whose displaced window would
     leave the image, are dropped; the rest are refined to sub-pixel precision.
+
+    With ``two_stage`` the full shift range is searched only in a few windows spread
+    along the crossing; when they agree on a common shift, the other windows are
+    searched within ``refine_px`` of it. Whenever that shortcut is not trustworthy
+    (the first windows disagree, a refined window's best match is not the common
+    shift or correlates much worse than the first windows' matches, the final vote
+    moves away) the windows concerned, or all, are searched over the full range:
+    the result is that of the full search (``two_stage=False``) unless the
+    band-pass of a narrower strip moves a window's integer match.
 
     Returns
     -------
@@ -727,43 +737,18 @@ def measure_slip(rec, mm: MaskModel, geom: WaveGeometry, times: np.ndarray,
     means = cache.means(reqs)
     for i, c in enumerate(cands):
         c["ib"], c["stack_a"] = means[2 * i], means[2 * i + 1]
-    # band-pass the windows and after-strips of equal shape together (as one by one)
-    for key, src, dst, with_valid in (("ib", "ib", "pb", True), ("wide", "stack_a", "wide", False)):
-        groups: dict = {}
-        for i, c in enumerate(cands):
-            img = c[src] if src == "ib" else c[src][c["r_lo"] - c["a0"]:c["r_hi"] - c["a0"]]
-            groups.setdefault(img.shape, []).append((i, img))
-        for group in groups.values():
-            for k in range(0, len(group), 4):        # a few at a time: bounded temporaries
-                members = group[k:k + 4]
-                stack = np.stack([img for _, img in members])
-                valid = np.stack([cands[i]["valid"] for i, _ in members]) if with_valid else None
-                prep = prepare_texture_stack(stack, valid, taper=False)
-                for (i, _), pr in zip(members, prep):
-                    cands[i][dst] = pr
-    for c in cands:
-        # coarse integer shift: the before-window searched in a wider after-strip
-        # (the slip may be comparable to the window: a windowed correlation alone fails)
-        c["scores"], c["dys"] = shift_scores(c["pb"], c.pop("wide"), c["xa"] - c["s0"], c["ra"] - c["r_lo"],
-                                             search, y_pad)
+    # band-pass the before-windows of equal shape together (as one by one)
+    _prep_batched(cands, [(i, c["ib"]) for i, c in enumerate(cands)], "pb", with_valid=True)
+    # coarse integer shift: the before-window searched in a wider after-strip (the slip may
+    # be comparable to the window: a windowed correlation alone fails)
+    _coarse_search(cands, search, y_pad, two_stage, refine_px)
     k_ref = None
     if cands:
         # the common slip: the shift all windows agree on (mean correlation over windows;
         # a window whose true match would leave the image only adds noise there)
         # each window votes with its correlation in robust z-units (a window whose true
         # match would leave the image has NaN there and does not vote)
-        Z = []
-        for c in cands:
-            sc = c["scores"]
-            f = np.isfinite(sc)
-            if f.sum() < 5:
-                continue
-            med = np.median(sc[f])
-            mad = 1.4826 * np.median(np.abs(sc[f] - med)) + 1e-6
-            Z.append(np.where(f, (sc - med) / mad, 0.0))
-        mean = np.sum(Z, axis=0) if Z else np.full(2 * search + 1, np.nan)
-        if np.isfinite(mean).any():
-            k_ref = int(np.nanargmax(mean)) - search
+        k_ref = _vote(cands, search)
         for c in cands:
             sc = c["scores"]
             if k_ref is None:
@@ -840,6 +825,112 @@ def measure_slip(rec, mm: MaskModel, geom: WaveGeometry, times: np.ndarray,
     return {"dx_px": med, "dx_stderr_px": se, "n_windows": int(sk.size), "windows": results, "why": why}
 
 
+def _prep_batched(cands: list[dict], items: list, dst: str, with_valid: bool) -> None:
+    """``cands[i][dst] = prepare_texture(img)`` (untapered) for ``(i, img)`` items, the
+    images of equal shape band-passed a few at a time in one stack (same result)."""
+    groups: dict = {}
+    for i, img in items:
+        groups.setdefault(img.shape, []).append((i, img))
+    for group in groups.values():
+        for k in range(0, len(group), 4):        # a few at a time: bounded temporaries
+            members = group[k:k + 4]
+            stack = np.stack([img for _, img in members])
+            valid = np.stack([cands[i]["valid"] for i, _ in members]) if with_valid else None
+            prep = prepare_texture_stack(stack, valid, taper=False)
+            for (i, _), pr in zip(members, prep):
+                cands[i][dst] = pr
+
+
+def _scores_in(cands: list[dict], idx: list[int], search: int, y_pad: int, k_lo: int | None = None,
+               k_hi: int | None = None) -> None:
+    """Coarse scores of the windows ``idx`` for x-shifts ``k_lo..k_hi`` (all of
+    ``±search`` when None): the after-strip's columns those shifts reach, band-passed,
+    then :func:`shift_scores` (NaN at the shifts not searched)."""
+    items, cols = [], {}
+    for i in idx:
+        c = cands[i]
+        strip = c["stack_a"][c["r_lo"] - c["a0"]:c["r_hi"] - c["a0"]]
+        n0, n1 = 0, strip.shape[1]
+        if k_lo is not None:
+            n0 = max(n0, c["xa"] + k_lo - c["s0"])
+            n1 = min(n1, c["xb"] + k_hi - c["s0"])
+            if n1 - n0 < c["xb"] - c["xa"]:
+                n0, n1 = 0, strip.shape[1]   # the range leaves the strip: search it all
+        cols[i] = n0
+        items.append((i, strip[:, n0:n1]))
+    _prep_batched(cands, items, "wide", with_valid=False)
+    for i in idx:
+        c = cands[i]
+        c["scores"], c["dys"] = shift_scores(c["pb"], c.pop("wide"), c["xa"] - c["s0"] - cols[i],
+                                             c["ra"] - c["r_lo"], search, y_pad)
+
+
+def _vote(cands: list[dict], search: int) -> int | None:
+    """The common integer shift: each window votes with its correlation in robust z-units
+    (NaN shifts — not searched, or the match would leave the image — do not vote)."""
+    Z = []
+    for c in cands:
+        sc = c["scores"]
+        f = np.isfinite(sc)
+        if f.sum() < 5:
+            continue
+        med = np.median(sc[f])
+        mad = 1.4826 * np.median(np.abs(sc[f] - med)) + 1e-6
+        Z.append(np.where(f, (sc - med) / mad, 0.0))
+    total = np.sum(Z, axis=0) if Z else np.full(2 * search + 1, np.nan)
+    return int(np.nanargmax(total)) - search if np.isfinite(total).any() else None
+
+
+def _own_best(c: dict, search: int):
+    """(shift, score) of a window's own best coarse match, or (None, nan)."""
+    sc = c["scores"]
+    if not np.isfinite(sc).any():
+        return None, np.nan
+    j = int(np.nanargmax(sc))
+    return j - search, float(sc[j])
+
+
+def _coarse_search(cands: list[dict], search: int, y_pad: int, two_stage: bool, refine_px: int,
+                   n_first: int = 4, tol: int = 2) -> None:
+    """``scores``/``dys`` of every window: the full range, or (``two_stage``) the full
+    range in ``n_first`` windows spread along the crossing and ``±refine_px`` around
+    their common shift in the others, with a fall back to the full range wherever the
+    common shift is not trustworthy (see :func:`measure_slip`)."""
+    n = len(cands)
+    if not two_stage or n < n_first + 3 or refine_px >= search:
+        _scores_in(cands, list(range(n)), search, y_pad)
+        return
+    first = sorted({int(round(q * (n - 1))) for q in np.linspace(0, 1, n_first)})
+    _scores_in(cands, first, search, y_pad)
+    k1 = _vote([cands[i] for i in first], search)
+    rest = [i for i in range(n) if i not in first]
+    if k1 is None:
+        _scores_in(cands, rest, search, y_pad)
+        return
+    bests = [_own_best(cands[i], search) for i in first]
+    agree = [q for k, q in bests if k is not None and abs(k - k1) <= tol]
+    if len(agree) < max(3, int(np.ceil(2 * len(first) / 3))):
+        _scores_in(cands, rest, search, y_pad)        # the first windows disagree
+        return
+    q_ref = float(np.median(agree))
+    _scores_in(cands, rest, search, y_pad, k1 - refine_px, k1 + refine_px)
+    # a refined window whose best match (in its range) is not the common shift, or that
+    # correlates much worse than the first windows: its true match may lie outside
+    doubt = []
+    for i in rest:
+        k, q = _own_best(cands[i], search)
+        if k is None or abs(k - k1) > tol or not q >= 0.5 * q_ref:
+            doubt.append(i)
+    if len(doubt) > max(1, len(rest) // 4):
+        _scores_in(cands, rest, search, y_pad)        # not one common shift: full search
+        return
+    if doubt:
+        _scores_in(cands, doubt, search, y_pad)
+    k_ref = _vote(cands, search)
+    if k_ref is None or abs(k_ref - k1) > tol:
+        _scores_in(cands, [i for i in rest if i not in doubt], search, y_pad)
+
+
 def slip_profile(mm: MaskModel, geom: WaveGeometry, times: np.ndarray,
                  cache: FrameCache, window: dict, pixel_size_m: float,
                  max_frames: int = 60, win: int = 40, min_quality: float = 0.5,
@@ -874,7 +965,8 @@ def slip_profile(mm: MaskModel, geom: WaveGeometry, times: np.ndarray,
     hidden = ~((xc_t + g < xa - 1) | (xc_t - g > xb + 1))
     y_pad = 2
     hc = cache.r1 - cache.r0
-    s0, s1 = max(0, xa - search), min(w, xb + search)
+    # only the columns the searched shifts k_lo..k_hi reach (the material moves one way)
+    s0, s1 = max(0, xa + k_lo), min(w, xb + k_hi)
     r_lo, r_hi = max(ra - y_pad, 0), min(rb + y_pad, hc)
     a0, a1 = max(r_lo - y_pad, 0), min(r_hi + y_pad, hc)     # rows a row shift may reach
     u_px = {int(f): np.nan for f in frames}
