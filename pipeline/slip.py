@@ -729,19 +729,45 @@ def measure_slip(rec, mm: MaskModel, geom: WaveGeometry, times: np.ndarray,
         cands.append(dict(p, fb=fb, fa=fa, ra=ra, rb=rb, a0=a0, a1=a1, s0=s0, s1=s1, valid=valid,
                           r_lo=r_lo, r_hi=r_hi))
     # the mean images, only the rows/columns used: the before-window, and the after-strip
-    # searched (with the rows a row shift of the match may reach); every frame read once
-    reqs = []
-    for c in cands:
-        reqs.append((c["fb"], (c["ra"], c["rb"]), (c["xa"], c["xb"])))
-        reqs.append((c["fa"], (c["a0"], c["a1"]), (c["s0"], c["s1"])))
-    means = cache.means(reqs)
-    for i, c in enumerate(cands):
-        c["ib"], c["stack_a"] = means[2 * i], means[2 * i + 1]
-    # band-pass the before-windows of equal shape together (as one by one)
-    _prep_batched(cands, [(i, c["ib"]) for i, c in enumerate(cands)], "pb", with_valid=True)
+    # searched (with the rows a row shift of the match may reach); every frame of one
+    # request batch read once. The after-strips are read as the search needs them: whole
+    # for the full range, only the columns near the common shift (and the window's own,
+    # for the particles) for the refined windows
+    first_load = [True]
+
+    def load(idx, k_lo=None, k_hi=None):
+        reqs, todo = [], []
+        if first_load[0]:
+            first_load[0] = False
+            reqs = [(c["fb"], (c["ra"], c["rb"]), (c["xa"], c["xb"])) for c in cands]
+        for i in idx:
+            c = cands[i]
+            xa, xb = c["xa"], c["xb"]
+            if k_lo is None:
+                s0, s1 = max(0, xa - search), min(w, xb + search)
+            else:
+                s0, s1 = max(0, xa + min(k_lo, 0)), min(w, xb + max(k_hi, 0))
+            if "stack_a" in c and c["s0"] <= s0 and s1 <= c["s1"]:
+                continue
+            c["s0"], c["s1"] = s0, s1
+            todo.append(i)
+            reqs.append((c["fa"], (c["a0"], c["a1"]), (s0, s1)))
+        if not reqs:
+            return
+        means = cache.means(reqs)
+        n_b = len(reqs) - len(todo)
+        if n_b:
+            for c, m in zip(cands, means[:n_b]):
+                c["ib"] = m
+            # band-pass the before-windows of equal shape together (as one by one)
+            _prep_batched(cands, [(i, c["ib"]) for i, c in enumerate(cands)], "pb", with_valid=True)
+        for i, m in zip(todo, means[n_b:]):
+            cands[i]["stack_a"] = m
+
     # coarse integer shift: the before-window searched in a wider after-strip (the slip may
     # be comparable to the window: a windowed correlation alone fails)
-    _coarse_search(cands, search, y_pad, two_stage, refine_px)
+    _coarse_search(cands, search, y_pad, two_stage, refine_px, load)
+    load([])
     k_ref = None
     if cands:
         # the common slip: the shift all windows agree on (mean correlation over windows;
@@ -891,29 +917,36 @@ def _own_best(c: dict, search: int):
 
 
 def _coarse_search(cands: list[dict], search: int, y_pad: int, two_stage: bool, refine_px: int,
-                   n_first: int = 4, tol: int = 2) -> None:
+                   load=None, n_first: int = 4, tol: int = 2) -> None:
     """``scores``/``dys`` of every window: the full range, or (``two_stage``) the full
     range in ``n_first`` windows spread along the crossing and ``±refine_px`` around
     their common shift in the others, with a fall back to the full range wherever the
-    common shift is not trustworthy (see :func:`measure_slip`)."""
+    common shift is not trustworthy (see :func:`measure_slip`). ``load(idx, k_lo, k_hi)``
+    (None: the windows are loaded) reads the windows' after-strips for those shifts
+    (all of ``±search`` when ``k_lo`` is None)."""
+    def scores_in(cands, idx, search, y_pad, k_lo=None, k_hi=None):
+        if load is not None:
+            load(idx, k_lo, k_hi)
+        _scores_in(cands, idx, search, y_pad, k_lo, k_hi)
+
     n = len(cands)
     if not two_stage or n < n_first + 3 or refine_px >= search:
-        _scores_in(cands, list(range(n)), search, y_pad)
+        scores_in(cands, list(range(n)), search, y_pad)
         return
     first = sorted({int(round(q * (n - 1))) for q in np.linspace(0, 1, n_first)})
-    _scores_in(cands, first, search, y_pad)
+    scores_in(cands, first, search, y_pad)
     k1 = _vote([cands[i] for i in first], search)
     rest = [i for i in range(n) if i not in first]
     if k1 is None:
-        _scores_in(cands, rest, search, y_pad)
+        scores_in(cands, rest, search, y_pad)
         return
     bests = [_own_best(cands[i], search) for i in first]
     agree = [q for k, q in bests if k is not None and abs(k - k1) <= tol]
     if len(agree) < max(3, int(np.ceil(2 * len(first) / 3))):
-        _scores_in(cands, rest, search, y_pad)        # the first windows disagree
+        scores_in(cands, rest, search, y_pad)        # the first windows disagree
         return
     q_ref = float(np.median(agree))
-    _scores_in(cands, rest, search, y_pad, k1 - refine_px, k1 + refine_px)
+    scores_in(cands, rest, search, y_pad, k1 - refine_px, k1 + refine_px)
     # a refined window whose best match (in its range) is not the common shift, or that
     # correlates much worse than the first windows: its true match may lie outside
     doubt = []
@@ -922,13 +955,13 @@ def _coarse_search(cands: list[dict], search: int, y_pad: int, two_stage: bool, 
         if k is None or abs(k - k1) > tol or not q >= 0.5 * q_ref:
             doubt.append(i)
     if len(doubt) > max(1, len(rest) // 4):
-        _scores_in(cands, rest, search, y_pad)        # not one common shift: full search
+        scores_in(cands, rest, search, y_pad)        # not one common shift: full search
         return
     if doubt:
-        _scores_in(cands, doubt, search, y_pad)
+        scores_in(cands, doubt, search, y_pad)
     k_ref = _vote(cands, search)
     if k_ref is None or abs(k_ref - k1) > tol:
-        _scores_in(cands, [i for i in rest if i not in doubt], search, y_pad)
+        scores_in(cands, [i for i in rest if i not in doubt], search, y_pad)
 
 
 def slip_profile(mm: MaskModel, geom: WaveGeometry, times: np.ndarray,

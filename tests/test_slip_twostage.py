@@ -88,3 +88,33 @@ def test_disagreeing_windows_fall_back_to_full_search(shifts):
     for c, s in zip(fast, shifts):
         if abs(s - k_ref) > 8:
             assert np.isfinite(c["scores"]).sum() > 2 * 8 + 1
+
+
+def test_measure_slip_two_stage_equals_full_search_on_a_rendered_wave(monkeypatch):
+    # reference: the whole analysis with the full coarse search in every window
+    from functools import partial
+
+    import pipeline.slip as slip
+    from pipeline.measure import ArrayRecording, measure_recording
+    from pipeline.synth import SynthConfig, WaveSpec, render
+
+    cfg = SynthConfig(width=512, height=64, n_frames=90, frame_interval_s=2e-4, seed=5,
+                      waves=[WaveSpec("+", 0.08, 40e-6, t_start_s=6e-4)])
+    frames, truth = render(cfg)
+    rec = ArrayRecording(frames, cfg.pixel_size_m, cfg.frame_interval_s)
+    calls = []
+    orig = slip._coarse_search
+
+    def spy(cands, *a, **k):
+        calls.append(len(cands))
+        return orig(cands, *a, **k)
+
+    monkeypatch.setattr(slip, "_coarse_search", spy)
+    fast = measure_recording(rec, progress=False, workers=1)
+    assert calls and max(calls) >= 7           # enough windows for the two-stage search
+    monkeypatch.setattr(slip, "measure_slip", partial(slip.measure_slip, two_stage=False))
+    full = measure_recording(rec, progress=False, workers=1)
+    assert fast.summary["n_waves"] == full.summary["n_waves"] == 1
+    for col in ("dx_um", "dx_stderr_um", "n_slip_windows", "dx_tracks_um"):
+        np.testing.assert_array_equal(fast.waves[col].to_numpy(float), full.waves[col].to_numpy(float))
+    assert abs(fast.waves["dx_um"].iloc[0] - truth["waves"][0]["dx_um"]) < 2.8
