@@ -237,7 +237,7 @@ def _process_chunk(plan: _Plan, block: np.ndarray, ws: _Workspace):
         for j in range(m):
             nk = np.count_nonzero(keep[j])
             if 20 <= nk < keep.shape[1]:      # (all kept: the same median)
-                g[j] = median_1d(ratio[j, keep[j]])
+                g[j] = median_1d(ratio[j][keep[j]])   # (row first: 2-D mixed indexing is ~8x slower)
         g = np.where(np.isfinite(g) & (g > 0), g, np.float32(1.0)).astype(np.float32)
         gains[j0:j1] = g
         for j in range(m):      # frame by frame: the threshold map stays in cache for the compare
