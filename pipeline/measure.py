@@ -320,13 +320,15 @@ def measure_waves(rec, mm: MaskModel, tracks: list[WaveTrack], times: np.ndarray
     if hi - lo >= 40:
         ra, rb = max(ra, lo), min(rb, hi)
     # one bounded frame cache per worker thread (a cache is not shared between threads):
-    # each holds at most 64 frames of these rows
+    # 64 frames of these rows in all (a request holds more only while it needs them)
+    n_workers = max(1, min(int(workers), len(tracks) + 1))
+    cache_frames = max(16, 64 // n_workers)
     local = threading.local()
 
     def cache_of_thread():
         c = getattr(local, "cache", None)
         if c is None:
-            c = local.cache = FrameCache(rec, mm, ra, rb, max_frames=64, gains=gains)
+            c = local.cache = FrameCache(rec, mm, ra, rb, max_frames=cache_frames, gains=gains)
         return c
 
     def one(k):
@@ -340,7 +342,6 @@ def measure_waves(rec, mm: MaskModel, tracks: list[WaveTrack], times: np.ndarray
     if progress and tracks:
         from tqdm import tqdm
         bar = tqdm(total=len(tracks), desc="waves", unit="wave", leave=False)
-    n_workers = max(1, min(int(workers), len(tracks) + 1))
     if n_workers == 1:
         outs = []
         for k in range(len(tracks)):
