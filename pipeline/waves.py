@@ -988,7 +988,7 @@ def _edges_near_rows(R: np.ndarray, xp: np.ndarray, half_width: float, margin: f
 def detect_waves(darkness: np.ndarray, times_s: np.ndarray, line_darkness=(),
                  min_frames: int = 3, min_travel_px: float = 8.0, level: float | None = None,
                  max_jump_px: float | None = None,
-                 scales_px=(2.0, 6.0, 16.0)) -> tuple[list[WaveTrack], dict]:
+                 scales_px=(2.0, 6.0, 16.0), threads: int = 2) -> tuple[list[WaveTrack], dict]:
     """Find the waves of a recording in its channel-wide darkness diagram.
 
     Parameters
@@ -1004,6 +1004,9 @@ def detect_waves(darkness: np.ndarray, times_s: np.ndarray, line_darkness=(),
     level : float, optional
         Detection level on the baseline-corrected darkness; default 6 noise sigmas
         (at least 0.04).
+    threads : int
+        2 (default): the plain-diagram pass and the frame-difference pass run on two
+        threads (they are independent; the same results as ``threads=1``).
 
     Returns
     -------
@@ -1019,11 +1022,9 @@ def detect_waves(darkness: np.ndarray, times_s: np.ndarray, line_darkness=(),
     scales = [0.0] + [s for s in scales_px if s < w / 8]
     # pass 1: one baseline per column; pass 2: baselines between the passages found
     # (the corrected diagrams are made by blocks of rows from the inputs, never whole)
-    D = _Rows(darkness, "base", column_percentile(darkness, BASELINE_Q))
-    lines = [(name, _Rows(arr, "base", column_percentile(arr, BASELINE_Q))) for name, arr in line_darkness]
-    accepted, info = _detect_pass(D, lines, times_s, scales, level, min_frames, min_travel_px, max_jump_px)
-    del D, lines
-    if FAST_PASS and n_frames >= 4:
+    fast_pass = FAST_PASS and n_frames >= 4
+
+    def diff_pass():
         # fast waves: in the frame-to-frame difference only what became dark since the
         # previous frame remains — the moving zone, without its slowly fading wake
         # (which can be darker than a motion-blurred zone) and without static texture;
@@ -1031,8 +1032,28 @@ def detect_waves(darkness: np.ndarray, times_s: np.ndarray, line_darkness=(),
         # the slip, wake patches) and keeps the wide, shallow smear of a fast zone
         Dd = _Rows(darkness, "diff", median_px=FAST_MEDIAN_PX).materialize()
         lines_d = [(name, _Rows(arr, "diff", median_px=FAST_MEDIAN_PX)) for name, arr in line_darkness]
-        acc_d, info_d = _detect_pass(Dd, lines_d, times_s, scales, None, min_frames, min_travel_px,
-                                     max_jump_px, centroid=FAST_CENTROID)
+        return Dd, lines_d, _detect_pass(Dd, lines_d, times_s, scales, None, min_frames, min_travel_px,
+                                         max_jump_px, centroid=FAST_CENTROID)
+
+    # the two passes are independent (own inputs and caches): the difference pass runs
+    # on a second thread while the plain one runs here (OpenCV, the partitions and the
+    # array arithmetic release the GIL); the same results as one after the other
+    ex = fut = None
+    if fast_pass and threads > 1:
+        import concurrent.futures as cf
+        ex = cf.ThreadPoolExecutor(max_workers=1)
+        fut = ex.submit(diff_pass)
+    try:
+        D = _Rows(darkness, "base", column_percentile(darkness, BASELINE_Q))
+        lines = [(name, _Rows(arr, "base", column_percentile(arr, BASELINE_Q))) for name, arr in line_darkness]
+        accepted, info = _detect_pass(D, lines, times_s, scales, level, min_frames, min_travel_px, max_jump_px)
+        del D, lines
+        if fast_pass:
+            Dd, lines_d, (acc_d, info_d) = fut.result() if fut is not None else diff_pass()
+    finally:
+        if ex is not None:
+            ex.shutdown(wait=True, cancel_futures=True)
+    if fast_pass:
         dt = float(np.median(np.diff(times_s)))
         fast = []
         for tr in acc_d:

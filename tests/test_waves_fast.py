@@ -217,3 +217,25 @@ def test_vectorised_line_edges_equal_the_per_row_reference():
         a, b, _ = waves._edges_near(R[j].astype(np.float64), float(xp[j]), 6.0, 5.0, 0.05)
         np.testing.assert_allclose([lo[j], hi[j]], [a, b], rtol=0, atol=1e-9)
     assert np.isfinite(lo).sum() > 20
+
+
+def test_threaded_passes_give_the_sequential_detections():
+    # compared with threads=1 (the passes one after the other): a slow and a fast wave
+    # (the difference pass finds the fast one too; its twin test decides between them)
+    dt = 2e-4
+    n, w = 240, 320
+    rng = np.random.default_rng(12)
+    x = np.arange(w)
+    D = rng.normal(0, 0.01, (n, w))
+    for i in range(n):
+        for x0, v, hw in ((-10.0, 1.5, 6.0), (330.0, -9.0, 10.0)):
+            c = x0 + v * i
+            D[i] += np.clip(np.minimum(x + 0.5 - (c - hw), (c + hw) - (x - 0.5)), 0, 1) * 0.5
+    D = D.astype(np.float32)
+    lines = [("P1", D), ("P2", D * 0.9), ("P3", D)]
+    t1, i1 = detect_waves(D, np.arange(n) * dt, lines, threads=1)
+    t2, i2 = detect_waves(D, np.arange(n) * dt, lines, threads=2)
+    assert len(t1) == len(t2) >= 1 and i1 == i2
+    for a, b in zip(t1, t2):
+        assert (a.v_px_s, a.se_v_px_s, a.width_px, a.source) == (b.v_px_s, b.se_v_px_s, b.width_px, b.source)
+        assert [s.frame for s in a.segments] == [s.frame for s in b.segments]
