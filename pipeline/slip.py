@@ -167,6 +167,7 @@ class FrameCache:
             for f in frames:
                 need.setdefault(int(f), []).append(k)
         acc: list = [None] * len(requests)
+        tmps: dict = {}
         order = sorted(need)
         for i in range(0, len(order), 16):
             chunk = order[i:i + 16]
@@ -175,11 +176,16 @@ class FrameCache:
                 raw, g = self._raw[f], self._gain[f]
                 for k in need[f]:
                     _, rows, cols = requests[k]
-                    part = np.divide(raw[slice(*rows), slice(*cols)], g, dtype=np.float32, casting="unsafe")
+                    src = raw[slice(*rows), slice(*cols)]
                     if acc[k] is None:
-                        acc[k] = part
+                        acc[k] = np.divide(src, g, dtype=np.float32, casting="unsafe")
                     else:
-                        acc[k] += part
+                        # the same float32 quotient, added in place (no temporary per frame)
+                        tmp = tmps.get(acc[k].shape)
+                        if tmp is None:
+                            tmp = tmps[acc[k].shape] = np.empty(acc[k].shape, np.float32)
+                        np.divide(src, g, out=tmp, dtype=np.float32, casting="unsafe")
+                        acc[k] += tmp
         return [np.true_divide(a, len(req[0]), dtype=np.float32) for a, req in zip(acc, requests)]
 
     def get(self, frames) -> np.ndarray:
