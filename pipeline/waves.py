@@ -1038,14 +1038,29 @@ def detect_waves(darkness: np.ndarray, times_s: np.ndarray, line_darkness=(),
     # the two passes are independent (own inputs and caches): the difference pass runs
     # on a second thread while the plain one runs here (OpenCV, the partitions and the
     # array arithmetic release the GIL); the same results as one after the other
+    def base_lines(all_levels: bool):
+        out = [(name, _Rows(arr, "base", column_percentile(arr, BASELINE_Q))) for name, arr in line_darkness]
+        if all_levels:
+            # the lines' levels at every scale made ahead (the fits ask for most of them;
+            # each is the same number whenever it is computed)
+            out = [(name, _Scales(Dl, scales)) for name, Dl in out]
+            for _, sc in out:
+                for k in range(len(scales)):
+                    sc.level(k)
+        return out
+
     ex = fut = None
     if fast_pass and threads > 1:
         import concurrent.futures as cf
         ex = cf.ThreadPoolExecutor(max_workers=1)
+        # the second thread: the plain pass's line baselines and levels (wanted only
+        # once its segments are linked), then the whole difference pass
+        lines = ex.submit(base_lines, True)
         fut = ex.submit(diff_pass)
     try:
         D = _Rows(darkness, "base", column_percentile(darkness, BASELINE_Q))
-        lines = [(name, _Rows(arr, "base", column_percentile(arr, BASELINE_Q))) for name, arr in line_darkness]
+        if fut is None:
+            lines = base_lines(False)
         accepted, info = _detect_pass(D, lines, times_s, scales, level, min_frames, min_travel_px, max_jump_px)
         del D, lines
         if fast_pass:
@@ -1255,7 +1270,8 @@ def _detect_pass(src: "_Rows", line_src, times_s, scales, level, min_frames, min
                  max_jump_px, centroid: bool = False):
     """One detection pass: segments at several scales, linking, fits and acceptance.
 
-    ``src`` and ``line_src`` give the diagram's rows by blocks (:class:`_Rows`); the
+    ``src`` and ``line_src`` give the diagram's rows by blocks (:class:`_Rows`; a line
+    may come as :class:`_Scales`, and ``line_src`` as a future of the list); the
     smoothed versions are made block by block, never whole (memory).
     """
     n_frames, w = src.shape
@@ -1275,7 +1291,9 @@ def _detect_pass(src: "_Rows", line_src, times_s, scales, level, min_frames, min
     tracks = _merge_fragments(link_segments(segs, max_jump_px))
     info = {"level": float(level), "levels": [float(x) for x in levels], "noise": float(sigma),
             "n_candidates": len(tracks), "rejected": {}}
-    lines = [(name, _Scales(Dl, scales)) for name, Dl in line_src]
+    if hasattr(line_src, "result"):      # made on another thread meanwhile
+        line_src = line_src.result()
+    lines = [(name, Dl if isinstance(Dl, _Scales) else _Scales(Dl, scales)) for name, Dl in line_src]
     accepted = []
     todo = [(tr, 0) for tr in tracks]
     while todo:
