@@ -17,6 +17,9 @@ work of a slip profile or a marker (band-pass, template matching, sub-pixel
 registration) runs on stacks of equal-shaped windows in a few OpenCV/FFT calls
 (:func:`prepare_texture_stack`, :func:`shift_scores_stack`,
 :func:`texture_shift_stack`), with the same results as window by window.
+The coarse shift search of :func:`measure_slip` covers the whole range only in a
+few windows and near their common shift in the others, falling back to the
+whole range wherever the windows do not agree.
 """
 from __future__ import annotations
 
