@@ -218,7 +218,8 @@ def measure_recording(rec, *, v0_m_s: float | None = None, sliding_sign: int = +
     release_memory()
 
     t0 = time.perf_counter()
-    tracks, det = detect_waves(st.channel.darkness, times, [(l.name, l.darkness) for l in st.lines])
+    tracks, det = detect_waves(st.channel.darkness, times, [(l.name, l.darkness) for l in st.lines],
+                               threads=min(2, max(1, int(workers))))
     timings["waves_s"] = time.perf_counter() - t0
     release_memory()
 
