@@ -480,6 +480,8 @@ def main(argv=None) -> int:
     ap.add_argument("--cold-analyze", action="store_true",
                     help="also run (b) on a cold cache (the raw read always is, unless --no-cold)")
     ap.add_argument("--json", type=Path, help="also write the measurements as JSON here")
+    ap.add_argument("--repeat", type=int, default=1,
+                    help="run each warm (b) this many times and report the fastest (default 1)")
     args = ap.parse_args(argv)
     if args.small:
         args.width, args.height, args.frames, args.block = 256, 128, 400, 200
@@ -532,14 +534,29 @@ def main(argv=None) -> int:
                 if frac is not None and frac < 0.99:  # make it warm
                     run_measured([sys.executable, str(HERE), "_child", "raw", str(path)])
             out = data / f"out_{path.name}_{'cold' if cold else 'warm'}"
-            r = run_measured(analyze_cmd(path, out, meta, args.workers))
+            # Shared or virtual machines vary by tens of percent from run to run:
+            # the best of --repeat runs is the machine's speed, all walls are printed.
+            runs = []
+            for i in range(1 if cold else max(1, args.repeat)):
+                if i and cold:
+                    evict([path])
+                runs.append(run_measured(analyze_cmd(path, out, meta, args.workers)))
+                if runs[-1]["rc"] != 0:
+                    break
+                runs[-1]["summary"] = _read_summary(out)
+            r = min(runs, key=lambda x: (x["rc"] != 0, x["wall_s"]))
+            if len(runs) > 1:
+                note = (note + " " if note else "") + \
+                    f"best of {len(runs)}: " + "/".join(f"{x['wall_s']:.1f}" for x in runs) + " s"
             nw, stages = None, {}
             try:
-                summ = json.loads((out / "summary.json").read_text())
+                summ = r.pop("summary", None) or {}
                 nw = summ["counts"]["n_waves"]
                 stages = _stage_timings(summ)
-            except (OSError, ValueError, AttributeError, KeyError, TypeError):
+            except (ValueError, AttributeError, KeyError, TypeError):
                 pass
+            for x in runs:
+                x.pop("summary", None)
             r.update(what=f"(b) detwave analyze, {label}, {'cold' if cold else 'warm'}",
                      frames=n_of[path], bytes=size_of(path), note=note,
                      n_waves=nw, stages=stages)
@@ -591,6 +608,13 @@ def main(argv=None) -> int:
             for p in data.glob("out_*"):
                 shutil.rmtree(p, ignore_errors=True)
     return 0
+
+
+def _read_summary(out: Path) -> dict:
+    try:
+        return json.loads((out / "summary.json").read_text())
+    except (OSError, ValueError):
+        return {}
 
 
 def _stage_timings(summary: dict) -> dict:
