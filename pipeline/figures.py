@@ -453,7 +453,8 @@ def figure_existence(waves: pd.DataFrame, *, nu: float, sigma_r_over_g: float = 
     One panel per branch, |V0/c| on a log axis (measured waves have |V0/c| ≪ 1):
     a wave is admissible below its branch's boundary. Squares: τ_r/G from the
     force trace; circles: from the slip fit; a grey bar spans the τ_r/G for
-    which a wave without τ_r/G would be admissible.
+    which a wave without τ_r/G would be admissible. Green/red: admissible or
+    not at that point (the wave's verdict uses the force's τ_r/G when given).
     """
     from theory import existence
 
@@ -490,7 +491,14 @@ def figure_existence(waves: pd.DataFrame, *, nu: float, sigma_r_over_g: float = 
                 squares.setdefault(mcol, []).append((tf, vv))
                 placed = True
             if _finite(tfit):
-                circles.setdefault(mcol, []).append((tfit, vv))
+                # the verdict follows the force's τ_r/G when there is one: a slip-fit point is
+                # coloured by where it lies itself, so no green point sits outside the domain
+                fit_col = mcol
+                if _finite(tf):
+                    fit_ok = existence.is_admissible(vv if branch == "+" else -vv, float(tfit), nu=nu,
+                                                     sigma_r_over_g=sigma_r_over_g)
+                    fit_col = "green" if fit_ok else "red"
+                circles.setdefault(fit_col, []).append((tfit, vv))
                 placed = True
             if not placed and _finite(tmax):
                 # no τ_r/G: the range of τ_r/G for which the theory admits this |V0/c|
