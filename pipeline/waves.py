@@ -1301,6 +1301,8 @@ def _detect_pass(src: "_Rows", line_src, times_s, scales, level, min_frames, min
         if centroid:
             _use_run_centroid(tr)
         why = _fit_track(tr, w, lines, level, min_frames, min_travel_px)
+        if why is None and len(tr.segments) < 4 * min_frames:
+            why = _static_short_track(tr, src, times_s)
         if why == "inconsistent velocity" and depth < 2 and len(tr.segments) >= 2 * min_frames:
             # a static dark spot (a particle that slipped) can capture a passing zone:
             # split the track where two straight pieces fit best and judge each piece
@@ -1313,6 +1315,42 @@ def _detect_pass(src: "_Rows", line_src, times_s, scales, level, min_frames, min
         else:
             accepted.append(tr)
     return _drop_wakes(accepted, times_s, info), info
+
+
+def _static_short_track(tr: WaveTrack, src: "_Rows", times_s: np.ndarray) -> str | None:
+    """Reject a short, fast track whose darkness was already there before it "arrived".
+
+    Ahead of a moving zone the interface is still in contact: where a segment is
+    dark, the same columns a few frames earlier — when the zone was more than its
+    own width upstream — are not. Static dark spots (texture shifted by an earlier
+    slip, particles, noise near the level) that the linker lined up across a few
+    frames fail this. Judged only where the track moves by more than its width in
+    those frames and the earlier frame exists.
+    """
+    dt = float(np.median(np.diff(times_s))) if len(times_s) > 1 else 1.0
+    v = abs(tr.v_px_s) * dt                      # px per frame
+    width = tr.width_px if np.isfinite(tr.width_px) else 4.0
+    if not (v > 0):
+        return None
+    lag = int(np.ceil((width + 2.0) / v)) + 1   # frames for the zone to be clear of its own place
+    n, w = src.shape
+    static = judged = 0
+    for sg in tr.segments:
+        f0 = sg.frame - lag
+        if f0 < 0 or not (np.isfinite(sg.lead_lo) and np.isfinite(sg.lead_hi)):
+            continue
+        a, b = int(np.floor(max(sg.lead_lo, 0))), int(np.ceil(min(sg.lead_hi, w - 1))) + 1
+        if b - a < 1:
+            continue
+        own = float(np.mean(src.block(sg.frame, sg.frame + 1)[0, a:b]))
+        before = float(np.mean(src.block(f0, f0 + 1)[0, a:b]))
+        if not own > 0:
+            continue
+        judged += 1
+        static += before >= 0.5 * own
+    if judged >= 2 and static * 2 > judged:
+        return "static spots (dark before the track arrived)"
+    return None
 
 
 def _use_run_centroid(tr: WaveTrack) -> None:
@@ -1440,6 +1478,9 @@ SPEED_FROM = "lead+centres"
 
 #: also detect in the frame-to-frame difference diagram (fast, motion-blurred waves)
 FAST_PASS = True
+# a track of fewer than 2 * min_frames segments must have one in at least this
+# fraction of the frames it spans (see _fit_track)
+SHORT_TRACK_COVERAGE = 0.7
 FAST_MEDIAN_PX = 31
 FAST_CENTROID = True
 #: cross-check fast waves' speed by the frame-to-frame shift (enters the stderr)
@@ -1493,6 +1534,13 @@ def _fit_track(tr: WaveTrack, w: int, lines, level: float, min_frames: int,
     """Fit a candidate track; return a rejection reason or None."""
     if len(tr.segments) < min_frames:
         return "seen in fewer than 3 frames"
+    if len(tr.segments) < 2 * min_frames:
+        # a zone moving at constant speed is seen in (nearly) every frame it crosses; a
+        # short chain of spots picked up in scattered frames is static texture or noise
+        # near the detection level that the linker happened to line up
+        fr = [s.frame for s in tr.segments]
+        if len(fr) < SHORT_TRACK_COVERAGE * (max(fr) - min(fr) + 1):
+            return "short track with gaps"
     t = tr.times
     lo = np.array([s.lead_lo for s in tr.segments])
     hi = np.array([s.lead_hi for s in tr.segments])

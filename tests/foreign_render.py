@@ -1,0 +1,47 @@
+"""A second, deliberately simple renderer of detachment waves — not pipeline.synth.
+
+It shares no code and few conventions with the project's forward model: a
+strip with an erf profile across y, a smoothed-Gaussian texture carried by the
+material, a zone drawn as a soft dark ellipse that moves at constant speed
+from outside the view to outside the view, the material behind it slipped by
+Δx (a linear ramp across the zone), and Poisson-like noise. Detection tuned to
+pipeline.synth's look (chevrons, wakes, vignetting...) would show here.
+"""
+from __future__ import annotations
+
+import numpy as np
+from scipy.ndimage import gaussian_filter, map_coordinates
+from scipy.special import erf
+
+
+def render(c_px_frame: float, dx_px: float, zone_px: float, *, sign: int = +1, width: int = 512,
+           height: int = 96, seed: int = 0, depth: float = 0.7, texture: float = 0.08) -> np.ndarray:
+    """Frames (n, height, width) uint16 of one wave crossing the whole view.
+
+    ``sign`` +1: the zone moves along +x (with V0, '+' branch); -1: against it.
+    The material always slips by +``dx_px``.
+    """
+    rng = np.random.default_rng(seed)
+    y = np.arange(height)[:, None]
+    x = np.arange(width)[None, :]
+    top, bottom = 0.31 * height, 0.69 * height
+    strip = 0.5 * (erf((y - top) / 2.0) - erf((y - bottom) / 2.0))
+    dark, light = 300.0, 2500.0
+    pad = int(dx_px) + 8
+    tex = gaussian_filter(rng.normal(size=(height, width + 2 * pad)), 1.5)
+    tex *= texture / tex.std()
+    n = int((width + 3 * zone_px) / c_px_frame) + 10
+    x0 = -zone_px if sign > 0 else width + zone_px
+    yy = np.broadcast_to(y, (height, width)).astype(float)
+    frames = np.empty((n, height, width), np.uint16)
+    for k in range(n):
+        xc = x0 + sign * c_px_frame * k
+        ramp = (xc + zone_px / 2 - x) if sign > 0 else (x - (xc - zone_px / 2))
+        u = dx_px * np.clip(ramp / zone_px, 0.0, 1.0)
+        r = np.hypot((x - xc) / (zone_px / 2), (y - 0.5 * height) / (0.23 * height))
+        zone = depth * 0.5 * (1 - np.tanh((r - 1) / 0.15))
+        t = map_coordinates(tex, [yy, np.broadcast_to(x - u + pad, (height, width)).astype(float)], order=1)
+        img = dark + (light - dark) * strip * (1 - zone) * (1 + t)
+        img = img + rng.normal(size=img.shape) * np.sqrt(img + 25.0)
+        frames[k] = np.clip(np.round(img), 0, 4095)
+    return frames

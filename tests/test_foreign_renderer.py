@@ -1,0 +1,32 @@
+"""Waves rendered by tests/foreign_render.py (not pipeline.synth), measured with known truth.
+
+The truth is the renderer's input: one wave per recording, its branch, speed
+(px/frame) and slip (px). Two of these cases gave a second, false wave before
+the short-track gap rule of pipeline.waves (three spots of static texture in
+scattered frames linked into a fast "wave").
+"""
+import numpy as np
+import pytest
+
+from pipeline.measure import ArrayRecording, measure_recording
+from foreign_render import render
+
+PX, DT = 2.8e-6, 2e-4
+
+
+@pytest.mark.parametrize("c_px, dx_px, zone_px, sign, seed", [
+    (3.57, 14.3, 40, +1, 1),
+    (1.0, 8.0, 30, +1, 2),
+    (10.0, 20.0, 60, +1, 3),   # gave a false '-' wave at -65 px/frame
+    (2.0, 10.0, 30, -1, 4),    # gave a false '-' wave at -22 px/frame
+    (8.0, 12.0, 50, -1, 5),
+])
+def test_one_wave_measured(c_px, dx_px, zone_px, sign, seed):
+    frames = render(c_px, dx_px, zone_px, sign=sign, seed=seed)
+    m = measure_recording(ArrayRecording(frames, PX, DT), progress=False)
+    assert len(m.waves) == 1, m.waves[["branch", "c_m_s", "frame_first", "frame_last"]]
+    w = m.waves.iloc[0]
+    assert w["branch"] == ("+" if sign > 0 else "-")
+    c_px_meas = w["c_m_s"] / PX * DT
+    assert abs(abs(c_px_meas) / c_px - 1) < 0.01
+    assert abs(w["dx_um"] * 1e-6 / PX - dx_px) < 0.5
