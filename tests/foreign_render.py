@@ -15,33 +15,39 @@ from scipy.special import erf
 
 
 def render(c_px_frame: float, dx_px: float, zone_px: float, *, sign: int = +1, width: int = 512,
-           height: int = 96, seed: int = 0, depth: float = 0.7, texture: float = 0.08) -> np.ndarray:
-    """Frames (n, height, width) uint16 of one wave crossing the whole view.
+           height: int = 96, seed: int = 0, depth: float = 0.7, texture: float = 0.08,
+           n_waves: int = 1, gap_frames: int = 0, dark: float = 300.0, light: float = 2500.0,
+           noise: float = 1.0, full_scale: int = 4095) -> np.ndarray:
+    """Frames (n, height, width) uint16 of ``n_waves`` waves crossing the whole view in turn.
 
-    ``sign`` +1: the zone moves along +x (with V0, '+' branch); -1: against it.
-    The material always slips by +``dx_px``.
+    ``sign`` +1: the zones move along +x (with V0, '+' branch); -1: against it.
+    The material always slips by +``dx_px`` per wave. ``gap_frames``: frames between
+    one zone leaving the view and the next entering. ``noise`` scales the
+    Poisson-like noise; ``dark``/``light`` are the background and contact levels.
     """
     rng = np.random.default_rng(seed)
     y = np.arange(height)[:, None]
     x = np.arange(width)[None, :]
     top, bottom = 0.31 * height, 0.69 * height
     strip = 0.5 * (erf((y - top) / 2.0) - erf((y - bottom) / 2.0))
-    dark, light = 300.0, 2500.0
-    pad = int(dx_px) + 8
+    pad = int(dx_px * n_waves) + 8
     tex = gaussian_filter(rng.normal(size=(height, width + 2 * pad)), 1.5)
     tex *= texture / tex.std()
-    n = int((width + 3 * zone_px) / c_px_frame) + 10
-    x0 = -zone_px if sign > 0 else width + zone_px
+    per_wave = int((width + 3 * zone_px) / c_px_frame) + 1 + gap_frames
+    n = per_wave * n_waves + 10
     yy = np.broadcast_to(y, (height, width)).astype(float)
     frames = np.empty((n, height, width), np.uint16)
     for k in range(n):
-        xc = x0 + sign * c_px_frame * k
+        j = min(k // per_wave, n_waves - 1)          # the wave in view (or last seen)
+        kk = k - j * per_wave
+        x0 = -zone_px if sign > 0 else width + zone_px
+        xc = x0 + sign * c_px_frame * kk
         ramp = (xc + zone_px / 2 - x) if sign > 0 else (x - (xc - zone_px / 2))
-        u = dx_px * np.clip(ramp / zone_px, 0.0, 1.0)
+        u = dx_px * (j + np.clip(ramp / zone_px, 0.0, 1.0))
         r = np.hypot((x - xc) / (zone_px / 2), (y - 0.5 * height) / (0.23 * height))
         zone = depth * 0.5 * (1 - np.tanh((r - 1) / 0.15))
         t = map_coordinates(tex, [yy, np.broadcast_to(x - u + pad, (height, width)).astype(float)], order=1)
         img = dark + (light - dark) * strip * (1 - zone) * (1 + t)
-        img = img + rng.normal(size=img.shape) * np.sqrt(img + 25.0)
-        frames[k] = np.clip(np.round(img), 0, 4095)
+        img = img + noise * rng.normal(size=img.shape) * np.sqrt(img + 25.0)
+        frames[k] = np.clip(np.round(img), 0, full_scale)
     return frames

@@ -30,3 +30,15 @@ def test_one_wave_measured(c_px, dx_px, zone_px, sign, seed):
     c_px_meas = w["c_m_s"] / PX * DT
     assert abs(abs(c_px_meas) / c_px - 1) < 0.01
     assert abs(w["dx_um"] * 1e-6 / PX - dx_px) < 0.5
+
+
+@pytest.mark.parametrize("sign", [+1, -1])
+def test_train_of_three_waves(sign):
+    """Three waves in turn, each slipping the material by Δx: three waves, each Δx, same speed."""
+    c_px, dx_px = (3.0, 12.0) if sign > 0 else (2.0, 10.0)
+    frames = render(c_px, dx_px, 40, sign=sign, seed=5, n_waves=3, gap_frames=20)
+    m = measure_recording(ArrayRecording(frames, PX, DT), progress=False)
+    assert len(m.waves) == 3
+    assert set(m.waves["branch"]) == {"+" if sign > 0 else "-"}
+    np.testing.assert_allclose(np.abs(m.waves["c_m_s"]) / PX * DT, c_px, rtol=0.01)
+    np.testing.assert_allclose(m.waves["dx_um"] * 1e-6 / PX, dx_px, atol=0.5)
