@@ -1074,7 +1074,11 @@ def detect_waves(darkness: np.ndarray, times_s: np.ndarray, line_darkness=(),
         for tr in acc_d:
             wd = tr.width_px if np.isfinite(tr.width_px) else 4.0
             if abs(tr.v_px_s) * dt < max(0.5 * wd, 4.0):
-                continue      # slow: the plain diagram measures it (the difference only has edges)
+                # slow: the plain diagram measures it (the difference only has edges) —
+                # when it found it: its segments can also be swallowed by static spots
+                # (texture shifted by a large slip) and the track rejected there
+                if any(_same_wave(tr, a) for a in accepted):
+                    continue
             tr.source = "difference"
             fast.append(tr)
         if fast:
@@ -1300,7 +1304,7 @@ def _detect_pass(src: "_Rows", line_src, times_s, scales, level, min_frames, min
         tr, depth = todo.pop()
         if centroid:
             _use_run_centroid(tr)
-        why = _fit_track(tr, w, lines, level, min_frames, min_travel_px)
+        why = _fit_track(tr, w, lines, level, min_frames, min_travel_px, need_lines=not centroid)
         if why is None and len(tr.segments) < 4 * min_frames:
             why = _static_short_track(tr, src, times_s)
         if why == "inconsistent velocity" and depth < 2 and len(tr.segments) >= 2 * min_frames:
@@ -1530,7 +1534,7 @@ def _motion_check(f_c: LineFit, t: np.ndarray, width: float, min_travel_px: floa
 
 
 def _fit_track(tr: WaveTrack, w: int, lines, level: float, min_frames: int,
-               min_travel_px: float) -> str | None:
+               min_travel_px: float, need_lines: bool = True) -> str | None:
     """Fit a candidate track; return a rejection reason or None."""
     if len(tr.segments) < min_frames:
         return "seen in fewer than 3 frames"
@@ -1604,6 +1608,14 @@ def _fit_track(tr: WaveTrack, w: int, lines, level: float, min_frames: int,
             fl = fit_line(t[ok], 0.5 * (llo[ok] + lhi[ok]))
             if fl is not None:
                 fits[name] = fl
+    # a short track must be found again on the lines themselves: a zone crossing the
+    # channel gives a band on each of them, noise and static spots lined up in the
+    # channel average do not
+    # (not asked of the difference pass: the smear of a very fast zone is too shallow
+    # on a single line, and that pass has its own cross-check, _xcorr_check)
+    if need_lines and len(lines) >= 2 and len(tr.segments) < 4 * min_frames and \
+            sum(name in fits for name, _ in lines) < 2:
+        return "short track not seen on the lines"
     # a detached zone spans the whole channel width (the band is seen on every line,
     # as in the paper's P1-P3); a marker or dirt particle darkens only some lines
     if len(lines) >= 2:

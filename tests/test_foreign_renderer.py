@@ -42,3 +42,19 @@ def test_train_of_three_waves(sign):
     assert set(m.waves["branch"]) == {"+" if sign > 0 else "-"}
     np.testing.assert_allclose(np.abs(m.waves["c_m_s"]) / PX * DT, c_px, rtol=0.01)
     np.testing.assert_allclose(m.waves["dx_um"] * 1e-6 / PX, dx_px, atol=0.5)
+
+
+def test_shallow_wave_after_a_large_slip_is_found():
+    """Two shallow '-' zones on a strongly textured strip, each slipping 37 px: the
+    second one used to be missed (its plain-diagram segments were swallowed by the
+    static spots the first slip leaves, and the difference pass' track was dropped
+    as "slow, the plain diagram measures it")."""
+    # a harsher random case of the second renderer (3x noise range, low contrast), exactly
+    frames = render(8.269393111997504, 36.87011885264369, 56.03643190102554, sign=-1, seed=310,
+                    depth=0.3147034253928119, texture=0.11862575147671188, noise=1.8625474249669454,
+                    light=1520.5522030162738, n_waves=2, gap_frames=13)
+    m = measure_recording(ArrayRecording(frames, PX, DT), progress=False)
+    assert len(m.waves) == 2
+    assert set(m.waves["branch"]) == {"-"}
+    np.testing.assert_allclose(np.abs(m.waves["c_m_s"]) / PX * DT, 8.2694, rtol=0.01)
+    np.testing.assert_allclose(m.waves["dx_um"] * 1e-6 / PX, 36.870, atol=0.5)
