@@ -1321,6 +1321,28 @@ def _detect_pass(src: "_Rows", line_src, times_s, scales, level, min_frames, min
     return _drop_wakes(accepted, times_s, info), info
 
 
+def _trim_faint_ends(tr: WaveTrack) -> None:
+    """Drop the segments at either end of a track that carry almost none of its darkness.
+
+    A zone that heals in view (or a static mark where it stopped: the slip ends
+    there) leaves faint segments that the linker can keep attaching for many frames;
+    they would bend the fitted speed. A zone's integrated darkness changes smoothly
+    as it grows or heals, never by a factor of ten from one frame to the next, so
+    only the faint ends (below TRIM_MASS_FRACTION of the track's median) go.
+    """
+    n = len(tr.segments)
+    if n < 6:
+        return
+    mass = np.array([s.mass for s in tr.segments], float)
+    strong = mass >= TRIM_MASS_FRACTION * float(np.median(mass))
+    if strong.all() or not strong.any():
+        return
+    i0 = int(np.argmax(strong))
+    i1 = n - int(np.argmax(strong[::-1]))
+    if i0 > 0 or i1 < n:
+        tr.segments = tr.segments[i0:i1]
+
+
 def _static_short_track(tr: WaveTrack, src: "_Rows", times_s: np.ndarray) -> str | None:
     """Reject a short, fast track whose darkness was already there before it "arrived".
 
@@ -1485,6 +1507,9 @@ FAST_PASS = True
 # a track of fewer than 2 * min_frames segments must have one in at least this
 # fraction of the frames it spans (see _fit_track)
 SHORT_TRACK_COVERAGE = 0.7
+# a track's end segments below this fraction of its median darkness are dropped
+# (see _trim_faint_ends)
+TRIM_MASS_FRACTION = 0.04
 FAST_MEDIAN_PX = 31
 FAST_CENTROID = True
 #: cross-check fast waves' speed by the frame-to-frame shift (enters the stderr)
@@ -1536,6 +1561,7 @@ def _motion_check(f_c: LineFit, t: np.ndarray, width: float, min_travel_px: floa
 def _fit_track(tr: WaveTrack, w: int, lines, level: float, min_frames: int,
                min_travel_px: float, need_lines: bool = True) -> str | None:
     """Fit a candidate track; return a rejection reason or None."""
+    _trim_faint_ends(tr)
     if len(tr.segments) < min_frames:
         return "seen in fewer than 3 frames"
     if len(tr.segments) < 2 * min_frames:

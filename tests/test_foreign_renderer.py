@@ -58,3 +58,16 @@ def test_shallow_wave_after_a_large_slip_is_found():
     assert set(m.waves["branch"]) == {"-"}
     np.testing.assert_allclose(np.abs(m.waves["c_m_s"]) / PX * DT, 8.2694, rtol=0.01)
     np.testing.assert_allclose(m.waves["dx_um"] * 1e-6 / PX, 36.870, atol=0.5)
+
+
+@pytest.mark.parametrize("sign, x_end", [(-1, 200), (+1, 330)])
+def test_wave_that_heals_in_view(sign, x_end):
+    """A zone that heals where it stands leaves a static mark (the slip ends there); the
+    linker used to keep its faint segments for the 40 still frames and the speed was
+    9 % low. The truth: the speed of the zone while it moved."""
+    frames = render(3.0, 10.0, 36, sign=sign, seed=3, x_end=x_end)
+    m = measure_recording(ArrayRecording(frames, PX, DT), progress=False)
+    assert len(m.waves) == 1
+    w = m.waves.iloc[0]
+    assert w["branch"] == ("+" if sign > 0 else "-")
+    assert abs(abs(w["c_m_s"]) / PX * DT / 3.0 - 1) < 0.01
