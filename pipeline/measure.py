@@ -116,7 +116,7 @@ def release_memory() -> None:
 
         ctypes.CDLL("libc.so.6").malloc_trim(0)
     except (OSError, AttributeError):
-        pass
+        pass  # not glibc (no libc.so.6 or no malloc_trim): nothing to give back, by design
 
 
 def _require(rec, name: str, where: str):

@@ -9,6 +9,8 @@ from scipy.optimize import least_squares
 from pipeline import waves
 from pipeline.waves import (Segment, column_percentile, detect_waves, find_segments_block, fit_line,
                             noise_level, running_median_x, smooth_x)
+# the scalar half-peak walk (still used for single profiles) serves the reference finder below
+from pipeline.waves import _half_crossing
 
 
 @pytest.mark.parametrize("shape,size", [((7, 64), 31), ((5, 9), 31), ((40, 300), 5), ((3, 1), 3)])
@@ -71,19 +73,6 @@ def test_fit_line_is_the_soft_l1_minimum_of_least_squares():
         assert abs(f.x0 - ref.x[0]) <= 1e-6 * (abs(ref.x[0]) + scale)
 
 
-def _half_crossing_ref(p, i, step, level):
-    n = p.size
-    j = i
-    while 0 <= j + step < n and p[j + step] > level:
-        j += step
-    k = j + step
-    if not 0 <= k < n:
-        return np.nan
-    a, b = p[j], p[k]
-    frac = (a - level) / (a - b) if a != b else 0.5
-    return float(j + step * np.clip(frac, 0.0, 1.0))
-
-
 def _find_segments_ref(profiles, levels, frame, t, min_len=2, close_gap=3):
     """The per-frame segment finder as it was before vectorisation (reference)."""
     profiles = [np.asarray(p, float) for p in profiles]
@@ -112,8 +101,8 @@ def _find_segments_ref(profiles, levels, frame, t, min_len=2, close_gap=3):
                 break
         if not found:
             continue
-        lo = _half_crossing_ref(p, ip, -1, 0.5 * peak)
-        hi = _half_crossing_ref(p, ip, +1, 0.5 * peak)
+        lo = _half_crossing(p, ip, -1, 0.5 * peak)
+        hi = _half_crossing(p, ip, +1, 0.5 * peak)
         a = int(np.floor(lo)) if np.isfinite(lo) else 0
         b = int(np.ceil(hi)) + 1 if np.isfinite(hi) else p.size
         wgt = np.clip(profiles[0][a:b], 0, None)

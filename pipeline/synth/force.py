@@ -47,7 +47,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from ..errors import ParameterError
+from .model import check_positive as _check
 
 __all__ = ["force_trace", "write_force_csv", "FORCE_CSV_NAME", "FORCE_DEFAULTS"]
 
@@ -69,16 +69,6 @@ FORCE_DEFAULTS = {
 }
 
 
-def _check(name: str, v, allow_zero: bool = False, allow_none: bool = False) -> float | None:
-    if v is None and allow_none:
-        return None
-    try:
-        v = float(v)
-    except (TypeError, ValueError):
-        raise ParameterError(name, f"must be a number, got {v!r}") from None
-    if not math.isfinite(v) or v < 0 or (v == 0 and not allow_zero):
-        raise ParameterError(name, f"must be {'non-negative' if allow_zero else 'positive'}, got {v!r}")
-    return v
 
 
 def force_trace(cfg, truth: dict | None = None, *, sample_rate_hz: float = 10_000.0,

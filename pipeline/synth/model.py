@@ -163,6 +163,20 @@ class WaveSpec:
                         None if w is None else float(w), self.tau_r_over_g, self.x_start_px, self.x_end_px)
 
 
+def check_positive(name: str, v, allow_zero: bool = False, allow_none: bool = False) -> float | None:
+    """``float(v)`` if it is a finite positive (or, with ``allow_zero``, non-negative)
+    number, else :class:`~pipeline.errors.ParameterError` naming ``name``."""
+    if v is None and allow_none:
+        return None
+    try:
+        v = float(v)
+    except (TypeError, ValueError):
+        raise ParameterError(name, f"must be a number, got {v!r}") from None
+    if not math.isfinite(v) or v < 0 or (v == 0 and not allow_zero):
+        raise ParameterError(name, f"must be {'non-negative' if allow_zero else 'positive'}, got {v!r}")
+    return v
+
+
 @dataclass
 class SynthConfig:
     """Everything the forward model needs (SI units).
@@ -256,15 +270,7 @@ class SynthConfig:
     # ----------------------------------------------------------------- checks
     def validate(self) -> "SynthConfig":
         """Raise :class:`~pipeline.errors.ParameterError` on an invalid value; return self."""
-        def pos(name, v, allow_zero=False):
-            try:
-                v = float(v)
-            except (TypeError, ValueError):
-                raise ParameterError(name, f"must be a number, got {v!r}") from None
-            if not math.isfinite(v) or v < 0 or (v == 0 and not allow_zero):
-                raise ParameterError(name, f"must be {'non-negative' if allow_zero else 'positive'}, got {v!r}")
-            return v
-
+        pos = check_positive
         for name in ("width", "height", "n_frames"):
             v = getattr(self, name)
             if int(v) != v or v < 1:
