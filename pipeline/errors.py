@@ -35,6 +35,11 @@ class DetwaveError(Exception):
         self.problem = problem
         super().__init__(self.one_line())
 
+    def __reduce__(self):
+        # (where, problem), not the one-line message: the error survives pickling
+        # (a worker process or a dask worker sends it back)
+        return (type(self), (self.where, self.problem))
+
     def one_line(self) -> str:
         text = " ".join(str(self.problem).split())
         return f"{self.where}: {text}" if self.where else text

@@ -21,6 +21,7 @@ import hashlib
 import logging
 import os
 import threading
+import weakref
 from collections import OrderedDict
 from pathlib import Path
 from typing import Any, Iterator, Sequence
@@ -37,6 +38,18 @@ SINGLE_CHANNEL_ONLY = "detwave reads single-channel integer frames"
 TIMESTAMP_PROBE_FRAMES = 3  # frames tried when looking for a PCO timestamp
 
 _MAX_FDS = 32
+
+#: every open Recording, so that a forked child reopens their files (see _forget_inherited_handles)
+_LIVE: "weakref.WeakSet[Recording]" = weakref.WeakSet()
+
+
+def _after_fork_in_child() -> None:
+    for rec in list(_LIVE):
+        rec._forget_inherited_handles()
+
+
+if hasattr(os, "register_at_fork"):
+    os.register_at_fork(after_in_child=_after_fork_in_child)
 _PREFETCH_BYTES = 64 << 20  # announce at most this much ahead to the kernel
 _HAS_PREADV = hasattr(os, "preadv")
 _HAS_FADVISE = hasattr(os, "posix_fadvise")
@@ -185,6 +198,17 @@ class Recording:
         self._lock = threading.RLock()
         self._fds: OrderedDict[int, int] = OrderedDict()
         self._tiffs: OrderedDict[int, Any] = OrderedDict()
+        _LIVE.add(self)
+
+    def _forget_inherited_handles(self) -> None:
+        """In a forked child: drop the parent's handles (a TIFF handle's file offset is
+        shared with the parent, so seek + read would race with it) and reopen on demand."""
+        for fd in self._fds.values():
+            try:
+                os.close(fd)    # the child's copy only
+            except OSError:  # pragma: no cover
+                pass
+        self._init_runtime()
 
     def __getstate__(self) -> dict:
         state = self.__dict__.copy()

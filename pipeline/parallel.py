@@ -1,0 +1,185 @@
+"""Independent tasks on several forked processes (or threads), results in task order.
+
+Why processes: much of the analysis is numpy calls on arrays of a few hundred
+kB with Python between them, which hold the GIL; two threads gained only
+10–20 % over one on two cores, two forked processes close to 2×. A forked
+child shares the parent's arrays copy-on-write, so nothing is pickled but the
+task's index and its result; work that fills big arrays writes them into
+:func:`shared_empty` memory instead of returning them.
+
+Processes are used where they are safe: a platform with ``fork`` (Linux), a
+process that may have children (a daemonic dask worker may not), and
+``DETWAVE_PARALLEL`` not set to ``threads``. Elsewhere the same tasks run on
+threads, with the same results. Recordings opened with
+:func:`pipeline.io.open_recording` reopen their files in a forked child
+(inherited handles share a file offset with the parent).
+
+Examples
+--------
+>>> from pipeline.parallel import parallel_map
+>>> parallel_map(lambda i: i * i, 5, workers=2)
+[0, 1, 4, 9, 16]
+"""
+from __future__ import annotations
+
+import concurrent.futures as cf
+import mmap
+import multiprocessing as mp
+import os
+import pickle
+import signal
+import sys
+from typing import Any, Callable
+
+import numpy as np
+
+__all__ = ["parallel_map", "processes_available", "shared_empty", "in_child"]
+
+#: the task function of a forked child (set in the child by the pool's initializer)
+_CHILD_TASK: Callable[[int], Any] | None = None
+_IN_CHILD = False
+
+
+def in_child() -> bool:
+    """True inside a worker process of :func:`parallel_map`."""
+    return _IN_CHILD
+
+
+def processes_available() -> bool:
+    """Whether :func:`parallel_map` can run tasks on forked processes here."""
+    if os.environ.get("DETWAVE_PARALLEL", "").strip().lower() in ("threads", "thread", "0", "no"):
+        return False
+    if not sys.platform.startswith("linux") or "fork" not in mp.get_all_start_methods():
+        return False  # macOS: fork is unsafe with system frameworks; Windows has none
+    if _IN_CHILD:
+        return False  # no pools inside pools: the parent already uses the cores
+    return not mp.current_process().daemon
+
+
+def shared_empty(shape, dtype, shared: bool = True) -> np.ndarray:
+    """An uninitialised array that forked children can fill (anonymous shared memory).
+
+    With ``shared=False`` (or where processes are not used) a plain ``np.empty``.
+    The memory is returned to the system when the array (and every view of it)
+    is gone.
+    """
+    dtype = np.dtype(dtype)
+    n = int(np.prod(shape, dtype=np.int64)) * dtype.itemsize
+    if not shared or n == 0:
+        return np.empty(shape, dtype)
+    buf = mmap.mmap(-1, n)      # MAP_SHARED | MAP_ANONYMOUS: the children's writes are seen here
+    return np.frombuffer(buf, dtype=dtype).reshape(shape)
+
+
+def _child_init(task: Callable[[int], Any], setup: Callable[[], None] | None) -> None:
+    global _CHILD_TASK, _IN_CHILD
+    _CHILD_TASK, _IN_CHILD = task, True
+    # Ctrl-C is the parent's to handle (it stops the pool); children would print tracebacks
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    # the parent's handlers (pipeline.atomic turns SIGTERM into an exception there) are not
+    # the child's: a child that is stopped just ends
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    try:
+        import cv2
+
+        cv2.setNumThreads(1)    # the processes are the parallelism
+    except Exception:  # pragma: no cover - cv2 is a dependency; never fatal here
+        pass
+    if setup is not None:
+        setup()
+
+
+def _child_run(i: int):
+    try:
+        return True, _CHILD_TASK(i)
+    except BaseException as exc:  # returned, not raised: an unpicklable exception breaks the pool
+        try:
+            pickle.dumps(exc)
+        except Exception:
+            exc = RuntimeError(f"{type(exc).__name__}: {exc}")
+        return False, exc
+
+
+def _stop(ex: cf.ProcessPoolExecutor) -> None:
+    procs = list((getattr(ex, "_processes", None) or {}).values())    # (None after shutdown)
+    ex.shutdown(wait=False, cancel_futures=True)
+    for p in procs:
+        try:
+            p.terminate()
+        except Exception:  # pragma: no cover - already gone
+            pass
+
+
+def parallel_map(task: Callable[[int], Any], n_tasks: int, workers: int = 2, *,
+                 on_done: Callable[[int, Any], None] | None = None,
+                 child_setup: Callable[[], None] | None = None,
+                 processes: bool | None = None) -> list:
+    """``[task(0), ..., task(n_tasks - 1)]`` on ``workers`` processes or threads.
+
+    Parameters
+    ----------
+    task : callable
+        ``task(i)`` for ``i in range(n_tasks)``; any callable (a closure is fine:
+        forked children inherit it). Its result must pickle when processes run it.
+    n_tasks, workers : int
+        Number of tasks and of processes/threads (1: all in this thread).
+    on_done : callable, optional
+        ``on_done(i, result)``, called in this thread as each task finishes (in
+        completion order), e.g. to store a chunk or advance a progress bar.
+    child_setup : callable, optional
+        Run once in each forked child before its first task (not with threads).
+    processes : bool, optional
+        Force processes (where :func:`processes_available`) or threads; default:
+        processes where available.
+
+    Returns
+    -------
+    list
+        The results in task order.
+
+    Raises
+    ------
+    Exception
+        The first exception a task raised (the other tasks are cancelled).
+    """
+    n_tasks, workers = int(n_tasks), max(1, int(workers))
+    out: list = [None] * n_tasks
+    if workers == 1 or n_tasks <= 1:
+        for i in range(n_tasks):
+            out[i] = task(i)
+            if on_done is not None:
+                on_done(i, out[i])
+        return out
+    use_proc = processes_available() if processes is None else (bool(processes) and processes_available())
+    workers = min(workers, n_tasks)
+    if not use_proc:
+        with cf.ThreadPoolExecutor(max_workers=workers) as ex:
+            futs = {ex.submit(task, i): i for i in range(n_tasks)}
+            try:
+                for fu in cf.as_completed(futs):
+                    i = futs[fu]
+                    out[i] = fu.result()
+                    if on_done is not None:
+                        on_done(i, out[i])
+            except BaseException:
+                for fu in futs:
+                    fu.cancel()
+                raise
+        return out
+    ex = cf.ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("fork"),
+                                initializer=_child_init, initargs=(task, child_setup))
+    try:
+        futs = {ex.submit(_child_run, i): i for i in range(n_tasks)}
+        for fu in cf.as_completed(futs):
+            i = futs[fu]
+            ok, value = fu.result()
+            if not ok:
+                raise value
+            out[i] = value
+            if on_done is not None:
+                on_done(i, value)
+    except BaseException:
+        _stop(ex)
+        raise
+    ex.shutdown(wait=True)
+    return out
