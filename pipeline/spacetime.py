@@ -17,7 +17,6 @@ of frames, on ``workers`` threads; its memory is the chunk plus the
 """
 from __future__ import annotations
 
-import concurrent.futures as cf
 import threading
 from dataclasses import dataclass, field
 
@@ -25,6 +24,7 @@ import cv2
 import numpy as np
 
 from .masks import MaskModel, median_1d, smooth
+from .parallel import parallel_map, processes_available, shared_empty
 
 __all__ = ["SpaceTime", "SpaceTimeSet", "stream_spacetime", "read_rows"]
 
@@ -322,12 +322,15 @@ def stream_spacetime(rec, mm: MaskModel, times_s: np.ndarray,
     ch_mask_rows = ch.weights(r0, r1, 0.0, 1.0) > 0.5
     plan = _Plan(mm, r0, r1, weights, ch_mask_rows)
     n_lines = len(weights)
-    inten = np.empty((n_lines, n_frames, w), np.float32)
     dtype = np.dtype(dtype)
     if dtype not in (np.float16, np.float32, np.float64):
         raise ValueError(f"dtype: must be float16, float32 or float64, not {dtype}")
-    det = np.empty((n_lines, n_frames, w), dtype)
-    dark = np.empty((n_lines, n_frames, w), dtype)
+    starts = list(range(0, n_frames, chunk_frames))
+    # forked workers write their chunks straight into the diagrams (shared memory)
+    shared = bool(workers and workers > 1 and len(starts) > 1 and processes_available())
+    inten = shared_empty((n_lines, n_frames, w), np.float32, shared)
+    det = shared_empty((n_lines, n_frames, w), dtype, shared)
+    dark = shared_empty((n_lines, n_frames, w), dtype, shared)
     gains = np.empty(n_frames, np.float64)
 
     bar = None
@@ -335,50 +338,32 @@ def stream_spacetime(rec, mm: MaskModel, times_s: np.ndarray,
         from tqdm import tqdm
         bar = tqdm(total=n_frames, desc="space-time", unit="frame", leave=False)
 
-    starts = list(range(0, n_frames, chunk_frames))
-    local = threading.local()     # one workspace per worker thread
+    local = threading.local()     # one workspace per worker (thread or process)
 
-    def work(block):
+    def chunk(c):
+        """Read chunk ``c``, reduce it, store its lines; return its frames' gains."""
+        i0 = starts[c]
+        i1 = min(i0 + chunk_frames, n_frames)
         ws = getattr(local, "ws", None)
         if ws is None:
             ws = local.ws = _Workspace(r1 - r0, w, *plan.det_rows)
-        return _process_chunk(plan, block, ws)
+        a, b, c_, g = _process_chunk(plan, read_rows(rec, r0, r1, np.arange(i0, i1)), ws)
+        inten[:, i0:i1], det[:, i0:i1], dark[:, i0:i1] = a, b, c_
+        return g
 
-    def store(i0, res):
-        a, b, c, g = res
-        k = g.size
-        inten[:, i0:i0 + k], det[:, i0:i0 + k], dark[:, i0:i0 + k] = a, b, c
-        gains[i0:i0 + k] = g
+    def done(c, g):
+        gains[starts[c]:starts[c] + g.size] = g
         if bar is not None:
-            bar.update(k)
+            bar.update(g.size)
 
-    def _run(starts):
-        if workers and workers > 1:
-            with cf.ThreadPoolExecutor(max_workers=workers) as ex:
-                pending = {}
-                for i0 in starts:
-                    i1 = min(i0 + chunk_frames, n_frames)
-                    block = read_rows(rec, r0, r1, np.arange(i0, i1))
-                    pending[ex.submit(work, block)] = i0
-                    # bounded memory: at most 2 chunks per worker in flight
-                    while len(pending) >= 2 * workers:
-                        done, _ = cf.wait(pending, return_when=cf.FIRST_COMPLETED)
-                        for f in done:
-                            store(pending.pop(f), f.result())
-                for f in cf.as_completed(list(pending)):
-                    store(pending.pop(f), f.result())
-        else:
-            for i0 in starts:
-                i1 = min(i0 + chunk_frames, n_frames)
-                block = read_rows(rec, r0, r1, np.arange(i0, i1))
-                store(i0, work(block))
     # the workers are the parallelism: OpenCV's own threads inside each worker's filter
     # calls would only oversubscribe the cores (the call is global: restored after)
     n_cv = cv2.getNumThreads()
     if workers and workers > 1:
         cv2.setNumThreads(1)
     try:
-        _run(starts)
+        # each worker reads its own chunks (one chunk in memory per worker)
+        parallel_map(chunk, len(starts), workers or 1, on_done=done, processes=shared)
     finally:
         cv2.setNumThreads(n_cv)
     if bar is not None:

@@ -1,8 +1,12 @@
 """Space–time diagrams: values against hand-made recordings, streaming reads, exact times."""
+import os
+
 import numpy as np
+import pytest
 
 from pipeline.masks import build_mask_model
 from pipeline.measure import ArrayRecording
+from pipeline.parallel import processes_available
 from pipeline.spacetime import stream_spacetime
 
 
@@ -19,15 +23,34 @@ def _strip_recording(n=30, h=40, w=96, top=12, bottom=28, zone=None):
 
 
 class CountingRecording(ArrayRecording):
-    """Records which rows and frames were read (to check the streaming pass)."""
+    """Records which rows and frames were read (to check the streaming pass).
 
-    def __init__(self, *a, **k):
+    Each read is appended as one line to a log file (O_APPEND: one write per read), so
+    reads made in forked worker processes are counted too."""
+
+    def __init__(self, *a, log=None, **k):
         super().__init__(*a, **k)
-        self.row_reads = []
+        self.log = log
 
     def rows(self, r0, r1, frames=None):
-        self.row_reads.append((r0, r1, None if frames is None else list(np.asarray(frames))))
+        fr = [] if frames is None else [int(f) for f in np.asarray(frames)]
+        line = " ".join(map(str, [r0, r1, *fr])) + "\n"
+        fd = os.open(self.log, os.O_WRONLY | os.O_APPEND | os.O_CREAT)
+        try:
+            os.write(fd, line.encode())
+        finally:
+            os.close(fd)
         return super().rows(r0, r1, frames)
+
+    @property
+    def row_reads(self):
+        if not os.path.exists(self.log):
+            return []
+        out = []
+        for ln in open(self.log).read().splitlines():
+            v = [int(x) for x in ln.split()]
+            out.append((v[0], v[1], v[2:]))
+        return out
 
 
 def test_detached_fraction_and_darkness_of_a_known_zone():
@@ -49,21 +72,33 @@ def test_detached_fraction_and_darkness_of_a_known_zone():
     assert abs(float(np.median(p2.intensity[12, 42:48])) - 300) < 30
 
 
-def test_reads_only_channel_rows_once_and_threads_agree():
+@pytest.mark.parametrize("mode", ["processes", "threads"])
+def test_reads_only_channel_rows_once_and_workers_agree(tmp_path, monkeypatch, mode):
+    if mode == "threads":
+        monkeypatch.setenv("DETWAVE_PARALLEL", "threads")
+    elif not processes_available():
+        pytest.fail("forked workers should be available on this Linux test machine")
     frames = _strip_recording(n=70, h=64, top=20, bottom=36, zone={i: (30, 45) for i in range(20, 30)})
-    rec = CountingRecording(frames, 2.8e-6, 1e-3)
+    rec = CountingRecording(frames, 2.8e-6, 1e-3, log=tmp_path / "reads.log")
     mm = build_mask_model(rec)
+    if os.path.exists(rec.log):
+        os.remove(rec.log)             # count the pass's reads only
     t = np.arange(70) * 1e-3
     st2 = stream_spacetime(rec, mm, t, progress=False, workers=2, chunk_frames=16)
     reads = list(rec.row_reads)
-    # every frame exactly once, only a band of rows around the channel
+    # every frame exactly once (whoever read it), only a band of rows around the channel
     seen = sorted(f for _, _, fr in reads for f in fr)
     assert seen == list(range(70))
+    assert len({(a, b) for a, b, _ in reads}) == 1
     r0, r1 = reads[0][:2]
     assert r0 >= 10 and r1 <= 46
     st1 = stream_spacetime(rec, mm, t, progress=False, workers=1)
-    np.testing.assert_allclose(st1.channel.darkness, st2.channel.darkness, atol=1e-6)
-    np.testing.assert_allclose(st1.lines[0].intensity, st2.lines[0].intensity, atol=1e-3)
+    # the same values whoever computed them (each chunk is reduced by the same code)
+    for a, b in zip(st1.lines + [st1.channel], st2.lines + [st2.channel]):
+        np.testing.assert_array_equal(a.darkness, b.darkness)
+        np.testing.assert_array_equal(a.detached, b.detached)
+        np.testing.assert_array_equal(a.intensity, b.intensity)
+    np.testing.assert_array_equal(st1.gain, st2.gain)
 
 
 def test_lines_follow_the_tilt_and_times_pass_through():
