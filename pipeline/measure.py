@@ -16,6 +16,7 @@ import pandas as pd
 
 from .errors import AnalysisError, MetadataError, ParameterError
 from .masks import Channel, MaskModel, build_mask_model
+from .parallel import parallel_map
 from .spacetime import SpaceTime, stream_spacetime
 from .waves import WaveTrack, baseline_correct, detect_waves
 
@@ -288,8 +289,9 @@ def measure_waves(rec, mm: MaskModel, tracks: list[WaveTrack], times: np.ndarray
     gains : ndarray (n_frames,), optional
         The streaming pass's flicker gain per frame (else computed again for each frame read).
     workers : int
-        Threads measuring waves at once (one frame cache each); the output does not
-        depend on it.
+        Processes (threads where forking is not available, see
+        :mod:`pipeline.parallel`) measuring waves at once, one frame cache each;
+        the output does not depend on it.
     progress : bool
         tqdm progress on stderr.
 
@@ -343,27 +345,18 @@ def measure_waves(rec, mm: MaskModel, tracks: list[WaveTrack], times: np.ndarray
     if progress and tracks:
         from tqdm import tqdm
         bar = tqdm(total=len(tracks), desc="waves", unit="wave", leave=False)
-    if n_workers == 1:
-        outs = []
-        for k in range(len(tracks)):
-            outs.append(one(k))
-            if bar is not None:
-                bar.update(1)
-        drift_res = drift()
-    else:
-        # the waves are independent: cv2, the FFTs and BLAS release the GIL, so they run on
-        # ``workers`` threads; results are collected in wave order (same output as serial)
-        from concurrent.futures import ThreadPoolExecutor, as_completed
 
-        with ThreadPoolExecutor(n_workers) as pool:
-            futs = {pool.submit(one, k): k for k in range(len(tracks))}
-            fut_drift = pool.submit(drift)
-            outs = [None] * len(tracks)
-            for fu in as_completed(futs):
-                outs[futs[fu]] = fu.result()
-                if bar is not None:
-                    bar.update(1)
-            drift_res = fut_drift.result()
+    def task(k):
+        return one(k) if k < len(tracks) else drift()
+
+    def done(k, _res):
+        if bar is not None and k < len(tracks):
+            bar.update(1)
+
+    # the waves are independent: on ``workers`` forked processes (or threads), each with its
+    # own frame cache; results are collected in wave order (the same output as serial)
+    outs = parallel_map(task, len(tracks) + 1, n_workers, on_done=done)
+    drift_res = outs.pop()
     if bar is not None:
         bar.close()
     rows, bands, profiles, all_tracks = [], [], {}, []
