@@ -386,37 +386,56 @@ class Result:
             paths.append(self.force_trace.source)
         return [p for p in paths if p and not str(p).startswith("<")]
 
-    def render_pngs(self, progress: bool = False) -> dict[str, bytes]:
-        """Every figure as PNG bytes (name -> bytes), in report order (rendered once per result)."""
+    def render_pngs(self, progress: bool = False, workers: int | None = None) -> dict[str, bytes]:
+        """Every figure as PNG bytes (name -> bytes), in report order (rendered once per result).
+
+        ``workers`` figures are drawn at once, on forked processes where available
+        (:mod:`pipeline.parallel`; matplotlib holds the GIL, threads would not help);
+        default: the analysis' own ``workers``. The bytes do not depend on it.
+        """
         from . import figures
+        from .parallel import in_child, processes_available
 
         cached = getattr(self, "_pngs", None)
         if cached is not None:
             return dict(cached)
         names = list(self.figures)
-        it = names
+        if workers is None:
+            workers = int(self.summary.get("run", {}).get("workers", 1) or 1)
+        if not processes_available() or in_child():
+            workers = 1
+        bar = None
         if progress:
             from tqdm.auto import tqdm
 
-            it = tqdm(names, desc="figures", unit="fig", leave=False)
+            bar = tqdm(total=len(names), desc="figures", unit="fig", leave=False)
         import gc
 
-        out = {}
+        from .parallel import parallel_map
+
+        def draw(i):
+            name = names[i]
+            made_here = name not in self.figures._cache
+            png = figures.to_png(self.figures[name])
+            if made_here:
+                # a figure drawn only for its PNG is dropped at once: the figures of a
+                # result are not all held in memory together (it is remade if asked for)
+                self.figures._drop(name)
+                gc.collect()     # a figure and its canvas form a cycle: free its buffers now
+            return png
+
         # the objects alive now (data frames, the measurement, modules: ~10^5) are left out of
         # the garbage collector's passes while the figures are drawn; those passes otherwise
-        # cost up to a third of the drawing time. Each figure is collected as soon as its PNG is made.
+        # cost up to a third of the drawing time (frozen before a fork, they also stay shared)
         gc.freeze()
         try:
-            for name in it:
-                made_here = name not in self.figures._cache
-                out[name] = figures.to_png(self.figures[name])
-                if made_here:
-                    # a figure drawn only for its PNG is dropped at once: the figures of a
-                    # result are not all held in memory together (it is remade if asked for)
-                    self.figures._drop(name)
-                    gc.collect()     # a figure and its canvas form a cycle: free its buffers now
+            pngs = parallel_map(draw, len(names), workers,
+                                on_done=(lambda i, _png: bar.update(1)) if bar is not None else None)
         finally:
             gc.unfreeze()
+            if bar is not None:
+                bar.close()
+        out = dict(zip(names, pngs))
         self._pngs = dict(out)
         return out
 
