@@ -341,6 +341,32 @@ def _children(pid: int) -> list[int]:
         return []
 
 
+def _tree(pid: int) -> list[int]:
+    """``pid`` and all its descendants (detwave's forked workers)."""
+    out, todo = [], [pid]
+    while todo:
+        p = todo.pop()
+        out.append(p)
+        todo.extend(_children(p))
+    return out
+
+
+def _tree_pss(pid: int) -> int:
+    """Proportional set size (bytes) of a process tree: each page shared between the
+    parent and its forked workers counted once in all (``/proc/PID/smaps_rollup``)."""
+    total = 0
+    for p in _tree(pid):
+        try:
+            with open(f"/proc/{p}/smaps_rollup") as fh:
+                for line in fh:
+                    if line.startswith("Pss:"):
+                        total += int(line.split()[1]) * 1024
+                        break
+        except OSError:
+            pass
+    return total
+
+
 def run_measured(cmd: list[str], env=None) -> dict:
     """Run ``cmd``; its wall time, CPU time and peak RSS, of that command alone.
 
@@ -369,7 +395,7 @@ def run_measured(cmd: list[str], env=None) -> dict:
           threading.Thread(target=_drain, args=(proc.stderr, err_chunks), daemon=True)]
     for t in th:
         t.start()
-    peak_anon = peak_file = 0
+    peak_anon = peak_file = peak_pss = n_procs = 0
     while True:
         pid, status, ru = os.wait4(proc.pid, os.WNOHANG)
         if pid == proc.pid:
@@ -377,6 +403,8 @@ def run_measured(cmd: list[str], env=None) -> dict:
         target = (_children(proc.pid) or [proc.pid])[0] if timer else proc.pid
         a, f = _proc_rss(target)
         peak_anon, peak_file = max(peak_anon, a), max(peak_file, f)
+        peak_pss = max(peak_pss, _tree_pss(target))
+        n_procs = max(n_procs, len(_tree(target)))
         time.sleep(0.05)
     wall = time.perf_counter() - t0
     for t in th:
@@ -398,7 +426,8 @@ def run_measured(cmd: list[str], env=None) -> dict:
         if line.startswith("BENCH_JSON "):
             info = json.loads(line[len("BENCH_JSON "):])
     return {"wall_s": wall, "cpu_s": cpu, "maxrss_b": maxrss, "load": load,
-            "peak_anon_b": peak_anon, "peak_file_b": peak_file, "rc": proc.returncode,
+            "peak_anon_b": peak_anon, "peak_file_b": peak_file, "peak_tree_pss_b": peak_pss,
+            "n_procs": n_procs, "rc": proc.returncode,
             "stderr": stderr[-3000:], "stdout": stdout[-3000:], "info": info}
 
 
@@ -482,6 +511,9 @@ def main(argv=None) -> int:
     ap.add_argument("--json", type=Path, help="also write the measurements as JSON here")
     ap.add_argument("--repeat", type=int, default=1,
                     help="run each warm (b) this many times and report the fastest (default 1)")
+    ap.add_argument("--cold-pairs", type=int, default=1,
+                    help="with --cold-analyze: measure (a) cold and (b) cold this many times "
+                         "in alternation and print each pair's ratio (default 1)")
     args = ap.parse_args(argv)
     if args.small:
         args.width, args.height, args.frames, args.block = 256, 128, 400, 200
@@ -588,9 +620,19 @@ def main(argv=None) -> int:
         if not args.no_sequence:
             analyze(seq, "sequence", cold=False)
         an_c = analyze(big, "BigTIFF", cold=True) if args.cold_analyze and not args.no_cold else None
+        pairs = []
+        if an_c is not None and raw_c is not None:
+            pairs.append((raw_c, an_c))
+            for _ in range(max(0, args.cold_pairs - 1)):
+                # the disk of a virtual machine changes speed from minute to minute:
+                # (a) and (b) measured one right after the other, several times
+                a = raw(big, "BigTIFF", cold=True)
+                b = analyze(big, "BigTIFF", cold=True)
+                if a is not None and b is not None and not b.get("rc"):
+                    pairs.append((a, b))
         nv = None if args.no_naive else naive(big, "BigTIFF")
 
-        print_table(rows, raw_w, raw_c, an_w, an_c, an_h, nv, (n_big, h, w))
+        print_table(rows, raw_w, raw_c, an_w, an_c, an_h, nv, (n_big, h, w), pairs)
         th = run_measured([sys.executable, str(HERE), "_child", "theory", "0.35"])
         if th["rc"] == 0 and th["info"]:
             print(f"theory: existence diagram, 200 x 200 grid (tau_r/G, V0/c), nu = 0.35: "
@@ -633,18 +675,18 @@ def _fmt_mb(b):
     return f"{b / MB:,.0f}" if b else "-"
 
 
-def print_table(rows, raw_w, raw_c, an_w, an_c, an_h, nv, shape):
+def print_table(rows, raw_w, raw_c, an_w, an_c, an_h, nv, shape, pairs=()):
     n, h, w = shape
     print(f"\nrecording {w} x {h} px x {n} frames uint16 = {n * h * w * 2 / 1e9:.2f} GB; "
           f"{os.cpu_count()} cores, load average now {os.getloadavg()[0]:.1f}")
     head = (f"{'run':<46} {'s':>7} {'frames/s':>9} {'MB/s':>7} {'cpu s':>7} {'MB/cpu-s':>8} "
-            f"{'maxRSS MB':>9} {'anon MB':>8} {'file MB':>8} {'load':>5}  note")
+            f"{'maxRSS MB':>9} {'anon MB':>8} {'file MB':>8} {'PSS MB':>7} {'load':>5}  note")
     print(head)
     print("-" * len(head))
     for r in rows:
         if "wall_s" not in r:
             print(f"{r['what']:<46} {'':>7} {'':>9} {'':>7} {'':>7} {'':>8} {'':>9} {'':>8} {'':>8} "
-                  f"{'':>5}  {r['note']}")
+                  f"{'':>7} {'':>5}  {r['note']}")
             continue
         fps = r["frames"] / r["wall_s"]
         mbs = r["bytes"] / MB / r["wall_s"]
@@ -656,7 +698,8 @@ def print_table(rows, raw_w, raw_c, an_w, an_c, an_h, nv, shape):
         mbc = r["bytes"] / MB / r["cpu_s"] if r["cpu_s"] > 0 else float("nan")
         print(f"{r['what']:<46} {r['wall_s']:7.1f} {fps:9.0f} {mbs:7.0f} {r['cpu_s']:7.1f} {mbc:8.0f} "
               f"{_fmt_mb(r['maxrss_b']):>9} {_fmt_mb(r['peak_anon_b']):>8} "
-              f"{_fmt_mb(r['peak_file_b']):>8} {r['load']:5.1f}  {note}")
+              f"{_fmt_mb(r['peak_file_b']):>8} {_fmt_mb(r.get('peak_tree_pss_b', 0)):>7} "
+              f"{r['load']:5.1f}  {note}")
 
     def thr(r):
         return r["bytes"] / r["wall_s"] if r and "wall_s" in r and not r.get("rc") else None
@@ -670,9 +713,17 @@ def print_table(rows, raw_w, raw_c, an_w, an_c, an_h, nv, shape):
         print(f"(b) warm / (a) cold (the disk's own speed): {thr(an_w) / thr(raw_c):.3f}")
     if thr(an_w) and thr(nv):
         print(f"speed-up of (b) over (c), warm: {nv['wall_s'] / an_w['wall_s']:.2f} x")
+    if pairs:
+        ratios = [b["bytes"] / b["wall_s"] / (a["bytes"] / a["wall_s"]) for a, b in pairs]
+        print("(b)/(a) cold, run in alternation (the disk's speed drifts): "
+              + ", ".join(f"{a['wall_s']:.1f} s / {b['wall_s']:.1f} s = {q:.2f}"
+                          for (a, b), q in zip(pairs, ratios))
+              + f"; median {float(np.median(ratios)):.2f}")
     if an_w and "maxrss_b" in an_w:
-        print(f"peak RSS of (b): {an_w['maxrss_b'] / MB:.0f} MB (ru_maxrss), "
-              f"{an_w['peak_anon_b'] / MB:.0f} MB anonymous (target <= 512 MB)"
+        print(f"peak RSS of (b): {an_w['maxrss_b'] / MB:.0f} MB (ru_maxrss, largest process), "
+              f"{an_w['peak_anon_b'] / MB:.0f} MB anonymous; whole process tree "
+              f"({an_w.get('n_procs', 1)} processes): {an_w.get('peak_tree_pss_b', 0) / MB:.0f} MB PSS "
+              "(target <= 512 MB)"
               + (f"; (c): {nv['maxrss_b'] / MB:.0f} MB" if nv and "maxrss_b" in nv else ""))
     if thr(an_w) and thr(an_h):
         per_big = an_w["wall_s"] / an_w["frames"] * 1e3

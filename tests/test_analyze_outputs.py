@@ -250,3 +250,20 @@ def test_package_level_api(rec_path):
     assert isinstance(r, Result) and isinstance(pipeline.analyze(rec_path, progress=False,
                                                                  pixel_size_m=fm.PX, frame_interval_s=fm.DT), Result)
     assert r.summary["parameters"]["nu"] == {**r.summary["parameters"]["nu"], "value": 0.46, "source": "default"}
+
+
+def test_figures_drawn_on_workers_are_the_bytes_of_a_serial_drawing(rec_path):
+    """render_pngs on two forked workers gives, figure by figure, the PNG bytes of
+    drawing them one after the other here (compared with workers=1)."""
+    from pipeline.parallel import processes_available
+
+    assert processes_available(), "this Linux test machine can fork"
+    r = _run(rec_path)
+    kept = r.figures["spacetime"]          # one figure the user holds: drawn from its copy
+    on_workers = r.render_pngs(workers=2)
+    r._pngs = None
+    serial = r.render_pngs(workers=1)
+    assert list(on_workers) == list(serial) == list(r.figures)
+    for name in serial:
+        assert on_workers[name] == serial[name], name
+    assert r.figures["spacetime"] is kept
