@@ -527,7 +527,8 @@ def analyze(
     bit_depth : int, optional
         Significant bits of the data.
     workers : int
-        Threads for the measurement (results do not depend on it).
+        Worker processes of the measurement and the figures (threads where forking
+        is not available, :mod:`pipeline.parallel`); results do not depend on it.
     progress : bool
         Progress bars on stderr.
     source_label : str

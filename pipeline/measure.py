@@ -161,7 +161,9 @@ def measure_recording(rec, *, v0_m_s: float | None = None, sliding_sign: int = +
     line_width_px : float, optional
         Width each line averages over (default 10 % of the channel width).
     workers : int
-        Threads of the streaming pass.
+        Workers of the streaming pass, the detection and the per-wave stage: forked
+        processes where available, else threads (:mod:`pipeline.parallel`); the
+        results do not depend on it.
     progress : bool
         tqdm progress on stderr.
 

@@ -60,7 +60,8 @@ def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
                    "shear_force_csv of --config, else of the recording.toml next to the data")
     g.add_argument("--contact-area-mm2", type=_number, metavar="MM2", help="nominal contact area A (mm²)")
     g = p.add_argument_group("run")
-    g.add_argument("--workers", type=_number, default=2, help="threads (results do not depend on it; default 2)")
+    g.add_argument("--workers", type=_number, default=2,
+                   help="worker processes (threads where forking is unavailable); results do not depend on it; default 2")
     g.add_argument("--quiet", "-q", action="store_true", help="no progress output")
     p.set_defaults(func=run)
     return p
