@@ -39,6 +39,8 @@ import cv2
 from scipy.ndimage import gaussian_filter1d, median_filter
 from scipy.special import stdtrit
 
+from .parallel import processes_available
+
 __all__ = ["Segment", "WaveTrack", "LineFit", "find_segments", "find_segments_block", "link_segments", "fit_line",
            "detect_waves", "pair_xcorr_speed", "windowed_centroid_fit", "baseline_correct", "piecewise_baseline_correct",
            "noise_level", "smooth_x", "running_median_x", "column_percentile"]
@@ -306,9 +308,17 @@ class _Rows:
         self.full = None
         self._cache: dict[int, np.ndarray] = {}
 
-    def materialize(self):
+    def materialize(self, out: np.ndarray | None = None):
+        """Keep the whole derived diagram; in ``out`` (float32, ``self.shape``) if given,
+        e.g. memory shared with the parent process (filled by blocks of rows: the same
+        values as one whole block)."""
         if self.full is None:
-            self.full = self.block(0, self.shape[0])
+            if out is None:
+                self.full = self.block(0, self.shape[0])
+            else:
+                for a in range(0, self.shape[0], _BLOCK):
+                    out[a:a + _BLOCK] = self.block(a, min(self.shape[0], a + _BLOCK))
+                self.full = out
         return self
 
     def release(self):
@@ -1005,8 +1015,9 @@ def detect_waves(darkness: np.ndarray, times_s: np.ndarray, line_darkness=(),
         Detection level on the baseline-corrected darkness; default 6 noise sigmas
         (at least 0.04).
     threads : int
-        2 (default): the plain-diagram pass and the frame-difference pass run on two
-        threads (they are independent; the same results as ``threads=1``).
+        2 (default): the plain-diagram pass and the frame-difference pass run side by
+        side (they are independent; the same results as ``threads=1``): on two forked
+        processes where :func:`pipeline.parallel.processes_available`, else on two threads.
 
     Returns
     -------
@@ -1024,20 +1035,21 @@ def detect_waves(darkness: np.ndarray, times_s: np.ndarray, line_darkness=(),
     # (the corrected diagrams are made by blocks of rows from the inputs, never whole)
     fast_pass = FAST_PASS and n_frames >= 4
 
-    def diff_pass():
+    def diff_pass(full=None):
         # fast waves: in the frame-to-frame difference only what became dark since the
         # previous frame remains — the moving zone, without its slowly fading wake
         # (which can be darker than a motion-blurred zone) and without static texture;
         # a running median along x removes what is narrow (particles that jumped by
         # the slip, wake patches) and keeps the wide, shallow smear of a fast zone
-        Dd = _Rows(darkness, "diff", median_px=FAST_MEDIAN_PX).materialize()
+        Dd = _Rows(darkness, "diff", median_px=FAST_MEDIAN_PX).materialize(full)
         lines_d = [(name, _Rows(arr, "diff", median_px=FAST_MEDIAN_PX)) for name, arr in line_darkness]
         return Dd, lines_d, _detect_pass(Dd, lines_d, times_s, scales, None, min_frames, min_travel_px,
                                          max_jump_px, centroid=FAST_CENTROID)
 
-    # the two passes are independent (own inputs and caches): the difference pass runs
-    # on a second thread while the plain one runs here (OpenCV, the partitions and the
-    # array arithmetic release the GIL); the same results as one after the other
+    # the two passes are independent (own inputs and caches): they run on two forked
+    # processes where possible; else the difference pass runs on a second thread while
+    # the plain one runs here (little gain: most of the work holds the GIL); the same
+    # results as one after the other
     def base_lines(all_levels: bool):
         out = [(name, _Rows(arr, "base", column_percentile(arr, BASELINE_Q))) for name, arr in line_darkness]
         if all_levels:
@@ -1049,25 +1061,32 @@ def detect_waves(darkness: np.ndarray, times_s: np.ndarray, line_darkness=(),
                     sc.level(k)
         return out
 
-    ex = fut = None
-    if fast_pass and threads > 1:
-        import concurrent.futures as cf
-        ex = cf.ThreadPoolExecutor(max_workers=1)
-        # the second thread: the plain pass's line baselines and levels (wanted only
-        # once its segments are linked), then the whole difference pass
-        lines = ex.submit(base_lines, True)
-        fut = ex.submit(diff_pass)
-    try:
-        D = _Rows(darkness, "base", column_percentile(darkness, BASELINE_Q))
-        if fut is None:
-            lines = base_lines(False)
-        accepted, info = _detect_pass(D, lines, times_s, scales, level, min_frames, min_travel_px, max_jump_px)
-        del D, lines
-        if fast_pass:
-            Dd, lines_d, (acc_d, info_d) = fut.result() if fut is not None else diff_pass()
-    finally:
-        if ex is not None:
-            ex.shutdown(wait=True, cancel_futures=True)
+    if fast_pass and threads > 1 and processes_available():
+        accepted, info, Dd, lines_d, acc_d, info_d = _passes_on_processes(
+            darkness, line_darkness, scales, base_lines, diff_pass,
+            lambda D, lines: _detect_pass(D, lines, times_s, scales, level, min_frames, min_travel_px,
+                                          max_jump_px))
+    else:
+        ex = fut = None
+        if fast_pass and threads > 1:
+            import concurrent.futures as cf
+            ex = cf.ThreadPoolExecutor(max_workers=1)
+            # the second thread: the plain pass's line baselines and levels (wanted only
+            # once its segments are linked), then the whole difference pass
+            lines = ex.submit(base_lines, True)
+            fut = ex.submit(diff_pass)
+        try:
+            D = _Rows(darkness, "base", column_percentile(darkness, BASELINE_Q))
+            if fut is None:
+                lines = base_lines(False)
+            accepted, info = _detect_pass(D, lines, times_s, scales, level, min_frames, min_travel_px,
+                                          max_jump_px)
+            del D, lines
+            if fast_pass:
+                Dd, lines_d, (acc_d, info_d) = fut.result() if fut is not None else diff_pass()
+        finally:
+            if ex is not None:
+                ex.shutdown(wait=True, cancel_futures=True)
     if fast_pass:
         dt = float(np.median(np.diff(times_s)))
         fast = []
@@ -1114,6 +1133,76 @@ def detect_waves(darkness: np.ndarray, times_s: np.ndarray, line_darkness=(),
         info2["pass1_n"] = len(accepted)
         accepted, info = acc2, info2
     return accepted, info
+
+
+#: on two processes, the difference child makes the plain pass's line baselines and
+#: levels and hands them over (False: the plain child makes its own; the same numbers)
+HANDOFF_LINES = True
+
+
+def _passes_on_processes(darkness, line_darkness, scales, base_lines, diff_pass, plain_pass):
+    """The plain-diagram pass and the frame-difference pass of :func:`detect_waves` on
+    two forked processes (:func:`pipeline.parallel.parallel_map`).
+
+    The passes hold the GIL most of the time (numpy calls on rows of a few kB with
+    Python between them): two threads gained nothing over one, two processes run them
+    side by side. The children inherit the inputs (copy-on-write); they return their
+    tracks and infos (pickled), and the difference pass writes its materialized diagram
+    into shared memory — the one array needed afterwards. The line diagrams of the
+    difference pass are rebuilt here: their rows are derived on demand, the same values.
+
+    Balance: the plain pass is the longer one, and it needs its lines' baselines and
+    levels only once its segments are linked. The difference child makes them first and
+    hands them over through shared memory; the plain child takes them if they are ready
+    when it needs them, else makes them itself (the same numbers either way; it never
+    waits, so the order in which the children run cannot matter).
+
+    Returns
+    -------
+    accepted, info, Dd, lines_d, acc_d, info_d
+        As the thread and serial paths of :func:`detect_waves` have them.
+    """
+    import multiprocessing as mp
+
+    from .parallel import parallel_map, shared_empty
+
+    w = darkness.shape[1]
+    k_sc = len(scales)
+    full = shared_empty(darkness.shape, np.float32)
+    # per line: its baseline (float32 values, exact in float64), then its level per scale
+    handoff = shared_empty((len(line_darkness), w + k_sc), np.float64)
+    ready = mp.get_context("fork").Event()
+
+    class _Lines:
+        # the plain pass's ``line_src``: a "future" it resolves when it needs the lines
+        ready_event = ready
+
+        def result(self):
+            if not ready.is_set():
+                return base_lines(False)
+            out = []
+            for j, (name, arr) in enumerate(line_darkness):
+                sc = _Scales(_Rows(arr, "base", handoff[j, :w].astype(np.float32)), scales)
+                sc._lv = {k: float(handoff[j, w + k]) for k in range(k_sc)}
+                out.append((name, sc))
+            return out
+
+    def task(i: int):
+        if i == 0:
+            D = _Rows(darkness, "base", column_percentile(darkness, BASELINE_Q))
+            return plain_pass(D, _Lines())
+        if HANDOFF_LINES:
+            for j, (_, sc) in enumerate(base_lines(True)):
+                handoff[j, :w] = sc.D.base
+                handoff[j, w:] = [sc.level(k) for k in range(k_sc)]
+            ready.set()
+        return diff_pass(full)[2]
+
+    (accepted, info), (acc_d, info_d) = parallel_map(task, 2, workers=2, processes=True)
+    Dd = _Rows(darkness, "diff", median_px=FAST_MEDIAN_PX)
+    Dd.full = full
+    lines_d = [(name, _Rows(arr, "diff", median_px=FAST_MEDIAN_PX)) for name, arr in line_darkness]
+    return accepted, info, Dd, lines_d, acc_d, info_d
 
 
 def pair_xcorr_speed(diagrams, times_s: np.ndarray, frames, v_guess_px_s: float,
