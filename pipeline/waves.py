@@ -279,9 +279,12 @@ def column_percentile(diagram: np.ndarray, q: float) -> np.ndarray:
     lo = int(np.floor(vi))
     hi = min(lo + 1, n - 1)
     g = np.float32(vi - lo)
-    step = 64
+    step = 128
     for c0 in range(0, w, step):
-        X = np.ascontiguousarray(diagram[:, c0:c0 + step].T, dtype=np.float32)
+        # converted first (row-contiguous runs), then transposed by OpenCV: half the
+        # time of numpy's converting transposed copy (the same values: a copy)
+        blk = diagram[:, c0:c0 + step].astype(np.float32)
+        X = cv2.transpose(blk) if min(blk.shape) > 1 else np.ascontiguousarray(blk.T)
         X.partition(lo, axis=1)
         a = X[:, lo]
         b = X[:, lo + 1:].min(axis=1) if hi != lo else a    # the next order statistic
@@ -487,9 +490,9 @@ def find_segments_block(profiles, levels, frames, times, min_len: int = 2, close
     B, w = P[0].shape
     out: list[list[Segment]] = [[] for _ in range(B)]
     lv = [np.float64(x) for x in levels]      # compare in float64, as the per-frame code
-    above = P[0] > lv[0]
+    above = _above(P[0], lv[0])
     for k in range(1, K):
-        above |= P[k] > lv[k]
+        above |= _above(P[k], lv[k])
     if not above.any():
         return out
     pad = np.zeros((B, w + 2), np.int8)
@@ -512,9 +515,20 @@ def find_segments_block(profiles, levels, frames, times, min_len: int = 2, close
     offs = np.zeros(lens.size, np.int64)
     np.cumsum(lens[:-1], out=offs[1:])
     npix = int(lens.sum())
-    pix = np.repeat(rr * w + ss - offs, lens) + np.arange(npix)
-    V = np.stack([p.reshape(-1)[pix] for p in P]).astype(np.float64)   # (K, n_pix)
-    peaks = np.maximum.reduceat(V, offs, axis=1)                        # (K, n_runs)
+    ar = np.arange(npix)
+    x_off = ss - offs                  # pixel i of the compact arrays is at x = x_off[run] + i
+    pix = np.repeat(rr * w + x_off, lens) + ar
+    # gathered in the profiles' own precision: maxima and equality tests are exact in it
+    # (the same values as in float64); float64 only where sums are made
+    V = np.empty((K, npix), np.result_type(*P))                        # (K, n_pix)
+    for k, p in enumerate(P):
+        p = p.reshape(-1)
+        if p.dtype == V.dtype:
+            np.take(p, pix, out=V[k])      # no temporary
+        else:
+            V[k] = p[pix]
+    peaks_v = np.maximum.reduceat(V, offs, axis=1)                      # (K, n_runs)
+    peaks = peaks_v.astype(np.float64)
     # the edge scale: the finest at which the peak is clearly significant (>= 2 levels)
     ok = peaks >= 2.0 * np.array(lv, float)[:, None]
     if EDGE_SCALE_BY_RUN and scales is not None:
@@ -526,9 +540,10 @@ def find_segments_block(profiles, levels, frames, times, min_len: int = 2, close
         return out
     kc_all = np.argmax(ok, axis=0)
     # first position of the chosen profile's peak in each run (as np.argmax)
-    vsel = V[np.repeat(kc_all, lens), np.arange(npix)]
-    pk_all = peaks[kc_all, np.arange(lens.size)]
-    hit = np.flatnonzero(vsel == np.repeat(pk_all, lens))
+    vsel = V.reshape(-1)[np.repeat(kc_all * npix, lens) + ar]
+    pk_v = peaks_v[kc_all, np.arange(lens.size)]
+    hit = np.flatnonzero(vsel == np.repeat(pk_v, lens))
+    pk_all = pk_v.astype(np.float64)
     rid = np.repeat(np.arange(lens.size), lens)[hit]
     firsts = hit[np.r_[True, rid[1:] != rid[:-1]]]
     # every run has its maximum, so ``firsts`` has one entry per run
@@ -553,8 +568,8 @@ def find_segments_block(profiles, levels, frames, times, min_len: int = 2, close
         mK, mxK = _span_moments(P[0], rr, ss, ee, w)
     else:
         # the coarsest profile over the runs: its pixels are already gathered
-        vK = np.clip(V[K - 1], 0, None)
-        xs = pix % w
+        vK = np.clip(V[K - 1].astype(np.float64), 0, None)
+        xs = np.repeat(x_off, lens) + ar       # = pix % w (an integer division less)
         mK = np.add.reduceat(vK, offs)[sel]
         mxK = np.add.reduceat(vK * xs, offs)[sel]
     fr = [int(f) for f in frames]
@@ -568,6 +583,22 @@ def find_segments_block(profiles, levels, frames, times, min_len: int = 2, close
                                                           peak.tolist(), m0.tolist(), xr.tolist(), touch.tolist()):
         out[r].append(Segment(fr[r], tm[r], lo_j, hi_j, xm_j, pk_j, m_j, xr_j, tc_j))
     return out
+
+
+def _above(p: np.ndarray, level: np.float64) -> np.ndarray:
+    """``p > level`` compared in float64, without casting a float32 ``p`` to float64.
+
+    For float32 values x, ``x > L`` (L float64) holds exactly when x is above the
+    largest float32 not above L (no float32 lies between it and L): the same booleans
+    from a float32 comparison.
+    """
+    if p.dtype != np.float32:
+        return p > level
+    with np.errstate(over="ignore"):
+        t = np.float32(level)
+    if float(t) > float(level):
+        t = np.nextafter(t, np.float32(-np.inf))
+    return p > t
 
 
 def _span_moments(P: np.ndarray, rows: np.ndarray, a: np.ndarray, b: np.ndarray, w: int):
