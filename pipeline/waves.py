@@ -788,15 +788,26 @@ def link_segments(segments_per_frame: list[list[Segment]], max_jump_px: float,
     isfinite = math.isfinite
     nan = float("nan")
 
-    def width_hint(widths):
-        # median of the last 20 finite widths, in plain Python (np.median's overhead
-        # dominated the linking); same value as np.median
-        ws = [x for x in widths[-20:] if x == x]
+    insort, bisect_left = bisect.insort, bisect.bisect_left
+
+    def push_width(tr, wv):
+        # the width hint: the median of the non-NaN widths among the last 20, in plain
+        # Python (np.median's overhead dominated the linking; the same value). The
+        # window's values are kept sorted as it slides: one insertion and one removal
+        # per new width instead of filtering and sorting the window again
+        widths, ws = tr["widths"], tr["ws"]
+        widths.append(wv)
+        if wv == wv:
+            insort(ws, wv)
+        if len(widths) > 20:
+            old = widths.pop(0)              # the width leaving the window (21 -> 20)
+            if old == old:
+                del ws[bisect_left(ws, old)]
         n = len(ws)
         if not n:
-            return nan
-        ws.sort()
-        return float(ws[n // 2]) if n % 2 else float((ws[n // 2 - 1] + ws[n // 2]) / 2)
+            tr["wh"] = nan
+        else:
+            tr["wh"] = float(ws[n // 2]) if n % 2 else float((ws[n // 2 - 1] + ws[n // 2]) / 2)
 
     def xc_of(c, lo, hi, xm, wh):
         # _track_xc on plain floats
@@ -828,9 +839,9 @@ def link_segments(segments_per_frame: list[list[Segment]], max_jump_px: float,
         return v, sx / m - v * mt, t_last
 
     def new_track(s, c, lo, hi, xm, i):
-        widths = [_seg_width(s)]
-        return {"segs": [s], "pts": [(s.t, xm)], "widths": widths, "last": i,
-                "wh": width_hint(widths), "line": None}
+        tr = {"segs": [s], "pts": [(s.t, xm)], "widths": [], "ws": [], "last": i, "line": None}
+        push_width(tr, _seg_width(s))
+        return tr
 
     for i, segs in enumerate(segments_per_frame):
         if not segs and not active:
@@ -897,8 +908,7 @@ def link_segments(segments_per_frame: list[list[Segment]], max_jump_px: float,
             s = segs[si]
             c, lo, hi, xm = info[si]
             tr["segs"].append(s)
-            tr["widths"].append(hi - lo if c is not None else nan)
-            tr["wh"] = width_hint(tr["widths"])
+            push_width(tr, hi - lo if c is not None else nan)
             tr["pts"].append((s.t, xc_of(c, lo, hi, xm, tr["wh"])))
             tr["line"] = None
             tr["last"] = i
