@@ -424,13 +424,23 @@ def _noise_of(src: _Rows, sigma: float, max_pairs: int | None = None) -> float:
             pairs = np.arange(n - 1)
             rows = np.arange(n)
             R = src.block(0, n)
-        src._cache[key] = (np.searchsorted(rows, pairs), np.searchsorted(rows, pairs + 1), R)
-    i0, i1, R = src._cache[key]
+        # the pairs as runs of consecutive rows of R: the row after a pair's first row
+        # is its second (both are in ``rows``, which is sorted), so a run's differences
+        # are one subtraction of two slices (no gathered copies)
+        i0 = np.searchsorted(rows, pairs)
+        cut = np.flatnonzero(np.diff(i0) != 1) + 1
+        runs = [(int(r[0]), int(r[-1]) + 1) for r in np.split(i0, cut)]
+        src._cache[key] = (runs, i0.size, R)
+    runs, n_pairs, R = src._cache[key]
     S = np.empty(R.shape, np.float32)
     for a in range(0, R.shape[0], _BLOCK):
         S[a:a + _BLOCK] = smooth_x(R[a:a + _BLOCK], sigma)
-    d = S[i1]
-    d -= S[i0]
+    # d[pair] = S[second row] - S[first row], the pairs in order
+    d = np.empty((n_pairs, R.shape[1]), np.float32)
+    o = 0
+    for a, b in runs:
+        np.subtract(S[a + 1:b + 1], S[a:b], out=d[o:o + b - a])
+        o += b - a
     del S
     return _mad_destroy(d.ravel()) / np.sqrt(2)
 

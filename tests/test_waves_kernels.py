@@ -229,3 +229,37 @@ def _link_segments_ref(segments_per_frame: list[list[Segment]], max_jump_px: flo
     tracks = [WaveTrack(segments=tr["segs"]) for tr in done]
     tracks.sort(key=lambda tr: tr.segments[0].frame)
     return tracks
+
+
+def _noise_of_ref(src, sigma, max_pairs=None):
+    # the previous implementation: the pair differences from two gathered copies
+    n, w = src.shape
+    max_pairs = waves.NOISE_MAX_PAIRS if max_pairs is None else max_pairs
+    if n - 1 > max_pairs:
+        run = 20
+        starts = np.linspace(0, n - 1 - run, max(1, max_pairs // run)).round().astype(np.int64)
+        pairs = np.unique((starts[:, None] + np.arange(run)[None, :]).ravel())
+        rows = np.unique(np.concatenate([pairs, pairs + 1]))
+        R = src.take(rows)
+    else:
+        pairs = np.arange(n - 1)
+        rows = np.arange(n)
+        R = src.block(0, n)
+    i0, i1 = np.searchsorted(rows, pairs), np.searchsorted(rows, pairs + 1)
+    S = np.empty(R.shape, np.float32)
+    for a in range(0, R.shape[0], waves._BLOCK):
+        S[a:a + waves._BLOCK] = waves.smooth_x(R[a:a + waves._BLOCK], sigma)
+    d = S[i1]
+    d -= S[i0]
+    return waves._mad_destroy(d.ravel()) / np.sqrt(2)
+
+
+@pytest.mark.parametrize("n,max_pairs", [(2, None), (300, None), (1500, None), (700, 100), (700, 30), (90, 19)])
+def test_noise_of_equals_the_previous_estimator(n, max_pairs):
+    rng = np.random.default_rng(n)
+    raw = rng.normal(0, 0.05, (n, 130)).astype(np.float16)
+    for kind in ("base", "diff"):
+        for sigma in (0.0, 2.0, 6.0):
+            src = waves._Rows(raw, kind, base=column_percentile(raw, 25.0), median_px=31)
+            ref = waves._Rows(raw, kind, base=column_percentile(raw, 25.0), median_px=31)
+            assert waves._noise_of(src, sigma, max_pairs) == _noise_of_ref(ref, sigma, max_pairs)
