@@ -219,6 +219,12 @@ def _f32(a) -> np.ndarray:
     return np.ascontiguousarray(a, dtype=np.float32)
 
 
+def _sub32(a, b) -> np.ndarray:
+    """``_f32(a) - _f32(b)`` in one pass: the ufunc casts its inputs to float32 first
+    (the same values), without the converted copies."""
+    return np.subtract(a, b, dtype=np.float32)
+
+
 @functools.lru_cache(maxsize=None)
 def _gauss_kernel(sigma: float) -> np.ndarray:
     # the kernel of scipy.ndimage.gaussian_filter1d (order 0, truncate 4)
@@ -331,7 +337,7 @@ class _Rows:
         if self.full is not None:
             return self.full[a:b]
         if self.kind == "base":
-            return _f32(self.raw[a:b]) - self.base[None, :]
+            return _sub32(self.raw[a:b], self.base[None, :])
         if self.kind == "array":
             return _f32(self.raw[a:b])
         out = np.empty((b - a, self.shape[1]), np.float32)
@@ -365,11 +371,11 @@ class _Rows:
 
     def _take(self, frames: np.ndarray) -> np.ndarray:
         if self.kind == "base":
-            return _f32(self.raw[frames]) - self.base[None, :]
+            return _sub32(self.raw[frames], self.base[None, :])
         if self.kind == "array":
             return _f32(self.raw[frames])
         prev = np.maximum(frames - 1, 0)
-        d = _f32(self.raw[frames]) - _f32(self.raw[prev])
+        d = _sub32(self.raw[frames], self.raw[prev])
         return running_median_x(d, self.median_px)
 
     def take_cols(self, frames, c0: int, c1: int) -> np.ndarray:
@@ -380,13 +386,13 @@ class _Rows:
         if self.full is not None:
             return self.full[frames, c0:c1]
         if self.kind == "base":
-            return _f32(self.raw[frames, c0:c1]) - self.base[None, c0:c1]
+            return _sub32(self.raw[frames, c0:c1], self.base[None, c0:c1])
         if self.kind == "array":
             return _f32(self.raw[frames, c0:c1])
         h = self.median_px // 2
         s0, s1 = max(0, c0 - h), min(n, c1 + h)
         prev = np.maximum(frames - 1, 0)
-        d = _f32(self.raw[frames, s0:s1]) - _f32(self.raw[prev, s0:s1])
+        d = _sub32(self.raw[frames, s0:s1], self.raw[prev, s0:s1])
         return np.ascontiguousarray(running_median_x(d, self.median_px)[:, c0 - s0:c1 - s0])
 
     def __getitem__(self, j):

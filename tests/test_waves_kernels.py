@@ -263,3 +263,23 @@ def test_noise_of_equals_the_previous_estimator(n, max_pairs):
             src = waves._Rows(raw, kind, base=column_percentile(raw, 25.0), median_px=31)
             ref = waves._Rows(raw, kind, base=column_percentile(raw, 25.0), median_px=31)
             assert waves._noise_of(src, sigma, max_pairs) == _noise_of_ref(ref, sigma, max_pairs)
+
+
+@pytest.mark.parametrize("dtype", [np.float16, np.float32, np.float64])
+def test_derived_rows_equal_the_converted_copies_formula(dtype):
+    # reference: convert each operand to float32, then subtract (the previous code)
+    rng = np.random.default_rng(8)
+    raw = rng.normal(0.3, 0.1, (40, 90)).astype(dtype)
+    base = column_percentile(raw, 25.0)
+    f32 = lambda a: np.ascontiguousarray(a, dtype=np.float32)    # noqa: E731
+    frames = np.array([0, 3, 4, 17, 39])
+    D = waves._Rows(raw, "base", base)
+    np.testing.assert_array_equal(D.block(5, 30), f32(raw[5:30]) - base[None, :])
+    np.testing.assert_array_equal(D.take(frames), f32(raw[frames]) - base[None, :])
+    np.testing.assert_array_equal(D.take_cols(frames, 10, 50), f32(raw[frames, 10:50]) - base[None, 10:50])
+    Dd = waves._Rows(raw, "diff", median_px=5)
+    prev = np.maximum(frames - 1, 0)
+    ref = waves.running_median_x(f32(raw[frames]) - f32(raw[prev]), 5)
+    np.testing.assert_array_equal(Dd.take(frames), ref)
+    np.testing.assert_array_equal(Dd.take_cols(frames, 10, 50), ref[:, 10:50])
+    assert D.block(0, 2).dtype == Dd.take(frames).dtype == np.float32
