@@ -196,7 +196,7 @@ def _row_medians(x: np.ndarray) -> np.ndarray:
     return (p[:, :m].max(axis=1) + p[:, m]) / x.dtype.type(2)
 
 
-def _process_chunk(plan: _Plan, block: np.ndarray, ws: _Workspace):
+def _process_chunk(plan: _Plan, block: np.ndarray, ws: _Workspace, out=None, at: int = 0):
     """Per-frame work of the streaming pass for a (k, rows, w) block.
 
     Returns ``(intensity, detached, darkness, gain)``, the first three
@@ -207,13 +207,22 @@ def _process_chunk(plan: _Plan, block: np.ndarray, ws: _Workspace):
     ``g T`` (``T = B + thr (C - B)``, -inf outside the channel); every line is a
     column sum over its core rows times its weight plus weighted sums over its
     ragged end rows (no BLAS; numpy and OpenCV release the GIL).
+
+    With ``out = (intensity, detached, darkness)``, (n_lines, n_frames, w) arrays of
+    any float dtype, the lines go straight into their frames ``at:at + k`` (one
+    rounding where the dtype is narrower: the same numbers as storing the float32
+    results) and those views are returned; no (n_lines, k, w) temporaries.
     """
     mm = plan.mm
     k, nr, w = block.shape
     n_lines = len(plan.lines)
-    inten = np.empty((n_lines, k, w), np.float32)
-    detf = np.empty((n_lines, k, w), np.float32)
-    dark = np.empty((n_lines, k, w), np.float32)
+    if out is None:
+        inten = np.empty((n_lines, k, w), np.float32)
+        detf = np.empty((n_lines, k, w), np.float32)
+        dark = np.empty((n_lines, k, w), np.float32)
+        at = 0
+    else:
+        inten, detf, dark = out
     gains = np.empty(k, np.float64)
     d0, d1 = plan.det_rows
     thr2 = mm.threshold + 0.15
@@ -221,6 +230,7 @@ def _process_chunk(plan: _Plan, block: np.ndarray, ws: _Workspace):
     for j0 in range(0, k, sb):
         j1 = min(j0 + sb, k)
         m = j1 - j0
+        o0, o1 = at + j0, at + j1
         raw, sm, gT, det = ws.raw[:m], ws.sm[:m], ws.gT, ws.det[:m]
         np.copyto(raw, block[j0:j1], casting="unsafe")
         for j in range(m):
@@ -241,7 +251,9 @@ def _process_chunk(plan: _Plan, block: np.ndarray, ws: _Workspace):
         g = np.where(np.isfinite(g) & (g > 0), g, np.float32(1.0)).astype(np.float32)
         gains[j0:j1] = g
         for j in range(m):      # frame by frame: the threshold map stays in cache for the compare
-            np.multiply(plan.T, g[j], out=gT)
+            # (OpenCV's float32 product by a scalar: the same correctly rounded products as
+            # numpy's, at ~0.6 of the cost)
+            cv2.multiply(plan.T, float(g[j]), dst=gT)
             np.less_equal(sm[j, d0:d1], gT, out=det[j])
         inv_g = (np.float32(1.0) / g)[:, None]
         det8 = det.view(np.uint8)
@@ -258,9 +270,11 @@ def _process_chunk(plan: _Plan, block: np.ndarray, ws: _Workspace):
             for r0_, r1_, Wr in ragged:
                 ti += np.einsum("krx,rx->kx", raw[:, r0_:r1_], Wr)
                 td += np.einsum("krx,rx->kx", det[:, r0_ - d0:r1_ - d0], Wr)
-            inten[li, j0:j1] = ti
-            detf[li, j0:j1] = td
-            dark[li, j0:j1] = 1.0 - inv_g * np.einsum("krx,rx->kx", sm[:, a:b], Ws) + const
+            inten[li, o0:o1] = ti
+            detf[li, o0:o1] = td
+            dark[li, o0:o1] = 1.0 - inv_g * np.einsum("krx,rx->kx", sm[:, a:b], Ws) + const
+    if out is not None:
+        inten, detf, dark = (q[:, at:at + k] for q in out)
     return inten, detf, dark, gains
 
 
@@ -347,9 +361,9 @@ def stream_spacetime(rec, mm: MaskModel, times_s: np.ndarray,
         ws = getattr(local, "ws", None)
         if ws is None:
             ws = local.ws = _Workspace(r1 - r0, w, *plan.det_rows)
-        a, b, c_, g = _process_chunk(plan, read_rows(rec, r0, r1, np.arange(i0, i1)), ws)
-        inten[:, i0:i1], det[:, i0:i1], dark[:, i0:i1] = a, b, c_
-        return g
+        # the lines are stored straight into the diagrams (shared memory with processes)
+        return _process_chunk(plan, read_rows(rec, r0, r1, np.arange(i0, i1)), ws,
+                              out=(inten, det, dark), at=i0)[3]
 
     def done(c, g):
         gains[starts[c]:starts[c] + g.size] = g

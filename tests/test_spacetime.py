@@ -269,3 +269,116 @@ def test_pass_restores_opencv_threads():
     n_cv = cv2.getNumThreads()
     stream_spacetime(rec, mm, np.arange(12) * 1e-3, progress=False, workers=2, chunk_frames=4)
     assert cv2.getNumThreads() == n_cv
+
+
+# --------------------------------------------------------------------------- fast path vs previous
+# The pass as of commit c348637 (before OpenCV computed ``g T`` and the lines went straight
+# into the diagrams), kept verbatim: the current pass must give the very same numbers.
+def _previous_chunk(plan, block, ws):
+    # pipeline.spacetime._process_chunk as of commit c348637, verbatim (numpy product
+    # g T, fresh (n_lines, k, w) float32 results)
+    from pipeline.masks import median_1d
+    from pipeline.spacetime import _row_medians
+    mm = plan.mm
+    k, nr, w = block.shape
+    n_lines = len(plan.lines)
+    inten = np.empty((n_lines, k, w), np.float32)
+    detf = np.empty((n_lines, k, w), np.float32)
+    dark = np.empty((n_lines, k, w), np.float32)
+    gains = np.empty(k, np.float64)
+    d0, d1 = plan.det_rows
+    thr2 = mm.threshold + 0.15
+    sb = ws.raw.shape[0]
+    for j0 in range(0, k, sb):
+        j1 = min(j0 + sb, k)
+        m = j1 - j0
+        raw, sm, gT, det = ws.raw[:m], ws.sm[:m], ws.gT, ws.det[:m]
+        np.copyto(raw, block[j0:j1], casting="unsafe")
+        for j in range(m):
+            plan.smooth_into(raw[j], sm[j])
+        # flicker gain: median ratio to the median frame on contact pixels, then again on
+        # the pixels still in contact in this frame (a wide dark zone biases the first)
+        smf = np.take(sm.reshape(m, -1), plan.gidx, axis=1)      # (3x faster than fancy indexing)
+        ratio = smf / plan.ref
+        g = _row_medians(ratio)
+        nsel = np.divide(smf, g[:, None])
+        nsel -= plan.B_sel
+        nsel /= plan.span_sel
+        keep = nsel > thr2
+        for j in range(m):
+            nk = np.count_nonzero(keep[j])
+            if 20 <= nk < keep.shape[1]:      # (all kept: the same median)
+                g[j] = median_1d(ratio[j][keep[j]])   # (row first: 2-D mixed indexing is ~8x slower)
+        g = np.where(np.isfinite(g) & (g > 0), g, np.float32(1.0)).astype(np.float32)
+        gains[j0:j1] = g
+        for j in range(m):      # frame by frame: the threshold map stays in cache for the compare
+            np.multiply(plan.T, g[j], out=gT)
+            np.less_equal(sm[j, d0:d1], gT, out=det[j])
+        inv_g = (np.float32(1.0) / g)[:, None]
+        det8 = det.view(np.uint8)
+        for li, ((a, b, Wb, Ws, const), (c0, c1, s, ragged)) in enumerate(zip(plan.lines, plan.cores)):
+            if s is not None:
+                ti = np.add.reduce(raw[:, c0:c1], axis=1)
+                ti *= s
+                td = np.add.reduce(det8[:, c0 - d0:c1 - d0], axis=1,
+                                   dtype=np.uint16 if c1 - c0 < 65536 else np.uint32).astype(np.float32)
+                td *= s
+            else:
+                ti = np.zeros((m, w), np.float32)
+                td = np.zeros((m, w), np.float32)
+            for r0_, r1_, Wr in ragged:
+                ti += np.einsum("krx,rx->kx", raw[:, r0_:r1_], Wr)
+                td += np.einsum("krx,rx->kx", det[:, r0_ - d0:r1_ - d0], Wr)
+            inten[li, j0:j1] = ti
+            detf[li, j0:j1] = td
+            dark[li, j0:j1] = 1.0 - inv_g * np.einsum("krx,rx->kx", sm[:, a:b], Ws) + const
+    return inten, detf, dark, gains
+
+
+
+@pytest.mark.parametrize("seed,tilt_px,sub,k", [(21, 0.0, 4, 23), (22, 7.0, 3, 10), (23, -4.0, 1, 5), (24, 1.5, 16, 23)])
+def test_chunk_is_bit_identical_to_the_previous_pass(seed, tilt_px, sub, k):
+    from pipeline import spacetime as S
+    rec = _random_recording(seed, tilt_px=tilt_px)
+    mm = build_mask_model(rec)
+    ch = mm.channel
+    n, h, w = rec.shape
+    r0, r1 = ch.row_range(margin=int(np.ceil(max(mm.sigma_px) * 3)) + 1)
+    lw = max(3.0, 0.1 * ch.width_px) / ch.cos_tilt
+    weights = [ch.band_weights(r0, r1, f, lw) for f in (0.25, 0.5, 0.75)] + [ch.weights(r0, r1, 0.05, 0.95)]
+    chm = ch.weights(r0, r1, 0.0, 1.0) > 0.5
+    plan = S._Plan(mm, r0, r1, weights, chm)
+    block = rec.rows(r0, r1, np.arange(n))[:k]
+    ref = _previous_chunk(plan, block, S._Workspace(r1 - r0, w, *plan.det_rows, frames=4))
+    # returned arrays (no out=): the same numbers bit for bit
+    got = S._process_chunk(plan, block, S._Workspace(r1 - r0, w, *plan.det_rows, frames=sub))
+    for a, b in zip(got, ref):
+        np.testing.assert_array_equal(a, b)
+    # stored straight into float32 / float16 diagrams at a frame offset: the same numbers
+    # rounded once, and nothing written outside frames at:at + k
+    at = 3
+    for dt in (np.float32, np.float16):
+        out = [np.full((len(weights), k + 6, w), -7.0, np.float32), np.full((len(weights), k + 6, w), -7.0, dt),
+               np.full((len(weights), k + 6, w), -7.0, dt)]
+        views = S._process_chunk(plan, block, S._Workspace(r1 - r0, w, *plan.det_rows, frames=sub),
+                                 out=out, at=at)
+        np.testing.assert_array_equal(views[3], ref[3])
+        for q, v, r in zip(out, views, ref[:3]):
+            assert np.shares_memory(q, v)
+            np.testing.assert_array_equal(q[:, at:at + k], r.astype(q.dtype))
+            assert np.all(q[:, :at] == -7.0) and np.all(q[:, at + k:] == -7.0)
+    # the recording really has detached pixels and partial detached fractions
+    assert 0.0 < float(ref[1][-1].max()) and np.any((ref[1][-1] > 0.05) & (ref[1][-1] < 0.95))
+
+
+def test_opencv_threshold_product_is_numpys():
+    # the pass's threshold map g T comes from cv2.multiply: compared with numpy's float32
+    # product (the previous pass), on random maps with -inf (outside the channel) and gains
+    import cv2
+    rng = np.random.default_rng(5)
+    T = rng.uniform(-50, 70000, (57, 301)).astype(np.float32)
+    T[rng.random(T.shape) < 0.1] = -np.inf
+    out = np.empty_like(T)
+    for g in np.concatenate([rng.uniform(0.5, 2.0, 200), [1.0, 1e-3, 37.5]]).astype(np.float32):
+        cv2.multiply(T, float(g), dst=out)
+        np.testing.assert_array_equal(out, np.multiply(T, g))
