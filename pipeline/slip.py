@@ -99,34 +99,47 @@ class FrameCache:
         self.gains = None if gains is None else np.asarray(gains, float)
         self._raw: OrderedDict[int, np.ndarray] = OrderedDict()
         self._gain: dict[int, float] = {}
+        self._pool: list[np.ndarray] = []      # buffers of frames let go, for the next reads
         self.frames_read = 0
 
-    def _load(self, frames: list[int]) -> None:
+    def _load(self, frames: list[int], later=()) -> None:
+        """Have ``frames`` in the cache. ``later``: frames the caller will ask for next, in
+        ascending order (kept, if room allows, over the frames nobody asked for)."""
         want = set(frames)
         missing = sorted(f for f in want if f not in self._raw)
         keep = max(self.max_frames, len(want))
-        # make room first (least recently used frames not asked for): never more than
-        # ``keep`` frames held, not even while reading
-        for f in list(self._raw):
-            if len(self._raw) + len(missing) <= keep:
-                break
-            if f not in want:
-                del self._raw[f]
+        # make room first: never more than ``keep`` frames held, not even while reading.
+        # Let go of the least recently used frames not asked for, then of the frames asked
+        # for later, the last needed first; the memory of the frames let go is reused for
+        # the frames read next (already-touched pages: no page faults)
+        n_out = len(self._raw) + len(missing) - keep
+        if n_out > 0:
+            later = set(later)
+            free = [f for f in self._raw if f not in want and f not in later]
+            if len(free) < n_out:
+                free += sorted((f for f in self._raw if f not in want and f in later), reverse=True)
+            for f in free[:n_out]:
+                self._pool.append(self._raw.pop(f))
         for i in range(0, len(missing), 16):          # bounded read blocks
             chunk = missing[i:i + 16]
             block = read_rows(self.rec, self.r0, self.r1, chunk)
             self.frames_read += len(chunk)
             for f, img in zip(chunk, block):
-                img = np.array(img)          # own copy: the block is not kept
+                buf = self._pool.pop() if self._pool else None
+                if buf is None or buf.shape != img.shape or buf.dtype != img.dtype:
+                    buf = np.empty(img.shape, img.dtype)
+                np.copyto(buf, img)          # own copy: the block is not kept
                 if f not in self._gain:
                     if self.gains is not None:
                         g = float(self.gains[f])
                         g = g if np.isfinite(g) and g > 0 else 1.0
                     else:
-                        g = self.mm.gain(smooth(np.asarray(img, np.float32), *self.mm.sigma_px), self.r0,
+                        g = self.mm.gain(smooth(np.asarray(buf, np.float32), *self.mm.sigma_px), self.r0,
                                          presmoothed=True)
                     self._gain[f] = float(g)
-                self._raw[f] = img
+                self._raw[f] = buf
+        # the spare buffers and the frames held stay within the cache's size
+        del self._pool[max(0, self.max_frames - len(self._raw)):]
         for f in frames:
             self._raw.move_to_end(f)
 
@@ -174,7 +187,7 @@ class FrameCache:
         order = sorted(need)
         for i in range(0, len(order), 16):
             chunk = order[i:i + 16]
-            self._load(chunk)
+            self._load(chunk, later=order[i + 16:])
             for f in chunk:
                 raw, g = self._raw[f], self._gain[f]
                 for k in need[f]:
@@ -601,11 +614,19 @@ def coverage(geoms: list["WaveGeometry"], times: np.ndarray, width: int, guard_p
     and a wake behind it) in each frame, from the fitted laws of the waves."""
     cov = np.zeros((times.size, width), bool)
     xs = np.arange(width)
+    increasing = bool(np.all(np.diff(times) > 0))
     for g in geoms:
         wake = max(2.0 * g.half_width, 12.0) if wake_px is None else wake_px
         f0 = max(g.frame_first - 2, 0)
         # the wake lingers after the zone has left the view: extend by the time it needs
+        # (a zone stops existing after its last sighting plus the time to cross the wake:
+        # the frames after that are not covered, and not computed — times increase)
+        t_end = times[min(g.frame_last, times.size - 1)] + (wake + 2 * g.half_width) / max(abs(g.v), 1e-12)
         f1 = times.size - 1
+        if increasing:
+            f1 = min(f1, int(np.searchsorted(times, t_end, side="right")) - 1)
+        if f1 < f0:
+            continue
         t = times[f0:f1 + 1]
         xc = g.x(t)
         blur = abs(g.v) * exposure_s / 2
@@ -617,9 +638,7 @@ def coverage(geoms: list["WaveGeometry"], times: np.ndarray, width: int, guard_p
             hi = hi + wake
         # a zone only exists from its first sighting (it may nucleate in view)
         m = (xs[None, :] >= lo[:, None]) & (xs[None, :] <= hi[:, None])
-        # and it stops existing after its last sighting plus the time to cross the wake
-        t_end = times[min(g.frame_last, times.size - 1)] + (wake + 2 * g.half_width) / max(abs(g.v), 1e-12)
-        m[t > t_end] = False
+        m[t > t_end] = False          # (none left when the times increase)
         cov[f0:f1 + 1] |= m
     return cov
 
@@ -742,13 +761,14 @@ def measure_slip(rec, mm: MaskModel, geom: WaveGeometry, times: np.ndarray,
     # request batch read once. The after-strips are read as the search needs them: whole
     # for the full range, only the columns near the common shift (and the window's own,
     # for the particles) for the refined windows
-    first_load = [True]
-
     def load(idx, k_lo=None, k_hi=None):
-        reqs, todo = [], []
-        if first_load[0]:
-            first_load[0] = False
-            reqs = [(c["fb"], (c["ra"], c["rb"]), (c["xa"], c["xb"])) for c in cands]
+        # the before-windows of these windows (of all, with no windows given: the last call)
+        # along with their after-strips, the frames of both read in one pass: the windows of
+        # the first search stage, then the others, each frame read (about) once
+        need_b = [i for i in (idx if len(idx) else range(len(cands))) if "ib" not in cands[i]]
+        reqs = [(cands[i]["fb"], (cands[i]["ra"], cands[i]["rb"]), (cands[i]["xa"], cands[i]["xb"]))
+                for i in need_b]
+        todo = []
         for i in idx:
             c = cands[i]
             xa, xb = c["xa"], c["xb"]
@@ -764,12 +784,12 @@ def measure_slip(rec, mm: MaskModel, geom: WaveGeometry, times: np.ndarray,
         if not reqs:
             return
         means = cache.means(reqs)
-        n_b = len(reqs) - len(todo)
+        n_b = len(need_b)
         if n_b:
-            for c, m in zip(cands, means[:n_b]):
-                c["ib"] = m
-            # band-pass the before-windows of equal shape together (as one by one)
-            _prep_batched(cands, [(i, c["ib"]) for i, c in enumerate(cands)], "pb", with_valid=True)
+            for i, m in zip(need_b, means[:n_b]):
+                cands[i]["ib"] = m
+            # band-pass the before-windows of equal shape together (the same as one by one)
+            _prep_batched(cands, [(i, cands[i]["ib"]) for i in need_b], "pb", with_valid=True)
         for i, m in zip(todo, means[n_b:]):
             cands[i]["stack_a"] = m
 
