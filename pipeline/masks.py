@@ -200,16 +200,34 @@ class _LazyMedian:
         self.out = np.empty(frames[0].shape, np.float32)
         self.done = np.zeros(-(-self.h // block), bool)
 
-    def rows(self, r: int) -> np.ndarray:
-        b = r // self.block
+    def _ensure(self, b: int) -> None:
         if not self.done[b]:
             r0, r1 = b * self.block, min((b + 1) * self.block, self.h)
             self.out[r0:r1] = _median0([f[r0:r1] for f in self.frames], block=self.block)
             self.done[b] = True
+
+    def rows(self, r: int) -> np.ndarray:
+        self._ensure(r // self.block)
         return self.out[r]
+
+    def at(self, r: np.ndarray, x: np.ndarray) -> np.ndarray:
+        """The median at pixels ``(r[i], x[i])`` (their blocks of rows computed first)."""
+        for b in np.unique(r // self.block):
+            self._ensure(int(b))
+        return self.out[r, x]
 
     def column(self, x: int) -> "_LazyColumn":
         return _LazyColumn(self, x)
+
+
+class _Columns:
+    """Columns ``cols`` of a :class:`_LazyMedian`, renumbered 0, 1, ... (for :func:`_crossings`)."""
+
+    def __init__(self, med: _LazyMedian, cols: np.ndarray):
+        self.med, self.cols, self.h = med, np.asarray(cols), med.h
+
+    def at(self, r: np.ndarray, x: np.ndarray) -> np.ndarray:
+        return self.med.at(r, self.cols[x])
 
 
 class _LazyColumn:
@@ -220,6 +238,36 @@ class _LazyColumn:
 
     def __getitem__(self, r: int):
         return self.med.rows(int(r))[self.x]
+
+
+def _crossings(med, start: np.ndarray, step: int, level: float) -> np.ndarray:
+    """:func:`_crossing` of many columns at once: column ``x`` of ``med`` (a
+    :class:`_Columns`: ``h`` rows, ``at(rows, cols)``) walked from row ``start[x]``, with
+    the same float32 arithmetic, hence the same numbers, as the scalar walk.
+
+    All columns step together, one vectorised read of the median per step, instead of a
+    Python loop over columns and rows (~2000 walks per mask model).
+    """
+    n = med.h
+    i = np.asarray(start, np.int64).copy()
+    walk = np.arange(i.size)
+    while walk.size:        # the columns still walking: one more step where still above level
+        nxt = i[walk] + step
+        inside = (nxt >= 0) & (nxt < n)
+        walk, nxt = walk[inside], nxt[inside]
+        go = med.at(nxt, walk) >= level       # (float32 against a Python float, as the scalar walk)
+        walk = walk[go]
+        i[walk] = nxt[go]
+    out = i.astype(np.float64)               # the walk reached the border: its last row
+    j = i + step
+    ok = np.flatnonzero((j >= 0) & (j < n))
+    a, b = med.at(i[ok], ok), med.at(j[ok], ok)
+    diff = a != b
+    frac = np.full(ok.size, 0.5, np.float32)
+    frac[diff] = (a[diff] - level) / (a[diff] - b[diff])
+    # i + step * clip(frac) in float32, as the scalar walk's numpy scalars
+    out[ok] = i[ok].astype(np.float32) + np.float32(step) * np.clip(frac, np.float32(0.0), np.float32(1.0))
+    return out
 
 
 def _robust_line(x: np.ndarray, y: np.ndarray) -> tuple[float, float, float]:
@@ -685,14 +733,16 @@ def build_mask_model(rec, n_samples: int = 40, sigma_px: tuple[float, float] = (
     n_ref = _LazyMedian(norm)     # the median normalised frame, where the edges need it
     tops = np.full(w, np.nan)
     bots = np.full(w, np.nan)
-    run_len = np.zeros(w)
     col_s, col_e = _longest_runs(pc.T)
-    for x in range(w):
-        s, e = int(col_s[x]), int(col_e[x])
-        run_len[x] = e - s
-        if e - s >= 3:
-            tops[x] = _crossing(n_ref.column(x), s, -1, thr) if s > 0 else np.nan
-            bots[x] = _crossing(n_ref.column(x), e - 1, +1, thr) if e < h else np.nan
+    run_len = (col_e - col_s).astype(float)
+    # edges of every column with a run of at least 3 rows (all columns walk at once)
+    has = run_len >= 3
+    sel = np.flatnonzero(has & (col_s > 0))
+    if sel.size:
+        tops[sel] = _crossings(_Columns(n_ref, sel), col_s[sel], -1, thr)
+    sel = np.flatnonzero(has & (col_e < h))
+    if sel.size:
+        bots[sel] = _crossings(_Columns(n_ref, sel), col_e[sel] - 1, +1, thr)
     good = run_len >= 3
     # is it a band along y instead (light columns spanning the whole height)?
     del norm, n_ref

@@ -317,3 +317,26 @@ def test_mask_model_threads_give_the_same_model():
     for k in ("reference", "contact_level", "background_level"):
         np.testing.assert_array_equal(getattr(a, k), getattr(b, k))
     assert a.threshold == b.threshold and a.channel == b.channel
+
+
+def test_column_crossings_equal_the_scalar_walk():
+    # masks._crossings walks all columns at once; compared with the scalar _crossing per
+    # column (the loop it replaced) on lazily computed medians: the very same floats,
+    # with walks that reach either border, plateaus (a == b), values equal to the level
+    from pipeline.masks import _Columns, _crossings, _LazyMedian
+    rng = np.random.default_rng(9)
+    for trial in range(30):
+        k, h, w = int(rng.integers(1, 8)), int(rng.integers(3, 40)), int(rng.integers(1, 50))
+        frames = [(rng.random((h, w)) * 8).round() / 8 for _ in range(k)]    # quantised: ties
+        frames = [f.astype(np.float32) for f in frames]
+        level = float(rng.choice([0.5, 0.375, float(rng.random())]))
+        for step in (-1, +1):
+            cols = np.flatnonzero(rng.random(w) < 0.7)
+            if not cols.size:
+                continue
+            starts = rng.integers(0, h, cols.size)
+            got = _crossings(_Columns(_LazyMedian(frames, block=int(rng.integers(1, 9))), cols),
+                             starts, step, level)
+            med = _LazyMedian(frames)
+            want = [_crossing(med.column(int(x)), int(s), step, level) for x, s in zip(cols, starts)]
+            assert got.tolist() == want
