@@ -25,7 +25,10 @@ float32 copy, during the fast pass), the line diagrams' rows are derived when a
 candidate needs them, and the noise levels use at most :data:`NOISE_MAX_PAIRS`
 frame pairs. The kernels (running median, Gaussian smoothing, column
 percentiles, the soft-L1 line fit, the segment finder) give the values of the
-straightforward scipy/numpy implementations (tests/test_waves_fast.py).
+straightforward scipy/numpy implementations (tests/test_waves_fast.py). The plain and
+the difference passes run side by side on two forked processes (on threads where
+processes are not available), with the results of one pass after the other
+(tests/test_waves_processes.py).
 """
 from __future__ import annotations
 
