@@ -251,9 +251,7 @@ def _process_chunk(plan: _Plan, block: np.ndarray, ws: _Workspace, out=None, at:
         g = np.where(np.isfinite(g) & (g > 0), g, np.float32(1.0)).astype(np.float32)
         gains[j0:j1] = g
         for j in range(m):      # frame by frame: the threshold map stays in cache for the compare
-            # (OpenCV's float32 product by a scalar: the same correctly rounded products as
-            # numpy's, at ~0.6 of the cost)
-            cv2.multiply(plan.T, float(g[j]), dst=gT)
+            np.multiply(plan.T, g[j], out=gT)
             np.less_equal(sm[j, d0:d1], gT, out=det[j])
         inv_g = (np.float32(1.0) / g)[:, None]
         det8 = det.view(np.uint8)

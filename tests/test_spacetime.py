@@ -272,8 +272,8 @@ def test_pass_restores_opencv_threads():
 
 
 # --------------------------------------------------------------------------- fast path vs previous
-# The pass as of commit c348637 (before OpenCV computed ``g T`` and the lines went straight
-# into the diagrams), kept verbatim: the current pass must give the very same numbers.
+# The pass as of commit c348637 (before the lines went straight into the diagrams), kept
+# verbatim: the current pass must give the very same numbers.
 def _previous_chunk(plan, block, ws):
     # pipeline.spacetime._process_chunk as of commit c348637, verbatim (numpy product
     # g T, fresh (n_lines, k, w) float32 results)
@@ -335,9 +335,10 @@ def _previous_chunk(plan, block, ws):
     return inten, detf, dark, gains
 
 
-
-@pytest.mark.parametrize("seed,tilt_px,sub,k", [(21, 0.0, 4, 23), (22, 7.0, 3, 10), (23, -4.0, 1, 5), (24, 1.5, 16, 23)])
-def test_chunk_is_bit_identical_to_the_previous_pass(seed, tilt_px, sub, k):
+@pytest.mark.parametrize("seed,tilt_px,sub,k,dtype", [
+    (21, 0.0, 4, 23, np.uint16), (22, 7.0, 3, 10, np.uint16), (23, -4.0, 1, 5, np.uint16),
+    (24, 1.5, 16, 23, np.uint16), (25, 3.0, 4, 23, np.float32)])
+def test_chunk_is_bit_identical_to_the_previous_pass(seed, tilt_px, sub, k, dtype):
     from pipeline import spacetime as S
     rec = _random_recording(seed, tilt_px=tilt_px)
     mm = build_mask_model(rec)
@@ -348,7 +349,7 @@ def test_chunk_is_bit_identical_to_the_previous_pass(seed, tilt_px, sub, k):
     weights = [ch.band_weights(r0, r1, f, lw) for f in (0.25, 0.5, 0.75)] + [ch.weights(r0, r1, 0.05, 0.95)]
     chm = ch.weights(r0, r1, 0.0, 1.0) > 0.5
     plan = S._Plan(mm, r0, r1, weights, chm)
-    block = rec.rows(r0, r1, np.arange(n))[:k]
+    block = rec.rows(r0, r1, np.arange(n))[:k].astype(dtype)
     ref = _previous_chunk(plan, block, S._Workspace(r1 - r0, w, *plan.det_rows, frames=4))
     # returned arrays (no out=): the same numbers bit for bit
     got = S._process_chunk(plan, block, S._Workspace(r1 - r0, w, *plan.det_rows, frames=sub))
@@ -369,16 +370,3 @@ def test_chunk_is_bit_identical_to_the_previous_pass(seed, tilt_px, sub, k):
             assert np.all(q[:, :at] == -7.0) and np.all(q[:, at + k:] == -7.0)
     # the recording really has detached pixels and partial detached fractions
     assert 0.0 < float(ref[1][-1].max()) and np.any((ref[1][-1] > 0.05) & (ref[1][-1] < 0.95))
-
-
-def test_opencv_threshold_product_is_numpys():
-    # the pass's threshold map g T comes from cv2.multiply: compared with numpy's float32
-    # product (the previous pass), on random maps with -inf (outside the channel) and gains
-    import cv2
-    rng = np.random.default_rng(5)
-    T = rng.uniform(-50, 70000, (57, 301)).astype(np.float32)
-    T[rng.random(T.shape) < 0.1] = -np.inf
-    out = np.empty_like(T)
-    for g in np.concatenate([rng.uniform(0.5, 2.0, 200), [1.0, 1e-3, 37.5]]).astype(np.float32):
-        cv2.multiply(T, float(g), dst=out)
-        np.testing.assert_array_equal(out, np.multiply(T, g))
