@@ -94,3 +94,41 @@ def test_short_recording_without_fast_pass_on_processes():
     # fewer than 4 frames: no difference pass, nothing to run side by side
     D = _diagram(n=3)
     assert _state(*_detect(D, 2)) == _state(*_detect(D, 1))
+
+
+def test_processes_after_opencv_started_its_threads():
+    # a forked child that inherits OpenCV's running worker pool hung when it set OpenCV
+    # single-threaded (pipeline.parallel's child set-up): detect_waves stops the pool
+    # before forking. Run in a fresh interpreter, with a time limit (a hang fails)
+    if not parallel.processes_available():
+        pytest.skip("no forked processes here")
+    import os
+    import signal
+    import subprocess
+    import sys
+    code = "\n".join([
+        "import sys, numpy as np, cv2",
+        f"sys.path.insert(0, {os.path.dirname(__file__)!r})",
+        "from test_waves_processes import _diagram",
+        "from pipeline.waves import detect_waves",
+        "cv2.setNumThreads(2)",
+        "img = np.random.default_rng(0).random((2000, 2000)).astype(np.float32)",
+        "for _ in range(3):",
+        "    cv2.GaussianBlur(img, (31, 31), 5.0)      # OpenCV's worker threads run now",
+        "D = _diagram()",
+        "tr, info = detect_waves(D, np.arange(D.shape[0]) * 2e-4, [('P1', D), ('P2', D), ('P3', D)], threads=2)",
+        "assert cv2.getNumThreads() == 2                # restored",
+        "print('detected', len(tr))",
+    ])
+    env = {k: v for k, v in os.environ.items() if k != "DETWAVE_PARALLEL"}
+    # in a session of its own: on a hang, the interpreter and its forked children go
+    proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True, env=env, start_new_session=True)
+    try:
+        stdout, stderr = proc.communicate(timeout=60)
+    except subprocess.TimeoutExpired:
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.communicate()
+        pytest.fail("detect_waves hung after OpenCV had started its threads")
+    assert proc.returncode == 0, stderr
+    assert stdout.strip() == "detected 2"
