@@ -1017,8 +1017,8 @@ def slip_profile(mm: MaskModel, geom: WaveGeometry, times: np.ndarray,
     frames = np.unique(np.round(np.linspace(f0, f1, min(max_frames, f1 - f0 + 1))).astype(int))
     ref = cache.mean(window["frames_before"], (ra, rb), (xa, xb))
     valid = mm.valid_mask[cache.r0 + ra:cache.r0 + rb, xa:xb]
-    pref = prepare_texture(ref, valid)
     pref_flat = prepare_texture(ref, valid, taper=False)
+    pref = _taper(pref_flat)                 # prepare_texture(ref, valid), without doing it twice
     d_hint = float(window.get("dx_px", 0.0))
     k_lo, k_hi = int(np.floor(min(0.0, d_hint))) - 3, int(np.ceil(max(0.0, d_hint))) + 3
     search = max(abs(k_lo), abs(k_hi))
@@ -1064,8 +1064,16 @@ def slip_profile(mm: MaskModel, geom: WaveGeometry, times: np.ndarray,
                 if not (min(0.0, d_hint) - 1.5 <= u <= max(0.0, d_hint) + 1.5):
                     u = np.nan     # the material only moves between 0 and the unit slip
                 u_px[f] = u
-    out = [(times[f], u_px[int(f)], int(f), bool(hidden[f])) for f in frames]
-    df = pd.DataFrame(out, columns=["t_s", "ux_px", "frame", "in_zone"])
-    df.insert(1, "x_m", xc * pixel_size_m)
-    df["ux_m"] = df.pop("ux_px") * pixel_size_m
-    return df[["t_s", "x_m", "ux_m", "frame", "in_zone"]]
+    return _profile_frame(times, frames, u_px, hidden, xc, pixel_size_m)
+
+
+def _profile_frame(times, frames, u_px: dict, hidden, xc: float, pixel_size_m: float) -> pd.DataFrame:
+    """The table of :func:`slip_profile` (t_s, x_m, ux_m, frame, in_zone), built column by
+    column (the same values and dtypes as from its rows)."""
+    frames = np.asarray(frames, int)
+    ux = np.array([u_px[int(f)] for f in frames], float)
+    return pd.DataFrame({"t_s": np.asarray(times)[frames],
+                         "x_m": np.full(frames.size, xc * pixel_size_m),
+                         "ux_m": ux * pixel_size_m,
+                         "frame": frames.astype(np.int64),
+                         "in_zone": np.asarray(hidden, bool)[frames]})
