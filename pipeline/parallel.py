@@ -79,12 +79,9 @@ def _child_init(task: Callable[[int], Any], setup: Callable[[], None] | None) ->
     # the parent's handlers (pipeline.atomic turns SIGTERM into an exception there) are not
     # the child's: a child that is stopped just ends
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
-    try:
-        import cv2
-
-        cv2.setNumThreads(1)    # the processes are the parallelism
-    except Exception:  # pragma: no cover - cv2 is a dependency; never fatal here
-        pass
+    cv2 = _cv2()
+    if cv2 is not None:
+        cv2.setNumThreads(1)    # the processes are the parallelism (the parent forked with 1)
     if setup is not None:
         setup()
 
@@ -166,20 +163,39 @@ def parallel_map(task: Callable[[int], Any], n_tasks: int, workers: int = 2, *,
                     fu.cancel()
                 raise
         return out
-    ex = cf.ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("fork"),
-                                initializer=_child_init, initargs=(task, child_setup))
+    # OpenCV's worker threads, once started in this process, must be stopped before the
+    # fork: a child inheriting their pool (its locks and condition variables mid-use)
+    # hangs when it resizes it. One thread here while the children run; restored after.
+    cv2 = _cv2()
+    cv_threads = cv2.getNumThreads() if cv2 is not None else None
+    if cv2 is not None:
+        cv2.setNumThreads(1)
     try:
-        futs = {ex.submit(_child_run, i): i for i in range(n_tasks)}
-        for fu in cf.as_completed(futs):
-            i = futs[fu]
-            ok, value = fu.result()
-            if not ok:
-                raise value
-            out[i] = value
-            if on_done is not None:
-                on_done(i, value)
-    except BaseException:
-        _stop(ex)
-        raise
-    ex.shutdown(wait=True)
+        ex = cf.ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("fork"),
+                                    initializer=_child_init, initargs=(task, child_setup))
+        try:
+            futs = {ex.submit(_child_run, i): i for i in range(n_tasks)}
+            for fu in cf.as_completed(futs):
+                i = futs[fu]
+                ok, value = fu.result()
+                if not ok:
+                    raise value
+                out[i] = value
+                if on_done is not None:
+                    on_done(i, value)
+        except BaseException:
+            _stop(ex)
+            raise
+        ex.shutdown(wait=True)
+    finally:
+        if cv2 is not None:
+            cv2.setNumThreads(cv_threads)
     return out
+
+
+def _cv2():
+    try:
+        import cv2
+    except ImportError:  # pragma: no cover - cv2 is a dependency
+        return None
+    return cv2

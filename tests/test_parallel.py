@@ -99,3 +99,35 @@ def test_compressed_tiff_read_in_children_equals_a_serial_read(tmp_path):
     got = parallel_map(lambda i: rec.rows(4, 28, frames=np.arange(i * 3, i * 3 + 3)), 8, workers=2)
     np.testing.assert_array_equal(np.concatenate(got), stack[:, 4:28])
     np.testing.assert_array_equal(rec.rows(0, 32, frames=[5])[0], stack[5])
+
+
+def test_fork_after_opencv_started_its_threads_does_not_hang():
+    # a forked child that inherits OpenCV's running worker pool hangs when it resizes the
+    # pool; parallel_map stops the pool before forking (and restores the thread count).
+    # Run in a fresh interpreter with a time limit: a hang fails the test
+    import signal
+    import subprocess
+    import sys
+
+    code = "\n".join([
+        "import numpy as np, cv2",
+        "from pipeline.parallel import parallel_map",
+        "cv2.setNumThreads(2)",
+        "img = np.random.default_rng(0).random((2000, 2000)).astype(np.float32)",
+        "for _ in range(3):",
+        "    cv2.GaussianBlur(img, (31, 31), 5.0)      # OpenCV's worker threads run now",
+        "out = parallel_map(lambda i: float(cv2.GaussianBlur(img[:64, :64], (5, 5), 1.0).sum()) + i, 4, 2)",
+        "assert cv2.getNumThreads() == 2                # restored",
+        "print(len(out), out[1] - out[0])",
+    ])
+    env = {k: v for k, v in os.environ.items() if k != "DETWAVE_PARALLEL"}
+    proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True, env=env, start_new_session=True)
+    try:
+        stdout, stderr = proc.communicate(timeout=60)
+    except subprocess.TimeoutExpired:
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.communicate()
+        pytest.fail("parallel_map hung after OpenCV had started its threads")
+    assert proc.returncode == 0, stderr
+    assert stdout.split() == ["4", "1.0"]
