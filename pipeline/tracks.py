@@ -14,7 +14,7 @@ from scipy import ndimage
 
 from .masks import MaskModel
 
-__all__ = ["detect_particles", "detect_particles_stack", "particle_step", "particles_with_step", "marker_profile"]
+__all__ = ["detect_particles", "particle_step", "particles_with_step", "marker_profile"]
 
 
 def detect_particles(img: np.ndarray, mm: MaskModel, r0: int, x0: int, *,
@@ -50,66 +50,6 @@ def detect_particles(img: np.ndarray, mm: MaskModel, r0: int, x0: int, *,
     return np.column_stack([x0 + cx[keep], r0 + cy[keep]]).reshape(-1, 2)
 
 
-def detect_particles_stack(items, mm: MaskModel, *, min_area: int = 3, max_area: int = 600,
-                           level: float = 0.55) -> list[np.ndarray]:
-    """:func:`detect_particles` of many windows: ``items`` are ``(img, r0, x0)``; returns
-    the centroids of each, the same numbers as window by window.
-
-    The windows of one shape are smoothed as one tiled image (each slice padded by its
-    own reflected border, as alone), labelled in one 3-D pass whose structure does not
-    connect neighbouring slices (a slice's blobs keep their raster order, numbered after
-    the previous slices'), and their per-blob sums are one ``bincount`` each (every blob's
-    pixels summed in the same order as alone).
-    """
-    import cv2
-
-    from .slip import _tiled, _untiled
-
-    out: list = [None] * len(items)
-    groups: dict = {}
-    for k, (img, r0, x0) in enumerate(items):
-        groups.setdefault(np.shape(img), []).append(k)
-    k_sz = 2 * int(np.ceil(3 * 1.0)) + 1              # masks.smooth(img, 1.0, 1.0)
-    pad = k_sz // 2
-    struct = np.zeros((3, 3, 3), bool)
-    struct[1] = ndimage.generate_binary_structure(2, 1)
-    for (h, w), ks in groups.items():
-        n_img = len(ks)
-        stack = np.stack([np.asarray(items[k][0], np.float32) for k in ks])
-        sm = _untiled(cv2.GaussianBlur(np.ascontiguousarray(_tiled(stack, pad, "symmetric")), (k_sz, k_sz),
-                                       sigmaX=1.0, sigmaY=1.0, borderType=cv2.BORDER_REFLECT), n_img, h, pad)
-        B = np.stack([mm.background_level[items[k][1]:items[k][1] + h, items[k][2]:items[k][2] + w] for k in ks])
-        C = np.stack([mm.contact_level[items[k][1]:items[k][1] + h, items[k][2]:items[k][2] + w] for k in ks])
-        V = np.stack([mm.valid_mask[items[k][1]:items[k][1] + h, items[k][2]:items[k][2] + w] for k in ks])
-        nrm = (sm - B) / np.maximum(C - B, 1e-6)
-        dark = (nrm < level) & V
-        lab, nlab = ndimage.label(dark, structure=struct)
-        if nlab == 0:
-            for k in ks:
-                out[k] = np.zeros((0, 2))
-            continue
-        lab_f = lab.ravel()
-        wgt = np.clip(level - nrm, 0, None).astype(np.float64).ravel()
-        yy, xx = np.indices((h, w))
-        yy = np.broadcast_to(yy, (n_img, h, w)).ravel()
-        xx = np.broadcast_to(xx, (n_img, h, w)).ravel()
-        area = np.bincount(lab_f, minlength=nlab + 1)[1:]
-        m = np.bincount(lab_f, wgt, minlength=nlab + 1)[1:]
-        cy = np.bincount(lab_f, wgt * yy, minlength=nlab + 1)[1:] / np.maximum(m, 1e-12)
-        cx = np.bincount(lab_f, wgt * xx, minlength=nlab + 1)[1:] / np.maximum(m, 1e-12)
-        touches = np.zeros(nlab + 1, bool)
-        touches[lab[:, 0]] = touches[lab[:, -1]] = touches[lab[:, :, 0]] = touches[lab[:, :, -1]] = True
-        keep = (area >= min_area) & (area <= max_area) & ~touches[1:]
-        # each slice's labels: the range after the previous slices' (raster order)
-        hi = np.maximum.accumulate(lab.reshape(n_img, -1).max(axis=1))
-        lo = np.concatenate([[0], hi[:-1]])
-        for j, k in enumerate(ks):
-            _, r0, x0 = items[k]
-            sel = np.arange(lo[j], hi[j])[keep[lo[j]:hi[j]]]
-            out[k] = np.column_stack([x0 + cx[sel], r0 + cy[sel]]).reshape(-1, 2)
-    return out
-
-
 def particle_step(windows: list[dict], mm: MaskModel, max_slip_px: float, slope: float,
                   sign: int = +1, frame_before_key: str = "frames_before",
                   frame_after_key: str = "frames_after") -> tuple[float, float, pd.DataFrame]:
@@ -135,11 +75,10 @@ def particle_step(windows: list[dict], mm: MaskModel, max_slip_px: float, slope:
         ``track_id, frame, x_px, y_px`` (the before and after position of each matched particle).
     """
     votes = []
-    # every window's blobs before and after, detected in one batch (the same as one by one)
-    found = detect_particles_stack([(win[key], win["rows"][0], win["xa"]) for win in windows
-                                    for key in ("before", "after")], mm)
     for wi, win in enumerate(windows):
-        pb, pa = found[2 * wi], found[2 * wi + 1]
+        r0 = win["rows"][0]
+        pb = detect_particles(win["before"], mm, r0, win["xa"])
+        pa = detect_particles(win["after"], mm, r0, win["xa"])
         if len(pb) == 0 or len(pa) == 0:
             continue
         d = pa[None, :, :] - pb[:, None, :]           # (nb, na, 2)
@@ -313,10 +252,10 @@ def particles_with_step(windows: list[dict], mm: MaskModel, step_px: float, slop
     the markers to follow through the passage in :func:`marker_profile`.
     """
     rows, tid, seen = [], 0, set()
-    found = detect_particles_stack([(win[key], win["rows"][0], win["xa"]) for win in windows
-                                    for key in ("before", "after")], mm)
-    for wi, win in enumerate(windows):
-        pb, pa = found[2 * wi], found[2 * wi + 1]
+    for win in windows:
+        r0 = win["rows"][0]
+        pb = detect_particles(win["before"], mm, r0, win["xa"])
+        pa = detect_particles(win["after"], mm, r0, win["xa"])
         for xb, yb in pb:
             key = (round(xb / 2.0), round(yb / 2.0))
             if key in seen or len(pa) == 0:

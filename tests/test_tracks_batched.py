@@ -1,71 +1,14 @@
-"""Batched blob detection and the slip-profile table against their one-by-one references.
+"""The slip-profile table and the marker templates against their former computations.
 
-References kept here: :func:`pipeline.tracks.detect_particles` window by window (and the
-former row-wise construction of the slip-profile table), on random windows of a mask
-model with blobs touching borders, windows of several shapes, tiny windows and none.
+References kept here: the former row-wise construction of the slip-profile table, and
+one :meth:`FrameCache.mean` per marker patch (now one :meth:`FrameCache.means` pass).
 """
 import numpy as np
 import pandas as pd
 import pytest
 
-from pipeline.masks import build_mask_model
 from pipeline.measure import ArrayRecording
 from pipeline.slip import _profile_frame
-from pipeline.tracks import detect_particles, detect_particles_stack
-
-
-@pytest.fixture(scope="module")
-def mm():
-    img = np.full((4, 120, 300), 200, np.uint16)
-    img[:, 25:95] = 2000
-    rng = np.random.default_rng(3)
-    img = (img * rng.uniform(0.97, 1.03, img.shape)).astype(np.uint16)
-    return build_mask_model(ArrayRecording(img, pixel_size_m=2.8e-6, frame_interval_s=1e-3))
-
-
-def _items(mm, rng, shapes):
-    H, W = mm.valid_mask.shape
-    items = []
-    for h, w in shapes:
-        r0 = int(rng.integers(0, H - h + 1))
-        x0 = int(rng.integers(0, W - w + 1))
-        img = mm.contact_level[r0:r0 + h, x0:x0 + w].astype(np.float32).copy()
-        # dark blobs of random sizes, some on the border, some merging
-        for _ in range(int(rng.integers(0, 12))):
-            cy, cx = rng.integers(0, h), rng.integers(0, w)
-            rad = rng.uniform(0.5, 4)
-            yy, xx = np.ogrid[:h, :w]
-            img[(yy - cy) ** 2 + (xx - cx) ** 2 <= rad ** 2] *= rng.uniform(0.1, 0.6)
-        img *= rng.uniform(0.95, 1.05, img.shape).astype(np.float32)
-        items.append((img, r0, x0))
-    return items
-
-
-@pytest.mark.parametrize("seed", range(8))
-def test_detect_particles_stack_equals_one_by_one(mm, seed):
-    rng = np.random.default_rng(seed)
-    shapes = [(60, 96)] * 5 + [(61, 96), (20, 40), (3, 5), (1, 1), (60, 96)]
-    items = _items(mm, rng, [shapes[i] for i in rng.permutation(len(shapes))])
-    got = detect_particles_stack(items, mm)
-    assert len(got) == len(items)
-    n_found = 0
-    for (img, r0, x0), g in zip(items, got):
-        ref = detect_particles(img, mm, r0, x0)
-        assert g.shape == ref.shape and g.dtype == ref.dtype
-        np.testing.assert_array_equal(g, ref)
-        n_found += len(ref)
-    assert n_found > 0
-    # the keyword thresholds too
-    kw = dict(min_area=1, max_area=20, level=0.7)
-    for (img, r0, x0), g in zip(items, detect_particles_stack(items, mm, **kw)):
-        np.testing.assert_array_equal(g, detect_particles(img, mm, r0, x0, **kw))
-
-
-def test_detect_particles_stack_without_windows_or_blobs(mm):
-    assert detect_particles_stack([], mm) == []
-    flat = mm.contact_level[30:60, 10:70].astype(np.float32)
-    out = detect_particles_stack([(flat, 30, 10), (flat, 30, 10)], mm)
-    assert [o.shape for o in out] == [(0, 2), (0, 2)]
 
 
 def _profile_frame_ref(times, frames, u_px, hidden, xc, pixel_size_m):
