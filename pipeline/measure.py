@@ -271,7 +271,7 @@ def measure_waves(rec, mm: MaskModel, tracks: list[WaveTrack], times: np.ndarray
     """The per-wave stage of :func:`measure_recording`: slip, particles, slip profiles, V0 drift.
 
     Reads back only the frames (and the channel rows the windows reach) around
-    each wave, through a bounded cache (:class:`pipeline.slip.FrameCache`, 64 frames
+    each wave, through a bounded cache (:class:`pipeline.slip.FrameCache`, 64 frames per worker
     of raw rows). Call it inside :func:`pipeline.slip.single_threaded` for speed.
 
     Parameters
@@ -324,10 +324,12 @@ def measure_waves(rec, mm: MaskModel, tracks: list[WaveTrack], times: np.ndarray
     hi = int(np.ceil(max(ch.line_rows(0.88, xs_end)))) + 13
     if hi - lo >= 40:
         ra, rb = max(ra, lo), min(rb, hi)
-    # one bounded frame cache per worker thread (a cache is not shared between threads):
-    # 64 frames of these rows in all (a request holds more only while it needs them)
+    # one bounded frame cache per worker (a cache is not shared): 64 frames of these rows
+    # each (~20 MB at 1024 px; a request holds more only while it needs them). With half of
+    # it per worker, the slip profiles and markers read again frames the texture windows had
+    # just read: ~5600 frame reads on the 20-wave benchmark instead of ~4750
     n_workers = max(1, min(int(workers), len(tracks) + 1))
-    cache_frames = max(16, 64 // n_workers)
+    cache_frames = 64
     local = threading.local()
 
     def cache_of_thread():
