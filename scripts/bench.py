@@ -598,6 +598,9 @@ def main(argv=None) -> int:
             return r
 
         def naive(path, label):
+            frac = cached_fraction(path)
+            if frac is None or frac < 0.99:   # warm, as labelled (a cold run may have just evicted it)
+                run_measured([sys.executable, str(HERE), "_child", "raw", str(path)])
             r = run_measured([sys.executable, str(HERE), "_child", "naive", str(path),
                               str(args.naive_workers), json.dumps(meta)])
             r.update(what=f"(c) naive imread+per-frame ({args.naive_workers} thr), {label}, warm",
@@ -707,7 +710,11 @@ def print_table(rows, raw_w, raw_c, an_w, an_c, an_h, nv, shape, pairs=()):
     print()
     if thr(an_w) and thr(raw_w):
         print(f"(b)/(a) throughput, warm cache: {thr(an_w) / thr(raw_w):.3f}   (target >= 0.5)")
-    if thr(an_c) and thr(raw_c):
+    if len(pairs) > 1:
+        q = [b["bytes"] / b["wall_s"] / (a["bytes"] / a["wall_s"]) for a, b in pairs]
+        print(f"(b)/(a) throughput, cold cache: {float(np.median(q)):.3f}   (target >= 0.5; median of "
+              f"{len(q)} pairs run in alternation, {min(q):.2f} to {max(q):.2f})")
+    elif thr(an_c) and thr(raw_c):
         print(f"(b)/(a) throughput, cold cache: {thr(an_c) / thr(raw_c):.3f}   (target >= 0.5)")
     elif thr(an_w) and thr(raw_c):
         print(f"(b) warm / (a) cold (the disk's own speed): {thr(an_w) / thr(raw_c):.3f}")
