@@ -74,6 +74,8 @@ _RANGES = {
 
 #: Figure names, in report order.
 FIGURE_NAMES = ("montage", "spacetime", "existence", "slip_profiles", "force_trace")
+#: relative drawing cost of each figure (the order in which workers draw them)
+_DRAW_COST = {"slip_profiles": 4, "spacetime": 3, "existence": 3, "force_trace": 2, "montage": 1}
 
 _FIGURE_TITLES = {
     "montage": "Frames during a wave, contact and detached zone outlined",
@@ -413,8 +415,12 @@ class Result:
 
         from .parallel import parallel_map
 
-        def draw(i):
-            name = names[i]
+        # the costliest figures first, so that the workers finish together (wall s on the
+        # 20-wave benchmark: slip profiles 0.7, space-time 0.55, existence 0.45, montage 0.25)
+        order = sorted(range(len(names)), key=lambda i: -_DRAW_COST.get(names[i], 1))
+
+        def draw(j):
+            name = names[order[j]]
             made_here = name not in self.figures._cache
             png = figures.to_png(self.figures[name])
             if made_here:
@@ -435,7 +441,7 @@ class Result:
             gc.unfreeze()
             if bar is not None:
                 bar.close()
-        out = dict(zip(names, pngs))
+        out = {names[i]: pngs[j] for j, i in sorted(enumerate(order), key=lambda t: t[1])}
         self._pngs = dict(out)
         return out
 
