@@ -396,7 +396,7 @@ class Result:
         default: the analysis' own ``workers``. The bytes do not depend on it.
         """
         from . import figures
-        from .parallel import in_child, processes_available
+        from .parallel import parallel_map, processes_available
 
         cached = getattr(self, "_pngs", None)
         if cached is not None:
@@ -404,16 +404,14 @@ class Result:
         names = list(self.figures)
         if workers is None:
             workers = int(self.summary.get("run", {}).get("workers", 1) or 1)
-        if not processes_available() or in_child():
-            workers = 1
+        if not processes_available():
+            workers = 1     # threads would not help: matplotlib holds the GIL
         bar = None
         if progress:
             from tqdm.auto import tqdm
 
             bar = tqdm(total=len(names), desc="figures", unit="fig", leave=False)
         import gc
-
-        from .parallel import parallel_map
 
         # the costliest figures first, so that the workers finish together (wall s on the
         # 20-wave benchmark: slip profiles 0.7, space-time 0.55, existence 0.45, montage 0.25)

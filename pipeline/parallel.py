@@ -33,16 +33,11 @@ from typing import Any, Callable
 
 import numpy as np
 
-__all__ = ["parallel_map", "processes_available", "shared_empty", "in_child"]
+__all__ = ["parallel_map", "processes_available", "shared_empty"]
 
 #: the task function of a forked child (set in the child by the pool's initializer)
 _CHILD_TASK: Callable[[int], Any] | None = None
 _IN_CHILD = False
-
-
-def in_child() -> bool:
-    """True inside a worker process of :func:`parallel_map`."""
-    return _IN_CHILD
 
 
 def processes_available() -> bool:
@@ -59,7 +54,7 @@ def processes_available() -> bool:
 def shared_empty(shape, dtype, shared: bool = True) -> np.ndarray:
     """An uninitialised array that forked children can fill (anonymous shared memory).
 
-    With ``shared=False`` (or where processes are not used) a plain ``np.empty``.
+    With ``shared=False`` a plain ``np.empty`` (for threads or a single worker).
     The memory is returned to the system when the array (and every view of it)
     is gone.
     """

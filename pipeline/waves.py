@@ -1258,15 +1258,8 @@ def _passes_on_processes(darkness, line_darkness, scales, base_lines, diff_pass,
             ready.set()
         return diff_pass(full)[2]
 
-    # OpenCV's worker threads, if this process has started them, must be stopped before
-    # the fork: a child that inherits their pool (its condition variables in use) hangs
-    # when it resizes it (the children run OpenCV single-threaded); restored afterwards
-    cv_threads = cv2.getNumThreads()
-    cv2.setNumThreads(1)
-    try:
-        (accepted, info), (acc_d, info_d) = parallel_map(task, 2, workers=2, processes=True)
-    finally:
-        cv2.setNumThreads(cv_threads)
+    # (parallel_map stops OpenCV's worker pool before it forks: see pipeline.parallel)
+    (accepted, info), (acc_d, info_d) = parallel_map(task, 2, workers=2, processes=True)
     Dd = _Rows(darkness, "diff", median_px=FAST_MEDIAN_PX)
     Dd.full = full
     lines_d = [(name, _Rows(arr, "diff", median_px=FAST_MEDIAN_PX)) for name, arr in line_darkness]

@@ -362,7 +362,7 @@ def _tree_pss(pid: int) -> int:
                     if line.startswith("Pss:"):
                         total += int(line.split()[1]) * 1024
                         break
-        except OSError:
+        except OSError:  # the process ended between listing and reading: it holds nothing now
             pass
     return total
 

@@ -206,7 +206,7 @@ class Recording:
         for fd in self._fds.values():
             try:
                 os.close(fd)    # the child's copy only
-            except OSError:  # pragma: no cover
+            except OSError:  # pragma: no cover - already closed: nothing left to release
                 pass
         self._init_runtime()
 
