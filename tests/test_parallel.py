@@ -105,9 +105,7 @@ def test_fork_after_opencv_started_its_threads_does_not_hang():
     # a forked child that inherits OpenCV's running worker pool hangs when it resizes the
     # pool; parallel_map stops the pool before forking (and restores the thread count).
     # Run in a fresh interpreter with a time limit: a hang fails the test
-    import signal
-    import subprocess
-    import sys
+    from _fresh_python import run_fresh_python
 
     code = "\n".join([
         "import numpy as np, cv2",
@@ -120,14 +118,4 @@ def test_fork_after_opencv_started_its_threads_does_not_hang():
         "assert cv2.getNumThreads() == 2                # restored",
         "print(len(out), out[1] - out[0])",
     ])
-    env = {k: v for k, v in os.environ.items() if k != "DETWAVE_PARALLEL"}
-    proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True, env=env, start_new_session=True)
-    try:
-        stdout, stderr = proc.communicate(timeout=60)
-    except subprocess.TimeoutExpired:
-        os.killpg(proc.pid, signal.SIGKILL)
-        proc.communicate()
-        pytest.fail("parallel_map hung after OpenCV had started its threads")
-    assert proc.returncode == 0, stderr
-    assert stdout.split() == ["4", "1.0"]
+    assert run_fresh_python(code, "parallel_map").split() == ["4", "1.0"]

@@ -98,14 +98,13 @@ def test_short_recording_without_fast_pass_on_processes():
 
 def test_processes_after_opencv_started_its_threads():
     # a forked child that inherits OpenCV's running worker pool hung when it set OpenCV
-    # single-threaded (pipeline.parallel's child set-up): detect_waves stops the pool
+    # single-threaded (pipeline.parallel's child set-up): parallel_map stops the pool
     # before forking. Run in a fresh interpreter, with a time limit (a hang fails)
-    if not parallel.processes_available():
-        pytest.skip("no forked processes here")
+    assert parallel.processes_available(), "this Linux test machine can fork"
     import os
-    import signal
-    import subprocess
-    import sys
+
+    from _fresh_python import run_fresh_python
+
     code = "\n".join([
         "import sys, numpy as np, cv2",
         f"sys.path.insert(0, {os.path.dirname(__file__)!r})",
@@ -120,15 +119,4 @@ def test_processes_after_opencv_started_its_threads():
         "assert cv2.getNumThreads() == 2                # restored",
         "print('detected', len(tr))",
     ])
-    env = {k: v for k, v in os.environ.items() if k != "DETWAVE_PARALLEL"}
-    # in a session of its own: on a hang, the interpreter and its forked children go
-    proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True, env=env, start_new_session=True)
-    try:
-        stdout, stderr = proc.communicate(timeout=60)
-    except subprocess.TimeoutExpired:
-        os.killpg(proc.pid, signal.SIGKILL)
-        proc.communicate()
-        pytest.fail("detect_waves hung after OpenCV had started its threads")
-    assert proc.returncode == 0, stderr
-    assert stdout.strip() == "detected 2"
+    assert run_fresh_python(code, "detect_waves").strip() == "detected 2"
