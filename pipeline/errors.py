@@ -16,6 +16,7 @@ __all__ = [
     "AnalysisError",
     "OutputError",
     "ParameterError",
+    "DetwaveWarning",
 ]
 
 
@@ -67,3 +68,14 @@ class OutputError(DetwaveError):
 
 class ParameterError(DetwaveError, ValueError):
     """A numeric parameter is out of its valid range (zero, negative, NaN, absurd)."""
+
+
+class DetwaveWarning(UserWarning):
+    """Something the analysis could work around but the user should check.
+
+    Raised with :func:`warnings.warn` by any stage (readers, force trace,
+    measurement, link). :func:`pipeline.analyze` records every one of them in
+    ``summary.json["warnings"]`` (one line each, naming the flag or key to
+    check), prints them and shows them in the report; the result is still
+    written.
+    """
