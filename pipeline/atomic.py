@@ -1,17 +1,29 @@
-"""Atomic result folders and files.
+"""Atomic result folders and files; only what detwave made is ever replaced or removed.
 
 A result folder is built completely in a temporary sibling
-``<DIR>.tmp-<pid>-<random>`` (same parent, hence same file system) and then
-renamed into place. Replacing an existing result (``force=True``) swaps the two
-folders with one ``renameat2(RENAME_EXCHANGE)`` call where the kernel offers
-it, so at every instant ``DIR`` is either the previous complete result or the
-new complete one; elsewhere it falls back to two renames, leaving at worst no
-``DIR`` (never a partial one) if the process is killed between them.
+``<DIR>.detwave-tmp-<32 random hex digits>`` (same parent, hence same file
+system) and then renamed into place. Replacing an existing result
+(``force=True``) swaps the two folders with one ``renameat2(RENAME_EXCHANGE)``
+call where the kernel offers it, so at every instant ``DIR`` is either the
+previous complete result or the new complete one; elsewhere it falls back to
+two renames (the previous result set aside inside the temporary folder),
+leaving at worst no ``DIR`` (never a partial one) if the process is killed
+between them; the next run then puts the previous result back.
+
+What is ours is known by markers, never by a name pattern alone:
+
+* the temporary folder holds ``.detwave-tmp`` (its token, written at creation)
+  on which its writer holds an flock for as long as it runs. After a SIGKILL
+  the folder stays behind; the next run writing the same ``DIR`` removes it
+  once no process holds the lock (this works across PID namespaces, unlike a
+  PID check). A folder without the marker, or whose marker does not name its
+  token, is never touched, whatever its name (``results.old-2024``...).
+* a finished result holds ``.detwave-result``: its id and the SHA-256 of its
+  ``summary.json`` (or ``batch_summary.json``). ``force=True`` replaces only an
+  empty folder or one whose marker agrees with its summary.
 
 On an exception, ``KeyboardInterrupt`` or ``SystemExit`` (which is what the
-command line turns SIGTERM into) the temporary folder is removed. After a
-SIGKILL the temporary folder stays behind; it is removed by the next run that
-writes the same ``DIR`` once its owner process is gone.
+command line turns SIGTERM into) the temporary folder is removed.
 
 Examples
 --------
@@ -28,38 +40,137 @@ import contextlib
 import ctypes
 import ctypes.util
 import errno
+import hashlib
+import json
 import os
 import secrets
 import shutil
 import signal
+import stat
 import threading
+import time
 from pathlib import Path
 from typing import Callable, Iterable, Iterator
 
-from .errors import OutputError
+from .errors import OutputError, escape_for_message
 
 __all__ = [
     "atomic_folder",
     "atomic_write_bytes",
     "atomic_write_text",
     "check_output_target",
+    "remove_abandoned_siblings",
+    "result_marker_problem",
     "terminate_as_exception",
+    "write_result_marker",
+    "RESULT_MARKER",
+    "TMP_MARKER",
 ]
 
-_TMP_TAG = ".tmp-"
-_OLD_TAG = ".old-"
-
+#: temporary sibling of a result being built: ``<DIR>.detwave-tmp-<32 hex digits>``
+_TMP_TAG = ".detwave-tmp-"
+#: inside a temporary folder: who made it (its token), flock-ed while its writer runs
+TMP_MARKER = ".detwave-tmp"
+#: inside a finished result: its id and the hashes of its summary files
+RESULT_MARKER = ".detwave-result"
+#: in the two-rename fallback, the previous result waits here inside the temporary folder
+_PREVIOUS = ".detwave-previous"
+_MARKER_KIND_TMP = "detwave temporary folder"
+_MARKER_KIND_RESULT = "detwave result"
+#: where flock is not available, a temporary folder is taken for abandoned only after this long
+STALE_WITHOUT_LOCK_S = 2 * 24 * 3600.0
 
 RESULT_MARKERS = ("summary.json", "batch_summary.json")
+_MARKER_MAX_BYTES = 64 * 1024
 
 
-def _is_replaceable_result(folder: Path) -> bool:
-    """An empty folder, or one that a detwave run wrote (it holds a summary)."""
+def _sha256(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def _read_marker(path: Path) -> dict | None:
+    """A marker file's JSON (a regular file, not a link, small), or None."""
     try:
-        next(folder.iterdir())
-    except StopIteration:
-        return True
-    return any((folder / name).is_file() for name in RESULT_MARKERS)
+        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NOFOLLOW", 0) | getattr(os, "O_NONBLOCK", 0))
+    except OSError:
+        return None
+    try:
+        if not stat.S_ISREG(os.fstat(fd).st_mode):
+            return None
+        data = os.read(fd, _MARKER_MAX_BYTES + 1)
+    except OSError:
+        return None
+    finally:
+        os.close(fd)
+    if len(data) > _MARKER_MAX_BYTES:
+        return None
+    try:
+        value = json.loads(data.decode("utf-8"))
+    except (UnicodeDecodeError, ValueError):
+        return None
+    return value if isinstance(value, dict) else None
+
+
+def write_result_marker(folder: "str | os.PathLike[str]", result_id: str | None = None) -> str:
+    """Mark ``folder`` as a finished detwave result; returns its id.
+
+    The marker ``.detwave-result`` holds the id and the SHA-256 of the summary
+    files present (``summary.json``, ``batch_summary.json``): a later ``--force``
+    replaces the folder only while they agree (:func:`result_marker_problem`).
+    """
+    folder = Path(folder)
+    result_id = result_id or secrets.token_hex(16)
+    files = {name: _sha256(folder / name) for name in RESULT_MARKERS if (folder / name).is_file()}
+    text = json.dumps({"kind": _MARKER_KIND_RESULT, "id": result_id, "files": files}, indent=1) + "\n"
+    (folder / RESULT_MARKER).write_text(text, encoding="utf-8")
+    return result_id
+
+
+def _names_found(folder: Path, limit: int = 4) -> str:
+    try:
+        names = sorted(p.name + ("/" if p.is_dir() else "") for p in folder.iterdir())
+    except OSError:
+        return "?"
+    shown = ", ".join(escape_for_message(n, limit=40) for n in names[:limit])
+    return shown + (f" and {len(names) - limit} more" if len(names) > limit else "")
+
+
+def result_marker_problem(folder: "str | os.PathLike[str]") -> str | None:
+    """Why ``folder`` may not be replaced by ``--force`` (None: an empty folder or a detwave result).
+
+    A detwave result holds a ``.detwave-result`` marker naming the SHA-256 of its
+    summary file(s), which must still agree. A folder that merely holds a file
+    called ``summary.json`` is not a result.
+    """
+    folder = Path(folder)
+    try:
+        first = next(folder.iterdir(), None)
+    except OSError as exc:
+        return f"cannot be listed ({exc.strerror})"
+    if first is None:
+        return None
+    marker = _read_marker(folder / RESULT_MARKER)
+    found = _names_found(folder)
+    if marker is None or marker.get("kind") != _MARKER_KIND_RESULT or not isinstance(marker.get("files"), dict):
+        return (f"is not a detwave result: it holds {found} but no valid {RESULT_MARKER} marker "
+                "(results written before detwave had this marker have none: remove such a folder yourself)")
+    files = marker["files"]
+    if not files:
+        return f"is not a detwave result: its {RESULT_MARKER} names no summary file (it holds {found})"
+    for name, digest in files.items():
+        if name not in RESULT_MARKERS:
+            return f"is not a detwave result: its {RESULT_MARKER} names {escape_for_message(str(name))}"
+        path = folder / name
+        if path.is_symlink() or not path.is_file():
+            return f"is not a detwave result: {name} named by its {RESULT_MARKER} is missing (it holds {found})"
+        if _sha256(path) != digest:
+            return (f"has a {RESULT_MARKER} marker but {name} was changed after detwave wrote it; "
+                    "it is not replaced (remove it yourself if it is no longer needed)")
+    return None
 
 
 def check_output_target(out_dir: "str | os.PathLike[str]", force: bool = False,
@@ -71,7 +182,8 @@ def check_output_target(out_dir: "str | os.PathLike[str]", force: bool = False,
     out_dir : path
         The result folder to be created (or replaced with ``force``).
     force : bool
-        Whether an existing ``out_dir`` may be replaced.
+        Whether an existing ``out_dir`` may be replaced: only an empty folder or
+        a detwave result (see :func:`result_marker_problem`).
     protect : iterable of paths
         Inputs (recording, config, force trace): ``out_dir`` may be neither one
         of them nor a folder holding one, since replacing it would delete them.
@@ -85,7 +197,15 @@ def check_output_target(out_dir: "str | os.PathLike[str]", force: bool = False,
     ------
     OutputError
         ``out_dir`` exists and ``force`` is false, exists and is not a folder,
-        holds an input, or its nearest existing parent is not a writable folder.
+        is not a detwave result, holds an input, or its nearest existing parent
+        is not a writable folder.
+
+    Examples
+    --------
+    >>> import pathlib, tempfile
+    >>> root = pathlib.Path(tempfile.mkdtemp())
+    >>> check_output_target(root / "new") == root / "new"
+    True
     """
     out = Path(os.path.abspath(os.fspath(out_dir)))
     real_out = Path(os.path.realpath(out))
@@ -101,9 +221,10 @@ def check_output_target(out_dir: "str | os.PathLike[str]", force: bool = False,
             raise OutputError(out, "already exists; use --force to replace it (nothing was changed)")
         if not out.is_dir() or out.is_symlink():
             raise OutputError(out, "exists and is not a folder; it will not be replaced")
-        if not _is_replaceable_result(out):
-            raise OutputError(out, "exists and is not a detwave result (no summary.json or batch_summary.json); "
-                                   "--force only replaces results: choose another --out (nothing was changed)")
+        problem = result_marker_problem(out)
+        if problem is not None:
+            raise OutputError(out, f"{problem}; --force only replaces detwave results: choose another --out "
+                                   "(nothing was changed)")
     parent = out.parent
     while not parent.exists():
         if parent.parent == parent:
@@ -116,31 +237,110 @@ def check_output_target(out_dir: "str | os.PathLike[str]", force: bool = False,
     return out
 
 
-def _pid_alive(pid: int) -> bool:
+# ----------------------------------------------------------------------------- temporary folders
+def _try_lock(fd: int) -> bool | None:
+    """flock ``fd`` exclusively without waiting: True held, False held by another, None unsupported.
+
+    flock is kept by the open file, not the process id: it works across PID
+    namespaces (containers) on one kernel and, on Linux NFS clients, across hosts
+    (emulated with NLM byte-range locks); the kernel drops it when its holder dies.
+    """
     try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
+        import fcntl
+    except ImportError:  # pragma: no cover - not POSIX
+        return None
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
         return False
-    except PermissionError:  # exists, owned by someone else
-        return True
+    except OSError as exc:
+        if exc.errno in (errno.EWOULDBLOCK, errno.EAGAIN, errno.EACCES):
+            return False
+        return None     # ENOLCK, EOPNOTSUPP, EINVAL: this file system has no locks
     return True
 
 
-def _remove_stale_siblings(out: Path) -> None:
-    """Remove temporary folders of earlier runs on ``out`` whose process is gone."""
+def _make_temp_folder(out: Path) -> tuple[Path, int]:
+    """Create ``<out>.detwave-tmp-<token>`` with its marker, locked; returns (folder, marker fd)."""
+    token = secrets.token_hex(16)
+    tmp = out.with_name(out.name + _TMP_TAG + token)
     try:
-        siblings = list(out.parent.iterdir())
+        tmp.mkdir()
+    except OSError as exc:
+        if exc.errno == errno.ENAMETOOLONG:
+            raise OutputError(out, f"the name is too long for the file system ({len(os.fsencode(out.name))} "
+                                   f"bytes; detwave needs {len(os.fsencode(tmp.name))} for its temporary "
+                                   "sibling): choose a shorter --out") from None
+        raise OutputError(out, f"cannot write in {out.parent} ({exc.strerror})") from None
+    # the marker is locked under a name no cleaner looks at, then renamed: a cleaner never sees
+    # a marker that is not yet locked (the lock follows the file, not its name)
+    try:
+        fd = _mark_for_removal(tmp, out)
+    except OSError as exc:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise OutputError(out, f"cannot write in {out.parent} ({exc.strerror})") from None
+    return tmp, fd
+
+
+def _is_abandoned(folder: Path, token: str) -> tuple[bool, int | None]:
+    """Whether ``folder`` is a temporary folder of ours whose writer is gone: (abandoned, locked fd)."""
+    marker_path = folder / TMP_MARKER
+    marker = _read_marker(marker_path)
+    if not marker or marker.get("kind") != _MARKER_KIND_TMP or marker.get("token") != token:
+        return False, None          # not made by detwave (or not by this version): never touched
+    try:
+        fd = os.open(marker_path, os.O_RDONLY | getattr(os, "O_NOFOLLOW", 0))
     except OSError:
-        return
+        return False, None
+    locked = _try_lock(fd)
+    if locked:
+        return True, fd
+    if locked is None:  # no locks on this file system: only a marker older than any run
+        try:
+            age = time.time() - os.fstat(fd).st_mtime
+        except OSError:
+            age = 0.0
+        if age > STALE_WITHOUT_LOCK_S:
+            return True, fd
+    os.close(fd)
+    return False, None
+
+
+def remove_abandoned_siblings(out_dir: "str | os.PathLike[str]") -> list[Path]:
+    """Remove the temporary folders of earlier runs on ``out_dir`` that were killed; returns them.
+
+    Only a folder named ``<out>.detwave-tmp-<32 hex digits>`` that holds the
+    ``.detwave-tmp`` marker written at its creation (with the same token) and
+    whose lock no running process holds is removed; any other folder, whatever
+    its name, is never touched. A previous result that a killed two-rename
+    replacement had set aside in it is put back first if ``out_dir`` is missing.
+    """
+    out = Path(os.path.abspath(os.fspath(out_dir)))
+    prefix = out.name + _TMP_TAG
+    removed: list[Path] = []
+    try:
+        siblings = [p for p in out.parent.iterdir() if p.name.startswith(prefix)]
+    except OSError:
+        return removed
     for path in siblings:
-        name = path.name
-        for tag in (_TMP_TAG, _OLD_TAG):
-            prefix = out.name + tag
-            if not name.startswith(prefix):
-                continue
-            pid_text = name[len(prefix):].split("-", 1)[0]
-            if pid_text.isdigit() and not _pid_alive(int(pid_text)) and path.is_dir():
-                shutil.rmtree(path, ignore_errors=True)
+        token = path.name[len(prefix):]
+        if len(token) != 32 or any(c not in "0123456789abcdef" for c in token):
+            continue
+        if path.is_symlink() or not path.is_dir():
+            continue
+        abandoned, fd = _is_abandoned(path, token)
+        if not abandoned:
+            continue
+        try:
+            previous = path / _PREVIOUS
+            if previous.is_dir() and not previous.is_symlink() and not (out.exists() or out.is_symlink()):
+                with contextlib.suppress(OSError):
+                    os.rename(previous, out)
+            shutil.rmtree(path, ignore_errors=True)
+            removed.append(path)
+        finally:
+            os.close(fd)
+    return removed
 
 
 _RENAME_EXCHANGE = 2
@@ -199,44 +399,69 @@ def atomic_folder(out_dir: "str | os.PathLike[str]", force: bool = False,
         As :func:`check_output_target`, or when the folder cannot be created.
     """
     protect = list(protect)
+    out = Path(os.path.abspath(os.fspath(out_dir)))
+    if out.parent.is_dir():
+        remove_abandoned_siblings(out)      # before the check: it may put back a set-aside result
     out = check_output_target(out_dir, force, protect)
     try:
         out.parent.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise OutputError(out, f"cannot create its parent folder ({exc.strerror})") from None
-    _remove_stale_siblings(out)
-    token = f"{os.getpid()}-{secrets.token_hex(4)}"
-    tmp = out.with_name(out.name + _TMP_TAG + token)
-    try:
-        tmp.mkdir()
-    except OSError as exc:
-        raise OutputError(out, f"cannot write in {out.parent} ({exc.strerror})") from None
+    tmp, lock_fd = _make_temp_folder(out)
     committed = False
     try:
         yield tmp
+        write_result_marker(tmp)
         _fsync_dir(tmp)
         # re-check: another process may have created out while we worked
         check_output_target(out, force, protect)
         if out.exists():
-            if _exchange(tmp, out):
-                committed = True  # out is the new result, tmp now holds the old one
-                shutil.rmtree(tmp, ignore_errors=True)
-            else:
-                old = out.with_name(out.name + _OLD_TAG + token)
-                os.rename(out, old)
-                os.rename(tmp, out)
-                committed = True
-                shutil.rmtree(old, ignore_errors=True)
+            committed = _replace(tmp, out)
         else:
             try:
                 os.rename(tmp, out)
             except OSError as exc:
                 raise OutputError(out, f"cannot be created ({exc.strerror})") from None
             committed = True
+        with contextlib.suppress(OSError):
+            os.unlink(out / TMP_MARKER)
         _fsync_dir(out.parent)
     finally:
         if not committed:
             shutil.rmtree(tmp, ignore_errors=True)
+        os.close(lock_fd)
+
+
+def _replace(tmp: Path, out: Path) -> bool:
+    """Put the complete ``tmp`` in place of the result ``out``; the previous one is removed."""
+    if _exchange(tmp, out):
+        # out is the new result; tmp now holds the previous one, unmarked: mark it (locked) so
+        # that a run killed while removing it leaves a folder the next run may remove
+        fd = None
+        with contextlib.suppress(OSError):
+            fd = _mark_for_removal(tmp, out)
+        shutil.rmtree(tmp, ignore_errors=True)
+        if fd is not None:
+            os.close(fd)
+        return True
+    # two renames: the previous result waits inside the (marked) temporary folder, so a kill
+    # between them leaves no partial DIR and the next run puts the previous result back
+    os.rename(out, tmp / _PREVIOUS)
+    os.rename(tmp, out)
+    shutil.rmtree(out / _PREVIOUS, ignore_errors=True)
+    return True
+
+
+def _mark_for_removal(folder: Path, out: Path) -> int:
+    token = folder.name[len(out.name + _TMP_TAG):]
+    partial = folder / (TMP_MARKER + ".partial")
+    fd = os.open(partial, os.O_RDWR | os.O_CREAT | os.O_TRUNC, 0o644)
+    locked = _try_lock(fd)
+    info = {"kind": _MARKER_KIND_TMP, "token": token, "target": out.name, "locked": bool(locked),
+            "created_unix": time.time()}
+    os.write(fd, (json.dumps(info, ensure_ascii=True) + "\n").encode("ascii"))
+    os.replace(partial, folder / TMP_MARKER)
+    return fd
 
 
 def atomic_write_bytes(path: "str | os.PathLike[str]", data: bytes) -> None:

@@ -79,3 +79,40 @@ class DetwaveWarning(UserWarning):
     check), prints them and shows them in the report; the result is still
     written.
     """
+
+
+#: the longest excerpt of a user's value (a TOML value, a CSV token, a path) an error quotes
+EXCERPT_CHARS = 80
+
+
+def escape_for_message(value: object, *, limit: int = EXCERPT_CHARS) -> str:
+    """``value`` as text safe for a one-line message: bounded and with control characters escaped.
+
+    Newlines, tabs, ANSI/OSC escape sequences and every other C0/C1 control or
+    unpaired surrogate (an undecodable byte of a file name) become ``\\n``,
+    ``\\x1b``, ``\\udcxx``... so nothing reaches the terminal raw; text longer
+    than ``limit`` characters is cut in its middle with ``…`` and its length.
+
+    Examples
+    --------
+    >>> escape_for_message("a\\nb\\x1b[31m")
+    'a\\\\nb\\\\x1b[31m'
+    >>> escape_for_message("x" * 100, limit=10)
+    'xxxx…(100 characters)…xx'
+    """
+    text = value if isinstance(value, str) else str(value)
+    if len(text) > limit:
+        head = max(1, (limit * 2) // 5)
+        tail = max(1, limit // 5)
+        text = f"{text[:head]}…({len(text)} characters)…{text[-tail:]}"
+    out = []
+    for ch in text:
+        code = ord(ch)
+        if ch == "\\":
+            out.append(ch)
+        elif code < 0x20 or 0x7F <= code < 0xA0 or 0xD800 <= code < 0xE000 or ch in "\u2028\u2029":
+            out.append(ch.encode("unicode_escape", "backslashreplace").decode("ascii")
+                       if not 0xD800 <= code < 0xE000 else f"\\u{code:04x}")
+        else:
+            out.append(ch)
+    return "".join(out)

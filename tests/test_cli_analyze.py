@@ -152,7 +152,7 @@ def _start_child(rec_path, out, *extra):
 def _wait_for_tmp(out: Path, proc, timeout=60.0) -> bool:
     t0 = time.monotonic()
     while time.monotonic() - t0 < timeout:
-        if any(p.name.startswith(out.name + ".tmp-") for p in out.parent.iterdir()):
+        if any(p.name.startswith(out.name + ".detwave-tmp-") for p in out.parent.iterdir()):
             return True
         if proc.poll() is not None:
             return False
