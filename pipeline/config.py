@@ -16,9 +16,9 @@ key                  type     meaning                                      accep
 ``shear_modulus_mpa`` number  shear modulus G, MPa                         > 0 .. 1e5
 ``contact_area_mm2`` number   apparent contact area, mm²                   > 0 .. 1e6
 ``normal_stress_kpa`` number  mean normal stress, kPa                      > 0 .. 1e6
-``shear_force_csv``  string   shear-force trace (time, force) of the same  an existing file
-                              run, e.g. a Kistler export; relative to the
-                              folder of the TOML file, or absolute
+``shear_force_csv``  string   shear-force trace (time, force) of the same  an existing regular
+                              run, e.g. a Kistler export; relative to the  file in the TOML
+                              folder of the TOML file, or absolute         file's folder or below
 ``description``      string   free text                                    any
 ==================== ======== ============================================ ===================
 
@@ -38,7 +38,16 @@ Example::
 
 Unknown keys, wrong types, non-finite, zero, negative or absurd values, and a
 ``shear_force_csv`` that names no existing file, raise
-:class:`pipeline.errors.ConfigError` naming the file and the key.
+:class:`pipeline.errors.ConfigError` naming the file and the key; a value or
+key is quoted at most :data:`pipeline.errors.EXCERPT_CHARS` characters long,
+control characters escaped.
+
+A TOML file may name a shear-force file only in its own folder or below
+(after resolving symbolic links): a recording folder shipped with its
+``recording.toml`` cannot make detwave read ``/proc/self/environ``, ``~/.ssh``
+or another user's data. A file elsewhere is given with ``--shear-force`` (or
+the ``shear_force`` argument), which the user types themselves. The TOML file
+itself must be a regular file of at most :data:`TOML_MAX_BYTES`.
 :func:`load_config` returns ``shear_force_csv`` as an absolute path.
 :func:`config_to_si` converts a validated dict to SI units for the code.
 """
@@ -49,14 +58,19 @@ import os
 from pathlib import Path
 from typing import Any
 
-from .errors import ConfigError
+from .errors import ConfigError, escape_for_message as _esc
+from .inputfiles import read_regular_file
 
 try:
     import tomllib
 except ModuleNotFoundError:  # Python 3.10: the same parser, as the 'tomli' package
     import tomli as tomllib  # type: ignore[no-redef]
 
-__all__ = ["SIDECAR_NAME", "KEYS", "load_config", "validate_config", "find_sidecar", "config_to_si"]
+__all__ = ["SIDECAR_NAME", "KEYS", "TOML_MAX_BYTES", "load_config", "validate_config", "find_sidecar",
+           "config_to_si"]
+
+#: the largest recording.toml read (a real one has a few hundred bytes)
+TOML_MAX_BYTES = 1 << 20
 
 #: The file name of the sidecar.
 SIDECAR_NAME = "recording.toml"
@@ -80,44 +94,55 @@ _SPEC: dict[str, tuple[str, float | None, float | None, bool, str]] = {
 KEYS: tuple[str, ...] = tuple(_SPEC)
 
 
-def _check_path(where: str, key: str, value: Any) -> str:
-    """An existing file, relative to the folder of the TOML file `where`; returned absolute."""
+def _check_path(where: str, key: str, value: Any, confine: bool) -> str:
+    """An existing file, relative to the folder of the TOML file `where`; returned absolute.
+
+    With ``confine`` the file must lie in that folder or below it (real paths).
+    """
     if not isinstance(value, str):
         raise ConfigError(where, f"key '{key}' must be a string (a file path), not {type(value).__name__}")
+    shown = _esc(repr(value))
     if not value.strip() or "\x00" in value:
-        raise ConfigError(where, f"key '{key}' must name a file, not {value!r}")
+        raise ConfigError(where, f"key '{key}' must name a file, not {shown}")
     p = Path(value).expanduser()
     if not p.is_absolute():
         p = Path(where).parent / p
     p = Path(os.path.abspath(p))
     try:
+        if confine:
+            home = os.path.realpath(Path(os.path.abspath(where)).parent)
+            real = os.path.realpath(p)
+            if os.path.commonpath([home, real]) != home:
+                raise ConfigError(where, f"key '{key}' = {shown} names a file outside the folder of this "
+                                  "TOML file; a recording.toml may only name files in its own folder or "
+                                  "below: give that file with --shear-force instead")
         exists, is_dir = p.is_file(), p.is_dir()
     except (OSError, ValueError) as exc:  # a name too long for the file system, unencodable characters
-        raise ConfigError(where, f"key '{key}' = {value!r}: cannot be used as a path "
-                          f"({getattr(exc, 'strerror', None) or exc})") from None
+        raise ConfigError(where, f"key '{key}' = {shown}: cannot be used as a path "
+                          f"({getattr(exc, 'strerror', None) or _esc(exc)})") from None
     if is_dir:
-        raise ConfigError(where, f"key '{key}' = {value!r} is a folder, not a shear-force file ({p})")
+        raise ConfigError(where, f"key '{key}' = {shown} is a folder, not a shear-force file ({_esc(p, limit=300)})")
     if not exists:
-        raise ConfigError(where, f"key '{key}' = {value!r}: file not found ({p})")
+        raise ConfigError(where, f"key '{key}' = {shown}: file not found ({_esc(p, limit=300)})")
     return os.fspath(p)
 
 
-def _check_value(path: str, key: str, value: Any) -> Any:
+def _check_value(path: str, key: str, value: Any, confine: bool = False) -> Any:
     kind, low, high, low_inclusive, unit = _SPEC[key]
     if kind == "path":
-        return _check_path(path, key, value)
+        return _check_path(path, key, value, confine)
     if kind == "str":
         if not isinstance(value, str):
             raise ConfigError(path, f"key '{key}' must be a string, not {type(value).__name__}")
         return value
     if kind == "direction":
         if value not in ("+x", "-x"):
-            raise ConfigError(path, f"key '{key}' must be \"+x\" or \"-x\", not {value!r}")
+            raise ConfigError(path, f"key '{key}' must be \"+x\" or \"-x\", not {_esc(repr(value))}")
         return value
     # bool is an int subclass in Python: 'bit_depth = true' must not pass as 1
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         what = "an integer" if kind == "int" else "a number"
-        raise ConfigError(path, f"key '{key}' must be {what}, not {type(value).__name__} {value!r}")
+        raise ConfigError(path, f"key '{key}' must be {what}, not {type(value).__name__} {_esc(repr(value))}")
     if kind == "int" and not isinstance(value, int):
         raise ConfigError(path, f"key '{key}' must be an integer, not {value!r}")
     if not math.isfinite(value):
@@ -134,7 +159,8 @@ def _check_value(path: str, key: str, value: Any) -> Any:
     return int(value) if kind == "int" else float(value)
 
 
-def validate_config(cfg: dict, path: "str | os.PathLike[str]" = "recording.toml") -> dict:
+def validate_config(cfg: dict, path: "str | os.PathLike[str]" = "recording.toml", *,
+                    confine: bool = False) -> dict:
     """Validate a flat dict of ``recording.toml`` keys (lab units).
 
     Parameters
@@ -144,6 +170,9 @@ def validate_config(cfg: dict, path: "str | os.PathLike[str]" = "recording.toml"
     path : str or path-like
         Where they came from (used in error messages; a relative
         ``shear_force_csv`` is taken relative to its folder).
+    confine : bool
+        ``shear_force_csv`` must lie in the folder of ``path`` or below
+        (:func:`load_config` sets it: a file may not reach outside its folder).
 
     Returns
     -------
@@ -161,10 +190,10 @@ def validate_config(cfg: dict, path: "str | os.PathLike[str]" = "recording.toml"
     for key, value in cfg.items():
         if key not in _SPEC:
             if isinstance(value, dict):
-                raise ConfigError(where, f"unexpected table [{key}]: recording.toml is flat; "
+                raise ConfigError(where, f"unexpected table [{_esc(key)}]: recording.toml is flat; "
                                   f"known keys: {', '.join(KEYS)}")
-            raise ConfigError(where, f"unknown key '{key}'; known keys: {', '.join(KEYS)}")
-        out[key] = _check_value(where, key, value)
+            raise ConfigError(where, f"unknown key '{_esc(key)}'; known keys: {', '.join(KEYS)}")
+        out[key] = _check_value(where, key, value, confine)
     return out
 
 
@@ -184,7 +213,8 @@ def load_config(path: "str | os.PathLike[str]") -> dict:
     Raises
     ------
     ConfigError
-        The file is missing, not UTF-8 TOML, or holds an unknown key or a bad value.
+        The file is missing, not a regular file, larger than :data:`TOML_MAX_BYTES`,
+        not UTF-8 TOML, or holds an unknown key or a bad value.
 
     Examples
     --------
@@ -195,14 +225,7 @@ def load_config(path: "str | os.PathLike[str]") -> dict:
     {'pixel_size_um': 2.5, 'frame_interval_ms': 0.1}
     """
     p = Path(path)
-    try:
-        raw = p.read_bytes()
-    except FileNotFoundError:
-        raise ConfigError(p, "file not found") from None
-    except IsADirectoryError:
-        raise ConfigError(p, "is a folder, not a TOML file") from None
-    except OSError as exc:
-        raise ConfigError(p, f"cannot be read: {exc.strerror or exc}") from None
+    raw = read_regular_file(p, max_bytes=TOML_MAX_BYTES, what="TOML file")
     try:
         text = raw.decode("utf-8")
     except UnicodeDecodeError:
@@ -210,8 +233,11 @@ def load_config(path: "str | os.PathLike[str]") -> dict:
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(p, f"is not valid TOML: {exc}") from None
-    return validate_config(data, p)
+        raise ConfigError(p, f"is not valid TOML: {_esc(exc, limit=200)}") from None
+    except RecursionError:
+        raise ConfigError(p, "is not a flat recording.toml: its arrays or tables nest too deeply to be read") \
+            from None
+    return validate_config(data, p, confine=True)
 
 
 def find_sidecar(recording_path: "str | os.PathLike[str]") -> Path | None:

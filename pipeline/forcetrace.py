@@ -3,10 +3,25 @@
 The file is a text table of time and shear force, one sample a line. Accepted:
 
 * an optional header line naming the columns with their units, e.g.
-  ``time_s,force_n``, ``t [ms]; Fx [mN]``, ``time(s)\\tforce(N)``; recognised
-  units are s, ms, us/µs for time and N, mN, kN for force (default s and N);
+  ``time_s,force_n``, ``t [ms]; Fx [mN]``, ``time(s)\\tforce(N)``,
+  ``force_kgf,time_min``. The columns are found by their names (a time word:
+  t, time, zeit, timestamp; a force word: f, force, fx, fy, fz, shear, load,
+  friction, kraft), in any order and among other columns; without such names
+  the first two columns are time and force. Units (default s and N):
+
+  ===== ================================ ===== ======================================
+  time  s (sec), ms, us (µs), min, h     force N, mN, kN, lbf (4.4482216152605 N),
+                                               kgf (9.80665 N)
+  ===== ================================ ===== ======================================
+
+  any other unit is refused, naming it;
 * or no header at all: two numeric columns, seconds and newtons;
 * separators: comma, semicolon, tab or spaces; ``#`` starts a comment.
+
+Only a regular file of at most :data:`FORCE_CSV_MAX_BYTES` with lines of at most
+:data:`FORCE_CSV_MAX_LINE` characters is read (:mod:`pipeline.inputfiles`); an
+error quotes at most a short excerpt of the offending line, control characters
+escaped.
 
 The time axis is taken to share its origin with the recording's frame times
 (t = 0 at the first frame), as when the dynamometer and the camera are
@@ -31,12 +46,22 @@ from typing import Iterable
 
 import numpy as np
 
-from .errors import ConfigError
+from .errors import ConfigError, DetwaveWarning, escape_for_message as _esc
+from .inputfiles import read_regular_file
 
-__all__ = ["ForceTrace", "read_force_csv", "stick_phase_stress"]
+__all__ = ["ForceTrace", "read_force_csv", "stick_phase_stress", "FORCE_CSV_MAX_BYTES",
+           "FORCE_CSV_MAX_LINE"]
 
-_TIME_UNITS = {"s": 1.0, "sec": 1.0, "ms": 1e-3, "us": 1e-6, "µs": 1e-6, "μs": 1e-6}
-_FORCE_UNITS = {"n": 1.0, "mn": 1e-3, "kn": 1e3}
+#: the largest shear-force file read (an hour at 1 kHz is ~90 MB of text)
+FORCE_CSV_MAX_BYTES = 128 << 20
+#: the longest line of a shear-force file (a row of a few numbers has tens of characters)
+FORCE_CSV_MAX_LINE = 10_000
+
+_TIME_UNITS = {"s": 1.0, "sec": 1.0, "ms": 1e-3, "us": 1e-6, "µs": 1e-6, "μs": 1e-6, "min": 60.0, "h": 3600.0}
+_FORCE_UNITS = {"n": 1.0, "mn": 1e-3, "kn": 1e3, "lbf": 4.4482216152605, "kgf": 9.80665}
+_TIME_WORDS = {"t", "time", "zeit", "timestamp"}
+_FORCE_WORDS = {"f", "force", "fx", "fy", "fz", "ft", "shear", "load", "friction", "kraft", "shearforce"}
+_AXIS_WORDS = {"x", "y", "z"}
 
 
 @dataclass(frozen=True)
@@ -61,17 +86,44 @@ class ForceTrace:
         return int(self.time_s.size)
 
 
-def _unit_factor(label: str, table: dict[str, float], default: float) -> float | None:
-    """Unit factor from a header label such as ``time_s`` or ``Fx [mN]``; None if unknown."""
+def _label(label: str) -> tuple[str | None, str | None]:
+    """(quantity, unit) of a header label: quantity "time", "force" or None; unit text or None."""
     text = label.strip().lower()
-    match = re.search(r"[\[(]\s*([^\])]+?)\s*[\])]\s*$", text)
-    if match:
-        unit = match.group(1)
-    else:
-        # "time_s", "force_mN": a trailing unit word; "shear_force": no unit given
-        parts = re.split(r"[_\s/]+", text)
-        return table.get(parts[-1], default) if len(parts) > 1 else default
-    return table.get(unit)
+    match = re.search(r"^(.*?)[\[(]\s*([^\])]+?)\s*[\])]\s*$", text)
+    name, unit = (match.group(1), match.group(2)) if match else (text, None)
+    words = [w for w in re.split(r"[_\s/]+", name) if w]
+    if unit is None and len(words) > 1 and words[-1] not in _TIME_WORDS | _FORCE_WORDS | _AXIS_WORDS:
+        unit = words[-1]        # "time_s", "force_mN": a trailing unit word
+        words = words[:-1]
+    kind = ("time" if any(w in _TIME_WORDS for w in words) else
+            "force" if any(w in _FORCE_WORDS for w in words) else None)
+    return kind, unit
+
+
+def _header_columns(tokens: list[str], name: str, lineno: int) -> tuple[int, int, float, float]:
+    """(time column, force column, time factor, force factor) of a header line.
+
+    Raises ConfigError naming an unknown unit.
+    """
+    labels = [_label(tok) for tok in tokens]
+    ti = next((i for i, (kind, _u) in enumerate(labels) if kind == "time"), None)
+    fi = next((i for i, (kind, _u) in enumerate(labels) if kind == "force"), None)
+    if ti is None and fi is None:
+        ti, fi = 0, 1
+    elif ti is None:
+        ti = next(i for i in (0, 1) if i != fi)
+    elif fi is None:
+        fi = next(i for i in (0, 1) if i != ti)
+    factors = []
+    for col, table, what, names in ((ti, _TIME_UNITS, "time", "s, ms, us, min or h"),
+                                    (fi, _FORCE_UNITS, "force", "N, mN, kN, lbf or kgf")):
+        unit = labels[col][1]
+        factor = 1.0 if unit is None else table.get(unit)
+        if factor is None:
+            raise ConfigError(name, f"line {lineno}: unknown {what} unit {_esc(repr(unit), limit=30)} in the "
+                              f"header {_esc(repr(tokens[col]), limit=40)} (use {names})")
+        factors.append(factor)
+    return ti, fi, factors[0], factors[1]
 
 
 def _split(line: str) -> list[str]:
@@ -96,26 +148,25 @@ def read_force_csv(source: "str | os.PathLike[str] | io.TextIOBase") -> ForceTra
     Raises
     ------
     ConfigError
-        Naming the file and the line: unreadable file, a line without two
-        numbers, non-finite values, time not strictly increasing, an unknown
-        unit in the header, fewer than two samples.
+        Naming the file and the line: not a regular file, too large, a line
+        too long, a line without two numbers, non-finite values, time not
+        strictly increasing, an unknown unit in the header, fewer than two samples.
     """
     if isinstance(source, (str, os.PathLike)):
         name = os.fspath(source)
+        raw = read_regular_file(name, max_bytes=FORCE_CSV_MAX_BYTES, what="shear-force CSV file")
         try:
-            with open(name, "r", encoding="utf-8-sig", errors="strict") as fh:
-                lines = fh.read().splitlines()
-        except FileNotFoundError:
-            raise ConfigError(name, "shear-force file not found") from None
-        except IsADirectoryError:
-            raise ConfigError(name, "is a folder, not a shear-force CSV file") from None
+            lines = raw.decode("utf-8-sig", errors="strict").splitlines()
         except UnicodeDecodeError:
             raise ConfigError(name, "is not a text file (expected a CSV of time and force)") from None
-        except OSError as exc:
-            raise ConfigError(name, f"cannot be read ({exc.strerror})") from None
+        del raw
     else:
         name = getattr(source, "name", "<shear-force>")
         lines = source.read().splitlines()
+    longest = max(range(len(lines)), key=lambda i: len(lines[i]), default=None)
+    if longest is not None and len(lines[longest]) > FORCE_CSV_MAX_LINE:
+        raise ConfigError(name, f"line {longest + 1} has {len(lines[longest])} characters, more than the "
+                          f"{FORCE_CSV_MAX_LINE} a line of a shear-force CSV may have")
     return _parse(lines, str(name))
 
 
@@ -137,6 +188,7 @@ def _parse_fast(lines: list[str], name: str) -> ForceTrace | None:
         return None
     tokens = _split(body[0].strip())
     t_factor = f_factor = 1.0
+    ti, fi = 0, 1
     try:
         float(tokens[0]), float(tokens[1])
         start = 0
@@ -147,13 +199,13 @@ def _parse_fast(lines: list[str], name: str) -> ForceTrace | None:
     except ValueError:
         if len(tokens) >= 2 and all(_is_number(tok) for tok in tokens[:2]):
             return None
-        start = 1   # a header: its units as the line parser reads them
+        start = 1   # a header: its columns and units as the line parser reads them
         if len(tokens) < 2:
             return None
-        t_factor = _unit_factor(tokens[0], _TIME_UNITS, 1.0)
-        f_factor = _unit_factor(tokens[1], _FORCE_UNITS, 1.0)
-        if t_factor is None or f_factor is None:
-            return None
+        try:
+            ti, fi, t_factor, f_factor = _header_columns(tokens, name, first + 1)
+        except ConfigError:
+            return None     # the line parser says it
     if start >= len(body):
         return None
     text = "\n".join(body[start:])
@@ -168,7 +220,7 @@ def _parse_fast(lines: list[str], name: str) -> ForceTrace | None:
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            arr = np.loadtxt(io.StringIO(text), delimiter=sep, usecols=(0, 1), dtype=float, ndmin=2,
+            arr = np.loadtxt(io.StringIO(text), delimiter=sep, usecols=(ti, fi), dtype=float, ndmin=2,
                              comments=None)
     except (ValueError, IndexError):
         return None
@@ -188,8 +240,13 @@ def _is_number(tok: str) -> bool:
     return True
 
 
+def _excerpt(raw: str) -> str:
+    return _esc(repr(raw.strip()), limit=60)
+
+
 def _parse_lines(lines: Iterable[str], name: str) -> ForceTrace:
     t_factor, f_factor = 1.0, 1.0
+    ti, fi = 0, 1
     times: list[float] = []
     forces: list[float] = []
     header_seen = False
@@ -207,21 +264,16 @@ def _parse_lines(lines: Iterable[str], name: str) -> ForceTrace:
         if not times and not header_seen and any(v is None for v in values):
             # the first non-empty line may be a header naming the columns
             if len(tokens) < 2 or all(v is not None for v in values[:2]):
-                raise ConfigError(name, f"line {lineno}: expected a header or two numbers (time, force), got {raw.strip()!r}")
-            tf = _unit_factor(tokens[0], _TIME_UNITS, 1.0)
-            ff = _unit_factor(tokens[1], _FORCE_UNITS, 1.0)
-            if tf is None:
-                raise ConfigError(name, f"line {lineno}: unknown time unit in header {tokens[0]!r} (use s, ms or us)")
-            if ff is None:
-                raise ConfigError(name, f"line {lineno}: unknown force unit in header {tokens[1]!r} (use N, mN or kN)")
-            t_factor, f_factor = tf, ff
+                raise ConfigError(name, f"line {lineno}: expected a header or two numbers (time, force), "
+                                  f"got {_excerpt(raw)}")
+            ti, fi, t_factor, f_factor = _header_columns(tokens, name, lineno)
             header_seen = True
             continue
-        if len(values) < 2 or values[0] is None or values[1] is None:
-            raise ConfigError(name, f"line {lineno}: expected two numbers (time, force), got {raw.strip()!r}")
-        t, f = values[0], values[1]
+        if len(values) <= max(ti, fi) or values[ti] is None or values[fi] is None:
+            raise ConfigError(name, f"line {lineno}: expected two numbers (time, force), got {_excerpt(raw)}")
+        t, f = values[ti], values[fi]
         if not (math.isfinite(t) and math.isfinite(f)):
-            raise ConfigError(name, f"line {lineno}: time and force must be finite numbers, got {raw.strip()!r}")
+            raise ConfigError(name, f"line {lineno}: time and force must be finite numbers, got {_excerpt(raw)}")
         t *= t_factor
         if times and not t > times[-1]:
             raise ConfigError(name, f"line {lineno}: time {t:g} s does not increase (previous {times[-1]:g} s)")
@@ -257,7 +309,9 @@ def stick_phase_stress(
     -------
     ndarray
         |mean force| / A in Pa for each wave, in the input order; NaN where
-        the trace has no sample in the stick phase.
+        the trace has no sample in the stick phase (then a
+        :class:`~pipeline.errors.DetwaveWarning` names the file and the time
+        ranges of the trace and of the waves).
 
     Examples
     --------
@@ -276,4 +330,25 @@ def stick_phase_stress(
         sel = (t >= lo) & (t <= starts[i])
         if np.any(sel):
             out[i] = abs(float(np.mean(f[sel]))) / contact_area_m2
+    _warn_missing(trace, starts, ends, out)
     return out
+
+
+def _warn_missing(trace: ForceTrace, starts: np.ndarray, ends: np.ndarray, stress: np.ndarray) -> None:
+    """A DetwaveWarning when the trace gives no stress for some or all waves (issue 12 L2)."""
+    missing = int(np.isnan(stress).sum())
+    finite = np.isfinite(starts) & np.isfinite(ends)
+    if not missing or not finite.any():
+        return
+    span = f"t = {float(np.min(starts[finite])):.6g} .. {float(np.max(ends[finite])):.6g} s"
+    covers = f"t = {float(trace.time_s[0]):.6g} .. {float(trace.time_s[-1]):.6g} s"
+    where = _esc(trace.source, limit=200)
+    if missing == stress.size:
+        msg = (f"{where}: the shear-force trace ({covers}) never overlaps the waves ({span}, t = 0 at the "
+               "first frame), so no wave has τ_r/G from the force: check the trace's time origin "
+               "(--shear-force / shear_force_csv)")
+    else:
+        msg = (f"{where}: the shear-force trace ({covers}) has no sample in the stick phase before "
+               f"{missing} of {stress.size} waves ({span}); those have no τ_r/G from the force "
+               "(--shear-force / shear_force_csv)")
+    warnings.warn(msg, DetwaveWarning, stacklevel=3)

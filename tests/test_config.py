@@ -116,10 +116,28 @@ def test_shear_force_csv_relative_to_the_toml_folder_not_the_cwd(tmp_path, monke
     monkeypatch.chdir(elsewhere)
     cfg = load_config(_write(d, 'shear_force_csv = "shear_force.csv"\n'))
     assert cfg["shear_force_csv"] == str(force.resolve())
-    # an absolute path is kept as it is
-    other = _force_file(tmp_path, "abs.csv")
-    cfg = load_config(_write(d, f'shear_force_csv = "{other.as_posix()}"\n'))
-    assert cfg["shear_force_csv"] == str(other)
+    # an absolute path inside the TOML's folder is kept as it is
+    inside = _force_file(d / "forces", "abs.csv")
+    cfg = load_config(_write(d, f'shear_force_csv = "{inside.as_posix()}"\n'))
+    assert cfg["shear_force_csv"] == str(inside)
+
+
+@pytest.mark.parametrize("target", ["parent", "absolute", "proc", "symlink"])
+def test_toml_may_not_name_a_file_outside_its_folder(tmp_path, target):
+    """Issue 12 M1: a shipped recording.toml cannot make detwave read files elsewhere
+    (/proc/self/environ, ../secret), not even through a symbolic link inside its folder;
+    the refusal quotes the value the TOML holds, never the file's content."""
+    d = tmp_path / "run1"
+    d.mkdir()
+    secret = tmp_path / "secret.csv"
+    secret.write_text("PASSWORD=hunter2\n", encoding="utf-8")
+    value = {"parent": "../secret.csv", "absolute": secret.as_posix(), "proc": "/proc/self/environ",
+             "symlink": "link.csv"}[target]
+    if target == "symlink":
+        (d / "link.csv").symlink_to(secret)
+    with pytest.raises(ConfigError, match="outside the folder of this TOML file") as e:
+        load_config(_write(d, f'shear_force_csv = "{value}"\n'))
+    assert "hunter2" not in str(e.value) and "--shear-force" in str(e.value)
 
 
 @pytest.mark.parametrize("value, words", [

@@ -6,7 +6,7 @@ linear ramp is the ramp's midpoint value (closed form).
 import numpy as np
 import pytest
 
-from pipeline.errors import ConfigError
+from pipeline.errors import ConfigError, DetwaveWarning
 from pipeline.forcetrace import ForceTrace, read_force_csv, stick_phase_stress
 
 
@@ -31,8 +31,9 @@ def test_reads_common_layouts(tmp_path, text, t, f):
     ("time_s,force_n\n0,1\n0.001\n", 3, "two numbers"),
     ("time_s,force_n\n0.002,1\n0.001,1\n", 3, "does not increase"),
     ("time_s,force_n\n0,1\n0.001,inf\n", 3, "finite"),
-    ("t [h],F [N]\n0,1\n", 1, "unknown time unit"),
-    ("t [s],F [lbf]\n0,1\n", 1, "unknown force unit"),
+    ("t [fortnight],F [N]\n0,1\n", 1, "unknown time unit"),
+    ("t [s],F [dyn]\n0,1\n", 1, "unknown force unit"),
+    ("time_hours,force_n\n0,1\n", 1, "unknown time unit 'hours'"),
     ("time_s\n0.0\n0.001\n", 1, "header or two numbers"),
 ])
 def test_malformed_names_file_and_line(tmp_path, text, line, fragment):
@@ -70,4 +71,5 @@ def test_stick_phase_mean_of_a_ramp():
 
 def test_stick_phase_outside_trace_is_nan():
     tr = ForceTrace(np.linspace(10, 11, 11), np.ones(11))
-    assert np.isnan(stick_phase_stress(tr, 1e-4, [0.5], [0.6])[0])
+    with pytest.warns(DetwaveWarning, match="never overlaps"):
+        assert np.isnan(stick_phase_stress(tr, 1e-4, [0.5], [0.6])[0])
