@@ -260,26 +260,67 @@ def _try_lock(fd: int) -> bool | None:
     return True
 
 
+class _Vanished(Exception):
+    """The new temporary folder was taken for abandoned by a concurrent cleaner: try another."""
+
+
 def _make_temp_folder(out: Path) -> tuple[Path, int]:
-    """Create ``<out>.detwave-tmp-<token>`` with its marker, locked; returns (folder, marker fd)."""
-    token = secrets.token_hex(16)
-    tmp = out.with_name(out.name + _TMP_TAG + token)
+    """Create ``<out>.detwave-tmp-<token>`` with its marker, locked; returns (folder, marker fd).
+
+    A SIGKILL between the mkdir and the marker leaves an empty folder (or one holding only
+    the unlocked partial marker), which a cleaner removes; a concurrent cleaner may thus
+    remove this one in that instant too, and then another token is tried.
+    """
+    for _attempt in range(5):
+        token = secrets.token_hex(16)
+        tmp = out.with_name(out.name + _TMP_TAG + token)
+        try:
+            tmp.mkdir()
+        except OSError as exc:
+            if exc.errno == errno.ENAMETOOLONG:
+                raise OutputError(out, f"the name is too long for the file system ({len(os.fsencode(out.name))} "
+                                       f"bytes; detwave needs {len(os.fsencode(tmp.name))} for its temporary "
+                                       "sibling): choose a shorter --out") from None
+            raise OutputError(out, f"cannot write in {out.parent} ({exc.strerror})") from None
+        try:
+            return tmp, _mark_for_removal(tmp, out, fresh=True)
+        except (_Vanished, FileNotFoundError):
+            shutil.rmtree(tmp, ignore_errors=True)
+        except OSError as exc:
+            shutil.rmtree(tmp, ignore_errors=True)
+            raise OutputError(out, f"cannot write in {out.parent} ({exc.strerror})") from None
+        except BaseException:   # SIGTERM (SystemExit) or Ctrl-C right after the mkdir
+            shutil.rmtree(tmp, ignore_errors=True)
+            raise
+    raise OutputError(out, f"cannot create a temporary folder in {out.parent}: it kept disappearing")
+
+
+def _remove_if_unfinished(folder: Path) -> bool:
+    """Remove a temporary folder its writer left before marking it (empty, or only the partial marker)."""
+    partial = folder / (TMP_MARKER + ".partial")
     try:
-        tmp.mkdir()
-    except OSError as exc:
-        if exc.errno == errno.ENAMETOOLONG:
-            raise OutputError(out, f"the name is too long for the file system ({len(os.fsencode(out.name))} "
-                                   f"bytes; detwave needs {len(os.fsencode(tmp.name))} for its temporary "
-                                   "sibling): choose a shorter --out") from None
-        raise OutputError(out, f"cannot write in {out.parent} ({exc.strerror})") from None
-    # the marker is locked under a name no cleaner looks at, then renamed: a cleaner never sees
-    # a marker that is not yet locked (the lock follows the file, not its name)
+        entries = os.listdir(folder)
+    except OSError:
+        return False
+    if not set(entries) <= {partial.name}:
+        return False
+    if entries:
+        try:
+            fd = os.open(partial, os.O_RDONLY | getattr(os, "O_NOFOLLOW", 0))
+        except OSError:
+            return False
+        try:
+            if not _try_lock(fd):
+                return False        # its writer is marking it now
+            with contextlib.suppress(OSError):
+                os.unlink(partial)
+        finally:
+            os.close(fd)
     try:
-        fd = _mark_for_removal(tmp, out)
-    except OSError as exc:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise OutputError(out, f"cannot write in {out.parent} ({exc.strerror})") from None
-    return tmp, fd
+        os.rmdir(folder)            # only ever removes an empty folder
+    except OSError:
+        return False
+    return True
 
 
 def _is_abandoned(folder: Path, token: str) -> tuple[bool, int | None]:
@@ -327,6 +368,9 @@ def remove_abandoned_siblings(out_dir: "str | os.PathLike[str]") -> list[Path]:
         if len(token) != 32 or any(c not in "0123456789abcdef" for c in token):
             continue
         if path.is_symlink() or not path.is_dir():
+            continue
+        if _remove_if_unfinished(path):
+            removed.append(path)
             continue
         abandoned, fd = _is_abandoned(path, token)
         if not abandoned:
@@ -407,9 +451,15 @@ def atomic_folder(out_dir: "str | os.PathLike[str]", force: bool = False,
         out.parent.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise OutputError(out, f"cannot create its parent folder ({exc.strerror})") from None
-    tmp, lock_fd = _make_temp_folder(out)
+    tmp: Path | None = None
+    lock_fd: int | None = None
     committed = False
     try:
+        # SIGTERM/SIGHUP/SIGINT wait while the folder is made and named here: a signal between
+        # the mkdir and this frame knowing the folder would leave it behind (a held one acts,
+        # as an exception inside this try, as soon as the folder is known)
+        with _signals_deferred():
+            tmp, lock_fd = _make_temp_folder(out)
         yield tmp
         write_result_marker(tmp)
         _fsync_dir(tmp)
@@ -427,9 +477,42 @@ def atomic_folder(out_dir: "str | os.PathLike[str]", force: bool = False,
             os.unlink(out / TMP_MARKER)
         _fsync_dir(out.parent)
     finally:
-        if not committed:
+        if tmp is not None and not committed:
             shutil.rmtree(tmp, ignore_errors=True)
-        os.close(lock_fd)
+        if lock_fd is not None:
+            _release(lock_fd)
+
+
+_STOP_SIGNALS = tuple(getattr(signal, n) for n in ("SIGTERM", "SIGHUP", "SIGINT") if hasattr(signal, n))
+
+
+@contextlib.contextmanager
+def _signals_deferred() -> Iterator[None]:
+    """Hold SIGTERM/SIGHUP/SIGINT until the block ends, then act on the first as before.
+
+    Python runs signal handlers in the main thread whatever thread the kernel chose,
+    so a signal mask would not do; the handlers are swapped instead (main thread only).
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    pending: list[int] = []
+    previous: dict[int, Callable] = {}
+    for sig in _STOP_SIGNALS:
+        with contextlib.suppress(ValueError, OSError):
+            previous[sig] = signal.signal(sig, lambda signum, frame: pending.append(signum))
+    try:
+        yield
+    finally:
+        for sig, handler in previous.items():
+            with contextlib.suppress(ValueError, OSError):
+                signal.signal(sig, handler)
+        if pending:
+            handler = previous.get(pending[0])
+            if callable(handler):
+                handler(pending[0], None)       # raises SystemExit / KeyboardInterrupt here
+            elif handler == signal.SIG_DFL:
+                os.kill(os.getpid(), pending[0])
 
 
 def _replace(tmp: Path, out: Path) -> bool:
@@ -442,7 +525,7 @@ def _replace(tmp: Path, out: Path) -> bool:
             fd = _mark_for_removal(tmp, out)
         shutil.rmtree(tmp, ignore_errors=True)
         if fd is not None:
-            os.close(fd)
+            _release(fd)
         return True
     # two renames: the previous result waits inside the (marked) temporary folder, so a kill
     # between them leaves no partial DIR and the next run puts the previous result back
@@ -452,15 +535,45 @@ def _replace(tmp: Path, out: Path) -> bool:
     return True
 
 
-def _mark_for_removal(folder: Path, out: Path) -> int:
+#: the lock files this process holds open (closed in forked children: see _close_locks_in_child)
+_LOCK_FDS: set[int] = set()
+
+
+def _close_locks_in_child() -> None:
+    # a forked child (a figure or measurement worker) shares the parent's open lock files; were it
+    # to keep them, a SIGKILLed run's folder would look alive for as long as its workers linger.
+    # Closing the child's copy does not release the parent's flock (only the last close does).
+    for fd in list(_LOCK_FDS):
+        with contextlib.suppress(OSError):
+            os.close(fd)
+    _LOCK_FDS.clear()
+
+
+if hasattr(os, "register_at_fork"):
+    os.register_at_fork(after_in_child=_close_locks_in_child)
+
+
+def _release(fd: int) -> None:
+    _LOCK_FDS.discard(fd)
+    os.close(fd)
+
+
+def _mark_for_removal(folder: Path, out: Path, *, fresh: bool = False) -> int:
     token = folder.name[len(out.name + _TMP_TAG):]
     partial = folder / (TMP_MARKER + ".partial")
-    fd = os.open(partial, os.O_RDWR | os.O_CREAT | os.O_TRUNC, 0o644)
+    fd = os.open(partial, os.O_RDWR | os.O_CREAT | (os.O_EXCL if fresh else os.O_TRUNC), 0o644)
+    _LOCK_FDS.add(fd)
     locked = _try_lock(fd)
-    info = {"kind": _MARKER_KIND_TMP, "token": token, "target": out.name, "locked": bool(locked),
-            "created_unix": time.time()}
-    os.write(fd, (json.dumps(info, ensure_ascii=True) + "\n").encode("ascii"))
-    os.replace(partial, folder / TMP_MARKER)
+    try:
+        if fresh and locked is False:   # a cleaner holds it and is removing the folder
+            raise _Vanished()
+        info = {"kind": _MARKER_KIND_TMP, "token": token, "target": out.name, "locked": bool(locked),
+                "created_unix": time.time()}
+        os.write(fd, (json.dumps(info, ensure_ascii=True) + "\n").encode("ascii"))
+        os.replace(partial, folder / TMP_MARKER)
+    except BaseException:
+        _release(fd)
+        raise
     return fd
 
 

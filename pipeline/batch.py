@@ -42,7 +42,7 @@ import pandas as pd
 from .atomic import atomic_write_text
 from .errors import ConfigError, DetwaveError, OutputError, ParameterError
 
-__all__ = ["run_batch", "recording_names", "SUMMARY_NAME", "WAVES_NAME"]
+__all__ = ["run_batch", "recording_names", "spreadsheet_safe", "SUMMARY_NAME", "WAVES_NAME"]
 
 SUMMARY_NAME = "batch_summary.json"
 WAVES_NAME = "all_waves.csv"
@@ -193,28 +193,55 @@ def recording_names(paths: Sequence[str | os.PathLike]) -> list[str]:
     sequence (given as the folder or as a glob pattern). Two recordings with the
     same name get ``-2``, ``-3``... in the order given.
 
+    The names of the batch's own files (``all_waves.csv``, ``batch_summary.json``)
+    are taken: a recording ``all_waves.csv.tif`` gets ``all_waves.csv-2``.
+
     Examples
     --------
     >>> recording_names(["a/run.tif", "b/run.tif", "seq_dir", "c.b16", "d/day3/img_*.tif"])
     ['run', 'run-2', 'seq_dir', 'c', 'day3']
+    >>> recording_names(["all_waves.csv.tif", "batch_summary.json.tif"])
+    ['all_waves.csv-2', 'batch_summary.json-2']
     """
     names: list[str] = []
     seen: dict[str, int] = {}
+    # the batch's own files are never a recording's folder (all_waves.csv.tif -> all_waves.csv-2)
+    reserved = {WAVES_NAME, SUMMARY_NAME}
     for p in paths:
         path = Path(os.fspath(p))
         base = path.name if path.is_dir() or not path.suffix else path.stem
         if any(c in base for c in "*?["):  # a glob of a numbered sequence: its folder
             base = path.parent.name
-        base = base or "recording"
+        if base in ("", ".", ".."):
+            base = "recording"
         count = seen.get(base, 0) + 1
         seen[base] = count
-        name = base if count == 1 else f"{base}-{count}"
-        while name in names:  # e.g. a recording literally named 'run-2'
+        name = base if count == 1 and base not in reserved else f"{base}-{count + (base in reserved)}"
+        while name in names or name in reserved:  # e.g. a recording literally named 'run-2'
             count += 1
             seen[base] = count
             name = f"{base}-{count}"
         names.append(name)
     return names
+
+
+#: what makes a spreadsheet read a text cell as a formula (OWASP's list for CSV injection)
+_FORMULA_PREFIXES = ("=", "+", "-", "@", "\t", "\r")
+
+
+def spreadsheet_safe(text: str) -> str:
+    """A text cell a spreadsheet shows as text: a leading ``= + - @``, tab or CR gets a ``'``.
+
+    File names become the ``recording`` column of ``all_waves.csv``; a name such
+    as ``=HYPERLINK(...)`` would otherwise run as a formula when the table is
+    opened in Excel or LibreOffice.
+
+    Examples
+    --------
+    >>> print(spreadsheet_safe('=HYPERLINK("http://x")'), spreadsheet_safe("run3"))
+    '=HYPERLINK("http://x") run3
+    """
+    return "'" + text if text.startswith(_FORMULA_PREFIXES) else text
 
 
 def _check_int(name: str, value: Any) -> int:
@@ -455,7 +482,7 @@ def run_batch(paths: Iterable[str | os.PathLike], out_dir: str | os.PathLike, *,
                 w = waves.copy()
                 if "recording" in w.columns:
                     w = w.drop(columns="recording")
-                w.insert(0, "recording", name)
+                w.insert(0, "recording", spreadsheet_safe(name))
                 waves_tables.append(w)
     table = pd.DataFrame(rows, columns=_ROW_COLUMNS)
     table["n_waves"] = table["n_waves"].astype("Int64")

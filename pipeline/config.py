@@ -10,7 +10,7 @@ key                  type     meaning                                      accep
 ``pixel_size_um``    number   size of one pixel in the object plane, µm    1e-3 .. 1e4
 ``frame_interval_ms`` number  time between two frames, ms                  1e-6 .. 1e6
 ``bit_depth``        integer  bits of the camera's A/D (12 for a PCO dimax) 1 .. 32
-``v0_mm_s``          number   sliding speed V0 (magnitude), mm/s           > 0 .. 1e4
+``v0_mm_s``          number   sliding speed V0 (magnitude), mm/s           1e-6 .. 1e4
 ``sliding_direction`` string  direction of V0 in the image: "+x" or "-x"   "+x", "-x"
 ``nu``               number   Poisson's ratio of the soft solid            0 .. 0.5
 ``shear_modulus_mpa`` number  shear modulus G, MPa                         > 0 .. 1e5
@@ -80,7 +80,8 @@ _SPEC: dict[str, tuple[str, float | None, float | None, bool, str]] = {
     "pixel_size_um": ("float", 1e-3, 1e4, True, "µm"),
     "frame_interval_ms": ("float", 1e-6, 1e6, True, "ms"),
     "bit_depth": ("int", 1, 32, True, "bits"),
-    "v0_mm_s": ("float", 0.0, 1e4, False, "mm/s"),
+    # below 1 nm/s the theory's V0/c underflows (no sliding a camera could see)
+    "v0_mm_s": ("float", 1e-6, 1e4, True, "mm/s"),
     "sliding_direction": ("direction", None, None, True, ""),
     "nu": ("float", 0.0, 0.5, True, ""),
     "shear_modulus_mpa": ("float", 0.0, 1e5, False, "MPa"),
@@ -155,6 +156,7 @@ def _check_value(path: str, key: str, value: Any, confine: bool = False) -> Any:
         bracket = "[" if low_inclusive else "("
         raise ConfigError(
             path, f"key '{key}' = {value!r} is outside the plausible range {bracket}{low:g}, {high:g}]{unit_txt}"
+            + (" (it must be positive)" if kind == "float" and value <= 0 < low else "")
         )
     return int(value) if kind == "int" else float(value)
 

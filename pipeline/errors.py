@@ -17,6 +17,9 @@ __all__ = [
     "OutputError",
     "ParameterError",
     "DetwaveWarning",
+    "ResourceError",
+    "escape_for_message",
+    "EXCERPT_CHARS",
 ]
 
 
@@ -116,3 +119,11 @@ def escape_for_message(value: object, *, limit: int = EXCERPT_CHARS) -> str:
         else:
             out.append(ch)
     return "".join(out)
+
+
+class ResourceError(DetwaveError):
+    """The machine, not the input, stopped the analysis: disk full, memory, a killed worker, a limit.
+
+    The message names the resource, what was being done and what to try
+    (``--workers 1``, another disk, a higher ``ulimit -v``).
+    """

@@ -237,3 +237,19 @@ def test_overlong_out_name_is_named(tmp_path: Path) -> None:
         with atomic.atomic_folder(out):
             pass
     assert list(tmp_path.iterdir()) == []
+
+
+def test_folder_killed_before_its_marker_is_removed_only_if_empty(tmp_path: Path) -> None:
+    """A SIGKILL between the mkdir and the marker leaves an empty temporary folder: removed (it
+    holds nothing); the same name holding anything else is never touched."""
+    empty = tmp_path / ("results.detwave-tmp-" + "a" * 32)
+    empty.mkdir()
+    partial_only = tmp_path / ("results.detwave-tmp-" + "b" * 32)
+    partial_only.mkdir()
+    (partial_only / (atomic.TMP_MARKER + ".partial")).write_text("", encoding="utf-8")
+    full = tmp_path / ("results.detwave-tmp-" + "c" * 32)
+    full.mkdir()
+    (full / "notes.txt").write_text("mine\n", encoding="utf-8")
+    removed = atomic.remove_abandoned_siblings(tmp_path / "results")
+    assert sorted(removed) == [empty, partial_only]
+    assert (full / "notes.txt").read_text() == "mine\n"

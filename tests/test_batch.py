@@ -220,3 +220,30 @@ def test_recording_names_unique_in_order(tmp_path):
     # two 'run' get run, run-2; a real 'run-2' then cannot reuse that name; a glob is named by its folder
     assert names == ["run", "run-2", "seq_a", "run-2-2", "c", "day3"]
     assert len(set(names)) == len(names)
+
+
+def test_recordings_named_like_the_batch_files_or_formulas(cluster, recordings, tmp_path):
+    """Issue 12 L4 and L5: recordings named all_waves.csv.tif / batch_summary.json.tif get their
+    own folders (the batch's files keep theirs), and a file name starting with '=' reaches
+    all_waves.csv as text, not as a spreadsheet formula."""
+    import shutil
+
+    lc, _ = cluster
+    plus = recordings[0][0]
+    d = tmp_path / "in"
+    d.mkdir()
+    shutil.copy(plus.parent / "recording.toml", d / "recording.toml")
+    names = ["all_waves.csv.tif", "batch_summary.json.tif", '=HYPERLINK("http:__x","y").tif']
+    paths = [d / n for n in names]
+    for p in paths:
+        shutil.copy(plus, p)
+    out = tmp_path / "results"
+    table = run_batch(paths, out, scheduler=lc.scheduler_address, progress=False,
+                      pixel_size_m=PIXEL_SIZE_M, frame_interval_s=FRAME_INTERVAL_S)
+    assert list(table["status"]) == ["ok"] * 3, table["error"].tolist()
+    assert list(table["recording"]) == ["all_waves.csv-2", "batch_summary.json-2", '=HYPERLINK("http:__x","y")']
+    assert (out / WAVES_NAME).is_file() and (out / SUMMARY_NAME).is_file()
+    waves = pd.read_csv(out / WAVES_NAME)
+    cells = set(waves["recording"])
+    assert cells == {"all_waves.csv-2", "batch_summary.json-2", '\'=HYPERLINK("http:__x","y")'}
+    assert not any(str(c).startswith(("=", "+", "-", "@")) for c in cells)

@@ -183,7 +183,7 @@ def test_killed_mid_save_leaves_previous_result(rec_path, tmp_path, previous, si
         assert (out / "waves.csv").read_text() == "new\n"
         assert not [p.name for p in tmp_path.iterdir() if p.name.startswith("res.")]
     else:
-        assert leftovers == []
+        assert leftovers == [], leftovers
         assert proc.returncode in (130, 128 + sig, -sig)
 
 

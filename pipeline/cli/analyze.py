@@ -8,7 +8,17 @@ import argparse
 import sys
 from typing import Any
 
-from ..errors import ParameterError
+from ..errors import ParameterError, escape_for_message
+
+#: lab-unit minimum of a flag beyond check_parameter's range: V0 below 1 nm/s underflows the
+#: theory's V0/c (ZeroDivisionError at 1e-300 mm/s) and is no sliding a camera could see
+LAB_MINIMUM = {"v0_mm_s": 1e-6}
+
+
+def check_lab_minimum(dest: str, value: float, flag: str) -> None:
+    low = LAB_MINIMUM.get(dest)
+    if low is not None and float(value) < low:
+        raise ParameterError(flag, f"must be at least {low:g} (1 nm/s), not {float(value):.10g}")
 
 # flag dest -> (parameter name, factor lab -> SI)
 _NUMERIC_FLAGS = {
@@ -78,6 +88,7 @@ def run(args: argparse.Namespace) -> int:
         if value is None:
             continue
         check_parameter(name, value, flag, lab_factor=factor)
+        check_lab_minimum(dest, value, flag)
         kwargs[name] = float(value) * factor
     if args.sliding_direction is not None:
         check_parameter("sliding_direction", args.sliding_direction, "--sliding-direction")
@@ -111,5 +122,5 @@ def run(args: argparse.Namespace) -> int:
     if not args.quiet:
         s = result.summary
         print(f"detwave: {s['theory']['overall']}", file=sys.stderr)
-        print(f"detwave: wrote {out}/ (open report.html)", file=sys.stderr)
+        print(f"detwave: wrote {escape_for_message(out, limit=2000)}/ (open report.html)", file=sys.stderr)
     return 0

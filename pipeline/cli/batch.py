@@ -10,7 +10,8 @@ from __future__ import annotations
 import argparse
 import sys
 
-from ..errors import ParameterError
+from ..errors import ParameterError, escape_for_message
+from .analyze import check_lab_minimum
 
 EXIT_OK = 0
 EXIT_SOME_FAILED = 1
@@ -103,6 +104,7 @@ def analyze_kwargs_from_args(args) -> dict:
         if value is None:
             continue
         kwargs[name] = check_parameter(name, value, flag, lab_factor=factor) * factor
+        check_lab_minimum(dest, value, flag)
     if args.sliding_direction is not None:
         kwargs["sliding_direction"] = args.sliding_direction
     return kwargs
@@ -120,19 +122,21 @@ def run(args) -> int:
                       n_workers=args.n_workers, threads_per_worker=args.threads_per_worker,
                       force=args.force, progress=not args.quiet,
                       source_label="flag", **analyze_kwargs_from_args(args))
-    width = max(len(n) for n in table["recording"])
-    for row in table.itertuples():
+    names = [escape_for_message(n, limit=200) for n in table["recording"]]
+    width = max(len(n) for n in names)
+    for name, row in zip(names, table.itertuples()):
         if row.status == "ok":
             detail = f"{int(row.n_waves)} waves  {row.task_s:.1f} s"
         else:
-            detail = f"FAILED ({row.error_type}): {row.error}"
-        print(f"{row.recording:<{width}}  {detail}")
+            detail = f"FAILED ({row.error_type}): {escape_for_message(row.error, limit=500)}"
+        print(f"{name:<{width}}  {detail}")
     n_failed = int((table["status"] != "ok").sum())
     n_waves = int(table["n_waves"].fillna(0).sum())
+    out = escape_for_message(args.out, limit=2000)
     print(f"{len(table) - n_failed} of {len(table)} recordings analysed, {n_waves} waves; "
-          f"wrote {args.out}/{WAVES_NAME} and {args.out}/{SUMMARY_NAME}")
+          f"wrote {out}/{WAVES_NAME} and {out}/{SUMMARY_NAME}")
     if n_failed:
-        print(f"detwave batch: {n_failed} recording(s) failed; see {args.out}/{SUMMARY_NAME}",
+        print(f"detwave batch: {n_failed} recording(s) failed; see {out}/{SUMMARY_NAME}",
               file=sys.stderr)
         return EXIT_SOME_FAILED
     return EXIT_OK
