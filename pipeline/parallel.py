@@ -14,6 +14,17 @@ threads, with the same results. Recordings opened with
 :func:`pipeline.io.open_recording` reopen their files in a forked child
 (inherited handles share a file offset with the parent).
 
+A forked child asks the kernel (``prctl(PR_SET_PDEATHSIG, SIGKILL)``) to be
+killed when its parent dies, and checks that its parent is still the one that
+forked it: a parent killed with SIGKILL (or by the OOM killer) takes its workers
+with it instead of leaving them blocked on the task queue.
+
+Before numpy is first imported, :func:`limit_threads_for_address_space` looks at
+the address-space limit (``ulimit -v``): under a limit, OpenBLAS/OpenMP start
+one thread per core, each reserving its buffers, and at 450–600 MB scipy's
+import hangs or crashes; so it caps them at one thread, and refuses a limit
+below :data:`MIN_ADDRESS_SPACE_BYTES` with a one-line message.
+
 Examples
 --------
 >>> from pipeline.parallel import parallel_map
@@ -23,6 +34,8 @@ Examples
 from __future__ import annotations
 
 import concurrent.futures as cf
+import ctypes
+import ctypes.util
 import mmap
 import multiprocessing as mp
 import os
@@ -31,9 +44,19 @@ import signal
 import sys
 from typing import Any, Callable
 
-import numpy as np
+# numpy is imported where it is used: limit_threads_for_address_space must run before its import
 
-__all__ = ["parallel_map", "processes_available", "shared_empty"]
+__all__ = ["parallel_map", "processes_available", "shared_empty", "limit_threads_for_address_space",
+           "MIN_ADDRESS_SPACE_BYTES", "THREAD_ENV"]
+
+#: the environment variables BLAS/OpenMP read, once, when first loaded
+THREAD_ENV = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMEXPR_NUM_THREADS",
+              "VECLIB_MAXIMUM_THREADS")
+_PR_SET_PDEATHSIG = 1
+#: the smallest address-space limit (``ulimit -v``) detwave runs under, BLAS capped at one thread:
+#: a 200-frame 96 x 384 recording analysed with 2 workers ran at 700 MiB and failed at 650 (the
+#: libraries alone map ~600 MiB); larger frames need more
+MIN_ADDRESS_SPACE_BYTES = 768 << 20
 
 #: the task function of a forked child (set in the child by the pool's initializer)
 _CHILD_TASK: Callable[[int], Any] | None = None
@@ -51,13 +74,15 @@ def processes_available() -> bool:
     return not mp.current_process().daemon
 
 
-def shared_empty(shape, dtype, shared: bool = True) -> np.ndarray:
+def shared_empty(shape, dtype, shared: bool = True) -> "np.ndarray":  # noqa: F821
     """An uninitialised array that forked children can fill (anonymous shared memory).
 
     With ``shared=False`` a plain ``np.empty`` (for threads or a single worker).
     The memory is returned to the system when the array (and every view of it)
     is gone.
     """
+    import numpy as np
+
     dtype = np.dtype(dtype)
     n = int(np.prod(shape, dtype=np.int64)) * dtype.itemsize
     if not shared or n == 0:
@@ -66,8 +91,21 @@ def shared_empty(shape, dtype, shared: bool = True) -> np.ndarray:
     return np.frombuffer(buf, dtype=dtype).reshape(shape)
 
 
-def _child_init(task: Callable[[int], Any], setup: Callable[[], None] | None) -> None:
+def _die_with_parent(parent_pid: int) -> None:
+    """Ask the kernel to SIGKILL this child when its parent dies (Linux), and exit now if it
+    already has (the parent may die between the fork and this call)."""
+    try:
+        libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6", use_errno=True)
+        libc.prctl(_PR_SET_PDEATHSIG, int(signal.SIGKILL), 0, 0, 0)
+    except (OSError, AttributeError):  # pragma: no cover - not Linux: no processes are used there
+        pass
+    if os.getppid() != parent_pid:
+        os._exit(1)
+
+
+def _child_init(task: Callable[[int], Any], setup: Callable[[], None] | None, parent_pid: int) -> None:
     global _CHILD_TASK, _IN_CHILD
+    _die_with_parent(parent_pid)
     _CHILD_TASK, _IN_CHILD = task, True
     # Ctrl-C is the parent's to handle (it stops the pool); children would print tracebacks
     signal.signal(signal.SIGINT, signal.SIG_IGN)
@@ -167,7 +205,7 @@ def parallel_map(task: Callable[[int], Any], n_tasks: int, workers: int = 2, *,
         cv2.setNumThreads(1)
     try:
         ex = cf.ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("fork"),
-                                    initializer=_child_init, initargs=(task, child_setup))
+                                    initializer=_child_init, initargs=(task, child_setup, os.getpid()))
         try:
             futs = {ex.submit(_child_run, i): i for i in range(n_tasks)}
             for fu in cf.as_completed(futs):
@@ -186,6 +224,52 @@ def parallel_map(task: Callable[[int], Any], n_tasks: int, workers: int = 2, *,
         if cv2 is not None:
             cv2.setNumThreads(cv_threads)
     return out
+
+
+def limit_threads_for_address_space(*, minimum: int | None = None) -> int | None:
+    """Cap BLAS/OpenMP at one thread under an address-space limit; refuse one too low.
+
+    Call it before numpy or scipy is first imported (the command line does, first
+    thing). Without a limit (``ulimit -v unlimited``) nothing changes.
+
+    Parameters
+    ----------
+    minimum : int, optional
+        Bytes below which the limit is refused; default :data:`MIN_ADDRESS_SPACE_BYTES`.
+
+    Returns
+    -------
+    int or None
+        The soft limit in bytes, or None when there is none.
+
+    Raises
+    ------
+    pipeline.errors.ResourceError
+        The limit is below ``minimum`` (the message gives both and the command to raise it).
+
+    Examples
+    --------
+    >>> limit_threads_for_address_space() is None or True
+    True
+    """
+    try:
+        import resource
+    except ImportError:  # pragma: no cover - not POSIX
+        return None
+    soft, _hard = resource.getrlimit(resource.RLIMIT_AS)
+    if soft == resource.RLIM_INFINITY:
+        return None
+    need = MIN_ADDRESS_SPACE_BYTES if minimum is None else int(minimum)
+    if soft < need:
+        from .errors import ResourceError
+
+        raise ResourceError("ulimit -v", f"the address-space limit is {soft / 2**20:.0f} MiB; detwave needs at "
+                            f"least {need / 2**20:.0f} MiB for a small recording, more for large frames (numpy, "
+                            f"scipy and OpenCV alone map ~600 MiB): raise it, e.g. 'ulimit -v {need // 1024}'")
+    for name in THREAD_ENV:
+        # each OpenBLAS/OpenMP thread reserves its own buffers; under a limit they exhaust it
+        os.environ.setdefault(name, "1")
+    return int(soft)
 
 
 def _cv2():

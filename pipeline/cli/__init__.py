@@ -126,6 +126,11 @@ def _free_space(path: str | None) -> str:
     return f"; {free / 2**20:.1f} MiB free there"
 
 
+#: how a C library (the dynamic loader, OpenCV, OpenBLAS) says it ran out of memory
+_OUT_OF_MEMORY_WORDS = ("failed to map segment", "Cannot allocate memory", "Failed to allocate",
+                        "OutOfMemoryError", "Memory allocation still failed")
+
+
 def environment_error(exc: BaseException) -> ResourceError | None:
     """The failure of the machine behind ``exc``, as a one-line ResourceError (None: not one)."""
     from concurrent.futures.process import BrokenProcessPool
@@ -133,7 +138,8 @@ def environment_error(exc: BaseException) -> ResourceError | None:
     if isinstance(exc, BrokenProcessPool):
         return ResourceError("--workers", "a worker process died (killed by the system, most often for "
                              "lack of memory); rerun with --workers 1")
-    if isinstance(exc, MemoryError):
+    text = str(exc)
+    if isinstance(exc, MemoryError) or any(w in text for w in _OUT_OF_MEMORY_WORDS):
         return ResourceError("memory", "not enough memory for this recording (see 'ulimit -v' and the "
                              "free memory); rerun with --workers 1, or on a machine with more memory")
     if isinstance(exc, RecursionError):
@@ -169,6 +175,12 @@ def _print_error(exc: DetwaveError) -> int:
 def main(argv: Sequence[str] | None = None) -> int:
     """Run ``detwave``; returns the exit status (0 success, 1 failure or internal error, 2 bad input
     or a failure of the machine named as such)."""
+    from ..parallel import limit_threads_for_address_space
+
+    try:
+        limit_threads_for_address_space()      # before numpy/scipy are imported
+    except DetwaveError as exc:
+        return _print_error(exc)
     parser = build_parser()
     args = parser.parse_args(_join_negative_values(sys.argv[1:] if argv is None else argv))
     debug = getattr(args, "debug", False)
