@@ -40,6 +40,7 @@ from typing import Any, Iterable, Mapping, Sequence
 import pandas as pd
 
 from .atomic import atomic_write_text
+from .provenance import text_paths_visible
 from .errors import ConfigError, DetwaveError, OutputError, ParameterError
 
 __all__ = ["run_batch", "recording_names", "spreadsheet_safe", "SUMMARY_NAME", "WAVES_NAME"]
@@ -482,7 +483,7 @@ def run_batch(paths: Iterable[str | os.PathLike], out_dir: str | os.PathLike, *,
                 w = waves.copy()
                 if "recording" in w.columns:
                     w = w.drop(columns="recording")
-                w.insert(0, "recording", spreadsheet_safe(name))
+                w.insert(0, "recording", spreadsheet_safe(text_paths_visible(name)))
                 waves_tables.append(w)
     table = pd.DataFrame(rows, columns=_ROW_COLUMNS)
     table["n_waves"] = table["n_waves"].astype("Int64")

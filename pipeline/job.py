@@ -236,7 +236,9 @@ def _jsonable(obj: Any) -> Any:
 
 
 def _dumps(obj: Any) -> str:
-    return json.dumps(_jsonable(obj), indent=2, ensure_ascii=False, allow_nan=False) + "\n"
+    from .provenance import json_paths_lossless  # non-UTF-8 bytes of file names as \udcXX escapes
+
+    return json_paths_lossless(json.dumps(_jsonable(obj), indent=2, ensure_ascii=False, allow_nan=False)) + "\n"
 
 
 # ----------------------------------------------------------------------------- Result
@@ -367,13 +369,14 @@ class Result:
             pngs = self.render_pngs(progress=progress)
             for name, data in pngs.items():
                 (tmp / "figures" / f"{name}.png").write_bytes(data)
-            from .provenance import utc_now
+            from .provenance import text_paths_visible, utc_now
 
             run = self.summary.setdefault("run", {})
             run.setdefault("timings_s", {})["save"] = round(time.perf_counter() - t0, 3)
             run["finished_utc"] = utc_now()
             (tmp / "summary.json").write_text(self.summary_json(), encoding="utf-8", newline="\n")
-            (tmp / "report.html").write_text(report.render_html(self, pngs), encoding="utf-8", newline="\n")
+            (tmp / "report.html").write_text(text_paths_visible(report.render_html(self, pngs)), encoding="utf-8",
+                                             newline="\n")
             final = Path(os.path.abspath(os.fspath(out_dir)))
         return final
 

@@ -15,13 +15,14 @@ from __future__ import annotations
 
 import datetime as _dt
 import platform
+import re
 import sys
 from importlib import metadata
 from typing import Any, Sequence
 
 from ._version import __version__
 
-__all__ = ["software_versions", "run_info", "utc_now"]
+__all__ = ["software_versions", "run_info", "utc_now", "json_paths_lossless", "text_paths_visible"]
 
 # distribution names of what detwave's results depend on
 _DEPENDENCIES = (
@@ -68,3 +69,40 @@ def run_info(argv: Sequence[str] | None = None) -> dict[str, Any]:
         "host": platform.node(),
         "started_utc": utc_now(),
     }
+
+
+# a byte of a file name that is not UTF-8 is, in Python, a lone surrogate U+DC80..U+DCFF
+# (os.fsdecode's 'surrogateescape'); UTF-8 text cannot hold it
+_LONE_SURROGATE = re.compile("[\udc80-\udcff]")
+
+
+def json_paths_lossless(text: str) -> str:
+    """JSON text whose file names keep their non-UTF-8 bytes, as valid UTF-8.
+
+    Each undecodable byte ``XX`` of a path (a Latin-1 ``Jänner`` is ``J\\xe4nner``
+    on disk) is written as the JSON escape ``\\udcXX``; ``json.loads`` gives the
+    same string back and ``os.fsencode`` the exact bytes of the name.
+
+    Examples
+    --------
+    >>> import json, os
+    >>> name = os.fsdecode(b"J\\xe4nner")
+    >>> text = json_paths_lossless(json.dumps({"path": name}, ensure_ascii=False))
+    >>> text
+    '{"path": "J\\\\udce4nner"}'
+    >>> os.fsencode(json.loads(text)["path"])
+    b'J\\xe4nner'
+    """
+    return _LONE_SURROGATE.sub(lambda m: f"\\u{ord(m.group()):04x}", text)
+
+
+def text_paths_visible(text: str) -> str:
+    """Text (HTML, CSV, a terminal line) with each non-UTF-8 byte of a path shown as ``\\xXX``.
+
+    Examples
+    --------
+    >>> import os
+    >>> text_paths_visible(os.fsdecode(b"J\\xe4nner/run.tif"))
+    'J\\\\xe4nner/run.tif'
+    """
+    return _LONE_SURROGATE.sub(lambda m: f"\\x{ord(m.group()) - 0xDC00:02x}", text)

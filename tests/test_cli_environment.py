@@ -109,3 +109,25 @@ def test_deeply_nested_toml_is_one_line(rec, tmp_path, capsys):
     assert main(["analyze", str(rec), "--out", str(tmp_path / "o"), *FLAGS, "--config", str(cfg)]) == 2
     err = _one_line(capsys)
     assert "deep.toml" in err and ("nest" in err or "must be a number" in err)
+
+
+def test_non_utf8_file_names_are_written_losslessly(tmp_path, capsys, monkeypatch):
+    """M5: a Latin-1 'Jänner' folder (byte 0xE4, not UTF-8) used to fail at summary.json after the
+    whole analysis; now summary.json is valid UTF-8 JSON whose path gives the exact bytes back."""
+    import json
+    import os
+
+    monkeypatch.setattr(job, "_measure_recording", lambda r, **kw: fm.make())
+    root = os.fsencode(tmp_path)
+    folder = root + b"/J\xe4nner"
+    os.mkdir(folder)
+    rec = folder + b"/rec.tif"
+    tifffile.imwrite(os.fsdecode(rec), (np.random.default_rng(0).random((20, 48, 96)) * 4000).astype(np.uint16))
+    out = root + b"/Ergebnis \xe4"
+    assert main(["analyze", os.fsdecode(rec), "--out", os.fsdecode(out), *FLAGS]) == 0, capsys.readouterr().err
+    raw = open(out + b"/summary.json", "rb").read()
+    summary = json.loads(raw.decode("utf-8"))               # valid UTF-8
+    assert os.fsencode(summary["recording"]["path"]) == rec  # lossless: the exact bytes
+    assert b"\\udce4" in raw
+    html = open(out + b"/report.html", "rb").read().decode("utf-8")
+    assert "J\\xe4nner" in html
