@@ -11,7 +11,7 @@ Usage::
 
     python scripts/badinputs.py                 # plain table on stdout
     python scripts/badinputs.py --markdown      # the docs/errors.md page on stdout
-    python scripts/badinputs.py --markdown -o docs/errors.md
+    python scripts/badinputs.py --markdown -o docs/errors.md   # keeps the hand-written sections
     python scripts/badinputs.py -k toml         # only cases whose id contains 'toml'
 
 Exit status 1 if any case does not behave as the catalogue expects.
@@ -54,6 +54,9 @@ def run_all(selected, subprocess: bool):
             err_lines = [ln for ln in outcome.stderr.splitlines() if ln.strip()]
             if "Traceback" in outcome.stderr:
                 msg = "TRACEBACK: " + (err_lines[-1] if err_lines else "")
+            elif case.expected_exit == 0 and outcome.exit_code == 0 and case.stderr_fragment:
+                hit = next((ln for ln in err_lines if re.search(case.stderr_fragment, ln, re.I)), "")
+                msg = "(result written) warning: " + hit.split("DetwaveWarning: ", 1)[-1]
             elif case.expected_exit == 0 and outcome.exit_code == 0:
                 msg = "(works: result written)"
             else:
@@ -96,8 +99,21 @@ def markdown(rows, mode: str) -> str:
         ok = "yes" if not r["problems"] else "NO: " + "; ".join(r["problems"])
         out.append(f"| {k} | {_md(label)} | `{_md(r['message'])}` | {r['code']} | {_md(ok)} |")
     n_bad = sum(1 for r in rows if r["problems"])
-    out += ["", f"{len(rows)} cases, {len(rows) - n_bad} as expected, {n_bad} not."]
+    out += ["", f"{len(rows)} cases, {len(rows) - n_bad} as expected, {n_bad} not.", "", KEEP_MARKER]
     return "\n".join(out) + "\n"
+
+
+#: docs/errors.md: what follows this line is written by hand and kept when the table is regenerated
+KEEP_MARKER = "<!-- Hand-written sections below: scripts/badinputs.py keeps everything after this line. -->"
+
+
+def kept_tail(path: Path) -> str:
+    """The hand-written part of an existing page (after :data:`KEEP_MARKER`), or ''."""
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError:
+        return ""
+    return text.split(KEEP_MARKER, 1)[1].lstrip("\n") if KEEP_MARKER in text else ""
 
 
 def table(rows) -> str:
@@ -128,6 +144,9 @@ def main(argv=None) -> int:
     mode = "one `python -m pipeline` process per case" if args.subprocess else \
         "through `pipeline.cli.main`, the code behind the `detwave` command"
     text = markdown(rows, mode) if args.markdown else table(rows)
+    if args.markdown and args.output:
+        tail = kept_tail(args.output)
+        text += ("\n" + tail) if tail else ""
     if args.output:
         args.output.write_text(text, encoding="utf-8")
         print(f"wrote {args.output} ({len(rows)} cases)", file=sys.stderr)

@@ -196,6 +196,10 @@ class Case:
     errors: tuple = ()
     # a regular expression the message must NOT match (a wrong diagnosis)
     forbid: str = ""
+    # a regular expression stderr must match whatever the exit status (a DetwaveWarning's line)
+    stderr_fragment: str = ""
+    # run in a child process under this address-space limit (MiB): the case is about the limit
+    rlimit_as_mib: int | None = None
 
 
 def _dirs(root: Path) -> tuple[Path, Path]:
@@ -977,6 +981,14 @@ CASES += [
 ]
 
 
+# public names for the cases of the other catalogue modules
+dirs, analyze_argv, valid_stack, snapshot, force_csv = _dirs, _analyze, _valid_stack, _snapshot, _force_csv
+
+from badinput_reliability import RELIABILITY_CASES  # noqa: E402 - needs the names above
+
+CASES += RELIABILITY_CASES
+
+
 def _default_errors(case: Case) -> tuple:
     cid = case.id
     if case.expected_exit != 2:
@@ -1052,8 +1064,17 @@ def run_in_process(argv: list[str]) -> tuple[int, str, str]:
 
     from pipeline.cli import main
 
+    import warnings
+
+    from pipeline.errors import DetwaveWarning
+
     out, err = io.StringIO(), io.StringIO()
-    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err), warnings.catch_warnings():
+        # every warning shown on this stderr, as in a fresh `detwave` process (not once per
+        # session, nor into pytest's own record)
+        warnings.simplefilter("always", DetwaveWarning)
+        warnings.showwarning = lambda msg, cat, fn, ln, file=None, line=None: err.write(
+            warnings.formatwarning(msg, cat, fn, ln, line))
         try:
             code = main(argv)
         except SystemExit as exc:  # argparse
@@ -1064,21 +1085,38 @@ def run_in_process(argv: list[str]) -> tuple[int, str, str]:
     return int(code), out.getvalue(), err.getvalue()
 
 
-def run_subprocess(argv: list[str], timeout: float = 300) -> tuple[int, str, str]:
+def run_subprocess(argv: list[str], timeout: float = 300, *,
+                   rlimit_as_mib: int | None = None) -> tuple[int, str, str]:
     import subprocess
     import sys
 
     env = dict(os.environ, PYTHONIOENCODING="utf-8", OPENBLAS_NUM_THREADS="1",
                OMP_NUM_THREADS="1", MPLBACKEND="Agg")
+    preexec = None
+    if rlimit_as_mib is not None:
+        import resource
+
+        def preexec():
+            resource.setrlimit(resource.RLIMIT_AS, (rlimit_as_mib << 20, resource.RLIM_INFINITY))
+        for name in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS"):   # the command must cap them itself
+            env.pop(name)
     proc = subprocess.run([sys.executable, "-m", "pipeline", *argv], capture_output=True,
-                          text=True, encoding="utf-8", errors="replace", timeout=timeout, env=env)
+                          text=True, encoding="utf-8", errors="replace", timeout=timeout, env=env,
+                          preexec_fn=preexec)
     return proc.returncode, proc.stdout, proc.stderr
+
+
+def run_prepared(case: Case, argv: list[str], *, subprocess: bool = False) -> tuple[int, str, str]:
+    """Run a built case: in this process, or a child (always for a case about a process limit)."""
+    if case.rlimit_as_mib is not None:
+        return run_subprocess(argv, rlimit_as_mib=case.rlimit_as_mib)
+    return run_subprocess(argv) if subprocess else run_in_process(argv)
 
 
 def run_case(case: Case, root: Path, *, subprocess: bool = False, debug: bool = False) -> Outcome:
     prep = case.build(root)
     argv = (["--debug"] if debug else []) + prep.argv
-    code, out, err = run_subprocess(argv) if subprocess else run_in_process(argv)
+    code, out, err = run_prepared(case, argv, subprocess=subprocess)
     return Outcome(code, err, out, prep)
 
 
@@ -1092,6 +1130,8 @@ def problems(case: Case, outcome: Outcome) -> list[str]:
         bad.append(f"exit status {outcome.exit_code}, expected {case.expected_exit}")
     if "Traceback" in err:
         bad.append("a traceback reached stderr")
+    if case.stderr_fragment and not re.search(case.stderr_fragment, err, flags=re.IGNORECASE):
+        bad.append(f"stderr does not match /{case.stderr_fragment}/")
     if case.expected_exit == 2:
         lines = [ln for ln in err.splitlines() if ln.strip()]
         if len(lines) != 1:

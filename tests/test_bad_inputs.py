@@ -36,7 +36,7 @@ def test_case_in_process(case: bic.Case, tmp_path: Path) -> None:
     parent_before = _listing(out_parent)
     pre_existing_out = prep.out is not None and prep.out.exists()
 
-    code, out, err = bic.run_in_process(prep.argv)
+    code, out, err = bic.run_prepared(case, prep.argv)
     outcome = bic.Outcome(code, err, out, prep)
     bad = bic.problems(case, outcome)
     assert not bad, f"{case.id}: {'; '.join(bad)}\nstderr:\n{err}"
