@@ -52,7 +52,7 @@ import time
 from pathlib import Path
 from typing import Callable, Iterable, Iterator
 
-from .errors import OutputError, escape_for_message
+from .errors import OutputError, ResourceError, escape_for_message
 
 __all__ = [
     "atomic_folder",
@@ -460,7 +460,12 @@ def atomic_folder(out_dir: "str | os.PathLike[str]", force: bool = False,
         # as an exception inside this try, as soon as the folder is known)
         with _signals_deferred():
             tmp, lock_fd = _make_temp_folder(out)
-        yield tmp
+        try:
+            yield tmp
+        except OSError as exc:
+            if exc.errno not in (errno.ENOSPC, getattr(errno, "EDQUOT", -1)):
+                raise
+            raise _disk_full(exc, tmp, out) from None
         write_result_marker(tmp)
         _fsync_dir(tmp)
         # re-check: another process may have created out while we worked
@@ -513,6 +518,24 @@ def _signals_deferred() -> Iterator[None]:
                 handler(pending[0], None)       # raises SystemExit / KeyboardInterrupt here
             elif handler == signal.SIG_DFL:
                 os.kill(os.getpid(), pending[0])
+
+
+def _disk_full(exc: OSError, tmp: Path, out: Path) -> ResourceError:
+    """Which file filled the disk, how much of the result was written, how much is free."""
+    written = 0
+    for dirpath, _dirs, files in os.walk(tmp):
+        for name in files:
+            with contextlib.suppress(OSError):
+                written += os.lstat(os.path.join(dirpath, name)).st_size
+    try:
+        free = f"{shutil.disk_usage(out.parent).free / 2**20:.1f} MiB"
+    except OSError:
+        free = "?"
+    what = "no space left on the device" if exc.errno == errno.ENOSPC else "disk quota exceeded"
+    where = exc.filename if exc.filename is not None else out
+    return ResourceError(where, f"{what} while writing it: the result needs more than the "
+                                f"{written / 2**20:.1f} MiB written so far and {free} are free in "
+                                f"{out.parent}; nothing was replaced (the partial result is removed)")
 
 
 def _replace(tmp: Path, out: Path) -> bool:

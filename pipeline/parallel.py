@@ -171,6 +171,8 @@ def parallel_map(task: Callable[[int], Any], n_tasks: int, workers: int = 2, *,
     ------
     Exception
         The first exception a task raised (the other tasks are cancelled).
+    pipeline.errors.ResourceError
+        A worker process died (SIGKILL, the OOM killer): named, with ``--workers 1`` to try.
     """
     n_tasks, workers = int(n_tasks), max(1, int(workers))
     out: list = [None] * n_tasks
@@ -210,7 +212,13 @@ def parallel_map(task: Callable[[int], Any], n_tasks: int, workers: int = 2, *,
             futs = {ex.submit(_child_run, i): i for i in range(n_tasks)}
             for fu in cf.as_completed(futs):
                 i = futs[fu]
-                ok, value = fu.result()
+                try:
+                    ok, value = fu.result()
+                except cf.process.BrokenProcessPool:
+                    from .errors import ResourceError
+
+                    raise ResourceError("--workers", "a worker process died (killed by the system, most "
+                                        "often for lack of memory); rerun with --workers 1") from None
                 if not ok:
                     raise value
                 out[i] = value

@@ -79,7 +79,7 @@ def _fail_in_save(exc):
 
 @pytest.mark.parametrize("exc,words", [
     (OSError(errno.ENOSPC, "No space left on device", "/data/out.detwave-tmp-x/figures/montage.png"),
-     "montage.png: no space left on the device while writing it"),
+     "montage.png: no space left on the device while writing it: the result needs more than the 0.0 MiB"),
     (OSError(errno.EDQUOT, "Disk quota exceeded", "/data/out/summary.json"), "disk quota exceeded"),
     (OSError(errno.EROFS, "Read-only file system", "/mnt/ro/out"), "read-only file system"),
     (OSError(errno.ENAMETOOLONG, "File name too long", "/data/xxx"), "name is too long"),

@@ -107,3 +107,22 @@ def test_under_a_limit_blas_is_capped_before_numpy_loads():
     soft = resource.getrlimit(resource.RLIMIT_AS)[0]
     if soft == resource.RLIM_INFINITY:
         assert res.stdout.split() == ["None", "False"], res.stderr
+
+
+def test_a_killed_worker_is_named():
+    """L1: a worker killed mid-task (as by the OOM killer) is a ResourceError naming --workers.
+    Run in a fresh interpreter with forked workers (DETWAVE_PARALLEL unset): a SIGKILL there
+    cannot hit the test process."""
+    code = ("import os, signal, sys; sys.path.insert(0, %r)\n"
+            "from pipeline.parallel import parallel_map\n"
+            "from pipeline.errors import ResourceError\n"
+            "def task(i):\n"
+            "    if i == 1: os.kill(os.getpid(), signal.SIGKILL)\n"
+            "    return i\n"
+            "try:\n"
+            "    parallel_map(task, 4, workers=2, processes=True)\n"
+            "except ResourceError as exc: print(type(exc).__name__, exc)\n" % str(REPO))
+    env = {k: v for k, v in os.environ.items() if k != "DETWAVE_PARALLEL"}
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=120)
+    assert res.stdout.startswith("ResourceError --workers: a worker process died"), res.stdout + res.stderr
+    assert "--workers 1" in res.stdout
