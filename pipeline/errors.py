@@ -6,7 +6,10 @@ line ``detwave: error: <file>: <problem>`` and exit with status 2.
 """
 from __future__ import annotations
 
+import contextlib
 import os
+import warnings
+from typing import Iterator
 
 __all__ = [
     "DetwaveError",
@@ -17,6 +20,7 @@ __all__ = [
     "OutputError",
     "ParameterError",
     "DetwaveWarning",
+    "collect_warnings",
 ]
 
 
@@ -79,3 +83,34 @@ class DetwaveWarning(UserWarning):
     check), prints them and shows them in the report; the result is still
     written.
     """
+
+
+@contextlib.contextmanager
+def collect_warnings() -> Iterator[list[str]]:
+    """Record every :class:`DetwaveWarning` raised inside the block, once each, in order.
+
+    Other warnings are shown as usual. Yields the list the messages are appended to.
+
+    Examples
+    --------
+    >>> with collect_warnings() as seen:
+    ...     warnings.warn("check --v0-mm-s", DetwaveWarning)
+    ...     warnings.warn("check --v0-mm-s", DetwaveWarning)
+    >>> seen
+    ['check --v0-mm-s']
+    """
+    seen: list[str] = []
+    with warnings.catch_warnings():
+        warnings.simplefilter("always", DetwaveWarning)
+        shown = warnings.showwarning
+
+        def hook(message, category, filename, lineno, file=None, line=None):
+            if isinstance(category, type) and issubclass(category, DetwaveWarning):
+                text = " ".join(str(message).split())
+                if text not in seen:
+                    seen.append(text)
+            else:
+                shown(message, category, filename, lineno, file, line)
+
+        warnings.showwarning = hook
+        yield seen

@@ -40,6 +40,7 @@ __all__ = [
     "figure_existence",
     "figure_slip_profiles",
     "figure_force_trace",
+    "placeholder_png",
 ]
 
 _BRANCH_COLOR = {"+": "tab:blue", "-": "tab:orange"}
@@ -76,6 +77,15 @@ def to_png(fig: Figure, dpi: int = DPI) -> bytes:
     from .measure import release_memory
     release_memory()      # the renderer's large temporaries (memory peak of the save)
     return buf.getvalue()
+
+
+def placeholder_png(title: str, problem: str) -> bytes:
+    """A small PNG saying that a figure could not be drawn, and why (the result is kept)."""
+    import textwrap
+
+    fig = Figure(figsize=(6.0, 2.2), dpi=DPI)
+    text = f"{title}\n\nThis figure could not be drawn:\n" + "\n".join(textwrap.wrap(problem, 70)[:4])
+    return to_png(_message(fig, text))
 
 
 def make_figure(name: str, result: Any) -> Figure:
@@ -566,7 +576,7 @@ def predicted_profile(w: Mapping[str, Any], fit: Any, t_s: np.ndarray, x_m: np.n
 def _curves(w, fit, points, n: int, tau_column: str, kw) -> list[np.ndarray] | None:
     """Predicted u_x/Δx on ``n`` times spanning each observation point's samples, all points
     in one call of :func:`predicted_profile` (one theory solution per wave)."""
-    if fit is None:
+    if fit is None or not points:
         return None
     tt = np.concatenate([np.linspace(t.min(), t.max(), n) for _, t, _ in points])
     xx = np.repeat([x for x, _, _ in points], n)
@@ -596,7 +606,8 @@ def figure_slip_profiles(waves: pd.DataFrame, profiles: Mapping[Any, pd.DataFram
     A panel with more than a few observation points colours them by x
     (viridis) and names their range instead of each one.
     """
-    ids = [wid for wid in (waves["wave_id"].tolist() if len(waves) else []) if wid in profiles]
+    ids = [wid for wid in (waves["wave_id"].tolist() if len(waves) else [])
+           if wid in profiles and profiles[wid] is not None and len(profiles[wid])]
     shown = ids[:_MAX_SLIP_PANELS]
     n = len(shown)
     if n == 0:

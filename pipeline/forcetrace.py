@@ -265,15 +265,56 @@ def stick_phase_stress(
     >>> stick_phase_stress(tr, 1e-4, [0.55], [0.6]).tolist()
     [20000.0]
     """
-    starts = np.asarray(starts_s, dtype=float)
-    ends = np.asarray(ends_s, dtype=float)
-    out = np.full(starts.shape, np.nan)
-    t, f = trace.time_s, trace.force_n
-    for i in range(starts.size):
-        # the latest end of a wave that finished before this one started (waves may overlap)
-        done = ends[(ends <= starts[i]) & (np.arange(starts.size) != i)]
-        lo = max(float(done.max()) if done.size else -np.inf, float(t[0]))
-        sel = (t >= lo) & (t <= starts[i])
+    f = trace.force_n
+    phases = _stick_phases(trace.time_s, starts_s, ends_s)
+    out = np.full(len(phases), np.nan)
+    for i, sel in enumerate(phases):
         if np.any(sel):
             out[i] = abs(float(np.mean(f[sel]))) / contact_area_m2
+    return out
+
+
+def _stick_phases(t: np.ndarray, starts_s, ends_s) -> list[np.ndarray]:
+    """For each wave, the samples of its stick phase: from the latest end of a wave that
+    finished before it started (waves may overlap), or the trace's start, to its start."""
+    starts = np.asarray(starts_s, dtype=float)
+    ends = np.asarray(ends_s, dtype=float)
+    out = []
+    for i in range(starts.size):
+        done = ends[(ends <= starts[i]) & (np.arange(starts.size) != i)]
+        lo = max(float(done.max()) if done.size else -np.inf, float(t[0]))
+        out.append((t >= lo) & (t <= starts[i]))
+    return out
+
+
+def stick_phase_stress_stderr(
+    trace: ForceTrace,
+    contact_area_m2: float,
+    starts_s: "np.ndarray | list[float]",
+    ends_s: "np.ndarray | list[float]",
+) -> np.ndarray:
+    """Standard error of :func:`stick_phase_stress` from the trace's noise (Pa).
+
+    The force ramps up while the contact sticks: the scatter that is noise is
+    the residual about a straight line through the stick phase's samples, and
+    the error of their mean is its standard deviation over √(n − 2). (The
+    uncertainty of the contact area and of G is not included: they are given
+    numbers.) NaN with fewer than 3 samples.
+
+    Examples
+    --------
+    >>> t = np.linspace(0, 1, 101)
+    >>> se = stick_phase_stress_stderr(ForceTrace(t, 1 + t), 1e-4, [0.9], [0.95])
+    >>> float(se[0]) < 1e-6                       # a noiseless ramp: its mean is exact
+    True
+    """
+    t, f = trace.time_s, trace.force_n
+    phases = _stick_phases(t, starts_s, ends_s)
+    out = np.full(len(phases), np.nan)
+    for i, sel in enumerate(phases):
+        n = int(np.sum(sel))
+        if n >= 3 and np.ptp(t[sel]) > 0:
+            coef = np.polyfit(t[sel], f[sel], 1)
+            resid = f[sel] - np.polyval(coef, t[sel])
+            out[i] = float(np.sqrt(np.sum(resid ** 2) / (n - 2)) / math.sqrt(n)) / contact_area_m2
     return out

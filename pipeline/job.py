@@ -44,6 +44,7 @@ import pandas as pd
 from . import link as _link
 from .errors import ConfigError, ParameterError
 from .forcetrace import ForceTrace, read_force_csv, stick_phase_stress
+from .summary import COLUMN_DOC, build_summary, v0_estimates
 
 __all__ = ["analyze", "Result", "PARAMETERS", "check_parameter", "FIGURE_NAMES"]
 
@@ -59,6 +60,8 @@ PARAMETERS: dict[str, tuple[str, Any, str | None, str | None]] = {
     "contact_area_m2": ("m^2", None, "--contact-area-mm2", "contact_area_mm2"),
     "sigma_r_over_g": ("", 0.0, "--sigma-r-over-g", None),
     "shear_force": ("", None, "--shear-force", "shear_force_csv"),
+    "normal_stress_pa": ("Pa", None, None, "normal_stress_kpa"),
+    "description": ("", None, None, "description"),
 }
 
 # plausible ranges in SI: (low, high, low_inclusive)
@@ -70,6 +73,7 @@ _RANGES = {
     "shear_modulus_pa": (0.0, 1e11, False),
     "contact_area_m2": (0.0, 1.0, False),
     "sigma_r_over_g": (0.0, 10.0, True),
+    "normal_stress_pa": (0.0, 1e9, False),
 }
 
 #: Figure names, in report order.
@@ -85,28 +89,8 @@ _FIGURE_TITLES = {
     "force_trace": "Shear-force trace with the wave events",
 }
 
-#: Units and meaning of the theory columns of waves.csv.
-LINK_COLUMN_DOC = {
-    "v0_m_s": "sliding speed V0 used for the link (m/s)",
-    "v0_over_c": "V0/c, signed: > 0 on the + branch, < 0 on the − branch",
-    "alpha": "half-width of the detached zone in co-moving angle, π|V0/c| (rad)",
-    "a": "tan(α/2)",
-    "k_per_m": "wavenumber 2π|V0/c|/Δx (1/m)",
-    "tau_r_over_g_fit": "τ_r/G fitted to the observed slip profile (empty when the slip is not resolved)",
-    "tau_r_over_g_fit_stderr": "standard error of tau_r_over_g_fit",
-    "fit_time_offset_s": "time the centre of the detached zone passes the mean observation point (s)",
-    "tau_r_over_g_force": "τ_r/G from the shear force over the stick phase before the wave",
-    "tau_r_over_g_used": "τ_r/G used for the verdict (force if given, else fit)",
-    "tau_source": "where τ_r/G for the verdict came from: force, fit or none",
-    "max_abs_v0_over_c": "existence boundary: largest |V0/c| admitted at this τ_r/G",
-    "tau_r_over_g_admissible_max": "largest τ_r/G at which the theory admits this V0/c (needs no τ_r/G)",
-    "admissible": "whether the theory admits the wave on its branch (empty: undecided)",
-    "margin": "distance to the existence boundary (theory.existence.margin; > 0 inside)",
-    "slip_profile_rmse": "RMSE of observed − predicted u_x at the τ_r/G used (force if given, else fit), in units of Δx",
-    "slip_fit_rmse": "RMSE of the free fit of τ_r/G and time offset, in units of Δx",
-    "slip_profile_points": "number of slip samples fitted",
-    "link_note": "why a link quantity is missing",
-}
+#: Units and meaning of the theory columns of waves.csv (kept under its former name).
+LINK_COLUMN_DOC = COLUMN_DOC
 
 _FLOAT_FORMAT = "%.9g"
 
@@ -137,7 +121,7 @@ def check_parameter(name: str, value: Any, where: str | None = None, *, lab_fact
         if value not in ("+x", "-x"):
             raise ParameterError(where, f'must be "+x" or "-x", not {value!r}')
         return value
-    if name == "shear_force":
+    if name in ("shear_force", "description"):
         return value
     if name == "bit_depth":
         if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or not 1 <= int(value) <= 32:
@@ -420,13 +404,17 @@ class Result:
         def draw(j):
             name = names[order[j]]
             made_here = name not in self.figures._cache
-            png = figures.to_png(self.figures[name])
+            try:
+                png, problem = figures.to_png(self.figures[name]), None
+            except Exception as exc:  # a figure that cannot be drawn must not cost the result
+                problem = f"{type(exc).__name__}: {' '.join(str(exc).split())}"[:300]
+                png = figures.placeholder_png(_FIGURE_TITLES.get(name, name), problem)
             if made_here:
                 # a figure drawn only for its PNG is dropped at once: the figures of a
                 # result are not all held in memory together (it is remade if asked for)
                 self.figures._drop(name)
                 gc.collect()     # a figure and its canvas form a cycle: free its buffers now
-            return png
+            return png, problem
 
         # the objects alive now (data frames, the measurement, modules: ~10^5) are left out of
         # the garbage collector's passes while the figures are drawn; those passes otherwise
@@ -439,7 +427,12 @@ class Result:
             gc.unfreeze()
             if bar is not None:
                 bar.close()
-        out = {names[i]: pngs[j] for j, i in sorted(enumerate(order), key=lambda t: t[1])}
+        out = {names[i]: pngs[j][0] for j, i in sorted(enumerate(order), key=lambda t: t[1])}
+        failed = [f"the figure {names[i]!r} could not be drawn ({pngs[j][1]}); a placeholder stands in its place"
+                  for j, i in sorted(enumerate(order), key=lambda t: t[1]) if pngs[j][1]]
+        if failed:
+            warned = self.summary.setdefault("warnings", [])
+            warned.extend(w for w in failed if w not in warned)
         self._pngs = dict(out)
         return out
 
@@ -455,31 +448,6 @@ def _measure_recording(rec, **kwargs):
     from .measure import measure_recording
 
     return measure_recording(rec, **kwargs)
-
-
-def _measured_v0(msum: Mapping[str, Any]) -> float:
-    for key in ("v0_measured_m_s", "v0_m_s_measured", "v0_measured", "measured_v0_m_s", "v0_m_s"):
-        v = msum.get(key) if isinstance(msum, Mapping) else None
-        if isinstance(v, Mapping):
-            v = v.get("value")
-        if isinstance(v, (int, float, np.integer, np.floating)) and math.isfinite(float(v)) and float(v) != 0:
-            return abs(float(v))
-    return math.nan
-
-
-def _frequency(msum: Mapping[str, Any], waves: pd.DataFrame, branch: str, duration_s: float) -> float:
-    for key in (f"frequency_{'plus' if branch == '+' else 'minus'}_hz", f"n_{'plus' if branch == '+' else 'minus'}_hz"):
-        v = msum.get(key)
-        if isinstance(v, (int, float, np.integer, np.floating)):
-            return float(v)
-    freq = msum.get("frequency_hz") or msum.get("frequency")
-    if isinstance(freq, Mapping):
-        for k in (branch, "plus" if branch == "+" else "minus"):
-            if isinstance(freq.get(k), (int, float, np.integer, np.floating)):
-                return float(freq[k])
-    # fall back: waves of this branch over the recording's duration
-    n = int((waves["branch"] == branch).sum()) if "branch" in waves else 0
-    return n / duration_s if (n and duration_s > 0) else math.nan
 
 
 def analyze(
@@ -549,6 +517,22 @@ def analyze(
     RecordingError, MetadataError, ConfigError, AnalysisError, ParameterError
         Bad input, each naming the file or parameter.
     """
+    from .errors import collect_warnings
+
+    with collect_warnings() as seen:
+        result = _analyze(path, pixel_size_m=pixel_size_m, frame_interval_s=frame_interval_s, v0_m_s=v0_m_s,
+                          sliding_direction=sliding_direction, nu=nu, shear_modulus_pa=shear_modulus_pa,
+                          sigma_r_over_g=sigma_r_over_g, shear_force=shear_force, contact_area_m2=contact_area_m2,
+                          config=config, bit_depth=bit_depth, workers=workers, progress=progress,
+                          source_label=source_label, argv=argv)
+    result.summary["warnings"] = list(seen)
+    return result
+
+
+def _analyze(path, *, pixel_size_m, frame_interval_s, v0_m_s, sliding_direction, nu, shear_modulus_pa,
+             sigma_r_over_g, shear_force, contact_area_m2, config, bit_depth, workers, progress, source_label,
+             argv) -> Result:
+    """:func:`analyze` without its warnings' collection."""
     from . import provenance
     from .io import open_recording
 
@@ -605,23 +589,25 @@ def analyze(
 
     msum = dict(getattr(m, "summary", {}) or {})
     waves = m.waves.copy() if m.waves is not None else pd.DataFrame()
-    v0_measured = _measured_v0(msum)
-    if values["v0_m_s"] is not None:
-        v0_used, v0_source = float(values["v0_m_s"]), sources["v0_m_s"]
-    elif math.isfinite(v0_measured):
-        v0_used, v0_source = v0_measured, "measured"
-    else:
-        v0_used, v0_source = math.nan, None
+    v0 = v0_estimates(msum, values["v0_m_s"], sources["v0_m_s"])
 
     t0 = time.perf_counter()
     tau_force: dict[Any, float] = {}
+    tau_force_se: dict[Any, float] = {}
     if trace is not None and len(waves):
-        stress = stick_phase_stress(trace, values["contact_area_m2"], waves["t_first_s"].to_numpy(float),
-                                    waves["t_last_s"].to_numpy(float))
-        tau_force = dict(zip(waves["wave_id"].tolist(), (stress / values["shear_modulus_pa"]).tolist()))
+        from .forcetrace import stick_phase_stress_stderr
+
+        starts, ends = waves["t_first_s"].to_numpy(float), waves["t_last_s"].to_numpy(float)
+        g = values["shear_modulus_pa"]
+        stress = stick_phase_stress(trace, values["contact_area_m2"], starts, ends)
+        stress_se = stick_phase_stress_stderr(trace, values["contact_area_m2"], starts, ends)
+        tau_force = dict(zip(waves["wave_id"].tolist(), (stress / g).tolist()))
+        tau_force_se = dict(zip(waves["wave_id"].tolist(), (stress_se / g).tolist()))
     sigma = float(values["sigma_r_over_g"])
-    linked = _link.link_waves(waves, getattr(m, "slip_profiles", None), v0_m_s=v0_used, nu=float(values["nu"]),
+    linked = _link.link_waves(waves, getattr(m, "slip_profiles", None), v0_m_s=v0["used_m_s"],
+                              v0_stderr_m_s=v0["used_stderr_m_s"], nu=float(values["nu"]),
                               sigma_r_over_g=sigma, tau_r_over_g_force=tau_force,
+                              tau_r_over_g_force_stderr=tau_force_se,
                               sliding_sign=sliding_sign, progress=progress) \
         if len(waves) else _empty_linked(waves)
     fits = linked.attrs.get("fits", {})
@@ -629,15 +615,14 @@ def analyze(
     timings["link"] = time.perf_counter() - t0
 
     duration = _duration(rec)
-    summary = _build_summary(rec, m, msum, linked, values, sources, files, v0_used, v0_source, v0_measured,
-                             duration, trace)
+    summary = build_summary(rec, msum, linked, values, sources, files, v0, duration, trace, PARAMETERS)
     summary["provenance"] = {"software": provenance.software_versions(), "input": rec.identity()}
     timings["total_analyze"] = time.perf_counter() - t_start
     run["timings_s"] = {k: round(v, 3) for k, v in timings.items()}
     run["workers"] = int(workers)
     summary["run"] = run
     result = Result(waves=linked, summary=summary, measurement=m, recording=rec, force_trace=trace,
-                    parameters={**values, "sliding_sign": sliding_sign, "v0_used_m_s": v0_used})
+                    parameters={**values, "sliding_sign": sliding_sign, "v0_used_m_s": v0["used_m_s"]})
     result.parameters["_fits"] = fits
     result.parameters["_path"] = _input_root(path)
     return result
@@ -663,109 +648,3 @@ def _duration(rec) -> float:
         return float(np.nanmax(times) - np.nanmin(times))
     fi = rec.metadata.frame_interval_s
     return float((len(rec) - 1) * fi) if fi else math.nan
-
-
-def _wave_sentence(row: Mapping[str, Any]) -> str:
-    """One plain-words verdict for a wave."""
-    branch = row.get("branch", "?")
-    name = {"+": "Schallamach (+) wave", "-": "separation (−) wave"}.get(branch, "wave")
-    head = f"Wave {row.get('wave_id')}, a {name}"
-    adm = row.get("admissible")
-    v0c = row.get("v0_over_c")
-    tau = row.get("tau_r_over_g_used")
-    src = {"force": "from the shear-force trace", "fit": "fitted to the slip profile"}.get(row.get("tau_source"), "")
-    fmt = lambda v: f"{v:.3g}" if isinstance(v, (int, float)) and math.isfinite(v) else "?"  # noqa: E731
-    if adm is None or (isinstance(adm, float) and math.isnan(adm)):
-        why = row.get("link_note") or "no τ_r/G available"
-        tmax = row.get("tau_r_over_g_admissible_max")
-        cond = ""
-        if isinstance(tmax, float) and math.isfinite(tmax):
-            cond = (f" The theory admits it if τr/G was at most {fmt(tmax)} (|V0/c| = {fmt(abs(v0c))})."
-                    if tmax > 0 else " The theory admits it at no τr/G.")
-        return f"{head}: no verdict without τr/G ({why}).{cond}"
-    bound = row.get("max_abs_v0_over_c")
-    if adm:
-        text = (f"{head}: admitted by the theory — |V0/c| = {fmt(abs(v0c))} is within the bound "
-                f"{fmt(bound)} at τr/G = {fmt(tau)} ({src}), margin {fmt(row.get('margin'))}.")
-    elif isinstance(bound, (int, float)) and bound == 0:
-        tmax = row.get("tau_r_over_g_admissible_max")
-        limit = (f"; at its |V0/c| = {fmt(abs(v0c))} the theory admits τr/G up to {fmt(tmax)}"
-                 if isinstance(tmax, float) and math.isfinite(tmax) and tmax > 0 else "")
-        text = (f"{head}: NOT admitted by the theory — no wave of this branch exists at τr/G = {fmt(tau)} "
-                f"({src}){limit}, margin {fmt(row.get('margin'))}.")
-    else:
-        text = (f"{head}: NOT admitted by the theory — |V0/c| = {fmt(abs(v0c))} exceeds the bound "
-                f"{fmt(bound)} at τr/G = {fmt(tau)} ({src}), margin {fmt(row.get('margin'))}.")
-    rmse = row.get("slip_profile_rmse")
-    if isinstance(rmse, float) and math.isfinite(rmse):
-        text += f" The predicted slip profile differs from the observed one by {100 * rmse:.1f}% of Δx (RMSE)."
-    return text
-
-
-def _build_summary(rec, m, msum, linked, values, sources, files, v0_used, v0_source, v0_measured, duration, trace):
-    n_plus = int((linked["branch"] == "+").sum()) if "branch" in linked else 0
-    n_minus = int((linked["branch"] == "-").sum()) if "branch" in linked else 0
-    freq = {b: _frequency(msum, linked, b, duration) for b in ("+", "-")}
-    balance = {}
-    for b, n_b in (("+", n_plus), ("-", n_minus)):
-        if not n_b:
-            continue
-        dx = float(linked.loc[linked["branch"] == b, "dx_um"].mean()) * 1e-6
-        n_dx = freq[b] * dx if math.isfinite(freq[b]) else math.nan
-        balance[b] = {"frequency_hz": freq[b], "mean_dx_m": dx, "n_dx_m_s": n_dx, "v0_m_s": v0_used,
-                      "n_dx_over_v0": n_dx / v0_used if (math.isfinite(v0_used) and v0_used) else math.nan}
-    adm = linked["admissible"].tolist() if "admissible" in linked else []
-    verdicts = []
-    for row in linked.to_dict("records"):
-        a = row.get("admissible")
-        verdicts.append({
-            "wave_id": row.get("wave_id"), "branch": row.get("branch"),
-            "admissible": None if a is None or (isinstance(a, float) and math.isnan(a)) else bool(a),
-            "v0_over_c": row.get("v0_over_c"), "tau_r_over_g": row.get("tau_r_over_g_used"),
-            "tau_source": row.get("tau_source"), "margin": row.get("margin"),
-            "slip_profile_rmse": row.get("slip_profile_rmse"), "text": _wave_sentence(row),
-        })
-    n_yes = sum(1 for v in verdicts if v["admissible"] is True)
-    n_no = sum(1 for v in verdicts if v["admissible"] is False)
-    params = {}
-    for name, (unit, _default, flag, key) in PARAMETERS.items():
-        v = values.get(name)
-        if name == "shear_force" and v is not None:
-            v = trace.source if trace is not None else os.fspath(v)
-        params[name] = {"value": v, "unit": unit, "source": sources.get(name), "flag": flag, "config_key": key}
-    md = rec.metadata
-    if not verdicts:
-        overall = "No wave was found, so there is nothing to compare with the theory."
-        if msum.get("reason"):
-            overall += f" ({msum['reason']})"
-    else:
-        overall = (f"{len(verdicts)} wave(s): {n_plus} Schallamach (+), {n_minus} separation (−); "
-                   f"{n_yes} admitted by the theory, {n_no} not admitted, {len(verdicts) - n_yes - n_no} undecided.")
-    return {
-        "schema": "detwave.summary/1",
-        "recording": {
-            "path": str(getattr(rec, "path", "")), "format": getattr(rec, "format", None),
-            "n_frames": len(rec), "shape": list(rec.shape), "dtype": str(rec.dtype),
-            "duration_s": duration, "pixel_size_m": md.pixel_size_m, "frame_interval_s": md.frame_interval_s,
-            "bit_depth": md.bit_depth, "has_timestamps": md.has_timestamps,
-            "dropped_frames": list(md.dropped_frames or []),
-        },
-        "counts": {"n_waves": len(verdicts), "n_plus": n_plus, "n_minus": n_minus},
-        "frequency_hz": {"+": freq["+"], "-": freq["-"]},
-        "v0": {"given_m_s": values.get("v0_m_s"), "given_source": sources.get("v0_m_s"),
-               "measured_m_s": v0_measured, "used_m_s": v0_used, "used_source": v0_source},
-        "n_dx_vs_v0": balance,
-        "theory": {
-            "nu": values.get("nu"), "sigma_r_over_g": values.get("sigma_r_over_g"),
-            "n_admissible": n_yes, "n_not_admissible": n_no, "n_undecided": len(verdicts) - n_yes - n_no,
-            "overall": overall, "verdicts": verdicts,
-        },
-        "parameters": params,
-        "files": files,
-        "force_trace": None if trace is None else {
-            "path": trace.source, "n_samples": len(trace), "t_first_s": float(trace.time_s[0]),
-            "t_last_s": float(trace.time_s[-1]),
-        },
-        "measurement": msum,
-        "columns": LINK_COLUMN_DOC,
-    }

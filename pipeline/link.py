@@ -72,6 +72,13 @@ LINK_COLUMNS = (
     "slip_fit_rmse",
     "slip_profile_points",
     "link_note",
+    # the verdict's uncertainty (pipeline.verdict)
+    "v0_over_c_stderr",
+    "tau_r_over_g_force_stderr",
+    "tau_r_over_g_used_stderr",
+    "p_admissible",
+    "margin_stderr",
+    "slip_ramp_points",
 )
 
 
@@ -129,6 +136,10 @@ class SlipFit:
     n_inside : int
         Samples taken while the detached zone covered their point (|η| < α):
         only these carry the shape, hence τ_r/G.
+    rmse_ramp : float
+        RMSE over the ``n_inside`` samples only (the slip ramp; the plateaus
+        before and after agree with any τ_r/G); NaN when fewer than
+        :data:`MIN_SAMPLES_DURING_SLIP`.
     """
 
     tau_r_over_g: float = math.nan
@@ -139,6 +150,7 @@ class SlipFit:
     note: str = ""
     tau_stderr: float = math.nan
     n_inside: int = 0
+    rmse_ramp: float = math.nan
 
 
 class _SlipModel:
@@ -360,11 +372,15 @@ def fit_slip_profile(
     n = len(prof)
     rmse = float(np.sqrt(np.mean(resid ** 2)))
     eta = k * ((x - x_ref) - c_m_s * (t - t_best))
-    n_inside = int(np.sum(np.abs(eta) < alpha))
+    in_ramp = np.abs(eta) < alpha
+    n_inside = int(np.sum(in_ramp))
+    rmse_ramp = float(np.sqrt(np.mean(resid[in_ramp] ** 2))) if n_inside >= MIN_SAMPLES_DURING_SLIP else math.nan
     se = rmse * math.sqrt(n / max(n - 2, 1)) / sensitivity if sensitivity > 0 else math.inf
     if tau_fixed is not None:
+        note = ("" if n_inside >= MIN_SAMPLES_DURING_SLIP else
+                f"no RMSE: {n_inside} slip samples inside the slip ramp (need {MIN_SAMPLES_DURING_SLIP})")
         return SlipFit(tau_r_over_g=tau_best, time_offset_s=t_best, x_ref_m=x_ref, rmse=rmse, n_points=n,
-                       n_inside=n_inside)
+                       n_inside=n_inside, rmse_ramp=rmse_ramp, note=note)
     if n_inside < MIN_SAMPLES_DURING_SLIP or not se <= MAX_TAU_STDERR:
         dt = float(np.median(np.diff(np.unique(t)))) if np.unique(t).size > 1 else math.nan
         return SlipFit(time_offset_s=t_best, x_ref_m=x_ref, n_points=n, n_inside=n_inside, tau_stderr=se,
@@ -374,7 +390,7 @@ def fit_slip_profile(
                              + (f", τ_r/G ± {se:.2g}" if math.isfinite(se) else "")))
     return SlipFit(
         tau_r_over_g=tau_best, time_offset_s=t_best, x_ref_m=x_ref,
-        rmse=rmse, n_points=n, tau_stderr=se, n_inside=n_inside,
+        rmse=rmse, n_points=n, tau_stderr=se, n_inside=n_inside, rmse_ramp=rmse_ramp,
     )
 
 
@@ -468,6 +484,15 @@ def tau_admissible_max(v0_over_c: float, nu: float, sigma_r_over_g: float = 0.0)
     return hi if hi >= max(lo, 0.0) else 0.0
 
 
+def _v0_over_c_stderr(v0_m_s: float, v0_stderr_m_s: float, c_m_s: float, c_stderr_m_s: float) -> float:
+    """Standard error of V0/c from those of V0 and c (first order, independent errors)."""
+    if not (math.isfinite(v0_m_s) and math.isfinite(c_m_s) and c_m_s != 0):
+        return math.nan
+    rel = sum((se / abs(val)) ** 2 for se, val in ((v0_stderr_m_s, v0_m_s), (c_stderr_m_s, c_m_s))
+              if math.isfinite(se) and val != 0)
+    return abs(v0_m_s / c_m_s) * math.sqrt(rel)
+
+
 def link_waves(
     waves: pd.DataFrame,
     slip_profiles: Mapping[Any, pd.DataFrame] | None,
@@ -476,6 +501,8 @@ def link_waves(
     nu: float,
     sigma_r_over_g: float = 0.0,
     tau_r_over_g_force: Mapping[Any, float] | None = None,
+    tau_r_over_g_force_stderr: Mapping[Any, float] | None = None,
+    v0_stderr_m_s: float = 0.0,
     sliding_sign: int = +1,
     progress: bool = False,
 ) -> pd.DataFrame:
@@ -484,7 +511,8 @@ def link_waves(
     Parameters
     ----------
     waves : DataFrame
-        One row per wave with at least ``wave_id, c_m_s, dx_um``.
+        One row per wave with at least ``wave_id, c_m_s, dx_um`` (and
+        ``c_stderr_m_s`` for the verdict's uncertainty).
     slip_profiles : mapping wave_id -> DataFrame(t_s, x_m, ux_m), optional
     v0_m_s : float
         Sliding speed magnitude (m/s); NaN if unknown.
@@ -492,6 +520,10 @@ def link_waves(
         Material and loading parameters for the theory.
     tau_r_over_g_force : mapping wave_id -> float, optional
         τ_r/G from the shear-force trace.
+    tau_r_over_g_force_stderr : mapping wave_id -> float, optional
+        Its standard errors.
+    v0_stderr_m_s : float
+        Standard error of V0 (0 for a given V0).
     sliding_sign : {+1, -1}
         Direction of V0 in the image.
     progress : bool
@@ -500,18 +532,22 @@ def link_waves(
     Returns
     -------
     DataFrame
-        ``waves`` with the link columns appended (same row order).
+        ``waves`` with the link columns appended (same row order); ``admissible``
+        is one of ``pipeline.verdict.VERDICT_CLASSES``.
 
     Examples
     --------
     >>> w = pd.DataFrame({"wave_id": [0], "c_m_s": [0.01], "dx_um": [50.0]})
     >>> out = link_waves(w, None, v0_m_s=1e-3, nu=0.5)
-    >>> round(float(out.alpha[0]), 6)
-    0.314159
+    >>> round(float(out.alpha[0]), 6), out.admissible[0]
+    (0.314159, 'undecided')
     """
+    from .verdict import uncertain_verdict
+
     rows = []
     profiles = slip_profiles or {}
     force = tau_r_over_g_force or {}
+    force_se = tau_r_over_g_force_stderr or {}
     iterator = waves.itertuples(index=False)
     if progress:
         from tqdm.auto import tqdm
@@ -532,10 +568,11 @@ def link_waves(
             notes.append("force: the trace has no sample in the stick phase before this wave")
         if math.isfinite(tau_force):
             tau_used, source = tau_force, "force"
+            tau_se = float(force_se.get(wave_id, math.nan))
         elif math.isfinite(fit.tau_r_over_g):
-            tau_used, source = fit.tau_r_over_g, "fit"
+            tau_used, source, tau_se = fit.tau_r_over_g, "fit", fit.tau_stderr
         else:
-            tau_used, source = math.nan, "none"
+            tau_used, source, tau_se = math.nan, "none", math.nan
         # the theory's prediction at the τ_r/G used (from the force trace: an independent test of the theory)
         pred = fit if source == "fit" else SlipFit()
         if source == "force" and wave_id in profiles:
@@ -543,6 +580,9 @@ def link_waves(
                                     sigma_r_over_g=sigma_r_over_g, sliding_sign=sliding_sign, tau_fixed=tau_force)
             if pred.note:
                 notes.append(f"prediction: {pred.note}")
+        elif source == "fit" and fit.n_inside < MIN_SAMPLES_DURING_SLIP:
+            notes.append(f"no RMSE: {fit.n_inside} slip samples inside the slip ramp (need {MIN_SAMPLES_DURING_SLIP})")
+        c_se = float(getattr(w, "c_stderr_m_s", math.nan))
         rows.append({
             "v0_m_s": v0_m_s,
             **geo,
@@ -552,14 +592,18 @@ def link_waves(
             "tau_r_over_g_force": tau_force,
             "tau_r_over_g_used": tau_used,
             "tau_source": source,
-            "slip_profile_rmse": pred.rmse,
+            "slip_profile_rmse": pred.rmse_ramp,
             "slip_fit_rmse": fit.rmse,
             "slip_profile_points": max(fit.n_points, pred.n_points),
+            "v0_over_c_stderr": _v0_over_c_stderr(v0_m_s, v0_stderr_m_s, c, c_se),
+            "tau_r_over_g_force_stderr": float(force_se.get(wave_id, math.nan)),
+            "tau_r_over_g_used_stderr": tau_se,
+            "slip_ramp_points": pred.n_inside if source == "force" else fit.n_inside,
             "_notes": notes,
             "_fit_note": bool(fit.note),
             "_fit": {"fit": fit, "prediction": pred},
         })
-    # the verdicts of all waves at once (the theory is vectorised over waves)
+    # the boundaries of all waves at once (the theory is vectorised over waves)
     if rows:
         v0c = np.array([r["v0_over_c"] for r in rows], float)
         verdicts = _verdicts(v0c, np.array([r["tau_r_over_g_used"] for r in rows], float), nu, sigma_r_over_g)
@@ -572,8 +616,17 @@ def link_waves(
                 # in the order of the per-wave code: fit note, force note, verdict note, prediction note
                 at = len(notes) - (1 if notes and notes[-1].startswith("prediction: ") else 0)
                 notes.insert(at, v["note"])
+            u = uncertain_verdict(r["v0_over_c"], r["tau_r_over_g_used"], v0_over_c_stderr=r["v0_over_c_stderr"],
+                                  tau_r_over_g_stderr=r["tau_r_over_g_used_stderr"], nu=nu,
+                                  sigma_r_over_g=sigma_r_over_g) if v["admissible"] is not None or \
+                math.isfinite(r["tau_r_over_g_used"]) else None
+            if u is None:
+                cls, p, mar, mar_se = ("no" if v["admissible"] is False else "undecided"), math.nan, v["margin"], math.nan
+            else:
+                cls, p, mar, mar_se = u.admissible, u.p_admissible, u.margin, u.margin_stderr
             r.update({"max_abs_v0_over_c": v["max_abs_v0_over_c"], "tau_r_over_g_admissible_max": tm,
-                      "admissible": v["admissible"], "margin": v["margin"], "link_note": "; ".join(notes)})
+                      "admissible": cls, "p_admissible": p, "margin": mar, "margin_stderr": mar_se,
+                      "link_note": "; ".join(notes)})
     extra = pd.DataFrame(rows, index=waves.index) if rows else pd.DataFrame(columns=[*LINK_COLUMNS, "_fit"], index=waves.index)
     out = waves.copy()
     for col in LINK_COLUMNS:

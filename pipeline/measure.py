@@ -237,8 +237,12 @@ def measure_recording(rec, *, v0_m_s: float | None = None, sliding_sign: int = +
     timings["slip_s"] = time.perf_counter() - t0
     from .frequency import frequency_summary
 
+    # the texture drift's standard error (NaN until the drift reports one)
+    v0_meas_se = float("nan")
+
     ch = mm.channel
-    freq = frequency_summary(waves_df, v0_m_s, v0_meas if np.isfinite(v0_meas) else None)
+    v0_check = v0_m_s if v0_m_s is not None else (v0_meas if np.isfinite(v0_meas) else None)
+    freq = frequency_summary(waves_df, v0_check, None if v0_m_s is not None else v0_meas_se)
     summary = {
         "n_waves": int(len(waves_df)),
         "n_plus": int((waves_df["branch"] == "+").sum()) if len(waves_df) else 0,
@@ -246,6 +250,10 @@ def measure_recording(rec, *, v0_m_s: float | None = None, sliding_sign: int = +
         "frequency_plus_hz": freq["frequency_plus_hz"],
         "frequency_minus_hz": freq["frequency_minus_hz"],
         "v0_measured_m_s": v0_meas,
+        "v0_measured_stderr_m_s": v0_meas_se,
+        "v0_from_n_dx_m_s": freq["v0_from_n_dx_m_s"],
+        "v0_from_n_dx_m_s_stderr": freq["v0_from_n_dx_m_s_stderr"],
+        "frequency": freq["branches"],
         "v0_given_m_s": v0_m_s,
         "n_dx_over_v0": freq["n_dx_over_v0"],
         "pixel_size_m": px, "frame_interval_s": dt, "n_frames": n_frames,

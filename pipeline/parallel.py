@@ -82,14 +82,46 @@ def _child_init(task: Callable[[int], Any], setup: Callable[[], None] | None) ->
 
 
 def _child_run(i: int):
-    try:
-        return True, _CHILD_TASK(i)
-    except BaseException as exc:  # returned, not raised: an unpicklable exception breaks the pool
+    """Run task ``i`` in a child: (ok, value, DetwaveWarnings raised meanwhile).
+
+    A failed task's exception comes back with its traceback text attached
+    (``RemoteTraceback`` as its cause, as concurrent.futures does), so that
+    ``--debug`` shows the line that failed in the worker.
+    """
+    import traceback
+    import warnings
+
+    from .errors import DetwaveWarning
+
+    caught: list[str] = []
+    with warnings.catch_warnings(record=True) as record:
+        warnings.simplefilter("always", DetwaveWarning)
         try:
-            pickle.dumps(exc)
-        except Exception:
-            exc = RuntimeError(f"{type(exc).__name__}: {exc}")
-        return False, exc
+            value, ok = _CHILD_TASK(i), True
+        except BaseException as exc:  # returned, not raised: an unpicklable exception breaks the pool
+            text = traceback.format_exc()
+            try:
+                pickle.dumps(exc)
+            except Exception:
+                exc = RuntimeError(f"{type(exc).__name__}: {exc}")
+            value, ok = (exc, text), False    # the cause is set in the parent: it does not pickle
+    for w in record:
+        if issubclass(w.category, DetwaveWarning):
+            caught.append(str(w.message))
+        else:  # the others as they would have been shown (matplotlib's, numpy's)
+            warnings.showwarning(w.message, w.category, w.filename, w.lineno)
+    return ok, value, caught
+
+
+class RemoteTraceback(Exception):
+    """The traceback text of an exception raised in a worker process."""
+
+    def __init__(self, text: str):
+        super().__init__(text)
+        self.text = text
+
+    def __str__(self) -> str:
+        return f"\n\"\"\"\n{self.text}\"\"\""
 
 
 def _stop(ex: cf.ProcessPoolExecutor) -> None:
@@ -172,9 +204,11 @@ def parallel_map(task: Callable[[int], Any], n_tasks: int, workers: int = 2, *,
             futs = {ex.submit(_child_run, i): i for i in range(n_tasks)}
             for fu in cf.as_completed(futs):
                 i = futs[fu]
-                ok, value = fu.result()
+                ok, value, caught = fu.result()
+                _rewarn(caught)
                 if not ok:
-                    raise value
+                    exc, text = value
+                    raise exc from RemoteTraceback(text)
                 out[i] = value
                 if on_done is not None:
                     on_done(i, value)
@@ -186,6 +220,17 @@ def parallel_map(task: Callable[[int], Any], n_tasks: int, workers: int = 2, *,
         if cv2 is not None:
             cv2.setNumThreads(cv_threads)
     return out
+
+
+def _rewarn(messages: list[str]) -> None:
+    """Raise again here the DetwaveWarnings a child recorded (the job collects them)."""
+    if messages:
+        import warnings
+
+        from .errors import DetwaveWarning
+
+        for text in messages:
+            warnings.warn(text, DetwaveWarning, stacklevel=2)
 
 
 def _cv2():

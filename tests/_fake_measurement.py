@@ -85,7 +85,8 @@ def make(shape=(20, 48, 96), truth=TRUTH, noise=0.0):
         dur = 200e-6 / abs(c)
         rows.append(dict(wave_id=wid, branch=br, c_m_s=c, c_stderr_m_s=abs(c) * 0.01, dx_um=dxu,
                          dx_stderr_um=0.5, dx_tracks_um=dxu, zone_width_um=dxu, frame_first=int((tm - dur / 2) / DT),
-                         frame_last=int((tm + dur / 2) / DT), t_first_s=tm - dur / 2, t_last_s=tm + dur / 2))
+                         frame_last=int((tm + dur / 2) / DT), t_first_s=tm - dur / 2, t_last_s=tm + dur / 2,
+                         t_center_s=tm, complete=True))
         profiles[wid] = profile_for(c, dxu, tau, tm, noise=noise, seed=wid)
         for li in range(3):
             bands.append(dict(wave_id=wid, line=f"P{li + 1}", x0_m=0.0, t0_s=tm - dur / 2, x1_m=200e-6, t1_s=tm + dur / 2))

@@ -56,11 +56,11 @@ def test_link_columns_against_truth_and_theory(rec_path):
         assert row["k_per_m"] == pytest.approx(2 * math.pi * abs(fm.V0 / c) / (dxu * 1e-6))
         assert row["tau_r_over_g_fit"] == pytest.approx(tau, abs=1e-3)     # profiles drawn at τ
         assert row["tau_source"] == "fit"
-        assert row["admissible"] == existence.is_admissible(fm.V0 / c, row["tau_r_over_g_fit"], nu=fm.NU)
+        assert row["admissible"] == ("yes" if existence.is_admissible(fm.V0 / c, row["tau_r_over_g_fit"], nu=fm.NU) else "no")
         assert row["margin"] == pytest.approx(existence.margin(fm.V0 / c, row["tau_r_over_g_fit"], nu=fm.NU))
-    assert w["admissible"].tolist() == [True, True, False]
+    assert w["admissible"].tolist() == ["yes", "yes", "no"]
     s = r.summary
-    assert s["counts"] == {"n_waves": 3, "n_plus": 2, "n_minus": 1}
+    assert s["counts"] == {"n_waves": 3, "n_plus": 2, "n_minus": 1, "n_complete": 3}
     assert s["theory"]["n_admissible"] == 2 and s["theory"]["n_not_admissible"] == 1
     assert "NOT admitted" in s["theory"]["verdicts"][2]["text"]
 
@@ -84,7 +84,7 @@ def test_parameter_sources_and_precedence(rec_path, tmp_path):
     r2 = A.analyze(rec_path, nu=0.3, progress=False)
     assert r2.summary["parameters"]["nu"] == {**r2.summary["parameters"]["nu"], "value": 0.3, "source": "argument"}
     # V0 not given anywhere: the measured one is used
-    assert r2.summary["v0"]["used_source"] == "measured" and r2.summary["v0"]["used_m_s"] == 0.49e-3
+    assert r2.summary["v0"]["used_source"] == "texture drift" and r2.summary["v0"]["used_m_s"] == 0.49e-3
 
 
 def test_force_trace_gives_tau_and_takes_precedence(rec_path, tmp_path):
@@ -99,7 +99,7 @@ def test_force_trace_gives_tau_and_takes_precedence(rec_path, tmp_path):
     assert (w["tau_source"][w["tau_r_over_g_force"].notna()] == "force").all()
     for _, row in w.iterrows():
         if math.isfinite(row["tau_r_over_g_force"]):
-            assert row["admissible"] == existence.is_admissible(row["v0_over_c"], row["tau_r_over_g_force"], nu=fm.NU)
+            assert row["admissible"] == ("yes" if existence.is_admissible(row["v0_over_c"], row["tau_r_over_g_force"], nu=fm.NU) else "no")
     assert "force_trace" in r.figures
 
 
@@ -179,7 +179,7 @@ def test_save_layout_reproducible_and_atomic(rec_path, tmp_path):
     # waves.csv round-trips and is byte-identical on a second run
     df = pd.read_csv(out / "waves.csv")
     assert list(df.columns) == list(r.waves.columns)
-    assert df["admissible"].tolist() == [True, True, False]
+    assert df["admissible"].tolist() == ["yes", "yes", "no"]
     r2 = _run(rec_path, workers=1)
     assert r2.waves_csv() == (out / "waves.csv").read_text(encoding="utf-8")
     s1 = json.loads((out / "summary.json").read_text(encoding="utf-8"))

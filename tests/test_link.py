@@ -159,7 +159,7 @@ def test_link_waves_columns_and_force_precedence():
     assert out.loc[1, "tau_r_over_g_used"] == 1.2
     for _, r in out.iterrows():
         # independent recomputation with theory.existence and the paper's α = π|V0/c|
-        assert r["admissible"] == existence.is_admissible(r["v0_over_c"], r["tau_r_over_g_used"], nu=0.46)
+        assert r["admissible"] == ("yes" if existence.is_admissible(r["v0_over_c"], r["tau_r_over_g_used"], nu=0.46) else "no")
         assert r["alpha"] == pytest.approx(math.pi * abs(0.5e-3 / r["c_m_s"]))
         assert math.copysign(1, r["v0_over_c"]) == (1 if r["branch"] == "+" else -1)
 

@@ -108,8 +108,10 @@ def run(args: argparse.Namespace) -> int:
             **kwargs,
         )
         out = result.save(args.out, force=args.force, progress=progress)
+    s = result.summary
+    for text in s.get("warnings", []):    # printed even with --quiet: each names what to check
+        print(f"detwave: warning: {text}", file=sys.stderr)
     if not args.quiet:
-        s = result.summary
         print(f"detwave: {s['theory']['overall']}", file=sys.stderr)
         print(f"detwave: wrote {out}/ (open report.html)", file=sys.stderr)
     return 0
