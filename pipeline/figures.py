@@ -44,6 +44,10 @@ __all__ = [
 ]
 
 _BRANCH_COLOR = {"+": "tab:blue", "-": "tab:orange"}
+#: marker colour of each verdict class (pipeline.verdict.VERDICT_CLASSES); undecided waves are bars
+_VERDICT_COLOR = {"yes": "green", "no": "red", "marginal": "#e69500", "undecided": "0.4"}
+#: half-width of a 95 % interval in standard errors
+_Z95 = 1.96
 _MAX_SLIP_PANELS = 12
 #: observation points of one slip panel named one by one in its legend; more are coloured by x
 _MAX_SLIP_LEGEND = 6
@@ -461,10 +465,10 @@ def figure_existence(waves: pd.DataFrame, *, nu: float, sigma_r_over_g: float = 
     """Existence diagram (theory.existence) of both branches with the measured waves placed on it.
 
     One panel per branch, |V0/c| on a log axis (measured waves have |V0/c| ≪ 1):
-    a wave is admissible below its branch's boundary. Squares: τ_r/G from the
-    force trace; circles: from the slip fit; a grey bar spans the τ_r/G for
-    which a wave without τ_r/G would be admissible. Green/red: admissible or
-    not at that point (the wave's verdict uses the force's τ_r/G when given).
+    a wave is admissible below its branch's boundary. Each wave once, at the
+    τ_r/G of its verdict (squares: force trace; circles: slip fit) with 95 %
+    error bars in both coordinates, coloured by its verdict class; a grey bar
+    spans the τ_r/G for which a wave without τ_r/G would be admissible.
     """
     from theory import existence
 
@@ -483,46 +487,35 @@ def figure_existence(waves: pd.DataFrame, *, nu: float, sigma_r_over_g: float = 
         ax.plot(b["tau_r_over_g"], np.where(bound > 0, bound, np.nan), color=color, lw=1.6, label="boundary")
         ax.axvline(TAU_MAX, color="k", ls="--", lw=1, label="τr/G = 4/π")
         sel = waves[waves["branch"] == branch] if len(waves) and "branch" in waves else waves.iloc[0:0]
-        # markers of one kind and colour are drawn as one artist, the labels of waves at the
-        # same place as one label ("0,2,4"): the same picture, cheaper and legible
-        squares: dict[str, list] = {}
-        circles: dict[str, list] = {}
+        # each wave once, at the τ_r/G its verdict uses, with 95 % error bars; the labels of waves
+        # at the same place as one label ("0,2,4")
         bars: list[tuple[float, float]] = []
         labels: dict[tuple[float, float], list[str]] = {}
         for w in sel.to_dict("records"):
             vv = abs(float(w.get("v0_over_c", math.nan)))
             if not (math.isfinite(vv) and vv > 0):
                 continue
-            ok = w.get("admissible")
-            mcol = "green" if ok is True else ("red" if ok is False else "0.4")
-            tf, tfit, tmax = w.get("tau_r_over_g_force"), w.get("tau_r_over_g_fit"), w.get("tau_r_over_g_admissible_max")
-            placed = False
-            if _finite(tf):
-                squares.setdefault(mcol, []).append((tf, vv))
-                placed = True
-            if _finite(tfit):
-                # the verdict follows the force's τ_r/G when there is one: a slip-fit point is
-                # coloured by where it lies itself, so no green point sits outside the domain
-                fit_col = mcol
-                if _finite(tf):
-                    fit_ok = existence.is_admissible(vv if branch == "+" else -vv, float(tfit), nu=nu,
-                                                     sigma_r_over_g=sigma_r_over_g)
-                    fit_col = "green" if fit_ok else "red"
-                circles.setdefault(fit_col, []).append((tfit, vv))
-                placed = True
-            if not placed and _finite(tmax):
+            tau, tmax = w.get("tau_r_over_g_used"), w.get("tau_r_over_g_admissible_max")
+            if _finite(tau):
+                mcol = _VERDICT_COLOR.get(w.get("admissible"), "0.4")
+                se_t = float(w["tau_r_over_g_used_stderr"]) if _finite(w.get("tau_r_over_g_used_stderr")) else 0.0
+                se_v = float(w["v0_over_c_stderr"]) if _finite(w.get("v0_over_c_stderr")) else 0.0
+                # on the log axis the lower bar stops above zero
+                lo_v = min(_Z95 * se_v, vv * (1 - 1e-3))
+                ax.errorbar([tau], [vv], xerr=[[min(_Z95 * se_t, float(tau))], [_Z95 * se_t]],
+                            yerr=[[lo_v], [_Z95 * se_v]], fmt="s" if w.get("tau_source") == "force" else "o",
+                            color=mcol, mfc=mcol if w.get("tau_source") == "force" else "none", mec=mcol,
+                            ms=7, mew=1.6, elinewidth=1.1, capsize=2.5, zorder=4)
+                x_lab = float(tau)
+            elif _finite(tmax):
                 # no τ_r/G: the range of τ_r/G for which the theory admits this |V0/c|
                 bars.append((float(tmax), vv))
-            x_lab = tf if _finite(tf) else (tfit if _finite(tfit) else (tmax if _finite(tmax) else 0.0))
+                x_lab = float(tmax)
+            else:
+                x_lab = 0.0
             # waves closer than ~1 % of the axes share a label
-            key = (round(float(x_lab) / 0.0135), round(math.log10(vv) * 100 / max(1e-9, -math.log10(y_lo))))
-            labels.setdefault(key, [(float(x_lab), vv)]).append(str(w.get("wave_id")))
-        for mcol, pts in squares.items():
-            xy = np.array(pts, float)
-            ax.plot(xy[:, 0], xy[:, 1], "s", color=mcol, ms=7, zorder=4, ls="none")
-        for mcol, pts in circles.items():
-            xy = np.array(pts, float)
-            ax.plot(xy[:, 0], xy[:, 1], "o", mfc="none", mec=mcol, ms=9, mew=1.6, zorder=4, ls="none")
+            key = (round(x_lab / 0.0135), round(math.log10(vv) * 100 / max(1e-9, -math.log10(y_lo))))
+            labels.setdefault(key, [(x_lab, vv)]).append(str(w.get("wave_id")))
         if bars:
             xy = np.array(bars, float)
             seg_x = np.column_stack([np.zeros(len(xy)), xy[:, 0], np.full(len(xy), np.nan)]).ravel()
@@ -541,11 +534,11 @@ def figure_existence(waves: pd.DataFrame, *, nu: float, sigma_r_over_g: float = 
         name = "Schallamach (+)" if branch == "+" else "separation (−)"
         ax.set_title(f"{name} branch", fontsize=10, y=1.0)
     axes[0].set_ylabel("|V0 / c|")
-    axes[0].plot([], [], "s", color="k", label="τr/G from force")
+    axes[0].plot([], [], "s", color="k", label="τr/G from force (95 % bars)")
     axes[0].plot([], [], "o", mfc="none", mec="k", label="τr/G from slip fit")
     axes[0].plot([], [], "-", color="0.45", lw=2.5, label="no τr/G: admissible range")
-    axes[0].plot([], [], "o", color="green", label="admissible")
-    axes[0].plot([], [], "o", color="red", label="not admissible")
+    for cls, word in (("yes", "admissible"), ("no", "not admissible"), ("marginal", "marginal")):
+        axes[0].plot([], [], "o", color=_VERDICT_COLOR[cls], label=word)
     axes[0].legend(loc="lower left", fontsize=7, ncol=2)
     _suptitle(fig, f"Existence of ± detachment waves (theory, ν = {nu:g}, σr/G = {sigma_r_over_g:g}) "
                    "with the measured waves")

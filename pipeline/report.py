@@ -26,11 +26,12 @@ FIGURE_CAPTIONS = {
                  "inclined band; the fitted band is the red dashed line, marker/dirt particle traces are yellow "
                  "(their step is the unit slip Δx).",
     "existence": "Existence diagram of the theory, one panel per branch: a wave is admissible when its |V0/c| "
-                 "lies in the shaded region below its branch's boundary at its τr/G. Squares: τr/G from the shear "
-                 "force; circles: τr/G fitted to the slip profile; green admissible, red not. A grey bar marks a "
-                 "wave without τr/G: it spans the τr/G for which the theory would admit it.",
+                 "lies in the shaded region below its branch's boundary at its τr/G. Each wave appears once, at "
+                 "the τr/G its verdict uses (squares: from the shear force; circles: fitted to the slip profile), "
+                 "with 95 % error bars; green admissible, red not, amber marginal. A grey bar marks a wave "
+                 "without τr/G: it spans the τr/G for which the theory would admit it.",
     "slip_profiles": "Observed slip u_x(t)/Δx at a few points (dots) and the theory's profile at the fitted τr/G "
-                     "(lines).",
+                     "(lines). RMSE over the samples inside the slip ramp.",
     "force_trace": "Shear force (normalised by G·A when both are known) with the wave events shaded and the "
                    "stick-phase mean before each wave dotted.",
 }
@@ -44,6 +45,8 @@ margin-top:1.6em}
 .sub{color:#555;margin:0 0 1em}
 .verdict{padding:10px 14px;border-radius:6px;background:#eef5ff;border-left:5px solid #3a7bd5;margin:.6em 0}
 .ok{color:#19692c;font-weight:600}.no{color:#a11;font-weight:600}.und{color:#666;font-weight:600}
+.mar{color:#a65d00;font-weight:600}
+.warn{padding:6px 14px;border-radius:6px;background:#fff6e5;border-left:5px solid #e69500;margin:.6em 0}
 table{border-collapse:collapse;font-size:.78em;margin:.5em 0;background:#fff}
 th,td{border:1px solid #ddd;padding:3px 7px;text-align:right;white-space:nowrap}
 th{background:#f0f0f0;position:sticky;top:0}td.l,th.l{text-align:left}
@@ -61,10 +64,25 @@ _WAVE_COLUMNS = (
     ("t_first_s", "t first (s)"), ("v0_over_c", "V0/c"), ("alpha", "α"), ("k_per_m", "k (1/m)"),
     ("tau_r_over_g_force", "τr/G force"), ("tau_r_over_g_fit", "τr/G fit"), ("tau_source", "τ used"),
     ("max_abs_v0_over_c", "bound |V0/c|"), ("tau_r_over_g_admissible_max", "max τr/G"),
-    ("admissible", "admissible"), ("margin", "margin"), ("slip_profile_rmse", "slip RMSE (Δx)"),
+    ("admissible", "admissible"), ("p_admissible", "P(admissible)"), ("margin", "margin"),
+    ("slip_profile_rmse", "slip RMSE (Δx)"), ("complete", "complete"),
 )
 # shown as "value ± error" in the table
-_WAVE_ERRORS = {"c_m_s": "c_stderr_m_s", "dx_um": "dx_stderr_um", "tau_r_over_g_fit": "tau_r_over_g_fit_stderr"}
+_WAVE_ERRORS = {"c_m_s": "c_stderr_m_s", "dx_um": "dx_stderr_um", "tau_r_over_g_fit": "tau_r_over_g_fit_stderr",
+                "v0_over_c": "v0_over_c_stderr", "tau_r_over_g_force": "tau_r_over_g_force_stderr",
+                "margin": "margin_stderr"}
+
+#: CSS class and words of each verdict class (pipeline.verdict.VERDICT_CLASSES)
+_VERDICT_WORDS = {"yes": ("ok", "admissible"), "no": ("no", "not admissible"), "marginal": ("mar", "marginal"),
+                  "undecided": ("und", "undecided")}
+
+
+def _pm(v: Any, e: Any) -> str:
+    """"value ± error" (the value alone when the error is unknown)."""
+    if isinstance(e, (int, float)) and not isinstance(e, bool) and math.isfinite(e) and \
+            isinstance(v, (int, float)) and math.isfinite(v):
+        return f"{_fmt(float(v))} ± {float(e):.2g}"
+    return _fmt(v)
 
 
 def _fmt(v: Any) -> str:
@@ -133,17 +151,25 @@ def render_html(result: Any, pngs: Mapping[str, bytes]) -> str:
     # verdicts
     items = []
     for v in th.get("verdicts", []):
-        a = v.get("admissible")
-        cls, word = ("ok", "admissible") if a is True else (("no", "not admissible") if a is False else ("und", "undecided"))
+        cls, word = _VERDICT_WORDS.get(v.get("admissible"), ("und", "undecided"))
         items.append(f'<li><span class="{cls}">{word}</span> — {_e(v.get("text", ""))}</li>')
-    verdict_html = f'<div class="verdict">{_e(th.get("overall", ""))}</div>'
+    verdict_html = ""
+    if rec.get("description"):
+        verdict_html += f'<p class="sub">{_e(rec["description"])}</p>'
+    verdict_html += f'<div class="verdict">{_e(th.get("overall", ""))}</div>'
+    warned = s.get("warnings") or []
+    if warned:
+        verdict_html += ('<div class="warn"><b>Check:</b><ul>' + "".join(f"<li>{_e(t)}</li>" for t in warned)
+                         + "</ul></div>")
     if items:
         verdict_html += f'<ul class="v">{"".join(items)}</ul>'
     v0 = s.get("v0", {})
-    verdict_html += (f"<p>V0 used: {_e(_fmt(v0.get('used_m_s')))} m/s ({_e(v0.get('used_source'))}); "
-                     f"given: {_e(_fmt(v0.get('given_m_s')))} m/s; measured from the waves: "
-                     f"{_e(_fmt(v0.get('measured_m_s')))} m/s. ν = {_e(_fmt(th.get('nu')))}, "
-                     f"σr/G = {_e(_fmt(th.get('sigma_r_over_g')))}.</p>")
+    verdict_html += (f"<p>V0 used: {_e(_pm(v0.get('used_m_s'), v0.get('used_stderr_m_s')))} m/s "
+                     f"({_e(v0.get('used_source'))}); given: {_e(_fmt(v0.get('given_m_s')))} m/s; from the "
+                     f"texture drift: {_e(_pm(v0.get('measured_m_s'), v0.get('measured_stderr_m_s')))} m/s; "
+                     f"from the waves (Σ n·Δx): {_e(_pm(v0.get('from_n_dx_m_s'), v0.get('from_n_dx_stderr_m_s')))}"
+                     f" m/s. ν = {_e(_fmt(th.get('nu')))}, σr/G = {_e(_fmt(th.get('sigma_r_over_g')))}. "
+                     f"Verdicts at {_e(_fmt(100 * th.get('confidence', 0.95)))} % confidence.</p>")
     sections.append(("Verdicts", verdict_html))
 
     # waves table
@@ -159,9 +185,13 @@ def render_html(result: Any, pngs: Mapping[str, bytes]) -> str:
     rows = [[cell(r, c) for c, _ in cols] for r in w.to_dict("records")]
     counts = s.get("counts", {})
     freq = s.get("frequency_hz", {})
-    head = (f"<p>{_e(counts.get('n_waves', 0))} waves: {_e(counts.get('n_plus', 0))} Schallamach (+), "
-            f"{_e(counts.get('n_minus', 0))} separation (−). Frequency n+ = {_e(_fmt(freq.get('+')))} Hz, "
-            f"n− = {_e(_fmt(freq.get('-')))} Hz. All columns are in <code>waves.csv</code>.</p>")
+    fq = s.get("frequency", {})
+    n_text = {b: (_pm(freq.get(b), (fq.get(b) or {}).get("stderr_hz")) + " Hz") if freq.get(b) is not None else "none"
+              for b in ("+", "-")}
+    n_w = counts.get("n_waves", 0)
+    head = (f"<p>{_e(n_w)} wave{'' if n_w == 1 else 's'}: {_e(counts.get('n_plus', 0))} Schallamach (+), "
+            f"{_e(counts.get('n_minus', 0))} separation (−). Frequency n+ = {_e(n_text['+'])}, "
+            f"n− = {_e(n_text['-'])}. All columns are in <code>waves.csv</code>.</p>")
     left = [i for i, (c, _) in enumerate(cols) if c in ("branch", "tau_source")]
     docs = s.get("columns", {})
     doc_html = ""
@@ -173,8 +203,10 @@ def render_html(result: Any, pngs: Mapping[str, bytes]) -> str:
 
     bal = s.get("n_dx_vs_v0", {})
     if bal:
-        brow = [[b, d.get("frequency_hz"), 1e6 * d["mean_dx_m"] if d.get("mean_dx_m") is not None else None,
-                 d.get("n_dx_m_s"), d.get("v0_m_s"), d.get("n_dx_over_v0")] for b, d in bal.items()]
+        um = lambda v: None if v is None else 1e6 * v  # noqa: E731
+        brow = [[b, _pm(d.get("frequency_hz"), d.get("stderr_hz")), _pm(um(d.get("mean_dx_m")), um(d.get("mean_dx_stderr_m"))),
+                 _pm(d.get("n_dx_m_s"), d.get("n_dx_m_s_stderr")), d.get("v0_m_s"),
+                 _pm(d.get("n_dx_over_v0"), d.get("n_dx_over_v0_stderr"))] for b, d in bal.items()]
         sections.append(("Unit slip balance n·Δx against V0",
                          "<p>Each wave slips the interface by Δx, so waves at frequency n carry the sliding "
                          "speed when n·Δx = V0.</p>" +

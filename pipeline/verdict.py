@@ -197,6 +197,10 @@ def _decide_text(row: Mapping[str, Any], frame_interval_s: float | None) -> str:
     dx_m = float(dx) * 1e-6 if _finite(dx) else math.nan
     need = deciding_frame_rate(c, dx_m)
     now = 1.0 / frame_interval_s if frame_interval_s else math.nan
+    seen = row.get("slip_ramp_points")
+    if _finite(now) and _finite(seen) and _finite(need):
+        # the samples a fit saw inside the ramp scale with the frame rate: one more than needed
+        need = max(need, now * (SLIP_FRAMES_NEEDED + 1) / max(float(seen), 1.0))
     force = ("a shear-force trace (--shear-force with --contact-area-mm2 and --shear-modulus-mpa, "
              "or shear_force_csv in recording.toml)")
     if row.get("admissible") == "undecided":

@@ -1,0 +1,70 @@
+"""pipeline.summary: V0 estimates and the warnings that name a plausible mistake.
+
+The plausible mistakes are made on the bundled plus_wave recording (V0 = 2.5
+mm/s, c = 50 mm/s, Δx = 50 µm, sliding along +x): a V0 ten times too large, a
+pixel size in the wrong unit, the wrong sliding direction. Each must finish
+(a result) and warn, naming the flag or key to check; the correct run must not.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+import pipeline
+from pipeline.summary import plausibility_warnings, v0_estimates
+
+SAMPLE = Path(__file__).resolve().parent.parent / "sample_data" / "plus_wave"
+
+
+@pytest.fixture(scope="module")
+def runs():
+    kw = dict(progress=False, workers=1)
+    return {
+        "right": pipeline.analyze(SAMPLE, **kw),
+        "v0x10": pipeline.analyze(SAMPLE, v0_m_s=25e-3, **kw),
+        "pixel_mm": pipeline.analyze(SAMPLE, pixel_size_m=2.8e-3, **kw),
+        "direction": pipeline.analyze(SAMPLE, sliding_direction="-x", **kw),
+    }
+
+
+def test_the_correct_run_has_no_warning(runs):
+    assert runs["right"].summary["warnings"] == []
+
+
+def test_v0_ten_times_too_large_is_named(runs):
+    w = runs["v0x10"].summary["warnings"]
+    assert any("v0_mm_s" in t or "--v0-mm-s" in t for t in w), w
+    assert any("disagrees" in t for t in w)
+
+
+def test_pixel_size_in_the_wrong_unit_is_named(runs):
+    w = runs["pixel_mm"].summary["warnings"]
+    assert any("faster than" in t and "--pixel-size-um" in t for t in w), w
+
+
+def test_wrong_sliding_direction_is_named(runs):
+    r = runs["direction"]
+    assert (r.waves["dx_um"] < 0).all()
+    w = r.summary["warnings"]
+    assert any("--sliding-direction" in t and "against" in t for t in w), w
+
+
+def test_v0_estimates_prefer_given_then_drift_then_n_dx():
+    msum = {"v0_measured_m_s": np.nan, "v0_from_n_dx_m_s": 2.4e-4, "v0_from_n_dx_m_s_stderr": 1e-5}
+    assert v0_estimates(msum, None, None)["used_source"] == "n·dx"
+    assert v0_estimates({**msum, "v0_measured_m_s": 2.5e-4}, None, None)["used_source"] == "texture drift"
+    assert v0_estimates(msum, 3e-4, "flag")["used_m_s"] == 3e-4
+    assert np.isnan(v0_estimates({}, None, None)["used_m_s"])
+
+
+def test_n_dx_far_from_one_is_named_only_when_its_error_is_known():
+    waves = pd.DataFrame({"c_m_s": [0.05], "dx_um": [40.0], "dx_stderr_um": [0.2]})
+    freq = {"branches": {"+": {"n_dx_over_v0": 0.1, "n_dx_over_v0_stderr": 0.01}}}
+    v0 = {"given_m_s": 2.5e-3, "used_source": "flag"}
+    w = plausibility_warnings(waves, v0, freq, {"sliding_direction": "+x"}, {"v0_m_s": "flag"})
+    assert len(w) == 1 and "n·Δx/V0 = 0.1" in w[0] and "--v0-mm-s" in w[0]
+    freq["branches"]["+"]["n_dx_over_v0_stderr"] = float("nan")
+    assert plausibility_warnings(waves, v0, freq, {"sliding_direction": "+x"}, {"v0_m_s": "flag"}) == []
