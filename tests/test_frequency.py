@@ -79,3 +79,15 @@ def test_both_branches_share_the_slip():
     # each branch carries half of V0 = 2 · 5 Hz · 20 µm
     assert out["n_dx_over_v0"]["+"] == pytest.approx(0.5, rel=0.02)
     assert out["v0_from_n_dx_m_s"] == pytest.approx(2e-4, rel=0.02)
+
+
+def test_a_regular_train_checks_exactly():
+    from pipeline.frequency import branch_frequency
+
+    assert abs(branch_frequency(np.array([0.1, 0.35, 0.6])) - 4.0) < 1e-12
+    assert np.isnan(branch_frequency(np.array([0.2])))
+    df = pd.DataFrame({"branch": ["+", "+", "+"], "t_center_s": [0.0, 0.1, 0.2], "dx_um": [50.0, 50.0, 50.0]})
+    out = frequency_summary(df, 0.5e-3)
+    # n = 10 Hz, n dx = 0.5 mm/s = V0: the check is 1 to rounding
+    assert abs(out["frequency_plus_hz"] - 10.0) < 1e-9
+    assert abs(out["n_dx_over_v0"]["+"] - 1.0) < 1e-9

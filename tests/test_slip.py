@@ -3,7 +3,6 @@ import numpy as np
 import pandas as pd
 from scipy.ndimage import shift as nd_shift
 
-from pipeline.frequency import branch_frequency, frequency_summary
 from pipeline.slip import prepare_texture, shift_scores, texture_shift
 
 
@@ -63,13 +62,3 @@ def test_particle_step_from_blobs():
     assert abs(step - 7.0) < 0.1
     assert set(tracks.columns) >= {"track_id", "frame", "x_px", "y_px"}
     assert tracks["track_id"].nunique() == 3
-
-
-def test_frequency_and_check():
-    assert abs(branch_frequency(np.array([0.1, 0.35, 0.6])) - 4.0) < 1e-12
-    assert np.isnan(branch_frequency(np.array([0.2])))
-    df = pd.DataFrame({"branch": ["+", "+", "+"], "t_center_s": [0.0, 0.1, 0.2], "dx_um": [50.0, 50.0, 50.0]})
-    out = frequency_summary(df, v0_m_s=0.5e-3, v0_measured_m_s=None)
-    # n = 10 Hz, n dx = 0.5 mm/s = V0: the check is exactly 1
-    assert abs(out["frequency_plus_hz"] - 10.0) < 1e-9
-    assert abs(out["n_dx_over_v0"]["+"] - 1.0) < 1e-9
