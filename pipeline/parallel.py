@@ -200,13 +200,14 @@ def parallel_map(task: Callable[[int], Any], n_tasks: int, workers: int = 2, *,
     try:
         ex = cf.ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("fork"),
                                     initializer=_child_init, initargs=(task, child_setup))
+        caught_by_task: dict[int, list[str]] = {}
         try:
             futs = {ex.submit(_child_run, i): i for i in range(n_tasks)}
             for fu in cf.as_completed(futs):
                 i = futs[fu]
-                ok, value, caught = fu.result()
-                _rewarn(caught)
+                ok, value, caught_by_task[i] = fu.result()
                 if not ok:
+                    _rewarn(caught_by_task)
                     exc, text = value
                     raise exc from RemoteTraceback(text)
                 out[i] = value
@@ -216,21 +217,24 @@ def parallel_map(task: Callable[[int], Any], n_tasks: int, workers: int = 2, *,
             _stop(ex)
             raise
         ex.shutdown(wait=True)
+        _rewarn(caught_by_task)
     finally:
         if cv2 is not None:
             cv2.setNumThreads(cv_threads)
     return out
 
 
-def _rewarn(messages: list[str]) -> None:
-    """Raise again here the DetwaveWarnings a child recorded (the job collects them)."""
-    if messages:
-        import warnings
+def _rewarn(caught_by_task: dict[int, list[str]]) -> None:
+    """Raise again here the DetwaveWarnings the children recorded, in task order (the job
+    collects them; the order does not depend on which worker finished first)."""
+    import warnings
 
-        from .errors import DetwaveWarning
+    from .errors import DetwaveWarning
 
-        for text in messages:
+    for i in sorted(caught_by_task):
+        for text in caught_by_task[i]:
             warnings.warn(text, DetwaveWarning, stacklevel=2)
+    caught_by_task.clear()
 
 
 def _cv2():
