@@ -72,7 +72,7 @@ _RANGES = {
     "nu": (0.0, 0.5, True),
     "shear_modulus_pa": (0.0, 1e11, False),
     "contact_area_m2": (0.0, 1.0, False),
-    "sigma_r_over_g": (0.0, 10.0, True),
+    "sigma_r_over_g": (-10.0, 10.0, True),   # tension positive (docs/theory.md)
     "normal_stress_pa": (0.0, 1e9, False),
 }
 
@@ -556,6 +556,8 @@ def _analyze(path, *, pixel_size_m, frame_interval_s, v0_m_s, sliding_direction,
             where = files[sources[name]] or name
             check_parameter(name, values[name], f"{where}: {PARAMETERS[name][3]}")
 
+    _sigma_from_normal_stress(values, sources, files)
+
     # the force trace first: a malformed file should fail before the long measurement
     trace: ForceTrace | None = None
     if values["shear_force"] is not None:
@@ -626,6 +628,31 @@ def _analyze(path, *, pixel_size_m, frame_interval_s, v0_m_s, sliding_direction,
     result.parameters["_fits"] = fits
     result.parameters["_path"] = _input_root(path)
     return result
+
+
+def _sigma_from_normal_stress(values: dict, sources: dict, files: dict) -> None:
+    """σ_r/G from ``normal_stress_kpa`` when σ_r/G itself is not given.
+
+    ``normal_stress_kpa`` is the mean contact pressure (positive when the lens
+    presses on the block); the theory's σ_r is positive in tension, so
+    σ_r/G = −p/G. Without G the pressure cannot be used: a warning says so.
+    """
+    import warnings
+
+    from .errors import DetwaveWarning
+
+    p = values.get("normal_stress_pa")
+    if p is None or sources.get("sigma_r_over_g") not in ("default", None):
+        return
+    where = files.get(sources.get("normal_stress_pa")) or "recording.toml"
+    if values.get("shear_modulus_pa") is None:
+        warnings.warn(f"{where}: normal_stress_kpa is given but not shear_modulus_mpa, so σr/G stays "
+                      f"{values['sigma_r_over_g']:g}: give shear_modulus_mpa (or --shear-modulus-mpa)",
+                      DetwaveWarning, stacklevel=2)
+        return
+    values["sigma_r_over_g"] = check_parameter("sigma_r_over_g", -float(p) / float(values["shear_modulus_pa"]),
+                                               f"{where}: normal_stress_kpa / shear_modulus_mpa")
+    sources["sigma_r_over_g"] = "normal_stress_kpa"
 
 
 def _input_root(path: str) -> str:

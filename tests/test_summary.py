@@ -68,3 +68,21 @@ def test_n_dx_far_from_one_is_named_only_when_its_error_is_known():
     assert len(w) == 1 and "n·Δx/V0 = 0.1" in w[0] and "--v0-mm-s" in w[0]
     freq["branches"]["+"]["n_dx_over_v0_stderr"] = float("nan")
     assert plausibility_warnings(waves, v0, freq, {"sliding_direction": "+x"}, {"v0_m_s": "flag"}) == []
+
+
+def test_normal_stress_and_description_reach_the_summary(tmp_path):
+    # σ_r/G = −p/G (the theory's σ_r is positive in tension; the contact pressure p presses)
+    import shutil
+
+    rec = tmp_path / "plus"
+    shutil.copytree(SAMPLE, rec)
+    toml = (rec / "recording.toml").read_text().replace("shear_force_csv", "# shear_force_csv")
+    (rec / "recording.toml").write_text(toml + "normal_stress_kpa = 6.0\n")
+    res = pipeline.analyze(rec, progress=False, workers=1)
+    p = res.summary["parameters"]["sigma_r_over_g"]
+    assert p["source"] == "normal_stress_kpa" and p["value"] == pytest.approx(-6e3 / 0.6e6)
+    assert res.summary["theory"]["sigma_r_over_g"] == pytest.approx(-0.01)
+    assert "two '+' (Schallamach) waves" in res.summary["recording"]["description"]
+    # an explicit σ_r/G wins over the pressure
+    res2 = pipeline.analyze(rec, progress=False, workers=1, sigma_r_over_g=0.0)
+    assert res2.summary["parameters"]["sigma_r_over_g"]["source"] == "argument"
