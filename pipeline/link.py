@@ -51,6 +51,11 @@ MIN_SAMPLES_DURING_SLIP = 3
 #: Largest standard error of a fitted τ_r/G that is still reported (the range is 0..4/π).
 MAX_TAU_STDERR = 0.2
 
+#: Systematic error of τ_r/G fitted to a slip profile, added in quadrature to its statistical
+#: error for the verdict: fits of synthetic waves of known τ_r/G miss it by 0.25 RMS (up to 0.4),
+#: far beyond their statistical errors (scripts/verdict_check.py, docs/verdicts.md).
+TAU_FIT_SYSTEMATIC_STDERR = 0.25
+
 #: Columns :func:`link_waves` adds to the measured ones, in this order.
 LINK_COLUMNS = (
     "v0_m_s",
@@ -570,7 +575,8 @@ def link_waves(
             tau_used, source = tau_force, "force"
             tau_se = float(force_se.get(wave_id, math.nan))
         elif math.isfinite(fit.tau_r_over_g):
-            tau_used, source, tau_se = fit.tau_r_over_g, "fit", fit.tau_stderr
+            tau_used, source = fit.tau_r_over_g, "fit"
+            tau_se = math.hypot(fit.tau_stderr, TAU_FIT_SYSTEMATIC_STDERR)
         else:
             tau_used, source, tau_se = math.nan, "none", math.nan
         # the theory's prediction at the τ_r/G used (from the force trace: an independent test of the theory)

@@ -57,7 +57,8 @@ COLUMN_DOC = {
     "link_note": "why a link quantity is missing",
     "v0_over_c_stderr": "standard error of V0/c (from those of c and V0)",
     "tau_r_over_g_force_stderr": "standard error of tau_r_over_g_force (the trace's noise about the stick-phase ramp)",
-    "tau_r_over_g_used_stderr": "standard error of tau_r_over_g_used",
+    "tau_r_over_g_used_stderr": "standard error of tau_r_over_g_used (a slip fit's includes a systematic 0.25, "
+                                "docs/verdicts.md)",
     "p_admissible": "probability that the wave is admissible, given the errors of V0/c and τ_r/G",
     "margin_stderr": "standard error of margin",
     "slip_ramp_points": "slip samples inside the slip ramp (|η| < α) of the prediction used",
