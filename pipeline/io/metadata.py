@@ -7,7 +7,9 @@ Order of precedence for every quantity (the first that gives a value wins):
 3. ``"timestamp"``: the PCO binary timestamps (frame interval only);
 4. ``"tiff-tag"``: TIFF tags with a real unit (ImageJ ``unit``/``finterval``,
    resolution tags in cm or inch; resolution tags without a unit are refused);
-5. bit depth only: ``"dtype"`` (8-bit containers) or ``"data"`` (the smallest
+5. ``"camera"``: frame interval only, ``1 / frame rate`` written by the camera
+   software with a unit (:mod:`pipeline.io.camera`; never a pixel size);
+6. bit depth only: ``"dtype"`` (8-bit containers) or ``"data"`` (the smallest
    of 8, 10, 12, 14, 16 bits that holds the maximum of a few sampled frames).
 
 Nothing else is guessed: a pixel size or frame interval nobody gave stays
@@ -52,7 +54,7 @@ class Metadata:
     sources : dict
         For each of ``pixel_size_m, frame_interval_s, bit_depth, frame_times_s,
         dropped_frames``: ``"argument" | "sidecar" | "timestamp" | "tiff-tag" |
-        "dtype" | "data" | "numbering" | None``.
+        "camera" | "dtype" | "data" | "numbering" | None``.
     frame_counters : ndarray (n,) or None
         PCO image counters (-1 where the timestamp did not decode).
     start_time : datetime or None
@@ -67,6 +69,12 @@ class Metadata:
     sidecar : dict
         All keys of that file converted to SI (:func:`pipeline.config.config_to_si`),
         e.g. ``v0_m_s``, ``sliding_sign``, ``nu`` for the analysis.
+    camera : dict
+        What the camera software wrote (:mod:`pipeline.io.camera`): some of
+        ``camera``, ``exposure_s``, ``frame_rate_hz``, ``frame_interval_s``,
+        ``serial_number``, ``binning``, ``roi``, ``software``, ``comment``, and
+        ``read_from`` (where each part was found). Informational except the
+        frame interval, which is used when nobody else gives one.
     """
 
     pixel_size_m: float | None = None
@@ -82,6 +90,7 @@ class Metadata:
     bad_timestamps: list = field(default_factory=list)
     sidecar_path: str | None = None
     sidecar: dict = field(default_factory=dict)
+    camera: dict = field(default_factory=dict)
 
 
 #: How a user supplies each quantity: (command-line flag, recording.toml key, words).

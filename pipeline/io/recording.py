@@ -21,6 +21,7 @@ import hashlib
 import logging
 import os
 import threading
+import warnings
 import weakref
 from collections import OrderedDict
 from pathlib import Path
@@ -28,7 +29,7 @@ from typing import Any, Iterator, Sequence
 
 import numpy as np
 
-from ..errors import MetadataError, ParameterError, RecordingError
+from ..errors import DetwaveWarning, MetadataError, ParameterError, RecordingError
 from . import timestamps as _ts
 from .metadata import HOW_TO_SUPPLY, Metadata, bit_depth_from_max, check_argument
 
@@ -156,6 +157,7 @@ class Recording:
         tag_metadata: dict | None = None,
         options: dict | None = None,
         strips: dict | None = None,
+        camera: dict | None = None,
     ):
         self.path = Path(path)
         self.files = [Path(f) for f in files]
@@ -169,6 +171,7 @@ class Recording:
         self._frame_numbers = None if frame_numbers is None else np.asarray(frame_numbers, dtype=np.int64)
         self._tag_metadata = dict(tag_metadata or {})
         self._strips = dict(strips or {})
+        self._camera = dict(camera or {})
         opts = dict(options or {})
         self._args = {k: check_argument(k, opts.get(k)) for k in ("pixel_size_m", "frame_interval_s", "bit_depth")}
         self._sidecar_path = opts.get("sidecar_path")
@@ -579,17 +582,11 @@ class Recording:
     def _resolve_metadata(self) -> Metadata:
         md = Metadata(has_timestamps=self.has_timestamps, timestamp_shift=self._ts_shift,
                       sidecar_path=None if self._sidecar_path is None else str(self._sidecar_path),
-                      sidecar=dict(self._sidecar_si))
+                      sidecar=dict(self._sidecar_si), camera=dict(self._camera))
         src: dict[str, str | None] = {}
         counters = times = None
         if self.has_timestamps:
-            counters, times, bad = _ts.decode_timestamps(self.timestamp_pixels(), self._ts_shift)
-            md.frame_counters, md.bad_timestamps = counters, bad
-            good = np.flatnonzero(counters >= 0)
-            if len(good):
-                first_px = self._read_band(int(good[0]), 0, 1)[0, : _ts.N_TIMESTAMP_PIXELS]
-                ts0 = _ts.decode_timestamp(first_px, self._ts_shift)
-                md.start_time = ts0.time if ts0 else None
+            counters, times = self._trusted_stamps(md)
         for name in ("pixel_size_m", "frame_interval_s", "bit_depth"):
             value, source = self._args.get(name), "argument"
             if value is None:
@@ -598,16 +595,18 @@ class Recording:
                 value, source = _ts.frame_interval_from_timestamps(counters, times), "timestamp"
             if value is None and name != "bit_depth":
                 value, source = self._tag_metadata.get(name), "tiff-tag"
+            if value is None and name == "frame_interval_s":
+                value, source = self._camera.get("frame_interval_s"), "camera"
             if value is None and name == "bit_depth":
                 value, source = self._infer_bit_depth()
             setattr(md, name, value)
             src[name] = source if value is not None else None
         n = len(self)
         filled = None
-        if counters is not None and np.any(counters >= 0):
+        if counters is not None:
             filled = _fill_undecoded_times(times, md.frame_interval_s)
         if filled is not None and np.all(np.isfinite(filled)):
-            md.frame_times_s = filled
+            md.frame_times_s = filled - filled[0]
             src["frame_times_s"] = "timestamp"
             md.dropped_frames = _ts.dropped_from_counters(counters)
             src["dropped_frames"] = "timestamp"
@@ -623,6 +622,46 @@ class Recording:
             src["dropped_frames"] = "numbering" if (self._frame_numbers is not None or self.numbering_gaps) else None
         md.sources = src
         return md
+
+    def _trusted_stamps(self, md: Metadata) -> tuple[np.ndarray | None, np.ndarray | None]:
+        """Decode the stamps; keep those that increase together (a warning names the others).
+
+        Returns the counters (-1 where not trusted) and times (NaN there), or
+        (None, None) when fewer than two stamps can be trusted: the frame times
+        then come from the frame interval, as without timestamps.
+        """
+        counters, times, bad = _ts.decode_timestamps(self.timestamp_pixels(), self._ts_shift)
+        md.frame_counters = counters
+        good = np.flatnonzero(counters >= 0)
+        if len(good):
+            first_px = self._read_band(int(good[0]), 0, 1)[0, : _ts.N_TIMESTAMP_PIXELS]
+            ts0 = _ts.decode_timestamp(first_px, self._ts_shift)
+            md.start_time = ts0.time if ts0 else None
+        keep, jumps = _ts.consistent_stamps(counters, times)
+        disorder = np.flatnonzero((counters >= 0) & ~keep)
+        md.bad_timestamps = sorted(set(bad) | {int(i) for i in disorder})
+        hint = "check the camera's timestamp mode, or give --frame-interval-ms to time the frames"
+        if keep.sum() < 2:
+            if len(good) >= 2:
+                warnings.warn(f"{self.path}: the PCO timestamps of {len(good)} frames do not advance "
+                              f"(frozen, corrupt or going backwards): frame times from the frame interval "
+                              f"instead; {hint}", DetwaveWarning, stacklevel=3)
+            return None, None
+        if len(disorder):
+            warnings.warn(f"{self.path}: {len(disorder)} PCO timestamp(s) go backwards or out of order "
+                          f"(first at frame {int(disorder[0])}): those frames are timed from their neighbours "
+                          f"and the frame interval; {hint}", DetwaveWarning, stacklevel=3)
+        counters = np.where(keep, counters, -1)
+        times = np.where(keep, times, np.nan)
+        for index, step, clock in jumps:
+            counters[index] = -1  # the counter lies: no dropped frames invented here
+            times[index] = np.nan if clock < 1 else times[index]
+        if jumps:
+            index, step, clock = jumps[0]
+            warnings.warn(f"{self.path}: the PCO image counter jumps by {step} at frame {index} where the clock "
+                          f"advances {clock} frame interval(s) ({len(jumps)} such jump(s)): not counted as dropped "
+                          f"frames; {hint}", DetwaveWarning, stacklevel=3)
+        return counters, times
 
     def _infer_bit_depth(self) -> tuple[int | None, str]:
         bits = self.dtype.itemsize * 8

@@ -23,6 +23,7 @@ valid date.
 """
 from __future__ import annotations
 
+import bisect
 import datetime as _dt
 from dataclasses import dataclass
 from typing import Sequence
@@ -38,6 +39,7 @@ __all__ = [
     "timestamp_mask",
     "frame_interval_from_timestamps",
     "dropped_from_counters",
+    "consistent_stamps",
 ]
 
 #: Number of pixels at the start of the first row that hold the timestamp.
@@ -212,3 +214,71 @@ def timestamp_mask(shape: tuple[int, int], has_timestamps: bool) -> np.ndarray:
     if has_timestamps:
         m[0, : min(N_TIMESTAMP_PIXELS, shape[1])] = False
     return m
+
+
+def _increasing_subsequence(values: np.ndarray) -> np.ndarray:
+    """Indices of a longest strictly increasing subsequence (patience sorting, O(n log n))."""
+    v = np.asarray(values)
+    n = len(v)
+    if n == 0:
+        return np.zeros(0, np.intp)
+    tails: list = []  # tails[k]: smallest last value of an increasing run of length k + 1
+    tail_idx: list[int] = []
+    prev = np.full(n, -1, np.intp)
+    for i in range(n):
+        k = bisect.bisect_left(tails, v[i])
+        if k == len(tails):
+            tails.append(v[i])
+            tail_idx.append(i)
+        else:
+            tails[k] = v[i]
+            tail_idx[k] = i
+        prev[i] = tail_idx[k - 1] if k else -1
+    out = []
+    i = tail_idx[-1]
+    while i >= 0:
+        out.append(i)
+        i = prev[i]
+    return np.asarray(out[::-1], np.intp)
+
+
+def consistent_stamps(counters: np.ndarray, times_s: np.ndarray) -> tuple[np.ndarray, list[tuple[int, int, int]]]:
+    """Which decoded stamps can be trusted, and where the counter contradicts the clock.
+
+    A corrupt stamp can still decode to a valid date; a camera clock can be reset
+    mid-recording. Trusted are the stamps of one longest run in which both the
+    counter and the time strictly increase; the others are treated like stamps
+    that did not decode (their frames are timed from their neighbours).
+
+    Returns
+    -------
+    keep : ndarray of bool, shape (n,)
+        The trusted stamps.
+    counter_jumps : list of (index, counter_step, clock_step)
+        Consecutive trusted frames whose counter advances by more than the
+        clock allows (``clock_step`` = Δt / frame interval, rounded): such a
+        gap is not a run of dropped frames.
+
+    Examples
+    --------
+    >>> c = np.array([1, 2, 3, 4, 9000, 6])
+    >>> t = np.array([0.0, 1.0, 2.0, -5.0, 4.0, 5.0])  # frame 3's clock went back
+    >>> keep, jumps = consistent_stamps(c, t)
+    >>> keep.astype(int).tolist(), jumps
+    ([1, 1, 1, 0, 0, 1], [])
+    """
+    c = np.asarray(counters, dtype=np.int64)
+    t = np.asarray(times_s, dtype=float)
+    valid = np.flatnonzero((c >= 0) & np.isfinite(t))
+    keep = np.zeros(len(c), bool)
+    chain = valid[_increasing_subsequence(c[valid])]
+    chain = chain[_increasing_subsequence(t[chain])]
+    keep[chain] = True
+    jumps: list[tuple[int, int, int]] = []
+    interval = frame_interval_from_timestamps(np.where(keep, c, -1), np.where(keep, t, np.nan))
+    if interval and len(chain) > 1:
+        dc = np.diff(c[chain])
+        steps = np.rint(np.diff(t[chain]) / interval).astype(np.int64)
+        for k in np.flatnonzero(dc > np.maximum(steps, 1)):
+            jumps.append((int(chain[k + 1]), int(dc[k]), int(steps[k])))
+    return keep, jumps
