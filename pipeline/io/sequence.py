@@ -14,18 +14,21 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Sequence
 
+import warnings
+
 import numpy as np
 import tifffile
 
-from ..errors import RecordingError
-from .b16 import B16_DTYPE, B16Recording, is_b16, scan_b16
+from ..errors import DetwaveWarning, RecordingError
+from .b16 import B16_DTYPE, B16Recording, scan_b16, trailing_warning
+from .formats import extension_words, extensions, format_by_content, format_by_extension
 from .recording import Recording
 from .tiffstack import is_tiff, quick_scan_tiff, scan_tiff
 
 __all__ = ["Found", "discover", "natural_key", "open_sequence", "TiffSequence"]
 
-TIFF_EXT = (".tif", ".tiff")
-B16_EXT = (".b16",)
+TIFF_EXT = extensions("tiff")
+B16_EXT = extensions("b16")
 _NUMBERED = re.compile(r"^(?P<prefix>.*?)(?P<number>\d+)$")
 _GLOB_CHARS = set("*?[")
 
@@ -46,20 +49,13 @@ class Found:
 
 
 def _kind_by_ext(p: Path) -> str | None:
-    ext = p.suffix.lower()
-    if ext in TIFF_EXT:
-        return "tiff"
-    if ext in B16_EXT:
-        return "b16"
-    return None
+    fmt = format_by_extension(p)
+    return None if fmt is None else fmt.kind
 
 
 def _kind_by_content(p: Path) -> str | None:
-    if is_tiff(p):
-        return "tiff"
-    if is_b16(p):
-        return "b16"
-    return None
+    fmt = format_by_content(p)
+    return None if fmt is None else fmt.kind
 
 
 def _split_number(p: Path) -> tuple[str, int, str] | None:
@@ -123,7 +119,7 @@ def discover(path: "str | os.PathLike[str]") -> Found:
         matches = [Path(m) for m in _glob.glob(raw) if os.path.isfile(m)]
         matches = [m for m in matches if _kind_by_ext(m) is not None]
         if not matches:
-            raise RecordingError(p, "no .tif, .tiff or .b16 file matches this pattern")
+            raise RecordingError(p, f"no {extension_words()} file matches this pattern")
         kinds = {_kind_by_ext(m) for m in matches}
         if len(kinds) > 1:
             raise RecordingError(p, "matches both TIFF and .b16 files; give one kind")
@@ -148,7 +144,7 @@ def discover(path: "str | os.PathLike[str]") -> Found:
         if tiffs and b16s:
             raise RecordingError(p, "holds both TIFF and .b16 files; give the files of one recording")
         if not tiffs and not b16s:
-            raise RecordingError(p, f"holds no .tif, .tiff or .b16 file ({len(files)} other files)")
+            raise RecordingError(p, f"holds no {extension_words()} file ({len(files)} other files)")
         if len(tiffs) == 1:
             return Found("tiff", tiffs, None, single=True)
         if tiffs:
@@ -232,12 +228,18 @@ def open_sequence(found: Found, *, path: "str | os.PathLike[str]", options: dict
     shape = dtype = None
     first = files[0]
     tag_md: dict = {}
+    camera: dict = {}
+    padded: list[tuple[Path, int]] = []
     try:
         for fi, f in enumerate(it):
             if found.kind == "b16":
-                info = scan_b16(f)
+                info = scan_b16(f, camera=(fi == 0), warn=False)
                 fshape, fdtype, n = (info.height, info.width), B16_DTYPE, 1
                 offs, pgs = np.array([info.header_length], np.int64), np.zeros(1, np.int32)
+                if info.trailing_bytes:
+                    padded.append((f, info.trailing_bytes))
+                if fi == 0:
+                    camera = info.camera
             else:
                 # the first file gets the full check (and its tags); the rest a quick one when plain
                 info = quick_scan_tiff(f) if fi > 0 else None
@@ -250,7 +252,7 @@ def open_sequence(found: Found, *, path: "str | os.PathLike[str]", options: dict
                 base = sum(counts)
                 strips.update({base + k: v for k, v in info.strips.items()})
                 if fi == 0:
-                    tag_md = info.tag_metadata
+                    tag_md, camera = info.tag_metadata, info.camera
             if shape is None:
                 shape, dtype = fshape, fdtype
             elif fshape != shape:
@@ -268,6 +270,8 @@ def open_sequence(found: Found, *, path: "str | os.PathLike[str]", options: dict
     finally:
         if bar is not None:
             bar.close()
+    if padded:
+        warnings.warn(trailing_warning(padded[0][0], padded[0][1], len(padded)), DetwaveWarning, stacklevel=3)
     numbers = found.numbers
     single_frames = all(c == 1 for c in counts)
     gaps = _gaps_from_numbers(numbers, counts) if numbers is not None else []
@@ -276,7 +280,7 @@ def open_sequence(found: Found, *, path: "str | os.PathLike[str]", options: dict
         path, files, shape=shape, raw_dtype=dtype,
         file_index=np.concatenate(file_index), offsets=np.concatenate(offsets), pages=np.concatenate(pages),
         frame_numbers=np.asarray(numbers) if (numbers is not None and single_frames) else None,
-        tag_metadata=tag_md, options=options, strips=strips,
+        tag_metadata=tag_md, options=options, strips=strips, camera=camera,
     )
     rec.numbering_gaps = gaps
     return rec

@@ -6,6 +6,13 @@ pixels (memory-mapped later) or the page index to decode strip by strip. It
 also checks what can be checked without reading pixels: the file is a TIFF,
 holds one stack of single-channel integer frames, and is not truncated (every
 frame's data and the IFD chain end inside the file).
+
+A stack written one frame per ``tifffile.TiffWriter.write()`` call carries a
+"shaped" description on every page, which tifffile reads as one series per
+page (and in time quadratic in the pages); such a file is read as one stack
+of its pages, in time linear in the pages, when they agree in shape and dtype.
+PCO's ``.pcoraw`` is a BigTIFF and is read like any TIFF; its proprietary
+compression is refused with a line saying how to export instead.
 """
 from __future__ import annotations
 
@@ -18,11 +25,13 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import RecordingError
+from .camera import merge_camera, rec_file_metadata, tiff_camera_metadata
+from .formats import TIFF_MAGICS, format_by_extension
 from .recording import SINGLE_CHANNEL_ONLY, Recording, _quiet_tifffile, check_frame_dtype
 
 __all__ = ["TiffStack", "TiffInfo", "scan_tiff", "quick_scan_tiff", "is_tiff", "open_tiff_stack"]
 
-TIFF_MAGICS = (b"II*\x00", b"MM\x00*", b"II+\x00", b"MM\x00+")
+EXPORT_HINT = "export the recording from CamWare as an uncompressed multi-page TIFF or as .b16 files"
 
 # ImageJ 'unit' strings -> metres
 _LENGTH_UNITS = {
@@ -59,6 +68,7 @@ class TiffInfo:
     # frame -> (strip offsets, strip byte counts) for compressed striped pages laid out like
     # the file's first page: reading them then needs no IFD parsing
     strips: dict = field(default_factory=dict)
+    camera: dict = field(default_factory=dict)
 
     @property
     def n_frames(self) -> int:
@@ -201,6 +211,8 @@ def scan_tiff(path: "str | os.PathLike[str]", *, tags: bool = True) -> TiffInfo:
         except Exception as exc:
             raise RecordingError(p, f"is not a readable TIFF (truncated or corrupt?): {exc}") from None
         try:
+            if _written_frame_by_frame(tif):
+                tif.is_shaped = False  # what TiffFile(is_shaped=False) does: one uniform series of pages
             return _scan_open_tiff(p, tif, size, tags)
         except RecordingError:
             raise
@@ -211,6 +223,26 @@ def scan_tiff(path: "str | os.PathLike[str]", *, tags: bool = True) -> TiffInfo:
             tif.close()
 
 
+def _written_frame_by_frame(tif) -> bool:
+    """Whether a tifffile "shaped" file's first series is one page of several: one
+    ``TiffWriter.write()`` call per frame, the library's default in a loop."""
+    import json
+    import re
+
+    try:
+        if len(tif.pages) < 2 or not tif.is_shaped:
+            return False
+        first = tif.pages.first
+        desc = first.shaped_description
+        if desc.lstrip().startswith("{"):  # tifffile's JSON form
+            shape = json.loads(desc)["shape"]
+        else:  # the older 'shape=(h, w)' form
+            shape = [int(x) for x in re.findall(r"\d+", desc.split("shape=", 1)[1].split(")", 1)[0])]
+        return int(np.prod(shape)) == int(np.prod(first.shape))
+    except Exception:  # not readable as shaped: let tifffile's own series logic decide
+        return False
+
+
 def _check_decodable(p: Path, compression: int) -> None:
     """Refuse on open a compression this installation cannot decode (e.g. LZW without imagecodecs)."""
     import tifffile
@@ -218,31 +250,58 @@ def _check_decodable(p: Path, compression: int) -> None:
     if compression == 1:
         return
     try:
+        name = tifffile.COMPRESSION(compression).name
+    except ValueError:
+        pco = " (in a PCO file, CamWare's proprietary compression)" if p.suffix.lower() == ".pcoraw" else ""
+        raise RecordingError(p, f"is compressed with an unknown scheme, TIFF compression {compression}{pco}, "
+                             f"which detwave cannot decode: {EXPORT_HINT}") from None
+    try:
         tifffile.TIFF.DECOMPRESSORS[compression]
     except KeyError:
-        try:
-            name = tifffile.COMPRESSION(compression).name
-        except ValueError:
-            name = f"the unknown scheme {compression}"
         raise RecordingError(p, f"is compressed with {name}, which needs the 'imagecodecs' package "
                              "(pip install imagecodecs) or an uncompressed copy of the file") from None
+
+
+def _one_series(p: Path, tif):
+    """``(keyframe, axes, shape, pages or None, dataoffset)`` of the file's one stack.
+
+    Several series whose pages all have one shape and dtype (e.g. written one
+    frame per call) are one stack of their pages; anything else is refused.
+    """
+    series = [s for s in tif.series if s is not None and len(s.shape) > 0]
+    if not series:
+        raise RecordingError(p, "holds no image series")
+    if len(series) == 1:
+        s = series[0]
+        return s.keyframe, s.axes, tuple(int(x) for x in s.shape), None, s.dataoffset
+    kinds: dict = {}
+    for s in series:
+        k = s.keyframe
+        label = f"{tuple(int(x) for x in s.shape)} {k.dtype}" if k is not None else "unreadable"
+        kinds[label] = kinds.get(label, 0) + 1
+        frame = (tuple(k.shape[-2:]), k.dtype, int(k.samplesperpixel or 1), s.axes[-2:]) if k is not None else None
+        if s is series[0]:
+            want = frame
+        lead = [n for n in s.shape[:-2] if n > 1]
+        if frame != want or len(lead) > 1 or frame is None:
+            parts = ", ".join(f"{n} of {lab}" for lab, n in list(kinds.items())[:4])
+            raise RecordingError(p, f"holds {len(series)} image series that differ (first ones: {parts}); "
+                                 "detwave reads one stack of equal frames: save one series as its own stack")
+    pages = [pg for s in series for pg in s.pages]
+    key = series[0].keyframe
+    return key, "I" + key.axes[-2:], (len(pages), *key.shape[-2:]), pages, None
 
 
 def _scan_open_tiff(p: Path, tif, size: int, tags: bool = True) -> TiffInfo:
     if len(tif.pages) == 0:
         raise RecordingError(p, "holds no image")
-    series = [s for s in tif.series if s is not None and len(s.shape) > 0]
-    if not series:
-        raise RecordingError(p, "holds no image series")
-    if len(series) > 1:
-        shapes = ", ".join(str(tuple(s.shape)) for s in series[:4])
-        raise RecordingError(p, f"holds {len(series)} image series of different shapes ({shapes}); "
-                             "detwave reads one stack of equal frames")
-    s = series[0]
-    key = s.keyframe
+    try:
+        key, axes, shape, merged, dataoffset = _one_series(p, tif)
+    except RuntimeError as exc:  # tifffile: a page differs from the first ('page hash mismatch')
+        raise RecordingError(p, f"{_first_differing_page(tif)}; detwave reads one stack of equal frames "
+                             f"({exc})") from None
     if key is None:
         raise RecordingError(p, "holds no readable image")
-    axes, shape = s.axes, tuple(int(x) for x in s.shape)
     spp = int(getattr(key, "samplesperpixel", 1) or 1)
     if spp > 1 or "S" in axes:
         raise RecordingError(p, f"holds {spp}-sample (RGB or multi-channel) pixels; {SINGLE_CHANNEL_ONLY}")
@@ -274,14 +333,16 @@ def _scan_open_tiff(p: Path, tif, size: int, tags: bool = True) -> TiffInfo:
                              f"end of the file ({size} bytes)")
     offsets = np.full(n, -1, dtype=np.int64)
     pages = np.zeros(n, dtype=np.int32)
-    if s.dataoffset is not None and key.compression == 1:
-        offsets[:] = int(s.dataoffset) + np.arange(n, dtype=np.int64) * frame_bytes
-        end = int(s.dataoffset) + n * frame_bytes
+    camera = _camera_metadata(p, key) if tags else {}
+    tag_md = _tag_metadata(tif, key) if tags else {}
+    if dataoffset is not None and key.compression == 1:
+        offsets[:] = int(dataoffset) + np.arange(n, dtype=np.int64) * frame_bytes
+        end = int(dataoffset) + n * frame_bytes
         if end > size:
             raise RecordingError(p, f"is truncated: {n} frames need {end} bytes, the file has {size}")
         pages[:] = 0  # not used for raw frames
-        return TiffInfo(p, (h, w), raw_dtype, offsets, pages, _tag_metadata(tif, key) if tags else {})
-    plist = list(s.pages)
+        return TiffInfo(p, (h, w), raw_dtype, offsets, pages, tag_md, camera=camera)
+    plist = merged if merged is not None else list(tif.series[0].pages)
     strips: dict = {}
     key_is_first = isinstance(key.index, int) and key.index == 0
     if len(plist) != n:
@@ -308,7 +369,26 @@ def _scan_open_tiff(p: Path, tif, size: int, tags: bool = True) -> TiffInfo:
             offsets[i] = int(do[0])
         elif key_is_first and not pk.is_tiled and len(do) > 1 and pk.hash == key.hash:
             strips[i] = (np.asarray(do, np.int64), np.asarray(bc, np.int64))
-    return TiffInfo(p, (h, w), raw_dtype, offsets, pages, _tag_metadata(tif, key) if tags else {}, strips)
+    return TiffInfo(p, (h, w), raw_dtype, offsets, pages, tag_md, strips, camera)
+
+
+def _first_differing_page(tif) -> str:
+    """Which page differs from the first in shape or dtype (linear in the pages)."""
+    first = tif.pages.first
+    for i in range(1, len(tif.pages)):
+        page = tif.pages[i]
+        if page.shape != first.shape or page.dtype != first.dtype:
+            return f"page {i} has shape {page.shape} {page.dtype}, not {first.shape} {first.dtype}"
+    return "its pages differ in layout"
+
+
+def _camera_metadata(p: Path, key) -> dict:
+    """The camera's metadata in the first page's tags, and a CamWare ``.rec`` beside a ``.pcoraw``."""
+    cam = tiff_camera_metadata(key)
+    fmt = format_by_extension(p)
+    if fmt is not None and fmt.name == "pcoraw":
+        cam = merge_camera(cam, rec_file_metadata(p.with_suffix(".rec")))
+    return cam
 
 
 _TYPE_FMT = {3: "H", 4: "I", 16: "Q"}  # SHORT, LONG, LONG8: the only types the quick scan accepts
@@ -424,7 +504,7 @@ def quick_scan_tiff(path: "str | os.PathLike[str]") -> TiffInfo | None:
 
 
 class TiffStack(Recording):
-    """A multi-page TIFF, BigTIFF or ImageJ stack in one file."""
+    """A multi-page TIFF, BigTIFF, ImageJ or PCO ``.pcoraw`` stack in one file."""
 
     format = "tiff-stack"
 
@@ -433,8 +513,12 @@ def open_tiff_stack(file: "str | os.PathLike[str]", *, path: "str | os.PathLike[
                     options: dict | None = None) -> TiffStack:
     """Open one (multi-page) TIFF file as a recording (``path``: what the user named, e.g. its folder)."""
     info = scan_tiff(file)
-    return TiffStack(
+    rec = TiffStack(
         file if path is None else path, [info.path], shape=info.shape, raw_dtype=info.dtype,
         file_index=np.zeros(info.n_frames, np.int32), offsets=info.offsets, pages=info.pages,
-        tag_metadata=info.tag_metadata, options=options, strips=info.strips,
+        tag_metadata=info.tag_metadata, options=options, strips=info.strips, camera=info.camera,
     )
+    fmt = format_by_extension(info.path)
+    if fmt is not None and fmt.kind == "tiff":
+        rec.format = fmt.name  # "pcoraw" for CamWare's files
+    return rec
