@@ -343,6 +343,7 @@ def _scan_open_tiff(p: Path, tif, size: int, tags: bool = True) -> TiffInfo:
         pages[:] = 0  # not used for raw frames
         return TiffInfo(p, (h, w), raw_dtype, offsets, pages, tag_md, camera=camera)
     plist = merged if merged is not None else list(tif.series[0].pages)
+    frames_unchecked = False
     strips: dict = {}
     key_is_first = isinstance(key.index, int) and key.index == 0
     if len(plist) != n:
@@ -365,15 +366,74 @@ def _scan_open_tiff(p: Path, tif, size: int, tags: bool = True) -> TiffInfo:
             raise RecordingError(p, f"page {i} has shape {pk.shape} {pk.dtype}, not ({h}, {w}) {dtype}")
         if pk.compression != key.compression:
             _check_decodable(p, pk.compression)
-        if pk.compression == 1 and page.is_contiguous and sum(int(c) for c in bc) >= frame_bytes:
+        stored = sum(int(c) for c in bc)
+        if pk is not page:
+            frames_unchecked = True
+        if pk.compression == 1 and page.is_contiguous and stored >= frame_bytes:
             offsets[i] = int(do[0])
         elif key_is_first and not pk.is_tiled and len(do) > 1 and pk.hash == key.hash:
             strips[i] = (np.asarray(do, np.int64), np.asarray(bc, np.int64))
+    if frames_unchecked:
+        _check_page_layouts(p, tif, pages)
     return TiffInfo(p, (h, w), raw_dtype, offsets, pages, tag_md, strips, camera)
+
+
+_LAYOUT_TAGS = (256, 257, 258, 259, 277, 339)  # width, length, bits, compression, samples, sample format
+
+
+def _check_page_layouts(p: Path, tif, pages: np.ndarray) -> None:
+    """Refuse a page whose shape, bits, compression or samples differ from the first page's.
+
+    tifffile parses the pages of a uniform series as frames of the first page
+    (it reads their data offsets, not their other tags), so each page's own
+    layout tags are read here: two small positioned reads per page, linear in
+    the pages, without building tifffile page objects.
+    """
+    bo = tif.byteorder
+    big = tif.is_bigtiff
+    cnt_fmt, ent, val, nxt_fmt = ("Q", 20, 8, "Q") if big else ("H", 12, 4, "I")
+    csz = struct.calcsize(cnt_fmt)
+    fd = os.open(p, os.O_RDONLY | getattr(os, "O_BINARY", 0))
+    try:
+        def pread(n: int, off: int) -> bytes:
+            if not hasattr(os, "pread"):  # pragma: no cover - Windows
+                os.lseek(fd, off, os.SEEK_SET)
+                return os.read(fd, n)
+            return os.pread(fd, n, off)
+
+        fh = pread(16, 0)
+        ifd = struct.unpack(bo + "Q", fh[8:16])[0] if big else struct.unpack(bo + "I", fh[4:8])[0]
+        layouts: list[tuple] = []
+        while ifd and len(layouts) <= len(tif.pages):
+            (count,) = struct.unpack(bo + cnt_fmt, pread(csz, ifd))
+            block = pread(count * ent + struct.calcsize(nxt_fmt), ifd + csz)
+            found = dict.fromkeys(_LAYOUT_TAGS)
+            for k in range(count):
+                e = block[k * ent : (k + 1) * ent]
+                tag, typ = struct.unpack(bo + "HH", e[:4])
+                if tag in found and typ in (3, 4):
+                    fmt = "H" if typ == 3 else "I"
+                    found[tag] = struct.unpack(bo + fmt, e[ent - val : ent - val + struct.calcsize(fmt)])[0]
+            layouts.append(tuple(found.values()))
+            (ifd,) = struct.unpack(bo + nxt_fmt, block[count * ent :])
+    except (OSError, struct.error) as exc:
+        raise RecordingError(p, f"is truncated or corrupt: an image directory cannot be read ({exc})") from None
+    finally:
+        os.close(fd)
+    first = layouts[int(pages[0])] if len(layouts) > int(pages[0]) else None
+    for i, pg in enumerate(pages):
+        mine = layouts[int(pg)] if int(pg) < len(layouts) else None
+        if mine != first:
+            names = ("width", "height", "bits", "compression", "samples", "sample format")
+            diff = ", ".join(f"{n} {a} not {b}" for n, a, b in zip(names, mine or (), first or ()) if a != b)
+            raise RecordingError(p, f"page {i} differs from the first page ({diff or 'unreadable'}); "
+                                 "detwave reads one stack of equal frames")
 
 
 def _first_differing_page(tif) -> str:
     """Which page differs from the first in shape or dtype (linear in the pages)."""
+    tif.pages.useframes = False  # whole pages: a frame cannot differ from its keyframe
+    tif.pages.set_keyframe(0)
     first = tif.pages.first
     for i in range(1, len(tif.pages)):
         page = tif.pages[i]
