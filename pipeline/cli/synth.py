@@ -6,6 +6,7 @@ Examples::
 
     detwave synth out/plus --branch + --c-mm-s 100 --dx-um 25 --v0-mm-s 0.5 --frames 200
     detwave synth out/none --branch none --frames 100 --format b16 --timestamps
+    detwave synth out/camware --frames 100 --format pcoraw --no-sidecar
     detwave synth out/slide --steady-sliding --v0-mm-s 5 --frames 300
     detwave synth out/force --branch - --c-mm-s 40 --dx-um 40 --v0-mm-s 2 --shear-force --tau-r-over-g 0.6
 """
@@ -84,7 +85,9 @@ def register(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--msb-aligned", action="store_true", help="store data MSB-aligned in uint16")
     p.add_argument("--timestamps", action="store_true", help="PCO binary timestamp in row 0, pixels 0-13")
     p.add_argument("--dropped", type=_integer, default=0, help="number of frames the camera drops")
-    p.add_argument("--format", choices=["tiff", "sequence", "b16"], default="tiff", dest="fmt")
+    p.add_argument("--format", choices=["tiff", "sequence", "b16", "pcoraw"], default="tiff", dest="fmt",
+                   help="tiff: one multi-page TIFF; sequence: numbered TIFF files; b16: numbered PCO .b16 files; "
+                   "pcoraw: one uncompressed BigTIFF named .pcoraw with camera tags (frame rate in tag 50495)")
     p.add_argument("--compress", action="store_true", help="zlib-compress TIFF pages")
     p.add_argument("--bigtiff", action="store_true", help="write the multi-page TIFF as BigTIFF")
     p.add_argument("--jitter-px", type=_number, default=0.0, help="rms camera vibration, px (default 0)")
@@ -97,6 +100,8 @@ def register(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--contact-area-mm2", type=_number, default=25.0, help="nominal contact area for the force trace, mm2")
     p.add_argument("--seed", type=_integer, default=0)
     p.add_argument("--description", default="")
+    p.add_argument("--no-sidecar", action="store_true",
+                   help="write no recording.toml (the reader then has only what the files themselves say)")
     p.add_argument("--force", action="store_true", help="overwrite a non-empty OUT_DIR")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     typed = [(a.dest, a.option_strings[0] if a.option_strings else a.dest,
@@ -200,7 +205,8 @@ def run(args) -> int:
     force = {"shear_modulus_pa": args.shear_modulus_mpa * 1e6, "contact_area_m2": args.contact_area_mm2 * 1e-6} \
         if args.shear_force else False
     truth = write(cfg, args.out_dir, fmt=args.fmt, compress=args.compress, overwrite=args.force,
-                  progress=not args.quiet, bigtiff=True if args.bigtiff else None, shear_force=force)
+                  progress=not args.quiet, bigtiff=True if args.bigtiff else None, shear_force=force,
+                  sidecar=not args.no_sidecar)
     if not args.quiet:
         print(f"wrote {truth['n_files']} file(s), {truth['shape'][0]} frames of {truth['shape'][2]}x{truth['shape'][1]} "
               f"px, {truth['n_waves']} wave(s) ({truth['n_plus']} '+', {truth['n_minus']} '-'), "

@@ -54,7 +54,7 @@ __all__ = [
     "FORMATS",
 ]
 
-FORMATS = ("tiff", "sequence", "b16")
+FORMATS = ("tiff", "sequence", "b16", "pcoraw")
 
 
 def build(cfg: SynthConfig):
@@ -209,8 +209,8 @@ def write(cfg: SynthConfig, out_dir: str | os.PathLike, fmt: str = "tiff", compr
     (['rec_000001.b16', 'rec_000002.b16'], 4)
     """
     from ..errors import ParameterError
-    from .writers import (prepare_out_dir, write_b16_sequence, write_recording_toml, write_tiff_sequence,
-                          write_tiff_stack, write_truth_json)
+    from .writers import (prepare_out_dir, write_b16_sequence, write_pcoraw, write_recording_toml,
+                          write_tiff_sequence, write_tiff_stack, write_truth_json)
 
     if fmt not in FORMATS:
         raise ParameterError("fmt", f"format must be one of {', '.join(FORMATS)}, got {fmt!r}")
@@ -229,6 +229,11 @@ def write(cfg: SynthConfig, out_dir: str | os.PathLike, fmt: str = "tiff", compr
         files = [name]
     elif fmt == "sequence":
         files = write_tiff_sequence(out, frames, prefix, pixel_size_m=px, compress=compress)
+    elif fmt == "pcoraw":
+        files = [f"{prefix}.pcoraw"]
+        write_pcoraw(out / files[0], frames, frame_interval_s=cfg.frame_interval_s,
+                     exposure_s=cfg.exposure_s or cfg.frame_interval_s,
+                     pixel_size_m=px)
     else:
         files = write_b16_sequence(out, frames, prefix, bw_max=bw_max)
     toml = recording_toml_values(cfg)

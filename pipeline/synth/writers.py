@@ -2,6 +2,11 @@
 
 * multi-page TIFF (BigTIFF when large), via :mod:`tifffile`, one page per frame;
 * numbered single-frame TIFF sequence ``name_000001.tif`` (CamWare style, 1-based);
+* a ``.pcoraw``-named BigTIFF (CamWare's multi-image format is "based on the
+  BigTIFF format", per the PCO camera manuals), uncompressed, with Make/Model/
+  Software tags and a tag 50495 (tifffile's ``PCO_RAW``); what CamWare puts in
+  that tag is not documented, so this writer puts plain ``key: value`` text
+  there (camera, frame rate with its unit, exposure with its unit);
 * PCO ``.b16`` files, one frame each, written byte by byte: a 1024-byte header
   (``'PCO-'`` magic, int32 file size, int32 header length = pixel data offset,
   int32 width, int32 height at offsets 0/4/8/12/16; then extended-header flag
@@ -37,6 +42,8 @@ __all__ = [
     "write_b16_sequence",
     "write_tiff_stack",
     "write_tiff_sequence",
+    "write_pcoraw",
+    "PCO_RAW_TAG",
     "write_recording_toml",
     "write_truth_json",
     "sequence_name",
@@ -161,6 +168,43 @@ def write_tiff_stack(path: str | os.PathLike, frames: Iterable[np.ndarray], n_fr
     return n
 
 
+PCO_RAW_TAG = 50495
+
+
+def pco_raw_text(frame_interval_s: float, exposure_s: float | None = None) -> bytes:
+    """The ``key: value`` text this writer stores in tag 50495 (units written out).
+
+    Examples
+    --------
+    >>> pco_raw_text(2e-4, 1e-4).decode().splitlines()
+    ['Camera: detwave synth (synthetic)', 'Frame rate: 5000 Hz', 'Exposure time: 100 us']
+    """
+    lines = ["Camera: detwave synth (synthetic)", f"Frame rate: {1.0 / frame_interval_s:.10g} Hz"]
+    if exposure_s is not None:
+        lines.append(f"Exposure time: {exposure_s * 1e6:.10g} us")
+    return "\n".join(lines).encode("ascii")
+
+
+def write_pcoraw(path: str | os.PathLike, frames: Iterable[np.ndarray], *, frame_interval_s: float,
+                 exposure_s: float | None = None, pixel_size_m: float | None = None) -> int:
+    """Write frames as an uncompressed BigTIFF named ``.pcoraw``, one contiguous page per frame.
+
+    Returns the number of pages.
+    """
+    import tifffile
+
+    kw = _tiff_kwargs(pixel_size_m, False)
+    text = pco_raw_text(frame_interval_s, exposure_s)
+    tags = [(PCO_RAW_TAG, 7, len(text), text, True), (271, "s", 0, "PCO", True),
+            (272, "s", 0, "synthetic camera", True)]
+    n = 0
+    with tifffile.TiffWriter(path, bigtiff=True) as tw:
+        for fr in frames:
+            tw.write(fr, contiguous=True, software="detwave synth", extratags=tags if n == 0 else (), **kw)
+            n += 1
+    return n
+
+
 def write_tiff_sequence(out_dir: Path, frames: Iterable[np.ndarray], prefix: str,
                         pixel_size_m: float | None = None, compress: bool = False, start: int = 1) -> list[str]:
     """Write frames as numbered single-frame TIFFs ``prefix_000001.tif`` …"""
@@ -224,7 +268,7 @@ def prepare_out_dir(out_dir: str | os.PathLike, overwrite: bool) -> Path:
         if not overwrite:
             raise OutputError(p, "folder is not empty; choose another or pass --force to overwrite")
         for child in p.iterdir():  # only what a previous synth run writes
-            if child.is_file() and (child.suffix.lower() in (".tif", ".tiff", ".b16")
+            if child.is_file() and (child.suffix.lower() in (".tif", ".tiff", ".b16", ".pcoraw")
                                     or child.name in ("truth.json", "recording.toml", "shear_force.csv")):
                 child.unlink()
     try:
