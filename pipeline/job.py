@@ -749,6 +749,7 @@ def _build_summary(rec, m, msum, linked, values, sources, files, v0_used, v0_sou
             "duration_s": duration, "pixel_size_m": md.pixel_size_m, "frame_interval_s": md.frame_interval_s,
             "bit_depth": md.bit_depth, "has_timestamps": md.has_timestamps,
             "dropped_frames": list(md.dropped_frames or []),
+            "camera": dict(getattr(md, "camera", None) or {}),  # what the camera wrote (source "camera")
         },
         "counts": {"n_waves": len(verdicts), "n_plus": n_plus, "n_minus": n_minus},
         "frequency_hz": {"+": freq["+"], "-": freq["-"]},

@@ -189,6 +189,9 @@ def render_html(result: Any, pngs: Mapping[str, bytes]) -> str:
     for name, p in s.get("parameters", {}).items():
         prow.append([name, p.get("value"), p.get("unit"), p.get("source") or "not given", p.get("flag") or "",
                      p.get("config_key") or ""])
+    for key, value in ((s.get("recording") or {}).get("camera") or {}).items():  # informational
+        if key != "read_from":
+            prow.append([f"camera: {key}", value, "", "camera", "", ""])
     sections.append(("Parameters and where they came from",
                      _table(["parameter", "value", "unit (SI)", "source", "flag", "recording.toml key"], prow,
                             left=(0, 2, 3, 4, 5))))
