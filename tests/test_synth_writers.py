@@ -167,3 +167,23 @@ def test_config_rebuilt_from_truth_json_renders_the_same_frames(tmp_path):
     frames2, _ = render(cfg2)
     assert all(np.array_equal(_read_b16(f), fr) for f, fr in zip(files, frames2))
     assert len(list(iter_detached(cfg2))) == cfg.n_frames
+
+
+def test_cli_synth_pcoraw_reads_back_with_the_camera_frame_interval(tmp_path):
+    """``--format pcoraw``: a BigTIFF named .pcoraw whose tag 50495 gives the frame rate; tifffile
+    reads the same pixels the renderer made, and without a sidecar the reader takes the camera's
+    frame interval (1 / 2000 Hz) with its own source label."""
+    from pipeline.io import open_recording
+
+    out = tmp_path / "pc"
+    assert main(["synth", str(out), "--format", "pcoraw", "--frames", "5", "--width", "64", "--height", "32",
+                 "--frame-interval-ms", "0.5", "--no-sidecar", "--seed", "2", "--quiet"]) == 0
+    f = out / "pc.pcoraw"
+    assert not (out / "recording.toml").exists()
+    cfg = SynthConfig.from_dict(json.loads((out / "truth.json").read_text())["config"])
+    frames, _ = render(cfg)
+    with tifffile.TiffFile(f) as tf:
+        assert tf.is_bigtiff and tf.pages[0].compression == 1 and 50495 in tf.pages[0].tags
+        assert np.array_equal(tf.asarray(), frames)
+    md = open_recording(f).metadata
+    assert md.frame_interval_s == pytest.approx(5e-4) and md.sources["frame_interval_s"] == "camera"

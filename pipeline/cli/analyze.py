@@ -40,7 +40,8 @@ def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
         "into DIR (atomically). Parameters: flags override --config, which overrides the "
         "recording.toml next to the data.",
     )
-    p.add_argument("recording", metavar="RECORDING", help="multi-page TIFF, numbered TIFF folder/glob or PCO .b16")
+    p.add_argument("recording", metavar="RECORDING",
+                   help="multi-page TIFF, numbered TIFF folder/glob, PCO .pcoraw (uncompressed) or PCO .b16")
     p.add_argument("--out", "-o", required=True, metavar="DIR", help="result folder to create")
     p.add_argument("--force", action="store_true", help="replace DIR if it exists (only once the new result is complete)")
     g = p.add_argument_group("recording")
