@@ -13,16 +13,23 @@ contiguous page per frame, like a camera export), then times
 each with the file's pages evicted from the OS cache first (``posix_fadvise
 DONTNEED``, "cold") and again with the file cached ("warm"). Optionally it
 also times opening a numbered sequence of many small files (every header is
-checked on open). The temporary files are deleted at the end.
+checked on open). With ``--fbf-pages`` it times opening TIFF files written one
+frame per ``tifffile.TiffWriter.write()`` call (tifffile's default in a loop):
+detwave's open beside tifffile's own ``TiffFile.series`` (one series per page,
+quadratic in the pages; only timed up to ``--fbf-tifffile-max`` pages) and
+tifffile with ``is_shaped=False``, with the ratios side by side. The temporary
+files are deleted at the end.
 
 Usage::
 
     python scripts/bench_io.py                 # ~2 GB, 1024 x 1024 frames, 32-row band
     python scripts/bench_io.py --size-gb 0.5 --seq-files 10000
+    python scripts/bench_io.py --size-gb 0 --fbf-pages 2000,8000,50000
 """
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import shutil
 import sys
@@ -63,6 +70,37 @@ def write_stack(path: Path, n: int, h: int, w: int) -> None:
     os.close(fd)
 
 
+def frame_by_frame_table(tmp: Path, counts: list[int], tifffile_max: int, h: int = 96, w: int = 256) -> None:
+    """Open times of frame-by-frame TIFFs: detwave vs tifffile, ratios side by side."""
+    rows = []
+    for n in counts:
+        f = tmp / f"fbf_{n}.tif"
+        with tifffile.TiffWriter(f) as tw:
+            for i in range(n):
+                tw.write(np.full((h, w), i % 4096, np.uint16))
+        t_det, rec = timed(lambda: open_recording(f, sidecar=False))
+        assert rec.shape == (n, h, w) and int(rec[n - 1][0, 0]) == (n - 1) % 4096
+        rec.close()
+
+        def tiff_series(**kw):
+            with tifffile.TiffFile(f, **kw) as tif:
+                return len(tif.series)
+
+        t_flat, n_series = timed(lambda: tiff_series(is_shaped=False))
+        assert n_series == 1
+        t_shaped = timed(lambda: tiff_series())[0] if n <= tifffile_max else math.nan
+        rows.append((n, t_det, t_flat, t_shaped))
+        f.unlink()
+    print("\nframe-by-frame TIFF (one TiffWriter.write() per frame, 96 x 256 uint16):")
+    print("| pages | detwave open (s) | µs per page | tifffile series, is_shaped=False (s) | ratio detwave/that "
+          "| tifffile series, default (s) | ratio default/detwave |")
+    print("|---|---|---|---|---|---|---|")
+    for n, t_det, t_flat, t_shaped in rows:
+        shaped = "not timed (quadratic)" if math.isnan(t_shaped) else f"{t_shaped:.2f}"
+        ratio = "" if math.isnan(t_shaped) else f"{t_shaped / t_det:.0f}x"
+        print(f"| {n} | {t_det:.2f} | {t_det / n * 1e6:.0f} | {t_flat:.2f} | {t_det / t_flat:.1f} | {shaped} | {ratio} |")
+
+
 def timed(fn):
     t = time.perf_counter()
     out = fn()
@@ -76,6 +114,9 @@ def main(argv=None) -> int:
     ap.add_argument("--width", type=int, default=1024)
     ap.add_argument("--band", type=int, default=32)
     ap.add_argument("--seq-files", type=int, default=0, help="also time opening a sequence of this many files")
+    ap.add_argument("--fbf-pages", default="", help="comma-separated page counts of frame-by-frame TIFFs to open")
+    ap.add_argument("--fbf-tifffile-max", type=int, default=8000,
+                    help="time tifffile's default (quadratic) series only up to this many pages")
     ap.add_argument("--tmp", default=None, help="folder for the temporary files (default: system temp)")
     args = ap.parse_args(argv)
 
@@ -84,6 +125,10 @@ def main(argv=None) -> int:
     n = max(1, int(args.size_gb * 1e9 // frame_bytes))
     tmp = Path(tempfile.mkdtemp(prefix="detwave_bench_io_", dir=args.tmp))
     try:
+        if args.fbf_pages:
+            frame_by_frame_table(tmp, [int(x) for x in args.fbf_pages.split(",")], args.fbf_tifffile_max)
+        if args.size_gb <= 0:
+            return 0
         f = tmp / "bench.tif"
         t_write, _ = timed(lambda: write_stack(f, n, h, w))
         size = f.stat().st_size
