@@ -1,14 +1,16 @@
-"""Reading recordings: multi-page TIFF/BigTIFF/ImageJ, numbered sequences, PCO ``.b16``.
+"""Reading recordings: multi-page TIFF/BigTIFF/ImageJ, numbered sequences, PCO ``.pcoraw`` and ``.b16``.
 
 The one entry point is :func:`open_recording`; it returns a lazy
 :class:`Recording` that reads frames, or bands of rows, only when asked, decodes
 PCO binary timestamps and resolves the physical metadata (with the source of
-every value). See ``docs/architecture.md`` for the contract.
+every value), including what the camera wrote (:mod:`pipeline.io.camera`).
+The formats are listed once, in :data:`pipeline.io.formats.FORMATS`. See
+``docs/architecture.md`` for the contract.
 
 Errors (all one line, naming the file; see :mod:`pipeline.errors`):
 
 * :class:`~pipeline.errors.RecordingError`: the path does not exist; an empty
-  folder; a folder with no ``.tif/.tiff/.b16`` file, with both TIFF and
+  folder; a folder with no ``.tif/.tiff/.pcoraw/.b16`` file, with both TIFF and
   ``.b16`` files, or with files of several recordings; a glob matching
   nothing; a file that is neither TIFF nor ``.b16``; an empty (0-byte) file;
   a truncated or corrupt TIFF (IFD chain or pixel data past the end, fewer
@@ -16,10 +18,17 @@ Errors (all one line, naming the file; see :mod:`pipeline.errors`):
   read time); frames of a sequence that differ in shape or dtype from the
   first file's; RGB / multi-sample / float / bool pixels ("detwave reads
   single-channel integer frames"); a hyperstack with more than one
-  non-spatial axis; a ``.b16`` with a bad magic, a file-size field that
-  disagrees with the file, a header length outside [20, file size], a width
-  or height outside [1, 65536], or pixels that do not fit; a file that
-  shrinks or disappears after opening.
+  non-spatial axis; several image series or pages that differ in shape or
+  dtype (the page is named); a compression tifffile does not know (e.g. PCO's
+  proprietary one: the message says how to export instead); a ``.b16`` with a
+  bad magic, a file-size field above the file's size or below what its pixels
+  need, a header length outside [20, file size], a width or height outside
+  [1, 65536], or pixels that do not fit; a file that shrinks or disappears
+  after opening.
+
+Warnings (:class:`~pipeline.errors.DetwaveWarning`, one line): a ``.b16``
+with bytes after its pixels (read); PCO timestamps that go backwards, never
+advance, or whose counter jumps further than the clock (not trusted there).
 * :class:`~pipeline.errors.ConfigError`: a malformed ``recording.toml``
   (see :mod:`pipeline.config`).
 * :class:`~pipeline.errors.MetadataError`: a bit depth (argument or sidecar)
@@ -35,6 +44,7 @@ from pathlib import Path
 from ..config import config_to_si, find_sidecar, load_config
 from ..errors import ConfigError, MetadataError, RecordingError
 from .b16 import B16Recording, scan_b16
+from .formats import FORMATS, Format
 from .metadata import Metadata, check_argument
 from .recording import Recording
 from .sequence import TiffSequence, discover, open_sequence
@@ -64,6 +74,8 @@ __all__ = [
     "frame_interval_from_timestamps",
     "dropped_from_counters",
     "scan_b16",
+    "FORMATS",
+    "Format",
     "RecordingError",
     "MetadataError",
     "ConfigError",
@@ -85,9 +97,9 @@ def open_recording(
     ----------
     path : str or path-like
         A multi-page TIFF/BigTIFF/ImageJ file; a folder holding exactly one
-        such file; a folder, glob pattern or first file of a numbered sequence
-        of TIFF files (``name_000001.tif`` ...); a folder or first file of
-        ``.b16`` files; a single ``.b16`` file.
+        such file; a PCO ``.pcoraw`` file (a BigTIFF); a folder, glob pattern
+        or first file of a numbered sequence of TIFF files (``name_000001.tif``
+        ...); a folder or first file of ``.b16`` files; a single ``.b16`` file.
     pixel_size_m, frame_interval_s, bit_depth : optional
         Override everything else (source ``"argument"``).
     sidecar : bool or path
