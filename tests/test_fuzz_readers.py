@@ -66,7 +66,16 @@ def seed_tiff(kind: str = "classic") -> tuple[bytes, tuple[int, ...]]:
             kwargs["tile"] = (16, 16)
         elif kind == "imagej":
             kwargs = dict(imagej=True, metadata={"axes": "TYX"})
-        tifffile.imwrite(p, frames, **kwargs)
+        elif kind == "pcoraw":  # BigTIFF with camera text in tag 50495 and a description
+            text = b"Camera: pco.dimax\nFrame rate: 5000 Hz\nExposure time: 100 us\n"
+            kwargs.update(bigtiff=True, description="Frame rate [fps]: 5000",
+                          extratags=[(50495, 7, len(text), text, True)])
+        if kind == "frame_by_frame":  # one TiffWriter.write() call per frame: one 'shaped' series each
+            with tifffile.TiffWriter(p) as tw:
+                for fr in frames:
+                    tw.write(fr)
+        else:
+            tifffile.imwrite(p, frames, **kwargs)
         data = p.read_bytes()
         with tifffile.TiffFile(p) as tf:
             offsets = tuple(int(page.offset) for page in tf.pages)
@@ -260,6 +269,15 @@ def target_tiled(muts):
     return target_tiff(muts, "tiled")
 
 
+def target_frame_by_frame(muts):
+    return target_tiff(muts, "frame_by_frame")
+
+
+def target_pcoraw(muts):
+    data, _ = seed_tiff("pcoraw")
+    return _in_tmp("rec.pcoraw", apply(data, muts), pixel_size_m=PIXEL, sidecar=False)
+
+
 def target_timestamp_decoder(args):
     """The public decoders on raw pixel values: a Timestamp/None or arrays, never an exception."""
     from pipeline.io import (decode_timestamp, decode_timestamps, dropped_from_counters,
@@ -446,6 +464,8 @@ TARGETS = {
     "tiff_tiled": (lambda: mutations(seed_tiff("tiled")[1] + (0,)), target_tiled),
     "tiff_lzw": (lambda: mutations(seed_tiff("lzw")[1] + (0,)), target_lzw),
     "tiff_zstd": (lambda: mutations(seed_tiff("zstd")[1] + (0,)), target_zstd),
+    "tiff_frame_by_frame": (lambda: mutations(seed_tiff("frame_by_frame")[1] + (0,)), target_frame_by_frame),
+    "pcoraw": (lambda: mutations(seed_tiff("pcoraw")[1] + (0,)), target_pcoraw),
     "timestamp_decoder": (_ts_rows, target_timestamp_decoder),
     "b16_bytes": (lambda: mutations((0, 4, 8, 12, 16)), target_b16),
     "b16_header": (lambda: B16_FIELDS, target_b16_header),
@@ -465,11 +485,13 @@ def test_seeds_are_valid_recordings():
     from pipeline.io import open_recording
 
     with tempfile.TemporaryDirectory() as d:
-        for kind in ("classic", "bigtiff", "imagej", "zlib", "tiled", "lzw", "zstd"):
-            p = Path(d) / f"{kind}.tif"
+        for kind in ("classic", "bigtiff", "imagej", "zlib", "tiled", "lzw", "zstd", "frame_by_frame", "pcoraw"):
+            p = Path(d) / (f"{kind}.pcoraw" if kind == "pcoraw" else f"{kind}.tif")
             p.write_bytes(seed_tiff(kind)[0])
             rec = open_recording(p, pixel_size_m=PIXEL, frame_interval_s=DT)
             np.testing.assert_array_equal(np.asarray(rec[0:5]), _frames())
+        rec = open_recording(p, sidecar=False)  # the pcoraw seed: its frame rate is the camera's
+        assert rec.metadata.sources["frame_interval_s"] == "camera"
         p = Path(d) / "one.b16"
         p.write_bytes(seed_b16())
         rec = open_recording(p, pixel_size_m=PIXEL, frame_interval_s=DT)
@@ -526,6 +548,18 @@ def test_fuzz_zstd_tiff(muts):
 @given(mutations(seed_tiff("tiled")[1] + (0,)))
 def test_fuzz_tiled_tiff(muts):
     target_tiled(muts)
+
+
+@CI
+@given(mutations(seed_tiff("frame_by_frame")[1] + (0,)))
+def test_fuzz_frame_by_frame_tiff(muts):
+    target_frame_by_frame(muts)
+
+
+@CI
+@given(mutations(seed_tiff("pcoraw")[1] + (0,)))
+def test_fuzz_pcoraw(muts):
+    target_pcoraw(muts)
 
 
 @CI
