@@ -283,3 +283,27 @@ def test_real_dropped_frames_are_still_found_without_a_warning(tmp_path):
         warnings.simplefilter("error", DetwaveWarning)
         md = open_recording(f, sidecar=False).metadata
     assert md.dropped_frames == [(2, 2)]
+
+
+def test_pcoraw_over_4_gib_with_offsets_going_back_is_refused(tmp_path, monkeypatch):
+    """CamWare may store the offsets of a > 4 GiB .pcoraw modulo 2**32 (noted in Bio-Formats'
+    PCO-RAW reader): offsets that go back in such a file are refused, not read as they are.
+    The file is small; its size is reported as 4 GiB + 1 so that the check applies."""
+    import os
+
+    frames = _frames(4)
+    f = tmp_path / "big.pcoraw"
+    _frame_by_frame(f, frames)
+    with tifffile.TiffFile(f) as t:
+        first_data = t.pages[0].dataoffsets[0]
+        where = t.pages[2].tags[273].valueoffset  # frame 2's StripOffsets (one strip: stored inline)
+        bo = t.byteorder
+    raw = bytearray(f.read_bytes())
+    struct.pack_into(bo + "I", raw, where, first_data)  # frame 2 now points at frame 0's pixels
+    f.write_bytes(bytes(raw))
+    np.testing.assert_array_equal(open_recording(f)[2], frames[0])  # a legal TIFF as it stands
+    real = os.path.getsize
+    monkeypatch.setattr(os.path, "getsize", lambda p: (1 << 32) + 1 if str(p) == str(f) else real(p))
+    with pytest.raises(RecordingError, match="over 4 GiB and frame 2's pixels lie before frame 1's") as e:
+        open_recording(f)
+    assert "\n" not in str(e.value) and "multi-page TIFF" in str(e.value)

@@ -645,12 +645,12 @@ class Recording:
             if len(good) >= 2:
                 warnings.warn(f"{self.path}: the PCO timestamps of {len(good)} frames do not advance "
                               f"(frozen, corrupt or going backwards): frame times from the frame interval "
-                              f"instead; {hint}", DetwaveWarning, stacklevel=3)
+                              f"instead; {hint}", DetwaveWarning, stacklevel=4)
             return None, None
         if len(disorder):
             warnings.warn(f"{self.path}: {len(disorder)} PCO timestamp(s) go backwards or out of order "
                           f"(first at frame {int(disorder[0])}): those frames are timed from their neighbours "
-                          f"and the frame interval; {hint}", DetwaveWarning, stacklevel=3)
+                          f"and the frame interval; {hint}", DetwaveWarning, stacklevel=4)
         counters = np.where(keep, counters, -1)
         times = np.where(keep, times, np.nan)
         for index, step, clock in jumps:
@@ -660,7 +660,7 @@ class Recording:
             index, step, clock = jumps[0]
             warnings.warn(f"{self.path}: the PCO image counter jumps by {step} at frame {index} where the clock "
                           f"advances {clock} frame interval(s) ({len(jumps)} such jump(s)): not counted as dropped "
-                          f"frames; {hint}", DetwaveWarning, stacklevel=3)
+                          f"frames; {hint}", DetwaveWarning, stacklevel=4)
         return counters, times
 
     def _infer_bit_depth(self) -> tuple[int | None, str]:

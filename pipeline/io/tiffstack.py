@@ -375,6 +375,13 @@ def _scan_open_tiff(p: Path, tif, size: int, tags: bool = True) -> TiffInfo:
             strips[i] = (np.asarray(do, np.int64), np.asarray(bc, np.int64))
     if frames_unchecked:
         _check_page_layouts(p, tif, pages)
+    raw = offsets[offsets >= 0]
+    if size >= 1 << 32 and p.suffix.lower() == ".pcoraw" and np.any(np.diff(raw) <= 0):
+        # Bio-Formats' PCO-RAW reader notes that CamWare may store the offsets of files over 4 GiB
+        # modulo 2**32; reading them as they are would give other frames' pixels
+        k = int(np.flatnonzero(np.diff(raw) <= 0)[0]) + 1
+        raise RecordingError(p, f"is over 4 GiB and frame {k}'s pixels lie before frame {k - 1}'s: its offsets "
+                             f"may be stored modulo 2^32, which detwave does not guess; {EXPORT_HINT}")
     return TiffInfo(p, (h, w), raw_dtype, offsets, pages, tag_md, strips, camera)
 
 
