@@ -62,8 +62,9 @@ class Metadata:
     timestamp_shift : int or None
         0 for LSB-aligned timestamps, ``16 - bit_depth`` for MSB-aligned data.
     bad_timestamps : list of int
-        Frames whose timestamp did not decode (their time in ``frame_times_s`` is
-        interpolated from the neighbouring frames).
+        Frames whose timestamp did not decode, or decoded but is not trusted
+        (it goes backwards or out of order: :func:`pipeline.io.timestamps.trusted_stamps`);
+        their time in ``frame_times_s`` is interpolated from the neighbouring frames.
     sidecar_path : str or None
         The ``recording.toml`` used, if any.
     sidecar : dict

@@ -637,31 +637,11 @@ class Recording:
             first_px = self._read_band(int(good[0]), 0, 1)[0, : _ts.N_TIMESTAMP_PIXELS]
             ts0 = _ts.decode_timestamp(first_px, self._ts_shift)
             md.start_time = ts0.time if ts0 else None
-        keep, jumps = _ts.consistent_stamps(counters, times)
-        disorder = np.flatnonzero((counters >= 0) & ~keep)
-        md.bad_timestamps = sorted(set(bad) | {int(i) for i in disorder})
-        hint = "check the camera's timestamp mode, or give --frame-interval-ms to time the frames"
-        if keep.sum() < 2:
-            if len(good) >= 2:
-                warnings.warn(f"{self.path}: the PCO timestamps of {len(good)} frames do not advance "
-                              f"(frozen, corrupt or going backwards): frame times from the frame interval "
-                              f"instead; {hint}", DetwaveWarning, stacklevel=4)
-            return None, None
-        if len(disorder):
-            warnings.warn(f"{self.path}: {len(disorder)} PCO timestamp(s) go backwards or out of order "
-                          f"(first at frame {int(disorder[0])}): those frames are timed from their neighbours "
-                          f"and the frame interval; {hint}", DetwaveWarning, stacklevel=4)
-        counters = np.where(keep, counters, -1)
-        times = np.where(keep, times, np.nan)
-        for index, step, clock in jumps:
-            counters[index] = -1  # the counter lies: no dropped frames invented here
-            times[index] = np.nan if clock < 1 else times[index]
-        if jumps:
-            index, step, clock = jumps[0]
-            warnings.warn(f"{self.path}: the PCO image counter jumps by {step} at frame {index} where the clock "
-                          f"advances {clock} frame interval(s) ({len(jumps)} such jump(s)): not counted as dropped "
-                          f"frames; {hint}", DetwaveWarning, stacklevel=4)
-        return counters, times
+        counters, times, untrusted, messages = _ts.trusted_stamps(counters, times)
+        md.bad_timestamps = sorted(set(bad) | set(untrusted))
+        for message in messages:
+            warnings.warn(f"{self.path}: {message}", DetwaveWarning, stacklevel=4)
+        return (None, None) if counters is None else (counters, times)
 
     def _infer_bit_depth(self) -> tuple[int | None, str]:
         bits = self.dtype.itemsize * 8

@@ -375,13 +375,7 @@ def _scan_open_tiff(p: Path, tif, size: int, tags: bool = True) -> TiffInfo:
             strips[i] = (np.asarray(do, np.int64), np.asarray(bc, np.int64))
     if frames_unchecked:
         _check_page_layouts(p, tif, pages)
-    raw = offsets[offsets >= 0]
-    if size >= 1 << 32 and p.suffix.lower() == ".pcoraw" and np.any(np.diff(raw) <= 0):
-        # Bio-Formats' PCO-RAW reader notes that CamWare may store the offsets of files over 4 GiB
-        # modulo 2**32; reading them as they are would give other frames' pixels
-        k = int(np.flatnonzero(np.diff(raw) <= 0)[0]) + 1
-        raise RecordingError(p, f"is over 4 GiB and frame {k}'s pixels lie before frame {k - 1}'s: its offsets "
-                             f"may be stored modulo 2^32, which detwave does not guess; {EXPORT_HINT}")
+    _check_wrapped_offsets(p, offsets, size)
     return TiffInfo(p, (h, w), raw_dtype, offsets, pages, tag_md, strips, camera)
 
 
@@ -435,6 +429,19 @@ def _check_page_layouts(p: Path, tif, pages: np.ndarray) -> None:
             diff = ", ".join(f"{n} {a} not {b}" for n, a, b in zip(names, mine or (), first or ()) if a != b)
             raise RecordingError(p, f"page {i} differs from the first page ({diff or 'unreadable'}); "
                                  "detwave reads one stack of equal frames")
+
+
+def _check_wrapped_offsets(p: Path, offsets: np.ndarray, size: int) -> None:
+    """Refuse a ``.pcoraw`` over 4 GiB whose frames' pixels go back in the file.
+
+    Bio-Formats' PCO-RAW reader notes that CamWare may store the offsets of
+    such files modulo 2**32; read as they are, they would give other frames' pixels.
+    """
+    raw = offsets[offsets >= 0]
+    if size >= 1 << 32 and p.suffix.lower() == ".pcoraw" and np.any(np.diff(raw) <= 0):
+        k = int(np.flatnonzero(np.diff(raw) <= 0)[0]) + 1
+        raise RecordingError(p, f"is over 4 GiB and frame {k}'s pixels lie before frame {k - 1}'s: its offsets "
+                             f"may be stored modulo 2^32, which detwave does not guess; {EXPORT_HINT}")
 
 
 def _first_differing_page(tif) -> str:

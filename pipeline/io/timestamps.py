@@ -40,6 +40,7 @@ __all__ = [
     "frame_interval_from_timestamps",
     "dropped_from_counters",
     "consistent_stamps",
+    "trusted_stamps",
 ]
 
 #: Number of pixels at the start of the first row that hold the timestamp.
@@ -282,3 +283,49 @@ def consistent_stamps(counters: np.ndarray, times_s: np.ndarray) -> tuple[np.nda
         for k in np.flatnonzero(dc > np.maximum(steps, 1)):
             jumps.append((int(chain[k + 1]), int(dc[k]), int(steps[k])))
     return keep, jumps
+
+
+_HINT = "check the camera's timestamp mode, or give --frame-interval-ms to time the frames"
+
+
+def trusted_stamps(counters: np.ndarray, times_s: np.ndarray) -> tuple:
+    """The stamps to time the frames with, and what to tell the user about the others.
+
+    Returns
+    -------
+    counters, times_s : ndarray or None
+        -1 / NaN where a stamp is not trusted (:func:`consistent_stamps`), and at
+        a counter jump the clock does not see (no dropped frames invented); both
+        None when fewer than two stamps can be trusted (time the frames from the
+        frame interval instead).
+    untrusted : list of int
+        Frames whose stamp decoded but is not trusted.
+    messages : list of str
+        One-line warnings (without the file name).
+    """
+    c = np.asarray(counters, dtype=np.int64)
+    t = np.asarray(times_s, dtype=float)
+    decoded = c >= 0
+    keep, jumps = consistent_stamps(c, t)
+    untrusted = [int(i) for i in np.flatnonzero(decoded & ~keep)]
+    messages: list[str] = []
+    if keep.sum() < 2:
+        if decoded.sum() >= 2:
+            messages.append(f"the PCO timestamps of {int(decoded.sum())} frames do not advance (frozen, corrupt or "
+                            f"going backwards): frame times from the frame interval instead; {_HINT}")
+        return None, None, untrusted, messages
+    if untrusted:
+        messages.append(f"{len(untrusted)} PCO timestamp(s) go backwards or out of order (first at frame "
+                        f"{untrusted[0]}): those frames are timed from their neighbours and the frame interval; "
+                        f"{_HINT}")
+    c = np.where(keep, c, -1)
+    t = np.where(keep, t, np.nan)
+    for index, _step, clock in jumps:
+        c[index] = -1  # the counter lies here: no dropped frames from it
+        if clock < 1:
+            t[index] = np.nan
+    if jumps:
+        index, step, clock = jumps[0]
+        messages.append(f"the PCO image counter jumps by {step} at frame {index} where the clock advances {clock} "
+                        f"frame interval(s) ({len(jumps)} such jump(s)): not counted as dropped frames; {_HINT}")
+    return c, t, untrusted, messages
