@@ -1,6 +1,6 @@
 """The one registry of recording formats: extension, signature, how it is opened.
 
-Discovery (:mod:`pipeline.io.sequence`), the ``--help`` text and every error
+Discovery (:mod:`pipeline.io.sequence`) and every error
 that lists what detwave reads iterate :data:`FORMATS`, so a new format is
 named everywhere by adding one entry here (tifffile keeps its
 ``FILE_EXTENSIONS`` the same way).
@@ -17,7 +17,7 @@ from pathlib import Path
 from typing import Callable
 
 __all__ = ["Format", "FORMATS", "TIFF_MAGICS", "B16_MAGIC", "format_by_extension", "format_by_content",
-           "extensions", "extension_words", "help_text"]
+           "extensions", "extension_words"]
 
 TIFF_MAGICS = (b"II*\x00", b"MM\x00*", b"II+\x00", b"MM\x00+")
 B16_MAGIC = b"PCO-"
@@ -102,7 +102,3 @@ def extension_words() -> str:
     exts = list(extensions())
     return ", ".join(exts[:-1]) + " or " + exts[-1]
 
-
-def help_text() -> str:
-    """One sentence per format, for ``--help``."""
-    return "; ".join(f"{'/'.join(f.extensions)}: {f.words}" for f in FORMATS)
