@@ -250,6 +250,7 @@ def build_summary(rec, msum: Mapping[str, Any], linked: pd.DataFrame, values: Ma
             "bit_depth": md.bit_depth, "has_timestamps": md.has_timestamps,
             "dropped_frames": list(md.dropped_frames or []),
             "description": values.get("description"),
+            "camera": dict(getattr(md, "camera", None) or {}),  # what the camera wrote (source "camera")
         },
         "counts": {"n_waves": len(verdicts), "n_plus": n_plus, "n_minus": n_minus,
                    **({"n_complete": int(linked["complete"].astype(bool).sum())} if "complete" in linked else {})},
