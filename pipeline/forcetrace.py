@@ -238,12 +238,15 @@ def stick_phase_stress(
     starts_s: "np.ndarray | list[float]",
     ends_s: "np.ndarray | list[float]",
 ) -> np.ndarray:
-    """Mean shear stress over the stick phase before each wave.
+    """Shear stress on the interface when each wave sets off, from the stick phase before it.
 
     The stick phase of a wave is the interval from the end of the previous
-    wave (or the start of the trace) to the start of this wave. Its mean
-    shear force over the contact area is the remote shear stress τ_r that
-    loaded the interface when the wave set off.
+    wave (or the start of the trace) to the start of this wave. While the
+    contact sticks the force ramps up, so the stress that loads the
+    interface when the wave sets off — the theory's remote τ_r — is the end of
+    that ramp: a straight line fitted to the phase's force, evaluated at the
+    wave's start (the mean of the phase would lie half a ramp lower). With
+    fewer than 3 samples (or all at one time) it is their mean.
 
     Parameters
     ----------
@@ -256,21 +259,62 @@ def stick_phase_stress(
     Returns
     -------
     ndarray
-        |mean force| / A in Pa for each wave, in the input order; NaN where
-        the trace has no sample in the stick phase.
+        |force| / A in Pa for each wave, in the input order; NaN where the
+        trace has no sample in the stick phase.
 
     Examples
     --------
     >>> tr = ForceTrace(np.linspace(0, 1, 11), np.full(11, 2.0))
-    >>> stick_phase_stress(tr, 1e-4, [0.55], [0.6]).tolist()
+    >>> stick_phase_stress(tr, 1e-4, [0.55], [0.6]).round(6).tolist()
     [20000.0]
+    >>> ramp = ForceTrace(np.linspace(0, 1, 101), np.linspace(0, 1, 101))   # 1 N/s from 0
+    >>> stick_phase_stress(ramp, 1.0, [0.8], [0.9]).round(6).tolist()       # the force at 0.8 s
+    [0.8]
     """
-    f = trace.force_n
-    phases = _stick_phases(trace.time_s, starts_s, ends_s)
-    out = np.full(len(phases), np.nan)
-    for i, sel in enumerate(phases):
-        if np.any(sel):
-            out[i] = abs(float(np.mean(f[sel]))) / contact_area_m2
+    return np.array([v for v, _ in _stick_phase_fits(trace, starts_s, ends_s)]) / contact_area_m2
+
+
+def stick_phase_stress_stderr(
+    trace: ForceTrace,
+    contact_area_m2: float,
+    starts_s: "np.ndarray | list[float]",
+    ends_s: "np.ndarray | list[float]",
+) -> np.ndarray:
+    """Standard error of :func:`stick_phase_stress` from the trace's noise (Pa).
+
+    The error of the fitted line at the wave's start, from the residual scatter
+    about it (σ √(1/n + (t − t̄)²/Σ(tᵢ − t̄)²)). The uncertainty of the contact
+    area and of G is not included: they are given numbers. NaN with fewer than
+    3 samples.
+
+    Examples
+    --------
+    >>> t = np.linspace(0, 1, 101)
+    >>> se = stick_phase_stress_stderr(ForceTrace(t, 1 + t), 1e-4, [0.9], [0.95])
+    >>> float(se[0]) < 1e-6                       # a noiseless ramp: exact
+    True
+    """
+    return np.array([e for _, e in _stick_phase_fits(trace, starts_s, ends_s)]) / contact_area_m2
+
+
+def _stick_phase_fits(trace: ForceTrace, starts_s, ends_s) -> list[tuple[float, float]]:
+    """(|force| at each wave's start, its standard error) from its stick phase's straight line."""
+    t, f = trace.time_s, trace.force_n
+    starts = np.asarray(starts_s, dtype=float)
+    out = []
+    for t_start, sel in zip(starts, _stick_phases(t, starts_s, ends_s)):
+        n = int(np.sum(sel))
+        if n == 0:
+            out.append((np.nan, np.nan))
+        elif n < 3 or np.ptp(t[sel]) == 0:
+            out.append((abs(float(np.mean(f[sel]))), np.nan))
+        else:
+            ts, fs = t[sel], f[sel]
+            coef = np.polyfit(ts, fs, 1)
+            resid = fs - np.polyval(coef, ts)
+            sigma = math.sqrt(float(np.sum(resid ** 2)) / (n - 2))
+            lever = 1.0 / n + (t_start - ts.mean()) ** 2 / float(np.sum((ts - ts.mean()) ** 2))
+            out.append((abs(float(np.polyval(coef, t_start))), sigma * math.sqrt(lever)))
     return out
 
 
@@ -284,37 +328,4 @@ def _stick_phases(t: np.ndarray, starts_s, ends_s) -> list[np.ndarray]:
         done = ends[(ends <= starts[i]) & (np.arange(starts.size) != i)]
         lo = max(float(done.max()) if done.size else -np.inf, float(t[0]))
         out.append((t >= lo) & (t <= starts[i]))
-    return out
-
-
-def stick_phase_stress_stderr(
-    trace: ForceTrace,
-    contact_area_m2: float,
-    starts_s: "np.ndarray | list[float]",
-    ends_s: "np.ndarray | list[float]",
-) -> np.ndarray:
-    """Standard error of :func:`stick_phase_stress` from the trace's noise (Pa).
-
-    The force ramps up while the contact sticks: the scatter that is noise is
-    the residual about a straight line through the stick phase's samples, and
-    the error of their mean is its standard deviation over √(n − 2). (The
-    uncertainty of the contact area and of G is not included: they are given
-    numbers.) NaN with fewer than 3 samples.
-
-    Examples
-    --------
-    >>> t = np.linspace(0, 1, 101)
-    >>> se = stick_phase_stress_stderr(ForceTrace(t, 1 + t), 1e-4, [0.9], [0.95])
-    >>> float(se[0]) < 1e-6                       # a noiseless ramp: its mean is exact
-    True
-    """
-    t, f = trace.time_s, trace.force_n
-    phases = _stick_phases(t, starts_s, ends_s)
-    out = np.full(len(phases), np.nan)
-    for i, sel in enumerate(phases):
-        n = int(np.sum(sel))
-        if n >= 3 and np.ptp(t[sel]) > 0:
-            coef = np.polyfit(t[sel], f[sel], 1)
-            resid = f[sel] - np.polyval(coef, t[sel])
-            out[i] = float(np.sqrt(np.sum(resid ** 2) / (n - 2)) / math.sqrt(n)) / contact_area_m2
     return out

@@ -54,18 +54,37 @@ def test_empty_binary_missing(tmp_path, content, fragment):
         read_force_csv(p)
 
 
-def test_stick_phase_mean_of_a_ramp():
-    # force ramps 0 -> 1 N over each 1 s stick phase, drops during the 0.1 s waves
+def test_stick_phase_stress_is_the_end_of_the_ramp():
+    # force ramps 0 -> 1 N over each 1 s stick phase, drops during the 0.1 s waves: the stress
+    # that loads the interface when a wave sets off is the ramp's end (closed form: f = mod(t, 1.1))
     t = np.arange(0, 3.0001, 0.001)
     f = np.mod(t, 1.1) / 1.0
     tr = ForceTrace(t, f)
     starts, ends = np.array([2.2, 1.0]), np.array([2.3, 1.1])   # unordered on purpose
     area = 2e-5
     got = stick_phase_stress(tr, area, starts, ends)
-    # wave at 1.0: stick phase [0, 1.0], mean of the ramp 0..1 = 0.5 N
-    assert got[1] == pytest.approx(0.5 / area, rel=1e-3)
-    # wave at 2.2: stick phase [1.1, 2.2] (after the first wave), force 0..1.1 N -> mean 0.55 N
-    assert got[0] == pytest.approx(0.55 / area, rel=2e-3)
+    # wave at 1.0: stick phase [0, 1.0], the ramp reaches 1.0 N
+    assert got[1] == pytest.approx(1.0 / area, rel=1e-3)
+    # wave at 2.2: stick phase [1.1, 2.2] (after the first wave), the ramp reaches 1.1 N (the
+    # phase's first samples sit on the drop of the previous ramp and tilt the line by ~0.4 %)
+    assert got[0] == pytest.approx(1.1 / area, rel=6e-3)
+
+
+def test_stick_phase_stress_error_covers_the_noise():
+    # a noisy ramp: over many noise draws, the error bars cover the true end-of-ramp stress as
+    # often as a normal standard error should (independent check: the known ramp)
+    from pipeline.forcetrace import stick_phase_stress_stderr
+
+    rng = np.random.default_rng(0)
+    t = np.linspace(0, 1, 200)
+    z = []
+    for _ in range(2000):
+        tr = ForceTrace(t, 0.2 + 0.8 * t + rng.normal(0, 0.02, t.size))
+        got = stick_phase_stress(tr, 1.0, [0.9], [0.95])[0]
+        se = stick_phase_stress_stderr(tr, 1.0, [0.9], [0.95])[0]
+        z.append((got - (0.2 + 0.8 * 0.9)) / se)
+    # 95 % expected; ±2.5 binomial standard deviations of 2000 draws
+    assert 0.938 <= np.mean(np.abs(z) < 1.96) <= 0.962
 
 
 def test_stick_phase_outside_trace_is_nan():
