@@ -62,8 +62,12 @@ from typing import Any
 
 import numpy as np
 
+from . import gap as _gap
+
 __all__ = [
     "TIP_ZONE",
+    "CONDITIONS",
+    "DEFAULT_CONDITION",
     "constants",
     "edge_coefficients",
     "ux_dot_over_c",
@@ -87,6 +91,14 @@ TIP_ZONE = 1e-2
 _N_P = 801  # interior check points (Chebyshev-clustered towards the edges)
 _S_MIN = 1e-6  # smallest |V0/c| used for the "c → ∞" end of the boundary
 _N_S = 400  # coarse |V0/c| grid used to bracket the boundary
+_N_EXACT = 64  # margin: up to this many distinct τ_r per branch are solved exactly
+_N_CHEB, _N_PROBE = 33, 8  # otherwise: Chebyshev nodes of the interpolant, exact probes verifying it
+_CHEB_TOL = 1e-7  # accepted interpolation error in |V0/c| (far below any measured uncertainty)
+
+#: The conditions a wave can be judged by (see :func:`is_admissible`).
+CONDITIONS = ("slip", "gap", "both")
+#: Default condition of the low-level functions: the paper's slip rule (see docs/theory.md §10a).
+DEFAULT_CONDITION = "slip"
 
 
 # --------------------------------------------------------------------------- #
@@ -121,6 +133,12 @@ def _check_tip_zone(tip_zone: float) -> float:
     if not np.isfinite(tip_zone) or not 0.0 < tip_zone < 0.5:
         raise ValueError(f"tip_zone: must be in (0, 0.5), got {tip_zone!r}")
     return tip_zone
+
+
+def _check_condition(condition: Any) -> str:
+    if condition not in CONDITIONS:
+        raise ValueError(f"condition: must be one of {CONDITIONS}, got {condition!r}")
+    return condition
 
 
 def _branch_sign(branch: Any) -> int:
@@ -281,51 +299,68 @@ def _check_matrix(nu: float, tip_zone: float) -> np.ndarray:
     return m
 
 
-def _q_basis(s, nu, tip_zone):
-    """For |V0/c| = s (array, shape (n,)), the check functions of the three loads.
+def _rows(b0, b1, s, sgn, nu, tip_zone, condition, refine=False):
+    """Groups ``(rows (n, N), scale (n,))``: the condition holds iff every ``rows >= −1e-12·scale``.
 
-    Returns qv, qt, qs of shape (n, N): b·u̇_x ∝ s·qv + b·τ·qt + b·σ·qs for the
-    branch b (= sign of V0/c), because β is linear in (V0/c, τ, σ) at fixed a.
+    Linear in (β0, β1). Slip rows: ``sign(V0/c)·Re[e^{iωL}(β0 + β1 p)]`` at the check
+    points (phase frozen in the tip zones); gap rows: ``g/Δx`` at
+    :func:`theory.gap.check_points`, and the two frozen leading opening terms;
+    with ``refine`` also the interior minimum of g refined by a parabola
+    through the smallest check value and its neighbours (not linear in β: the
+    pointwise checks only).
     """
-    m = _check_matrix(nu, tip_zone)
-    out = []
-    for load in ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0)):
-        if load[0]:
-            b0, b1 = _betas(s, 0.0, 0.0, nu)
-        else:
-            # the τ and σ terms do not depend on the sign of V0/c, only on a
-            b0, b1 = _betas(s, load[1], load[2], nu)
-            b0v, b1v = _betas(s, 0.0, 0.0, nu)
-            b0, b1 = b0 - b0v, b1 - b1v
-        coef = np.stack([b0.real, b0.imag, b1.real, b1.imag], axis=0)  # (4, n)
-        out.append((m @ coef).T)  # (n, N)
-    return out
+    groups = []
+    if condition in ("slip", "both"):
+        coef = np.stack([b0.real, b0.imag, b1.real, b1.imag], axis=0)
+        q = coef.T @ _check_matrix(nu, tip_zone).T
+        groups.append((sgn[:, None] * q, np.abs(b0) + np.abs(b1)))
+    if condition in ("gap", "both"):
+        u0, u1 = _gap.opening_basis(s, nu, tip_zone)
+        g = _gap.opening_from_basis(b0, b1, u0, u1, s, nu)
+        fac = 2.0 * np.tan(0.5 * np.pi * s) * np.cosh(np.pi * constants(nu)[3]) / (np.pi * s)
+        gs = fac * (np.abs(b0) * np.max(np.abs(u0), axis=1) + np.abs(b1) * np.max(np.abs(u1), axis=1))
+        ep, em = _gap.edge_rows(nu, tip_zone)
+        e = np.stack([np.imag(ep * (b0 + b1)), np.imag(em * (b0 - b1))], axis=1)
+        groups += [(g, gs), (e, (np.abs(b0) + np.abs(b1)) * max(abs(ep), abs(em)))]
+        if refine:
+            dg = _gap.opening_slope(b0, b1, s, nu, tip_zone)
+            groups.append((_gap.refined_minimum(g, dg, tip_zone)[:, None], gs))
+    return groups
 
 
-def _tau_interval(s, b, sig, nu, tip_zone):
-    """Admissible τ_r/G interval [lo, hi] at |V0/c| = s (array), branch b, σ_r/G = sig."""
-    qv, qt, qs = _q_basis(s, nu, tip_zone)
-    fixed = qv + b * sig * qs  # s·(qv/s) ... qv already carries the factor s = |v|·(v>0)
-    slope = b * qt
-    scale = np.max(np.abs(fixed), axis=1, keepdims=True) + np.max(np.abs(slope), axis=1, keepdims=True)
-    tol = 1e-12 * scale
-    # requirement: fixed + τ·slope >= −tol at every check point
+def _tau_interval_var(s, b, sig, nu, tip_zone, condition="slip"):
+    """Admissible τ_r/G interval [lo, hi] at |V0/c| = s (array), branch b, σ_r/G = sig (scalar or like s).
+
+    The check rows are linear in (V0/c, τ_r, σ_r) at fixed a, so the set of
+    admissible τ_r is an intersection of half-lines: an interval.
+    """
+    s = np.asarray(s, float)
+    sig = np.broadcast_to(np.asarray(sig, float), s.shape)
+    sgn = np.full(s.shape, float(b))
+    b0v, b1v = _betas(b * s, 0.0, sig, nu)
+    b0t, b1t = _betas(b * s, 1.0, sig, nu)
+    g_fixed = _rows(b0v, b1v, s, sgn, nu, tip_zone, condition)
+    g_slope = _rows(b0t - b0v, b1t - b1v, s, sgn, nu, tip_zone, condition)
+    fixed = np.concatenate([r for r, _ in g_fixed], axis=1)
+    slope = np.concatenate([r for r, _ in g_slope], axis=1)
+    tol = np.concatenate([1e-12 * (sf[:, None] + np.max(np.abs(rs), axis=1, keepdims=True)) + 0 * rs
+                          for (_, sf), (rs, _) in zip(g_fixed, g_slope)], axis=1)
     with np.errstate(divide="ignore", invalid="ignore"):
         ratio = -(fixed + tol) / slope
     hi = np.min(np.where(slope < 0, ratio, np.inf), axis=1)
     lo = np.max(np.where(slope > 0, ratio, -np.inf), axis=1)
     dead = np.any((slope == 0) & (fixed < -tol), axis=1)
-    hi = np.where(dead, -np.inf, hi)
-    lo = np.where(dead, np.inf, lo)
-    return lo, hi
+    return np.where(dead, np.inf, lo), np.where(dead, -np.inf, hi)
 
 
-def tau_range(v0_over_c, nu: float = 0.5, sigma_r_over_g=0.0, *, tip_zone: float = TIP_ZONE):
+def tau_range(v0_over_c, nu: float = 0.5, sigma_r_over_g=0.0, *, tip_zone: float = TIP_ZONE,
+              condition: str = DEFAULT_CONDITION):
     """Admissible interval of ``τ_r/G`` at a given signed ``V0/c``.
 
-    Because ``u̇_x`` is linear in ``τ_r`` at fixed ``V0/c`` and ``σ_r``, the set of
-    admissible ``τ_r/G`` is an interval (empty when ``lo > hi``). At ν = 0.5 it
-    is ``|τ_r/G| <= 2|V0/c| / tan(π|V0/c|/2)``.
+    Because ``u̇_x`` and the opening are linear in ``τ_r`` at fixed ``V0/c`` and
+    ``σ_r``, the set of admissible ``τ_r/G`` is an interval (empty when
+    ``lo > hi``). At ν = 0.5 the slip interval is ``|τ_r/G| <= 2|V0/c| / tan(π|V0/c|/2)``;
+    ``condition`` as in :func:`is_admissible`.
 
     Returns
     -------
@@ -340,6 +375,7 @@ def tau_range(v0_over_c, nu: float = 0.5, sigma_r_over_g=0.0, *, tip_zone: float
     v = _check_v(v0_over_c)
     nu = _check_nu(nu)
     tip_zone = _check_tip_zone(tip_zone)
+    condition = _check_condition(condition)
     sig = _check_finite("sigma_r_over_g", sigma_r_over_g)
     shape = np.broadcast_shapes(v.shape, sig.shape)
     vb = np.broadcast_to(v, shape).ravel()
@@ -349,28 +385,13 @@ def tau_range(v0_over_c, nu: float = 0.5, sigma_r_over_g=0.0, *, tip_zone: float
     for b in (1, -1):
         sel = np.sign(vb) == b
         if np.any(sel):
-            lo[sel], hi[sel] = _tau_interval_var(np.abs(vb[sel]), b, sb[sel], nu, tip_zone)
+            lo[sel], hi[sel] = _tau_interval_var(np.abs(vb[sel]), b, sb[sel], nu, tip_zone, condition)
     return lo.reshape(shape), hi.reshape(shape)
 
 
-def _tau_interval_var(s, b, sig, nu, tip_zone):
-    """Like _tau_interval but σ may vary with s (arrays of equal length)."""
-    qv, qt, qs = _q_basis(s, nu, tip_zone)
-    fixed = qv + (b * np.asarray(sig, float))[:, None] * qs
-    slope = b * qt
-    scale = np.max(np.abs(fixed), axis=1, keepdims=True) + np.max(np.abs(slope), axis=1, keepdims=True)
-    tol = 1e-12 * scale
-    with np.errstate(divide="ignore", invalid="ignore"):
-        ratio = -(fixed + tol) / slope
-    hi = np.min(np.where(slope < 0, ratio, np.inf), axis=1)
-    lo = np.max(np.where(slope > 0, ratio, -np.inf), axis=1)
-    dead = np.any((slope == 0) & (fixed < -tol), axis=1)
-    return np.where(dead, np.inf, lo), np.where(dead, -np.inf, hi)
-
-
 def is_admissible(v0_over_c, tau_r_over_g, nu: float = 0.5, sigma_r_over_g=0.0, *,
-                  tip_zone: float = TIP_ZONE):
-    """Whether a wave with signed ``V0/c`` satisfies ``u̇_x/V0 >= 0`` (tip-zone rule).
+                  tip_zone: float = TIP_ZONE, condition: str = DEFAULT_CONDITION):
+    """Whether a wave with signed ``V0/c`` is admissible (tip-zone rule), by condition.
 
     Parameters
     ----------
@@ -383,6 +404,10 @@ def is_admissible(v0_over_c, tau_r_over_g, nu: float = 0.5, sigma_r_over_g=0.0, 
     tip_zone : float
         Relative size δ of the edge zones where only the leading singular
         coefficient is judged (irrelevant at ν = 0.5). See the module notes.
+    condition : {"slip", "gap", "both"}
+        ``"slip"``: ``u̇_x/V0 >= 0`` in the zone (the paper's rule, the default);
+        ``"gap"``: the zone is open, ``g = −u_z >= 0`` (:mod:`theory.gap`);
+        ``"both"``: both (the physically complete verdict, see :func:`classify`).
 
     Returns
     -------
@@ -392,29 +417,33 @@ def is_admissible(v0_over_c, tau_r_over_g, nu: float = 0.5, sigma_r_over_g=0.0, 
     --------
     >>> is_admissible(0.1, 0.5), is_admissible(0.9, 0.5), is_admissible(-0.1, 1.3)
     (True, False, False)
+    >>> is_admissible(-0.1, 0.5, 0.46, condition="gap")   # this pulse would overlap the indenter
+    False
     """
     v = _check_v(v0_over_c)
     tau = _check_finite("tau_r_over_g", tau_r_over_g)
     sig = _check_finite("sigma_r_over_g", sigma_r_over_g)
     nu = _check_nu(nu)
     tip_zone = _check_tip_zone(tip_zone)
+    condition = _check_condition(condition)
     shape = np.broadcast_shapes(v.shape, tau.shape, sig.shape)
-    ok = _admissible_pointwise(*(np.broadcast_to(x, shape).ravel() for x in (v, tau, sig)), nu, tip_zone)
+    ok = _admissible_pointwise(*(np.broadcast_to(x, shape).ravel() for x in (v, tau, sig)), nu, tip_zone,
+                               condition)
     ok = ok.reshape(shape)
     return bool(ok) if ok.ndim == 0 else ok
 
 
-def _admissible_pointwise(v, tau, sig, nu, tip_zone):
-    """Admissibility for equal-length arrays (no checks): b·Re[...] >= 0 at all check points."""
+def _admissible_pointwise(v, tau, sig, nu, tip_zone, condition="slip"):
+    """Admissibility for equal-length arrays (no checks)."""
     b0, b1 = _betas(v, tau, sig, nu)
-    coef = np.stack([b0.real, b0.imag, b1.real, b1.imag], axis=0)  # (4, n)
-    q = _check_matrix(nu, tip_zone) @ coef  # (N, n)
-    scale = np.abs(b0) + np.abs(b1)
-    return np.all(np.sign(v) * q >= -1e-12 * scale, axis=0)
+    ok = np.ones(np.shape(v), dtype=bool)
+    for r, scale in _rows(b0, b1, np.abs(v), np.sign(v), nu, tip_zone, condition, refine=True):
+        ok &= np.all(r >= -1e-12 * scale[:, None], axis=1)
+    return ok
 
 
 @lru_cache(maxsize=64)
-def _bracket_grid(b, sig, nu, tip_zone):
+def _bracket_grid(b, sig, nu, tip_zone, condition):
     """The coarse |V0/c| grid of _s_interval and its admissible τ_r/G intervals.
 
     They do not depend on τ_r/G, so one computation serves every call with the
@@ -424,20 +453,20 @@ def _bracket_grid(b, sig, nu, tip_zone):
     # geometric below 1/N_S (measured waves have |V0/c| << 1), uniform above
     s_grid = np.concatenate([np.geomspace(_S_MIN, 1.0 / _N_S, 40)[:-1], np.linspace(0.0, 1.0, _N_S + 1)[1:-1],
                              [1.0 - _S_MIN]])
-    lo, hi = _tau_interval(s_grid, b, sig, nu, tip_zone)
+    lo, hi = _tau_interval_var(s_grid, b, sig, nu, tip_zone, condition)
     for a in (s_grid, lo, hi):
         a.setflags(write=False)
     return s_grid, lo, hi
 
 
-def _s_interval(tau, b, sig, nu, tip_zone):
+def _s_interval(tau, b, sig, nu, tip_zone, condition="slip"):
     """Vectorised admissible interval [s1, s2] of |V0/c| for one branch.
 
     Brackets on a coarse |V0/c| grid, then bisects both ends. ``s1 = 0`` when the
     interval reaches ``|V0/c| → 0``; ``s1 = s2 = 0`` marks "no admissible |V0/c|".
     """
     tau = np.asarray(tau, float)
-    s_grid, lo, hi = _bracket_grid(b, float(sig), float(nu), float(tip_zone))
+    s_grid, lo, hi = _bracket_grid(b, float(sig), float(nu), float(tip_zone), condition)
     ok = (lo[None, :] <= tau[:, None]) & (tau[:, None] <= hi[None, :])  # (n_tau, n_s)
     anyok = ok.any(axis=1)
     n = len(s_grid)
@@ -447,7 +476,7 @@ def _s_interval(tau, b, sig, nu, tip_zone):
     def bisect(s_good, s_bad, t):
         for _ in range(40):
             s_m = 0.5 * (s_good + s_bad)
-            good = _admissible_pointwise(b * s_m, t, sig, nu, tip_zone)
+            good = _admissible_pointwise(b * s_m, t, np.full(t.shape, sig), nu, tip_zone, condition)
             s_good = np.where(good, s_m, s_good)
             s_bad = np.where(good, s_bad, s_m)
         return 0.5 * (s_good + s_bad)
@@ -465,12 +494,33 @@ def _s_interval(tau, b, sig, nu, tip_zone):
     return s1, s2
 
 
-def _max_abs_branch(tau, b, sig, nu, tip_zone):
-    return _s_interval(tau, b, sig, nu, tip_zone)[1]
+def _s_interval_many(tau, b, sig, nu, tip_zone, condition):
+    """_s_interval for many τ_r (samples of one wave): exact, or a verified Chebyshev interpolant."""
+    uniq, inv = np.unique(tau, return_inverse=True)
+    if len(uniq) <= _N_EXACT:
+        return tuple(x[inv] for x in _s_interval(uniq, b, sig, nu, tip_zone, condition))
+    t0, t1 = uniq[0], uniq[-1]
+    k = np.arange(_N_CHEB)
+    nodes = 0.5 * (t0 + t1) + 0.5 * (t1 - t0) * np.cos(np.pi * (k + 0.5) / _N_CHEB)
+    probe = np.linspace(t0, t1, _N_PROBE + 2)[1:-1]
+    s1, s2 = _s_interval(np.concatenate([nodes, probe]), b, sig, nu, tip_zone, condition)
+    smooth = np.all(s1 == 0.0) and np.all(s2 > 0.0) and np.all(s2 < 1.0)
+    if smooth:
+        x = (nodes - 0.5 * (t0 + t1)) / (0.5 * (t1 - t0))
+        fit = np.polynomial.chebyshev.Chebyshev.fit(x, s2[:_N_CHEB], _N_CHEB - 1, domain=[-1, 1])
+        xp = (probe - 0.5 * (t0 + t1)) / (0.5 * (t1 - t0))
+        if np.max(np.abs(fit(xp) - s2[_N_CHEB:])) < _CHEB_TOL:
+            xu = (uniq - 0.5 * (t0 + t1)) / (0.5 * (t1 - t0))
+            return np.zeros(len(tau)), np.clip(fit(xu), 0.0, 1.0)[inv]
+    return tuple(x[inv] for x in _s_interval(uniq, b, sig, nu, tip_zone, condition))
+
+
+def _max_abs_branch(tau, b, sig, nu, tip_zone, condition):
+    return _s_interval(tau, b, sig, nu, tip_zone, condition)[1]
 
 
 def v0_over_c_interval(tau_r_over_g, nu: float = 0.5, sigma_r_over_g: float = 0.0, *,
-                       branch="+", tip_zone: float = TIP_ZONE):
+                       branch="+", tip_zone: float = TIP_ZONE, condition: str = DEFAULT_CONDITION):
     """Admissible interval ``[min, max]`` of ``|V0/c|`` for one branch at given ``τ_r/G``.
 
     At ν = 0.5 the interval is ``(0, max]`` (``min = 0``). For ν < 0.5 the
@@ -490,11 +540,13 @@ def v0_over_c_interval(tau_r_over_g, nu: float = 0.5, sigma_r_over_g: float = 0.
     """
     tau = _check_finite("tau_r_over_g", tau_r_over_g)
     sig = float(_check_finite("sigma_r_over_g", sigma_r_over_g))
-    s1, s2 = _s_interval(tau.ravel(), _branch_sign(branch), sig, _check_nu(nu), _check_tip_zone(tip_zone))
+    s1, s2 = _s_interval(tau.ravel(), _branch_sign(branch), sig, _check_nu(nu), _check_tip_zone(tip_zone),
+                         _check_condition(condition))
     return s1.reshape(tau.shape), s2.reshape(tau.shape)
 
 
-def tau_max_over_g(v0_over_c, nu: float = 0.5, sigma_r_over_g=0.0, *, tip_zone: float = TIP_ZONE):
+def tau_max_over_g(v0_over_c, nu: float = 0.5, sigma_r_over_g=0.0, *, tip_zone: float = TIP_ZONE,
+                   condition: str = DEFAULT_CONDITION):
     """The existence boundary as a function of signed ``V0/c``: largest admissible ``τ_r/G``.
 
     ν = 0.5: ``2|V0/c| / tan(π|V0/c|/2)`` (→ 4/π as ``|V0/c| → 0``). Returns
@@ -505,11 +557,11 @@ def tau_max_over_g(v0_over_c, nu: float = 0.5, sigma_r_over_g=0.0, *, tip_zone: 
     >>> bool(abs(tau_max_over_g(1e-6) - 4 / np.pi) < 1e-9)
     True
     """
-    return tau_range(v0_over_c, nu, sigma_r_over_g, tip_zone=tip_zone)[1]
+    return tau_range(v0_over_c, nu, sigma_r_over_g, tip_zone=tip_zone, condition=condition)[1]
 
 
 def max_abs_v0_over_c(tau_r_over_g, nu: float = 0.5, sigma_r_over_g: float = 0.0, *,
-                      branch=None, tip_zone: float = TIP_ZONE):
+                      branch=None, tip_zone: float = TIP_ZONE, condition: str = DEFAULT_CONDITION):
     """Largest admissible ``|V0/c|`` (the existence boundary), 0.0 where no wave exists.
 
     The minimum wave speed is ``V0 / max_abs``. For ν < 0.5 near the nose of
@@ -548,18 +600,19 @@ def max_abs_v0_over_c(tau_r_over_g, nu: float = 0.5, sigma_r_over_g: float = 0.0
     sig = float(_check_finite("sigma_r_over_g", sigma_r_over_g))
     nu = _check_nu(nu)
     tip_zone = _check_tip_zone(tip_zone)
+    condition = _check_condition(condition)
     flat = tau.ravel()
     if branch is None:
-        out = np.minimum(_max_abs_branch(flat, 1, sig, nu, tip_zone),
-                         _max_abs_branch(flat, -1, sig, nu, tip_zone))
+        out = np.minimum(_max_abs_branch(flat, 1, sig, nu, tip_zone, condition),
+                         _max_abs_branch(flat, -1, sig, nu, tip_zone, condition))
     else:
-        out = _max_abs_branch(flat, _branch_sign(branch), sig, nu, tip_zone)
+        out = _max_abs_branch(flat, _branch_sign(branch), sig, nu, tip_zone, condition)
     out = out.reshape(tau.shape)
     return float(out) if out.ndim == 0 else out
 
 
 def margin(v0_over_c, tau_r_over_g, nu: float = 0.5, sigma_r_over_g: float = 0.0, *,
-           tip_zone: float = TIP_ZONE):
+           tip_zone: float = TIP_ZONE, condition: str = DEFAULT_CONDITION):
     """Signed distance (in units of ``V0/c``) to the existence boundary along ``|V0/c|``.
 
     With ``[s_min, s_max]`` the admissible interval of ``|V0/c|`` of the wave's
@@ -569,7 +622,14 @@ def margin(v0_over_c, tau_r_over_g, nu: float = 0.5, sigma_r_over_g: float = 0.0
     of existence, zero on its boundary, negative outside (the distance to the
     nearest end). Where no wave of that branch exists at this ``τ_r`` it is
     ``−|V0/c|``. Its sign agrees with :func:`is_admissible` away from the
-    boundary.
+    boundary. ``condition`` as in :func:`is_admissible`.
+
+    Vectorised over ``v0_over_c`` and ``tau_r_over_g`` (broadcast). With more
+    than 64 distinct ``τ_r`` per branch (Monte-Carlo samples of one wave) the
+    interval ends are computed exactly at 33 Chebyshev nodes spanning the
+    samples and interpolated; the interpolant is checked against 8 further
+    exact values and used only if it agrees to 1e-7 (otherwise every value is
+    computed exactly).
 
     Examples
     --------
@@ -581,6 +641,7 @@ def margin(v0_over_c, tau_r_over_g, nu: float = 0.5, sigma_r_over_g: float = 0.0
     sig = float(_check_finite("sigma_r_over_g", sigma_r_over_g))
     nu = _check_nu(nu)
     tip_zone = _check_tip_zone(tip_zone)
+    condition = _check_condition(condition)
     shape = np.broadcast_shapes(v.shape, tau.shape)
     vb = np.broadcast_to(v, shape).ravel()
     tb = np.broadcast_to(tau, shape).ravel()
@@ -589,9 +650,7 @@ def margin(v0_over_c, tau_r_over_g, nu: float = 0.5, sigma_r_over_g: float = 0.0
         sel = np.sign(vb) == b
         if np.any(sel):
             s = np.abs(vb[sel])
-            # the interval depends on τ_r only: solve once per distinct value
-            uniq, inv = np.unique(tb[sel], return_inverse=True)
-            s1, s2 = (x[inv] for x in _s_interval(uniq, b, sig, nu, tip_zone))
+            s1, s2 = _s_interval_many(tb[sel], b, sig, nu, tip_zone, condition)
             m = np.where(s1 > 0, np.minimum(s2 - s, s - s1), s2 - s)
             out[sel] = np.where(s2 == 0.0, -s, m)
     out = out.reshape(shape)
@@ -599,13 +658,15 @@ def margin(v0_over_c, tau_r_over_g, nu: float = 0.5, sigma_r_over_g: float = 0.0
 
 
 def boundary(tau_r_over_g=None, nu: float = 0.5, sigma_r_over_g: float = 0.0, *,
-             tip_zone: float = TIP_ZONE):
+             tip_zone: float = TIP_ZONE, condition: str = DEFAULT_CONDITION):
     """The existence boundary of both branches as a table (one row per ``τ_r/G``).
 
     Parameters
     ----------
     tau_r_over_g : array, optional
         Default: 200 values from 0 to 1.3 (just beyond 4/π).
+    condition : {"slip", "gap", "both"}
+        Which boundary (see :func:`is_admissible`).
 
     Returns
     -------
@@ -630,8 +691,9 @@ def boundary(tau_r_over_g=None, nu: float = 0.5, sigma_r_over_g: float = 0.0, *,
     sig = float(_check_finite("sigma_r_over_g", sigma_r_over_g))
     nu = _check_nu(nu)
     tip_zone = _check_tip_zone(tip_zone)
-    p1, p2 = _s_interval(tau, 1, sig, nu, tip_zone)
-    m1, m2 = _s_interval(tau, -1, sig, nu, tip_zone)
+    condition = _check_condition(condition)
+    p1, p2 = _s_interval(tau, 1, sig, nu, tip_zone, condition)
+    m1, m2 = _s_interval(tau, -1, sig, nu, tip_zone, condition)
     with np.errstate(divide="ignore"):
         return pd.DataFrame({
             "tau_r_over_g": tau,
@@ -645,7 +707,7 @@ def boundary(tau_r_over_g=None, nu: float = 0.5, sigma_r_over_g: float = 0.0, *,
 
 
 def admissibility_grid(tau_r_over_g, v0_over_c, nu: float = 0.5, sigma_r_over_g: float = 0.0, *,
-                       tip_zone: float = TIP_ZONE) -> np.ndarray:
+                       tip_zone: float = TIP_ZONE, condition: str = DEFAULT_CONDITION) -> np.ndarray:
     """Admissibility on a (V0/c, τ_r/G) grid for the existence diagram.
 
     Parameters
@@ -665,7 +727,7 @@ def admissibility_grid(tau_r_over_g, v0_over_c, nu: float = 0.5, sigma_r_over_g:
     """
     tau = _check_finite("tau_r_over_g", tau_r_over_g).ravel()
     v = _check_v(v0_over_c).ravel()
-    lo, hi = tau_range(v, nu, sigma_r_over_g, tip_zone=tip_zone)
+    lo, hi = tau_range(v, nu, sigma_r_over_g, tip_zone=tip_zone, condition=condition)
     return (lo[:, None] <= tau[None, :]) & (tau[None, :] <= hi[:, None])
 
 
