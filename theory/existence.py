@@ -82,6 +82,11 @@ __all__ = [
     "boundary",
     "admissibility_grid",
     "incompressible_max_abs_v0_over_c",
+    "classify",
+    "WaveVerdict",
+    "flip_tip_length",
+    "oscillation_zone",
+    "tip_zone_from_length",
 ]
 
 #: Default relative size δ of the tip zones (in p, on each edge) excluded from
@@ -758,3 +763,7 @@ def incompressible_max_abs_v0_over_c(tau_r_over_g):
             out[i] = 2.0 * x / np.pi
     out = out.reshape(tau.shape)
     return float(out) if out.ndim == 0 else out
+
+
+# The per-wave verdict lives in theory.verdict (which imports this module inside its functions only).
+from .verdict import WaveVerdict, classify, flip_tip_length, oscillation_zone, tip_zone_from_length  # noqa: E402
