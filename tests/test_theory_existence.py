@@ -80,7 +80,9 @@ def test_branches_merge_at_4_over_pi_for_nu_half():
     eps = 1e-4
     assert 0 < ex.max_abs_v0_over_c(4 / np.pi - eps) < 0.03
     assert ex.max_abs_v0_over_c(4 / np.pi + eps) == 0.0
-    assert ex.max_abs_v0_over_c(0.0) == 1.0
+    assert ex.max_abs_v0_over_c(4 / np.pi) == 0.0
+    # τ_r = 0: every |V0/c| < 1 is admissible; the result is the largest double below 1, never 1
+    assert 0.0 < 1.0 - ex.max_abs_v0_over_c(0.0) < 1e-15
 
 
 # ------------------------------------------------------------------ ν < 0.5

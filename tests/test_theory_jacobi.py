@@ -18,6 +18,9 @@ from theory import solve
 from theory.jacobi import coefficients, jacobi_norm, jacobi_polynomials
 from theory.params import WaveParameters
 
+# several tests use deliberately few terms (the convergence study itself)
+pytestmark = pytest.mark.filterwarnings("ignore::theory.jacobi.ConvergenceWarning")
+
 
 def test_recurrence_matches_scipy_for_real_parameters():
     x = np.linspace(-1, 1, 41)

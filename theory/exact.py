@@ -146,13 +146,30 @@ def _cheb_matrices(n):
     return x, inv
 
 
+def _graded_panels(strip: float):
+    """Left ends and widths of panels covering [−40, 40], width <= min(0.3, 0.4·dist to ±i·strip)."""
+    edges = np.linspace(-_UMAX, _UMAX, int(math.ceil(2 * _UMAX / 0.3)) + 1)
+    lo, hi = edges[:-1], edges[1:]
+    for _ in range(200):
+        near = np.where((lo <= 0) & (hi >= 0), 0.0, np.minimum(np.abs(lo), np.abs(hi)))
+        bad = (hi - lo) > 0.4 * np.hypot(near, strip)
+        if not bad.any():
+            break
+        mid = np.where((lo < 0) & (hi > 0), 0.0, 0.5 * (lo + hi))
+        lo = np.concatenate([lo[~bad], lo[bad], mid[bad]])
+        hi = np.concatenate([hi[~bad], mid[bad], hi[bad]])
+        order = np.argsort(lo, kind="stable")
+        lo, hi = lo[order], hi[order]
+    return np.ascontiguousarray(lo), np.ascontiguousarray(hi - lo)
+
+
 class WeightedAntiderivative:
     """``U(p) = int_{-1}^{p} w(s) h(s) ds`` for smooth ``h``, vectorised over ``p``.
 
     In ``u = 2 atanh(s)``, ``w(s) ds = exp(i omega u) du / (2 cosh(u/2))``. The
-    integrand is tabulated on panels of width ``min(0.3, 0.4 strip)`` (``strip``:
-    the distance of the nearest complex singularity of ``h(tanh(u/2))`` from
-    the real axis), each
+    integrand is tabulated on panels of width ``min(0.3, 0.4 d)``, ``d`` the
+    distance of the panel from the nearest complex singularity of ``h(tanh(u/2))``
+    (at ``Re u = 0``, ``Im u = ±strip``; geometric grading towards ``u = 0``), each
     represented by a Chebyshev series that is integrated exactly; the tails
     ``|u| > 40`` are integrated analytically with ``h = h(+-1)``.
 
@@ -169,17 +186,18 @@ class WeightedAntiderivative:
     def __init__(self, h, omega: float, strip: float = math.pi):
         self.omega = float(omega)
         # panel width <= 0.4 x (distance to the nearest singularity): Bernstein
-        # ellipse parameter >= 10, so 14 Chebyshev points give ~1e-14 relative
-        width = min(0.3, 0.4 * strip)
-        n_pan = int(math.ceil(2 * _UMAX / width))
-        self.width = 2 * _UMAX / n_pan
+        # ellipse parameter >= 10, so 14 Chebyshev points give ~1e-14 relative.
+        # The singularities of h(tanh(u/2)) are at Re u = 0, Im u = ±strip, so only
+        # panels near u = 0 need to be narrow: they are graded geometrically towards
+        # 0 and the panel count grows like log(1/strip), not 1/strip.
+        self.left, self.widths = _graded_panels(float(strip))
+        n_pan = len(self.left)
         self.n_pan = n_pan
         x, inv = _cheb_matrices(_NODES)
-        left = -_UMAX + self.width * np.arange(n_pan)
-        uu = left[:, None] + 0.5 * self.width * (x[None, :] + 1.0)
+        uu = self.left[:, None] + 0.5 * self.widths[:, None] * (x[None, :] + 1.0)
         f = np.exp(1j * self.omega * uu) * h(np.tanh(uu / 2)) / (2 * np.cosh(uu / 2))
         coef = f @ inv.T  # (n_pan, n) Chebyshev coefficients on [-1, 1]
-        icoef = np.polynomial.chebyshev.chebint(coef, axis=1, lbnd=-1) * (0.5 * self.width)
+        icoef = np.polynomial.chebyshev.chebint(coef, axis=1, lbnd=-1) * (0.5 * self.widths[:, None])
         self._cre = np.ascontiguousarray(icoef.real.T)
         self._cim = np.ascontiguousarray(icoef.imag.T)
         # panel integrals (antiderivative at x = +1), cumulative offsets
@@ -203,9 +221,8 @@ class WeightedAntiderivative:
         mid = ~(lo | hi)
         full = mid.all()
         um = u if full else u[mid]
-        t = (um + _UMAX) / self.width
-        idx = np.minimum(t.astype(np.intp), self.n_pan - 1)
-        x = 2.0 * (t - idx) - 1.0
+        idx = np.clip(np.searchsorted(self.left, um, side="right") - 1, 0, self.n_pan - 1)
+        x = 2.0 * (um - self.left.take(idx)) / self.widths.take(idx) - 1.0
         x2 = 2.0 * x
         if part == "complex":
             vals = self._clenshaw(self._cre, idx, x, x2) + 1j * self._clenshaw(self._cim, idx, x, x2)

@@ -93,8 +93,14 @@ __all__ = [
 #: the pointwise sign check for ν < 0.5.
 TIP_ZONE = 1e-2
 
+_TIP_MIN = 1e-15  # smallest δ: 1 − δ is still < 1 with 4 significant digits of δ
 _N_P = 801  # interior check points (Chebyshev-clustered towards the edges)
 _S_MIN = 1e-6  # smallest |V0/c| used for the "c → ∞" end of the boundary
+# rows may be this far below 0 (relative to their scale) and still pass: rounding only (~1e-16). At
+# ν = 0.5, τ_r = 4G/π the slip row deviates from 0 by (π|V0/c|/2)²/3 = 8e-13 at |V0/c| = 1e-6,
+# which must count as a failure for the boundary to close exactly at 4/π
+_REL_TOL = 1e-14
+_S_TOP = float(np.nextafter(1.0, 0.0))  # largest |V0/c| < 1
 _N_S = 400  # coarse |V0/c| grid used to bracket the boundary
 _N_EXACT = 64  # margin: up to this many distinct τ_r per branch are solved exactly
 _N_CHEB, _N_PROBE = 33, 8  # otherwise: Chebyshev nodes of the interpolant, exact probes verifying it
@@ -135,8 +141,9 @@ def _check_v(value: Any) -> np.ndarray:
 
 def _check_tip_zone(tip_zone: float) -> float:
     tip_zone = float(tip_zone)
-    if not np.isfinite(tip_zone) or not 0.0 < tip_zone < 0.5:
-        raise ValueError(f"tip_zone: must be in (0, 0.5), got {tip_zone!r}")
+    if not np.isfinite(tip_zone) or not _TIP_MIN <= tip_zone < 0.5:
+        raise ValueError(f"tip_zone: must be in [{_TIP_MIN:g}, 0.5) (1 − δ must differ from 1 in double "
+                         f"precision), got {tip_zone!r}")
     return tip_zone
 
 
@@ -305,7 +312,7 @@ def _check_matrix(nu: float, tip_zone: float) -> np.ndarray:
 
 
 def _rows(b0, b1, s, sgn, nu, tip_zone, condition, refine=False):
-    """Groups ``(rows (n, N), scale (n,))``: the condition holds iff every ``rows >= −1e-12·scale``.
+    """Groups ``(rows (n, N), scale (n,))``: the condition holds iff every ``rows >= −_REL_TOL·scale``.
 
     Linear in (β0, β1). Slip rows: ``sign(V0/c)·Re[e^{iωL}(β0 + β1 p)]`` at the check
     points (phase frozen in the tip zones); gap rows: ``g/Δx`` at
@@ -348,7 +355,7 @@ def _tau_interval_var(s, b, sig, nu, tip_zone, condition="slip"):
     g_slope = _rows(b0t - b0v, b1t - b1v, s, sgn, nu, tip_zone, condition)
     fixed = np.concatenate([r for r, _ in g_fixed], axis=1)
     slope = np.concatenate([r for r, _ in g_slope], axis=1)
-    tol = np.concatenate([1e-12 * (sf[:, None] + np.max(np.abs(rs), axis=1, keepdims=True)) + 0 * rs
+    tol = np.concatenate([_REL_TOL * (sf[:, None] + np.max(np.abs(rs), axis=1, keepdims=True)) + 0 * rs
                           for (_, sf), (rs, _) in zip(g_fixed, g_slope)], axis=1)
     with np.errstate(divide="ignore", invalid="ignore"):
         ratio = -(fixed + tol) / slope
@@ -443,7 +450,7 @@ def _admissible_pointwise(v, tau, sig, nu, tip_zone, condition="slip"):
     b0, b1 = _betas(v, tau, sig, nu)
     ok = np.ones(np.shape(v), dtype=bool)
     for r, scale in _rows(b0, b1, np.abs(v), np.sign(v), nu, tip_zone, condition, refine=True):
-        ok &= np.all(r >= -1e-12 * scale[:, None], axis=1)
+        ok &= np.all(r >= -_REL_TOL * scale[:, None], axis=1)
     return ok
 
 
@@ -478,17 +485,19 @@ def _s_interval(tau, b, sig, nu, tip_zone, condition="slip"):
     first = np.where(anyok, ok.argmax(axis=1), 0)
     last = np.where(anyok, n - 1 - ok[:, ::-1].argmax(axis=1), 0)
 
-    def bisect(s_good, s_bad, t):
+    def bisect(s_good, s_bad, t, keep_good=False):
         for _ in range(40):
-            s_m = 0.5 * (s_good + s_bad)
+            s_m = np.minimum(0.5 * (s_good + s_bad), _S_TOP)
             good = _admissible_pointwise(b * s_m, t, np.full(t.shape, sig), nu, tip_zone, condition)
             s_good = np.where(good, s_m, s_good)
             s_bad = np.where(good, s_bad, s_m)
-        return 0.5 * (s_good + s_bad)
+        # the last admissible point when the interval runs into |V0/c| -> 1 (the result must stay < 1)
+        return s_good if keep_good else 0.5 * (s_good + s_bad)
 
     s2 = np.zeros(tau.shape)
     top = anyok & (last == n - 1)
-    s2[top] = 1.0
+    if np.any(top):
+        s2[top] = bisect(np.full(top.sum(), s_grid[-1]), np.ones(top.sum()), tau[top], keep_good=True)
     sel = anyok & ~top
     if np.any(sel):
         s2[sel] = bisect(s_grid[last[sel]], s_grid[last[sel] + 1], tau[sel])

@@ -42,7 +42,11 @@ from scipy.special import loggamma
 from .exact import WeightedAntiderivative, rhs_coefficients
 from .params import WaveParameters
 
-__all__ = ["jacobi_polynomials", "jacobi_norm", "coefficients", "JacobiField"]
+__all__ = ["jacobi_polynomials", "jacobi_norm", "coefficients", "estimated_error", "ConvergenceWarning",
+           "MAX_TERMS", "JacobiField"]
+
+#: n-term truncation errors above this trigger a :class:`ConvergenceWarning`.
+CONVERGENCE_TOL = 1e-6
 
 
 def jacobi_polynomials(n_max: int, alpha: complex, beta: complex, x):
@@ -94,20 +98,56 @@ def jacobi_norm(k: int, alpha: complex, beta: complex) -> complex:
     return complex(2 ** (al + be + 1) / (2 * k + al + be + 1) * np.exp(lg))
 
 
-def _trapezoid_nodes(strip: float, decay: float, h_max: float = 0.1, tol_exp: float = 40.0):
+def _trapezoid_nodes(strip: float, decay: float, h_max: float = 0.1, tol_exp: float = 40.0, degree: int = 0):
     """Nodes/weights of the trapezoidal rule on the real u-line.
 
-    ``strip``: analyticity half-width; ``decay``: integrand ~ exp(-decay |u|).
+    ``strip``: analyticity half-width; ``decay``: integrand ~ exp(-decay |u|);
+    ``degree``: the integrand carries a polynomial of this degree in
+    ``x = tanh(u/2)``. On the line ``Im u = d`` that polynomial grows like
+    ``ρ(d)^degree`` with ``ρ(d) = tan(d/2) + sec(d/2)`` (the Bernstein ellipse
+    through ``x = i tan(d/2)``), so the error ``~ exp(−2πd/h) ρ(d)^degree``
+    is ``e^{−tol_exp}`` for ``h = max_d 2πd/(tol_exp + degree·ln ρ(d))``.
     """
-    h = min(h_max, 2 * math.pi * strip / tol_exp)
+    d = np.linspace(1e-3, 1.0, 400) * min(strip, 0.999 * math.pi)
+    h_poly = np.max(2 * math.pi * d / (tol_exp + degree * np.log(np.tan(d / 2) + 1 / np.cos(d / 2))))
+    h = min(h_max, h_poly)
     umax = tol_exp / decay
     n = int(math.ceil(umax / h))
     u = h * np.arange(-n, n + 1)
     return u, np.full(u.shape, h)
 
 
+class ConvergenceWarning(UserWarning):
+    """The requested number of Jacobi terms does not reach the target accuracy (see :func:`estimated_error`)."""
+
+
+#: Largest n_terms accepted (the cost of the projections grows like n²).
+MAX_TERMS = 2048
+
+
+def estimated_error(params: WaveParameters, n_terms: int) -> float:
+    """Truncation error estimate ``tan(α/4)^n`` of the n-term expansion (relative, weighted by √(1−p²)).
+
+    The right-hand side has poles at ``p = ±i/a``, on the Bernstein ellipse
+    ``ρ = cot(α/4)`` (docs/theory.md §5; fitted rates agree to < 1 %).
+
+    Examples
+    --------
+    >>> from theory.params import WaveParameters
+    >>> round(estimated_error(WaveParameters(0.35, 0.1, 0.5), 8), 12)
+    1.5e-09
+    """
+    return float(math.tan(params.alpha / 4) ** n_terms)
+
+
 def coefficients(params: WaveParameters, n_terms: int) -> np.ndarray:
-    """Coefficients ``c_0..c_{n-1}`` of the n-term expansion (Eq. Coeff_chi)."""
+    """Coefficients ``c_0..c_{n-1}`` of the n-term expansion (Eq. Coeff_chi).
+
+    Converges for any ``n_terms <= MAX_TERMS`` (the quadrature step shrinks with
+    the polynomial degree); ValueError naming ``n_terms`` above.
+    """
+    if n_terms > MAX_TERMS:
+        raise ValueError(f"n_terms: at most {MAX_TERMS} Jacobi terms are supported, got {n_terms!r}")
     xi, zeta, om, a = params.xi, params.zeta, params.omega, params.a
     a0, a1 = rhs_coefficients(params)
     c = np.zeros(n_terms, dtype=complex)
@@ -115,7 +155,7 @@ def coefficients(params: WaveParameters, n_terms: int) -> np.ndarray:
     c[0] = 1j * math.pi * params.v0_over_c / a / jacobi_norm(0, xi, zeta)
     if n_terms == 1:
         return c
-    u, wt = _trapezoid_nodes(math.pi - params.alpha, 1.5)
+    u, wt = _trapezoid_nodes(math.pi - params.alpha, 1.5, degree=n_terms - 2)
     x = np.tanh(u / 2)
     g = (a0 + a1 * x) / (1 + a * a * x * x)
     # dx / w(x) = exp(-i omega u) sech^3(u/2) / 2 du
@@ -137,6 +177,13 @@ class JacobiField:
         self.params = params
         self.n_terms = n_terms
         self.c = coefficients(params, n_terms)
+        err = estimated_error(params, n_terms)
+        if err > CONVERGENCE_TOL:
+            import warnings
+
+            warnings.warn(f"n_terms: {n_terms} Jacobi terms are not converged at |V0/c| = {params.abs_v0_over_c:g} "
+                          f"(estimated error tan(alpha/4)^n = {err:.1e} > {CONVERGENCE_TOL:g}); use more terms "
+                          f"or method='exact'", ConvergenceWarning, stacklevel=4)
         self._anti = None
         self._moments = None
 

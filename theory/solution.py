@@ -79,7 +79,7 @@ class Solution:
         out = np.zeros(p.shape, dtype=complex)
         inside = np.abs(p) < 1
         out[inside] = self._field.chi(p[inside])
-        out[np.abs(p) == 1] = np.nan
+        out[np.abs(p) == 1] = complex(np.nan, np.nan)  # both Φ and Ψ are singular there
         return out
 
     def phi(self, p):
