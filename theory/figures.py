@@ -103,6 +103,31 @@ def bif_dig_nu(nus=(0.5, 0.45, 0.35, 0.2, 0.0), sigma_r_over_g=SIGMA_R_OVER_G) -
     return fig
 
 
+def bif_dig_gap(cases=((0.46, 0.0), (0.46, 0.3), (0.35, 0.1))) -> Figure:
+    """Existence diagram with each boundary: slip (solid), gap (dashed); admitted by both shaded."""
+    fig = _fig(4.0 * len(cases), 4.4)
+    axs = np.atleast_1d(fig.subplots(1, len(cases), sharey=True))
+    tau = np.linspace(0.0, 1.3, 131)
+    v = np.concatenate([-np.linspace(0.9999, 0.002, 200), np.linspace(0.002, 0.9999, 200)])
+    for ax, (nu, sig) in zip(axs, cases):
+        both = _ex.admissibility_grid(tau, v, nu, sig, condition="both")
+        ax.contourf(tau, v, both.astype(float), levels=[0.5, 1.5], colors=["#cfe8cf"])
+        for cond, ls in (("slip", "-"), ("gap", "--")):
+            df = _ex.boundary(tau, nu, sig, condition=cond)
+            for col, inner, c in (("v0_over_c_plus", "v0_over_c_plus_inner", "tab:blue"),
+                                  ("v0_over_c_minus", "v0_over_c_minus_inner", "tab:orange")):
+                ax.plot(df.tau_r_over_g, df[col], ls=ls, color=c, lw=1.4, label=f"{cond} {col[-5:].strip('_')}")
+                ax.plot(df.tau_r_over_g, df[inner], ls=ls, color=c, lw=0.8)
+        ax.axvline(4 / np.pi, ls=":", color="k", lw=0.8)
+        ax.set_xlim(0, 1.3)
+        ax.set_ylim(-1, 1)
+        ax.set_xlabel(r"$\tau_r/G$")
+        ax.set_title(fr"$\nu={nu:g}$, $\sigma_r/G={sig:g}$ (tension > 0)", fontsize=9)
+    axs[0].set_ylabel(r"$V_0/c$ (shaded: slip and gap both hold)")
+    axs[0].legend(fontsize=7, loc="lower left")
+    return fig
+
+
 # --------------------------------------------------------------------------- velocities
 def vel_z(nus=NUS) -> Figure:
     """Fig. velZ: u̇_z/V0 in the detached zone versus η/α, with the stationary points."""
@@ -316,6 +341,7 @@ def phase_dig() -> Figure:
 FIGURES = {
     "bifDig": bif_dig,
     "bifDig_nu": bif_dig_nu,
+    "bifDig_gap": bif_dig_gap,
     "velZ": vel_z,
     "velX": vel_x,
     "normSt": norm_st,
