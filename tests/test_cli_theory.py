@@ -61,3 +61,16 @@ def test_bad_input_is_one_line_exit_2(argv, where, capsys, tmp_path, monkeypatch
     assert main(argv) == 2
     err = capsys.readouterr().err.strip()
     assert err.startswith("detwave: error:") and where in err and "\n" not in err
+
+
+def test_existence_condition_gap(capsys):
+    """--condition gap: the boundary table and the verdict of a pulse that would overlap the indenter."""
+    assert main(["theory", "existence", "--nu", "0.46", "--v0-over-c", "-0.1", "--tau-r-over-g", "0.5",
+                 "--condition", "gap"]) == 0
+    text = capsys.readouterr().out
+    assert "admissible: False" in text and "slip ok: True  gap ok: False  binding: gap" in text
+    assert "overlap the indenter" in text
+    assert main(["theory", "existence", "--nu", "0.46", "--tau-r-over-g", "0.5", "--condition", "gap"]) == 0
+    text = capsys.readouterr().out
+    want = existence.max_abs_v0_over_c(0.5, 0.46, branch="+", condition="gap")
+    assert "(gap)" in text and f"{want:.6g}" in text

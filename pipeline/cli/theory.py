@@ -92,6 +92,9 @@ def register(subparsers) -> None:
                    help="τ_r/G value(s); default 21 values from 0 to 1.3")
     e.add_argument("--tip-zone", type=_number, default=None, metavar="D",
                    help="relative tip-zone size δ of the admissibility rule (default 0.01)")
+    e.add_argument("--condition", choices=("slip", "gap", "both"), default="slip",
+                   help="slip: u_x'/V0 >= 0 (the paper's rule, default); gap: the zone is open "
+                        "(-u_z >= 0, sigma tension positive); both")
     e.add_argument("--csv", metavar="FILE", help="write the boundary table")
     e.set_defaults(func=_checked(_run_existence))
 
@@ -188,6 +191,7 @@ def _run_existence(args) -> int:
     from theory import existence
 
     kw = {} if args.tip_zone is None else {"tip_zone": args.tip_zone}
+    kw["condition"] = args.condition
     if args.v0_over_c is not None:
         if not args.tau_r_over_g or len(args.tau_r_over_g) != 1:
             raise ParameterError("--tau-r-over-g", "give exactly one value with --v0-over-c")
@@ -197,15 +201,19 @@ def _run_existence(args) -> int:
         lo, hi = existence.tau_range(args.v0_over_c, args.nu, args.sigma_r_over_g, **kw)
         branch = "+" if args.v0_over_c > 0 else "-"
         s1, s2 = existence.v0_over_c_interval(tau, args.nu, args.sigma_r_over_g, branch=branch, **kw)
+        w = existence.classify(args.v0_over_c, tau, nu=args.nu, sigma_r_over_g=args.sigma_r_over_g,
+                               tip_length_over_dx=None if args.tip_zone is None else args.tip_zone / 2)
         _print(f"branch {branch}  V0/c = {args.v0_over_c:g}  tau_r/G = {tau:g}  nu = {args.nu:g}  "
-               f"sigma_r/G = {args.sigma_r_over_g:g}\n"
+               f"sigma_r/G = {args.sigma_r_over_g:g}  condition {args.condition}\n"
                f"admissible: {ok}\nmargin (units of V0/c): {mg:.6g}\n"
+               f"slip ok: {w.slip_ok}  gap ok: {w.gap_ok}  binding: {w.binding}  "
+               f"min gap/dx: {w.min_gap_over_dx:.6g}\nverdict: {w.sentence}\n"
                f"admissible |V0/c| at this tau_r: [{float(s1):.6g}, {float(s2):.6g}]\n"
                f"admissible tau_r/G at this V0/c: [{float(lo):.6g}, {float(hi):.6g}]")
         return 0
     tau = np.linspace(0.0, 1.3, 21) if not args.tau_r_over_g else np.asarray(args.tau_r_over_g, float)
     df = existence.boundary(tau, args.nu, args.sigma_r_over_g, **kw)
-    _print(f"existence boundary, nu = {args.nu:g}, sigma_r/G = {args.sigma_r_over_g:g} "
+    _print(f"existence boundary ({args.condition}), nu = {args.nu:g}, sigma_r/G = {args.sigma_r_over_g:g} "
            f"(admissible: inner <= |V0/c| <= max)")
     _print(df.to_string(index=False, float_format=lambda x: f"{x:.6g}"))
     if args.csv:
