@@ -323,8 +323,11 @@ def _rows(b0, b1, s, sgn, nu, tip_zone, condition, refine=False):
     """
     groups = []
     if condition in ("slip", "both"):
-        coef = np.stack([b0.real, b0.imag, b1.real, b1.imag], axis=0)
-        q = coef.T @ _check_matrix(nu, tip_zone).T
+        m = _check_matrix(nu, tip_zone)
+        # elementwise in a fixed order, not BLAS: the same rounding whatever the batch size
+        # (callers compare batched and one-by-one results exactly)
+        q = (b0.real[:, None] * m[:, 0] + b0.imag[:, None] * m[:, 1]) + (b1.real[:, None] * m[:, 2]
+                                                                          + b1.imag[:, None] * m[:, 3])
         groups.append((sgn[:, None] * q, np.abs(b0) + np.abs(b1)))
     if condition in ("gap", "both"):
         u0, u1 = _gap.opening_basis(s, nu, tip_zone)
