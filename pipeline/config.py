@@ -72,6 +72,7 @@ _SPEC: dict[str, tuple[str, float | None, float | None, bool, str]] = {
     "shear_modulus_mpa": ("float", 0.0, 1e5, False, "MPa"),
     "contact_area_mm2": ("float", 0.0, 1e6, False, "mm²"),
     "normal_stress_kpa": ("float", 0.0, 1e6, False, "kPa"),
+    "tip_length_um": ("float", 0.0, 1e3, False, "µm"),
     "shear_force_csv": ("path", None, None, True, ""),
     "description": ("str", None, None, True, ""),
 }
@@ -264,6 +265,7 @@ def config_to_si(cfg: dict) -> dict:
         "shear_modulus_mpa": ("shear_modulus_pa", 1e6, False),
         "contact_area_mm2": ("contact_area_m2", 1e6, True),
         "normal_stress_kpa": ("normal_stress_pa", 1e3, False),
+        "tip_length_um": ("tip_length_m", 1e6, True),
     }
     out: dict[str, Any] = {}
     for key, value in cfg.items():

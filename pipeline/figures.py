@@ -476,6 +476,8 @@ def figure_existence(waves: pd.DataFrame, *, nu: float, sigma_r_over_g: float = 
     axes = _grid(fig, 1, 2, left=0.75, right=0.2, bottom=0.55, top=0.6, wgap=0.3, sharey=True)[0]
     tau = np.unique(np.concatenate([np.linspace(0.0, TAU_MAX, 121), TAU_MAX - np.geomspace(1e-4, 0.3, 60)]))
     b = existence.boundary(tau, nu=nu, sigma_r_over_g=sigma_r_over_g)
+    # the gap (non-interpenetration) boundary beside it: below it on the gap side the zone stays open
+    b_gap = existence.boundary(tau, nu=nu, sigma_r_over_g=sigma_r_over_g, condition="both")
     v = np.abs(waves["v0_over_c"].to_numpy(float)) if len(waves) and "v0_over_c" in waves else np.array([])
     v = v[np.isfinite(v) & (v > 0)]
     y_lo = min(1e-3, 0.3 * v.min()) if v.size else 1e-3
@@ -484,7 +486,14 @@ def figure_existence(waves: pd.DataFrame, *, nu: float, sigma_r_over_g: float = 
         color = _BRANCH_COLOR[branch]
         ax.fill_between(b["tau_r_over_g"], y_lo * 1e-3, np.maximum(bound, y_lo * 1e-3), color=color, alpha=0.18,
                         label="admissible")
-        ax.plot(b["tau_r_over_g"], np.where(bound > 0, bound, np.nan), color=color, lw=1.6, label="boundary")
+        ax.plot(b["tau_r_over_g"], np.where(bound > 0, bound, np.nan), color=color, lw=1.6, label="boundary (slip)")
+        both = np.abs(b_gap[col].to_numpy(float))
+        if np.any(np.abs(both - bound) > 1e-9):
+            # admitted by the slip condition, but the zone would overlap the indenter
+            floor = y_lo * 1e-3
+            ax.fill_between(b["tau_r_over_g"], np.maximum(both, floor), np.maximum(bound, floor),
+                            where=bound > both, facecolor="none", edgecolor="0.35", hatch="///", lw=0,
+                            label="slip only: zone would overlap")
         ax.axvline(TAU_MAX, color="k", ls="--", lw=1, label="τr/G = 4/π")
         sel = waves[waves["branch"] == branch] if len(waves) and "branch" in waves else waves.iloc[0:0]
         # each wave once, at the τ_r/G its verdict uses, with 95 % error bars; the labels of waves
@@ -534,6 +543,9 @@ def figure_existence(waves: pd.DataFrame, *, nu: float, sigma_r_over_g: float = 
         name = "Schallamach (+)" if branch == "+" else "separation (−)"
         ax.set_title(f"{name} branch", fontsize=10, y=1.0)
     axes[0].set_ylabel("|V0 / c|")
+    if not any("overlap" in str(h.get_label()) for h in axes[0].collections):
+        axes[0].fill_between([], [], [], facecolor="none", edgecolor="0.35", hatch="///", lw=0,
+                             label="slip only: zone would overlap")
     axes[0].plot([], [], "s", color="k", label="τr/G from force (95 % bars)")
     axes[0].plot([], [], "o", mfc="none", mec="k", label="τr/G from slip fit")
     axes[0].plot([], [], "-", color="0.45", lw=2.5, label="no τr/G: admissible range")

@@ -46,6 +46,8 @@ from .errors import ConfigError, ParameterError
 from .forcetrace import ForceTrace, read_force_csv, stick_phase_stress
 from .summary import COLUMN_DOC, build_summary, v0_estimates
 
+from theory.verdict import DEFAULT_TIP_LENGTH_M
+
 __all__ = ["analyze", "Result", "PARAMETERS", "check_parameter", "FIGURE_NAMES"]
 
 #: Parameters of an analysis: name -> (SI unit, default, lab flag, recording.toml key).
@@ -61,6 +63,7 @@ PARAMETERS: dict[str, tuple[str, Any, str | None, str | None]] = {
     "sigma_r_over_g": ("", 0.0, "--sigma-r-over-g", None),
     "shear_force": ("", None, "--shear-force", "shear_force_csv"),
     "normal_stress_pa": ("Pa", None, None, "normal_stress_kpa"),
+    "tip_length_m": ("m", DEFAULT_TIP_LENGTH_M, "--tip-length-um", "tip_length_um"),
     "description": ("", None, None, "description"),
 }
 
@@ -74,6 +77,7 @@ _RANGES = {
     "contact_area_m2": (0.0, 1.0, False),
     "sigma_r_over_g": (-10.0, 10.0, True),   # tension positive (docs/theory.md)
     "normal_stress_pa": (0.0, 1e9, False),
+    "tip_length_m": (0.0, 1e-3, False),
 }
 
 #: Figure names, in report order.
@@ -464,6 +468,7 @@ def analyze(
     contact_area_m2: float | None = None,
     config: "str | os.PathLike[str] | Mapping[str, Any] | None" = None,
     bit_depth: int | None = None,
+    tip_length_m: float | None = None,
     workers: int = 2,
     progress: bool = True,
     source_label: str = "argument",
@@ -498,6 +503,9 @@ def analyze(
         overrides the sidecar next to the data.
     bit_depth : int, optional
         Significant bits of the data.
+    tip_length_m : float, optional
+        Tip (cohesive) length ℓ of the detached zone's edges for the theory's
+        tip rule, δ = 2ℓ/Δx (default ``theory.verdict.DEFAULT_TIP_LENGTH_M``).
     workers : int
         Worker processes of the measurement and the figures (threads where forking
         is not available, :mod:`pipeline.parallel`); results do not depend on it.
@@ -523,15 +531,16 @@ def analyze(
         result = _analyze(path, pixel_size_m=pixel_size_m, frame_interval_s=frame_interval_s, v0_m_s=v0_m_s,
                           sliding_direction=sliding_direction, nu=nu, shear_modulus_pa=shear_modulus_pa,
                           sigma_r_over_g=sigma_r_over_g, shear_force=shear_force, contact_area_m2=contact_area_m2,
-                          config=config, bit_depth=bit_depth, workers=workers, progress=progress,
+                          config=config, bit_depth=bit_depth, tip_length_m=tip_length_m, workers=workers,
+                          progress=progress,
                           source_label=source_label, argv=argv)
     result.summary["warnings"] = list(seen)
     return result
 
 
 def _analyze(path, *, pixel_size_m, frame_interval_s, v0_m_s, sliding_direction, nu, shear_modulus_pa,
-             sigma_r_over_g, shear_force, contact_area_m2, config, bit_depth, workers, progress, source_label,
-             argv) -> Result:
+             sigma_r_over_g, shear_force, contact_area_m2, config, bit_depth, tip_length_m, workers, progress,
+             source_label, argv) -> Result:
     """:func:`analyze` without its warnings' collection."""
     from . import provenance
     from .io import open_recording
@@ -544,7 +553,7 @@ def _analyze(path, *, pixel_size_m, frame_interval_s, v0_m_s, sliding_direction,
         "pixel_size_m": pixel_size_m, "frame_interval_s": frame_interval_s, "bit_depth": bit_depth,
         "v0_m_s": v0_m_s, "sliding_direction": sliding_direction, "nu": nu,
         "shear_modulus_pa": shear_modulus_pa, "contact_area_m2": contact_area_m2,
-        "sigma_r_over_g": sigma_r_over_g, "shear_force": shear_force,
+        "sigma_r_over_g": sigma_r_over_g, "shear_force": shear_force, "tip_length_m": tip_length_m,
     }
     for name, value in explicit.items():
         check_parameter(name, value)
@@ -609,7 +618,7 @@ def _analyze(path, *, pixel_size_m, frame_interval_s, v0_m_s, sliding_direction,
     linked = _link.link_waves(waves, getattr(m, "slip_profiles", None), v0_m_s=v0["used_m_s"],
                               v0_stderr_m_s=v0["used_stderr_m_s"], nu=float(values["nu"]),
                               sigma_r_over_g=sigma, tau_r_over_g_force=tau_force,
-                              tau_r_over_g_force_stderr=tau_force_se,
+                              tau_r_over_g_force_stderr=tau_force_se, tip_length_m=float(values["tip_length_m"]),
                               sliding_sign=sliding_sign, progress=progress) \
         if len(waves) else _empty_linked(waves)
     fits = linked.attrs.get("fits", {})

@@ -84,6 +84,12 @@ LINK_COLUMNS = (
     "p_admissible",
     "margin_stderr",
     "slip_ramp_points",
+    # the gap (non-interpenetration) condition and the tip rule (theory.existence.classify)
+    "gap_ok",
+    "min_gap_over_dx",
+    "binding",
+    "tip_zone_delta",
+    "tip_length_flip_m",
 )
 
 
@@ -399,7 +405,8 @@ def fit_slip_profile(
     )
 
 
-def verdict(v0_over_c: float, tau_r_over_g: float, nu: float, sigma_r_over_g: float = 0.0) -> dict[str, Any]:
+def verdict(v0_over_c: float, tau_r_over_g: float, nu: float, sigma_r_over_g: float = 0.0,
+            tip_zone: float | None = None) -> dict[str, Any]:
     """Admissibility of a wave on its branch and its margin to the existence boundary.
 
     Returns
@@ -419,6 +426,8 @@ def verdict(v0_over_c: float, tau_r_over_g: float, nu: float, sigma_r_over_g: fl
         out["note"] = f"theory.existence unavailable ({exc})"
         return out
     kw = dict(nu=nu, sigma_r_over_g=sigma_r_over_g)
+    if tip_zone is not None:
+        kw["tip_zone"] = float(tip_zone)
     branch = "+" if v0_over_c > 0 else "-"
     try:
         out["max_abs_v0_over_c"] = float(existence.max_abs_v0_over_c(tau_r_over_g, branch=branch, **kw))
@@ -431,47 +440,8 @@ def verdict(v0_over_c: float, tau_r_over_g: float, nu: float, sigma_r_over_g: fl
     return out
 
 
-def _verdicts(v0_over_c: np.ndarray, tau_r_over_g: np.ndarray, nu: float,
-              sigma_r_over_g: float = 0.0) -> list[dict[str, Any]]:
-    """:func:`verdict` of many waves, the theory called once per branch with arrays.
-
-    The existence functions are vectorised elementwise (the same bisection per
-    element), so each result equals :func:`verdict` of that wave alone (the
-    margin is ``theory.existence.margin``'s formula on the interval of
-    ``v0_over_c_interval``; tests/test_link.py compares); a wave the theory
-    refuses (ValueError) is redone alone to get its own note.
-    """
-    v = np.asarray(v0_over_c, float)
-    tau = np.asarray(tau_r_over_g, float)
-    out: list[dict[str, Any] | None] = [None] * len(v)
-    ok = np.isfinite(v) & np.isfinite(tau) & (np.abs(v) > 0) & (np.abs(v) < 1)
-    try:
-        from theory import existence
-    except ImportError:  # pragma: no cover - theory not installed
-        ok[:] = False
-    kw = dict(nu=nu, sigma_r_over_g=sigma_r_over_g)
-    for branch, sign in (("+", 1.0), ("-", -1.0)):
-        idx = np.flatnonzero(ok & (np.sign(v) == sign))
-        if idx.size == 0:
-            continue
-        try:
-            # the admissible interval [s1, s2] of |V0/c| once: s2 is max_abs_v0_over_c, and the margin
-            # is theory.existence.margin's formula on the same interval (one boundary search, not two)
-            s1, s2 = (np.atleast_1d(a) for a in existence.v0_over_c_interval(tau[idx], branch=branch, **kw))
-            adm = np.atleast_1d(existence.is_admissible(v[idx], tau[idx], **kw))
-        except ValueError:
-            continue  # one at a time below
-        s = np.abs(v[idx])
-        bound = s2
-        mar = np.where(s2 == 0.0, -s, np.where(s1 > 0, np.minimum(s2 - s, s - s1), s2 - s))
-        for j, i in enumerate(idx):
-            out[i] = {"admissible": bool(adm[j]), "max_abs_v0_over_c": float(bound[j]),
-                      "margin": float(mar[j]), "note": ""}
-    return [o if o is not None else verdict(float(vi), float(ti), nu, sigma_r_over_g)
-            for o, vi, ti in zip(out, v, tau)]
-
-
-def tau_admissible_max(v0_over_c: float, nu: float, sigma_r_over_g: float = 0.0) -> float:
+def tau_admissible_max(v0_over_c: float, nu: float, sigma_r_over_g: float = 0.0,
+                       tip_zone: float | None = None) -> float:
     """Largest τ_r/G at which the theory admits a wave with this signed V0/c (NaN if unknown).
 
     A verdict that needs no τ_r/G: the wave exists if the remote shear stress
@@ -481,12 +451,67 @@ def tau_admissible_max(v0_over_c: float, nu: float, sigma_r_over_g: float = 0.0)
         return 0.0 if math.isfinite(v0_over_c) and abs(v0_over_c) >= 1 else math.nan
     from theory import existence
 
+    kw = {} if tip_zone is None else {"tip_zone": float(tip_zone)}
     try:
-        lo, hi = existence.tau_range(v0_over_c, nu=nu, sigma_r_over_g=sigma_r_over_g)
+        lo, hi = existence.tau_range(v0_over_c, nu=nu, sigma_r_over_g=sigma_r_over_g, **kw)
     except ValueError:
         return math.nan
     lo, hi = float(np.asarray(lo)), float(np.asarray(hi))
     return hi if hi >= max(lo, 0.0) else 0.0
+
+
+#: δ is rounded to two significant digits: each δ costs the theory a table, and the verdicts move
+#: far less than that between neighbouring δ (docs/theory.md, the ℓ sensitivity table)
+TIP_ZONE_DIGITS = 2
+
+
+def tip_zone_of(dx_m: float, tip_length_m: float | None) -> float | None:
+    """The theory's δ = 2ℓ/Δx for a wave of unit slip Δx (None: the theory's default δ).
+
+    Examples
+    --------
+    >>> tip_zone_of(20e-6, 1e-7)
+    0.01
+    """
+    if tip_length_m is None or not (math.isfinite(dx_m) and dx_m > 0):
+        return None
+    delta = 2.0 * float(tip_length_m) / abs(dx_m)
+    delta = float(f"{delta:.{TIP_ZONE_DIGITS}g}")
+    return min(delta, MAX_TIP_ZONE)
+
+
+#: Largest δ used: beyond it the tip zones would cover most of the detached zone.
+MAX_TIP_ZONE = 0.2
+
+
+def _gap_and_tip(v0_over_c: float, tau: float, delta: float | None, dx_m: float, nu: float,
+                 sigma: float) -> dict[str, Any]:
+    """The gap condition at the measured point and the ℓ (m) at which the slip verdict would flip."""
+    from theory import existence
+
+    out: dict[str, Any] = {"gap_ok": None, "min_gap_over_dx": math.nan, "binding": "",
+                           "tip_zone_delta": existence.TIP_ZONE if delta is None else float(delta),
+                           "tip_length_flip_m": math.nan}
+    if not (math.isfinite(v0_over_c) and 0 < abs(v0_over_c) < 1 and math.isfinite(tau)):
+        return out
+    ell = None if delta is None else delta / 2.0
+    try:
+        c = existence.classify(v0_over_c, tau, nu=nu, sigma_r_over_g=sigma, tip_length_over_dx=ell)
+        flip = existence.flip_tip_length(v0_over_c, tau, nu=nu, sigma_r_over_g=sigma, tip_length_over_dx=ell,
+                                         condition="slip")
+    except ValueError:   # the theory refuses these parameters: the verdict's note says why
+        return out
+    if not c.oscillation_resolved:
+        import warnings
+
+        from .errors import DetwaveWarning
+
+        warnings.warn(f"the tip's oscillation zone ({c.oscillation_zone:.2g} of the zone) is not much smaller than "
+                      f"the tip length δ = {c.delta:.2g}: check --tip-length-um (or tip_length_um in recording.toml)",
+                      DetwaveWarning, stacklevel=2)
+    out.update(gap_ok=bool(c.gap_ok), min_gap_over_dx=float(c.min_gap_over_dx), binding=c.binding,
+               tip_zone_delta=float(c.delta), tip_length_flip_m=float(flip) * dx_m)
+    return out
 
 
 def _v0_over_c_stderr(v0_m_s: float, v0_stderr_m_s: float, c_m_s: float, c_stderr_m_s: float) -> float:
@@ -508,6 +533,7 @@ def link_waves(
     tau_r_over_g_force: Mapping[Any, float] | None = None,
     tau_r_over_g_force_stderr: Mapping[Any, float] | None = None,
     v0_stderr_m_s: float = 0.0,
+    tip_length_m: float | None = None,
     sliding_sign: int = +1,
     progress: bool = False,
 ) -> pd.DataFrame:
@@ -529,6 +555,9 @@ def link_waves(
         Its standard errors.
     v0_stderr_m_s : float
         Standard error of V0 (0 for a given V0).
+    tip_length_m : float, optional
+        Tip length ℓ of the theory's tip rule, δ = 2ℓ/Δx per wave
+        (default ``theory.verdict.DEFAULT_TIP_LENGTH_M``).
     sliding_sign : {+1, -1}
         Direction of V0 in the image.
     progress : bool
@@ -606,33 +635,34 @@ def link_waves(
             "tau_r_over_g_used_stderr": tau_se,
             "slip_ramp_points": pred.n_inside if source == "force" else fit.n_inside,
             "_notes": notes,
+            "_dx_m": dx_m,
             "_fit_note": bool(fit.note),
             "_fit": {"fit": fit, "prediction": pred},
         })
-    # the boundaries of all waves at once (the theory is vectorised over waves)
-    if rows:
-        v0c = np.array([r["v0_over_c"] for r in rows], float)
-        verdicts = _verdicts(v0c, np.array([r["tau_r_over_g_used"] for r in rows], float), nu, sigma_r_over_g)
-        # one wave at a time: tau_range over an array differs from the scalar call in the last bit
-        tmax = [tau_admissible_max(float(v), nu, sigma_r_over_g) for v in v0c]
-        for r, v, tm in zip(rows, verdicts, tmax):
-            notes = r.pop("_notes")
-            fit_note = r.pop("_fit_note")
-            if v["note"] and not (fit_note and r["tau_source"] == "none"):  # the fit's note already says why
-                # in the order of the per-wave code: fit note, force note, verdict note, prediction note
-                at = len(notes) - (1 if notes and notes[-1].startswith("prediction: ") else 0)
-                notes.insert(at, v["note"])
-            u = uncertain_verdict(r["v0_over_c"], r["tau_r_over_g_used"], v0_over_c_stderr=r["v0_over_c_stderr"],
-                                  tau_r_over_g_stderr=r["tau_r_over_g_used_stderr"], nu=nu,
-                                  sigma_r_over_g=sigma_r_over_g) if v["admissible"] is not None or \
-                math.isfinite(r["tau_r_over_g_used"]) else None
-            if u is None:
-                cls, p, mar, mar_se = ("no" if v["admissible"] is False else "undecided"), math.nan, v["margin"], math.nan
-            else:
-                cls, p, mar, mar_se = u.admissible, u.p_admissible, u.margin, u.margin_stderr
-            r.update({"max_abs_v0_over_c": v["max_abs_v0_over_c"], "tau_r_over_g_admissible_max": tm,
-                      "admissible": cls, "p_admissible": p, "margin": mar, "margin_stderr": mar_se,
-                      "link_note": "; ".join(notes)})
+    for r in rows:
+        notes = r.pop("_notes")
+        fit_note = r.pop("_fit_note")
+        dx_m = r.pop("_dx_m")
+        # each wave with its own tip rule δ = 2ℓ/Δx
+        delta = tip_zone_of(dx_m, tip_length_m)
+        v = verdict(r["v0_over_c"], r["tau_r_over_g_used"], nu, sigma_r_over_g, tip_zone=delta)
+        tm = tau_admissible_max(r["v0_over_c"], nu, sigma_r_over_g, tip_zone=delta)
+        if v["note"] and not (fit_note and r["tau_source"] == "none"):  # the fit's note already says why
+            # in the order of the per-wave code: fit note, force note, verdict note, prediction note
+            at = len(notes) - (1 if notes and notes[-1].startswith("prediction: ") else 0)
+            notes.insert(at, v["note"])
+        u = uncertain_verdict(r["v0_over_c"], r["tau_r_over_g_used"], v0_over_c_stderr=r["v0_over_c_stderr"],
+                              tau_r_over_g_stderr=r["tau_r_over_g_used_stderr"], nu=nu,
+                              sigma_r_over_g=sigma_r_over_g, tip_zone=delta) if v["admissible"] is not None or \
+            math.isfinite(r["tau_r_over_g_used"]) else None
+        r.update(_gap_and_tip(r["v0_over_c"], r["tau_r_over_g_used"], delta, dx_m, nu, sigma_r_over_g))
+        if u is None:
+            cls, p, mar, mar_se = ("no" if v["admissible"] is False else "undecided"), math.nan, v["margin"], math.nan
+        else:
+            cls, p, mar, mar_se = u.admissible, u.p_admissible, u.margin, u.margin_stderr
+        r.update({"max_abs_v0_over_c": v["max_abs_v0_over_c"], "tau_r_over_g_admissible_max": tm,
+                  "admissible": cls, "p_admissible": p, "margin": mar, "margin_stderr": mar_se,
+                  "link_note": "; ".join(notes)})
     extra = pd.DataFrame(rows, index=waves.index) if rows else pd.DataFrame(columns=[*LINK_COLUMNS, "_fit"], index=waves.index)
     out = waves.copy()
     for col in LINK_COLUMNS:

@@ -62,6 +62,13 @@ COLUMN_DOC = {
     "p_admissible": "probability that the wave is admissible, given the errors of V0/c and τ_r/G",
     "margin_stderr": "standard error of margin",
     "slip_ramp_points": "slip samples inside the slip ramp (|η| < α) of the prediction used",
+    "gap_ok": "whether the detached zone stays open (u_z away from the indenter) at the measured point: the "
+              "gap condition, reported beside the verdict, which is the slip condition's (docs/theory.md)",
+    "min_gap_over_dx": "smallest normal opening over the zone, in units of Δx (< 0: the zone would overlap)",
+    "binding": "which condition fails (slip, gap, both) or, if both hold, which is closer to failing",
+    "tip_zone_delta": "the theory's tip rule δ = 2ℓ/Δx used for this wave",
+    "tip_length_flip_m": "tip length ℓ (m) within 10× of the one used at which the slip verdict would flip "
+                         "(empty: none)",
 }
 
 

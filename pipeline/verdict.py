@@ -84,7 +84,7 @@ def _se(v: Any) -> float:
 
 def uncertain_verdict(v0_over_c: float, tau_r_over_g: float, *, v0_over_c_stderr: float = 0.0,
                       tau_r_over_g_stderr: float = 0.0, nu: float = 0.5, sigma_r_over_g: float = 0.0,
-                      n_draws: int = N_DRAWS) -> Verdict:
+                      tip_zone: float | None = None, n_draws: int = N_DRAWS) -> Verdict:
     """The class, probability and margin of a wave's verdict.
 
     Parameters
@@ -97,6 +97,8 @@ def uncertain_verdict(v0_over_c: float, tau_r_over_g: float, *, v0_over_c_stderr
         Standard errors (NaN or 0: exact).
     nu, sigma_r_over_g : float
         Poisson's ratio and remote normal stress over G.
+    tip_zone : float, optional
+        The theory's δ = 2ℓ/Δx of the tip rule (default: the theory's).
     n_draws : int
         Draws of the measured point.
 
@@ -125,6 +127,8 @@ def uncertain_verdict(v0_over_c: float, tau_r_over_g: float, *, v0_over_c_stderr
     tau = float(tau_r_over_g)
     se_v, se_t = _se(v0_over_c_stderr), _se(tau_r_over_g_stderr)
     kw = dict(nu=nu, sigma_r_over_g=sigma_r_over_g)
+    if tip_zone is not None:
+        kw["tip_zone"] = float(tip_zone)
     margin = float(existence.margin(v, tau, **kw))
     if se_v == 0 and se_t == 0:
         ok = bool(existence.is_admissible(v, tau, **kw))
@@ -278,6 +282,13 @@ def wave_sentence(row: Mapping[str, Any], *, frame_interval_s: float | None = No
         decide = _decide_text(row, frame_interval_s)
         if decide:
             text += " " + decide
+    if cls in ("yes", "marginal") and row.get("gap_ok") is False:
+        text += (f" Its zone would have to overlap the indenter, though (smallest opening "
+                 f"{_fmt(row.get('min_gap_over_dx'), 2)} Δx at σr/G as given): the slip condition admits it, the "
+                 "gap condition does not.")
+    flip = row.get("tip_length_flip_m")
+    if _finite(flip):
+        text += f" The verdict would flip at a tip length ℓ = {_fmt(float(flip) * 1e6, 2)} µm (--tip-length-um)."
     rmse = row.get("slip_profile_rmse")
     if _finite(rmse):
         text += (f" Inside the slip ramp the predicted slip profile differs from the observed one by "

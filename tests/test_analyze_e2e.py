@@ -92,12 +92,12 @@ def test_theory_columns_recomputed_independently(synth):
             assert (row["v0_over_c"] > 0) == (row["branch"] == "+")
             assert row["alpha"] == pytest.approx(math.pi * abs(v0c))
             assert row["k_per_m"] == pytest.approx(2 * math.pi * abs(v0c) / (row["dx_um"] * 1e-6))
-            lo, hi = existence.tau_range(v0c, nu=NU)
+            lo, hi = existence.tau_range(v0c, nu=NU, tip_zone=row["tip_zone_delta"])
             assert row["tau_r_over_g_admissible_max"] == pytest.approx(float(hi))
             tau = row["tau_r_over_g_used"]
             if isinstance(tau, float) and math.isfinite(tau):
-                assert row["admissible"] == ("yes" if existence.is_admissible(v0c, tau, nu=NU) else "no")
-                assert row["margin"] == pytest.approx(existence.margin(v0c, tau, nu=NU))
+                assert row["admissible"] == ("yes" if existence.is_admissible(v0c, tau, nu=NU, tip_zone=row["tip_zone_delta"]) else "no")
+                assert row["margin"] == pytest.approx(existence.margin(v0c, tau, nu=NU, tip_zone=row["tip_zone_delta"]))
             else:
                 assert row["admissible"] == "undecided"
 
@@ -108,7 +108,7 @@ def test_force_trace_tau_and_verdicts(synth):
         assert row["tau_source"] == "force"
         assert row["tau_r_over_g_force"] == pytest.approx(TAU_STICK[i], rel=0.02)
         # verdict from the true V0/c and the stress we put into the trace
-        assert row["admissible"] == ("yes" if existence.is_admissible(tw["v0_over_c"], TAU_STICK[i], nu=NU) else "no")
+        assert row["admissible"] == ("yes" if existence.is_admissible(tw["v0_over_c"], TAU_STICK[i], nu=NU, tip_zone=row["tip_zone_delta"]) else "no")
     verdicts = rf.summary["theory"]["verdicts"]
     assert [v["admissible"] for v in verdicts] == rf.waves["admissible"].tolist()
     assert "force_trace" in rf.figures
@@ -155,7 +155,7 @@ def test_readme_command_on_the_sample(tmp_path_factory, capsys):
         # and the verdict is the theory's at the true V0/c (one wave admitted, one not)
         assert row["tau_source"] == "force"
         assert row["tau_r_over_g_force"] == pytest.approx(tw["tau_r_over_g"], abs=0.02)
-        assert row["admissible"] == ("yes" if existence.is_admissible(tw["v0_over_c"], tw["tau_r_over_g"], nu=NU) else "no")
+        assert row["admissible"] == ("yes" if existence.is_admissible(tw["v0_over_c"], tw["tau_r_over_g"], nu=NU, tip_zone=row["tip_zone_delta"]) else "no")
     s = json.loads((out / "summary.json").read_text())
     assert s["parameters"]["shear_force"]["source"] == "sidecar"
     assert s["theory"]["n_admissible"] == 1 and s["theory"]["n_not_admissible"] == 1

@@ -56,8 +56,8 @@ def test_link_columns_against_truth_and_theory(rec_path):
         assert row["k_per_m"] == pytest.approx(2 * math.pi * abs(fm.V0 / c) / (dxu * 1e-6))
         assert row["tau_r_over_g_fit"] == pytest.approx(tau, abs=1e-3)     # profiles drawn at τ
         assert row["tau_source"] == "fit"
-        assert row["admissible"] == ("yes" if existence.is_admissible(fm.V0 / c, row["tau_r_over_g_fit"], nu=fm.NU) else "no")
-        assert row["margin"] == pytest.approx(existence.margin(fm.V0 / c, row["tau_r_over_g_fit"], nu=fm.NU))
+        assert row["admissible"] == ("yes" if existence.is_admissible(fm.V0 / c, row["tau_r_over_g_fit"], nu=fm.NU, tip_zone=row["tip_zone_delta"]) else "no")
+        assert row["margin"] == pytest.approx(existence.margin(fm.V0 / c, row["tau_r_over_g_fit"], nu=fm.NU, tip_zone=row["tip_zone_delta"]))
     assert w["admissible"].tolist() == ["yes", "yes", "no"]
     s = r.summary
     assert s["counts"] == {"n_waves": 3, "n_plus": 2, "n_minus": 1, "n_complete": 3}
@@ -99,7 +99,7 @@ def test_force_trace_gives_tau_and_takes_precedence(rec_path, tmp_path):
     assert (w["tau_source"][w["tau_r_over_g_force"].notna()] == "force").all()
     for _, row in w.iterrows():
         if math.isfinite(row["tau_r_over_g_force"]):
-            assert row["admissible"] == ("yes" if existence.is_admissible(row["v0_over_c"], row["tau_r_over_g_force"], nu=fm.NU) else "no")
+            assert row["admissible"] == ("yes" if existence.is_admissible(row["v0_over_c"], row["tau_r_over_g_force"], nu=fm.NU, tip_zone=row["tip_zone_delta"]) else "no")
     assert "force_trace" in r.figures
 
 

@@ -159,7 +159,8 @@ def test_link_waves_columns_and_force_precedence():
     assert out.loc[1, "tau_r_over_g_used"] == 1.2
     for _, r in out.iterrows():
         # independent recomputation with theory.existence and the paper's α = π|V0/c|
-        assert r["admissible"] == ("yes" if existence.is_admissible(r["v0_over_c"], r["tau_r_over_g_used"], nu=0.46) else "no")
+        assert r["admissible"] == ("yes" if existence.is_admissible(r["v0_over_c"], r["tau_r_over_g_used"], nu=0.46,
+                                                                    tip_zone=r["tip_zone_delta"]) else "no")
         assert r["alpha"] == pytest.approx(math.pi * abs(0.5e-3 / r["c_m_s"]))
         assert math.copysign(1, r["v0_over_c"]) == (1 if r["branch"] == "+" else -1)
 
@@ -176,22 +177,16 @@ def test_prediction_at_force_tau_is_an_independent_check():
     assert out.loc[1, "slip_fit_rmse"] < 1e-4 and out.loc[1, "tau_r_over_g_fit"] == pytest.approx(0.7, abs=1e-4)
 
 
-def test_batched_verdicts_equal_the_per_wave_verdicts():
-    """link_waves decides all waves with one vectorised theory call per branch; compared
-    with verdict() called wave by wave (the scalar route), exactly, including waves the
-    theory refuses (|V0/c| >= 1), undecided ones (no τ_r/G) and both branches."""
-    from pipeline.link import _verdicts
+def test_each_wave_is_judged_with_its_own_tip_length():
+    """The tip rule's δ = 2ℓ/Δx is per wave: the bound and verdict equal theory.existence's at that δ
+    (independent call), and a wave's δ follows its Δx."""
+    from theory import existence
 
-    v = np.array([0.004, -0.02, 0.3, -0.6, 1.2, 0.05, float("nan"), -0.004, 0.1])
-    tau = np.array([0.5, 1.16, 0.9, 0.2, 0.5, float("nan"), 0.3, 1.3, 0.0])
-    for nu, sig in ((0.46, 0.0), (0.35, 0.1), (0.5, 0.0)):
-        batch = _verdicts(v, tau, nu, sig)
-        single = [verdict(float(a), float(b), nu, sig) for a, b in zip(v, tau)]
-        for got, want in zip(batch, single):
-            assert got.keys() == want.keys()
-            for key in want:
-                g, w = got[key], want[key]
-                if isinstance(w, float) and math.isnan(w):
-                    assert isinstance(g, float) and math.isnan(g), key
-                else:
-                    assert g == w, (key, g, w)
+    prof, c = _profile(0.35, 0.05, 0.9, 40e-6, 0.01, noise=0.0)
+    waves = pd.DataFrame({"wave_id": [0, 1], "branch": ["+", "+"], "c_m_s": [c, c], "dx_um": [40.0, 4.0]})
+    out = link_waves(waves, {}, v0_m_s=c * 0.05, nu=0.35, tau_r_over_g_force={0: 0.9, 1: 0.9}, tip_length_m=1e-7)
+    assert out["tip_zone_delta"].tolist() == pytest.approx([0.005, 0.05])
+    for _, r in out.iterrows():
+        bound = existence.max_abs_v0_over_c(0.9, nu=0.35, branch="+", tip_zone=r["tip_zone_delta"])
+        assert r["max_abs_v0_over_c"] == pytest.approx(float(bound))
+        assert r["margin"] == pytest.approx(float(existence.margin(0.05, 0.9, nu=0.35, tip_zone=r["tip_zone_delta"])))

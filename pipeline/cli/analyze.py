@@ -19,6 +19,7 @@ _NUMERIC_FLAGS = {
     "shear_modulus_mpa": ("shear_modulus_pa", 1e6, "--shear-modulus-mpa"),
     "contact_area_mm2": ("contact_area_m2", 1e-6, "--contact-area-mm2"),
     "sigma_r_over_g": ("sigma_r_over_g", 1.0, "--sigma-r-over-g"),
+    "tip_length_um": ("tip_length_m", 1e-6, "--tip-length-um"),
 }
 
 
@@ -55,7 +56,11 @@ def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
                    help="direction of V0 in the image (default +x); write --sliding-direction=-x")
     g.add_argument("--nu", type=_number, help="Poisson's ratio (default 0.46, PDMS)")
     g.add_argument("--shear-modulus-mpa", type=_number, metavar="MPA", help="shear modulus G (MPa)")
-    g.add_argument("--sigma-r-over-g", type=_number, metavar="X", help="remote normal stress over G (default 0)")
+    g.add_argument("--sigma-r-over-g", type=_number, metavar="X",
+                   help="remote normal stress over G, tension positive (default 0, or −normal_stress_kpa/G)")
+    g.add_argument("--tip-length-um", type=_number, metavar="UM",
+                   help="tip (cohesive) length ℓ of the detached zone's edges (µm, default 0.1): the theory "
+                        "judges the edges' slip by their leading singular term within ℓ")
     g.add_argument("--shear-force", metavar="CSV",
                    help="shear-force trace: time, force (s, N unless the header says); default: the "
                    "shear_force_csv of --config, else of the recording.toml next to the data")
