@@ -15,7 +15,8 @@ key                  type     meaning                                      accep
 ``nu``               number   Poisson's ratio of the soft solid            0 .. 0.5
 ``shear_modulus_mpa`` number  shear modulus G, MPa                         > 0 .. 1e5
 ``contact_area_mm2`` number   apparent contact area, mm²                   > 0 .. 1e6
-``normal_stress_kpa`` number  mean normal stress, kPa                      > 0 .. 1e6
+``normal_stress_kpa`` number  mean contact pressure, kPa (σr/G = −p/G)     > 0 .. 1e6
+``tip_length_um``    number   the theory's tip (cohesive) length ℓ, µm     > 0 .. 1e3
 ``shear_force_csv``  string   shear-force trace (time, force) of the same  an existing file
                               run, e.g. a Kistler export; relative to the
                               folder of the TOML file, or absolute
