@@ -36,13 +36,13 @@ import time
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Iterator, Sequence
+from typing import Any, Iterator, Sequence
 
 import numpy as np
 import pandas as pd
 
 from . import link as _link
-from .errors import ConfigError, ParameterError
+from .errors import ParameterError
 from .forcetrace import ForceTrace, read_force_csv, stick_phase_stress
 from .summary import COLUMN_DOC, build_summary, v0_estimates
 

@@ -25,8 +25,8 @@ from __future__ import annotations
 
 import math
 import warnings
-from dataclasses import dataclass, field
-from typing import Any, Callable, Mapping
+from dataclasses import dataclass
+from typing import Any, Mapping
 
 import numpy as np
 import pandas as pd
@@ -460,60 +460,6 @@ def tau_admissible_max(v0_over_c: float, nu: float, sigma_r_over_g: float = 0.0,
     return hi if hi >= max(lo, 0.0) else 0.0
 
 
-#: δ is rounded to two significant digits: each δ costs the theory a table, and the verdicts move
-#: far less than that between neighbouring δ (docs/theory.md, the ℓ sensitivity table)
-TIP_ZONE_DIGITS = 2
-
-
-def tip_zone_of(dx_m: float, tip_length_m: float | None) -> float | None:
-    """The theory's δ = 2ℓ/Δx for a wave of unit slip Δx (None: the theory's default δ).
-
-    Examples
-    --------
-    >>> tip_zone_of(20e-6, 1e-7)
-    0.01
-    """
-    if tip_length_m is None or not (math.isfinite(dx_m) and dx_m > 0):
-        return None
-    delta = 2.0 * float(tip_length_m) / abs(dx_m)
-    delta = float(f"{delta:.{TIP_ZONE_DIGITS}g}")
-    return min(delta, MAX_TIP_ZONE)
-
-
-#: Largest δ used: beyond it the tip zones would cover most of the detached zone.
-MAX_TIP_ZONE = 0.2
-
-
-def _gap_and_tip(v0_over_c: float, tau: float, delta: float | None, dx_m: float, nu: float,
-                 sigma: float) -> dict[str, Any]:
-    """The gap condition at the measured point and the ℓ (m) at which the slip verdict would flip."""
-    from theory import existence
-
-    out: dict[str, Any] = {"gap_ok": None, "min_gap_over_dx": math.nan, "binding": "",
-                           "tip_zone_delta": existence.TIP_ZONE if delta is None else float(delta),
-                           "tip_length_flip_m": math.nan}
-    if not (math.isfinite(v0_over_c) and 0 < abs(v0_over_c) < 1 and math.isfinite(tau)):
-        return out
-    ell = None if delta is None else delta / 2.0
-    try:
-        c = existence.classify(v0_over_c, tau, nu=nu, sigma_r_over_g=sigma, tip_length_over_dx=ell)
-        flip = existence.flip_tip_length(v0_over_c, tau, nu=nu, sigma_r_over_g=sigma, tip_length_over_dx=ell,
-                                         condition="slip")
-    except ValueError:   # the theory refuses these parameters: the verdict's note says why
-        return out
-    if not c.oscillation_resolved:
-        import warnings
-
-        from .errors import DetwaveWarning
-
-        warnings.warn(f"the tip's oscillation zone ({c.oscillation_zone:.2g} of the zone) is not much smaller than "
-                      f"the tip length δ = {c.delta:.2g}: check --tip-length-um (or tip_length_um in recording.toml)",
-                      DetwaveWarning, stacklevel=2)
-    out.update(gap_ok=bool(c.gap_ok), min_gap_over_dx=float(c.min_gap_over_dx), binding=c.binding,
-               tip_zone_delta=float(c.delta), tip_length_flip_m=float(flip) * dx_m)
-    return out
-
-
 def _v0_over_c_stderr(v0_m_s: float, v0_stderr_m_s: float, c_m_s: float, c_stderr_m_s: float) -> float:
     """Standard error of V0/c from those of V0 and c (first order, independent errors)."""
     if not (math.isfinite(v0_m_s) and math.isfinite(c_m_s) and c_m_s != 0):
@@ -576,7 +522,7 @@ def link_waves(
     >>> round(float(out.alpha[0]), 6), out.admissible[0]
     (0.314159, 'undecided')
     """
-    from .verdict import uncertain_verdict
+    from .verdict import gap_and_tip, tip_zone_of, uncertain_verdict
 
     rows = []
     profiles = slip_profiles or {}
@@ -655,7 +601,7 @@ def link_waves(
                               tau_r_over_g_stderr=r["tau_r_over_g_used_stderr"], nu=nu,
                               sigma_r_over_g=sigma_r_over_g, tip_zone=delta) if v["admissible"] is not None or \
             math.isfinite(r["tau_r_over_g_used"]) else None
-        r.update(_gap_and_tip(r["v0_over_c"], r["tau_r_over_g_used"], delta, dx_m, nu, sigma_r_over_g))
+        r.update(gap_and_tip(r["v0_over_c"], r["tau_r_over_g_used"], delta, dx_m, nu, sigma_r_over_g))
         if u is None:
             cls, p, mar, mar_se = ("no" if v["admissible"] is False else "undecided"), math.nan, v["margin"], math.nan
         else:

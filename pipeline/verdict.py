@@ -26,8 +26,8 @@ from typing import Any, Mapping
 
 import numpy as np
 
-__all__ = ["VERDICT_CLASSES", "CONFIDENCE", "Verdict", "uncertain_verdict", "deciding_frame_rate",
-           "wave_sentence"]
+__all__ = ["VERDICT_CLASSES", "CONFIDENCE", "Verdict", "uncertain_verdict", "tip_zone_of", "gap_and_tip",
+           "deciding_frame_rate", "wave_sentence"]
 
 #: The values of the ``admissible`` column.
 VERDICT_CLASSES = ("yes", "no", "marginal", "undecided")
@@ -169,6 +169,65 @@ def _margin_stderr(v: float, tau: float, se_v: float, se_t: float, m0: float, kw
             d = (existence.margin(v, tau + h, **kw) - existence.margin(v, lo, **kw)) / (tau + h - lo)
         var += (float(d) * se) ** 2
     return math.sqrt(var)
+
+
+#: δ is rounded to two significant digits: each δ costs the theory a table, and the verdicts move
+#: far less than that between neighbouring δ (docs/theory.md, the ℓ sensitivity table)
+TIP_ZONE_DIGITS = 2
+
+
+def tip_zone_of(dx_m: float, tip_length_m: float | None) -> float | None:
+    """The theory's δ = 2ℓ/Δx for a wave of unit slip Δx (None: the theory's default δ).
+
+    Examples
+    --------
+    >>> tip_zone_of(20e-6, 1e-7)
+    0.01
+    """
+    if tip_length_m is None or not (math.isfinite(dx_m) and dx_m > 0):
+        return None
+    delta = 2.0 * float(tip_length_m) / abs(dx_m)
+    delta = float(f"{delta:.{TIP_ZONE_DIGITS}g}")
+    return min(delta, MAX_TIP_ZONE)
+
+
+#: Largest δ used: beyond it the tip zones would cover most of the detached zone.
+MAX_TIP_ZONE = 0.2
+
+
+def gap_and_tip(v0_over_c: float, tau: float, delta: float | None, dx_m: float, nu: float,
+                 sigma: float) -> dict[str, Any]:
+    """The gap condition at the measured point and the ℓ (m) at which the slip verdict would flip.
+
+    Returns the columns ``gap_ok, min_gap_over_dx, binding, tip_zone_delta,
+    tip_length_flip_m`` (``theory.existence.classify`` and ``flip_tip_length``);
+    a DetwaveWarning when the tip's oscillation zone is not much smaller than δ.
+    """
+    from theory import existence
+
+    out: dict[str, Any] = {"gap_ok": None, "min_gap_over_dx": math.nan, "binding": "",
+                           "tip_zone_delta": existence.TIP_ZONE if delta is None else float(delta),
+                           "tip_length_flip_m": math.nan}
+    if not (math.isfinite(v0_over_c) and 0 < abs(v0_over_c) < 1 and math.isfinite(tau)):
+        return out
+    ell = None if delta is None else delta / 2.0
+    try:
+        c = existence.classify(v0_over_c, tau, nu=nu, sigma_r_over_g=sigma, tip_length_over_dx=ell)
+        flip = existence.flip_tip_length(v0_over_c, tau, nu=nu, sigma_r_over_g=sigma, tip_length_over_dx=ell,
+                                         condition="slip")
+    except ValueError:   # the theory refuses these parameters: the verdict's note says why
+        return out
+    if not c.oscillation_resolved:
+        import warnings
+
+        from .errors import DetwaveWarning
+
+        warnings.warn(f"the tip's oscillation zone ({c.oscillation_zone:.2g} of the zone) is not much smaller than "
+                      f"the tip length δ = {c.delta:.2g}: check --tip-length-um (or tip_length_um in recording.toml)",
+                      DetwaveWarning, stacklevel=2)
+    out.update(gap_ok=bool(c.gap_ok), min_gap_over_dx=float(c.min_gap_over_dx), binding=c.binding,
+               tip_zone_delta=float(c.delta), tip_length_flip_m=float(flip) * dx_m)
+    return out
 
 
 def deciding_frame_rate(c_m_s: float, dx_m: float, frames: float = SLIP_FRAMES_NEEDED) -> float:
