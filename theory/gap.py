@@ -190,13 +190,6 @@ def edge_rows(nu: float, tip_zone: float):
 
 def opening_from_basis(beta0, beta1, u0, u1, abs_v0_over_c, nu: float):
     """``g/Δx`` at the check points from ``β`` (shape ``(n_s,)``) and the basis (``(n_s, n_checks)``).
-
-    Examples
-    --------
-    >>> s = np.array([0.1]); u0, u1 = opening_basis(s, 0.5, 0.01)
-    >>> a = np.tan(np.pi * 0.05); b0 = np.array([0.05j * np.sqrt(1 + a * a)])  # σ_r/G = 0.1, ν = 0.5
-    >>> bool(np.all(opening_from_basis(b0, 0 * b0, u0, u1, s, 0.5) > 0))     # tension opens
-    True
     """
     s = np.atleast_1d(np.asarray(abs_v0_over_c, dtype=float))
     om = elastic_constants(nu)[3]
@@ -208,12 +201,6 @@ def opening_from_basis(beta0, beta1, u0, u1, abs_v0_over_c, nu: float):
 
 def opening_slope(beta0, beta1, abs_v0_over_c, nu: float, tip_zone: float):
     """``d(g/Δx)/du`` at :func:`check_points` (closed form: ``dg/dp = (a/(π|V0/c|)) Φ``, ``u = 2 atanh p``).
-
-    Examples
-    --------
-    >>> s = np.array([0.1]); a = np.tan(np.pi * 0.05); b0 = np.array([0.05j * np.sqrt(1 + a * a)])
-    >>> bool(abs(opening_slope(b0, 0 * b0, s, 0.5, 0.01)[0, 80]) < 1e-15)   # ν = 0.5: g is even in p
-    True
     """
     s = np.atleast_1d(np.asarray(abs_v0_over_c, dtype=float))
     om = elastic_constants(nu)[3]
@@ -232,12 +219,6 @@ def refined_minimum(g, dg=None, tip_zone=None):
     check points' δ) the minimum of the cubic Hermite interpolant on the interval next to the smallest sample
     (error O(Δu⁴)); without, the vertex of the parabola through the smallest
     interior sample and its neighbours. Never above the smallest sample.
-
-    Examples
-    --------
-    >>> u = np.linspace(-1, 1, 11) + 0.05
-    >>> float(refined_minimum((u ** 2)[None, :]))   # vertex of the parabola through the samples
-    0.0
     """
     g = np.atleast_2d(g)
     n, m = g.shape

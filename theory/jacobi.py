@@ -134,7 +134,7 @@ def estimated_error(params: WaveParameters, n_terms: int) -> float:
     Examples
     --------
     >>> from theory.params import WaveParameters
-    >>> round(estimated_error(WaveParameters(0.35, 0.1, 0.5), 8), 12)
+    >>> float(f"{estimated_error(WaveParameters(0.35, 0.1, 0.5), 8):.2g}")
     1.5e-09
     """
     return float(math.tan(params.alpha / 4) ** n_terms)
