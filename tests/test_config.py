@@ -20,6 +20,7 @@ nu = 0.49
 shear_modulus_mpa = 0.3
 contact_area_mm2 = 12
 normal_stress_kpa = 40.0
+tip_length_um = 0.25
 shear_force_csv = "force/kistler.csv"
 description = "PDMS on glass, Ø 25 mm lens"
 """
@@ -46,13 +47,14 @@ def test_full_file_and_si_conversion(tmp_path):
     assert isinstance(cfg["contact_area_mm2"], float)
     si = config_to_si(cfg)
     # conversions written out by hand: 1 µm = 1e-6 m, 1 ms = 1e-3 s, 1 mm/s = 1e-3 m/s, 1 MPa = 1e6 Pa,
-    # 1 mm² = 1e-6 m², 1 kPa = 1e3 Pa
+    # 1 mm² = 1e-6 m², 1 kPa = 1e3 Pa, 0.25 µm = 2.5e-7 m
     assert si["pixel_size_m"] == pytest.approx(2.5e-6)
     assert si["frame_interval_s"] == pytest.approx(1e-4)
     assert si["v0_m_s"] == pytest.approx(5e-4)
     assert si["shear_modulus_pa"] == pytest.approx(3e5)
     assert si["contact_area_m2"] == pytest.approx(12e-6)
     assert si["normal_stress_pa"] == pytest.approx(4e4)
+    assert si["tip_length_m"] == pytest.approx(0.25e-6)
     assert si["sliding_sign"] == -1 and si["nu"] == 0.49 and si["bit_depth"] == 12
     assert si["description"].startswith("PDMS")
     # the relative path is taken from the TOML file's folder, returned absolute
