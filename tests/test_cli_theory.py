@@ -74,3 +74,25 @@ def test_existence_condition_gap(capsys):
     text = capsys.readouterr().out
     want = existence.max_abs_v0_over_c(0.5, 0.46, branch="+", condition="gap")
     assert "(gap)" in text and f"{want:.6g}" in text
+
+
+def test_csv_to_standard_output_and_figures_not_overwritten(tmp_path, capsys):
+    """`--csv -` writes the table to stdout (the summary to stderr); `theory figures` refuses to
+    replace existing figures without --force (as `analyze` refuses an existing result)."""
+    import io
+
+    import pandas as pd
+
+    from pipeline.cli import main
+
+    assert main(["theory", "existence", "--nu", "0.46", "--csv", "-"]) == 0
+    out = capsys.readouterr().out
+    df = pd.read_csv(io.StringIO(out))
+    assert list(df.columns[:2]) == ["tau_r_over_g", "v0_over_c_plus"] and len(df) == 21
+    assert not (tmp_path / "-").exists()
+    assert main(["theory", "figures", "--out", str(tmp_path), "--only", "phaseDig"]) == 0
+    before = (tmp_path / "phaseDig.png").read_bytes()
+    assert main(["theory", "figures", "--out", str(tmp_path), "--only", "phaseDig"]) == 2
+    assert "--force" in capsys.readouterr().err
+    assert (tmp_path / "phaseDig.png").read_bytes() == before
+    assert main(["theory", "figures", "--out", str(tmp_path), "--only", "phaseDig", "--force"]) == 0

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import sys
 from pathlib import Path
 
@@ -81,7 +82,8 @@ def register(subparsers) -> None:
     s.add_argument("--method", choices=("exact", "jacobi"), default="exact")
     s.add_argument("--n-terms", type=int, default=8, metavar="N", help="Jacobi terms (method jacobi)")
     s.add_argument("--n", type=int, default=401, metavar="N", help="points per zone in the CSV (default 401)")
-    s.add_argument("--csv", metavar="FILE", help="write eta, p, Φ, Ψ, velocities, tractions, displacements")
+    s.add_argument("--csv", metavar="FILE",
+                   help="write eta, p, Φ, Ψ, velocities, tractions, displacements ('-': standard output)")
     s.set_defaults(func=_checked(_run_solve))
 
     e = sub.add_parser("existence", help="existence boundary of both branches, or one wave's verdict")
@@ -95,7 +97,7 @@ def register(subparsers) -> None:
     e.add_argument("--condition", choices=("slip", "gap", "both"), default="slip",
                    help="slip: u_x'/V0 >= 0 (the paper's rule, default); gap: the zone is open "
                         "(-u_z >= 0, sigma tension positive); both")
-    e.add_argument("--csv", metavar="FILE", help="write the boundary table")
+    e.add_argument("--csv", metavar="FILE", help="write the boundary table ('-': standard output)")
     e.set_defaults(func=_checked(_run_existence))
 
     k = sub.add_parser("sif", help="exact stress intensity factors at both edges")
@@ -123,23 +125,37 @@ def register(subparsers) -> None:
     f.add_argument("--out", required=True, metavar="DIR", help="output folder (created)")
     f.add_argument("--only", nargs="+", metavar="NAME", help="subset of the figure names")
     f.add_argument("--dpi", type=int, default=100)
+    f.add_argument("--force", action="store_true", help="replace figures that already exist in DIR")
     f.set_defaults(func=_checked(_run_figures))
 
 
 # --------------------------------------------------------------------------- helpers
 def _write_csv(df, path) -> None:
+    """The table as CSV: ``-`` is standard output; a file is written whole or not at all."""
+    if str(path) == "-":
+        df.to_csv(sys.stdout, index=False, float_format="%.12g")
+        return
     path = Path(path)
     if not path.parent.exists():
         raise OutputError(path, "the folder for the CSV file does not exist")
+    if path.exists() and not path.is_file():
+        raise OutputError(path, "exists and is not a file")
+    tmp = path.with_name(f".{path.name}.detwave-tmp-{os.getpid()}")
     try:
-        df.to_csv(path, index=False, float_format="%.12g")
+        df.to_csv(tmp, index=False, float_format="%.12g")
+        os.replace(tmp, path)
     except OSError as exc:
         raise OutputError(path, f"cannot write the CSV file ({exc.strerror or exc})") from None
+    finally:
+        if tmp.exists():
+            tmp.unlink()
     print(f"wrote {path}", file=sys.stderr)
 
 
-def _print(text: str) -> None:
-    print(text)
+def _print(text: str, args=None) -> None:
+    """Text for the reader: on standard output, unless the CSV goes there (``--csv -``)."""
+    to_stderr = args is not None and str(getattr(args, "csv", None) or "") == "-"
+    print(text, file=sys.stderr if to_stderr else sys.stdout)
 
 
 # --------------------------------------------------------------------------- sub-commands
@@ -165,9 +181,9 @@ def _run_solve(args) -> int:
     si = sol.side_integrals()
     lines.append(f"side integrals: int Phi = {si[0]:.3e}, int Psi = {si[1]:.12g} "
                  f"(pi V0/(a c) = {math.pi * pr.v0_over_c / pr.a:.12g})")
-    _print("\n".join(lines))
+    _print("\n".join(lines), args)
     _print(sif.edges_table(args.v0_over_c, args.tau_r_over_g, args.nu, args.sigma_r_over_g)
-           .to_string(index=False, float_format=lambda x: f"{x:.6g}"))
+           .to_string(index=False, float_format=lambda x: f"{x:.6g}"), args)
     if args.csv:
         alpha = pr.alpha
         inside = (1 - 1e-6) * alpha * np.sin(np.linspace(-np.pi / 2, np.pi / 2, args.n))
@@ -214,8 +230,8 @@ def _run_existence(args) -> int:
     tau = np.linspace(0.0, 1.3, 21) if not args.tau_r_over_g else np.asarray(args.tau_r_over_g, float)
     df = existence.boundary(tau, args.nu, args.sigma_r_over_g, **kw)
     _print(f"existence boundary ({args.condition}), nu = {args.nu:g}, sigma_r/G = {args.sigma_r_over_g:g} "
-           f"(admissible: inner <= |V0/c| <= max)")
-    _print(df.to_string(index=False, float_format=lambda x: f"{x:.6g}"))
+           f"(admissible: inner <= |V0/c| <= max)", args)
+    _print(df.to_string(index=False, float_format=lambda x: f"{x:.6g}"), args)
     if args.csv:
         _write_csv(df, args.csv)
     return 0
@@ -284,6 +300,11 @@ def _run_figures(args) -> int:
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         raise OutputError(out, "exists and is not a folder")
+    names = args.only or list(figures.FIGURES)
+    there = [n for n in names if (out / f"{n}.png").exists()]
+    if there and not args.force:
+        raise OutputError(out, f"already holds {', '.join(f'{n}.png' for n in there[:3])}"
+                               f"{' …' if len(there) > 3 else ''}: give --force to replace them")
     try:
         paths = figures.save_all(out, args.only, dpi=args.dpi)
     except OSError as exc:
