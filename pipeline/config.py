@@ -15,7 +15,8 @@ key                  type     meaning                                      accep
 ``nu``               number   Poisson's ratio of the soft solid            0 .. 0.5
 ``shear_modulus_mpa`` number  shear modulus G, MPa                         > 0 .. 1e5
 ``contact_area_mm2`` number   apparent contact area, mm²                   > 0 .. 1e6
-``normal_stress_kpa`` number  mean normal stress, kPa                      > 0 .. 1e6
+``normal_stress_kpa`` number  mean contact pressure, kPa (σr/G = −p/G)     > 0 .. 1e6
+``tip_length_um``    number   the theory's tip (cohesive) length ℓ, µm     > 0 .. 1e3
 ``shear_force_csv``  string   shear-force trace (time, force) of the same  an existing regular
                               run, e.g. a Kistler export; relative to the  file in the TOML
                               folder of the TOML file, or absolute         file's folder or below
@@ -87,6 +88,7 @@ _SPEC: dict[str, tuple[str, float | None, float | None, bool, str]] = {
     "shear_modulus_mpa": ("float", 0.0, 1e5, False, "MPa"),
     "contact_area_mm2": ("float", 0.0, 1e6, False, "mm²"),
     "normal_stress_kpa": ("float", 0.0, 1e6, False, "kPa"),
+    "tip_length_um": ("float", 0.0, 1e3, False, "µm"),
     "shear_force_csv": ("path", None, None, True, ""),
     "description": ("str", None, None, True, ""),
 }
@@ -292,6 +294,7 @@ def config_to_si(cfg: dict) -> dict:
         "shear_modulus_mpa": ("shear_modulus_pa", 1e6, False),
         "contact_area_mm2": ("contact_area_m2", 1e6, True),
         "normal_stress_kpa": ("normal_stress_pa", 1e3, False),
+        "tip_length_um": ("tip_length_m", 1e6, True),
     }
     out: dict[str, Any] = {}
     for key, value in cfg.items():

@@ -120,14 +120,46 @@ def _child_init(task: Callable[[int], Any], setup: Callable[[], None] | None, pa
 
 
 def _child_run(i: int):
-    try:
-        return True, _CHILD_TASK(i)
-    except BaseException as exc:  # returned, not raised: an unpicklable exception breaks the pool
+    """Run task ``i`` in a child: (ok, value, DetwaveWarnings raised meanwhile).
+
+    A failed task's exception comes back with its traceback text attached
+    (``RemoteTraceback`` as its cause, as concurrent.futures does), so that
+    ``--debug`` shows the line that failed in the worker.
+    """
+    import traceback
+    import warnings
+
+    from .errors import DetwaveWarning
+
+    caught: list[str] = []
+    with warnings.catch_warnings(record=True) as record:
+        warnings.simplefilter("always", DetwaveWarning)
         try:
-            pickle.dumps(exc)
-        except Exception:
-            exc = RuntimeError(f"{type(exc).__name__}: {exc}")
-        return False, exc
+            value, ok = _CHILD_TASK(i), True
+        except BaseException as exc:  # returned, not raised: an unpicklable exception breaks the pool
+            text = traceback.format_exc()
+            try:
+                pickle.dumps(exc)
+            except Exception:
+                exc = RuntimeError(f"{type(exc).__name__}: {exc}")
+            value, ok = (exc, text), False    # the cause is set in the parent: it does not pickle
+    for w in record:
+        if issubclass(w.category, DetwaveWarning):
+            caught.append(str(w.message))
+        else:  # the others as they would have been shown (matplotlib's, numpy's)
+            warnings.showwarning(w.message, w.category, w.filename, w.lineno)
+    return ok, value, caught
+
+
+class RemoteTraceback(Exception):
+    """The traceback text of an exception raised in a worker process."""
+
+    def __init__(self, text: str):
+        super().__init__(text)
+        self.text = text
+
+    def __str__(self) -> str:
+        return f"\n\"\"\"\n{self.text}\"\"\""
 
 
 def _stop(ex: cf.ProcessPoolExecutor) -> None:
@@ -208,19 +240,22 @@ def parallel_map(task: Callable[[int], Any], n_tasks: int, workers: int = 2, *,
     try:
         ex = cf.ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("fork"),
                                     initializer=_child_init, initargs=(task, child_setup, os.getpid()))
+        caught_by_task: dict[int, list[str]] = {}
         try:
             futs = {ex.submit(_child_run, i): i for i in range(n_tasks)}
             for fu in cf.as_completed(futs):
                 i = futs[fu]
                 try:
-                    ok, value = fu.result()
+                    ok, value, caught_by_task[i] = fu.result()
                 except cf.process.BrokenProcessPool:
                     from .errors import ResourceError
 
                     raise ResourceError("--workers", "a worker process died (killed by the system, most "
                                         "often for lack of memory); rerun with --workers 1") from None
                 if not ok:
-                    raise value
+                    _rewarn(caught_by_task)
+                    exc, text = value
+                    raise exc from RemoteTraceback(text)
                 out[i] = value
                 if on_done is not None:
                     on_done(i, value)
@@ -228,6 +263,7 @@ def parallel_map(task: Callable[[int], Any], n_tasks: int, workers: int = 2, *,
             _stop(ex)
             raise
         ex.shutdown(wait=True)
+        _rewarn(caught_by_task)
     finally:
         if cv2 is not None:
             cv2.setNumThreads(cv_threads)
@@ -278,6 +314,19 @@ def limit_threads_for_address_space(*, minimum: int | None = None) -> int | None
         # each OpenBLAS/OpenMP thread reserves its own buffers; under a limit they exhaust it
         os.environ.setdefault(name, "1")
     return int(soft)
+
+
+def _rewarn(caught_by_task: dict[int, list[str]]) -> None:
+    """Raise again here the DetwaveWarnings the children recorded, in task order (the job
+    collects them; the order does not depend on which worker finished first)."""
+    import warnings
+
+    from .errors import DetwaveWarning
+
+    for i in sorted(caught_by_task):
+        for text in caught_by_task[i]:
+            warnings.warn(text, DetwaveWarning, stacklevel=2)
+    caught_by_task.clear()
 
 
 def _cv2():

@@ -201,7 +201,11 @@ def _force_never_overlaps(root):
                    encoding="utf-8")
     argv = ["analyze", os.fspath(rec), "--out", os.fspath(out), *bic.COMMON_FLAGS, "--shear-force",
             os.fspath(csv), "--contact-area-mm2", "25", "--shear-modulus-mpa", "0.6"]
-    return bic.Prepared(argv, [], out)
+
+    def after(root_: Path) -> None:
+        s = json.loads((out / "summary.json").read_text(encoding="utf-8"))
+        assert any("never overlaps" in w for w in s["warnings"]), s["warnings"]
+    return bic.Prepared(argv, [], out, after)
 
 
 def _latin1_names(root):

@@ -29,6 +29,7 @@ _NUMERIC_FLAGS = {
     "shear_modulus_mpa": ("shear_modulus_pa", 1e6, "--shear-modulus-mpa"),
     "contact_area_mm2": ("contact_area_m2", 1e-6, "--contact-area-mm2"),
     "sigma_r_over_g": ("sigma_r_over_g", 1.0, "--sigma-r-over-g"),
+    "tip_length_um": ("tip_length_m", 1e-6, "--tip-length-um"),
 }
 
 
@@ -50,7 +51,8 @@ def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
         "into DIR (atomically). Parameters: flags override --config, which overrides the "
         "recording.toml next to the data.",
     )
-    p.add_argument("recording", metavar="RECORDING", help="multi-page TIFF, numbered TIFF folder/glob or PCO .b16")
+    p.add_argument("recording", metavar="RECORDING",
+                   help="multi-page TIFF, numbered TIFF folder/glob, PCO .pcoraw (uncompressed) or PCO .b16")
     p.add_argument("--out", "-o", required=True, metavar="DIR", help="result folder to create")
     p.add_argument("--force", action="store_true", help="replace DIR if it exists (only once the new result is complete)")
     g = p.add_argument_group("recording")
@@ -64,7 +66,11 @@ def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
                    help="direction of V0 in the image (default +x); write --sliding-direction=-x")
     g.add_argument("--nu", type=_number, help="Poisson's ratio (default 0.46, PDMS)")
     g.add_argument("--shear-modulus-mpa", type=_number, metavar="MPA", help="shear modulus G (MPa)")
-    g.add_argument("--sigma-r-over-g", type=_number, metavar="X", help="remote normal stress over G (default 0)")
+    g.add_argument("--sigma-r-over-g", type=_number, metavar="X",
+                   help="remote normal stress over G, tension positive (default 0, or −normal_stress_kpa/G)")
+    g.add_argument("--tip-length-um", type=_number, metavar="UM",
+                   help="tip (cohesive) length ℓ of the detached zone's edges (µm, default 0.1): the theory "
+                        "judges the edges' slip by their leading singular term within ℓ")
     g.add_argument("--shear-force", metavar="CSV",
                    help="shear-force trace: time, force (s, N unless the header says); default: the "
                    "shear_force_csv of --config, else of the recording.toml next to the data")
@@ -119,8 +125,10 @@ def run(args: argparse.Namespace) -> int:
             **kwargs,
         )
         out = result.save(args.out, force=args.force, progress=progress)
+    s = result.summary
+    for text in s.get("warnings", []):    # printed even with --quiet: each names what to check
+        print(f"detwave: warning: {text}", file=sys.stderr)
     if not args.quiet:
-        s = result.summary
         print(f"detwave: {s['theory']['overall']}", file=sys.stderr)
         print(f"detwave: wrote {escape_for_message(out, limit=2000)}/ (open report.html)", file=sys.stderr)
     return 0
