@@ -12,6 +12,8 @@ writes the result folder atomically (:mod:`pipeline.atomic`)::
     DIR/figures/*.png    montage, space-time diagrams, existence diagram, slip
                          profiles, shear-force trace (when given)
     DIR/report.html      one self-contained page with all of it
+    DIR/spacetime/*.tif, bands.csv, tracks.csv, slip_profiles.csv
+                         for Fiji, trackpy, pandas (:mod:`pipeline.exports`)
 
 Parameters are taken, for each one, from the first of: an explicit argument
 (a command-line flag for ``detwave analyze``), the ``config`` file, the
@@ -318,7 +320,8 @@ class Result:
         """``summary.json`` as text."""
         return _dumps(self.summary)
 
-    def save(self, out_dir: "str | os.PathLike[str]", force: bool = False, *, progress: bool = False) -> Path:
+    def save(self, out_dir: "str | os.PathLike[str]", force: bool = False, *, progress: bool = False,
+             csv_comment: bool = False) -> Path:
         """Write the result folder atomically.
 
         Parameters
@@ -329,6 +332,9 @@ class Result:
             Replace an existing folder (only once the new one is complete).
         progress : bool
             Show a progress bar over the figures on stderr.
+        csv_comment : bool
+            Start bands.csv, tracks.csv and slip_profiles.csv with a ``# detwave <version>``
+            line (:mod:`pipeline.exports`; waves.csv never has one).
 
         Returns
         -------
@@ -341,7 +347,7 @@ class Result:
             ``out_dir`` exists and ``force`` is false (nothing is touched), or
             it cannot be written.
         """
-        from . import atomic, report
+        from . import atomic, exports, report
 
         t0 = time.perf_counter()
         with atomic.terminate_as_exception(), \
@@ -351,6 +357,7 @@ class Result:
             pngs = self.render_pngs(progress=progress)
             for name, data in pngs.items():
                 (tmp / "figures" / f"{name}.png").write_bytes(data)
+            exports.write_exports(tmp, self, comment=csv_comment)
             from .provenance import utc_now
 
             run = self.summary.setdefault("run", {})
@@ -618,6 +625,9 @@ def _analyze(path, *, pixel_size_m, frame_interval_s, v0_m_s, sliding_direction,
 
     duration = _duration(rec)
     summary = build_summary(rec, msum, linked, values, sources, files, v0, duration, trace, PARAMETERS)
+    from .exports import FORMAT_VERSION
+
+    summary = {"schema": summary.pop("schema"), "format_version": FORMAT_VERSION, **summary}
     summary["provenance"] = {"software": provenance.software_versions(), "input": rec.identity()}
     timings["total_analyze"] = time.perf_counter() - t_start
     run["timings_s"] = {k: round(v, 3) for k, v in timings.items()}
