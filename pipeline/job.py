@@ -321,7 +321,8 @@ class Result:
         return _dumps(self.summary)
 
     def save(self, out_dir: "str | os.PathLike[str]", force: bool = False, *, progress: bool = False,
-             csv_comment: bool = False) -> Path:
+             csv_comment: bool = False, figure_formats: "Sequence[str] | str" = ("png",),
+             dpi: int | None = None) -> Path:
         """Write the result folder atomically.
 
         Parameters
@@ -335,6 +336,12 @@ class Result:
         csv_comment : bool
             Start bands.csv, tracks.csv and slip_profiles.csv with a ``# detwave <version>``
             line (:mod:`pipeline.exports`; waves.csv never has one).
+        figure_formats : sequence of {"png", "svg", "pdf"} or str
+            Formats of ``figures/*`` (``"png,svg"`` also accepted); the report embeds PNGs
+            drawn at the default resolution whatever is chosen here.
+        dpi : int, optional
+            Resolution of the PNG (and the images inside PDF/SVG) files; default
+            :data:`pipeline.figures.DPI`, whose PNGs are the report's own.
 
         Returns
         -------
@@ -347,16 +354,17 @@ class Result:
             ``out_dir`` exists and ``force`` is false (nothing is touched), or
             it cannot be written.
         """
-        from . import atomic, exports, report
+        from . import atomic, exports, figures, report
 
+        formats, dpi = figures.check_figure_options(figure_formats, dpi)
         t0 = time.perf_counter()
         with atomic.terminate_as_exception(), \
                 atomic.atomic_folder(out_dir, force=force, protect=self.input_paths()) as tmp:
             (tmp / "waves.csv").write_text(self.waves_csv(), encoding="utf-8", newline="\n")
             (tmp / "figures").mkdir()
             pngs = self.render_pngs(progress=progress)
-            for name, data in pngs.items():
-                (tmp / "figures" / f"{name}.png").write_bytes(data)
+            for rel, data in figures.render_files(self.figures, formats, dpi=dpi, pngs=pngs).items():
+                (tmp / rel).write_bytes(data)
             exports.write_exports(tmp, self, comment=csv_comment)
             from .provenance import utc_now
 

@@ -173,3 +173,64 @@ def test_csv_comment_is_optional_and_waves_csv_never_has_it(saved):
         first, rest = b.split("\n", 1)
         assert first.startswith("# detwave ") and E.FORMAT_VERSION in first and rest == a
         pd.testing.assert_frame_equal(pd.read_csv(plain / name), pd.read_csv(commented / name, comment="#"))
+
+
+# ----------------------------------------------------------------------------- figure formats
+def test_default_save_writes_the_same_pngs_as_before(saved):
+    """By default figures/ holds exactly the report's PNGs (what save wrote before the option)."""
+    res, out, _ = saved
+    pngs = res.render_pngs()
+    assert sorted(p.name for p in (out / "figures").iterdir()) == sorted(f"{n}.png" for n in pngs)
+    for name, data in pngs.items():
+        assert (out / "figures" / f"{name}.png").read_bytes() == data
+
+
+@pytest.fixture(scope="module")
+def vector(saved, tmp_path_factory):
+    res = saved[0]
+    root = tmp_path_factory.mktemp("vec")
+    a = res.save(root / "a", figure_formats="png,svg,pdf", dpi=200)
+    b = res.save(root / "b", figure_formats=("svg", "pdf"), dpi=200)   # same dpi: images inside alike
+    return res, a, b
+
+
+def test_svg_and_pdf_are_vector_files_without_a_date(vector):
+    import xml.etree.ElementTree as ET
+
+    res, a, b = vector
+    for name in res.figures:
+        svg = (a / "figures" / f"{name}.svg").read_bytes()
+        assert ET.fromstring(svg).tag.endswith("svg")                 # well-formed XML, an <svg> root
+        pdf = (a / "figures" / f"{name}.pdf").read_bytes()
+        assert pdf.startswith(b"%PDF-") and b"/CreationDate" not in pdf
+        # same content, same bytes: no date, no random ids (two saves compared)
+        assert (b / "figures" / f"{name}.svg").read_bytes() == svg
+        assert (b / "figures" / f"{name}.pdf").read_bytes() == pdf
+    assert not list((b / "figures").glob("*.png"))                     # png not asked for
+    # the report still embeds its PNGs
+    assert (b / "report.html").read_text().count("data:image/png;base64,") == len(res.figures)
+
+
+def test_dpi_scales_the_png(vector):
+    from PIL import Image
+
+    res, a, _ = vector
+    for name, data in res.render_pngs().items():
+        w0, h0 = Image.open(io.BytesIO(data)).size
+        w1, h1 = Image.open(a / "figures" / f"{name}.png").size
+        # 200 dpi against the default 100: twice the pixels, ±1 for the rounding of the canvas
+        assert abs(w1 - 2 * w0) <= 1 and abs(h1 - 2 * h0) <= 1
+
+
+@pytest.mark.parametrize("formats, dpi, where", [("gif", None, "--figure-format"), ("", None, "--figure-format"),
+                                                 ("png", 5, "--dpi"), ("png", "x", "--dpi"), ("png", 150.5, "--dpi")])
+def test_bad_figure_options_are_one_line_errors(tmp_path, capsys, formats, dpi, where):
+    from pipeline.cli import main
+
+    argv = ["analyze", str(tmp_path / "missing.tif"), "--out", str(tmp_path / "o"), "--figure-format", formats]
+    if dpi is not None:
+        argv += ["--dpi", str(dpi)]
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith(f"detwave: error: {where}: ")
+    assert not (tmp_path / "o").exists()

@@ -64,6 +64,11 @@ def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
     g.add_argument("--workers", type=_number, default=2,
                    help="worker processes (threads where forking is unavailable); results do not depend on it; default 2")
     g.add_argument("--quiet", "-q", action="store_true", help="no progress output")
+    # figure files (issue 15): formats and resolution, checked in run() by pipeline.figures
+    g = p.add_argument_group("figures")
+    g.add_argument("--figure-format", default="png", metavar="FMT[,FMT]",
+                   help="formats of figures/*: any of png,svg,pdf, comma-separated (default png)")
+    g.add_argument("--dpi", type=_number, metavar="DPI", help="resolution of the figure files (default 100)")
     p.set_defaults(func=run)
     return p
 
@@ -90,6 +95,9 @@ def run(args: argparse.Namespace) -> int:
     workers = args.workers
     if isinstance(workers, str) or not float(workers).is_integer() or not 1 <= workers <= 256:
         raise ParameterError("--workers", f"must be an integer from 1 to 256, not {workers!r}")
+    from ..figures import check_figure_options
+
+    figure_formats, dpi = check_figure_options(args.figure_format, args.dpi, where=("--figure-format", "--dpi"))
     # fail before the long analysis if DIR cannot be used (nothing is touched)
     from ..job import _input_root
 
@@ -108,7 +116,7 @@ def run(args: argparse.Namespace) -> int:
             argv=["detwave", *sys.argv[1:]] if sys.argv and sys.argv[0] else None,
             **kwargs,
         )
-        out = result.save(args.out, force=args.force, progress=progress)
+        out = result.save(args.out, force=args.force, progress=progress, figure_formats=figure_formats, dpi=dpi)
     s = result.summary
     for text in s.get("warnings", []):    # printed even with --quiet: each names what to check
         print(f"detwave: warning: {text}", file=sys.stderr)
