@@ -39,6 +39,7 @@ __all__ = [
     "FIGURE_FORMATS",
     "check_figure_options",
     "render_files",
+    "spacetime_shows_traces",
     "figure_montage",
     "figure_spacetime",
     "figure_existence",
@@ -220,8 +221,28 @@ def _grid(fig: Figure, nrow: int, ncol: int, *, left: float = 0.7, right: float 
 
 
 def _suptitle(fig: Figure, text: str, fontsize: float = 10) -> None:
-    """A figure title 0.08 inch below the top edge."""
-    fig.suptitle(text, fontsize=fontsize, y=1 - 0.08 / fig.get_size_inches()[1], va="top")
+    """A figure title 0.08 inch below the top edge, never wider than the figure: a title
+    too long for a narrow figure (one slip panel) is broken into two lines at 85 % size,
+    and made smaller still if a line does not fit (the figures leave room for two lines)."""
+    import textwrap
+
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    y = 1 - 0.08 / fig.get_size_inches()[1]
+    title = fig.suptitle(text, fontsize=fontsize, y=y, va="top")
+    room = 0.97 * fig.get_size_inches()[0] * fig.dpi
+    renderer = FigureCanvasAgg(fig).get_renderer()
+    wide = title.get_window_extent(renderer).width
+    if wide <= room:
+        return
+    lines = textwrap.wrap(text, max(10, math.ceil(len(text) / 2)))
+    title.set_text("\n".join([lines[0], " ".join(lines[1:])]))
+    title.set_fontsize(0.85 * fontsize)
+    title.set_linespacing(1.05)
+    title.set_y(1 - 0.04 / fig.get_size_inches()[1])     # two lines: closer to the edge, clear of the panels
+    wide = title.get_window_extent(renderer).width
+    if wide > room:
+        title.set_fontsize(0.9 * fontsize * room / wide)
 
 
 def _message(fig: Figure, text: str) -> Figure:
@@ -486,6 +507,7 @@ def figure_spacetime(m, waves: pd.DataFrame, *, pixel_size_m: float | None, fram
     tracks = getattr(m, "tracks", None)
     bands = getattr(m, "bands", None)
     t = np.asarray(frame_times_s, float)
+    any_traces = False
     for i, (ax, st) in enumerate(zip(axes, lines)):
         n_t, n_x = np.shape(st.intensity)
         # drawn from an image decimated block by block to about the axes' pixels (memory and
@@ -501,29 +523,27 @@ def figure_spacetime(m, waves: pd.DataFrame, *, pixel_size_m: float | None, fram
             ax.text(0.5 * (x0 + x1) * scale, 0.5 * (t0 + t1) * 1e3, f" wave {wid} ", color="red", fontsize=7,
                     va="bottom", ha="center", clip_on=True,
                     bbox=dict(boxstyle="round,pad=0.1", fc="white", ec="none", alpha=0.7))
-        if tracks is not None and len(tracks) and {"track_id", "frame", "x_px", "y_px"}.issubset(tracks.columns):
-            rows = np.asarray(getattr(st, "rows", []), float).ravel()
+        near = _tracks_near(tracks, st)
+        if near is not None:
             segs = _band_segments(bands, getattr(st, "name", f"P{i + 1}"), i, pixel_size_m)
-            if rows.size:
-                r0, r1 = rows.min() - 3, rows.max() + 3
-                near = tracks[(tracks["y_px"] >= r0) & (tracks["y_px"] <= r1)]
-                traces = []
-                for _, tr in near.groupby("track_id", sort=True):
-                    tr = tr.sort_values("frame")
-                    fr = tr["frame"].to_numpy(int).clip(0, len(t) - 1)
-                    xs = (tr["x_px"].to_numpy(float) + 0.5) * px * scale
-                    ts = t[fr] * 1e3
-                    if len(tr) == 2:
-                        # before/after positions of a particle: a step when the wave's band passes it
-                        wid = tr["wave_id"].iloc[0] if "wave_id" in tr else None
-                        t_step = _band_time_at(segs, wid, xs.mean() / scale)
-                        t_step = 1e3 * t_step if t_step is not None and ts[0] < 1e3 * t_step < ts[1] else ts.mean()
-                        xs = np.array([xs[0], xs[0], xs[1], xs[1]])
-                        ts = np.array([ts[0], t_step, t_step, ts[1]])
-                    traces.append(np.column_stack([xs, ts]))
-                if traces:   # one collection: drawn as the separate dashed lines were, at a fraction of the cost
-                    ax.add_collection(LineCollection(traces, colors="yellow", linewidths=1.2, linestyles="--"),
-                                      autolim=False)
+            traces = []
+            for _, tr in near.groupby("track_id", sort=True):
+                tr = tr.sort_values("frame")
+                fr = tr["frame"].to_numpy(int).clip(0, len(t) - 1)
+                xs = (tr["x_px"].to_numpy(float) + 0.5) * px * scale
+                ts = t[fr] * 1e3
+                if len(tr) == 2:
+                    # before/after positions of a particle: a step when the wave's band passes it
+                    wid = tr["wave_id"].iloc[0] if "wave_id" in tr else None
+                    t_step = _band_time_at(segs, wid, xs.mean() / scale)
+                    t_step = 1e3 * t_step if t_step is not None and ts[0] < 1e3 * t_step < ts[1] else ts.mean()
+                    xs = np.array([xs[0], xs[0], xs[1], xs[1]])
+                    ts = np.array([ts[0], t_step, t_step, ts[1]])
+                traces.append(np.column_stack([xs, ts]))
+            if traces:   # one collection: drawn as the separate dashed lines were, at a fraction of the cost
+                any_traces = True
+                ax.add_collection(LineCollection(traces, colors="yellow", linewidths=1.2, linestyles="--"),
+                                  autolim=False)
         ax.set_xlim(extent[0], extent[1])
         ax.set_ylim(extent[2], extent[3])  # time runs downwards
         rows = np.asarray(getattr(st, "rows", []), float).ravel()
@@ -533,8 +553,33 @@ def figure_spacetime(m, waves: pd.DataFrame, *, pixel_size_m: float | None, fram
         if i == 0:
             ax.set_ylabel("t (ms)")
     arrow = "→" if sliding_sign > 0 else "←"
-    _suptitle(fig, f"Space–time diagrams (V0 {arrow}); fitted bands red dashed, marker traces yellow")
+    traced = ", marker traces yellow" if any_traces else ""
+    _suptitle(fig, f"Space–time diagrams (V0 {arrow}); fitted bands red dashed{traced}")
     return fig
+
+
+def _tracks_near(tracks: pd.DataFrame | None, st: Any) -> pd.DataFrame | None:
+    """The particle positions within 3 px of a diagram's line (None: none to draw)."""
+    if tracks is None or not len(tracks) or not {"track_id", "frame", "x_px", "y_px"}.issubset(tracks.columns):
+        return None
+    rows = np.asarray(getattr(st, "rows", []), float).ravel()
+    if not rows.size:
+        return None
+    near = tracks[(tracks["y_px"] >= rows.min() - 3) & (tracks["y_px"] <= rows.max() + 3)]
+    return near if len(near) else None
+
+
+def spacetime_shows_traces(m: Any) -> bool:
+    """Whether :func:`figure_spacetime` draws marker traces for this measurement (the
+    report's caption names them only then).
+
+    Examples
+    --------
+    >>> spacetime_shows_traces(None)
+    False
+    """
+    tracks = getattr(m, "tracks", None)
+    return any(_tracks_near(tracks, st) is not None for st in list(getattr(m, "lines", None) or []))
 
 
 # ----------------------------------------------------------------------------- existence

@@ -85,7 +85,7 @@ _DRAW_COST = {"slip_profiles": 4, "spacetime": 3, "existence": 3, "force_trace":
 
 _FIGURE_TITLES = {
     "montage": "Frames during a wave, contact and detached zone outlined",
-    "spacetime": "Space–time diagrams P1–P3 with fitted bands and marker traces",
+    "spacetime": "Space–time diagrams P1–P3 with the fitted bands",
     "existence": "Existence diagram with the measured waves",
     "slip_profiles": "Observed versus predicted slip profile of each wave",
     "force_trace": "Shear-force trace with the wave events",

@@ -23,22 +23,26 @@ __all__ = ["render_html", "render_page", "FIGURE_CAPTIONS"]
 FIGURE_CAPTIONS = {
     "montage": "Frames during a wave: contact outlined in cyan, the detached zone in red.",
     "spacetime": "Space–time diagrams along P1–P3 (x horizontal, time downwards): each wave is a dark "
-                 "inclined band; the fitted band is the red dashed line, marker/dirt particle traces are yellow "
-                 "(their step is the unit slip Δx).",
+                 "inclined band; its fitted centre line is red dashed, labelled with the wave's id.",
     "existence": "Existence diagram of the theory, one panel per branch: a wave is admissible when its |V0/c| "
-                 "lies in the shaded region below its branch's boundary at its τr/G. Each wave appears once, at "
-                 "the τr/G its verdict uses (squares: from the shear force; circles: fitted to the slip profile), "
-                 "with 95 % error bars; green admissible, red not, amber marginal. A grey bar marks a wave "
-                 "without τr/G: it spans the τr/G for which the theory would admit it.",
-    "slip_profiles": "Observed slip u_x(t)/Δx at a few points (dots) and the theory's profile at the fitted τr/G "
-                     "(lines). RMSE over the samples inside the slip ramp.",
+                 "lies in the shaded region below its branch's boundary at its τr/G. Each wave appears once, "
+                 "labelled with its id, at the τr/G its verdict uses (squares: from the shear force; circles: "
+                 "fitted to the slip profile), with 95 % error bars; green admissible, red not, amber marginal. "
+                 "A grey bar marks a wave without τr/G: it spans the τr/G for which the theory would admit it.",
+    "slip_profiles": "Observed slip u_x(t)/Δx at a few points (dots, one colour per point) and the theory's "
+                     "profile (lines): solid at the τr/G of the shear force when it is given, with the free fit "
+                     "dashed; otherwise solid at the fitted τr/G. RMSE over the samples inside the slip ramp.",
     "force_trace": "Shear force (normalised by G·A when both are known) with the wave events shaded and the "
                    "stick-phase mean before each wave dotted.",
 }
+#: added to the space-time caption when the figure draws marker traces
+_TRACES_CAPTION = (" Marker/dirt particle traces are yellow dashed: each steps by the unit slip Δx when a "
+                   "wave's band passes it.")
 
 _STYLE = """
+*{box-sizing:border-box}
 body{font-family:system-ui,-apple-system,'Segoe UI',Roboto,Helvetica,Arial,sans-serif;margin:0;color:#1b1b1b;
-background:#fafafa}
+background:#fafafa;overflow-wrap:anywhere}
 main{max-width:1180px;margin:0 auto;padding:20px 28px 60px}
 h1{font-size:1.6em;margin:.3em 0 .1em}h2{font-size:1.25em;border-bottom:1px solid #ccc;padding-bottom:.2em;
 margin-top:1.6em}
@@ -48,15 +52,26 @@ margin-top:1.6em}
 .mar{color:#a65d00;font-weight:600}
 .warn{padding:6px 14px;border-radius:6px;background:#fff6e5;border-left:5px solid #e69500;margin:.6em 0}
 table{border-collapse:collapse;font-size:.78em;margin:.5em 0;background:#fff}
-th,td{border:1px solid #ddd;padding:3px 7px;text-align:right;white-space:nowrap}
+th,td{border:1px solid #ddd;padding:3px 7px;text-align:right;white-space:nowrap;overflow-wrap:normal}
+td.w{white-space:normal;min-width:16em;text-align:left}
 th{background:#f0f0f0;position:sticky;top:0}td.l,th.l{text-align:left}
 .scroll{overflow-x:auto;max-width:100%}
 figure{margin:1em 0 1.6em;background:#fff;padding:8px;border:1px solid #e3e3e3;border-radius:4px}
 figure img{max-width:100%;height:auto;display:block;margin:0 auto}
-figcaption{font-size:.88em;color:#444;margin-top:.4em}
+figure a.zoom{cursor:zoom-in}
+figure a.close{display:none}
+figure:target{position:fixed;top:0;left:0;right:0;bottom:0;margin:0;z-index:10;overflow:auto;border:0;
+border-radius:0;padding:44px 8px 8px;background:#fff}
+figure:target img{max-width:none;margin:0}
+figure:target a.zoom{cursor:default}
+figure:target a.close{display:block;position:fixed;top:8px;right:14px;font-size:1.05em;background:#333;color:#fff;
+padding:4px 10px;border-radius:4px;text-decoration:none}
+figcaption{font-size:.88em;color:#444;margin-top:.4em;max-width:60em}
 code,pre{font-family:ui-monospace,Menlo,Consolas,monospace;font-size:.85em}
-pre{background:#fff;border:1px solid #e3e3e3;padding:8px;overflow-x:auto}
+pre{background:#fff;border:1px solid #e3e3e3;padding:8px;overflow-x:auto;overflow-wrap:normal}
 ul.v li{margin:.25em 0}
+ul{padding-left:1.4em}
+@media (max-width:640px){main{padding:12px 10px 40px}h1{font-size:1.3em}.verdict,.warn{padding:6px 8px}}
 """
 
 _WAVE_COLUMNS = (
@@ -110,19 +125,30 @@ def _e(text: Any) -> str:
     return html.escape(str(text), quote=True)
 
 
-def _table(headers: Iterable[str], rows: Iterable[Iterable[Any]], left: Iterable[int] = (0,)) -> str:
-    left = set(left)
-    head = "".join(f'<th class="{"l" if i in left else ""}">{_e(h)}</th>' for i, h in enumerate(headers))
+def _table(headers: Iterable[str], rows: Iterable[Iterable[Any]], left: Iterable[int] = (0,),
+           wrap: Iterable[int] = ()) -> str:
+    """A table inside a box that scrolls sideways (the page itself never does);
+    the ``wrap`` columns (long text) break into lines."""
+    left, wrap = set(left), set(wrap)
+
+    def cls(i: int) -> str:
+        return "w" if i in wrap else ("l" if i in left else "")
+
+    head = "".join(f'<th class="{"l" if i in left or i in wrap else ""}">{_e(h)}</th>' for i, h in enumerate(headers))
     body = []
     for row in rows:
-        cells = "".join(f'<td class="{"l" if i in left else ""}">{_e(_fmt(v))}</td>' for i, v in enumerate(row))
+        cells = "".join(f'<td class="{cls(i)}">{_e(_fmt(v))}</td>' for i, v in enumerate(row))
         body.append(f"<tr>{cells}</tr>")
     return f'<div class="scroll"><table><thead><tr>{head}</tr></thead><tbody>{"".join(body)}</tbody></table></div>'
 
 
+def _slug(text: str) -> str:
+    return "sec-" + "".join(ch if ch.isalnum() else "-" for ch in text.lower()).strip("-")[:40]
+
+
 def render_page(title: str, sections: Iterable[tuple[str, str]], subtitle: str = "") -> str:
     """A complete HTML page from (heading, html body) sections."""
-    parts = [f"<h2>{_e(h)}</h2>\n{body}" for h, body in sections]
+    parts = [f'<h2 id="{_e(_slug(h))}">{_e(h)}</h2>\n{body}' for h, body in sections]
     sub = f'<p class="sub">{_e(subtitle)}</p>' if subtitle else ""
     return (
         "<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n"
@@ -132,11 +158,33 @@ def render_page(title: str, sections: Iterable[tuple[str, str]], subtitle: str =
     )
 
 
-def _img(name: str, png: bytes, title: str) -> str:
+def _img(name: str, png: bytes, title: str, caption: str | None = None) -> str:
+    """One figure; a click on it shows it at full size over the page (CSS ``:target``, no script)."""
     b64 = base64.b64encode(png).decode("ascii")
-    cap = FIGURE_CAPTIONS.get(name, "")
-    return (f'<figure id="fig-{_e(name)}"><img alt="{_e(title)}" src="data:image/png;base64,{b64}">'
+    cap = FIGURE_CAPTIONS.get(name, "") if caption is None else caption
+    fid = f"fig-{_e(name)}"
+    return (f'<span id="at-{fid}"></span><figure id="{fid}"><a class="close" href="#at-{fid}">close ✕</a>'
+            f'<a class="zoom" href="#{fid}" title="full size"><img alt="{_e(title)}" '
+            f'src="data:image/png;base64,{b64}"></a>'
             f"<figcaption><b>{_e(title)}.</b> {_e(cap)}</figcaption></figure>")
+
+
+def _caption(name: str, result: Any) -> str:
+    """The caption of a figure as drawn for this result."""
+    cap = FIGURE_CAPTIONS.get(name, "")
+    if name == "spacetime":
+        from .figures import spacetime_shows_traces
+
+        if spacetime_shows_traces(getattr(result, "measurement", None)):
+            cap += _TRACES_CAPTION
+    return cap
+
+
+def _hz(value: Any, stderr: Any) -> str:
+    """A frequency with its error, or "none" (no wave of that branch)."""
+    if isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value):
+        return _pm(value, stderr) + " Hz"
+    return "none"
 
 
 def render_html(result: Any, pngs: Mapping[str, bytes]) -> str:
@@ -186,8 +234,7 @@ def render_html(result: Any, pngs: Mapping[str, bytes]) -> str:
     counts = s.get("counts", {})
     freq = s.get("frequency_hz", {})
     fq = s.get("frequency", {})
-    n_text = {b: (_pm(freq.get(b), (fq.get(b) or {}).get("stderr_hz")) + " Hz") if freq.get(b) is not None else "none"
-              for b in ("+", "-")}
+    n_text = {b: _hz(freq.get(b), (fq.get(b) or {}).get("stderr_hz")) for b in ("+", "-")}
     n_w = counts.get("n_waves", 0)
     head = (f"<p>{_e(n_w)} wave{'' if n_w == 1 else 's'}: {_e(counts.get('n_plus', 0))} Schallamach (+), "
             f"{_e(counts.get('n_minus', 0))} separation (−). Frequency n+ = {_e(n_text['+'])}, "
@@ -196,8 +243,11 @@ def render_html(result: Any, pngs: Mapping[str, bytes]) -> str:
     docs = s.get("columns", {})
     doc_html = ""
     if docs:
-        doc_html = ("<details><summary>Theory columns of <code>waves.csv</code></summary>"
-                    + _table(["column", "meaning"], [[k, v] for k, v in docs.items()], left=(0, 1)) + "</details>")
+        # every column of waves.csv in its order, then any documented one it lacks (none in a full result)
+        names = list(w.columns) + [k for k in docs if k not in w.columns]
+        doc_html = ("<details><summary>The columns of <code>waves.csv</code></summary>"
+                    + _table(["column", "meaning"], [[k, docs.get(k, "")] for k in names], left=(0,), wrap=(1,))
+                    + "</details>")
     sections.append(("Waves", head + (_table([h for _, h in cols], rows, left=left) if rows else "<p>No wave.</p>")
                      + doc_html))
 
@@ -213,7 +263,8 @@ def render_html(result: Any, pngs: Mapping[str, bytes]) -> str:
                          _table(["branch", "n (Hz)", "mean Δx (µm)", "n·Δx (m/s)", "V0 (m/s)", "n·Δx / V0"], brow)))
 
     # figures
-    figs = "".join(_img(name, png, _FIGURE_TITLES.get(name, name)) for name, png in pngs.items())
+    figs = "".join(_img(name, png, _FIGURE_TITLES.get(name, name), _caption(name, result))
+                   for name, png in pngs.items())
     sections.append(("Figures", figs or "<p>No figure.</p>"))
 
     # parameters

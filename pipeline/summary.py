@@ -31,8 +31,30 @@ DISAGREE_SIGMAS = 3.0
 #: n·Δx/V0 outside this range (beyond its errors) is named as an inconsistency.
 N_DX_RANGE = (0.5, 2.0)
 
-#: Units and meaning of the waves.csv columns beyond the measured ones (pipeline.measure).
+#: Units and meaning of every waves.csv column: the measured ones (pipeline.measure) then the link's.
 COLUMN_DOC = {
+    "wave_id": "the wave's number in the recording, in time order (from 0)",
+    "branch": "+ (Schallamach wave, c > 0) or − (separation pulse, c < 0)",
+    "c_m_s": "wave speed along the strip, signed: > 0 along V0 (m/s)",
+    "c_stderr_m_s": "standard error of c_m_s (m/s)",
+    "dx_um": "unit slip Δx from the texture's shift across the wave, positive along V0 (µm)",
+    "dx_stderr_um": "standard error of dx_um (µm)",
+    "dx_tracks_um": "unit slip from the particles' step, independent of dx_um (µm; empty when too few particles agree)",
+    "zone_width_um": "median half-level width of the detached zone along the strip, motion blur included (µm)",
+    "frame_first": "first frame in which the wave is seen (index from 0)",
+    "frame_last": "last frame in which the wave is seen (index from 0)",
+    "t_first_s": "time of frame_first (s)",
+    "t_last_s": "time of frame_last (s)",
+    "t_center_s": "time the zone's centre crosses the middle of the view (s; empty when outside the recording)",
+    "x_first_px": "the zone centre's fitted x at t_first_s, image column (px)",
+    "x_last_px": "the zone centre's fitted x at t_last_s, image column (px)",
+    "n_frames_fit": "frames in the centre's straight-line fit",
+    "lines_used": "the lines P1–P3 whose fit entered c_m_s, comma-separated (long form: bands.csv)",
+    "dx_agreement_um": "dx_tracks_um − dx_um (µm)",
+    "dx_tracks_stderr_um": "standard error of dx_tracks_um (µm)",
+    "n_slip_windows": "texture windows whose shifts gave dx_um",
+    "zone_width_int_um": "integrated darkness of the zone along the strip, a blur-free lower bound of its width (µm)",
+    "c_lines_m_s": "speed fitted on each line, as line=value;… in m/s (long form: bands.csv, v_m_s along the image axis)",
     "complete": "true when the wave entered and left the view inside the recording (false: cut off by its start or end)",
     "v0_m_s": "sliding speed V0 used for the link (m/s)",
     "v0_over_c": "V0/c, signed: > 0 on the + branch, < 0 on the − branch",

@@ -7,6 +7,7 @@ browser check is scripts/screenshot_report.py (headless Chromium).
 """
 import base64
 import io
+import re
 import sys
 from html.parser import HTMLParser
 from pathlib import Path
@@ -81,7 +82,9 @@ def test_self_contained_and_says_the_verdicts(report):
     res, html = report
     p = _Collect()
     p.feed(html)
-    assert p.links == []                                   # no scripts, stylesheets or links to fetch
+    # no scripts, stylesheets or links to fetch: only links to places in the page (a figure opened full size)
+    ids = set(re.findall(r'id="([^"]+)"', html))
+    assert p.links and all(link.startswith("#") and link[1:] in ids for link in p.links), p.links
     assert "http://" not in html and "https://" not in html
     text = " ".join(p.text)
     for v in res.summary["theory"]["verdicts"]:
@@ -115,3 +118,50 @@ def test_decimate_rows_keeps_the_darkest_value_of_each_bin():
     assert d.min() == -5.0
     small = a[:100]
     np.testing.assert_array_equal(decimate_rows(small, 2000), small)
+
+
+def test_every_waves_csv_column_is_documented(report):
+    """Each column of waves.csv has a meaning in summary["columns"] and in the report's table."""
+    res, html = report
+    docs = res.summary["columns"]
+    cols = res.waves_csv().splitlines()[0].split(",")
+    assert [c for c in cols if not docs.get(c)] == []
+    table = html[html.index("The columns of <code>waves.csv</code>"):]
+    for c in cols:
+        assert f'<td class="l">{c}</td><td class="w">' in table, c
+
+
+def test_wording_one_wave_and_no_minus_branch(tmp_path):
+    """One '+' wave: "1 wave" (not "1 waves"), and n− is "none" (not "– Hz" or "nan Hz")."""
+    rec = tmp_path / "rec.tif"
+    tifffile.imwrite(rec, (np.random.default_rng(0).random((20, 48, 96)) * 4000).astype(np.uint16))
+    mp = pytest.MonkeyPatch()
+    mp.setattr(A, "_measure_recording", lambda r, **kw: fm.make(truth=fm.TRUTH[:1]))
+    try:
+        res = A.analyze(rec, pixel_size_m=fm.PX, frame_interval_s=fm.DT, v0_m_s=fm.V0, nu=fm.NU, progress=False)
+    finally:
+        mp.undo()
+    p = _Collect()
+    p.feed(res.report_html())
+    text = " ".join(p.text)
+    assert "1 wave:" in text and "1 waves" not in text
+    assert "n− = none" in text and "– Hz" not in text and "nan Hz" not in text
+
+
+def test_spacetime_caption_names_marker_traces_only_when_drawn(report):
+    """The fake measurement's particle sits on line P1 (row h/4): traces are drawn and named;
+    without particles the caption and the figure's title do not speak of them."""
+    from pipeline.figures import figure_spacetime, spacetime_shows_traces
+    from pipeline.report import _caption
+
+    res, html = report
+    assert spacetime_shows_traces(res.measurement)
+    assert "yellow" in _caption("spacetime", res) and "yellow" in html
+    m = fm.make()
+    m.tracks = m.tracks.iloc[:0]
+    bare = type("R", (), {"measurement": m})()
+    assert not spacetime_shows_traces(m) and "yellow" not in _caption("spacetime", bare)
+    fig = figure_spacetime(m, m.waves, pixel_size_m=fm.PX, frame_times_s=np.arange(20) * fm.DT)
+    assert "yellow" not in fig.get_suptitle()
+    fig = figure_spacetime(res.measurement, m.waves, pixel_size_m=fm.PX, frame_times_s=np.arange(20) * fm.DT)
+    assert "marker traces yellow" in fig.get_suptitle()
