@@ -21,19 +21,19 @@ from typing import Any, Iterable, Mapping
 __all__ = ["render_html", "render_page", "FIGURE_CAPTIONS"]
 
 FIGURE_CAPTIONS = {
-    "montage": "Frames during a wave: contact outlined in cyan, the detached zone in red.",
-    "spacetime": "Space–time diagrams along P1–P3 (x horizontal, time downwards): each wave is a dark "
+    "montage": "Four frames spread over one wave's passage; the contact is outlined in cyan, the detached zone in red.",
+    "spacetime": "Along each line (x horizontal, time downwards) a wave is a dark "
                  "inclined band; its fitted centre line is red dashed, labelled with the wave's id.",
-    "existence": "Existence diagram of the theory, one panel per branch: a wave is admissible when its |V0/c| "
+    "existence": "One panel per branch: a wave is admissible when its |V0/c| "
                  "lies in the shaded region below its branch's boundary at its τr/G. Each wave appears once, "
                  "labelled with its id, at the τr/G its verdict uses (squares: from the shear force; circles: "
                  "fitted to the slip profile), with 95 % error bars; green admissible, red not, amber marginal. "
                  "A grey bar marks a wave without τr/G: it spans the τr/G for which the theory would admit it.",
-    "slip_profiles": "Observed slip u_x(t)/Δx at a few points (dots, one colour per point) and the theory's "
+    "slip_profiles": "The slip u_x(t)/Δx observed at a few points (dots, one colour per point) and the theory's "
                      "profile (lines): solid at the τr/G of the shear force when it is given, with the free fit "
                      "dashed; otherwise solid at the fitted τr/G. RMSE over the samples inside the slip ramp.",
-    "force_trace": "Shear force (normalised by G·A when both are known) with the wave events shaded and the "
-                   "stick-phase mean before each wave dotted.",
+    "force_trace": "The force is normalised by G·A when both are known; each wave's event is shaded and the "
+                   "stick-phase mean before it dotted.",
 }
 #: added to the space-time caption when the figure draws marker traces
 _TRACES_CAPTION = (" Marker/dirt particle traces are yellow dashed: each steps by the unit slip Δx when a "

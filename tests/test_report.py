@@ -165,3 +165,20 @@ def test_spacetime_caption_names_marker_traces_only_when_drawn(report):
     assert "yellow" not in fig.get_suptitle()
     fig = figure_spacetime(res.measurement, m.waves, pixel_size_m=fm.PX, frame_times_s=np.arange(20) * fm.DT)
     assert "marker traces yellow" in fig.get_suptitle()
+
+
+def test_captions_do_not_repeat_their_titles(report):
+    """A caption adds to its bold title: it does not start by saying the title again."""
+    import html as h
+
+    from pipeline.job import FIGURE_NAMES
+
+    _res, page = report
+    caps = re.findall(r"<figcaption><b>(.*?)\.</b> (.*?)</figcaption>", page)
+    assert len(caps) == 5
+    for title, cap in caps:
+        title, cap = h.unescape(title), h.unescape(cap)
+        first = " ".join(cap.split()[:3]).lower()
+        assert first not in title.lower(), (title, cap)
+    assert len({c for _, c in caps}) == len(caps)           # no caption twice
+    assert set(FIGURE_NAMES) >= {m for m in re.findall(r'<figure id="fig-([a-z_]+)"', page)}
