@@ -13,7 +13,8 @@ when its address is given — and collects, on the client:
 * ``DIR/all_waves.csv``: every wave of every recording, with a ``recording``
   column first;
 * ``DIR/batch_summary.json``: per recording its status, error (one line and
-  exception type), number of waves and timings; totals; provenance.
+  exception type), number of waves and timings; totals; provenance;
+* ``DIR/index.html``: one page of every recording (:mod:`pipeline.batch_index`).
 
 Workers open recordings **by path** (open file handles cannot be pickled), so
 on a multi-machine cluster the recordings and ``DIR`` must be on a file system
@@ -499,4 +500,7 @@ def run_batch(paths: Iterable[str | os.PathLike], out_dir: str | os.PathLike, *,
     }
     atomic_write_text(out / SUMMARY_NAME,
                       json.dumps(_jsonable(summary), indent=2, allow_nan=False) + "\n")
+    from .batch_index import write_index
+
+    write_index(table, out)     # DIR/index.html (pipeline.batch_index)
     return table

@@ -18,7 +18,7 @@ import json
 import math
 from typing import Any, Iterable, Mapping
 
-__all__ = ["render_html", "render_page", "FIGURE_CAPTIONS"]
+__all__ = ["render_html", "render_page", "html_table", "figure_html", "FIGURE_CAPTIONS"]
 
 FIGURE_CAPTIONS = {
     "montage": "Four frames spread over one wave's passage; the contact is outlined in cyan, the detached zone in red.",
@@ -125,11 +125,19 @@ def _e(text: Any) -> str:
     return html.escape(str(text), quote=True)
 
 
-def _table(headers: Iterable[str], rows: Iterable[Iterable[Any]], left: Iterable[int] = (0,),
-           wrap: Iterable[int] = ()) -> str:
-    """A table inside a box that scrolls sideways (the page itself never does);
-    the ``wrap`` columns (long text) break into lines."""
-    left, wrap = set(left), set(wrap)
+def html_table(headers: Iterable[str], rows: Iterable[Iterable[Any]], left: Iterable[int] = (0,),
+               wrap: Iterable[int] = (), raw: Iterable[int] = ()) -> str:
+    """A table inside a box that scrolls sideways (the page itself never does).
+
+    Cells are escaped text (numbers formatted to 4 digits); the ``wrap`` columns
+    (long text) break into lines, the ``raw`` columns are trusted HTML (links).
+
+    Examples
+    --------
+    >>> '<td class="l">a&amp;b</td>' in html_table(["x"], [["a&b"]])
+    True
+    """
+    left, wrap, raw = set(left), set(wrap), set(raw)
 
     def cls(i: int) -> str:
         return "w" if i in wrap else ("l" if i in left else "")
@@ -137,9 +145,12 @@ def _table(headers: Iterable[str], rows: Iterable[Iterable[Any]], left: Iterable
     head = "".join(f'<th class="{"l" if i in left or i in wrap else ""}">{_e(h)}</th>' for i, h in enumerate(headers))
     body = []
     for row in rows:
-        cells = "".join(f'<td class="{cls(i)}">{_e(_fmt(v))}</td>' for i, v in enumerate(row))
+        cells = "".join(f'<td class="{cls(i)}">{v if i in raw else _e(_fmt(v))}</td>' for i, v in enumerate(row))
         body.append(f"<tr>{cells}</tr>")
     return f'<div class="scroll"><table><thead><tr>{head}</tr></thead><tbody>{"".join(body)}</tbody></table></div>'
+
+
+_table = html_table
 
 
 def _slug(text: str) -> str:
@@ -158,8 +169,9 @@ def render_page(title: str, sections: Iterable[tuple[str, str]], subtitle: str =
     )
 
 
-def _img(name: str, png: bytes, title: str, caption: str | None = None) -> str:
-    """One figure; a click on it shows it at full size over the page (CSS ``:target``, no script)."""
+def figure_html(name: str, png: bytes, title: str, caption: str | None = None) -> str:
+    """One embedded PNG figure with its caption (default: :data:`FIGURE_CAPTIONS`);
+    a click on it shows it at full size over the page (CSS ``:target``, no script)."""
     b64 = base64.b64encode(png).decode("ascii")
     cap = FIGURE_CAPTIONS.get(name, "") if caption is None else caption
     fid = f"fig-{_e(name)}"
@@ -263,7 +275,7 @@ def render_html(result: Any, pngs: Mapping[str, bytes]) -> str:
                          _table(["branch", "n (Hz)", "mean Δx (µm)", "n·Δx (m/s)", "V0 (m/s)", "n·Δx / V0"], brow)))
 
     # figures
-    figs = "".join(_img(name, png, _FIGURE_TITLES.get(name, name), _caption(name, result))
+    figs = "".join(figure_html(name, png, _FIGURE_TITLES.get(name, name), _caption(name, result))
                    for name, png in pngs.items())
     sections.append(("Figures", figs or "<p>No figure.</p>"))
 
