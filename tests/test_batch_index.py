@@ -173,7 +173,7 @@ def test_run_batch_writes_the_index(tmp_path):
     bad = tmp_path / "bad.tif"
     bad.write_text("not a TIFF\n")
     lc = distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=True, host="127.0.0.1",
-                                  dashboard_address=None)
+                                  dashboard_address=":0")     # any free port: 8787 may be taken
     try:
         with distributed.Client(lc) as client:
             table = run_batch([tmp_path / "plus" / "plus.tif", bad], tmp_path / "out", scheduler=client,
