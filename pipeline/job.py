@@ -12,6 +12,8 @@ writes the result folder atomically (:mod:`pipeline.atomic`)::
     DIR/figures/*.png    montage, space-time diagrams, existence diagram, slip
                          profiles, shear-force trace (when given)
     DIR/report.html      one self-contained page with all of it
+    DIR/spacetime/*.tif, bands.csv, tracks.csv, slip_profiles.csv
+                         for Fiji, trackpy, pandas (:mod:`pipeline.exports`)
 
 Parameters are taken, for each one, from the first of: an explicit argument
 (a command-line flag for ``detwave analyze``), the ``config`` file, the
@@ -87,7 +89,7 @@ _DRAW_COST = {"slip_profiles": 4, "spacetime": 3, "existence": 3, "force_trace":
 
 _FIGURE_TITLES = {
     "montage": "Frames during a wave, contact and detached zone outlined",
-    "spacetime": "Space–time diagrams P1–P3 with fitted bands and marker traces",
+    "spacetime": "Space–time diagrams P1–P3 with the fitted bands",
     "existence": "Existence diagram with the measured waves",
     "slip_profiles": "Observed versus predicted slip profile of each wave",
     "force_trace": "Shear-force trace with the wave events",
@@ -324,7 +326,9 @@ class Result:
         """``summary.json`` as text."""
         return _dumps(self.summary)
 
-    def save(self, out_dir: "str | os.PathLike[str]", force: bool = False, *, progress: bool = False) -> Path:
+    def save(self, out_dir: "str | os.PathLike[str]", force: bool = False, *, progress: bool = False,
+             csv_comment: bool = False, figure_formats: "Sequence[str] | str" = ("png",),
+             dpi: int | None = None) -> Path:
         """Write the result folder atomically.
 
         Parameters
@@ -335,6 +339,15 @@ class Result:
             Replace an existing folder (only once the new one is complete).
         progress : bool
             Show a progress bar over the figures on stderr.
+        csv_comment : bool
+            Start bands.csv, tracks.csv and slip_profiles.csv with a ``# detwave <version>``
+            line (:mod:`pipeline.exports`; waves.csv never has one).
+        figure_formats : sequence of {"png", "svg", "pdf"} or str
+            Formats of ``figures/*`` (``"png,svg"`` also accepted); the report embeds PNGs
+            drawn at the default resolution whatever is chosen here.
+        dpi : int, optional
+            Resolution of the PNG (and the images inside PDF/SVG) files; default
+            :data:`pipeline.figures.DPI`, whose PNGs are the report's own.
 
         Returns
         -------
@@ -347,16 +360,18 @@ class Result:
             ``out_dir`` exists and ``force`` is false (nothing is touched), or
             it cannot be written.
         """
-        from . import atomic, report
+        from . import atomic, exports, figures, report
 
+        formats, dpi = figures.check_figure_options(figure_formats, dpi)
         t0 = time.perf_counter()
         with atomic.terminate_as_exception(), \
                 atomic.atomic_folder(out_dir, force=force, protect=self.input_paths()) as tmp:
             (tmp / "waves.csv").write_text(self.waves_csv(), encoding="utf-8", newline="\n")
             (tmp / "figures").mkdir()
             pngs = self.render_pngs(progress=progress)
-            for name, data in pngs.items():
-                (tmp / "figures" / f"{name}.png").write_bytes(data)
+            for rel, data in figures.render_files(self.figures, formats, dpi=dpi, pngs=pngs).items():
+                (tmp / rel).write_bytes(data)
+            exports.write_exports(tmp, self, comment=csv_comment)
             from .provenance import text_paths_visible, utc_now
 
             run = self.summary.setdefault("run", {})
@@ -630,6 +645,9 @@ def _analyze(path, *, pixel_size_m, frame_interval_s, v0_m_s, sliding_direction,
 
     duration = _duration(rec)
     summary = build_summary(rec, msum, linked, values, sources, files, v0, duration, trace, PARAMETERS)
+    from .exports import FORMAT_VERSION
+
+    summary = {"schema": summary.pop("schema"), "format_version": FORMAT_VERSION, **summary}
     summary["provenance"] = {"software": provenance.software_versions(), "input": rec.identity()}
     timings["total_analyze"] = time.perf_counter() - t_start
     run["timings_s"] = {k: round(v, 3) for k, v in timings.items()}
