@@ -43,3 +43,19 @@ def test_theory_parameter_errors_are_user_errors(capsys):
     assert cli.main(["theory", "existence", "--nu", "0.7", "--v0-over-c", "0.1", "--tau-r-over-g", "0.5"]) == 2
     err = capsys.readouterr().err
     assert err.startswith("detwave: error:") and "nu" in err and err.count("\n") == 1
+
+
+def test_a_closed_pipe_ends_quietly_and_a_mistyped_flag_gets_a_suggestion():
+    """`detwave theory existence | head -1` exits 0 without a word on stderr; an unknown flag close to
+    a known one is named with the known one (difflib's ratio ≥ 0.7)."""
+    import subprocess
+    import sys
+
+    cmd = f"'{sys.executable}' -m pipeline theory existence --nu 0.46 | head -1"
+    proc = subprocess.run(["bash", "-o", "pipefail", "-c", cmd], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.startswith("existence boundary") and proc.stderr == ""
+    proc = subprocess.run([sys.executable, "-m", "pipeline", "analyze", "rec.tif", "--out", "o",
+                           "--tip-lenght-um", "3"], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2
+    assert "did you mean --tip-length-um?" in proc.stderr and len(proc.stderr.strip().splitlines()) == 1

@@ -44,8 +44,36 @@ class _Parser(argparse.ArgumentParser):
         return action
 
     def error(self, message: str):  # noqa: D401 - argparse's API
+        message += _did_you_mean(message, _all_options(self))
         line = escape_for_message(f"{self.prog}: {message} (see '{self.prog} --help')", limit=_MAX_LINE)
         self.exit(EXIT_USAGE, f"detwave: error: {line.removeprefix('detwave: ')}\n")
+
+
+def _all_options(parser: argparse.ArgumentParser) -> set[str]:
+    """Every option string of a parser and of its subcommands' parsers."""
+    out: set[str] = set()
+    for action in parser._actions:   # argparse keeps them there (groups included)
+        out.update(action.option_strings)
+        for sub in (getattr(action, "choices", None) or {}).values() if isinstance(
+                getattr(action, "choices", None), dict) else ():
+            out |= _all_options(sub)
+    return out
+
+
+def _did_you_mean(message: str, options: set[str]) -> str:
+    """", did you mean --x?" for each unrecognised option close to a known one ('' if none)."""
+    import difflib
+
+    if not message.startswith("unrecognized arguments:"):
+        return ""
+    known = sorted(o for o in options if o.startswith("--"))
+    hints = []
+    for token in message.split(":", 1)[1].split():
+        flag = token.split("=", 1)[0]
+        close = difflib.get_close_matches(flag, known, n=1, cutoff=0.7) if flag.startswith("--") else []
+        if close:
+            hints.append(f"{flag}: did you mean {close[0]}?")
+    return ("; " + "; ".join(hints)) if hints else ""
 
 
 def _is_number(text: str) -> bool:
@@ -190,6 +218,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         if debug:
             raise
         return _print_error(exc)
+    except BrokenPipeError:
+        # the reader of the output went away (`detwave theory existence | head`): not an error;
+        # the rest of the output goes nowhere, so the interpreter's final flush does not fail again
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
     except ValueError as exc:
         if debug:
             raise
