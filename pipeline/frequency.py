@@ -9,8 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .masks import MaskModel
-from .slip import FrameCache, _pick, clean_frames, prepare_texture, shift_scores, texture_shift
+from .drift import texture_drift_v0  # re-exported: V0 from the images lives in pipeline.drift
 
 __all__ = ["branch_frequency", "texture_drift_v0", "frequency_summary"]
 
@@ -30,89 +29,6 @@ def branch_frequency(t_centre_s: np.ndarray) -> float:
     if t.size < 2 or t[-1] <= t[0]:
         return float("nan")
     return float((t.size - 1) / (t[-1] - t[0]))
-
-
-def texture_drift_v0(mm: MaskModel, times: np.ndarray, covered: np.ndarray,
-                     cache: FrameCache, n_avg: int = 4) -> tuple[float, float]:
-    """V0 from the texture's displacement over whole stick-slip cycles.
-
-    Between the clean frames just after the first wave and those just after the
-    last wave, the interface has slipped by the sum of the unit slips in between
-    during whole cycles: their ratio is the long-time sliding speed.
-
-    Registers the whole width of the channel's inner rows; returns (the drift speed in
-    px/s along the strip, signed along +x; the time span used). NaN when no clean frames exist at both ends.
-    """
-    ch = mm.channel
-    w = ch.width
-    clean = clean_frames(covered, 0, w)
-    # same phase of the stick-slip cycle at both ends: just after the first wave and
-    # just after the last one, so the span holds whole cycles (slip steps, stick phases)
-    busy = np.flatnonzero(~clean)
-    if busy.size == 0:
-        return float("nan"), float("nan")
-    runs = np.split(busy, np.flatnonzero(np.diff(busy) > 1) + 1)
-    if len(runs) < 2:
-        return float("nan"), float("nan")
-    fb = _pick(clean, int(runs[0][-1]) + 1, +1, n_avg)
-    fa = _pick(clean, int(runs[-1][-1]) + 1, +1, n_avg)
-    if not fb or not fa or fa[0] <= fb[-1]:
-        return float("nan"), float("nan")
-    xs = np.array([0.0, w - 1.0])
-    ra = int(np.ceil(max(ch.line_rows(0.12, xs)))) - cache.r0
-    rb = int(np.floor(min(ch.line_rows(0.88, xs)))) + 1 - cache.r0
-    if rb - ra < 4:
-        return float("nan"), float("nan")
-    ib_full = cache.mean(fb)
-    ia_full = cache.mean(fa)
-    # windows across the view, each searched over +-3/8 of the view in the after-band;
-    # they vote (robust z-scores) for the common integer shift, which each refines
-    # to sub-pixel; the median over windows is the drift
-    win = int(np.clip(w // 5, 32, 96))
-    search = max(int(0.375 * w), 8)
-    y_pad = 2
-    r_lo, r_hi = max(ra - y_pad, 0), min(rb + y_pad, ia_full.shape[0])
-    wide = prepare_texture(ia_full[r_lo:r_hi], None, taper=False)
-    cands = []
-    for xa in range(0, w - win + 1, max(win // 2, 1)):
-        xb = xa + win
-        valid = mm.valid_mask[cache.r0 + ra:cache.r0 + rb, xa:xb]
-        sc_full, dys_full = shift_scores(prepare_texture(ib_full[ra:rb, xa:xb], valid, taper=False), wide,
-                                         xa, ra - r_lo, w, y_pad)
-        # keep shifts within +-search, expressed on the common axis
-        ks = np.arange(-w, w + 1)
-        keep = np.abs(ks) <= search
-        cands.append((xa, xb, valid, sc_full[keep], dys_full[keep]))
-    Z = []
-    for _, _, _, sc, _ in cands:
-        f = np.isfinite(sc)
-        if f.sum() >= 5:
-            med = np.median(sc[f])
-            mad = 1.4826 * np.median(np.abs(sc[f] - med)) + 1e-6
-            Z.append(np.where(f, (sc - med) / mad, 0.0))
-    if not Z:
-        return float("nan"), float("nan")
-    k_ref = int(np.argmax(np.sum(Z, axis=0))) - search
-    shifts = []
-    for xa, xb, valid, sc, dys in cands:
-        lo, hi = k_ref - 2 + search, k_ref + 3 + search
-        loc = sc[max(lo, 0):min(hi, sc.size)]
-        if not np.isfinite(loc).any():
-            continue
-        j = max(lo, 0) + int(np.nanargmax(loc))
-        kx, ky = j - search, int(dys[j])
-        if not (0 <= xa + kx and xb + kx <= w and 0 <= ra + ky and rb + ky <= ia_full.shape[0]):
-            continue
-        va = mm.valid_mask[cache.r0 + ra + ky:cache.r0 + rb + ky, xa + kx:xb + kx]
-        ry, rx, _ = texture_shift(prepare_texture(ib_full[ra:rb, xa:xb], valid),
-                                  prepare_texture(ia_full[ra + ky:rb + ky, xa + kx:xb + kx], valid & va))
-        if abs(rx) <= 2 and abs(ry) <= 2:
-            shifts.append(((kx + rx) + (ky + ry) * ch.slope) * ch.cos_tilt)
-    if not shifts:
-        return float("nan"), float("nan")
-    s = float(np.median(shifts))
-    span = float(np.mean(times[fa]) - np.mean(times[fb]))
-    return s / span, span
 
 
 def frequency_summary(waves_df, v0_m_s: float | None, v0_measured_m_s: float | None) -> dict:

@@ -231,7 +231,7 @@ def measure_recording(rec, *, v0_m_s: float | None = None, sliding_sign: int = +
 
     # thousands of small matrix products and filters: extra BLAS/OpenCV threads only cost CPU
     with single_threaded():
-        waves_df, bands_df, profiles, tracks_df, v0_meas = measure_waves(
+        waves_df, bands_df, profiles, tracks_df, v0_meas, v0_meas_se = measure_waves(
             rec, mm, tracks, times, px, dt, sliding_sign=sliding_sign, gains=st.gain, workers=workers,
             progress=progress)
     timings["slip_s"] = time.perf_counter() - t0
@@ -246,6 +246,7 @@ def measure_recording(rec, *, v0_m_s: float | None = None, sliding_sign: int = +
         "frequency_plus_hz": freq["frequency_plus_hz"],
         "frequency_minus_hz": freq["frequency_minus_hz"],
         "v0_measured_m_s": v0_meas,
+        "v0_measured_stderr_m_s": v0_meas_se,
         "v0_given_m_s": v0_m_s,
         "n_dx_over_v0": freq["n_dx_over_v0"],
         "pixel_size_m": px, "frame_interval_s": dt, "n_frames": n_frames,
@@ -305,12 +306,14 @@ def measure_waves(rec, mm: MaskModel, tracks: list[WaveTrack], times: np.ndarray
         wave_id -> DataFrame of the slip profiles.
     tracks_df : DataFrame
         Marker/dirt particle positions.
-    v0_measured_m_s : float
-        V0 from the texture drift (NaN with fewer than 2 waves).
+    v0_measured_m_s, v0_measured_stderr_m_s : float
+        V0 from the texture drift, chained over the stick phases
+        (:func:`pipeline.drift.texture_drift_v0`), and its standard error; NaN with
+        fewer than 2 waves or when no step of the chain matched unambiguously.
     """
     n_frames, h, w = (int(s) for s in rec.shape)
     from .slip import FrameCache, WaveGeometry, coverage
-    from .frequency import texture_drift_v0
+    from .drift import texture_drift_v0
 
     ch = mm.channel
     x_mid = 0.5 * (w - 1)
@@ -343,7 +346,8 @@ def measure_waves(rec, mm: MaskModel, tracks: list[WaveTrack], times: np.ndarray
                                  sliding_sign, x_mid)
 
     def drift():
-        return texture_drift_v0(mm, times, covered, cache_of_thread()) if len(tracks) >= 2 else (np.nan, np.nan)
+        return (texture_drift_v0(mm, times, covered, cache_of_thread()) if len(tracks) >= 2
+                else (np.nan, np.nan, np.nan))
 
     bar = None
     if progress and tracks:
@@ -383,12 +387,13 @@ def measure_waves(rec, mm: MaskModel, tracks: list[WaveTrack], times: np.ndarray
     tracks_df = (pd.concat(all_tracks, ignore_index=True) if all_tracks
                  else pd.DataFrame(columns=["wave_id", "track_id", "frame", "x_px", "y_px"]))
 
-    # V0 from the long-time drift of the texture (needs >= 2 waves for a meaningful mean)
-    v0_meas = float("nan")
-    drift_px_s, _span = drift_res
+    # V0 from the drift of the texture over whole cycles (needs >= 2 waves)
+    v0_meas, v0_se = float("nan"), float("nan")
+    drift_px_s, _span, drift_se = drift_res
     if len(tracks) >= 2 and np.isfinite(drift_px_s):
         v0_meas = drift_px_s * px * sliding_sign
-    return waves_df, bands_df, profiles, tracks_df, v0_meas
+        v0_se = drift_se * px
+    return waves_df, bands_df, profiles, tracks_df, v0_meas, v0_se
 
 
 def _measure_one_wave(rec, mm: MaskModel, tr: WaveTrack, g, times: np.ndarray, covered: np.ndarray, cache,
