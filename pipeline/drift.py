@@ -167,7 +167,8 @@ def texture_drift_v0(mm: MaskModel, times: np.ndarray, covered: np.ndarray,
     --------
     >>> from pipeline.measure import ArrayRecording
     >>> from pipeline.masks import build_mask_model
-    >>> rec = ArrayRecording(np.full((6, 40, 64), 500, np.uint16), 1e-6, 1e-3)
+    >>> img = np.full((6, 40, 64), 200, np.uint16); img[:, 12:28] = 2000
+    >>> rec = ArrayRecording(img, 1e-6, 1e-3)
     >>> mm = build_mask_model(rec)
     >>> texture_drift_v0(mm, np.arange(6) * 1e-3, np.zeros((6, 64), bool),
     ...                  FrameCache(rec, mm, 0, 40, gains=np.ones(6)))
