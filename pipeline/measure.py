@@ -26,7 +26,8 @@ WAVE_COLUMNS = ["wave_id", "branch", "c_m_s", "c_stderr_m_s", "dx_um", "dx_stder
                 "zone_width_um", "frame_first", "frame_last", "t_first_s", "t_last_s",
                 # extras
                 "t_center_s", "x_first_px", "x_last_px", "n_frames_fit", "lines_used", "dx_agreement_um",
-                "dx_tracks_stderr_um", "n_slip_windows", "zone_width_int_um", "c_lines_m_s"]
+                "dx_tracks_stderr_um", "n_slip_windows", "zone_width_int_um", "c_lines_m_s",
+                "zone_width_stderr_um", "zone_width_over_dx", "complete"]
 
 
 @dataclass
@@ -341,9 +342,11 @@ def measure_waves(rec, mm: MaskModel, tracks: list[WaveTrack], times: np.ndarray
             c = local.cache = FrameCache(rec, mm, ra, rb, max_frames=cache_frames, gains=gains)
         return c
 
+    exposure = getattr(getattr(rec, "metadata", None), "exposure_s", None)
+
     def one(k):
         return _measure_one_wave(rec, mm, tracks[k], geoms[k], times, covered, cache_of_thread(), px, dt,
-                                 sliding_sign, x_mid)
+                                 sliding_sign, x_mid, exposure)
 
     def drift():
         return (texture_drift_v0(mm, times, covered, cache_of_thread()) if len(tracks) >= 2
@@ -396,12 +399,27 @@ def measure_waves(rec, mm: MaskModel, tracks: list[WaveTrack], times: np.ndarray
     return waves_df, bands_df, profiles, tracks_df, v0_meas, v0_se
 
 
+def _complete(g, times: np.ndarray, width: int) -> bool:
+    """False when the recording's first or last frame cuts the wave: it is seen in the
+    first (last) two frames and its law still has the zone in view there."""
+    n = times.size
+
+    def in_view(t):
+        x = float(g.x(t))
+        return -g.half_width <= x <= width - 1 + g.half_width
+
+    cut_start = g.frame_first <= 1 and in_view(times[0])
+    cut_end = g.frame_last >= n - 2 and in_view(times[-1])
+    return not (cut_start or cut_end)
+
+
 def _measure_one_wave(rec, mm: MaskModel, tr: WaveTrack, g, times: np.ndarray, covered: np.ndarray, cache,
-                      px: float, dt: float, sliding_sign: int, x_mid: float):
+                      px: float, dt: float, sliding_sign: int, x_mid: float, exposure_s: float | None = None):
     """One wave of :func:`measure_waves`: (row of the waves table, band rows, slip profiles,
     particle tracks with this wave's own track ids from 0, or None)."""
     from .slip import measure_slip, slip_profile
     from .tracks import marker_profile, particle_step, particles_with_step
+    from .zone import zone_width
 
     ch = mm.channel
     cos = ch.cos_tilt
@@ -443,13 +461,15 @@ def _measure_one_wave(rec, mm: MaskModel, tr: WaveTrack, g, times: np.ndarray, c
     if not (tt.min() - dt <= t_c <= tt.max() + dt):
         t_c = float("nan")
     dx_um = dxp * px * 1e6 * sliding_sign
+    zw_px, zw_se_px, zw_area_px = zone_width(cache, mm, g, times, exposure_s=exposure_s)
+    zw_um = zw_px / cos * px * 1e6
     dx_se_um = sl["dx_stderr_px"] * px * 1e6
     dxt_um = step / cos * px * 1e6 * sliding_sign if np.isfinite(step) else np.nan
     lines_used = [n for n in tr.fits if n.startswith("P")]
     row = {
         "wave_id": None, "branch": "+" if c > 0 else "-", "c_m_s": c, "c_stderr_m_s": se_c,
         "dx_um": dx_um, "dx_stderr_um": dx_se_um, "dx_tracks_um": dxt_um,
-        "zone_width_um": tr.width_px * cos * px * 1e6,
+        "zone_width_um": zw_um,
         "frame_first": int(tr.frames.min()), "frame_last": int(tr.frames.max()),
         "t_first_s": float(times[tr.frames.min()]), "t_last_s": float(times[tr.frames.max()]),
         "t_center_s": t_c, "x_first_px": float(f.x(tt.min())), "x_last_px": float(f.x(tt.max())),
@@ -457,8 +477,11 @@ def _measure_one_wave(rec, mm: MaskModel, tr: WaveTrack, g, times: np.ndarray, c
         "dx_agreement_um": dxt_um - dx_um if np.isfinite(dxt_um) and np.isfinite(dx_um) else np.nan,
         "dx_tracks_stderr_um": step_se * px * 1e6 if np.isfinite(step_se) else np.nan,
         "n_slip_windows": int(sl["n_windows"]),
-        "zone_width_int_um": tr.width_int_px * cos * px * 1e6,
+        "zone_width_int_um": zw_area_px / cos * px * 1e6,
         "c_lines_m_s": ";".join(f"{n}={tr.fits[n].v * px / cos * sliding_sign:.6g}" for n in lines_used),
+        "zone_width_stderr_um": zw_se_px / cos * px * 1e6,
+        "zone_width_over_dx": zw_um / abs(dx_um) if np.isfinite(dx_um) and dx_um != 0 else np.nan,
+        "complete": _complete(g, times, mm.channel.width),
     }
     bands = [{"wave_id": None, "line": name, "v_px_s": fl.v, "x0_px": fl.x0, "t_ref_s": fl.t_ref,
               "se_v_px_s": fl.se_v, "t_first_s": float(tt.min()), "t_last_s": float(tt.max()), "n": fl.n}

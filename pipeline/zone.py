@@ -1,0 +1,216 @@
+"""The detached zone's width: its extent along x on the strip's centre line at mid-crossing.
+
+The theory predicts that a wave's zone spans exactly its unit slip Δx along x
+(|η| < α ⇔ |x − ct| < Δx/2), so the width is a test of the theory, reported with
+its standard error.
+
+In each of the frames nearest the wave's crossing of the view centre (the zone
+whole in view), the darkness ``1 − n`` along the centre line is fitted by a
+zone of width ``W`` and depth ``A`` on a flat base, seen through the motion
+blur of the exposure (a box of length ``b = |v| · exposure``) and a Gaussian
+optical blur ``σ``:
+
+    d(x) = base + A · (σ/b) [ψ(x₊₊) − ψ(x₊₋) − ψ(x₋₊) + ψ(x₋₋)],
+    x±± = (x − x_c ± W/2 ± b/2)/σ,  ψ(z) = z Φ(z) + φ(z)
+
+(the box ⊛ box ⊛ Gaussian in closed form). ``W`` and ``b`` enter symmetrically:
+with a known exposure ``b`` is fixed; without it the better of two fits is kept,
+``b = 0`` (a short exposure) and ``b = |v| · frame interval`` (the whole interval). The width is the median over the frames,
+its standard error from their spread. A robust (soft-L1) fit keeps the wake and
+the texture from pulling it.
+"""
+from __future__ import annotations
+
+import numpy as np
+from scipy.optimize import least_squares
+from scipy.special import ndtr
+
+__all__ = ["zone_model", "fit_zone_profile", "zone_width"]
+
+_SQ2PI = np.sqrt(2 * np.pi)
+
+
+def _psi(z):
+    return z * ndtr(z) + np.exp(-0.5 * z * z) / _SQ2PI
+
+
+def zone_model(x, xc: float, width: float, blur: float, sigma: float) -> np.ndarray:
+    """Darkness of a unit-depth zone of ``width`` (px) at ``xc``, box-blurred over ``blur``
+    and Gaussian-blurred by ``sigma``.
+
+    Examples
+    --------
+    >>> x = np.arange(-30, 31, 0.5)
+    >>> round(float(np.sum(zone_model(x, 0.0, 12.0, 20.0, 1.0)) * 0.5), 3)   # area = width
+    12.0
+    >>> round(float(zone_model(np.array([6.0]), 0.0, 12.0, 0.0, 1.0)[0]), 3)  # half depth at the edge
+    0.5
+    """
+    x = np.asarray(x, float)
+    s = max(float(sigma), 1e-3)
+    b = float(blur)
+    if b < 1e-3 * s:
+        return ndtr((x - xc + width / 2) / s) - ndtr((x - xc - width / 2) / s)
+    u = x - xc
+    return (s / b) * (_psi((u + width / 2 + b / 2) / s) - _psi((u + width / 2 - b / 2) / s)
+                      - _psi((u - width / 2 + b / 2) / s) + _psi((u - width / 2 - b / 2) / s))
+
+
+def fit_zone_profile(x: np.ndarray, d: np.ndarray, xc0: float, width0: float, *, blur: float | None,
+                     blur_max: float = 0.0) -> dict | None:
+    """Fit :func:`zone_model` (plus depth and base) to one darkness profile ``d(x)``.
+
+    ``blur`` (px) fixed when the exposure is known. Otherwise two hypotheses are
+    fitted, no motion blur and the blur of an exposure lasting the whole frame
+    interval (``blur_max``), and the better fit is kept: the model being symmetric
+    in width and blur, a free blur could not tell the zone from its smear.
+    The depth is at most 1 (a fully detached pixel is as dark as the background).
+    Returns dict(width, xc, depth, base, sigma, blur, area_width, cost) or None
+    when the fit fails or finds no zone.
+
+    Examples
+    --------
+    >>> x = np.arange(0, 80.0)
+    >>> d = 0.02 + 0.6 * zone_model(x, 41.3, 14.0, 17.0, 1.2)
+    >>> r = fit_zone_profile(x, d, 40.0, 20.0, blur=17.0)
+    >>> round(r["width"], 2), round(r["xc"], 2)
+    (14.0, 41.3)
+    >>> r = fit_zone_profile(x, d, 40.0, 20.0, blur=None, blur_max=17.0)   # exposure unknown
+    >>> round(r["width"], 2), r["blur"]
+    (14.0, 17.0)
+    >>> d = 0.02 + 0.6 * zone_model(x, 41.3, 14.0, 0.0, 1.2)               # instantaneous frame
+    >>> r = fit_zone_profile(x, d, 40.0, 20.0, blur=None, blur_max=17.0)
+    >>> round(r["width"], 2), r["blur"]
+    (14.0, 0.0)
+    """
+    if blur is None:
+        fits = [r for r in (_fit_one(x, d, xc0, width0, bb) for bb in {0.0, float(max(blur_max, 0.0))})
+                if r is not None]
+        return min(fits, key=lambda r: r["cost"]) if fits else None
+    return _fit_one(x, d, xc0, width0, float(blur))
+
+
+def _fit_one(x, d, xc0: float, width0: float, blur: float) -> dict | None:
+    x = np.asarray(x, float)
+    d = np.asarray(d, float)
+    ok = np.isfinite(d)
+    x, d = x[ok], d[ok]
+    if x.size < 8:
+        return None
+    span = float(np.ptp(x))
+    w0 = float(np.clip(width0, 2.0, 0.8 * span))
+    base0 = float(np.percentile(d, 20))
+    a0 = float(np.clip(np.percentile(d, 95) - base0, 1e-3, 1.0))
+
+    def resid(p):
+        return p[3] + p[2] * zone_model(x, p[0], p[1], blur, p[4]) - d
+
+    lo = np.array([x.min(), 0.5, 0.0, -1.0, 0.3])
+    # optical blur: a few px at most (a wider edge is the motion blur's, or a ramp of the zone)
+    hi = np.array([x.max(), span, 1.05, 1.0, max(2.5, 0.1 * w0)])
+    p0 = np.clip([xc0, w0, a0, base0, 1.0], lo + 1e-6, hi - 1e-6)
+    # a robust scale from the profile's own pixel noise (differences of neighbours)
+    noise = 1.4826 * float(np.median(np.abs(np.diff(d)))) / np.sqrt(2) + 1e-4
+    try:
+        res = least_squares(resid, p0, bounds=(lo, hi), loss="soft_l1", f_scale=2 * noise, max_nfev=200)
+    except (ValueError, np.linalg.LinAlgError):
+        return None
+    if res.status <= 0:
+        return None
+    xc, w, a, base, sig = (float(v) for v in res.x)
+    if not a > 3 * noise:
+        return None
+    sel = np.abs(x - xc) <= 0.5 * (w + blur) + 3 * sig + 2
+    dxs = float(np.median(np.diff(x))) if x.size > 1 else 1.0
+    # the model's area is the width times the depth, whatever the blur
+    area = float(np.sum(d[sel] - base) * dxs / a) if sel.any() else float("nan")
+    return {"width": w, "xc": xc, "depth": a, "base": base, "sigma": sig, "blur": blur, "area_width": area,
+            "cost": float(res.cost)}
+
+
+def zone_width(cache, mm, geom, times: np.ndarray, *, exposure_s: float | None, n_frames: int = 5):
+    """Width of a wave's detached zone on the strip's centre line at its mid-crossing (px along x).
+
+    Parameters
+    ----------
+    cache : pipeline.slip.FrameCache
+    mm : pipeline.masks.MaskModel
+    geom : pipeline.slip.WaveGeometry
+        The wave's centre law and (channel-wide) half width.
+    times : ndarray
+        Frame times (s).
+    exposure_s : float or None
+        The exposure (motion blur = |v| · exposure); None when unknown.
+    n_frames : int
+        Frames nearest the mid-crossing that are fitted.
+
+    Returns
+    -------
+    width_px, stderr_px, area_width_px : float
+        Median width over the frames, its standard error, and the median of the
+        integrated darkness over the fitted depth (a second estimate); NaN when
+        the zone is never whole in view.
+    """
+    nan3 = (float("nan"), float("nan"), float("nan"))
+    ch = mm.channel
+    w = ch.width
+    dt = float(np.median(np.diff(times))) if times.size > 1 else 1.0
+    v = abs(geom.v)
+    blur = None if exposure_s is None or not np.isfinite(exposure_s) else v * float(exposure_s)
+    b_max = v * dt if blur is None else blur
+    w0 = 2 * geom.half_width
+    reach = 0.5 * (w0 + b_max) + max(8.0, 0.6 * w0) + 3
+    f0, f1 = max(geom.frame_first, 0), min(geom.frame_last, times.size - 1)
+    frames = np.arange(f0, f1 + 1)
+    if frames.size == 0:
+        return nan3
+    e_half = 0.5 * (exposure_s if blur is not None else 0.0)
+    xc = geom.x(times[frames] + e_half)
+    whole = (xc - reach >= 0) & (xc + reach <= w - 1)
+    if not whole.any():
+        return nan3
+    frames, xc = frames[whole], xc[whole]
+    t_mid = float(geom.t_at(0.5 * (w - 1))) if geom.v != 0 else float(np.mean(times[frames]))
+    order = np.argsort(np.abs(times[frames] - t_mid))[:n_frames]
+    # the centre line and a band of +-6 % of the channel width around it
+    half_band = max(1.0, 0.06 * ch.width_px)
+    hyps = [blur] if blur is not None else sorted({0.0, float(b_max)})
+    fits = {hb: [] for hb in hyps}
+    for k in order:
+        f, x_c = int(frames[k]), float(xc[k])
+        c0, c1 = int(max(0, np.floor(x_c - reach))), int(min(w, np.ceil(x_c + reach) + 1))
+        cols = np.arange(c0, c1)
+        rows = ch.line_rows(0.5, cols.astype(float))
+        r_lo = int(np.floor(rows.min() - half_band)) - cache.r0
+        r_hi = int(np.ceil(rows.max() + half_band)) + 1 - cache.r0
+        if r_lo < 0 or r_hi > cache.r1 - cache.r0:
+            continue
+        # whole rows: the normalisation's background and span are per pixel of the view
+        img = cache.crop([f], (r_lo, r_hi))[0]
+        n = mm.normalize(img, cache.r0 + r_lo, smoothed=False, gain=1.0)[:, c0:c1]
+        rr = np.arange(r_lo, r_hi)[:, None] + cache.r0
+        band = np.abs(rr - rows[None, :]) <= half_band
+        valid = mm.valid_mask[cache.r0 + r_lo:cache.r0 + r_hi, c0:c1] & band
+        cnt = valid.sum(axis=0)
+        d = np.where(cnt > 0, 1.0 - np.sum(np.where(valid, n, 0.0), axis=0) / np.maximum(cnt, 1), np.nan)
+        for hb in hyps:
+            r = fit_zone_profile(cols.astype(float), d, x_c, w0, blur=hb)
+            if r is not None and abs(r["xc"] - x_c) < 0.5 * w0 + 4:
+                fits[hb].append(r)
+    # exposure unknown: the hypothesis (no blur / whole-interval blur) that fits the
+    # wave's frames best together (one frame's texture can favour either)
+    good = [hb for hb in hyps if fits[hb]]
+    if not good:
+        return nan3
+    best = max(good, key=lambda hb: (len(fits[hb]), -sum(r["cost"] for r in fits[hb])))
+    fits = fits[best]
+    if not fits:
+        return nan3
+    ws = np.array([r["width"] for r in fits])
+    aw = np.array([r["area_width"] for r in fits])
+    med = float(np.median(ws))
+    if ws.size >= 3:
+        se = 1.2533 * float(np.std(ws, ddof=1)) / np.sqrt(ws.size)
+    else:
+        se = float(np.ptp(ws)) if ws.size == 2 else 0.1 * med
+    return med, se, float(np.nanmedian(aw)) if np.isfinite(aw).any() else float("nan")
