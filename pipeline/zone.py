@@ -22,7 +22,6 @@ the texture from pulling it.
 from __future__ import annotations
 
 import numpy as np
-from scipy.optimize import least_squares
 from scipy.special import ndtr
 
 __all__ = ["zone_model", "fit_zone_profile", "zone_width"]
@@ -56,6 +55,24 @@ def zone_model(x, xc: float, width: float, blur: float, sigma: float) -> np.ndar
                       - _psi((u - width / 2 + b / 2) / s) + _psi((u - width / 2 - b / 2) / s))
 
 
+def _model_jac(x, xc, width, blur, sigma):
+    """:func:`zone_model` and its derivatives in (xc, width, sigma), broadcasting over rows
+    (dψ/dz = Φ and ψ − zΦ = φ). A blur below 0.02 px is taken as 0.02 px (no difference)."""
+    s = np.maximum(sigma, 1e-3)
+    b = np.maximum(blur, 0.02)
+    u = x - xc
+    zs = [(u + width / 2 + b / 2) / s, (u + width / 2 - b / 2) / s,
+          (u - width / 2 + b / 2) / s, (u - width / 2 - b / 2) / s]
+    sg = (1.0, -1.0, -1.0, 1.0)
+    cdf = [ndtr(z) for z in zs]
+    pdf = [np.exp(-0.5 * z * z) / _SQ2PI for z in zs]
+    m = (s / b) * sum(g * (z * c + p) for g, z, c, p in zip(sg, zs, cdf, pdf))
+    d_xc = -sum(g * c for g, c in zip(sg, cdf)) / b
+    d_w = 0.5 * (cdf[0] - cdf[1] + cdf[2] - cdf[3]) / b
+    d_s = sum(g * p for g, p in zip(sg, pdf)) / b
+    return m, d_xc, d_w, d_s
+
+
 def fit_zone_profile(x: np.ndarray, d: np.ndarray, xc0: float, width0: float, *, blur: float | None,
                      blur_max: float = 0.0) -> dict | None:
     """Fit :func:`zone_model` (plus depth and base) to one darkness profile ``d(x)``.
@@ -83,52 +100,98 @@ def fit_zone_profile(x: np.ndarray, d: np.ndarray, xc0: float, width0: float, *,
     >>> round(r["width"], 2), r["blur"]
     (14.0, 0.0)
     """
-    if blur is None:
-        fits = [r for r in (_fit_one(x, d, xc0, width0, bb) for bb in {0.0, float(max(blur_max, 0.0))})
-                if r is not None]
-        return min(fits, key=lambda r: r["cost"]) if fits else None
-    return _fit_one(x, d, xc0, width0, float(blur))
-
-
-def _fit_one(x, d, xc0: float, width0: float, blur: float) -> dict | None:
+    hyps = [float(blur)] if blur is not None else sorted({0.0, float(max(blur_max, 0.0))})
     x = np.asarray(x, float)
     d = np.asarray(d, float)
-    ok = np.isfinite(d)
-    x, d = x[ok], d[ok]
-    if x.size < 8:
-        return None
-    span = float(np.ptp(x))
-    w0 = float(np.clip(width0, 2.0, 0.8 * span))
-    base0 = float(np.percentile(d, 20))
-    a0 = float(np.clip(np.percentile(d, 95) - base0, 1e-3, 1.0))
+    fits = [r for r in fit_profiles(np.tile(x, (len(hyps), 1)), np.tile(d, (len(hyps), 1)),
+                                    np.full(len(hyps), float(xc0)), float(width0), np.array(hyps))
+            if r is not None]
+    return min(fits, key=lambda r: r["cost"]) if fits else None
 
-    def resid(p):
-        return p[3] + p[2] * zone_model(x, p[0], p[1], blur, p[4]) - d
 
-    lo = np.array([x.min(), 0.5, 0.0, -1.0, 0.3])
+def fit_profiles(X: np.ndarray, D: np.ndarray, xc0: np.ndarray, width0: float, blur: np.ndarray) -> list:
+    """:func:`fit_zone_profile` of several profiles at once, each row with its own fixed
+    blur (NaN in ``D`` ignored): a list of dicts (or None per row)."""
+    X = np.asarray(X, float)
+    D = np.asarray(D, float)
+    n = X.shape[0]
+    valid = np.isfinite(D)
+    Dz = np.where(valid, D, 0.0)
+    B = np.asarray(blur, float)[:, None]
+    span = np.array([np.ptp(X[i][valid[i]]) if valid[i].sum() >= 8 else 0.0 for i in range(n)])
+    w0 = np.clip(width0, 2.0, np.maximum(0.8 * span, 2.0))
+    base0 = np.array([np.percentile(D[i][valid[i]], 20) if valid[i].any() else 0.0 for i in range(n)])
+    a0 = np.array([np.percentile(D[i][valid[i]], 95) if valid[i].any() else 0.0 for i in range(n)]) - base0
+    xmin = np.where(valid, X, np.inf).min(axis=1)
+    xmax = np.where(valid, X, -np.inf).max(axis=1)
+    lo = np.column_stack([xmin, np.full(n, 0.5), np.zeros(n), np.full(n, -1.0), np.full(n, 0.3)])
     # optical blur: a few px at most (a wider edge is the motion blur's, or a ramp of the zone)
-    hi = np.array([x.max(), span, 1.05, 1.0, max(2.5, 0.1 * w0)])
-    p0 = np.clip([xc0, w0, a0, base0, 1.0], lo + 1e-6, hi - 1e-6)
-    # a robust scale from the profile's own pixel noise (differences of neighbours)
-    noise = 1.4826 * float(np.median(np.abs(np.diff(d)))) / np.sqrt(2) + 1e-4
-    try:
-        res = least_squares(resid, p0, bounds=(lo, hi), loss="soft_l1", f_scale=2 * noise, max_nfev=200)
-    except (ValueError, np.linalg.LinAlgError):
-        return None
-    if res.status <= 0:
-        return None
-    xc, w, a, base, sig = (float(v) for v in res.x)
-    if not a > 3 * noise:
-        return None
-    sel = np.abs(x - xc) <= 0.5 * (w + blur) + 3 * sig + 2
-    dxs = float(np.median(np.diff(x))) if x.size > 1 else 1.0
-    # the model's area is the width times the depth, whatever the blur
-    area = float(np.sum(d[sel] - base) * dxs / a) if sel.any() else float("nan")
-    return {"width": w, "xc": xc, "depth": a, "base": base, "sigma": sig, "blur": blur, "area_width": area,
-            "cost": float(res.cost)}
+    hi = np.column_stack([xmax, np.maximum(span, 1.0), np.full(n, 1.05), np.ones(n),
+                          np.full(n, max(2.5, 0.1 * float(np.max(w0))))])
+    p0 = np.column_stack([xc0, w0, np.clip(a0, 1e-3, 1.0), base0, np.ones(n)])
+    p0 = np.clip(p0, lo + 1e-6, np.maximum(hi - 1e-6, lo + 2e-6))
+    # a robust scale from each profile's own pixel noise (differences of neighbours)
+    noise = np.array([1.4826 * np.median(np.abs(np.diff(D[i][valid[i]]))) / np.sqrt(2) + 1e-4
+                      if valid[i].sum() >= 2 else 1.0 for i in range(n)])
+
+    def model(p):
+        m, d_xc, d_w, d_s = _model_jac(X, p[:, 0:1], p[:, 1:2], B, p[:, 4:5])
+        r = np.where(valid, p[:, 3:4] + p[:, 2:3] * m - Dz, 0.0)
+        J = np.stack([p[:, 2:3] * d_xc, p[:, 1:2] * 0 + p[:, 2:3] * d_w, m, np.ones_like(m),
+                      p[:, 2:3] * d_s], axis=-1) * valid[..., None]
+        return r, J
+
+    p, cost = _robust_lm_batch(model, p0, lo, hi, 2 * noise)
+    out = []
+    for i in range(n):
+        xc, w, a, base, sig = (float(v) for v in p[i])
+        if valid[i].sum() < 8 or not np.isfinite(cost[i]) or not a > 3 * noise[i]:
+            out.append(None)
+            continue
+        b = float(B[i, 0])
+        sel = valid[i] & (np.abs(X[i] - xc) <= 0.5 * (w + b) + 3 * sig + 2)
+        # the model's area is the width times the depth, whatever the blur
+        area = float(np.sum(D[i][sel] - base) / a) if sel.any() else float("nan")
+        out.append({"width": w, "xc": xc, "depth": a, "base": base, "sigma": sig, "blur": b,
+                    "area_width": area, "cost": float(cost[i])})
+    return out
 
 
-def zone_width(cache, mm, geom, times: np.ndarray, *, exposure_s: float | None, n_frames: int = 5):
+def _robust_lm_batch(model, p0, lo, hi, f_scale, n_iter: int = 40):
+    """Levenberg–Marquardt on the soft-L1 loss (iteratively reweighted) for each row of
+    ``p0`` at once, each step clipped to ``[lo, hi]``; returns (p, cost per row)."""
+    f = np.asarray(f_scale, float)[:, None]
+
+    def cost_of(r):
+        return np.sum(2 * f ** 2 * (np.sqrt(1 + (r / f) ** 2) - 1), axis=1)
+
+    p = p0.copy()
+    r, J = model(p)
+    cost = cost_of(r)
+    lam = np.full(p.shape[0], 1e-3)
+    eye = np.eye(p.shape[1])
+    for _ in range(n_iter):
+        wt = 1.0 / np.sqrt(1 + (r / f) ** 2)
+        JW = J * wt[..., None]
+        H = np.einsum("nmi,nmj->nij", JW, J)
+        g = np.einsum("nmi,nm->ni", JW, r)
+        A = H + lam[:, None, None] * (H * eye + 1e-12 * eye)
+        try:
+            step = np.linalg.solve(A, -g[..., None])[..., 0]
+        except np.linalg.LinAlgError:
+            break
+        q = np.clip(p + step, lo, hi)
+        rq, Jq = model(q)
+        cq = cost_of(rq)
+        better = np.isfinite(cq) & (cq < cost)
+        p[better], r[better], J[better], cost[better] = q[better], rq[better], Jq[better], cq[better]
+        lam = np.where(better, np.maximum(lam / 3, 1e-9), lam * 4)
+        if np.all(lam > 1e8):
+            break
+    return p, cost
+
+
+def zone_width(cache, mm, geom, times: np.ndarray, *, exposure_s: float | None, n_frames: int = 9):
     """Width of a wave's detached zone on the strip's centre line at its mid-crossing (px along x).
 
     Parameters
@@ -176,6 +239,7 @@ def zone_width(cache, mm, geom, times: np.ndarray, *, exposure_s: float | None, 
     half_band = max(1.0, 0.06 * ch.width_px)
     hyps = [blur] if blur is not None else sorted({0.0, float(b_max)})
     fits = {hb: [] for hb in hyps}
+    rows_x, rows_d, rows_xc = [], [], []
     for k in order:
         f, x_c = int(frames[k]), float(xc[k])
         c0, c1 = int(max(0, np.floor(x_c - reach))), int(min(w, np.ceil(x_c + reach) + 1))
@@ -193,9 +257,21 @@ def zone_width(cache, mm, geom, times: np.ndarray, *, exposure_s: float | None, 
         valid = mm.valid_mask[cache.r0 + r_lo:cache.r0 + r_hi, c0:c1] & band
         cnt = valid.sum(axis=0)
         d = np.where(cnt > 0, 1.0 - np.sum(np.where(valid, n, 0.0), axis=0) / np.maximum(cnt, 1), np.nan)
-        for hb in hyps:
-            r = fit_zone_profile(cols.astype(float), d, x_c, w0, blur=hb)
-            if r is not None and abs(r["xc"] - x_c) < 0.5 * w0 + 4:
+        rows_x.append(cols.astype(float))
+        rows_d.append(d)
+        rows_xc.append(x_c)
+    if not rows_x:
+        return nan3
+    m = max(len(r) for r in rows_x)
+    X = np.array([np.pad(r, (0, m - len(r)), mode="edge") for r in rows_x])
+    D = np.array([np.pad(r, (0, m - len(r)), constant_values=np.nan) for r in rows_d])
+    k = len(rows_x)
+    res = fit_profiles(np.tile(X, (len(hyps), 1)), np.tile(D, (len(hyps), 1)), np.tile(rows_xc, len(hyps)),
+                       w0, np.repeat(hyps, k))
+    for j, hb in enumerate(hyps):
+        for i in range(k):
+            r = res[j * k + i]
+            if r is not None and abs(r["xc"] - rows_xc[i]) < 0.5 * w0 + 4:
                 fits[hb].append(r)
     # exposure unknown: the hypothesis (no blur / whole-interval blur) that fits the
     # wave's frames best together (one frame's texture can favour either)
