@@ -137,6 +137,7 @@ def _empty_waves() -> pd.DataFrame:
         df[c] = df[c].astype("int64")
     df["branch"] = df["branch"].astype(object)
     df["lines_used"] = df["lines_used"].astype(object)
+    df["complete"] = df["complete"].astype(bool)
     return df
 
 
@@ -452,7 +453,11 @@ def _measure_one_wave(rec, mm: MaskModel, tr: WaveTrack, g, times: np.ndarray, c
         prof = pd.concat(dfs, ignore_index=True)
         prof["ux_m"] = prof["ux_m"].astype(float) * sliding_sign
     else:
-        prof = pd.DataFrame(columns=["t_s", "x_m", "ux_m", "frame"])
+        # no window saw the slip (e.g. a wave cut off by the recording's end): an empty
+        # profile with the usual columns and types
+        prof = pd.DataFrame({"t_s": pd.Series(dtype=float), "x_m": pd.Series(dtype=float),
+                             "ux_m": pd.Series(dtype=float), "frame": pd.Series(dtype="int64"),
+                             "in_zone": pd.Series(dtype=bool), "method": pd.Series(dtype=object)})
     f = tr.fits["centre"]
     c = tr.v_px_s * px / cos * sliding_sign
     se_c = tr.se_v_px_s * px / cos
