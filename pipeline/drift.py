@@ -22,8 +22,10 @@ __all__ = ["texture_drift_v0", "stick_phases", "register_step"]
 #: more than 3 px away by this factor (a texture matched against itself gives a
 #: single peak; periodic or featureless texture gives several of similar height)
 PEAK_RATIO = 1.5
-#: ... and when its windows, refined to sub-pixel, agree within this (px, robust spread)
+#: ... and when (nearly) all its windows, refined to sub-pixel, agree with their median
+#: within this (px): a wave nucleated inside the view slips only part of it
 WINDOW_SPREAD_PX = 1.0
+WINDOW_AGREE_FRACTION = 0.8
 
 
 def stick_phases(covered: np.ndarray) -> list[np.ndarray]:
@@ -52,7 +54,8 @@ def register_step(mm: MaskModel, cache: FrameCache, fb, fa, *, search: int | Non
     -------
     shift_px, stderr_px : float
         Median of the windows' shifts and its standard error; NaN when the
-        match is ambiguous (see :data:`PEAK_RATIO`, :data:`WINDOW_SPREAD_PX`).
+        match is ambiguous (see :data:`PEAK_RATIO`, :data:`WINDOW_SPREAD_PX`,
+        :data:`WINDOW_AGREE_FRACTION`).
 
     Examples
     --------
@@ -125,7 +128,7 @@ def register_step(mm: MaskModel, cache: FrameCache, fb, fa, *, search: int | Non
     s = np.asarray(shifts)
     med = float(np.median(s))
     spread = 1.4826 * float(np.median(np.abs(s - med))) if s.size >= 3 else 0.0
-    if spread > WINDOW_SPREAD_PX:
+    if np.mean(np.abs(s - med) <= WINDOW_SPREAD_PX) < WINDOW_AGREE_FRACTION:
         return float("nan"), float("nan")
     # overlapping windows (half a window apart) are not independent: count them half.
     # Floor for sub-pixel interpolation bias of the registration
@@ -139,8 +142,9 @@ def texture_drift_v0(mm: MaskModel, times: np.ndarray, covered: np.ndarray,
     """V0 from the texture's drift over whole stick-slip cycles, chained over the stick phases.
 
     Each step registers the first ``n_avg`` frames of a stick phase (just after a
-    wave) against those of the next one; the steps are summed over the longest
-    run of unambiguous steps, and divided by the time between its two ends.
+    wave that crossed the whole view) against those of the next one; the steps are
+    summed over the longest run of unambiguous steps, and divided by the time
+    between its two ends.
 
     Parameters
     ----------
@@ -176,8 +180,17 @@ def texture_drift_v0(mm: MaskModel, times: np.ndarray, covered: np.ndarray,
     """
     nan3 = (float("nan"), float("nan"), float("nan"))
     phases = stick_phases(covered)
-    # same phase of every cycle: the start of each stick phase that follows a wave
-    starts = [p[:n_avg] for p in phases if p[0] > 0]
+    # the same phase of every cycle: the start of each stick phase that follows a wave
+    # which crossed the whole view (its cover touched both ends); after a wave nucleated
+    # (or stopped) inside the view the stick phase starts earlier or later in the cycle
+    starts = []
+    for p in phases:
+        if p[0] == 0:
+            continue
+        prev = [q for q in phases if q[-1] < p[0]]
+        busy = covered[(prev[-1][-1] + 1 if prev else 0):p[0]]
+        if busy[:, 0].any() and busy[:, -1].any():
+            starts.append(p[:n_avg])
     if len(starts) < 2:
         return nan3
     steps = [register_step(mm, cache, a, b) for a, b in zip(starts[:-1], starts[1:])]
@@ -196,7 +209,16 @@ def texture_drift_v0(mm: MaskModel, times: np.ndarray, covered: np.ndarray,
         return nan3
     total = sum(steps[i][0] for i in range(i0, i1))
     var = sum(steps[i][1] ** 2 for i in range(i0, i1))
-    span = float(np.mean(times[starts[i1]]) - np.mean(times[starts[i0]]))
+    t_at = [float(np.mean(times[st])) for st in starts]
+    span = t_at[i1] - t_at[i0]
     if not span > 0:
         return nan3
-    return float(total / span), span, float(np.sqrt(var) / span)
+    v = total / span
+    se2 = var / span ** 2
+    if i1 - i0 >= 2:
+        # irregular wave times (the phase of each end within its cycle): the scatter of
+        # the steps' own speeds, weighted by their durations
+        dts = np.diff(t_at[i0:i1 + 1])
+        vs = np.array([steps[i][0] for i in range(i0, i1)]) / dts
+        se2 += float(np.sum(dts ** 2 * (vs - v) ** 2) / span ** 2) * (i1 - i0) / (i1 - i0 - 1)
+    return float(v), float(span), float(np.sqrt(se2))

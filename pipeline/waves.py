@@ -1672,6 +1672,9 @@ XCORR_COMBINE_PX = 8.0
 
 #: frames a wake may linger behind a wave (for rejecting wake artefacts)
 WAKE_FRAMES = 30
+#: a track behind a wave is its wake only when darker than this fraction of the wave
+#: (per segment); the synth's '+' wakes are at most ~0.35 of their zone
+WAKE_MASS_RATIO = 0.6
 
 
 def _in_wake(tr: WaveTrack, strong: WaveTrack, times_s: np.ndarray, compare_mass: bool = True,
@@ -1691,7 +1694,11 @@ def _in_wake(tr: WaveTrack, strong: WaveTrack, times_s: np.ndarray, compare_mass
     behind = (f.x(ts) - xm) * np.sign(v)          # > 0: behind the zone
     reach = abs(v) * np.minimum(ts - t_first, WAKE_FRAMES * dt) + 2 * hw
     inside = int(np.count_nonzero(near & (-hw <= behind) & (behind <= reach)))
-    weaker = sum(q.mass for q in tr.segments) < sum(q.mass for q in strong.segments)
+    # a wake is much fainter than the zone that left it; the next wave of a dense train,
+    # as dark as this one, follows at the same speed within the wake's reach: per
+    # segment (not summed: the two may be seen in different numbers of frames)
+    weaker = _median1(np.array([q.mass for q in tr.segments])) < \
+        WAKE_MASS_RATIO * _median1(np.array([q.mass for q in strong.segments]))
     return inside >= 0.5 * len(tr.segments) and (weaker or not compare_mass)
 
 

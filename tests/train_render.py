@@ -74,7 +74,8 @@ def render_train(*, n_frames: int = 2000, width: int = 448, height: int = 96, br
     truth : dict
         ``waves`` (list, in time order) with per wave: ``branch``, ``c_px_frame``,
         ``c_m_s`` (signed along V0), ``dx_px``, ``dx_m``, ``zone_px``, ``zone_m``,
-        ``frame_first``/``frame_last`` (visible), ``complete``, ``t_cross_centre_s``,
+        ``frame_first``/``frame_last`` (visible), ``complete`` (False when the first or
+        the last frame shows part of the zone; ``cut_px``: how much of it, px), ``t_cross_centre_s``,
         ``x_birth_px`` (image column, None when born outside the view); and
         ``v0_m_s``, ``frequency_hz``, ``px_m``, ``dt_s``, ``direction``.
     """
@@ -175,24 +176,35 @@ def _zone(x, xc, half_w, edge, x_birth, sgn):
 
 def _truth(waves, n_frames, width, sgn, c, dx, w, period, x_entry, px_m, dt_s, direction):
     out = []
-    for k, wv in enumerate(waves):
+    for wv in waves:
         x0 = x_entry if wv["x_birth"] is None else wv["x_birth"]
-        # visible while any of the zone lies inside [0, width-1]
-        far = (width - 1 + w) if sgn > 0 else -w
-        t_leave = wv["t0"] + abs(far - x0) / c
-        f_first = max(0, int(np.ceil(wv["t0"])))
-        f_last = min(n_frames - 1, int(np.floor(t_leave)))
-        if f_first > n_frames - 1 or f_last < 0 or f_last < f_first:
+
+        def centre(j):
+            return x0 + sgn * c * (j - wv["t0"])
+
+        def overlap(j):
+            """How far (px) the zone reaches into the view at frame j (<= 0: none of it)."""
+            if j < wv["t0"]:
+                return 0.0
+            xc = centre(j)
+            lo, hi = xc - w / 2, xc + w / 2
+            if wv["x_birth"] is not None:       # a newborn zone has nothing behind its birth point
+                lo, hi = (max(lo, x0 - w / 2), hi) if sgn > 0 else (lo, min(hi, x0 + w / 2))
+            return min(hi, width - 1.0) - max(lo, 0.0)
+
+        js = np.arange(n_frames)
+        seen = np.array([overlap(j) > 0 for j in js])
+        if not seen.any():
             continue
+        f_first, f_last = int(js[seen][0]), int(js[seen][-1])
         t_mid = wv["t0"] + (0.5 * (width - 1) - x0) * sgn / c
-        complete = bool(wv["t0"] >= 0 and t_leave <= n_frames - 1)
+        cut_start, cut_end = max(overlap(0), 0.0), max(overlap(n_frames - 1), 0.0)
         out.append({"wave_id": len(out), "branch": "+" if sgn > 0 else "-", "c_px_frame": c,
                     "c_m_s": sgn * c * px_m / dt_s, "dx_px": dx, "dx_m": dx * px_m, "zone_px": w,
                     "zone_m": w * px_m, "frame_first": f_first, "frame_last": f_last,
-                    "n_frames_visible": f_last - f_first + 1, "complete": complete,
-                    "t_cross_centre_s": t_mid * dt_s,
-                    "crosses_centre": bool(sgn * (0.5 * (width - 1) - x0) >= 0),
-                    "x_birth_px": wv["x_birth"]})
+                    "n_frames_visible": f_last - f_first + 1, "complete": bool(cut_start == 0 and cut_end == 0),
+                    "cut_px": max(cut_start, cut_end),
+                    "t_cross_centre_s": t_mid * dt_s, "x_birth_px": wv["x_birth"]})
     return {"waves": out, "v0_m_s": dx * px_m / (period * dt_s),
             "frequency_hz": 1.0 / (period * dt_s), "px_m": px_m, "dt_s": dt_s, "direction": direction,
             "n_frames": n_frames, "shape": (n_frames, None, width)}
