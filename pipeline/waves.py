@@ -108,7 +108,7 @@ class WaveTrack:
 # --------------------------------------------------------------------------- preprocessing
 #: tuning switches (module level, documented in docs/analysis.md)
 BASELINE_Q = 25.0
-PIECEWISE_BASELINE = False
+PIECEWISE_BASELINE = True
 EDGE_SCALE_BY_RUN = False
 
 
@@ -1147,6 +1147,22 @@ def detect_waves(darkness: np.ndarray, times_s: np.ndarray, line_darkness=(),
         finally:
             if ex is not None:
                 ex.shutdown(wait=True, cancel_futures=True)
+    found = list(accepted) + (list(acc_d) if fast_pass else [])
+    if found and PIECEWISE_BASELINE:
+        # pass 2: each column's contact state between the passages of the waves found.
+        # A mark (particle, dirt line) the waves carry into the view stands still between
+        # two passages and jumps by the slip at each: with one baseline per column it is
+        # a static dark spot, and a zone passing next to it merges with it (the track
+        # breaks, or joins the mark)
+        laws = [_law(tr) for tr in found]
+        D2 = _Rows(piecewise_baseline_correct(darkness, times_s, laws), "array")
+        lines2 = [(name, _Rows(piecewise_baseline_correct(arr, times_s, laws), "array"))
+                  for name, arr in line_darkness]
+        acc2, info2 = _detect_pass(D2, lines2, times_s, scales, level, min_frames, min_travel_px, max_jump_px)
+        info2["pass1_n"] = len(accepted)
+        # the second pass's counts (candidates, rejections); the first pass's other entries
+        accepted, info = _reconcile_passes(accepted, acc2), {**info, **info2}
+        del D2, lines2
     if fast_pass:
         dt = float(np.median(np.diff(times_s)))
         fast = []
@@ -1184,14 +1200,6 @@ def detect_waves(darkness: np.ndarray, times_s: np.ndarray, line_darkness=(),
             for tr in accepted:
                 if tr.source == "diagram" and abs(tr.v_px_s) * dt >= XCORR_COMBINE_PX:
                     _xcorr_combine(tr, [Dd.full] + [r for _, r in lines_d], times_s)
-    if accepted and PIECEWISE_BASELINE:
-        laws = [_law(tr) for tr in accepted]
-        D2 = _Rows(piecewise_baseline_correct(darkness, times_s, laws), "array")
-        lines2 = [(name, _Rows(piecewise_baseline_correct(arr, times_s, laws), "array"))
-                  for name, arr in line_darkness]
-        acc2, info2 = _detect_pass(D2, lines2, times_s, scales, level, min_frames, min_travel_px, max_jump_px)
-        info2["pass1_n"] = len(accepted)
-        accepted, info = acc2, info2
     return accepted, info
 
 
@@ -1414,10 +1422,10 @@ def _xcorr_estimate(tr: WaveTrack, diagrams, times_s: np.ndarray) -> None:
 def _law(tr: WaveTrack):
     f = tr.fits["centre"]
     hw = 0.5 * (tr.width_px if np.isfinite(tr.width_px) else 4.0) + 3.0
-    t = tr.times
-    # the zone's extent is known while it was seen; extend by its own crossing time
-    pad = (2 * hw) / max(abs(f.v), 1e-12)
-    return (f.x0, f.v, f.t_ref, hw, float(t.min()) - pad, float(t.max()) + pad)
+    # the passage cuts every column along the whole line, not only where the wave was
+    # seen: a track broken by a mark covers only part of the view, and a cut where the
+    # wave never went only splits a stick interval in two (harmless)
+    return (f.x0, f.v, f.t_ref, hw, -np.inf, np.inf)
 
 
 def _detect_pass(src: "_Rows", line_src, times_s, scales, level, min_frames, min_travel_px,
@@ -1628,6 +1636,25 @@ def _drop_wakes(accepted, times_s, info):
             kept.append(tr)
     kept.sort(key=lambda q: q.segments[0].frame)
     return kept
+
+
+def _reconcile_passes(first: list, second: list) -> list:
+    """The plain pass on the piecewise baselines (``second``), except where it broke a wave
+    that the first pass saw whole: a first-pass track matching two or more second-pass
+    tracks (two zones crossing each other) replaces them; of a one-to-one match the
+    longer track is kept. A first-pass track the second pass does not see at all was a
+    mark (dark before and after a passage), not a wave."""
+    out, used = [], set()
+    for p in first:
+        match = [j for j, q in enumerate(second) if j not in used and _same_wave(p, q)]
+        if len(match) >= 2:
+            out.append(p)
+        elif match:
+            q = second[match[0]]
+            out.append(q if len(q.segments) >= len(p.segments) else p)
+        used.update(match)
+    out.extend(q for j, q in enumerate(second) if j not in used)
+    return out
 
 
 def _short_and_concurrent(a: WaveTrack, fast: WaveTrack) -> bool:

@@ -9,7 +9,8 @@ back with ``pipeline.io.open_recording``), measures them with
 * wave count exact, branch right, false waves (stick-only, steady sliding);
 * |c| relative error (median, worst), and the fraction of waves whose stated
   standard error covers the true error (|err| <= 2 se, and <= 1 se);
-* Δx error in pixels (median, worst) for the texture and the particle methods.
+* Δx error in pixels (median, worst) for the texture and the particle methods;
+* the zone width's relative error (median, worst) against the synth's zone width.
 
 Usage::
 
@@ -184,6 +185,8 @@ def run_case(case: dict, progress: bool = False) -> dict:
             "dx_se_px": r["dx_stderr_um"] / (PX * 1e6),
             "dxt_err_px": (r["dx_tracks_um"] - tw["dx_um"]) / (PX * 1e6),
             "px_per_frame": tw["speed_px_per_frame"],
+            # the zone width on the centre line against the synth's zone width
+            "zw_err": r["zone_width_um"] / tw["zone_width_um"] - 1,
         })
     return out
 
@@ -252,6 +255,10 @@ def main(argv=None) -> int:
     if dte.size:
         print(f"| dx error (particles), median / worst | | {np.median(dte):.3f} / {np.max(dte):.3f} px "
               f"({dte.size}/{len(W)} waves) |")
+    zw = np.array([abs(w["zw_err"]) for w in W if np.isfinite(w["zw_err"])])
+    if zw.size:
+        print(f"| zone width error, median / worst | <= 5 % / 15 % | {100 * np.median(zw):.1f} / "
+              f"{100 * np.max(zw):.1f} % ({zw.size}/{len(W)} waves) |")
     print(f"| measure time, total | | {sum(r['t_measure'] for r in results):.0f} s for {len(results)} recordings |")
     # ---- trains: frequency, V0 from the texture drift, n dx / V0
     trains = [r for r in results if "train" in r["name"]]

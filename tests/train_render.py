@@ -42,7 +42,7 @@ def render_train(*, n_frames: int = 2000, width: int = 448, height: int = 96, br
                  c_px_frame: float = 12.0, dx_px: float = 12.0, zone_px: float | None = None,
                  period_frames: float = 110.0, jitter: float = 0.0, first_frame: float = 10.0,
                  n_inside: int = 0, direction: int = +1, depth: float = 0.6, texture: float = 0.08,
-                 n_markers: int = 30, marker_depth: float = 0.5, curvature: float = 0.3,
+                 n_markers: int = 30, marker_depth: float = 0.5, n_bars: int = 0, curvature: float = 0.3,
                  edge_px: float = 1.0, noise: float = 1.0, vignetting: float = 0.0,
                  steady_v_px_frame: float = 0.0, px_m: float = 2.8e-6, dt_s: float = 2e-4,
                  seed: int = 0):
@@ -63,6 +63,9 @@ def render_train(*, n_frames: int = 2000, width: int = 448, height: int = 96, br
         values put a wave already inside the view at frame 0 (cut off by the start).
     n_inside : int
         How many waves (chosen at random) nucleate inside the view.
+    n_markers, marker_depth, n_bars : int, float, int
+        Round dark particles (half of them upstream of the view), their darkness, and
+        dark lines across the whole strip upstream of the view (carried in by the waves).
     direction : {+1, -1}
         V0 along +x or −x (mirrored frames).
     steady_v_px_frame : float
@@ -112,6 +115,12 @@ def render_train(*, n_frames: int = 2000, width: int = 448, height: int = 96, br
         r = rng.uniform(1.2, 2.5)
         sel = (np.abs(xx - xm) < 4 * r) & (np.abs(yy - ym) < 4 * r)
         mk[sel] = np.maximum(mk[sel], np.exp(-((xx[sel] - xm) ** 2 + (yy[sel] - ym) ** 2) / (2 * r * r)))
+    # dirt lines across the whole strip (fibres, scratches of the material), upstream:
+    # the waves carry them into the view, where they stand still between waves
+    for _ in range(n_bars):
+        xm = rng.uniform(pad - total, pad)
+        r = rng.uniform(1.5, 3.0)
+        mk = np.maximum(mk, np.exp(-((xx - xm) ** 2) / (2 * r * r)))
     material = (1 + tex) * (1 - marker_depth * mk)
     y = np.arange(height, dtype=float)[:, None]
     x = np.arange(width, dtype=float)
