@@ -129,59 +129,68 @@ def piecewise_baseline_correct(diagram: np.ndarray, times: np.ndarray, laws, q: 
 
     The interface sticks between waves, so each column's contact state is
     constant between two passages, but it changes at each passage (particles
-    and texture have slipped by Δx). ``laws`` are (x0, v, t_ref, half_width)
+    and texture have slipped by Δx). ``laws`` are (x0, v, t_ref, half_width, t_lo, t_hi)
     of the waves found; frames while a zone covers the column are excluded and
-    get the mean of the baselines before and after.
+    get the mean of the baselines before and after. Each baseline is the ``q``-th
+    percentile (linear interpolation, as ``np.percentile``) of its stick interval;
+    an interval of fewer than 3 frames takes its neighbours' mean.
+
+    Examples
+    --------
+    >>> d = np.zeros((30, 3), np.float32); d[16:, 1] = 0.5     # column 1 darkens at frame 16
+    >>> out = piecewise_baseline_correct(d, np.arange(30.0), [(0.0, 1.0, 15.0, 0.5, -np.inf, np.inf)])
+    >>> float(abs(out[20:, 1]).max()), float(abs(out[:14]).max())   # no step left on either side
+    (0.0, 0.0)
     """
     q = BASELINE_Q if q is None else q
     n, w = diagram.shape
-    out = np.empty_like(diagram, dtype=np.float32)
     xs = np.arange(w, dtype=float)
-    # passage intervals per wave and column
-    spans = []
+    fr = np.arange(n)[:, None]
+    covered = np.zeros((n, w), bool)
+    seg = np.zeros((n, w), np.int32)        # stick interval index: passages already over
+    n_cuts = 0
     for x0, v, t_ref, hw, t_lo, t_hi in laws:
         if v == 0:
             continue
         ta = t_ref + (xs - hw * np.sign(v) - x0) / v
         tb = t_ref + (xs + hw * np.sign(v) - x0) / v
-        a = np.minimum(ta, tb)
-        b = np.maximum(ta, tb)
-        ok = (b >= t_lo) & (a <= t_hi)   # the wave was there (it may have entered mid-view)
-        spans.append((a, b, ok))
-    for x in range(w):
-        col = diagram[:, x]
-        cuts = []
-        covered = np.zeros(n, bool)
-        for a, b, ok in spans:
-            if ok[x]:
-                i0 = int(np.searchsorted(times, a[x]))
-                i1 = int(np.searchsorted(times, b[x], side="right"))
-                covered[i0:i1] = True
-                cuts.append((i0, i1))
-        if not cuts:
-            out[:, x] = col - np.percentile(col, q)
-            continue
-        cuts.sort()
-        edges = [0] + [c for ab in cuts for c in ab] + [n]
-        bases = []
-        for k in range(0, len(edges), 2):
-            seg = col[edges[k]:edges[k + 1]]
-            bases.append(np.percentile(seg, q) if seg.size >= 3 else np.nan)
-        bases = np.array(bases, float)
-        if np.all(np.isnan(bases)):
-            bases[:] = np.percentile(col, q)
-        # fill empty stick intervals from their neighbours
-        for k in range(bases.size):
-            if np.isnan(bases[k]):
-                nb = [bases[j] for j in (k - 1, k + 1) if 0 <= j < bases.size and np.isfinite(bases[j])]
-                bases[k] = np.mean(nb) if nb else np.nanmean(bases)
-        base = np.empty(n)
-        for k in range(0, len(edges), 2):
-            base[edges[k]:edges[k + 1]] = bases[k // 2]
-            if k + 2 < len(edges):
-                base[edges[k + 1]:edges[k + 2]] = 0.5 * (bases[k // 2] + bases[k // 2 + 1])
-        out[:, x] = col - base
-    return out
+        a, b = np.minimum(ta, tb), np.maximum(ta, tb)
+        ok = (b >= t_lo) & (a <= t_hi)       # the wave was there (it may have entered mid-view)
+        i0 = np.where(ok, np.searchsorted(times, a), n)
+        i1 = np.where(ok, np.searchsorted(times, b, side="right"), n)
+        covered |= (fr >= i0[None, :]) & (fr < i1[None, :])
+        seg += (fr >= i1[None, :])
+        n_cuts += 1
+    d = np.asarray(diagram, np.float32)
+    if n_cuts == 0:
+        return d - column_percentile(d, q)[None, :]
+    K = n_cuts + 1
+    key = (np.arange(w)[None, :] * K + seg)[~covered]
+    vals = d[~covered].astype(np.float64)
+    # one sort for all the groups: by group, then by value within it
+    lo_v, hi_v = float(vals.min()), float(vals.max())
+    order = np.argsort(key + 0.999 * (vals - lo_v) / (hi_v - lo_v + 1e-12), kind="stable")
+    sv = vals[order]
+    counts = np.bincount(key, minlength=w * K)
+    starts = np.cumsum(counts) - counts
+    pos = q / 100.0 * np.maximum(counts - 1, 0)
+    j = np.floor(pos).astype(np.int64)
+    frac = pos - j
+    i_lo = np.minimum(starts + j, sv.size - 1)
+    i_hi = np.minimum(starts + np.minimum(j + 1, np.maximum(counts - 1, 0)), sv.size - 1)
+    base = np.where(counts >= 3, sv[i_lo] * (1 - frac) + sv[i_hi] * frac, np.nan).reshape(w, K)
+    # empty stick intervals: the mean of their neighbours, else of the column
+    left = np.concatenate([np.full((w, 1), np.nan), base[:, :-1]], axis=1)
+    right = np.concatenate([base[:, 1:], np.full((w, 1), np.nan)], axis=1)
+    with np.errstate(invalid="ignore"):
+        nb = np.nanmean(np.stack([left, right]), axis=0) if K > 1 else np.full_like(base, np.nan)
+        col = np.nanmean(base, axis=1)
+    col = np.where(np.isfinite(col), col, column_percentile(d, q))
+    base = np.where(np.isfinite(base), base, np.where(np.isfinite(nb), nb, col[:, None]))
+    cols = np.arange(w)[None, :]
+    b_seg = base[cols, seg]
+    b_next = base[cols, np.minimum(seg + 1, K - 1)]
+    return (d - np.where(covered, 0.5 * (b_seg + b_next), b_seg)).astype(np.float32)
 
 
 def noise_level(diagram: np.ndarray) -> float:
@@ -1148,12 +1157,13 @@ def detect_waves(darkness: np.ndarray, times_s: np.ndarray, line_darkness=(),
             if ex is not None:
                 ex.shutdown(wait=True, cancel_futures=True)
     found = list(accepted) + (list(acc_d) if fast_pass else [])
-    if found and PIECEWISE_BASELINE:
+    if len(found) >= 2 and PIECEWISE_BASELINE:
         # pass 2: each column's contact state between the passages of the waves found.
         # A mark (particle, dirt line) the waves carry into the view stands still between
         # two passages and jumps by the slip at each: with one baseline per column it is
         # a static dark spot, and a zone passing next to it merges with it (the track
-        # breaks, or joins the mark)
+        # breaks, or joins the mark). With one wave a mark jumps once, at the passage
+        # itself: the first pass's baselines hold
         laws = [_law(tr) for tr in found]
         D2 = _Rows(piecewise_baseline_correct(darkness, times_s, laws), "array")
         lines2 = [(name, _Rows(piecewise_baseline_correct(arr, times_s, laws), "array"))
