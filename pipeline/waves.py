@@ -1156,7 +1156,8 @@ def detect_waves(darkness: np.ndarray, times_s: np.ndarray, line_darkness=(),
         finally:
             if ex is not None:
                 ex.shutdown(wait=True, cancel_futures=True)
-    found = list(accepted) + (list(acc_d) if fast_pass else [])
+    # the waves found by either pass (a fast wave is often in both)
+    found = list(accepted) + [f for f in (acc_d if fast_pass else []) if not any(_same_wave(f, a) for a in accepted)]
     if len(found) >= 2 and PIECEWISE_BASELINE:
         # pass 2: each column's contact state between the passages of the waves found.
         # A mark (particle, dirt line) the waves carry into the view stands still between

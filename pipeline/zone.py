@@ -6,7 +6,7 @@ its standard error.
 
 In each of the frames nearest the wave's crossing of the view centre (the zone
 whole in view), the darkness ``1 − n`` along the centre line is fitted by a
-zone of width ``W`` and depth ``A`` on a flat base, seen through the motion
+zone of width ``W`` and depth ``A`` on a sloping base, seen through the motion
 blur of the exposure (a box of length ``b = |v| · exposure``) and a Gaussian
 optical blur ``σ``:
 
@@ -27,6 +27,11 @@ from scipy.special import ndtr
 __all__ = ["zone_model", "fit_zone_profile", "zone_width"]
 
 _SQ2PI = np.sqrt(2 * np.pi)
+#: exposure unknown: the two blur hypotheses are told apart only when the worse one's
+#: mean robust cost exceeds the better one's by this factor
+AMBIGUOUS_COST_RATIO = 1.2
+#: a zone smeared over more than this many times its width is not measured (NaN)
+MAX_BLUR_OVER_WIDTH = 1.5
 
 
 def _psi(z):
@@ -124,34 +129,38 @@ def fit_profiles(X: np.ndarray, D: np.ndarray, xc0: np.ndarray, width0: float, b
     a0 = np.array([np.percentile(D[i][valid[i]], 95) if valid[i].any() else 0.0 for i in range(n)]) - base0
     xmin = np.where(valid, X, np.inf).min(axis=1)
     xmax = np.where(valid, X, -np.inf).max(axis=1)
-    lo = np.column_stack([xmin, np.full(n, 0.5), np.zeros(n), np.full(n, -1.0), np.full(n, 0.3)])
+    lo = np.column_stack([xmin, np.full(n, 0.5), np.zeros(n), np.full(n, -1.0), np.full(n, 0.3), np.full(n, -0.05)])
     # optical blur: a few px at most (a wider edge is the motion blur's, or a ramp of the zone)
     hi = np.column_stack([xmax, np.maximum(span, 1.0), np.full(n, 1.05), np.ones(n),
-                          np.full(n, max(2.5, 0.1 * float(np.max(w0))))])
-    p0 = np.column_stack([xc0, w0, np.clip(a0, 1e-3, 1.0), base0, np.ones(n)])
+                          np.full(n, max(2.5, 0.1 * float(np.max(w0)))), np.full(n, 0.05)])
+    p0 = np.column_stack([xc0, w0, np.clip(a0, 1e-3, 1.0), base0, np.ones(n), np.zeros(n)])
     p0 = np.clip(p0, lo + 1e-6, np.maximum(hi - 1e-6, lo + 2e-6))
     # a robust scale from each profile's own pixel noise (differences of neighbours)
     noise = np.array([1.4826 * np.median(np.abs(np.diff(D[i][valid[i]]))) / np.sqrt(2) + 1e-4
                       if valid[i].sum() >= 2 else 1.0 for i in range(n)])
 
+    xm = np.where(valid, X, 0.0).sum(axis=1, keepdims=True) / np.maximum(valid.sum(axis=1, keepdims=True), 1)
+
     def model(p):
+        # a sloping base: the contact's brightness drifts across the window (vignetting,
+        # flicker, the normalisation's residue), and a flat one would bend the zone's edges
         m, d_xc, d_w, d_s = _model_jac(X, p[:, 0:1], p[:, 1:2], B, p[:, 4:5])
-        r = np.where(valid, p[:, 3:4] + p[:, 2:3] * m - Dz, 0.0)
-        J = np.stack([p[:, 2:3] * d_xc, p[:, 1:2] * 0 + p[:, 2:3] * d_w, m, np.ones_like(m),
-                      p[:, 2:3] * d_s], axis=-1) * valid[..., None]
+        r = np.where(valid, p[:, 3:4] + p[:, 5:6] * (X - xm) + p[:, 2:3] * m - Dz, 0.0)
+        J = np.stack([p[:, 2:3] * d_xc, p[:, 2:3] * d_w, m, np.ones_like(m), p[:, 2:3] * d_s,
+                      X - xm], axis=-1) * valid[..., None]
         return r, J
 
     p, cost = _robust_lm_batch(model, p0, lo, hi, 2 * noise)
     out = []
     for i in range(n):
-        xc, w, a, base, sig = (float(v) for v in p[i])
+        xc, w, a, base, sig, slope = (float(v) for v in p[i])
         if valid[i].sum() < 8 or not np.isfinite(cost[i]) or not a > 3 * noise[i]:
             out.append(None)
             continue
         b = float(B[i, 0])
         sel = valid[i] & (np.abs(X[i] - xc) <= 0.5 * (w + b) + 3 * sig + 2)
         # the model's area is the width times the depth, whatever the blur
-        area = float(np.sum(D[i][sel] - base) / a) if sel.any() else float("nan")
+        area = float(np.sum(D[i][sel] - base - slope * (X[i][sel] - xm[i, 0])) / a) if sel.any() else float("nan")
         out.append({"width": w, "xc": xc, "depth": a, "base": base, "sigma": sig, "blur": b,
                     "area_width": area, "cost": float(cost[i])})
     return out
@@ -212,7 +221,8 @@ def zone_width(cache, mm, geom, times: np.ndarray, *, exposure_s: float | None, 
     width_px, stderr_px, area_width_px : float
         Median width over the frames, its standard error, and the median of the
         integrated darkness over the fitted depth (a second estimate); NaN when
-        the zone is never whole in view.
+        the zone is never whole in view, or smeared by the exposure over more than
+        :data:`MAX_BLUR_OVER_WIDTH` times its width.
     """
     nan3 = (float("nan"), float("nan"), float("nan"))
     ch = mm.channel
@@ -278,15 +288,26 @@ def zone_width(cache, mm, geom, times: np.ndarray, *, exposure_s: float | None, 
     good = [hb for hb in hyps if fits[hb]]
     if not good:
         return nan3
-    best = max(good, key=lambda hb: (len(fits[hb]), -sum(r["cost"] for r in fits[hb])))
-    fits = fits[best]
-    if not fits:
+    cost = {hb: sum(r["cost"] for r in fits[hb]) / len(fits[hb]) for hb in good}
+    best = max(good, key=lambda hb: (len(fits[hb]), -cost[hb]))
+    med, se = _median_se(np.array([r["width"] for r in fits[best]]))
+    other = [hb for hb in good if hb != best]
+    if other and cost[other[0]] < AMBIGUOUS_COST_RATIO * cost[best]:
+        # both fit about as well (a zone much narrower than its smear looks like a wide
+        # soft zone): the difference of their widths is part of the error
+        m2, _ = _median_se(np.array([r["width"] for r in fits[other[0]]]))
+        se = float(np.hypot(se, 0.5 * (m2 - med)))
+    if best > MAX_BLUR_OVER_WIDTH * med:
+        # smeared over much more than its own width, the zone's edges are the smear's:
+        # its width is not measured (absent rather than wrong)
         return nan3
-    ws = np.array([r["width"] for r in fits])
-    aw = np.array([r["area_width"] for r in fits])
+    aw = np.array([r["area_width"] for r in fits[best]])
+    return med, se, float(np.nanmedian(aw)) if np.isfinite(aw).any() else float("nan")
+
+
+def _median_se(ws: np.ndarray) -> tuple[float, float]:
+    """Median of the frames' widths and its standard error (1.2533 σ/√n for a median)."""
     med = float(np.median(ws))
     if ws.size >= 3:
-        se = 1.2533 * float(np.std(ws, ddof=1)) / np.sqrt(ws.size)
-    else:
-        se = float(np.ptp(ws)) if ws.size == 2 else 0.1 * med
-    return med, se, float(np.nanmedian(aw)) if np.isfinite(aw).any() else float("nan")
+        return med, 1.2533 * float(np.std(ws, ddof=1)) / np.sqrt(ws.size)
+    return med, (float(np.ptp(ws)) if ws.size == 2 else 0.1 * med)

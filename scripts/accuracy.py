@@ -163,6 +163,8 @@ def run_case(case: dict, progress: bool = False) -> dict:
     else:
         frames, truth = render(cfg)
         rec = ArrayRecording(frames, cfg.pixel_size_m, cfg.frame_interval_s)
+        # a camera file states its exposure: the zone width's fit then knows the motion blur
+        rec.metadata.exposure_s = cfg.exposure
     t_render = time.perf_counter() - t0
     t0 = time.perf_counter()
     m = measure_recording(rec, sliding_sign=cfg.direction_sign, progress=progress)
@@ -207,6 +209,7 @@ def main(argv=None) -> int:
     results = []
     hdr = (f"{'case':38s} {'shape':>15s} {'px/fr':>6s} {'n':>5s} {'br':>3s} {'c err %':>8s} {'se %':>6s} "
            f"{'dx err px':>9s} {'se px':>6s} {'trk px':>7s} {'time s':>6s}")
+    hdr = hdr.replace(f"{'n':>5s} ", f"{'n':>5s} {'zw %':>6s} ")
     print(hdr)
     print("-" * len(hdr))
     for case in cases:
@@ -220,6 +223,7 @@ def main(argv=None) -> int:
             name = res["name"] if j == 0 else ""
             cnt = f"{res['n_found']}/{res['n_true']}" if j == 0 else ""
             print(f"{name:38s} {shape if j == 0 else '':>15s} {wv['px_per_frame']:6.2f} {cnt:>5s} "
+                  f"{_fmt(100 * wv['zw_err'], '{:+6.1f}')} "
                   f"{'ok' if wv['branch_ok'] else 'NO':>3s} {_fmt(100 * wv['c_err'], '{:+8.3f}')} "
                   f"{_fmt(100 * wv['c_se'], '{:6.3f}')} {_fmt(wv['dx_err_px'], '{:+9.3f}')} "
                   f"{_fmt(wv['dx_se_px'], '{:6.3f}')} {_fmt(wv['dxt_err_px'], '{:+7.2f}')} "
