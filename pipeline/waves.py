@@ -1512,6 +1512,40 @@ def _trim_faint_ends(tr: WaveTrack) -> None:
         tr.segments = tr.segments[i0:i1]
 
 
+def _trim_static_ends(tr: WaveTrack) -> None:
+    """Drop a still run of segments at either end of a moving track: a mark.
+
+    A mark (particle, dirt line) that an earlier wave carried into the view stands
+    still there until the next wave reaches it; as that wave enters next to it, the
+    linker can take the mark's segments of the stick phase for the wave's first
+    frames (or, at the far edge, its last ones). A zone moves in every frame it is
+    seen: an end run of at least STATIC_END_FRAMES segments whose centres stay within
+    a few px of each other, while the rest of the track travels many times that, is
+    not part of it.
+    """
+    n = len(tr.segments)
+    if n < 2 * STATIC_END_FRAMES:
+        return
+    xs = np.array([s.x_mass for s in tr.segments], float)
+    w = _median1(np.array([_seg_width(s) for s in tr.segments]))
+    tol = max(2.0, 0.25 * (w if np.isfinite(w) else 4.0))
+    if np.ptp(xs) < 6 * tol:
+        return
+
+    def still_run(x):
+        k = 1
+        while k < x.size and abs(x[k] - x[0]) <= tol:
+            k += 1
+        return k
+
+    head = still_run(xs)
+    tail = still_run(xs[::-1])
+    i0 = head if head >= STATIC_END_FRAMES else 0
+    i1 = n - tail if tail >= STATIC_END_FRAMES else n
+    if i1 - i0 >= STATIC_END_FRAMES and (i0 > 0 or i1 < n):
+        tr.segments = tr.segments[i0:i1]
+
+
 def _static_short_track(tr: WaveTrack, src: "_Rows", times_s: np.ndarray) -> str | None:
     """Reject a short, fast track whose darkness was already there before it "arrived".
 
@@ -1653,16 +1687,16 @@ def _reconcile_passes(first: list, second: list) -> list:
     """The plain pass on the piecewise baselines (``second``), except where it broke a wave
     that the first pass saw whole: a first-pass track matching two or more second-pass
     tracks (two zones crossing each other) replaces them; of a one-to-one match the
-    longer track is kept. A first-pass track the second pass does not see at all was a
-    mark (dark before and after a passage), not a wave."""
+    second pass's is kept (the first may hold a mark's segments). A first-pass track
+    the second pass does not see at all was a mark (dark before and after a passage),
+    not a wave."""
     out, used = [], set()
     for p in first:
         match = [j for j, q in enumerate(second) if j not in used and _same_wave(p, q)]
         if len(match) >= 2:
             out.append(p)
         elif match:
-            q = second[match[0]]
-            out.append(q if len(q.segments) >= len(p.segments) else p)
+            out.append(second[match[0]])
         used.update(match)
     out.extend(q for j, q in enumerate(second) if j not in used)
     return out
@@ -1698,6 +1732,9 @@ SHORT_TRACK_COVERAGE = 0.7
 # a track's end segments below this fraction of its median darkness are dropped
 # (see _trim_faint_ends)
 TRIM_MASS_FRACTION = 0.04
+# a still run of at least this many segments at an end of a moving track is a mark
+# (see _trim_static_ends); a zone seen in that many frames has moved by several px
+STATIC_END_FRAMES = 5
 FAST_MEDIAN_PX = 31
 FAST_CENTROID = True
 #: cross-check fast waves' speed by the frame-to-frame shift (enters the stderr)
@@ -1757,6 +1794,7 @@ def _fit_track(tr: WaveTrack, w: int, lines, level: float, min_frames: int,
                min_travel_px: float, need_lines: bool = True) -> str | None:
     """Fit a candidate track; return a rejection reason or None."""
     _trim_faint_ends(tr)
+    _trim_static_ends(tr)
     if len(tr.segments) < min_frames:
         return "seen in fewer than 3 frames"
     if len(tr.segments) < 2 * min_frames:
