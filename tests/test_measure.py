@@ -99,6 +99,55 @@ def test_wave_already_in_view_at_the_start():
     assert row["branch"] == "-"
     assert abs(row["c_m_s"] - truth["waves"][0]["c_m_s"]) / 0.04 < 0.02
     assert row["frame_first"] == 0
+    # cut off by the start: in view at frame 0 (the truth: its centre crosses the view
+    # centre at t = 0), so not complete
+    assert not row["complete"]
+
+
+def test_wave_cut_off_by_the_end_is_measured_and_marked():
+    # detwave synth --branch + --c-mm-s 50 --dx-um 40 --v0-mm-s 2 --frames 120: the second
+    # wave is still entering when the recording ends. It is measured as far as the
+    # frames allow (speed; no slip seen: an empty profile with the usual columns) and
+    # marked incomplete; the first one, entering and leaving inside the record, complete
+    cfg = SynthConfig(n_frames=120, v0_m_s=2e-3, n_waves=2, wave_c_m_s=0.05, wave_dx_m=40e-6, seed=0,
+                      wave_jitter=0.0)
+    m, truth = _measure(cfg)
+    assert len(m.waves) == 2
+    assert list(m.waves["complete"]) == [True, False]
+    assert m.waves["complete"].dtype == bool
+    last = m.waves.iloc[1]
+    assert abs(last["c_m_s"] - 0.05) / 0.05 < 0.03          # from ~16 frames, partly in view
+    for prof in m.slip_profiles.values():
+        assert {"t_s", "x_m", "ux_m", "frame", "method"} <= set(prof.columns)
+
+
+@pytest.mark.parametrize("kind", ["stick", "steady"])
+def test_no_waves_never_raises_and_has_the_columns(kind):
+    kw = {"stick": dict(), "steady": dict(steady_sliding=True, v0_m_s=5e-3)}[kind]
+    cfg = SynthConfig(width=192, height=64, n_frames=150, seed=27, **kw)
+    m, _ = _measure(cfg)
+    assert list(m.waves.columns) == WAVE_COLUMNS
+    assert m.waves["complete"].dtype == bool
+    assert np.isnan(m.summary["v0_measured_m_s"]) and np.isnan(m.summary["v0_measured_stderr_m_s"])
+
+
+def test_zone_width_on_the_centre_line():
+    # the synth's zone spans its zone width on the centre line, seen through the
+    # exposure's motion blur (known here, as in a camera file): 5 %, the target; the
+    # ratio to the unit slip is the renderer's zone width / dx
+    cfg = SynthConfig(width=256, height=64, n_frames=90, frame_interval_s=2e-4, seed=28,
+                      waves=[WaveSpec("+", 0.05, 30e-6, t_start_s=6e-4, zone_width_m=45e-6)])
+    frames, truth = render(cfg)
+    rec = ArrayRecording(frames, cfg.pixel_size_m, cfg.frame_interval_s)
+    rec.metadata.exposure_s = cfg.exposure
+    m = measure_recording(rec, progress=False, workers=1)
+    row = m.waves.iloc[0]
+    assert abs(row["zone_width_um"] / 45.0 - 1) < 0.05
+    assert abs(row["zone_width_over_dx"] - 1.5) < 0.1
+    # the stated error: the spread of <= 9 frames' widths (texture, wrinkles of the synth's
+    # '+' zone); it covers the error and stays below 15 %
+    assert abs(row["zone_width_um"] - 45.0) <= 3 * row["zone_width_stderr_um"]
+    assert 0 < row["zone_width_stderr_um"] < 0.15 * 45.0
 
 
 @pytest.mark.parametrize("kind", ["stick", "steady", "flicker"])
