@@ -182,9 +182,13 @@ def piecewise_baseline_correct(diagram: np.ndarray, times: np.ndarray, laws, q: 
     # empty stick intervals: the mean of their neighbours, else of the column
     left = np.concatenate([np.full((w, 1), np.nan), base[:, :-1]], axis=1)
     right = np.concatenate([base[:, 1:], np.full((w, 1), np.nan)], axis=1)
-    with np.errstate(invalid="ignore"):
-        nb = np.nanmean(np.stack([left, right]), axis=0) if K > 1 else np.full_like(base, np.nan)
-        col = np.nanmean(base, axis=1)
+    def nanmean(a, axis):          # np.nanmean without its warning on all-NaN slices
+        ok = np.isfinite(a)
+        cnt = ok.sum(axis=axis)
+        return np.where(cnt > 0, np.where(ok, a, 0.0).sum(axis=axis) / np.maximum(cnt, 1), np.nan)
+
+    nb = nanmean(np.stack([left, right]), 0)
+    col = nanmean(base, 1)
     col = np.where(np.isfinite(col), col, column_percentile(d, q))
     base = np.where(np.isfinite(base), base, np.where(np.isfinite(nb), nb, col[:, None]))
     cols = np.arange(w)[None, :]
