@@ -18,8 +18,9 @@ nucleated inside the view, as the slip rate then varies along x). A wave seen in
 fewer than 8 frames may have |c| within 3 standard errors and no Δx.
 An exception is an internal error, counted apart, and the run goes on.
 
-Usage: ``python scripts/foreign_renderer_check.py [--quick] [--seed S] [-n N]``
-(``-n`` recordings, default 200; ``--quick``: 24 smaller recordings).
+Usage: ``python scripts/foreign_renderer_check.py [--quick] [--seed S] [-n N] [--start K]``
+(``-n`` recordings, default 200; ``--quick``: 24 smaller recordings; ``--start K``:
+recordings K..N-1 only, to split a run over several processes).
 """
 from __future__ import annotations
 
@@ -173,29 +174,32 @@ def main(argv=None) -> int:
     ap.add_argument("-n", type=int, default=200, help="number of random recordings")
     ap.add_argument("--quick", action="store_true", help="24 smaller recordings")
     ap.add_argument("--only", type=int, nargs="*", default=None, help="measure only these recording numbers")
+    ap.add_argument("--start", type=int, default=0, help="first recording number (to split a run)")
     args = ap.parse_args(argv)
     n = 24 if args.quick else args.n
-    rng = np.random.default_rng(args.seed)
     warnings.filterwarnings("ignore")
     tally = {"ok": 0, "bad": 0, "error": 0}
     by_kind: dict = {}
     zerrs: dict = {}
     n_long = 0
     t_start = time.perf_counter()
-    for i in range(n):
+    for i in range(args.start, n):
+        # one generator per recording: any subset (--start, --only) draws the same cases
+        rng = np.random.default_rng([args.seed, i])
         u = i % 8
         kind = "foreign" if u in (0, 1, 2) else ("long" if u in (3, 7) and not args.quick else "train")
         if args.quick and u == 7:
             kind = "long"
+        if args.only is not None and i not in args.only:
+            continue
         t0 = time.perf_counter()
         try:
             if kind == "foreign":
                 case = draw_foreign(rng, i)
             else:
                 case = draw_train(rng, i, kind == "long", args.quick)
-            if args.only is not None and i not in args.only:
-                continue
-            m = measure_recording(ArrayRecording(case["frames"], PX, DT), sliding_sign=case["sign"], progress=False)
+            m = measure_recording(ArrayRecording(case["frames"], PX, DT), sliding_sign=case["sign"], progress=False,
+                                  workers=1)
             ok, probs, zerr = check(case, m)
         except Exception as exc:  # an internal error: report it and go on
             tally["error"] += 1
@@ -211,7 +215,7 @@ def main(argv=None) -> int:
         print(f"{'ok ' if ok else 'BAD'} {kind:7s} #{i:3d} {case['desc']} -> {len(m.waves)} found "
               f"({time.perf_counter() - t0:.1f} s){'; ' + '; '.join(probs) if probs else ''}", flush=True)
     print()
-    print(f"{n} recordings ({n_long} long trains): {tally['ok']} ok, {tally['bad']} wrong, "
+    print(f"{n - args.start} recordings ({n_long} long trains): {tally['ok']} ok, {tally['bad']} wrong, "
           f"{tally['error']} internal errors; {time.perf_counter() - t_start:.0f} s")
     for k, (a, b) in sorted(by_kind.items()):
         z = np.abs(np.array(zerrs.get(k, []), float))
