@@ -1751,8 +1751,9 @@ XCORR_COMBINE_PX = 8.0
 
 #: frames a wake may linger behind a wave (for rejecting wake artefacts)
 WAKE_FRAMES = 30
-#: a track behind a wave is its wake only when darker than this fraction of the wave
-#: (per segment); the synth's '+' wakes are at most ~0.35 of their zone
+#: a track behind a wave is its wake when darker than this fraction of the wave per
+#: segment (the synth's '+' wakes are at most ~0.35 of their zone), or when it follows
+#: within 3 frames and is weaker in total (see _in_wake)
 WAKE_MASS_RATIO = 0.6
 
 
@@ -1776,8 +1777,12 @@ def _in_wake(tr: WaveTrack, strong: WaveTrack, times_s: np.ndarray, compare_mass
     # a wake is much fainter than the zone that left it; the next wave of a dense train,
     # as dark as this one, follows at the same speed within the wake's reach: per
     # segment (not summed: the two may be seen in different numbers of frames)
-    weaker = _median1(np.array([q.mass for q in tr.segments])) < \
+    fainter = _median1(np.array([q.mass for q in tr.segments])) < \
         WAKE_MASS_RATIO * _median1(np.array([q.mass for q in strong.segments]))
+    # right on the heels of the wave (seen from at most 3 frames after it): the wake of a
+    # fast smear can be darker per frame than the smear itself; then the total decides
+    close = ts.min() - st.max() <= 3 * dt
+    weaker = fainter or (close and sum(q.mass for q in tr.segments) < sum(q.mass for q in strong.segments))
     return inside >= 0.5 * len(tr.segments) and (weaker or not compare_mass)
 
 
