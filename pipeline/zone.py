@@ -231,58 +231,79 @@ def zone_width(cache, mm, geom, times: np.ndarray, *, exposure_s: float | None, 
     v = abs(geom.v)
     blur = None if exposure_s is None or not np.isfinite(exposure_s) else v * float(exposure_s)
     b_max = v * dt if blur is None else blur
-    w0 = 2 * geom.half_width
-    reach = 0.5 * (w0 + b_max) + max(8.0, 0.6 * w0) + 3
-    f0, f1 = max(geom.frame_first, 0), min(geom.frame_last, times.size - 1)
-    frames = np.arange(f0, f1 + 1)
-    if frames.size == 0:
-        return nan3
-    e_half = 0.5 * (exposure_s if blur is not None else 0.0)
-    xc = geom.x(times[frames] + e_half)
-    whole = (xc - reach >= 0) & (xc + reach <= w - 1)
-    if not whole.any():
-        return nan3
-    frames, xc = frames[whole], xc[whole]
-    t_mid = float(geom.t_at(0.5 * (w - 1))) if geom.v != 0 else float(np.mean(times[frames]))
-    order = np.argsort(np.abs(times[frames] - t_mid))[:n_frames]
-    # the centre line and a band of +-6 % of the channel width around it
-    half_band = max(1.0, 0.06 * ch.width_px)
     hyps = [blur] if blur is not None else sorted({0.0, float(b_max)})
-    fits = {hb: [] for hb in hyps}
-    rows_x, rows_d, rows_xc = [], [], []
-    for k in order:
-        f, x_c = int(frames[k]), float(xc[k])
-        c0, c1 = int(max(0, np.floor(x_c - reach))), int(min(w, np.ceil(x_c + reach) + 1))
-        cols = np.arange(c0, c1)
-        rows = ch.line_rows(0.5, cols.astype(float))
-        r_lo = int(np.floor(rows.min() - half_band)) - cache.r0
-        r_hi = int(np.ceil(rows.max() + half_band)) + 1 - cache.r0
-        if r_lo < 0 or r_hi > cache.r1 - cache.r0:
-            continue
-        # whole rows: the normalisation's background and span are per pixel of the view
-        img = cache.crop([f], (r_lo, r_hi))[0]
-        n = mm.normalize(img, cache.r0 + r_lo, smoothed=False, gain=1.0)[:, c0:c1]
-        rr = np.arange(r_lo, r_hi)[:, None] + cache.r0
-        band = np.abs(rr - rows[None, :]) <= half_band
-        valid = mm.valid_mask[cache.r0 + r_lo:cache.r0 + r_hi, c0:c1] & band
-        cnt = valid.sum(axis=0)
-        d = np.where(cnt > 0, 1.0 - np.sum(np.where(valid, n, 0.0), axis=0) / np.maximum(cnt, 1), np.nan)
-        rows_x.append(cols.astype(float))
-        rows_d.append(d)
-        rows_xc.append(x_c)
-    if not rows_x:
+
+    def fit_frames(w0):
+        """The frames' fits (per blur hypothesis) in windows sized for a zone ~w0 wide."""
+        reach = 0.5 * (w0 + b_max) + max(8.0, 0.6 * w0) + 3
+        f0, f1 = max(geom.frame_first, 0), min(geom.frame_last, times.size - 1)
+        frames = np.arange(f0, f1 + 1)
+        if frames.size == 0:
+            return None
+        e_half = 0.5 * (exposure_s if blur is not None else 0.0)
+        xc = geom.x(times[frames] + e_half)
+        whole = (xc - reach >= 0) & (xc + reach <= w - 1)
+        if not whole.any():
+            return None
+        frames, xc = frames[whole], xc[whole]
+        t_mid = float(geom.t_at(0.5 * (w - 1))) if geom.v != 0 else float(np.mean(times[frames]))
+        order = np.argsort(np.abs(times[frames] - t_mid))[:n_frames]
+        # the centre line and a band of +-6 % of the channel width around it
+        half_band = max(1.0, 0.06 * ch.width_px)
+        fits = {hb: [] for hb in hyps}
+        rows_x, rows_d, rows_xc = [], [], []
+        for k in order:
+            f, x_c = int(frames[k]), float(xc[k])
+            c0, c1 = int(max(0, np.floor(x_c - reach))), int(min(w, np.ceil(x_c + reach) + 1))
+            cols = np.arange(c0, c1)
+            rows = ch.line_rows(0.5, cols.astype(float))
+            r_lo = int(np.floor(rows.min() - half_band)) - cache.r0
+            r_hi = int(np.ceil(rows.max() + half_band)) + 1 - cache.r0
+            if r_lo < 0 or r_hi > cache.r1 - cache.r0:
+                continue
+            # whole rows: the normalisation's background and span are per pixel of the view
+            img = cache.crop([f], (r_lo, r_hi))[0]
+            n = mm.normalize(img, cache.r0 + r_lo, smoothed=False, gain=1.0)[:, c0:c1]
+            rr = np.arange(r_lo, r_hi)[:, None] + cache.r0
+            band = np.abs(rr - rows[None, :]) <= half_band
+            valid = mm.valid_mask[cache.r0 + r_lo:cache.r0 + r_hi, c0:c1] & band
+            cnt = valid.sum(axis=0)
+            d = np.where(cnt > 0, 1.0 - np.sum(np.where(valid, n, 0.0), axis=0) / np.maximum(cnt, 1), np.nan)
+            rows_x.append(cols.astype(float))
+            rows_d.append(d)
+            rows_xc.append(x_c)
+        if not rows_x:
+            return None
+        m = max(len(r) for r in rows_x)
+        X = np.array([np.pad(r, (0, m - len(r)), mode="edge") for r in rows_x])
+        D = np.array([np.pad(r, (0, m - len(r)), constant_values=np.nan) for r in rows_d])
+        k = len(rows_x)
+        res = fit_profiles(np.tile(X, (len(hyps), 1)), np.tile(D, (len(hyps), 1)), np.tile(rows_xc, len(hyps)),
+                           w0, np.repeat(hyps, k))
+        for j, hb in enumerate(hyps):
+            for i in range(k):
+                r = res[j * k + i]
+                if r is not None and abs(r["xc"] - rows_xc[i]) < 0.5 * w0 + 4:
+                    fits[hb].append(r)
+        return fits, reach
+
+    # the channel-wide width (the first guess) can be far from the centre line's (a lens-
+    # shaped zone): when the fitted zone fills its window, fit again in a wider one
+    w0 = 2 * geom.half_width
+    fits = None
+    for _ in range(3):
+        out = fit_frames(w0)
+        if out is None:
+            break                  # a wider window is never whole in view: keep what we have
+        fits, reach = out
+        ws = [r["width"] for hb in hyps for r in fits[hb]]
+        # a window inside the zone: the fit puts a narrow box on a raised base
+        raised = np.median([r["base"] > 0.3 * r["depth"] for hb in hyps for r in fits[hb]]) > 0.5 if ws else False
+        if not ws or (0.5 * (max(np.median(ws), 1.0) + b_max) + 6 <= 0.75 * reach and not raised):
+            break
+        w0 = max(2 * w0, 1.5 * float(np.median(ws)))
+    if fits is None:
         return nan3
-    m = max(len(r) for r in rows_x)
-    X = np.array([np.pad(r, (0, m - len(r)), mode="edge") for r in rows_x])
-    D = np.array([np.pad(r, (0, m - len(r)), constant_values=np.nan) for r in rows_d])
-    k = len(rows_x)
-    res = fit_profiles(np.tile(X, (len(hyps), 1)), np.tile(D, (len(hyps), 1)), np.tile(rows_xc, len(hyps)),
-                       w0, np.repeat(hyps, k))
-    for j, hb in enumerate(hyps):
-        for i in range(k):
-            r = res[j * k + i]
-            if r is not None and abs(r["xc"] - rows_xc[i]) < 0.5 * w0 + 4:
-                fits[hb].append(r)
     # exposure unknown: the hypothesis (no blur / whole-interval blur) that fits the
     # wave's frames best together (one frame's texture can favour either)
     good = [hb for hb in hyps if fits[hb]]
