@@ -62,10 +62,10 @@ def register_step(mm: MaskModel, cache: FrameCache, fb, fa, *, search: int | Non
     >>> from pipeline.measure import ArrayRecording
     >>> from pipeline.masks import build_mask_model
     >>> rng = np.random.default_rng(0)
-    >>> tex = np.repeat(rng.normal(size=(1, 260)), 3, axis=1)[:, :600]
-    >>> img = np.full((3, 40, 200), 300.0); img[:, 12:28] = 2000 * (1 + 0.1 * np.roll(
-    ...     np.tile(tex[:, 20:220], (16, 1)), 0, axis=1))
-    >>> img[2, 12:28] = 2000 * (1 + 0.1 * np.tile(tex[:, 14:214], (16, 1)))
+    >>> tex = np.repeat(rng.normal(size=(16, 130)), 2, axis=1)       # a texture 260 px long
+    >>> img = np.full((3, 40, 200), 300.0)
+    >>> img[:2, 12:28] = 2000 * (1 + 0.1 * tex[:, 20:220])            # frames 0, 1
+    >>> img[2, 12:28] = 2000 * (1 + 0.1 * tex[:, 14:214])             # moved by +6 px
     >>> rec = ArrayRecording(img.astype(np.uint16), 1e-6, 1e-3)
     >>> mm = build_mask_model(rec)
     >>> s, se = register_step(mm, FrameCache(rec, mm, 0, 40, gains=np.ones(3)), [0], [2])
