@@ -254,21 +254,10 @@ def zone_width(cache, mm, geom, times: np.ndarray, *, exposure_s: float | None, 
         rows_x, rows_d, rows_xc = [], [], []
         for k in order:
             f, x_c = int(frames[k]), float(xc[k])
-            c0, c1 = int(max(0, np.floor(x_c - reach))), int(min(w, np.ceil(x_c + reach) + 1))
-            cols = np.arange(c0, c1)
-            rows = ch.line_rows(0.5, cols.astype(float))
-            r_lo = int(np.floor(rows.min() - half_band)) - cache.r0
-            r_hi = int(np.ceil(rows.max() + half_band)) + 1 - cache.r0
-            if r_lo < 0 or r_hi > cache.r1 - cache.r0:
+            prof = _centre_line_profile(cache, mm, f, x_c, reach, half_band)
+            if prof is None:
                 continue
-            # whole rows: the normalisation's background and span are per pixel of the view
-            img = cache.crop([f], (r_lo, r_hi))[0]
-            n = mm.normalize(img, cache.r0 + r_lo, smoothed=False, gain=1.0)[:, c0:c1]
-            rr = np.arange(r_lo, r_hi)[:, None] + cache.r0
-            band = np.abs(rr - rows[None, :]) <= half_band
-            valid = mm.valid_mask[cache.r0 + r_lo:cache.r0 + r_hi, c0:c1] & band
-            cnt = valid.sum(axis=0)
-            d = np.where(cnt > 0, 1.0 - np.sum(np.where(valid, n, 0.0), axis=0) / np.maximum(cnt, 1), np.nan)
+            cols, d = prof
             rows_x.append(cols.astype(float))
             rows_d.append(d)
             rows_xc.append(x_c)
@@ -324,6 +313,30 @@ def zone_width(cache, mm, geom, times: np.ndarray, *, exposure_s: float | None, 
         return nan3
     aw = np.array([r["area_width"] for r in fits[best]])
     return med, se, float(np.nanmedian(aw)) if np.isfinite(aw).any() else float("nan")
+
+
+def _centre_line_profile(cache, mm, f: int, x_c: float, reach: float, half_band: float):
+    """Darkness ``1 − n`` of frame ``f`` along the strip's centre line (a band of
+    ±``half_band`` rows around it) over the columns within ``reach`` of ``x_c``:
+    (columns, darkness), or None when the band leaves the cached rows."""
+    ch = mm.channel
+    w = ch.width
+    c0, c1 = int(max(0, np.floor(x_c - reach))), int(min(w, np.ceil(x_c + reach) + 1))
+    cols = np.arange(c0, c1)
+    rows = ch.line_rows(0.5, cols.astype(float))
+    r_lo = int(np.floor(rows.min() - half_band)) - cache.r0
+    r_hi = int(np.ceil(rows.max() + half_band)) + 1 - cache.r0
+    if r_lo < 0 or r_hi > cache.r1 - cache.r0:
+        return None
+    # whole rows: the normalisation's background and span are per pixel of the view
+    img = cache.crop([f], (r_lo, r_hi))[0]
+    n = mm.normalize(img, cache.r0 + r_lo, smoothed=False, gain=1.0)[:, c0:c1]
+    rr = np.arange(r_lo, r_hi)[:, None] + cache.r0
+    band = np.abs(rr - rows[None, :]) <= half_band
+    valid = mm.valid_mask[cache.r0 + r_lo:cache.r0 + r_hi, c0:c1] & band
+    cnt = valid.sum(axis=0)
+    d = np.where(cnt > 0, 1.0 - np.sum(np.where(valid, n, 0.0), axis=0) / np.maximum(cnt, 1), np.nan)
+    return cols, d
 
 
 def _median_se(ws: np.ndarray) -> tuple[float, float]:
