@@ -26,7 +26,8 @@ WAVE_COLUMNS = ["wave_id", "branch", "c_m_s", "c_stderr_m_s", "dx_um", "dx_stder
                 "zone_width_um", "frame_first", "frame_last", "t_first_s", "t_last_s",
                 # extras
                 "t_center_s", "x_first_px", "x_last_px", "n_frames_fit", "lines_used", "dx_agreement_um",
-                "dx_tracks_stderr_um", "n_slip_windows", "zone_width_int_um", "c_lines_m_s"]
+                "dx_tracks_stderr_um", "n_slip_windows", "zone_width_int_um", "c_lines_m_s",
+                "zone_width_stderr_um", "zone_width_over_dx", "complete"]
 
 
 @dataclass
@@ -136,6 +137,7 @@ def _empty_waves() -> pd.DataFrame:
         df[c] = df[c].astype("int64")
     df["branch"] = df["branch"].astype(object)
     df["lines_used"] = df["lines_used"].astype(object)
+    df["complete"] = df["complete"].astype(bool)
     return df
 
 
@@ -231,14 +233,11 @@ def measure_recording(rec, *, v0_m_s: float | None = None, sliding_sign: int = +
 
     # thousands of small matrix products and filters: extra BLAS/OpenCV threads only cost CPU
     with single_threaded():
-        waves_df, bands_df, profiles, tracks_df, v0_meas = measure_waves(
+        waves_df, bands_df, profiles, tracks_df, v0_meas, v0_meas_se = measure_waves(
             rec, mm, tracks, times, px, dt, sliding_sign=sliding_sign, gains=st.gain, workers=workers,
             progress=progress)
     timings["slip_s"] = time.perf_counter() - t0
     from .frequency import frequency_summary
-
-    # the texture drift's standard error (NaN until the drift reports one)
-    v0_meas_se = float("nan")
 
     ch = mm.channel
     v0_check = v0_m_s if v0_m_s is not None else (v0_meas if np.isfinite(v0_meas) else None)
@@ -313,12 +312,14 @@ def measure_waves(rec, mm: MaskModel, tracks: list[WaveTrack], times: np.ndarray
         wave_id -> DataFrame of the slip profiles.
     tracks_df : DataFrame
         Marker/dirt particle positions.
-    v0_measured_m_s : float
-        V0 from the texture drift (NaN with fewer than 2 waves).
+    v0_measured_m_s, v0_measured_stderr_m_s : float
+        V0 from the texture drift, chained over the stick phases
+        (:func:`pipeline.drift.texture_drift_v0`), and its standard error; NaN with
+        fewer than 2 waves or when no step of the chain matched unambiguously.
     """
     n_frames, h, w = (int(s) for s in rec.shape)
     from .slip import FrameCache, WaveGeometry, coverage
-    from .frequency import texture_drift_v0
+    from .drift import texture_drift_v0
 
     ch = mm.channel
     x_mid = 0.5 * (w - 1)
@@ -346,12 +347,15 @@ def measure_waves(rec, mm: MaskModel, tracks: list[WaveTrack], times: np.ndarray
             c = local.cache = FrameCache(rec, mm, ra, rb, max_frames=cache_frames, gains=gains)
         return c
 
+    exposure = getattr(getattr(rec, "metadata", None), "exposure_s", None)
+
     def one(k):
         return _measure_one_wave(rec, mm, tracks[k], geoms[k], times, covered, cache_of_thread(), px, dt,
-                                 sliding_sign, x_mid)
+                                 sliding_sign, x_mid, exposure)
 
     def drift():
-        return texture_drift_v0(mm, times, covered, cache_of_thread()) if len(tracks) >= 2 else (np.nan, np.nan)
+        return (texture_drift_v0(mm, times, covered, cache_of_thread()) if len(tracks) >= 2
+                else (np.nan, np.nan, np.nan))
 
     bar = None
     if progress and tracks:
@@ -391,20 +395,36 @@ def measure_waves(rec, mm: MaskModel, tracks: list[WaveTrack], times: np.ndarray
     tracks_df = (pd.concat(all_tracks, ignore_index=True) if all_tracks
                  else pd.DataFrame(columns=["wave_id", "track_id", "frame", "x_px", "y_px"]))
 
-    # V0 from the long-time drift of the texture (needs >= 2 waves for a meaningful mean)
-    v0_meas = float("nan")
-    drift_px_s, _span = drift_res
+    # V0 from the drift of the texture over whole cycles (needs >= 2 waves)
+    v0_meas, v0_se = float("nan"), float("nan")
+    drift_px_s, _span, drift_se = drift_res
     if len(tracks) >= 2 and np.isfinite(drift_px_s):
         v0_meas = drift_px_s * px * sliding_sign
-    return waves_df, bands_df, profiles, tracks_df, v0_meas
+        v0_se = drift_se * px
+    return waves_df, bands_df, profiles, tracks_df, v0_meas, v0_se
+
+
+def _complete(g, times: np.ndarray, width: int) -> bool:
+    """False when the recording's first or last frame cuts the wave: it is seen in the
+    first (last) two frames and its law still has the zone in view there."""
+    n = times.size
+
+    def in_view(t):
+        x = float(g.x(t))
+        return -g.half_width <= x <= width - 1 + g.half_width
+
+    cut_start = g.frame_first <= 1 and in_view(times[0])
+    cut_end = g.frame_last >= n - 2 and in_view(times[-1])
+    return not (cut_start or cut_end)
 
 
 def _measure_one_wave(rec, mm: MaskModel, tr: WaveTrack, g, times: np.ndarray, covered: np.ndarray, cache,
-                      px: float, dt: float, sliding_sign: int, x_mid: float):
+                      px: float, dt: float, sliding_sign: int, x_mid: float, exposure_s: float | None = None):
     """One wave of :func:`measure_waves`: (row of the waves table, band rows, slip profiles,
     particle tracks with this wave's own track ids from 0, or None)."""
     from .slip import measure_slip, slip_profile
     from .tracks import marker_profile, particle_step, particles_with_step
+    from .zone import zone_width
 
     ch = mm.channel
     cos = ch.cos_tilt
@@ -437,7 +457,11 @@ def _measure_one_wave(rec, mm: MaskModel, tr: WaveTrack, g, times: np.ndarray, c
         prof = pd.concat(dfs, ignore_index=True)
         prof["ux_m"] = prof["ux_m"].astype(float) * sliding_sign
     else:
-        prof = pd.DataFrame(columns=["t_s", "x_m", "ux_m", "frame"])
+        # no window saw the slip (e.g. a wave cut off by the recording's end): an empty
+        # profile with the usual columns and types
+        prof = pd.DataFrame({"t_s": pd.Series(dtype=float), "x_m": pd.Series(dtype=float),
+                             "ux_m": pd.Series(dtype=float), "frame": pd.Series(dtype="int64"),
+                             "in_zone": pd.Series(dtype=bool), "method": pd.Series(dtype=object)})
     f = tr.fits["centre"]
     c = tr.v_px_s * px / cos * sliding_sign
     se_c = tr.se_v_px_s * px / cos
@@ -446,13 +470,15 @@ def _measure_one_wave(rec, mm: MaskModel, tr: WaveTrack, g, times: np.ndarray, c
     if not (tt.min() - dt <= t_c <= tt.max() + dt):
         t_c = float("nan")
     dx_um = dxp * px * 1e6 * sliding_sign
+    zw_px, zw_se_px, zw_area_px = zone_width(cache, mm, g, times, exposure_s=exposure_s)
+    zw_um = zw_px / cos * px * 1e6
     dx_se_um = sl["dx_stderr_px"] * px * 1e6
     dxt_um = step / cos * px * 1e6 * sliding_sign if np.isfinite(step) else np.nan
     lines_used = [n for n in tr.fits if n.startswith("P")]
     row = {
         "wave_id": None, "branch": "+" if c > 0 else "-", "c_m_s": c, "c_stderr_m_s": se_c,
         "dx_um": dx_um, "dx_stderr_um": dx_se_um, "dx_tracks_um": dxt_um,
-        "zone_width_um": tr.width_px * cos * px * 1e6,
+        "zone_width_um": zw_um,
         "frame_first": int(tr.frames.min()), "frame_last": int(tr.frames.max()),
         "t_first_s": float(times[tr.frames.min()]), "t_last_s": float(times[tr.frames.max()]),
         "t_center_s": t_c, "x_first_px": float(f.x(tt.min())), "x_last_px": float(f.x(tt.max())),
@@ -460,8 +486,11 @@ def _measure_one_wave(rec, mm: MaskModel, tr: WaveTrack, g, times: np.ndarray, c
         "dx_agreement_um": dxt_um - dx_um if np.isfinite(dxt_um) and np.isfinite(dx_um) else np.nan,
         "dx_tracks_stderr_um": step_se * px * 1e6 if np.isfinite(step_se) else np.nan,
         "n_slip_windows": int(sl["n_windows"]),
-        "zone_width_int_um": tr.width_int_px * cos * px * 1e6,
+        "zone_width_int_um": zw_area_px / cos * px * 1e6,
         "c_lines_m_s": ";".join(f"{n}={tr.fits[n].v * px / cos * sliding_sign:.6g}" for n in lines_used),
+        "zone_width_stderr_um": zw_se_px / cos * px * 1e6,
+        "zone_width_over_dx": zw_um / abs(dx_um) if np.isfinite(dx_um) and dx_um != 0 else np.nan,
+        "complete": _complete(g, times, mm.channel.width),
     }
     bands = [{"wave_id": None, "line": name, "v_px_s": fl.v, "x0_px": fl.x0, "t_ref_s": fl.t_ref,
               "se_v_px_s": fl.se_v, "t_first_s": float(tt.min()), "t_last_s": float(tt.max()), "n": fl.n}

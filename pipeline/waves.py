@@ -108,7 +108,7 @@ class WaveTrack:
 # --------------------------------------------------------------------------- preprocessing
 #: tuning switches (module level, documented in docs/analysis.md)
 BASELINE_Q = 25.0
-PIECEWISE_BASELINE = False
+PIECEWISE_BASELINE = True
 EDGE_SCALE_BY_RUN = False
 
 
@@ -129,59 +129,72 @@ def piecewise_baseline_correct(diagram: np.ndarray, times: np.ndarray, laws, q: 
 
     The interface sticks between waves, so each column's contact state is
     constant between two passages, but it changes at each passage (particles
-    and texture have slipped by Δx). ``laws`` are (x0, v, t_ref, half_width)
+    and texture have slipped by Δx). ``laws`` are (x0, v, t_ref, half_width, t_lo, t_hi)
     of the waves found; frames while a zone covers the column are excluded and
-    get the mean of the baselines before and after.
+    get the mean of the baselines before and after. Each baseline is the ``q``-th
+    percentile (linear interpolation, as ``np.percentile``) of its stick interval;
+    an interval of fewer than 3 frames takes its neighbours' mean.
+
+    Examples
+    --------
+    >>> d = np.zeros((30, 3), np.float32); d[16:, 1] = 0.5     # column 1 darkens at frame 16
+    >>> out = piecewise_baseline_correct(d, np.arange(30.0), [(0.0, 1.0, 15.0, 0.5, -np.inf, np.inf)])
+    >>> float(abs(out[20:, 1]).max()), float(abs(out[:14]).max())   # no step left on either side
+    (0.0, 0.0)
     """
     q = BASELINE_Q if q is None else q
     n, w = diagram.shape
-    out = np.empty_like(diagram, dtype=np.float32)
     xs = np.arange(w, dtype=float)
-    # passage intervals per wave and column
-    spans = []
+    fr = np.arange(n)[:, None]
+    covered = np.zeros((n, w), bool)
+    seg = np.zeros((n, w), np.int32)        # stick interval index: passages already over
+    n_cuts = 0
     for x0, v, t_ref, hw, t_lo, t_hi in laws:
         if v == 0:
             continue
         ta = t_ref + (xs - hw * np.sign(v) - x0) / v
         tb = t_ref + (xs + hw * np.sign(v) - x0) / v
-        a = np.minimum(ta, tb)
-        b = np.maximum(ta, tb)
-        ok = (b >= t_lo) & (a <= t_hi)   # the wave was there (it may have entered mid-view)
-        spans.append((a, b, ok))
-    for x in range(w):
-        col = diagram[:, x]
-        cuts = []
-        covered = np.zeros(n, bool)
-        for a, b, ok in spans:
-            if ok[x]:
-                i0 = int(np.searchsorted(times, a[x]))
-                i1 = int(np.searchsorted(times, b[x], side="right"))
-                covered[i0:i1] = True
-                cuts.append((i0, i1))
-        if not cuts:
-            out[:, x] = col - np.percentile(col, q)
-            continue
-        cuts.sort()
-        edges = [0] + [c for ab in cuts for c in ab] + [n]
-        bases = []
-        for k in range(0, len(edges), 2):
-            seg = col[edges[k]:edges[k + 1]]
-            bases.append(np.percentile(seg, q) if seg.size >= 3 else np.nan)
-        bases = np.array(bases, float)
-        if np.all(np.isnan(bases)):
-            bases[:] = np.percentile(col, q)
-        # fill empty stick intervals from their neighbours
-        for k in range(bases.size):
-            if np.isnan(bases[k]):
-                nb = [bases[j] for j in (k - 1, k + 1) if 0 <= j < bases.size and np.isfinite(bases[j])]
-                bases[k] = np.mean(nb) if nb else np.nanmean(bases)
-        base = np.empty(n)
-        for k in range(0, len(edges), 2):
-            base[edges[k]:edges[k + 1]] = bases[k // 2]
-            if k + 2 < len(edges):
-                base[edges[k + 1]:edges[k + 2]] = 0.5 * (bases[k // 2] + bases[k // 2 + 1])
-        out[:, x] = col - base
-    return out
+        a, b = np.minimum(ta, tb), np.maximum(ta, tb)
+        ok = (b >= t_lo) & (a <= t_hi)       # the wave was there (it may have entered mid-view)
+        i0 = np.where(ok, np.searchsorted(times, a), n)
+        i1 = np.where(ok, np.searchsorted(times, b, side="right"), n)
+        covered |= (fr >= i0[None, :]) & (fr < i1[None, :])
+        seg += (fr >= i1[None, :])
+        n_cuts += 1
+    d = np.asarray(diagram, np.float32)
+    if n_cuts == 0:
+        return d - column_percentile(d, q)[None, :]
+    K = n_cuts + 1
+    key = (np.arange(w)[None, :] * K + seg)[~covered]
+    vals = d[~covered].astype(np.float64)
+    # one sort for all the groups: by group, then by value within it
+    lo_v, hi_v = float(vals.min()), float(vals.max())
+    order = np.argsort(key + 0.999 * (vals - lo_v) / (hi_v - lo_v + 1e-12), kind="stable")
+    sv = vals[order]
+    counts = np.bincount(key, minlength=w * K)
+    starts = np.cumsum(counts) - counts
+    pos = q / 100.0 * np.maximum(counts - 1, 0)
+    j = np.floor(pos).astype(np.int64)
+    frac = pos - j
+    i_lo = np.minimum(starts + j, sv.size - 1)
+    i_hi = np.minimum(starts + np.minimum(j + 1, np.maximum(counts - 1, 0)), sv.size - 1)
+    base = np.where(counts >= 3, sv[i_lo] * (1 - frac) + sv[i_hi] * frac, np.nan).reshape(w, K)
+    # empty stick intervals: the mean of their neighbours, else of the column
+    left = np.concatenate([np.full((w, 1), np.nan), base[:, :-1]], axis=1)
+    right = np.concatenate([base[:, 1:], np.full((w, 1), np.nan)], axis=1)
+    def nanmean(a, axis):          # np.nanmean without its warning on all-NaN slices
+        ok = np.isfinite(a)
+        cnt = ok.sum(axis=axis)
+        return np.where(cnt > 0, np.where(ok, a, 0.0).sum(axis=axis) / np.maximum(cnt, 1), np.nan)
+
+    nb = nanmean(np.stack([left, right]), 0)
+    col = nanmean(base, 1)
+    col = np.where(np.isfinite(col), col, column_percentile(d, q))
+    base = np.where(np.isfinite(base), base, np.where(np.isfinite(nb), nb, col[:, None]))
+    cols = np.arange(w)[None, :]
+    b_seg = base[cols, seg]
+    b_next = base[cols, np.minimum(seg + 1, K - 1)]
+    return (d - np.where(covered, 0.5 * (b_seg + b_next), b_seg)).astype(np.float32)
 
 
 def noise_level(diagram: np.ndarray) -> float:
@@ -1147,6 +1160,24 @@ def detect_waves(darkness: np.ndarray, times_s: np.ndarray, line_darkness=(),
         finally:
             if ex is not None:
                 ex.shutdown(wait=True, cancel_futures=True)
+    # the waves found by either pass (a fast wave is often in both)
+    found = list(accepted) + [f for f in (acc_d if fast_pass else []) if not any(_same_wave(f, a) for a in accepted)]
+    if len(found) >= 2 and PIECEWISE_BASELINE:
+        # pass 2: each column's contact state between the passages of the waves found.
+        # A mark (particle, dirt line) the waves carry into the view stands still between
+        # two passages and jumps by the slip at each: with one baseline per column it is
+        # a static dark spot, and a zone passing next to it merges with it (the track
+        # breaks, or joins the mark). With one wave a mark jumps once, at the passage
+        # itself: the first pass's baselines hold
+        laws = [_law(tr) for tr in found]
+        D2 = _Rows(piecewise_baseline_correct(darkness, times_s, laws), "array")
+        lines2 = [(name, _Rows(piecewise_baseline_correct(arr, times_s, laws), "array"))
+                  for name, arr in line_darkness]
+        acc2, info2 = _detect_pass(D2, lines2, times_s, scales, level, min_frames, min_travel_px, max_jump_px)
+        info2["pass1_n"] = len(accepted)
+        # the second pass's counts (candidates, rejections); the first pass's other entries
+        accepted, info = _reconcile_passes(accepted, acc2), {**info, **info2}
+        del D2, lines2
     if fast_pass:
         dt = float(np.median(np.diff(times_s)))
         fast = []
@@ -1184,14 +1215,6 @@ def detect_waves(darkness: np.ndarray, times_s: np.ndarray, line_darkness=(),
             for tr in accepted:
                 if tr.source == "diagram" and abs(tr.v_px_s) * dt >= XCORR_COMBINE_PX:
                     _xcorr_combine(tr, [Dd.full] + [r for _, r in lines_d], times_s)
-    if accepted and PIECEWISE_BASELINE:
-        laws = [_law(tr) for tr in accepted]
-        D2 = _Rows(piecewise_baseline_correct(darkness, times_s, laws), "array")
-        lines2 = [(name, _Rows(piecewise_baseline_correct(arr, times_s, laws), "array"))
-                  for name, arr in line_darkness]
-        acc2, info2 = _detect_pass(D2, lines2, times_s, scales, level, min_frames, min_travel_px, max_jump_px)
-        info2["pass1_n"] = len(accepted)
-        accepted, info = acc2, info2
     return accepted, info
 
 
@@ -1414,10 +1437,10 @@ def _xcorr_estimate(tr: WaveTrack, diagrams, times_s: np.ndarray) -> None:
 def _law(tr: WaveTrack):
     f = tr.fits["centre"]
     hw = 0.5 * (tr.width_px if np.isfinite(tr.width_px) else 4.0) + 3.0
-    t = tr.times
-    # the zone's extent is known while it was seen; extend by its own crossing time
-    pad = (2 * hw) / max(abs(f.v), 1e-12)
-    return (f.x0, f.v, f.t_ref, hw, float(t.min()) - pad, float(t.max()) + pad)
+    # the passage cuts every column along the whole line, not only where the wave was
+    # seen: a track broken by a mark covers only part of the view, and a cut where the
+    # wave never went only splits a stick interval in two (harmless)
+    return (f.x0, f.v, f.t_ref, hw, -np.inf, np.inf)
 
 
 def _detect_pass(src: "_Rows", line_src, times_s, scales, level, min_frames, min_travel_px,
@@ -1490,6 +1513,40 @@ def _trim_faint_ends(tr: WaveTrack) -> None:
     i0 = int(np.argmax(strong))
     i1 = n - int(np.argmax(strong[::-1]))
     if i0 > 0 or i1 < n:
+        tr.segments = tr.segments[i0:i1]
+
+
+def _trim_static_ends(tr: WaveTrack) -> None:
+    """Drop a still run of segments at either end of a moving track: a mark.
+
+    A mark (particle, dirt line) that an earlier wave carried into the view stands
+    still there until the next wave reaches it; as that wave enters next to it, the
+    linker can take the mark's segments of the stick phase for the wave's first
+    frames (or, at the far edge, its last ones). A zone moves in every frame it is
+    seen: an end run of at least STATIC_END_FRAMES segments whose centres stay within
+    a few px of each other, while the rest of the track travels many times that, is
+    not part of it.
+    """
+    n = len(tr.segments)
+    if n < 2 * STATIC_END_FRAMES:
+        return
+    xs = np.array([s.x_mass for s in tr.segments], float)
+    w = _median1(np.array([_seg_width(s) for s in tr.segments]))
+    tol = max(2.0, 0.25 * (w if np.isfinite(w) else 4.0))
+    if np.ptp(xs) < 6 * tol:
+        return
+
+    def still_run(x):
+        k = 1
+        while k < x.size and abs(x[k] - x[0]) <= tol:
+            k += 1
+        return k
+
+    head = still_run(xs)
+    tail = still_run(xs[::-1])
+    i0 = head if head >= STATIC_END_FRAMES else 0
+    i1 = n - tail if tail >= STATIC_END_FRAMES else n
+    if i1 - i0 >= STATIC_END_FRAMES and (i0 > 0 or i1 < n):
         tr.segments = tr.segments[i0:i1]
 
 
@@ -1630,6 +1687,25 @@ def _drop_wakes(accepted, times_s, info):
     return kept
 
 
+def _reconcile_passes(first: list, second: list) -> list:
+    """The plain pass on the piecewise baselines (``second``), except where it broke a wave
+    that the first pass saw whole: a first-pass track matching two or more second-pass
+    tracks (two zones crossing each other) replaces them; of a one-to-one match the
+    second pass's is kept (the first may hold a mark's segments). A first-pass track
+    the second pass does not see at all was a mark (dark before and after a passage),
+    not a wave."""
+    out, used = [], set()
+    for p in first:
+        match = [j for j, q in enumerate(second) if j not in used and _same_wave(p, q)]
+        if len(match) >= 2:
+            out.append(p)
+        elif match:
+            out.append(second[match[0]])
+        used.update(match)
+    out.extend(q for j, q in enumerate(second) if j not in used)
+    return out
+
+
 def _short_and_concurrent(a: WaveTrack, fast: WaveTrack) -> bool:
     """A short plain-diagram track while a fast blurred wave crosses the view: in that
     time the wake and the slipping particles change everywhere; it is an artefact."""
@@ -1660,6 +1736,9 @@ SHORT_TRACK_COVERAGE = 0.7
 # a track's end segments below this fraction of its median darkness are dropped
 # (see _trim_faint_ends)
 TRIM_MASS_FRACTION = 0.04
+# a still run of at least this many segments at an end of a moving track is a mark
+# (see _trim_static_ends); a zone seen in that many frames has moved by several px
+STATIC_END_FRAMES = 5
 FAST_MEDIAN_PX = 31
 FAST_CENTROID = True
 #: cross-check fast waves' speed by the frame-to-frame shift (enters the stderr)
@@ -1672,6 +1751,10 @@ XCORR_COMBINE_PX = 8.0
 
 #: frames a wake may linger behind a wave (for rejecting wake artefacts)
 WAKE_FRAMES = 30
+#: a track behind a wave is its wake when darker than this fraction of the wave per
+#: segment (the synth's '+' wakes are at most ~0.35 of their zone), or when it follows
+#: within 3 frames and is weaker in total (see _in_wake)
+WAKE_MASS_RATIO = 0.6
 
 
 def _in_wake(tr: WaveTrack, strong: WaveTrack, times_s: np.ndarray, compare_mass: bool = True,
@@ -1691,7 +1774,15 @@ def _in_wake(tr: WaveTrack, strong: WaveTrack, times_s: np.ndarray, compare_mass
     behind = (f.x(ts) - xm) * np.sign(v)          # > 0: behind the zone
     reach = abs(v) * np.minimum(ts - t_first, WAKE_FRAMES * dt) + 2 * hw
     inside = int(np.count_nonzero(near & (-hw <= behind) & (behind <= reach)))
-    weaker = sum(q.mass for q in tr.segments) < sum(q.mass for q in strong.segments)
+    # a wake is much fainter than the zone that left it; the next wave of a dense train,
+    # as dark as this one, follows at the same speed within the wake's reach: per
+    # segment (not summed: the two may be seen in different numbers of frames)
+    fainter = _median1(np.array([q.mass for q in tr.segments])) < \
+        WAKE_MASS_RATIO * _median1(np.array([q.mass for q in strong.segments]))
+    # right on the heels of the wave (seen from at most 3 frames after it): the wake of a
+    # fast smear can be darker per frame than the smear itself; then the total decides
+    close = ts.min() - st.max() <= 3 * dt
+    weaker = fainter or (close and sum(q.mass for q in tr.segments) < sum(q.mass for q in strong.segments))
     return inside >= 0.5 * len(tr.segments) and (weaker or not compare_mass)
 
 
@@ -1712,6 +1803,7 @@ def _fit_track(tr: WaveTrack, w: int, lines, level: float, min_frames: int,
                min_travel_px: float, need_lines: bool = True) -> str | None:
     """Fit a candidate track; return a rejection reason or None."""
     _trim_faint_ends(tr)
+    _trim_static_ends(tr)
     if len(tr.segments) < min_frames:
         return "seen in fewer than 3 frames"
     if len(tr.segments) < 2 * min_frames:

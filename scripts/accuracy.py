@@ -9,7 +9,8 @@ back with ``pipeline.io.open_recording``), measures them with
 * wave count exact, branch right, false waves (stick-only, steady sliding);
 * |c| relative error (median, worst), and the fraction of waves whose stated
   standard error covers the true error (|err| <= 2 se, and <= 1 se);
-* Δx error in pixels (median, worst) for the texture and the particle methods.
+* Δx error in pixels (median, worst) for the texture and the particle methods;
+* the zone width's relative error (median, worst) against the synth's zone width.
 
 Usage::
 
@@ -162,6 +163,8 @@ def run_case(case: dict, progress: bool = False) -> dict:
     else:
         frames, truth = render(cfg)
         rec = ArrayRecording(frames, cfg.pixel_size_m, cfg.frame_interval_s)
+        # a camera file states its exposure: the zone width's fit then knows the motion blur
+        rec.metadata.exposure_s = cfg.exposure
     t_render = time.perf_counter() - t0
     t0 = time.perf_counter()
     m = measure_recording(rec, sliding_sign=cfg.direction_sign, progress=progress)
@@ -184,6 +187,8 @@ def run_case(case: dict, progress: bool = False) -> dict:
             "dx_se_px": r["dx_stderr_um"] / (PX * 1e6),
             "dxt_err_px": (r["dx_tracks_um"] - tw["dx_um"]) / (PX * 1e6),
             "px_per_frame": tw["speed_px_per_frame"],
+            # the zone width on the centre line against the synth's zone width
+            "zw_err": r["zone_width_um"] / tw["zone_width_um"] - 1,
         })
     return out
 
@@ -204,6 +209,7 @@ def main(argv=None) -> int:
     results = []
     hdr = (f"{'case':38s} {'shape':>15s} {'px/fr':>6s} {'n':>5s} {'br':>3s} {'c err %':>8s} {'se %':>6s} "
            f"{'dx err px':>9s} {'se px':>6s} {'trk px':>7s} {'time s':>6s}")
+    hdr = hdr.replace(f"{'n':>5s} ", f"{'n':>5s} {'zw %':>6s} ")
     print(hdr)
     print("-" * len(hdr))
     for case in cases:
@@ -217,6 +223,7 @@ def main(argv=None) -> int:
             name = res["name"] if j == 0 else ""
             cnt = f"{res['n_found']}/{res['n_true']}" if j == 0 else ""
             print(f"{name:38s} {shape if j == 0 else '':>15s} {wv['px_per_frame']:6.2f} {cnt:>5s} "
+                  f"{_fmt(100 * wv['zw_err'], '{:+6.1f}')} "
                   f"{'ok' if wv['branch_ok'] else 'NO':>3s} {_fmt(100 * wv['c_err'], '{:+8.3f}')} "
                   f"{_fmt(100 * wv['c_se'], '{:6.3f}')} {_fmt(wv['dx_err_px'], '{:+9.3f}')} "
                   f"{_fmt(wv['dx_se_px'], '{:6.3f}')} {_fmt(wv['dxt_err_px'], '{:+7.2f}')} "
@@ -252,6 +259,10 @@ def main(argv=None) -> int:
     if dte.size:
         print(f"| dx error (particles), median / worst | | {np.median(dte):.3f} / {np.max(dte):.3f} px "
               f"({dte.size}/{len(W)} waves) |")
+    zw = np.array([abs(w["zw_err"]) for w in W if np.isfinite(w["zw_err"])])
+    if zw.size:
+        print(f"| zone width error, median / worst | <= 5 % / 15 % | {100 * np.median(zw):.1f} / "
+              f"{100 * np.max(zw):.1f} % ({zw.size}/{len(W)} waves) |")
     print(f"| measure time, total | | {sum(r['t_measure'] for r in results):.0f} s for {len(results)} recordings |")
     # ---- trains: frequency, V0 from the texture drift, n dx / V0
     trains = [r for r in results if "train" in r["name"]]
