@@ -168,6 +168,28 @@ def check(case: dict, m) -> tuple[bool, list[str], list[float]]:
     return not probs, probs, zerr
 
 
+def _full_job(case: dict) -> list[str]:
+    """Run the whole job (analyze + save) on the recording; problems it reports, as strings."""
+    import tempfile
+
+    import tifffile
+
+    import pipeline
+
+    with tempfile.TemporaryDirectory() as tmp:
+        folder = Path(tmp) / "rec"
+        folder.mkdir()
+        tifffile.imwrite(folder / "rec.tif", case["frames"])
+        direction = "+x" if case["sign"] > 0 else "-x"
+        (folder / "recording.toml").write_text(f"pixel_size_um = {PX * 1e6}\nframe_interval_ms = {DT * 1e3}\n"
+                                               f'sliding_direction = "{direction}"\n')
+        res = pipeline.analyze(folder, progress=False, workers=1)
+        out = res.save(Path(tmp) / "out")
+        missing = [f for f in ("waves.csv", "summary.json", "report.html") if not (out / f).exists()]
+        warned = [w for w in res.summary.get("warnings", []) if "could not be drawn" in w]
+    return [f"job: missing {missing}"] if missing else [f"job: {w}" for w in warned]
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--seed", type=int, default=7)
@@ -175,6 +197,10 @@ def main(argv=None) -> int:
     ap.add_argument("--quick", action="store_true", help="24 smaller recordings")
     ap.add_argument("--only", type=int, nargs="*", default=None, help="measure only these recording numbers")
     ap.add_argument("--start", type=int, default=0, help="first recording number (to split a run)")
+    ap.add_argument("--full", action="store_true",
+                    help="also run the whole job on each recording (written as a TIFF with its recording.toml): "
+                         "pipeline.analyze, the theory link, every figure and the result folder; an exception "
+                         "there is an internal error too")
     args = ap.parse_args(argv)
     n = 24 if args.quick else args.n
     warnings.filterwarnings("ignore")
@@ -201,6 +227,9 @@ def main(argv=None) -> int:
             m = measure_recording(ArrayRecording(case["frames"], PX, DT), sliding_sign=case["sign"], progress=False,
                                   workers=1)
             ok, probs, zerr = check(case, m)
+            if args.full:
+                probs += _full_job(case)
+                ok = ok and not any(p.startswith("job:") for p in probs)
         except Exception as exc:  # an internal error: report it and go on
             tally["error"] += 1
             tb = traceback.extract_tb(exc.__traceback__)[-1]
