@@ -74,7 +74,7 @@ def test_waves_against_truth(synth):
         assert row["c_m_s"] == pytest.approx(tw["c_m_s"], rel=0.03)
         assert row["dx_um"] == pytest.approx(tw["dx_um"], rel=0.15)
     s = r1.summary
-    assert s["counts"] == {"n_waves": 2, "n_plus": 1, "n_minus": 1}
+    assert s["counts"] == {"n_waves": 2, "n_plus": 1, "n_minus": 1, "n_complete": 2}
     # V0, ν and the metadata come from the recording.toml that synth wrote next to the data
     p = s["parameters"]
     assert p["v0_m_s"]["source"] == "sidecar" and p["v0_m_s"]["value"] == pytest.approx(V0)
