@@ -156,7 +156,8 @@ def plausibility_warnings(waves: pd.DataFrame, v0: Mapping[str, Any], freq: Mapp
       (and by more than 20 %);
     * n·Δx/V0 outside :data:`N_DX_RANGE` beyond its errors;
     * |c| beyond the shear-wave speed √(G/ρ) (G known) or beyond :data:`C_IMPLAUSIBLE_M_S`;
-    * unit slips against the stated sliding direction (Δx is along V0 on both branches).
+    * unit slips against the stated sliding direction (Δx is along V0 on both branches);
+    * a "wave" moving with the material at V0 (a mark carried by steady sliding).
     """
     out: list[str] = []
     given = v0.get("given_m_s")
@@ -192,6 +193,16 @@ def plausibility_warnings(waves: pd.DataFrame, v0: Mapping[str, Any], freq: Mapp
         if fast.size:
             out.append(f"{fast.size} wave(s) faster than {what} (up to |c| = {np.nanmax(c):.3g} m/s): check "
                        f"{_flag('px', sources.get('pixel_size_m'))} and {_flag('dt', sources.get('frame_interval_s'))}")
+    v_used = _num(v0.get("used_m_s"))
+    if len(waves) and "c_m_s" in waves and math.isfinite(v_used) and v_used > 0:
+        # a dark feature carried by the material moves at V0 along V0: a mark, not a detachment wave
+        c = waves["c_m_s"].to_numpy(float)
+        se = waves["c_stderr_m_s"].to_numpy(float) if "c_stderr_m_s" in waves else np.zeros_like(c)
+        near = np.isfinite(c) & (np.abs(c - v_used) <= np.maximum(3 * np.nan_to_num(se), 0.05 * v_used))
+        for k in np.flatnonzero(near):
+            out.append(f"wave {waves['wave_id'].iloc[k]} moves with the material (c = {c[k] * 1e3:.4g} mm/s, "
+                       f"V0 = {v_used * 1e3:.4g} mm/s): probably a mark carried by steady sliding, not a "
+                       "detachment wave; check the recording and --v0-mm-s")
     if len(waves) and "dx_um" in waves:
         dx = waves["dx_um"].to_numpy(float)
         se = waves["dx_stderr_um"].to_numpy(float) if "dx_stderr_um" in waves else np.zeros_like(dx)

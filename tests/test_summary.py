@@ -86,3 +86,12 @@ def test_normal_stress_and_description_reach_the_summary(tmp_path):
     # an explicit σ_r/G wins over the pressure
     res2 = pipeline.analyze(rec, progress=False, workers=1, sigma_r_over_g=0.0)
     assert res2.summary["parameters"]["sigma_r_over_g"]["source"] == "argument"
+
+
+def test_a_mark_moving_with_the_material_is_named():
+    # steady sliding at 5 mm/s carries a dark mark at c = V0: no detachment wave moves with the material
+    waves = pd.DataFrame({"wave_id": [0, 1], "c_m_s": [5.02e-3, 0.05], "c_stderr_m_s": [9e-4, 1e-4],
+                          "dx_um": [np.nan, 40.0], "dx_stderr_um": [np.nan, 0.2]})
+    v0 = {"given_m_s": 5e-3, "used_m_s": 5e-3, "used_source": "flag"}
+    w = plausibility_warnings(waves, v0, {"branches": {}}, {"sliding_direction": "+x"}, {"v0_m_s": "flag"})
+    assert len(w) == 1 and w[0].startswith("wave 0 moves with the material")
