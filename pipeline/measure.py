@@ -121,6 +121,43 @@ def release_memory() -> None:
         pass  # not glibc (no libc.so.6 or no malloc_trim): nothing to give back, by design
 
 
+#: Full frames the contact model holds at once (its 40 samples as float32, plus working copies).
+MASK_MODEL_FRAMES = 48
+
+
+def check_frame_memory(height: int, width: int, *, where: str, total_bytes: int | None = None) -> None:
+    """Refuse frames whose contact model alone would not fit in this machine's memory.
+
+    The contact model needs :data:`MASK_MODEL_FRAMES` whole frames as float32 at
+    once; everything after it streams rows. ``total_bytes`` defaults to the
+    physical memory (``os.sysconf``); nothing is checked where that is unknown.
+
+    Raises
+    ------
+    ResourceError
+        Naming the frame size, the memory it needs and the memory there is.
+
+    Examples
+    --------
+    >>> check_frame_memory(512, 1024, where="rec.tif", total_bytes=8 << 30)   # 100 MB of 8 GiB: fine
+    """
+    import os
+
+    from .errors import ResourceError
+
+    if total_bytes is None:
+        try:
+            total_bytes = os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+        except (ValueError, OSError, AttributeError):
+            return   # not a POSIX system that says: the analysis will find out itself
+    need = MASK_MODEL_FRAMES * int(height) * int(width) * 4
+    if need > 0.8 * total_bytes:
+        raise ResourceError(where, f"frames of {height} × {width} px need about {need / 2**30:.1f} GiB for the "
+                                   f"contact model ({MASK_MODEL_FRAMES} frames as float32), more than this "
+                                   f"machine's {total_bytes / 2**30:.1f} GiB allow: crop the frames to the "
+                                   "contact strip before the analysis")
+
+
 def _require(rec, name: str, where: str):
     if hasattr(rec, "require"):
         return rec.require(name)
@@ -197,6 +234,7 @@ def measure_recording(rec, *, v0_m_s: float | None = None, sliding_sign: int = +
     px = float(_require(rec, "pixel_size_m", where))
     dt = float(_require(rec, "frame_interval_s", where))
     n_frames, h, w = (int(s) for s in rec.shape)
+    check_frame_memory(h, w, where=where)
     if n_frames < 3:
         raise AnalysisError(where, f"the recording has {n_frames} frame(s); a wave needs at least 3 "
                                    "frames to be detected and its speed fitted")
