@@ -59,3 +59,19 @@ def test_a_closed_pipe_ends_quietly_and_a_mistyped_flag_gets_a_suggestion():
                            "--tip-lenght-um", "3"], capture_output=True, text=True, timeout=120)
     assert proc.returncode == 2
     assert "did you mean --tip-length-um?" in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
+
+
+def test_progress_bars_only_on_a_terminal(tmp_path):
+    """With stderr a pipe (a log file), `analyze` draws no bar unless --progress asks for one."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    sample = Path(__file__).resolve().parent.parent / "sample_data" / "no_wave"
+    run = lambda *extra, out: subprocess.run(  # noqa: E731
+        [sys.executable, "-m", "pipeline", "analyze", str(sample), "--out", str(tmp_path / out), *extra],
+        capture_output=True, text=True, timeout=300)
+    plain = run(out="a")
+    assert plain.returncode == 0 and "%|" not in plain.stderr      # tqdm's bar: "  0%|   | 0/40"
+    forced = run("--progress", out="b")
+    assert forced.returncode == 0 and "%|" in forced.stderr

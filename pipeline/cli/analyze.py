@@ -79,6 +79,8 @@ def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
     g.add_argument("--workers", type=_number, default=2,
                    help="worker processes (threads where forking is unavailable); results do not depend on it; default 2")
     g.add_argument("--quiet", "-q", action="store_true", help="no progress output")
+    g.add_argument("--progress", action="store_true",
+                   help="progress bars even when stderr is not a terminal (a log file, a pipe)")
     # figure files (issue 15): formats and resolution, checked in run() by pipeline.figures
     g = p.add_argument_group("figures")
     g.add_argument("--figure-format", default="png", metavar="FMT[,FMT]",
@@ -119,7 +121,8 @@ def run(args: argparse.Namespace) -> int:
 
     atomic.check_output_target(args.out, force=args.force,
                                protect=[_input_root(args.recording), args.config, args.shear_force])
-    progress = not args.quiet
+    # bars only where someone watches them: a log file or a pipe would fill with carriage returns
+    progress = not args.quiet and (args.progress or sys.stderr.isatty())
     with atomic.terminate_as_exception():
         result = analyze(
             args.recording,

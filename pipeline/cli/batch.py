@@ -66,7 +66,8 @@ def register(subparsers) -> None:
     g.add_argument("--sigma-r-over-g", type=_number, metavar="X",
                    help="remote normal stress over G (default 0)")
     p.add_argument("--force", action="store_true", help="replace existing results in DIR")
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--quiet", "-q", action="store_true", help="no progress bar")
+    p.add_argument("--progress", action="store_true", help="a progress bar even when stderr is not a terminal")
     p.set_defaults(func=run)
 
 
@@ -120,7 +121,7 @@ def run(args) -> int:
             raise ParameterError(flag, f"must be >= 1, got {value}.")
     table = run_batch(args.recordings, args.out, scheduler=args.scheduler,
                       n_workers=args.n_workers, threads_per_worker=args.threads_per_worker,
-                      force=args.force, progress=not args.quiet,
+                      force=args.force, progress=not args.quiet and (args.progress or sys.stderr.isatty()),
                       source_label="flag", **analyze_kwargs_from_args(args))
     names = [escape_for_message(n, limit=200) for n in table["recording"]]
     width = max(len(n) for n in names)
