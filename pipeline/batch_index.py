@@ -52,18 +52,22 @@ def _plural(n: int, word: str) -> str:
 
 
 def _read_result(folder: Path) -> tuple[dict, pd.DataFrame]:
-    """summary.json and waves.csv of one result folder (empty when unreadable)."""
+    """summary.json and waves.csv of one result folder (empty when unreadable).
+
+    The index is a view of results already written (atomically): a folder a user
+    removed or edited since only loses its row's numbers, it does not stop the index.
+    """
     summary: dict = {}
     waves = pd.DataFrame()
     try:
         summary = json.loads((folder / "summary.json").read_text(encoding="utf-8"))
     except (OSError, ValueError):
-        pass
+        summary = {}
     try:
         waves = pd.read_csv(folder / "waves.csv", dtype={"branch": str, "admissible": str},
                             keep_default_na=False, na_values=[""])
     except (OSError, ValueError, pd.errors.EmptyDataError):
-        pass
+        waves = pd.DataFrame()
     return summary, waves
 
 
