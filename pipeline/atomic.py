@@ -640,10 +640,10 @@ def terminate_as_exception() -> Iterator[None]:
     for sig in (signal.SIGTERM, getattr(signal, "SIGHUP", None)):
         if sig is None:
             continue
-        try:
+        # outside the main thread (ValueError) or where the platform refuses (OSError) the
+        # default handling stays: the atomic folder is still cleaned up by its own context
+        with contextlib.suppress(ValueError, OSError):
             previous[sig] = signal.signal(sig, _raise)
-        except (ValueError, OSError):
-            pass
     try:
         yield
     finally:

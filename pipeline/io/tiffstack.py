@@ -46,6 +46,14 @@ _TIME_UNITS = {"s": 1.0, "sec": 1.0, "second": 1.0, "seconds": 1.0, "ms": 1e-3, 
 _DEFAULT_DPI = (72.0, 96.0)
 
 
+
+def _pread(fd: int, n: int, offset: int) -> bytes:
+    """``n`` bytes at ``offset`` of an open file, without moving a shared file offset where possible."""
+    if not hasattr(os, "pread"):  # pragma: no cover - Windows
+        os.lseek(fd, offset, os.SEEK_SET)
+        return os.read(fd, n)
+    return os.pread(fd, n, offset)
+
 def is_tiff(path: "str | os.PathLike[str]") -> bool:
     """Whether the file starts with a TIFF or BigTIFF signature."""
     try:
@@ -397,10 +405,7 @@ def _check_page_layouts(p: Path, tif, pages: np.ndarray) -> None:
     fd = os.open(p, os.O_RDONLY | getattr(os, "O_BINARY", 0))
     try:
         def pread(n: int, off: int) -> bytes:
-            if not hasattr(os, "pread"):  # pragma: no cover - Windows
-                os.lseek(fd, off, os.SEEK_SET)
-                return os.read(fd, n)
-            return os.pread(fd, n, off)
+            return _pread(fd, n, off)
 
         fh = pread(16, 0)
         ifd = struct.unpack(bo + "Q", fh[8:16])[0] if big else struct.unpack(bo + "I", fh[4:8])[0]
@@ -488,10 +493,7 @@ def quick_scan_tiff(path: "str | os.PathLike[str]") -> TiffInfo | None:
         return None
     try:
         def pread(n: int, off: int) -> bytes:
-            if not hasattr(os, "pread"):  # pragma: no cover - Windows
-                os.lseek(fd, off, os.SEEK_SET)
-                return os.read(fd, n)
-            return os.pread(fd, n, off)
+            return _pread(fd, n, off)
 
         head = pread(16, 0)
         if len(head) < 8 or head[:2] not in (b"II", b"MM"):
