@@ -29,7 +29,6 @@ import datetime as _dt
 from importlib import metadata as _metadata
 import inspect
 import json
-import math
 import os
 import socket
 import sys
@@ -41,6 +40,7 @@ from typing import Any, Iterable, Mapping, Sequence
 import pandas as pd
 
 from .atomic import atomic_write_text
+from .jsonable import to_jsonable
 from .provenance import text_paths_visible
 from .errors import ConfigError, DetwaveError, OutputError, ParameterError
 
@@ -273,23 +273,6 @@ def _check_analyze_kwargs(kwargs: Mapping[str, Any]) -> dict:
         if key in checked:  # config, argv... are checked by analyze itself
             _analyze.check_parameter(key, value)
     return kwargs
-
-
-def _jsonable(value):
-    if isinstance(value, Mapping):
-        return {str(k): _jsonable(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_jsonable(v) for v in value]
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    if hasattr(value, "item") and not isinstance(value, (str, bytes)):  # numpy scalar
-        try:
-            return _jsonable(value.item())
-        except (TypeError, ValueError):
-            pass
-    if isinstance(value, (str, int, float, bool)) or value is None:
-        return value
-    return str(value)
 
 
 def _versions() -> dict:
@@ -527,7 +510,7 @@ def run_batch(paths: Iterable[str | os.PathLike], out_dir: str | os.PathLike, *,
         },
     }
     atomic_write_text(out / SUMMARY_NAME,
-                      json.dumps(_jsonable(summary), indent=2, allow_nan=False) + "\n")
+                      json.dumps(to_jsonable(summary), indent=2, allow_nan=False) + "\n")
     from .batch_index import write_index
 
     write_index(table, out)     # DIR/index.html (pipeline.batch_index)

@@ -32,7 +32,23 @@ from matplotlib.ticker import FixedLocator, MaxNLocator
 
 from .link import TAU_MAX, predict_slip, wave_geometry
 
+#: Figure names, in report order.
+FIGURE_NAMES = ("montage", "spacetime", "existence", "slip_profiles", "force_trace")
+#: relative drawing cost of each figure (the order in which workers draw them)
+DRAW_COST = {"slip_profiles": 4, "spacetime": 3, "existence": 3, "force_trace": 2, "montage": 1}
+
+FIGURE_TITLES = {
+    "montage": "Frames during a wave, contact and detached zone outlined",
+    "spacetime": "Space–time diagrams P1–P3 with the fitted bands",
+    "existence": "Existence diagram with the measured waves",
+    "slip_profiles": "Observed versus predicted slip profile of each wave",
+    "force_trace": "Shear-force trace with the wave events",
+}
+
 __all__ = [
+    "FIGURE_NAMES",
+    "FIGURE_TITLES",
+    "DRAW_COST",
     "make_figure",
     "to_png",
     "to_bytes",

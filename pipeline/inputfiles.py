@@ -23,7 +23,7 @@ import stat
 
 from .errors import ConfigError
 
-__all__ = ["read_regular_file", "PSEUDO_FILE_SYSTEMS"]
+__all__ = ["read_regular_file", "PSEUDO_FILE_SYSTEMS", "input_root"]
 
 #: folders of the kernel's pseudo files: never data, often secrets (the environment)
 PSEUDO_FILE_SYSTEMS = ("/proc", "/sys", "/dev")
@@ -97,3 +97,10 @@ def read_regular_file(path: "str | os.PathLike[str]", *, max_bytes: int, what: s
     if total > max_bytes:   # grew while read
         raise error(name, f"is more than the {_mib(max_bytes)} a {what} may have")
     return b"".join(chunks)
+
+
+def input_root(path: str) -> str:
+    """The recording's path without a glob pattern (its folder, for ``folder/*.tif``)."""
+    if any(ch in os.path.basename(path) for ch in "*?["):
+        return os.path.dirname(path) or "."
+    return path

@@ -31,7 +31,6 @@ Examples
 from __future__ import annotations
 
 import io
-import json
 import math
 import os
 import time
@@ -45,6 +44,9 @@ import pandas as pd
 
 from . import link as _link
 from .errors import ParameterError
+from .figures import DRAW_COST, FIGURE_NAMES, FIGURE_TITLES
+from .inputfiles import input_root
+from .jsonable import dumps_json
 from .forcetrace import ForceTrace, read_force_csv, stick_phase_stress
 from .summary import COLUMN_DOC, build_summary, v0_estimates
 
@@ -80,19 +82,6 @@ _RANGES = {
     "sigma_r_over_g": (-10.0, 10.0, True),   # tension positive (docs/theory.md)
     "normal_stress_pa": (0.0, 1e9, False),
     "tip_length_m": (0.0, 1e-3, False),
-}
-
-#: Figure names, in report order.
-FIGURE_NAMES = ("montage", "spacetime", "existence", "slip_profiles", "force_trace")
-#: relative drawing cost of each figure (the order in which workers draw them)
-_DRAW_COST = {"slip_profiles": 4, "spacetime": 3, "existence": 3, "force_trace": 2, "montage": 1}
-
-_FIGURE_TITLES = {
-    "montage": "Frames during a wave, contact and detached zone outlined",
-    "spacetime": "Space–time diagrams P1–P3 with the fitted bands",
-    "existence": "Existence diagram with the measured waves",
-    "slip_profiles": "Observed versus predicted slip profile of each wave",
-    "force_trace": "Shear-force trace with the wave events",
 }
 
 #: Units and meaning of the theory columns of waves.csv (kept under its former name).
@@ -198,39 +187,6 @@ def _si_layer(si: dict) -> dict:
     return out
 
 
-# ----------------------------------------------------------------------------- JSON
-def _jsonable(obj: Any) -> Any:
-    """Plain JSON types; NaN/inf become None; numpy and pandas scalars unwrapped."""
-    if isinstance(obj, Mapping):
-        return {str(k): _jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple, set)):
-        return [_jsonable(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return [_jsonable(v) for v in obj.tolist()]
-    if isinstance(obj, (bool, np.bool_)):
-        return bool(obj)
-    if isinstance(obj, (int, np.integer)):
-        return int(obj)
-    if isinstance(obj, (float, np.floating)):
-        v = float(obj)
-        return v if math.isfinite(v) else None
-    if obj is None or isinstance(obj, str):
-        return obj
-    if obj is pd.NA or obj is pd.NaT:
-        return None
-    if isinstance(obj, (Path, os.PathLike)):
-        return os.fspath(obj)
-    if hasattr(obj, "isoformat"):
-        return obj.isoformat()
-    return str(obj)
-
-
-def _dumps(obj: Any) -> str:
-    from .provenance import json_paths_lossless  # non-UTF-8 bytes of file names as \udcXX escapes
-
-    return json_paths_lossless(json.dumps(_jsonable(obj), indent=2, ensure_ascii=False, allow_nan=False)) + "\n"
-
-
 # ----------------------------------------------------------------------------- Result
 class _LazyFigures(Mapping):
     """Figures created on first access (name -> matplotlib Figure)."""
@@ -324,7 +280,7 @@ class Result:
 
     def summary_json(self) -> str:
         """``summary.json`` as text."""
-        return _dumps(self.summary)
+        return dumps_json(self.summary)
 
     def save(self, out_dir: "str | os.PathLike[str]", force: bool = False, *, progress: bool = False,
              csv_comment: bool = False, figure_formats: "Sequence[str] | str" = ("png",),
@@ -421,7 +377,7 @@ class Result:
 
         # the costliest figures first, so that the workers finish together (wall s on the
         # 20-wave benchmark: slip profiles 0.7, space-time 0.55, existence 0.45, montage 0.25)
-        order = sorted(range(len(names)), key=lambda i: -_DRAW_COST.get(names[i], 1))
+        order = sorted(range(len(names)), key=lambda i: -DRAW_COST.get(names[i], 1))
 
         def draw(j):
             name = names[order[j]]
@@ -430,7 +386,7 @@ class Result:
                 png, problem = figures.to_png(self.figures[name]), None
             except Exception as exc:  # a figure that cannot be drawn must not cost the result
                 problem = f"{type(exc).__name__}: {' '.join(str(exc).split())}"[:300]
-                png = figures.placeholder_png(_FIGURE_TITLES.get(name, name), problem)
+                png = figures.placeholder_png(FIGURE_TITLES.get(name, name), problem)
             if made_here:
                 # a figure drawn only for its PNG is dropped at once: the figures of a
                 # result are not all held in memory together (it is remade if asked for)
@@ -656,7 +612,7 @@ def _analyze(path, *, pixel_size_m, frame_interval_s, v0_m_s, sliding_direction,
     result = Result(waves=linked, summary=summary, measurement=m, recording=rec, force_trace=trace,
                     parameters={**values, "sliding_sign": sliding_sign, "v0_used_m_s": v0["used_m_s"]})
     result.parameters["_fits"] = fits
-    result.parameters["_path"] = _input_root(path)
+    result.parameters["_path"] = input_root(path)
     return result
 
 
@@ -683,13 +639,6 @@ def _sigma_from_normal_stress(values: dict, sources: dict, files: dict) -> None:
     values["sigma_r_over_g"] = check_parameter("sigma_r_over_g", -float(p) / float(values["shear_modulus_pa"]),
                                                f"{where}: normal_stress_kpa / shear_modulus_mpa")
     sources["sigma_r_over_g"] = "normal_stress_kpa"
-
-
-def _input_root(path: str) -> str:
-    """The recording's path without a glob pattern (its folder, for ``folder/*.tif``)."""
-    if any(ch in os.path.basename(path) for ch in "*?["):
-        return os.path.dirname(path) or "."
-    return path
 
 
 def _empty_linked(waves: pd.DataFrame) -> pd.DataFrame:

@@ -201,7 +201,8 @@ def _hz(value: Any, stderr: Any) -> str:
 
 def render_html(result: Any, pngs: Mapping[str, bytes]) -> str:
     """The report of a :class:`pipeline.job.Result` with its figures as PNG bytes."""
-    from .job import _FIGURE_TITLES, _jsonable
+    from .figures import FIGURE_TITLES
+    from .jsonable import to_jsonable
 
     s = result.summary
     th = s.get("theory", {})
@@ -275,7 +276,7 @@ def render_html(result: Any, pngs: Mapping[str, bytes]) -> str:
                          _table(["branch", "n (Hz)", "mean Δx (µm)", "n·Δx (m/s)", "V0 (m/s)", "n·Δx / V0"], brow)))
 
     # figures
-    figs = "".join(figure_html(name, png, _FIGURE_TITLES.get(name, name), _caption(name, result))
+    figs = "".join(figure_html(name, png, FIGURE_TITLES.get(name, name), _caption(name, result))
                    for name, png in pngs.items())
     sections.append(("Figures", figs or "<p>No figure.</p>"))
 
@@ -301,8 +302,8 @@ def render_html(result: Any, pngs: Mapping[str, bytes]) -> str:
     sections.append(("Recording", _table(["", "value"], rec_rows, left=(0, 1))))
     sections.append(("Provenance",
                      _table(["software", "version"], [[k, v] for k, v in soft.items()], left=(0, 1)) +
-                     "<p>Input identity:</p><pre>" + _e(json.dumps(_jsonable(prov.get("input", {})), indent=1)) +
-                     "</pre><p>Run:</p><pre>" + _e(json.dumps(_jsonable(run), indent=1, ensure_ascii=False)) +
+                     "<p>Input identity:</p><pre>" + _e(json.dumps(to_jsonable(prov.get("input", {})), indent=1)) +
+                     "</pre><p>Run:</p><pre>" + _e(json.dumps(to_jsonable(run), indent=1, ensure_ascii=False)) +
                      "</pre>"))
     name = str(rec.get("path", "")).rstrip("/").split("/")[-1] or "recording"
     return render_page(f"detwave report — {name}", sections,

@@ -1,5 +1,7 @@
 """Test-suite settings shared by every test module."""
 import os
+import sys
+from pathlib import Path
 
 from hypothesis import settings
 
@@ -8,3 +10,8 @@ from hypothesis import settings
 settings.register_profile("ci", derandomize=True, deadline=None, print_blob=True)
 if os.environ.get("CI"):
     settings.load_profile("ci")
+
+# Test modules live in folders that mirror the package (tests/pipeline/waves/...);
+# the shared helpers (train_render, _fake_measurement, ...) stay in tests/ and are
+# imported by name from any of them.
+sys.path.insert(0, str(Path(__file__).resolve().parent))

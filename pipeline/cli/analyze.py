@@ -117,10 +117,10 @@ def run(args: argparse.Namespace) -> int:
 
     figure_formats, dpi = check_figure_options(args.figure_format, args.dpi, where=("--figure-format", "--dpi"))
     # fail before the long analysis if DIR cannot be used (nothing is touched)
-    from ..job import _input_root
+    from ..inputfiles import input_root
 
     atomic.check_output_target(args.out, force=args.force,
-                               protect=[_input_root(args.recording), args.config, args.shear_force])
+                               protect=[input_root(args.recording), args.config, args.shear_force])
     # bars only where someone watches them: a log file or a pipe would fill with carriage returns
     progress = not args.quiet and (args.progress or sys.stderr.isatty())
     with atomic.terminate_as_exception():
