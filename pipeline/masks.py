@@ -22,11 +22,11 @@ The detached zone of a frame is then the non-contact part of the channel.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from functools import lru_cache
 
 import cv2
 import numpy as np
 
+from ._stats import mad, median_1d, median_frames, otsu_threshold, robust_line
 from .errors import AnalysisError
 
 __all__ = ["Channel", "MaskModel", "build_mask_model", "median_1d", "otsu_threshold", "sample_indices"]
@@ -37,44 +37,6 @@ def sample_indices(n_frames: int, n_samples: int = 40) -> np.ndarray:
     """Frame indices spread evenly over the recording (first and last included)."""
     n_samples = int(max(1, min(n_frames, n_samples)))
     return np.unique(np.round(np.linspace(0, n_frames - 1, n_samples)).astype(int))
-
-
-def median_1d(x: np.ndarray):
-    """``np.median`` of a 1-D array by one partition: the same value and dtype, ~3x faster."""
-    n = x.size
-    if n == 0:
-        return x.dtype.type(np.nan) if x.dtype.kind == "f" else np.nan
-    m = n // 2
-    if x.dtype.kind != "f":     # integers: np.median gives float64
-        x = x.astype(np.float64)
-    # one kth (numpy's partition with two kth is ~3x slower); for even n the lower
-    # middle value is the largest of the lower part
-    p = np.partition(x, m)
-    if n % 2:
-        return p[m]
-    return (p[:m].max() + p[m]) / p.dtype.type(2)
-
-
-def otsu_threshold(values: np.ndarray, bins: int = 256) -> float:
-    """Otsu's threshold of a 1-D sample (maximises the between-class variance)."""
-    v = np.asarray(values, dtype=np.float64).ravel()
-    fin = np.isfinite(v)
-    if not fin.all():        # (no copy when all are finite)
-        v = v[fin]
-    if v.size < 2:
-        return float("nan")
-    lo, hi = np.percentile(v, [0.5, 99.5])
-    if not hi > lo:
-        return float(lo)
-    hist, edges = np.histogram(np.clip(v, lo, hi), bins=bins, range=(lo, hi))
-    centres = 0.5 * (edges[1:] + edges[:-1])
-    w0 = np.cumsum(hist).astype(float)
-    w1 = w0[-1] - w0
-    m0 = np.cumsum(hist * centres)
-    mu0 = m0 / np.maximum(w0, 1e-12)
-    mu1 = (m0[-1] - m0) / np.maximum(w1, 1e-12)
-    between = w0 * w1 * (mu0 - mu1) ** 2
-    return float(centres[int(np.argmax(between[:-1]))])
 
 
 def smooth(img: np.ndarray, sigma_y: float, sigma_x: float) -> np.ndarray:
@@ -115,8 +77,8 @@ def _fit_surface(img: np.ndarray, select: np.ndarray, deg_x: int = 4, deg_y: int
         ata = np.einsum("ni,nj->ij", Ak, Ak) + 1e-9 * np.eye(A.shape[1])
         coef = np.linalg.solve(ata, np.einsum("ni,n->i", Ak, z[ok]))
         r = z - A @ coef
-        mad = 1.4826 * np.median(np.abs(r[ok] - np.median(r[ok]))) + 1e-3 * abs(float(np.median(z))) + 1e-9
-        ok = np.abs(r) < 3 * mad
+        sigma = mad(r[ok]) + 1e-3 * abs(float(median_1d(z))) + 1e-9
+        ok = np.abs(r) < 3 * sigma
         if ok.sum() < A.shape[1] * 3:
             break
     return _eval_surface(coef, h, w, deg_x, deg_y)
@@ -188,7 +150,7 @@ def _crossing(profile: np.ndarray, i_inside: int, step: int, level: float) -> fl
 
 
 class _LazyMedian:
-    """``_median0(frames)`` computed on demand, in blocks of rows.
+    """``median_frames(frames)`` computed on demand, in blocks of rows.
 
     The channel edges only look at the median normalised frame near the edges of
     the contact run of each column: a few blocks of rows, not the whole image.
@@ -203,7 +165,7 @@ class _LazyMedian:
     def _ensure(self, b: int) -> None:
         if not self.done[b]:
             r0, r1 = b * self.block, min((b + 1) * self.block, self.h)
-            self.out[r0:r1] = _median0([f[r0:r1] for f in self.frames], block=self.block)
+            self.out[r0:r1] = median_frames([f[r0:r1] for f in self.frames], block=self.block)
             self.done[b] = True
 
     def rows(self, r: int) -> np.ndarray:
@@ -268,21 +230,6 @@ def _crossings(med, start: np.ndarray, step: int, level: float) -> np.ndarray:
     # i + step * clip(frac) in float32, as the scalar walk's numpy scalars
     out[ok] = i[ok].astype(np.float32) + np.float32(step) * np.clip(frac, np.float32(0.0), np.float32(1.0))
     return out
-
-
-def _robust_line(x: np.ndarray, y: np.ndarray) -> tuple[float, float, float]:
-    """Line y = a + b x through points, with iterative 3-MAD outlier rejection; returns a, b, rms."""
-    ok = np.isfinite(y)
-    a = b = 0.0
-    for _ in range(4):
-        if ok.sum() < 2:
-            break
-        b, a = np.polyfit(x[ok], y[ok], 1)
-        r = y - (a + b * x)
-        mad = 1.4826 * np.median(np.abs(r[ok])) + 0.05
-        ok = np.isfinite(y) & (np.abs(r) < 3 * mad)
-    r = y[ok] - (a + b * x[ok])
-    return float(a), float(b), float(np.sqrt(np.mean(r ** 2))) if r.size else float("nan")
 
 
 # --------------------------------------------------------------------------- channel
@@ -475,91 +422,6 @@ class MaskModel:
         return (n <= self.threshold) & self.channel.mask() & self.valid_mask
 
 
-def _batcher_pairs(n2: int) -> list[tuple[int, int]]:
-    """Comparators of Batcher's odd-even merge sort of ``n2`` (a power of two) wires."""
-    pairs = []
-    p = 1
-    while p < n2:
-        k = p
-        while k >= 1:
-            for j in range(k % p, n2 - k, 2 * k):
-                for i in range(min(k, n2 - j - k)):
-                    if (i + j) // (2 * p) == (i + j + k) // (2 * p):
-                        pairs.append((i + j, i + j + k))
-            k //= 2
-        p *= 2
-    return pairs
-
-
-@lru_cache(maxsize=None)
-def _median_network(n: int) -> tuple[tuple[tuple[bool, int, int], ...], tuple[int, ...]]:
-    """A selection network for the median of ``n`` values.
-
-    Batcher's sorting network on the next power of two, with the padding wires
-    (+inf) folded away and every comparator that cannot reach the middle
-    output(s) pruned (248 compare-exchanges for n = 40). Returns the operations
-    ``(is_swap, a, b)`` and the output wire(s): one for odd ``n``, the two middle
-    ones for even ``n``.
-    """
-    n2 = 1
-    while n2 < n:
-        n2 *= 2
-    inf = [i >= n for i in range(n2)]
-    net = []
-    for a, b in _batcher_pairs(n2):
-        if inf[b]:
-            continue                        # min(x, +inf) = x stays where it is
-        if inf[a]:
-            inf[a], inf[b] = False, True    # the finite value moves down: relabel
-            net.append((True, a, b))
-            continue
-        net.append((False, a, b))
-    m = n // 2
-    outs = (m,) if n % 2 else (m - 1, m)
-    need, keep = set(outs), []
-    for op in reversed(net):
-        if op[1] in need or op[2] in need:
-            keep.append(op)
-            need |= {op[1], op[2]}
-    return tuple(reversed(keep)), outs
-
-
-def _median0(a, block: int = 16) -> np.ndarray:
-    """``np.median(a, axis=0)`` of a (k, h, w) stack or a list of k (h, w) frames, as
-    float32 (exactly the same values).
-
-    Evaluated with a median selection network of element-wise minima and maxima
-    over blocks of rows (vectorised across pixels, cache-sized, no full-size
-    copy): ~8x faster than ``np.median``'s per-pixel partition of 40 values.
-    Stacks of more than 64 frames use ``np.median``.
-    """
-    k = len(a)
-    if k == 0:
-        raise ValueError("a: need at least one frame for a median")
-    h = a[0].shape[0]
-    out = np.empty(a[0].shape, np.float32)
-    if k > 64 or a[0].dtype.kind not in "uif":
-        for r in range(0, h, block):
-            out[r:r + block] = np.median(np.stack([f[r:r + block] for f in a]), axis=0)
-        return out
-    ops, outs = _median_network(k)
-    for r in range(0, h, block):
-        wires = [a[i][r:r + block] for i in range(k)]
-        for is_swap, i, j in ops:
-            if is_swap:
-                wires[i], wires[j] = wires[j], wires[i]
-            else:
-                x, y = wires[i], wires[j]
-                wires[i], wires[j] = np.minimum(x, y), np.maximum(x, y)
-        if len(outs) == 1:
-            out[r:r + block] = wires[outs[0]]
-        else:   # np.median: mean of the two middle values, in the input's float precision
-            lo = wires[outs[0]]
-            ft = np.float64 if lo.dtype == np.float64 else np.float32
-            out[r:r + block] = (lo.astype(ft) + wires[outs[1]]) / ft(2)
-    return out
-
-
 def _map(fn, items, workers: int) -> list:
     """``[fn(x) for x in items]``, on ``workers`` threads when > 1 (numpy/OpenCV release the GIL)."""
     items = list(items)
@@ -600,7 +462,7 @@ def build_mask_model(rec, n_samples: int = 40, sigma_px: tuple[float, float] = (
     about ``n_samples`` normalised float32 frames (the raw ones, kept in their
     stored dtype, are dropped one by one as they are normalised): ~90 MB for 40
     frames of 1024 x 512. The temporal medians use a selection network
-    (:func:`_median0`, the same values as ``np.median``); Otsu's threshold is taken
+    (:func:`pipeline._stats.median_frames`, the same values as ``np.median``); Otsu's threshold is taken
     on every third valid pixel of each sampled frame, thinned to ~1e6 values on
     large frames.
 
@@ -631,15 +493,15 @@ def build_mask_model(rec, n_samples: int = 40, sigma_px: tuple[float, float] = (
     if not valid.all():
         frames = [np.asarray(f, np.float32) for f in frames]
         for f in frames:
-            f[~valid] = np.median(f[valid])
+            f[~valid] = median_1d(f[valid])
     k_s = len(frames)
     if workers and workers > 1:      # the median frame in bands of rows, one per thread
         bands = np.array_split(np.arange(h), min(int(workers) * 4, max(1, h // 16)))
-        parts = _map(lambda rr: _median0([f[rr[0]:rr[-1] + 1] for f in frames]), [b for b in bands if b.size],
+        parts = _map(lambda rr: median_frames([f[rr[0]:rr[-1] + 1] for f in frames]), [b for b in bands if b.size],
                      workers)
         ref = np.concatenate(parts, axis=0)
     else:
-        ref = _median0(frames)
+        ref = median_frames(frames)
     ref_s = smooth(ref, 3.0, 3.0)
 
     # ---- pass 1: per-column normalisation (handles vignetting along x) -> rough classes
@@ -653,7 +515,7 @@ def build_mask_model(rec, n_samples: int = 40, sigma_px: tuple[float, float] = (
     hi = cv2.blur(hi.astype(np.float32)[None, :], (k, 1), borderType=cv2.BORDER_REFLECT).ravel()
     span = hi - lo
     mid = np.asarray(frames[k_s // 2], np.float32)
-    noise = float(1.4826 * np.median(np.abs(np.diff(mid, axis=1)))) / np.sqrt(2)
+    noise = float(mad(np.diff(mid, axis=1), centre=0)) / np.sqrt(2)
     del mid
     min_span = max(3.0 * noise / np.sqrt(50), 1e-3)
     if not np.isfinite(span).all() or np.median(span) < min_span or np.median(span) <= 0:
@@ -761,8 +623,8 @@ def build_mask_model(rec, n_samples: int = 40, sigma_px: tuple[float, float] = (
         raise AnalysisError(where, "no contact strip found: looked for a light band along x with a "
                                    "dark background above and below it, but the band fills the "
                                    "image height (no edges).")
-    ta, tb, trms = _robust_line(xs, tops)
-    ba, bb, brms = _robust_line(xs, bots)
+    ta, tb, trms = robust_line(xs, tops)
+    ba, bb, brms = robust_line(xs, bots)
     slope = 0.5 * (tb + bb)
     if abs(np.degrees(np.arctan(slope))) > 15:
         raise AnalysisError(where, f"contact strip is not along x: its edges are tilted by "

@@ -23,7 +23,8 @@ from dataclasses import dataclass, field
 import cv2
 import numpy as np
 
-from .masks import MaskModel, median_1d, smooth
+from ._stats import median_1d, median_rows
+from .masks import MaskModel, smooth
 from .parallel import parallel_map, processes_available, shared_empty
 
 __all__ = ["SpaceTime", "SpaceTimeSet", "stream_spacetime", "read_rows"]
@@ -186,16 +187,6 @@ class _Workspace:
         self.det = np.empty((frames, d1 - d0, w), bool)
 
 
-def _row_medians(x: np.ndarray) -> np.ndarray:
-    """``np.median(x, axis=1)`` of a 2-D array by one partition (same values and dtype)."""
-    n = x.shape[1]
-    m = n // 2
-    p = np.partition(x, m, axis=1)
-    if n % 2:
-        return p[:, m]
-    return (p[:, :m].max(axis=1) + p[:, m]) / x.dtype.type(2)
-
-
 def _process_chunk(plan: _Plan, block: np.ndarray, ws: _Workspace, out=None, at: int = 0):
     """Per-frame work of the streaming pass for a (k, rows, w) block.
 
@@ -239,7 +230,7 @@ def _process_chunk(plan: _Plan, block: np.ndarray, ws: _Workspace, out=None, at:
         # the pixels still in contact in this frame (a wide dark zone biases the first)
         smf = np.take(sm.reshape(m, -1), plan.gidx, axis=1)      # (3x faster than fancy indexing)
         ratio = smf / plan.ref
-        g = _row_medians(ratio)
+        g = median_rows(ratio)
         nsel = np.divide(smf, g[:, None])
         nsel -= plan.B_sel
         nsel /= plan.span_sel

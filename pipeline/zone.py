@@ -24,6 +24,8 @@ from __future__ import annotations
 import numpy as np
 from scipy.special import ndtr
 
+from ._stats import mad
+
 __all__ = ["zone_model", "fit_zone_profile", "zone_width"]
 
 _SQ2PI = np.sqrt(2 * np.pi)
@@ -136,7 +138,7 @@ def fit_profiles(X: np.ndarray, D: np.ndarray, xc0: np.ndarray, width0: float, b
     p0 = np.column_stack([xc0, w0, np.clip(a0, 1e-3, 1.0), base0, np.ones(n), np.zeros(n)])
     p0 = np.clip(p0, lo + 1e-6, np.maximum(hi - 1e-6, lo + 2e-6))
     # a robust scale from each profile's own pixel noise (differences of neighbours)
-    noise = np.array([1.4826 * np.median(np.abs(np.diff(D[i][valid[i]]))) / np.sqrt(2) + 1e-4
+    noise = np.array([mad(np.diff(D[i][valid[i]]), centre=0) / np.sqrt(2) + 1e-4
                       if valid[i].sum() >= 2 else 1.0 for i in range(n)])
 
     xm = np.where(valid, X, 0.0).sum(axis=1, keepdims=True) / np.maximum(valid.sum(axis=1, keepdims=True), 1)

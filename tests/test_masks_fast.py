@@ -10,8 +10,8 @@ import pytest
 
 from pipeline.errors import AnalysisError
 from pipeline.masks import (Channel, MaskModel, _crossing, _eval_surface, _longest_run, _longest_runs,
-                            _median0, _median_network, _poly_basis, _robust_line, build_mask_model,
-                            median_1d, otsu_threshold, sample_indices, smooth)
+                            _poly_basis, build_mask_model, otsu_threshold, sample_indices, smooth)
+from pipeline._stats import robust_line as _robust_line
 from pipeline.measure import ArrayRecording
 
 import cv2
@@ -250,28 +250,6 @@ def test_mask_model_refusals_match_reference():
 
 
 # --------------------------------------------------------------------------- pieces
-def test_median_network_equals_numpy_median():
-    # compared with np.median for every stack size the network serves (and beyond: fallback)
-    rng = np.random.default_rng(0)
-    for k in list(range(1, 48)) + [63, 64, 65, 80]:
-        for dtype in (np.uint16, np.float32):
-            a = (rng.random((k, 19, 11)) * 50).astype(dtype)      # many ties
-            want = np.median(a, axis=0).astype(np.float32)
-            np.testing.assert_array_equal(_median0(a, block=4), want)
-            np.testing.assert_array_equal(_median0(list(a), block=7), want)
-    ops, outs = _median_network(40)
-    assert len(outs) == 2 and sum(not s for s, _, _ in ops) < 260   # pruned: far fewer than a sort
-
-
-def test_median_1d_equals_numpy_median():
-    rng = np.random.default_rng(1)
-    for n in range(1, 70):
-        for dtype in (np.float32, np.float64, np.int64, np.uint16):
-            x = (rng.normal(size=n) * 30 + 100).astype(dtype)
-            a, b = np.median(x), median_1d(x)
-            assert a == b and np.asarray(a).dtype == np.asarray(b).dtype
-
-
 def test_longest_runs_equal_the_loop():
     rng = np.random.default_rng(2)
     for _ in range(200):

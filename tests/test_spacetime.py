@@ -277,8 +277,8 @@ def test_pass_restores_opencv_threads():
 def _previous_chunk(plan, block, ws):
     # pipeline.spacetime._process_chunk as of commit c348637, verbatim (numpy product
     # g T, fresh (n_lines, k, w) float32 results)
-    from pipeline.masks import median_1d
-    from pipeline.spacetime import _row_medians
+    from pipeline._stats import median_1d
+    from pipeline._stats import median_rows as _row_medians
     mm = plan.mm
     k, nr, w = block.shape
     n_lines = len(plan.lines)
