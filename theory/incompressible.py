@@ -18,7 +18,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .params import zone_half_width, _finite
+from ._validate import check_real
+from .params import zone_half_width
 
 __all__ = ["phi", "psi", "sigma_over_g", "tau_over_g", "uz_over_dx", "ux_over_dx"]
 
@@ -56,7 +57,7 @@ def phi(p, v0_over_c: float, sigma_r_over_g: float = 0.0):
     -0.0
     """
     a = _a(v0_over_c)
-    s = _finite("sigma_r_over_g", sigma_r_over_g)
+    s = check_real("sigma_r_over_g", sigma_r_over_g)
     p, q = _inside(p)
     with np.errstate(divide="ignore", invalid="ignore"):
         return -0.5 * s * p * np.sqrt(1 + a * a) / (q * (1 + a * a * p * p))
@@ -68,7 +69,7 @@ def psi(p, v0_over_c: float, tau_r_over_g: float):
     ``Psi = sqrt(1+a^2) [V0/(c a) - (tau_r/2G) p] / (sqrt(1-p^2)(1+a^2 p^2))``.
     """
     a = _a(v0_over_c)
-    t = _finite("tau_r_over_g", tau_r_over_g)
+    t = check_real("tau_r_over_g", tau_r_over_g)
     p, q = _inside(p)
     with np.errstate(divide="ignore", invalid="ignore"):
         return np.sqrt(1 + a * a) * (v0_over_c / a - 0.5 * t * p) / (q * (1 + a * a * p * p))
@@ -80,7 +81,7 @@ def sigma_over_g(p, v0_over_c: float, sigma_r_over_g: float = 0.0):
     ``sigma/sigma_r = |p| sqrt(1+a^2)/sqrt(p^2-1)``.
     """
     a = _a(v0_over_c)
-    s = _finite("sigma_r_over_g", sigma_r_over_g)
+    s = check_real("sigma_r_over_g", sigma_r_over_g)
     p = np.asarray(p, dtype=float)
     with np.errstate(divide="ignore", invalid="ignore"):
         # |p|/sqrt(p^2-1) written via 1/p so that p = +-inf gives the limit
@@ -93,7 +94,7 @@ def tau_over_g(p, v0_over_c: float, tau_r_over_g: float):
     ``tau/G = sqrt(1+a^2)/sqrt(p^2-1) [ (tau_r/G)|p| - 2 (V0/(a c)) sign(p) ]``.
     """
     a = _a(v0_over_c)
-    t = _finite("tau_r_over_g", tau_r_over_g)
+    t = check_real("tau_r_over_g", tau_r_over_g)
     p = np.asarray(p, dtype=float)
     with np.errstate(divide="ignore", invalid="ignore"):
         inv = 1.0 / p
@@ -113,7 +114,7 @@ def uz_over_dx(p, v0_over_c: float, sigma_r_over_g: float = 0.0):
     zero at both edges ``p = +-1``. The paper prints ``c/V0`` for ``|c/V0|``.
     """
     a = _a(v0_over_c)
-    s = _finite("sigma_r_over_g", sigma_r_over_g)
+    s = check_real("sigma_r_over_g", sigma_r_over_g)
     return -s / (2 * np.pi * abs(v0_over_c)) * _f(p, a)
 
 
@@ -127,7 +128,7 @@ def ux_over_dx(p, v0_over_c: float, tau_r_over_g: float):
     with ``c`` read as ``|c|``.
     """
     a = _a(v0_over_c)
-    t = _finite("tau_r_over_g", tau_r_over_g)
+    t = check_real("tau_r_over_g", tau_r_over_g)
     p = np.asarray(p, dtype=float)
     pc, q = _inside(np.clip(p, -1.0, 1.0))
     sgn = 1.0 if v0_over_c > 0 else -1.0

@@ -22,6 +22,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ._validate import check_nu, check_positive, check_real, check_v0_over_c_scalar
+
 __all__ = [
     "WaveParameters",
     "make_parameters",
@@ -35,34 +37,6 @@ __all__ = [
 ]
 
 
-def _finite(name: str, value) -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name}: must be a real number, got {value!r}") from None
-    if not math.isfinite(v):
-        raise ValueError(f"{name}: must be finite, got {v!r}")
-    return v
-
-
-def _check_nu(nu) -> float:
-    nu = _finite("nu", nu)
-    if not 0.0 <= nu <= 0.5:
-        raise ValueError(f"nu: Poisson ratio must lie in [0, 0.5], got {nu!r}")
-    return nu
-
-
-def _check_v0_over_c(v0_over_c) -> float:
-    r = _finite("v0_over_c", v0_over_c)
-    if r == 0.0:
-        raise ValueError("v0_over_c: must be non-zero (V0 = 0 or an infinitely fast wave)")
-    if abs(r) >= 1.0:
-        raise ValueError(
-            f"v0_over_c: |V0/c| must be < 1 (detached zone narrower than the period), got {r!r}"
-        )
-    return r
-
-
 def elastic_constants(nu: float) -> tuple[float, float, float, float]:
     """Return ``(k1, k2, m, omega)`` for Poisson ratio ``nu`` in [0, 0.5].
 
@@ -72,7 +46,7 @@ def elastic_constants(nu: float) -> tuple[float, float, float, float]:
     >>> (k1, k2, m, omega)
     (1.0, 0.0, 0.0, 0.0)
     """
-    nu = _check_nu(nu)
+    nu = check_nu(nu)
     k1 = 2.0 * (1.0 - nu) / (3.0 - 4.0 * nu)
     k2 = (1.0 - 2.0 * nu) / (3.0 - 4.0 * nu)
     m = (1.0 - 2.0 * nu) / (2.0 * (1.0 - nu))
@@ -83,17 +57,15 @@ def elastic_constants(nu: float) -> tuple[float, float, float, float]:
 
 def zone_half_width(v0_over_c: float) -> tuple[float, float]:
     """Return ``(alpha, a)``: ``alpha = pi |V0/c|`` and ``a = tan(alpha/2)``."""
-    r = _check_v0_over_c(v0_over_c)
+    r = check_v0_over_c_scalar(v0_over_c)
     alpha = math.pi * abs(r)
     return alpha, math.tan(alpha / 2.0)
 
 
 def wavenumber(v0_over_c: float, dx: float) -> float:
     """Wavenumber ``k = (2 pi / dx) |V0/c|`` (1/m when ``dx`` is in m)."""
-    r = _check_v0_over_c(v0_over_c)
-    dx = _finite("dx", dx)
-    if dx <= 0:
-        raise ValueError(f"dx: unit slip must be positive, got {dx!r}")
+    r = check_v0_over_c_scalar(v0_over_c)
+    dx = float(check_positive("dx", dx, "unit slip"))
     return 2.0 * math.pi / dx * abs(r)
 
 
@@ -124,7 +96,7 @@ def eta_from_xt(x, t, c: float, v0_over_c: float, dx: float):
     >>> float(eta_from_xt(0.0, 0.0, c=1e-3, v0_over_c=0.1, dx=1e-5))
     0.0
     """
-    c = _finite("c", c)
+    c = check_real("c", c)
     if c == 0:
         raise ValueError("c: wave speed must be non-zero")
     k = wavenumber(v0_over_c, dx)
@@ -135,7 +107,7 @@ def eta_from_xt(x, t, c: float, v0_over_c: float, dx: float):
 
 def branch_of(v0_over_c: float) -> str:
     """'+' for ``c/V0 > 0`` (Schallamach wave), '-' for ``c/V0 < 0`` (separation pulse)."""
-    return "+" if _check_v0_over_c(v0_over_c) > 0 else "-"
+    return "+" if check_v0_over_c_scalar(v0_over_c) > 0 else "-"
 
 
 @dataclass(frozen=True)
@@ -169,11 +141,11 @@ class WaveParameters:
     sigma_r_over_g: float = 0.0
 
     def __post_init__(self):
-        object.__setattr__(self, "nu", _check_nu(self.nu))
-        object.__setattr__(self, "v0_over_c", _check_v0_over_c(self.v0_over_c))
-        object.__setattr__(self, "tau_r_over_g", _finite("tau_r_over_g", self.tau_r_over_g))
+        object.__setattr__(self, "nu", check_nu(self.nu))
+        object.__setattr__(self, "v0_over_c", check_v0_over_c_scalar(self.v0_over_c))
+        object.__setattr__(self, "tau_r_over_g", check_real("tau_r_over_g", self.tau_r_over_g))
         object.__setattr__(
-            self, "sigma_r_over_g", _finite("sigma_r_over_g", self.sigma_r_over_g)
+            self, "sigma_r_over_g", check_real("sigma_r_over_g", self.sigma_r_over_g)
         )
 
     # derived quantities -------------------------------------------------

@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import existence as _ex
+from ._validate import check_finite, check_positive
 
 __all__ = ["EXISTENCE_LIMIT", "critical_slip", "critical_slip_m", "thresholds", "classify",
            "onset_mode"]
@@ -38,10 +38,7 @@ EXISTENCE_LIMIT = 4.0 / np.pi
 
 
 def _check_d(d):
-    d = _ex._check_finite("dx_scaled", d)
-    if np.any(d <= 0):
-        raise ValueError("dx_scaled: Δx (G/Γ)² must be positive")
-    return d
+    return check_positive("dx_scaled", d, "Δx (G/Γ)²")
 
 
 def thresholds(dx_scaled):
@@ -80,12 +77,8 @@ def critical_slip_m(shear_modulus_pa: float, toughness_pa_sqrt_m: float) -> floa
     >>> round(critical_slip_m(1e6, 1e3) * 1e9, 3)   # G = 1 MPa, Γ = 1 kPa√m
     98.175
     """
-    g = float(shear_modulus_pa)
-    k = float(toughness_pa_sqrt_m)
-    if not np.isfinite(g) or g <= 0:
-        raise ValueError(f"shear_modulus_pa: must be positive, got {shear_modulus_pa!r}")
-    if not np.isfinite(k) or k <= 0:
-        raise ValueError(f"toughness_pa_sqrt_m: must be positive, got {toughness_pa_sqrt_m!r}")
+    g = float(check_positive("shear_modulus_pa", shear_modulus_pa))
+    k = float(check_positive("toughness_pa_sqrt_m", toughness_pa_sqrt_m))
     return critical_slip() * k * k / (g * g)
 
 
@@ -101,7 +94,7 @@ def classify(tau_r_over_g, dx_scaled):
     >>> list(classify([0.1, 0.6, 2.0], [0.2, 0.2, 0.2]))
     ['stick', 'waves', 'sliding']
     """
-    t = _ex._check_finite("tau_r_over_g", tau_r_over_g)
+    t = check_finite("tau_r_over_g", tau_r_over_g)
     d = _check_d(dx_scaled)
     t, d = np.broadcast_arrays(t, d)
     tw, tc = thresholds(d)

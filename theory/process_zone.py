@@ -30,7 +30,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import existence as _ex
+from ._validate import check_finite, check_v0_over_c
+from .coefficients import betas, constants, tractions_over_g
+from .sif import edge_index
 
 __all__ = ["normal_stress_ahead", "process_zone_size", "process_zone_table",
            "incompressible_process_zone_size"]
@@ -57,18 +59,16 @@ def normal_stress_ahead(r_over_dx, v0_over_c, tau_r_over_g, nu=0.5, sigma_r_over
     >>> bool(abs(s / np.sqrt(1 / 4e-6) - 1) < 1e-3)
     True
     """
-    from .sif import edge_index
-
-    v = float(_ex._check_v(v0_over_c))
-    sig = float(_ex._check_finite("sigma_r_over_g", sigma_r_over_g))
+    v = float(check_v0_over_c(v0_over_c))
+    sig = float(check_finite("sigma_r_over_g", sigma_r_over_g))
     if sig == 0.0:
         raise ValueError("sigma_r_over_g: must be nonzero (stresses are measured in units of σ_r)")
-    r = _ex._check_finite("r_over_dx", r_over_dx)
+    r = check_finite("r_over_dx", r_over_dx)
     r_max = (np.pi - np.pi * abs(v)) / (2 * np.pi * abs(v))
     if np.any(r <= 0) or np.any(r > r_max * (1 + 1e-12)):
         raise ValueError(f"r_over_dx: must be in (0, {r_max:.6g}] (up to the middle of the bonded zone)")
     e = int(edge_index(v, edge))
-    s, _ = _ex.tractions_over_g(_r_to_p(r, v, e), v, tau_r_over_g, nu, sig)
+    s, _ = tractions_over_g(_r_to_p(r, v, e), v, tau_r_over_g, nu, sig)
     return s / sig
 
 
@@ -99,17 +99,15 @@ def process_zone_size(xi, nu=0.5, v0_over_c=0.1, tau_r_over_g=0.5, sigma_r_over_
     """
     from scipy.optimize import brentq
 
-    from .sif import edge_index
-
-    xi_arr = _ex._check_finite("xi", xi)
-    v = float(_ex._check_v(v0_over_c))
+    xi_arr = check_finite("xi", xi)
+    v = float(check_v0_over_c(v0_over_c))
     r_max = (np.pi - np.pi * abs(v)) / (2 * np.pi * abs(v))
     r = np.concatenate([np.logspace(-10, np.log10(r_max), _N_R)[:-1], [r_max]])
     f = normal_stress_ahead(r, v, tau_r_over_g, nu, sigma_r_over_g, edge=edge)
     # scalar evaluator without re-validation (the root solve calls it many times)
     e = int(edge_index(v, edge))
-    k1, _, _, om = _ex.constants(nu)
-    b0, b1 = (complex(z) for z in _ex._betas(v, float(tau_r_over_g), float(sigma_r_over_g), nu))
+    k1, _, _, om = constants(nu)
+    b0, b1 = (complex(z) for z in betas(v, float(tau_r_over_g), float(sigma_r_over_g), nu))
     alpha = np.pi * abs(v)
     a = np.tan(alpha / 2)
 
@@ -142,8 +140,8 @@ def incompressible_process_zone_size(xi, v0_over_c=0.1):
     >>> round(incompressible_process_zone_size(1e3, 1e-6) * 4e6, 3)   # Δx/(4ξ²)
     1.0
     """
-    xi = _ex._check_finite("xi", xi)
-    v = float(_ex._check_v(v0_over_c))
+    xi = check_finite("xi", xi)
+    v = float(check_v0_over_c(v0_over_c))
     alpha = np.pi * abs(v)
     a = np.tan(alpha / 2)
     with np.errstate(divide="ignore", invalid="ignore"):

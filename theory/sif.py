@@ -46,7 +46,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import existence as _ex
+from ._validate import check_finite, check_nu, check_positive, check_v0_over_c
+from .coefficients import betas, constants
 
 __all__ = [
     "oscillation_index",
@@ -68,7 +69,7 @@ def oscillation_index(nu: float, edge: int = 1) -> float:
     >>> oscillation_index(0.5), round(oscillation_index(0.0, -1), 6)
     (-0.0, 0.17485)
     """
-    _, _, _, om = _ex.constants(nu)
+    _, _, _, om = constants(nu)
     if edge not in (1, -1):
         raise ValueError(f"edge: must be +1 or -1, got {edge!r}")
     return -edge * om
@@ -84,7 +85,7 @@ def edge_index(v0_over_c, edge: str = "leading"):
     >>> int(edge_index(0.1)), int(edge_index(-0.1)), int(edge_index(-0.1, "trailing"))
     (1, -1, 1)
     """
-    v = _ex._check_v(v0_over_c)
+    v = check_v0_over_c(v0_over_c)
     if edge not in _EDGES:
         raise ValueError(f"edge: must be one of {_EDGES}, got {edge!r}")
     b = np.sign(v).astype(int)
@@ -122,16 +123,14 @@ def stress_intensity(v0_over_c, tau_r_over_g, nu: float = 0.5, sigma_r_over_g=0.
     >>> round(k.real, 4), round(k.imag, 4)                  # σ_r/G, τ_r/G − 4/π
     (0.1, -0.7732)
     """
-    v = _ex._check_v(v0_over_c)
-    tau = _ex._check_finite("tau_r_over_g", tau_r_over_g)
-    sig = _ex._check_finite("sigma_r_over_g", sigma_r_over_g)
-    nu = _ex._check_nu(nu)
-    ell = float(length_over_dx)
-    if not np.isfinite(ell) or ell <= 0:
-        raise ValueError(f"length_over_dx: must be a positive number, got {length_over_dx!r}")
+    v = check_v0_over_c(v0_over_c)
+    tau = check_finite("tau_r_over_g", tau_r_over_g)
+    sig = check_finite("sigma_r_over_g", sigma_r_over_g)
+    nu = check_nu(nu)
+    ell = float(check_positive("length_over_dx", length_over_dx))
     e = edge_index(v, edge)
-    k1, _, _, om = _ex.constants(nu)
-    b0, b1 = _ex._betas(v, tau, sig, nu)
+    k1, _, _, om = constants(nu)
+    b0, b1 = betas(v, tau, sig, nu)
     alpha = np.pi * np.abs(v)
     sinc = np.sin(alpha) / alpha
     geo = np.sqrt(sinc) * (sinc / ell) ** (1j * om * e)
@@ -183,8 +182,8 @@ def small_a_stress_intensity(tau_r_over_g, sigma_r_over_g=0.0, role: str = "lead
     >>> complex(small_a_stress_intensity(0.5, 0.1, "trailing")).imag - 0.5 == 4 / np.pi
     True
     """
-    tau = _ex._check_finite("tau_r_over_g", tau_r_over_g)
-    sig = _ex._check_finite("sigma_r_over_g", sigma_r_over_g)
+    tau = check_finite("tau_r_over_g", tau_r_over_g)
+    sig = check_finite("sigma_r_over_g", sigma_r_over_g)
     if role not in ("leading", "trailing"):
         raise ValueError(f"role: must be 'leading' or 'trailing', got {role!r}")
     sgn = -1.0 if role == "leading" else 1.0
@@ -213,12 +212,8 @@ def stress_intensity_pa_sqrt_m(v0_over_c, tau_r_pa, sigma_r_pa, shear_modulus_pa
     >>> bool(abs(k.real - 1e4 * np.sqrt(np.pi * 1e-4 / 2)) < 1e-3)
     True
     """
-    g = float(shear_modulus_pa)
-    dx = float(dx_m)
-    if not np.isfinite(g) or g <= 0:
-        raise ValueError(f"shear_modulus_pa: must be positive, got {shear_modulus_pa!r}")
-    if not np.isfinite(dx) or dx <= 0:
-        raise ValueError(f"dx_m: must be positive, got {dx_m!r}")
+    g = float(check_positive("shear_modulus_pa", shear_modulus_pa))
+    dx = float(check_positive("dx_m", dx_m))
     ell = 1.0 if length_m is None else float(length_m) / dx
     k_hat = stress_intensity(v0_over_c, np.asarray(tau_r_pa, float) / g, nu, np.asarray(sigma_r_pa, float) / g,
                              edge=edge, length_over_dx=ell)

@@ -4,7 +4,7 @@ r"""Per-wave verdict of the theory: slip and gap conditions, margins, tip length
 re-exported as ``theory.existence.classify``). Its fields are stable.
 
 **Tip length.** The tip zones excluded from the pointwise checks
-(``1 − δ < |p| < 1``, :mod:`theory.existence`) stand for the cohesive (process)
+(``1 − δ < |p| < 1``, :mod:`theory.admissibility`) stand for the cohesive (process)
 zone of the edges, a material length ``ℓ``: ``δ = 2ℓ/Δx`` for a wave of unit
 slip Δx (the zone's half-width is Δx/2 in the small-zone limit). The linear
 solution is trusted outside ``ℓ`` only if its oscillation zone (first sign
@@ -17,6 +17,11 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+
+from ._validate import check_tip_length_over_dx
+from . import admissibility as adm
+from . import gap
+from .coefficients import constants, edge_coefficients
 
 __all__ = ["WaveVerdict", "classify", "oscillation_zone", "tip_zone_from_length", "flip_tip_length",
            "DEFAULT_TIP_LENGTH_M"]
@@ -80,8 +85,6 @@ def oscillation_zone(nu: float) -> float:
     >>> 1e-10 < oscillation_zone(0.35) < 1e-8
     True
     """
-    from .existence import constants
-
     om = constants(nu)[3]
     return 0.0 if om == 0.0 else float(2.0 * math.exp(-math.pi / (2.0 * om)))
 
@@ -94,16 +97,11 @@ def tip_zone_from_length(tip_length_over_dx) -> float:
     >>> tip_zone_from_length(0.005)
     0.01
     """
-    x = float(tip_length_over_dx)
-    if not np.isfinite(x) or not 5e-16 <= x < 0.25:
-        raise ValueError(f"tip_length_over_dx: must be in [5e-16, 0.25) (δ = 2ℓ/Δx < 0.5), got {x!r}")
-    return 2.0 * x
+    return 2.0 * check_tip_length_over_dx(tip_length_over_dx)
 
 
 def _delta(tip_length_over_dx):
-    from .existence import TIP_ZONE
-
-    return TIP_ZONE if tip_length_over_dx is None else tip_zone_from_length(tip_length_over_dx)
+    return adm.TIP_ZONE if tip_length_over_dx is None else tip_zone_from_length(tip_length_over_dx)
 
 
 def _sentence(slip_ok, gap_ok, margin, nu, sig):
@@ -146,18 +144,15 @@ def classify(v0_over_c, tau_r_over_g, *, nu, sigma_r_over_g=0.0, tip_length_over
     >>> classify(0.1, 0.5, nu=0.46).admissible
     True
     """
-    from . import existence as ex
-    from . import gap
-
     delta = _delta(tip_length_over_dx)
-    b0, b1 = ex.edge_coefficients(v0_over_c, tau_r_over_g, nu, sigma_r_over_g)  # validates the input
+    b0, b1 = edge_coefficients(v0_over_c, tau_r_over_g, nu, sigma_r_over_g)  # validates the input
     v = float(v0_over_c)
     kw = dict(nu=nu, sigma_r_over_g=sigma_r_over_g, tip_zone=delta)
-    slip_ok = bool(ex.is_admissible(v, tau_r_over_g, condition="slip", **kw))
-    gap_ok = bool(ex.is_admissible(v, tau_r_over_g, condition="gap", **kw))
-    m_slip = float(ex.margin(v, tau_r_over_g, condition="slip", **kw))
-    m_gap = float(ex.margin(v, tau_r_over_g, condition="gap", **kw))
-    m_both = float(ex.margin(v, tau_r_over_g, condition="both", **kw))
+    slip_ok = bool(adm.is_admissible(v, tau_r_over_g, condition="slip", **kw))
+    gap_ok = bool(adm.is_admissible(v, tau_r_over_g, condition="gap", **kw))
+    m_slip = float(adm.margin(v, tau_r_over_g, condition="slip", **kw))
+    m_gap = float(adm.margin(v, tau_r_over_g, condition="gap", **kw))
+    m_both = float(adm.margin(v, tau_r_over_g, condition="both", **kw))
     if slip_ok and gap_ok:
         binding = "none" if m_slip == m_gap else ("slip" if m_slip < m_gap else "gap")
     else:
@@ -187,12 +182,10 @@ def flip_tip_length(v0_over_c, tau_r_over_g, *, nu, sigma_r_over_g=0.0, tip_leng
     >>> bool(np.isnan(flip_tip_length(0.1, 0.5, nu=0.5)))   # ν = 0.5: δ does not matter
     True
     """
-    from . import existence as ex
-
     l0 = _delta(tip_length_over_dx) / 2.0
     grid = np.geomspace(l0 / factor, min(l0 * factor, 0.2499), 41)
     kw = dict(nu=nu, sigma_r_over_g=sigma_r_over_g, condition=condition)
-    ok = np.array([bool(ex.is_admissible(v0_over_c, tau_r_over_g, tip_zone=2 * x, **kw)) for x in grid])
+    ok = np.array([bool(adm.is_admissible(v0_over_c, tau_r_over_g, tip_zone=2 * x, **kw)) for x in grid])
     flips = np.flatnonzero(ok[1:] != ok[:-1])
     if len(flips) == 0:
         return float("nan")
@@ -200,7 +193,7 @@ def flip_tip_length(v0_over_c, tau_r_over_g, *, nu, sigma_r_over_g=0.0, tip_leng
     lo, hi, ok_lo = grid[k], grid[k + 1], ok[k]
     while hi / lo > 1 + 1e-6:
         mid = math.sqrt(lo * hi)
-        if bool(ex.is_admissible(v0_over_c, tau_r_over_g, tip_zone=2 * mid, **kw)) == ok_lo:
+        if bool(adm.is_admissible(v0_over_c, tau_r_over_g, tip_zone=2 * mid, **kw)) == ok_lo:
             lo = mid
         else:
             hi = mid
