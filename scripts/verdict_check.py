@@ -23,7 +23,7 @@ import numpy as np
 
 import pipeline
 from pipeline.synth import SynthConfig, write
-from pipeline.synth.model import WaveSpec
+from pipeline.synth import WaveSpec
 
 NU = 0.46
 

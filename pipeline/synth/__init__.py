@@ -1,17 +1,20 @@
 """Forward model: synthetic PCO-dimax recordings of ± detachment waves with known truth.
 
-The scene (:mod:`.model`): a light adhesive contact strip along x on a dark
+The scene (:mod:`.scene`, configured by :mod:`.config`): a light adhesive contact strip along x on a dark
 background, a polymer texture and black marker/dirt particles that move with
 the material, and detachment waves — '+' (Schallamach) chevrons with wrinkles
 and a patchy wake moving with V0, '−' (separation) smooth lens-shaped zones
 moving against it — each slipping the material by Δx with the theory's u_x
-profile. The camera (:mod:`.camera`): vignetting, flicker, motion blur over the
+profile (:mod:`.slip_law`, moved as :mod:`.kinematics` says, textured by
+:mod:`.texture`). The camera (:mod:`.camera`): vignetting, flicker, motion blur over the
 exposure, shot and read noise, hot pixels, 12-bit data (optionally MSB-aligned),
 PCO binary timestamps, dropped frames. Writers (:mod:`.writers`): multi-page
 TIFF, numbered TIFF sequence, PCO ``.b16``; plus ``recording.toml`` and
 ``truth.json`` (:mod:`.truth`). The shear-force trace a dynamometer would
 record alongside (:mod:`.force`): elastic loading towards each wave's τ_r,
-release as the wave sweeps the contact, sensor noise and drift.
+release as the wave sweeps the contact, sensor noise and drift. :mod:`.rendering`
+puts them together (:func:`render`, :func:`write`); :mod:`.random` draws random
+plausible configurations.
 
 Examples
 --------
@@ -24,14 +27,13 @@ Examples
 """
 from __future__ import annotations
 
-import os
-from typing import Iterator
-
-import numpy as np
-
+from .config import DEFAULT_SPEED_M_S, SynthConfig, WaveSpec
 from .force import FORCE_CSV_NAME, FORCE_DEFAULTS, force_trace, write_force_csv
-from .model import (DEFAULT_SPEED_M_S, Scene, SynthConfig, WaveSpec, closed_form_ux_over_dx, random_config,
-                    slip_profile)
+from .random import random_config
+from .rendering import (FORMATS, build, iter_detached, iter_frames, recording_toml_values, render,
+                        strip_fraction, write)
+from .scene import Scene
+from .slip_law import closed_form_ux_over_dx, slip_profile
 
 __all__ = [
     "SynthConfig",
@@ -53,202 +55,3 @@ __all__ = [
     "DEFAULT_SPEED_M_S",
     "FORMATS",
 ]
-
-FORMATS = ("tiff", "sequence", "b16", "pcoraw")
-
-
-def build(cfg: SynthConfig):
-    """The scene, the camera and the truth of a configuration (no frames rendered)."""
-    from .camera import Camera
-    from .truth import build_truth
-
-    scene = Scene(cfg)
-    camera = Camera(cfg)
-    return scene, camera, build_truth(scene, camera)
-
-
-def _frames(scene, camera, progress: bool) -> Iterator[np.ndarray]:
-    cfg = scene.cfg
-    ideal = cfg.ideal_indices()
-    it = ideal
-    if progress:
-        from tqdm import tqdm
-
-        it = tqdm(ideal, desc="synth", unit="frame", leave=False)
-    for i in it:
-        t0 = float(i) * cfg.frame_interval_s
-        rad, _ = scene.radiance(t0 + 0.5 * cfg.exposure)
-        yield camera.expose(rad, t0, int(i))
-
-
-def iter_frames(cfg: SynthConfig, progress: bool = False) -> Iterator[np.ndarray]:
-    """Yield the output frames one by one ((h, w) uint16), without holding the recording.
-
-    Identical, frame by frame, to :func:`render` (the noise of each frame is
-    seeded by ``(seed, frame index)``).
-
-    Examples
-    --------
-    >>> from pipeline.synth import SynthConfig, iter_frames
-    >>> it = iter_frames(SynthConfig(width=64, height=32, n_frames=1000))
-    >>> next(it).shape
-    (32, 64)
-    """
-    from .camera import Camera
-
-    scene = Scene(cfg)
-    yield from _frames(scene, Camera(cfg), progress)
-
-
-def iter_detached(cfg: SynthConfig) -> Iterator[np.ndarray]:
-    """Yield the true detached fraction of each output frame ((h, w) float32, 0..1).
-
-    The exposure average of the detached zones (so a fast zone is a blurred,
-    partial value), zero outside the contact strip; the ground truth for a
-    detached-zone mask. The contact strip itself is :func:`strip_fraction`.
-
-    Examples
-    --------
-    >>> from pipeline.synth import SynthConfig, WaveSpec, iter_detached
-    >>> cfg = SynthConfig(width=64, height=32, n_frames=3, waves=[WaveSpec("-", -0.02, 20e-6, t_cross_s=3e-4)])
-    >>> d = list(iter_detached(cfg))[1]   # frame 1: the zone is at the centre column
-    >>> bool(d[16, 31] > 0.9), bool(d[2, 31] < 0.01)
-    (True, True)
-    """
-    scene = Scene(cfg)
-    for i in cfg.ideal_indices():
-        t0 = float(i) * cfg.frame_interval_s
-        _, det = scene.radiance(t0 + 0.5 * cfg.exposure)
-        yield det.astype(np.float32)
-
-
-def strip_fraction(cfg: SynthConfig) -> np.ndarray:
-    """The adhesive contact strip (light region) as a (h, w) float32 fraction 0..1 (soft edges)."""
-    return Scene(cfg).strip.astype(np.float32)
-
-
-def render(cfg: SynthConfig, progress: bool = False) -> tuple[np.ndarray, dict]:
-    """Render a whole recording in memory.
-
-    Returns
-    -------
-    frames : numpy.ndarray
-        (n_frames, height, width) uint16.
-    truth : dict
-        What ``truth.json`` holds (see :mod:`pipeline.synth.truth`).
-
-    Examples
-    --------
-    >>> from pipeline.synth import SynthConfig, WaveSpec, render
-    >>> cfg = SynthConfig(width=96, height=32, n_frames=10, frame_interval_s=5e-4,
-    ...                   waves=[WaveSpec("-", -0.02, 20e-6, t_cross_s=2.5e-3)])
-    >>> frames, truth = render(cfg)
-    >>> int(frames.max()) <= 4095, truth["waves"][0]["branch"], truth["waves"][0]["frame_first"] is not None
-    (True, '-', True)
-    """
-    scene, camera, truth = build(cfg)
-    frames = np.empty((cfg.n_frames, cfg.height, cfg.width), dtype=np.uint16)
-    for j, fr in enumerate(_frames(scene, camera, progress)):
-        frames[j] = fr
-    return frames, truth
-
-
-def recording_toml_values(cfg: SynthConfig) -> dict:
-    """The flat lab-unit keys of ``recording.toml`` for a config."""
-    return {
-        "pixel_size_um": float(f"{cfg.pixel_size_m * 1e6:.12g}"),
-        "frame_interval_ms": float(f"{cfg.frame_interval_s * 1e3:.12g}"),
-        "bit_depth": int(cfg.bit_depth),
-        "v0_mm_s": float(f"{cfg.v0_m_s * 1e3:.12g}"),
-        "sliding_direction": cfg.sliding_direction,
-        "nu": float(cfg.nu),
-        "description": cfg.description or "synthetic recording (detwave synth)",
-    }
-
-
-def write(cfg: SynthConfig, out_dir: str | os.PathLike, fmt: str = "tiff", compress: bool = False,
-          prefix: str | None = None, overwrite: bool = False, progress: bool = False,
-          sidecar: bool = True, bigtiff: bool | None = None, shear_force: bool | dict = False) -> dict:
-    """Render and write a recording with its ``recording.toml`` and ``truth.json``.
-
-    Parameters
-    ----------
-    cfg : SynthConfig
-    out_dir : path
-        Folder to create (must be empty or absent unless `overwrite`).
-    fmt : {'tiff', 'sequence', 'b16'}
-        One multi-page TIFF ``<prefix>.tif``; numbered TIFFs ``<prefix>_000001.tif``;
-        or numbered PCO ``.b16`` files.
-    compress : bool
-        zlib-compress TIFF pages.
-    prefix : str, optional
-        File name stem (default: the folder's name).
-    sidecar : bool
-        Write ``recording.toml`` (the truth is always written).
-    bigtiff : bool or None
-        Multi-page TIFF as BigTIFF (None: only when larger than 3.5 GiB).
-    shear_force : bool or dict
-        Also write the shear-force trace ``shear_force.csv`` (:func:`force_trace`;
-        a dict gives its keyword arguments, e.g. ``shear_modulus_pa``,
-        ``contact_area_m2``), reference it from ``recording.toml``
-        (``shear_force_csv``, ``shear_modulus_mpa``, ``contact_area_mm2``) and put
-        its model and per-wave τ_r/G under ``truth["shear_force"]``.
-
-    Returns
-    -------
-    dict
-        The truth, with ``files`` (names written) added.
-
-    Examples
-    --------
-    >>> import tempfile, os
-    >>> from pipeline.synth import SynthConfig, write
-    >>> d = os.path.join(tempfile.mkdtemp(), "rec")
-    >>> truth = write(SynthConfig(width=64, height=32, n_frames=4), d, fmt="b16")
-    >>> sorted(os.listdir(d))[:2], truth["n_files"]
-    (['rec_000001.b16', 'rec_000002.b16'], 4)
-    """
-    from ..errors import ParameterError
-    from .writers import (prepare_out_dir, write_b16_sequence, write_pcoraw, write_recording_toml,
-                          write_tiff_sequence, write_tiff_stack, write_truth_json)
-
-    if fmt not in FORMATS:
-        raise ParameterError("fmt", f"format must be one of {', '.join(FORMATS)}, got {fmt!r}")
-    out = prepare_out_dir(out_dir, overwrite)
-    prefix = prefix or out.name or "recording"
-    scene, camera, truth = build(cfg)
-    frames = _frames(scene, camera, progress)
-    px = cfg.pixel_size_m
-    bw_max = (1 << cfg.bit_depth) - 1
-    if cfg.msb_aligned:
-        bw_max <<= 16 - cfg.bit_depth
-    if fmt == "tiff":
-        name = f"{prefix}.tif"
-        write_tiff_stack(out / name, frames, n_frames=cfg.n_frames, frame_shape=(cfg.height, cfg.width),
-                         pixel_size_m=px, compress=compress, bigtiff=bigtiff)
-        files = [name]
-    elif fmt == "sequence":
-        files = write_tiff_sequence(out, frames, prefix, pixel_size_m=px, compress=compress)
-    elif fmt == "pcoraw":
-        files = [f"{prefix}.pcoraw"]
-        write_pcoraw(out / files[0], frames, frame_interval_s=cfg.frame_interval_s,
-                     exposure_s=cfg.exposure_s or cfg.frame_interval_s,
-                     pixel_size_m=px)
-    else:
-        files = write_b16_sequence(out, frames, prefix, bw_max=bw_max)
-    toml = recording_toml_values(cfg)
-    if shear_force:
-        kw = dict(shear_force) if isinstance(shear_force, dict) else {}
-        df = force_trace(cfg, truth, **kw)
-        write_force_csv(out / FORCE_CSV_NAME, df)
-        truth["shear_force"] = df.attrs["truth"]
-        toml["shear_force_csv"] = FORCE_CSV_NAME
-        toml["shear_modulus_mpa"] = float(f"{df.attrs['truth']['shear_modulus_mpa']:.12g}")
-        toml["contact_area_mm2"] = float(f"{df.attrs['truth']['contact_area_mm2']:.12g}")
-    truth["format"] = fmt
-    truth["files"] = files if len(files) <= 3 else [files[0], "...", files[-1]]
-    truth["n_files"] = len(files)
-    if sidecar:
-        write_recording_toml(out / "recording.toml", toml)
-    write_truth_json(out / "truth.json", truth)
-    return truth

@@ -9,7 +9,7 @@ clipping to ``[0, 2**bit_depth − 1]`` → optional MSB alignment (``<< 16 −
 bit_depth``) → optional PCO binary timestamp in the first 14 pixels of row 0.
 
 Motion blur is not done here: the scene is already the exposure average (see
-:mod:`pipeline.synth.model`).
+:mod:`pipeline.synth.scene`).
 
 SNR. ``SNR = (contact − detached) / σ`` with both levels in DN at the image
 centre and σ the temporal noise std at their mean level,
@@ -23,7 +23,7 @@ from datetime import datetime, timedelta
 
 import numpy as np
 
-from .model import SynthConfig
+from .config import SynthConfig
 from .writers import encode_pco_timestamp
 
 __all__ = ["Camera"]

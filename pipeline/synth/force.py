@@ -47,7 +47,10 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from .model import check_positive as _check
+from .camera import Camera
+from .config import check_positive as _check
+from .scene import Scene
+from .truth import build_truth
 
 __all__ = ["force_trace", "write_force_csv", "FORCE_CSV_NAME", "FORCE_DEFAULTS"]
 
@@ -107,9 +110,6 @@ def force_trace(cfg, truth: dict | None = None, *, sample_rate_hz: float = 10_00
         parameters and, per wave, τ_r/G, τ_r, the force when the wave enters
         the contact, its release and its contact entry/exit times.
     """
-    from . import build
-    from .model import Scene
-
     rate = _check("sample_rate_hz", sample_rate_hz)
     G = _check("shear_modulus_pa", shear_modulus_pa)
     A = _check("contact_area_m2", contact_area_m2)
@@ -119,8 +119,8 @@ def force_trace(cfg, truth: dict | None = None, *, sample_rate_hz: float = 10_00
                     ("drift_n_per_s", abs(drift_n_per_s) if drift_n_per_s is not None else None),
                     ("hum_n", hum_n), ("pre_trigger_s", pre_trigger_s)):
         _check(name, v, allow_zero=True)
-    if truth is None:
-        _, _, truth = build(cfg)
+    if truth is None:  # what pipeline.synth.build gives
+        truth = build_truth(Scene(cfg), Camera(cfg))
     scene = Scene(cfg)
     px = scene.px
     L_px = (cfg.width * px if L_m is None else L_m) / px
