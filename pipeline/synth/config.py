@@ -113,7 +113,13 @@ class WaveSpec:
 
 def check_positive(name: str, v, allow_zero: bool = False, allow_none: bool = False) -> float | None:
     """``float(v)`` if it is a finite positive (or, with ``allow_zero``, non-negative)
-    number, else :class:`~pipeline.errors.ParameterError` naming ``name``."""
+    number, else :class:`~pipeline.errors.ParameterError` naming ``name``.
+
+    Examples
+    --------
+    >>> check_positive("snr", "12"), check_positive("flicker", 0, allow_zero=True)
+    (12.0, 0.0)
+    """
     if v is None and allow_none:
         return None
     try:

@@ -126,8 +126,38 @@ def force_trace(cfg, truth: dict | None = None, *, sample_rate_hz: float = 10_00
     L_px = (cfg.width * px if L_m is None else L_m) / px
     v0 = cfg.v0_m_s
     k = G * v0 / h  # Pa/s, elastic loading while stuck
+    events = _contact_events(scene, L_px, G, h)
+    knots_t, knots_v = _loading_knots(events, k)
+    tau0 = (cfg.tau_r_over_g * G) if not events else None
 
-    # each wave: entry/exit times of the contact (zone centre law), release
+    times = truth["frame_times_s"]
+    t_end = float(times[-1]) + cfg.frame_interval_s if times else cfg.n_frames * cfg.frame_interval_s
+    n = int(math.floor((t_end + pre_trigger_s) * rate + 1e-9)) + 1
+    t = -float(pre_trigger_s) + np.arange(n) / rate
+    tau = _shear_stress(t, events, knots_t, knots_v, k, tau0)
+    rng = np.random.default_rng([int(cfg.seed if seed is None else seed), 555])
+    sensor = offset_n + drift_n_per_s * t + hum_n * np.sin(2 * math.pi * 50.0 * t + rng.uniform(0, 2 * math.pi))
+    force = tau * A + sensor + noise_n * rng.standard_normal(n)
+    df = pd.DataFrame({"time_s": t, "force_n": force})
+    df.attrs["truth"] = {
+        "file": FORCE_CSV_NAME,
+        "columns": "time_s,force_n (s, N); time on the frames' clock, t = 0 at the first frame's exposure start",
+        "shear_modulus_pa": G, "shear_modulus_mpa": G / 1e6,
+        "contact_area_m2": A, "contact_area_mm2": A * 1e6,
+        "contact_length_m": L_px * px, "block_height_m": h,
+        "loading_rate_pa_s": k, "sample_rate_hz": rate, "n_samples": n,
+        "t_first_s": float(t[0]), "t_last_s": float(t[-1]),
+        "noise_n": noise_n, "offset_n": offset_n, "drift_n_per_s": drift_n_per_s, "hum_n": hum_n,
+        "model": ("tau(t) = tau_load(t) - sum_i release_i * clip((t - t_enter_i) / (t_exit_i - t_enter_i), 0, 1); "
+                  "tau_load rises at G V0 / h between waves and equals tau_r_i + released stress when wave i "
+                  "enters; F = tau A + offset + drift t + hum + noise"),
+        "waves": _wave_truths(events, knots_t, knots_v, G, A),
+    }
+    return df
+
+
+def _contact_events(scene, L_px: float, G: float, h: float) -> list[dict]:
+    """Each wave's entry and exit times of the contact (zone centre law), its τ_r and release, by entry time."""
     events = []
     for wv in scene.waves:
         sgn = 1.0 if wv.c_m_s > 0 else -1.0
@@ -139,12 +169,22 @@ def force_trace(cfg, truth: dict | None = None, *, sample_rate_hz: float = 10_00
         events.append({"wave": wv, "t_in": wv.t_cross_s + a / spd, "t_out": wv.t_cross_s + b / spd,
                        "tau": wv.tau_r_over_g * G, "release": G * wv.dx_m / h})
     events.sort(key=lambda e: e["t_in"])
+    return events
 
-    def frac(e, t):
-        t = np.asarray(t, dtype=float)
-        return np.clip((t - e["t_in"]) / (e["t_out"] - e["t_in"]), 0.0, 1.0)
 
-    # loading: a piecewise-linear tau_load(t), slope k outside the knots
+def _frac(e: dict, t):
+    """Fraction of the contact wave ``e`` has swept at times ``t`` (0 before entry, 1 after exit)."""
+    t = np.asarray(t, dtype=float)
+    return np.clip((t - e["t_in"]) / (e["t_out"] - e["t_in"]), 0.0, 1.0)
+
+
+def _loading_knots(events: list[dict], k: float) -> tuple[list[float], list[float]]:
+    """Knots of the piecewise-linear load τ_load(t) (slope ``k`` outside them).
+
+    The load equals each wave's τ_r plus the stress released so far when the
+    wave enters the contact; a wave that would leave more than that releases
+    the excess during its passage (its ``release`` is raised in place).
+    """
     knots_t: list[float] = []
     knots_v: list[float] = []
     if events:
@@ -153,10 +193,10 @@ def force_trace(cfg, truth: dict | None = None, *, sample_rate_hz: float = 10_00
         for i in range(len(events) - 1):
             e, nxt = events[i], events[i + 1]
             t_next = nxt["t_in"]
-            released = sum(ej["release"] * float(frac(ej, t_next)) for ej in events[: i + 1])
+            released = sum(ej["release"] * float(_frac(ej, t_next)) for ej in events[: i + 1])
             natural = knots_v[-1] + k * (t_next - knots_t[-1]) - released
             excess = natural - nxt["tau"]
-            f_e = float(frac(e, t_next))
+            f_e = float(_frac(e, t_next))
             if excess > 0 and f_e >= 0.999:
                 # the wave releases more: the drop happens during its passage
                 e["release"] += excess
@@ -170,51 +210,35 @@ def force_trace(cfg, truth: dict | None = None, *, sample_rate_hz: float = 10_00
                     knots_v.append(knots_v[-1] + k * (t_end - knots_t[-2]))
                 knots_t.append(t_next)
                 knots_v.append(nxt["tau"] + released)
-    tau0 = (cfg.tau_r_over_g * G) if not events else None
+    return knots_t, knots_v
 
-    times = truth["frame_times_s"]
-    t_end = float(times[-1]) + cfg.frame_interval_s if times else cfg.n_frames * cfg.frame_interval_s
-    n = int(math.floor((t_end + pre_trigger_s) * rate + 1e-9)) + 1
-    t = -float(pre_trigger_s) + np.arange(n) / rate
+
+def _shear_stress(t: np.ndarray, events: list[dict], knots_t, knots_v, k: float, tau0) -> np.ndarray:
+    """τ(t): the load through the knots (slope ``k`` beyond them) minus the releases so far."""
     if events:
         kt, kv = np.asarray(knots_t), np.asarray(knots_v)
         tau_load = np.interp(t, kt, kv)
         tau_load = np.where(t < kt[0], kv[0] + k * (t - kt[0]), tau_load)
         tau_load = np.where(t > kt[-1], kv[-1] + k * (t - kt[-1]), tau_load)
-        tau = tau_load - sum(e["release"] * frac(e, t) for e in events)
-    else:  # pure sticking: the elastic load keeps rising
-        tau = tau0 + k * t
-    rng = np.random.default_rng([int(cfg.seed if seed is None else seed), 555])
-    sensor = offset_n + drift_n_per_s * t + hum_n * np.sin(2 * math.pi * 50.0 * t + rng.uniform(0, 2 * math.pi))
-    force = tau * A + sensor + noise_n * rng.standard_normal(n)
-    df = pd.DataFrame({"time_s": t, "force_n": force})
+        return tau_load - sum(e["release"] * _frac(e, t) for e in events)
+    return tau0 + k * t  # pure sticking: the elastic load keeps rising
 
-    waves_truth = []
+
+def _wave_truths(events: list[dict], knots_t, knots_v, G: float, A: float) -> list[dict]:
+    """Per wave (by id): τ_r/G, τ_r, the force when it enters the contact, its release, entry/exit times."""
+    out = []
+    kt, kv = np.asarray(knots_t), np.asarray(knots_v)
     for e in sorted(events, key=lambda e: e["wave"].wave_id):
         wv = e["wave"]
         t_in = e["t_in"]
-        tau_in = (float(np.interp(t_in, kt, kv)) - sum(ej["release"] * float(frac(ej, t_in)) for ej in events))
-        waves_truth.append({
+        tau_in = (float(np.interp(t_in, kt, kv)) - sum(ej["release"] * float(_frac(ej, t_in)) for ej in events))
+        out.append({
             "wave_id": wv.wave_id, "branch": wv.branch, "tau_r_over_g": wv.tau_r_over_g,
             "tau_r_pa": wv.tau_r_over_g * G, "force_at_entry_n": tau_in * A,
             "release_pa": e["release"], "release_n": e["release"] * A,
             "t_contact_enter_s": t_in, "t_contact_exit_s": e["t_out"],
         })
-    df.attrs["truth"] = {
-        "file": FORCE_CSV_NAME,
-        "columns": "time_s,force_n (s, N); time on the frames' clock, t = 0 at the first frame's exposure start",
-        "shear_modulus_pa": G, "shear_modulus_mpa": G / 1e6,
-        "contact_area_m2": A, "contact_area_mm2": A * 1e6,
-        "contact_length_m": L_px * px, "block_height_m": h,
-        "loading_rate_pa_s": k, "sample_rate_hz": rate, "n_samples": n,
-        "t_first_s": float(t[0]), "t_last_s": float(t[-1]),
-        "noise_n": noise_n, "offset_n": offset_n, "drift_n_per_s": drift_n_per_s, "hum_n": hum_n,
-        "model": ("tau(t) = tau_load(t) - sum_i release_i * clip((t - t_enter_i) / (t_exit_i - t_enter_i), 0, 1); "
-                  "tau_load rises at G V0 / h between waves and equals tau_r_i + released stress when wave i "
-                  "enters; F = tau A + offset + drift t + hum + noise"),
-        "waves": waves_truth,
-    }
-    return df
+    return out
 
 
 def write_force_csv(path: str | os.PathLike, df: pd.DataFrame) -> None:

@@ -47,6 +47,12 @@ def blurred_box(s: np.ndarray, half: np.ndarray | float, sigma: float, length: f
 
     Exact time average over the exposure of a zone translating rigidly by
     `length` pixels during it (motion blur), via the antiderivative of erf.
+
+    Examples
+    --------
+    >>> s = np.linspace(-30, 30, 6001)
+    >>> [round(float(np.sum(blurred_box(s, 5.0, 0.9, L)) * 0.01), 6) for L in (0.0, 8.0)]  # area 2·half, kept
+    [10.0, 10.0]
     """
     k = sigma * math.sqrt(2.0)
     if length < 1e-3:
@@ -148,6 +154,13 @@ def resolve_waves(cfg: SynthConfig, rng: np.random.Generator, *, px: float, x_mi
     generated at the configured period (speeds and times jittered by ``rng``).
     ``px`` is the pixel size (m), ``x_mid`` the centre column, ``sdir`` the sign
     of V0 along +x.
+
+    Examples
+    --------
+    >>> from pipeline.synth import SynthConfig
+    >>> cfg = SynthConfig(width=64, height=32, n_waves=2, wave_branch="both")
+    >>> [w.branch for w in resolve_waves(cfg, np.random.default_rng(0), px=cfg.pixel_size_m, x_mid=31.5, sdir=1)]
+    ['+', '-']
     """
     c = cfg
     specs: list[WaveSpec] = []

@@ -13,11 +13,14 @@ from typing import Iterator
 
 import numpy as np
 
+from ..errors import ParameterError
 from .camera import Camera
 from .config import SynthConfig
 from .force import FORCE_CSV_NAME, force_trace, write_force_csv
 from .scene import Scene
 from .truth import build_truth
+from .writers import (prepare_out_dir, write_b16_sequence, write_pcoraw, write_recording_toml, write_tiff_sequence,
+                      write_tiff_stack, write_truth_json)
 
 __all__ = ["FORMATS", "build", "render", "iter_frames", "iter_detached", "strip_fraction", "write",
            "recording_toml_values"]
@@ -26,7 +29,15 @@ FORMATS = ("tiff", "sequence", "b16", "pcoraw")
 
 
 def build(cfg: SynthConfig):
-    """The scene, the camera and the truth of a configuration (no frames rendered)."""
+    """The scene, the camera and the truth of a configuration (no frames rendered).
+
+    Examples
+    --------
+    >>> from pipeline.synth import SynthConfig, build
+    >>> scene, camera, truth = build(SynthConfig(width=64, height=32, n_frames=5))
+    >>> truth["shape"]
+    [5, 32, 64]
+    """
     scene = Scene(cfg)
     camera = Camera(cfg)
     return scene, camera, build_truth(scene, camera)
@@ -46,7 +57,7 @@ def _frames(scene, camera, progress: bool) -> Iterator[np.ndarray]:
         yield camera.expose(rad, t0, int(i))
 
 
-def iter_frames(cfg: SynthConfig, progress: bool = False) -> Iterator[np.ndarray]:
+def iter_frames(cfg: SynthConfig, *, progress: bool = False) -> Iterator[np.ndarray]:
     """Yield the output frames one by one ((h, w) uint16), without holding the recording.
 
     Identical, frame by frame, to :func:`render` (the noise of each frame is
@@ -86,11 +97,19 @@ def iter_detached(cfg: SynthConfig) -> Iterator[np.ndarray]:
 
 
 def strip_fraction(cfg: SynthConfig) -> np.ndarray:
-    """The adhesive contact strip (light region) as a (h, w) float32 fraction 0..1 (soft edges)."""
+    """The adhesive contact strip (light region) as a (h, w) float32 fraction 0..1 (soft edges).
+
+    Examples
+    --------
+    >>> from pipeline.synth import SynthConfig, strip_fraction
+    >>> s = strip_fraction(SynthConfig(width=64, height=32))
+    >>> s.shape, bool(s[16, 32] > 0.99 and s[0, 32] < 0.01)
+    ((32, 64), True)
+    """
     return Scene(cfg).strip.astype(np.float32)
 
 
-def render(cfg: SynthConfig, progress: bool = False) -> tuple[np.ndarray, dict]:
+def render(cfg: SynthConfig, *, progress: bool = False) -> tuple[np.ndarray, dict]:
     """Render a whole recording in memory.
 
     Returns
@@ -117,7 +136,14 @@ def render(cfg: SynthConfig, progress: bool = False) -> tuple[np.ndarray, dict]:
 
 
 def recording_toml_values(cfg: SynthConfig) -> dict:
-    """The flat lab-unit keys of ``recording.toml`` for a config."""
+    """The flat lab-unit keys of ``recording.toml`` for a config.
+
+    Examples
+    --------
+    >>> from pipeline.synth import SynthConfig, recording_toml_values
+    >>> recording_toml_values(SynthConfig())["pixel_size_um"]
+    2.8
+    """
     return {
         "pixel_size_um": float(f"{cfg.pixel_size_m * 1e6:.12g}"),
         "frame_interval_ms": float(f"{cfg.frame_interval_s * 1e3:.12g}"),
@@ -129,7 +155,7 @@ def recording_toml_values(cfg: SynthConfig) -> dict:
     }
 
 
-def write(cfg: SynthConfig, out_dir: str | os.PathLike, fmt: str = "tiff", compress: bool = False,
+def write(cfg: SynthConfig, out_dir: str | os.PathLike, *, fmt: str = "tiff", compress: bool = False,
           prefix: str | None = None, overwrite: bool = False, progress: bool = False,
           sidecar: bool = True, bigtiff: bool | None = None, shear_force: bool | dict = False) -> dict:
     """Render and write a recording with its ``recording.toml`` and ``truth.json``.
@@ -171,16 +197,33 @@ def write(cfg: SynthConfig, out_dir: str | os.PathLike, fmt: str = "tiff", compr
     >>> sorted(os.listdir(d))[:2], truth["n_files"]
     (['rec_000001.b16', 'rec_000002.b16'], 4)
     """
-    from ..errors import ParameterError
-    from .writers import (prepare_out_dir, write_b16_sequence, write_pcoraw, write_recording_toml,
-                          write_tiff_sequence, write_tiff_stack, write_truth_json)
-
     if fmt not in FORMATS:
         raise ParameterError("fmt", f"format must be one of {', '.join(FORMATS)}, got {fmt!r}")
     out = prepare_out_dir(out_dir, overwrite)
     prefix = prefix or out.name or "recording"
     scene, camera, truth = build(cfg)
     frames = _frames(scene, camera, progress)
+    files = _write_frames(out, frames, cfg, fmt, prefix, compress=compress, bigtiff=bigtiff)
+    toml = recording_toml_values(cfg)
+    if shear_force:
+        kw = dict(shear_force) if isinstance(shear_force, dict) else {}
+        df = force_trace(cfg, truth, **kw)
+        write_force_csv(out / FORCE_CSV_NAME, df)
+        truth["shear_force"] = df.attrs["truth"]
+        toml["shear_force_csv"] = FORCE_CSV_NAME
+        toml["shear_modulus_mpa"] = float(f"{df.attrs['truth']['shear_modulus_mpa']:.12g}")
+        toml["contact_area_mm2"] = float(f"{df.attrs['truth']['contact_area_mm2']:.12g}")
+    truth["format"] = fmt
+    truth["files"] = files if len(files) <= 3 else [files[0], "...", files[-1]]
+    truth["n_files"] = len(files)
+    if sidecar:
+        write_recording_toml(out / "recording.toml", toml)
+    write_truth_json(out / "truth.json", truth)
+    return truth
+
+
+def _write_frames(out, frames, cfg: SynthConfig, fmt: str, prefix: str, *, compress: bool, bigtiff) -> list[str]:
+    """Write the frames in format ``fmt`` into the folder ``out``; the names of the files written."""
     px = cfg.pixel_size_m
     bw_max = (1 << cfg.bit_depth) - 1
     if cfg.msb_aligned:
@@ -199,19 +242,4 @@ def write(cfg: SynthConfig, out_dir: str | os.PathLike, fmt: str = "tiff", compr
                      pixel_size_m=px)
     else:
         files = write_b16_sequence(out, frames, prefix, bw_max=bw_max)
-    toml = recording_toml_values(cfg)
-    if shear_force:
-        kw = dict(shear_force) if isinstance(shear_force, dict) else {}
-        df = force_trace(cfg, truth, **kw)
-        write_force_csv(out / FORCE_CSV_NAME, df)
-        truth["shear_force"] = df.attrs["truth"]
-        toml["shear_force_csv"] = FORCE_CSV_NAME
-        toml["shear_modulus_mpa"] = float(f"{df.attrs['truth']['shear_modulus_mpa']:.12g}")
-        toml["contact_area_mm2"] = float(f"{df.attrs['truth']['contact_area_mm2']:.12g}")
-    truth["format"] = fmt
-    truth["files"] = files if len(files) <= 3 else [files[0], "...", files[-1]]
-    truth["n_files"] = len(files)
-    if sidecar:
-        write_recording_toml(out / "recording.toml", toml)
-    write_truth_json(out / "truth.json", truth)
-    return truth
+    return files

@@ -79,7 +79,7 @@ class Scene:
         self.x_grid = np.broadcast_to(x[None, :], (h, w))
         self.xi_grid = self.sdir * (self.x_grid - self.x_mid)  # along V0, px from view centre
 
-    def _chevron(self) -> np.ndarray:
+    def chevron_lag(self) -> np.ndarray:
         """Row-dependent lag (px, along V0) of a '+' zone behind its mid-strip apex."""
         if getattr(self, "_chev", None) is None:
             aq = np.clip(np.abs(self.q), 0, 1.3)
@@ -127,7 +127,7 @@ class Scene:
         self.glass_dust = dust.astype(np.float32)
         self._dust_factor = 1.0 - self.glass_dust.astype(np.float64)
         self._map_y = np.broadcast_to(np.arange(self.h, dtype=np.float32)[:, None], (self.h, self.w)).copy()
-        self._chevron()
+        self.chevron_lag()
         self._jitter_f = rng.uniform(40.0, 250.0, 6)  # building/stage vibration, Hz
         self._jitter_ph = rng.uniform(0, 2 * math.pi, 6)
 
@@ -161,7 +161,7 @@ class Scene:
         xb = wv.xi_birth
         near_birth = math.isfinite(xb) and (xb + reach > -view) and (xb - reach - lag_max < view)
         out: dict = {}
-        lag = self._chevron() if plus else 0.0
+        lag = self.chevron_lag() if plus else 0.0
         if near_zone or near_birth:
             out["U"] = wv.slip_at(self.xi_grid, t_mid, lag)
         else:

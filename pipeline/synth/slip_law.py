@@ -29,6 +29,12 @@ def closed_form_ux_over_dx(eta: np.ndarray, v0_over_c: float, tau_r_over_g: floa
         Signed V0/c (its sign is the branch).
     tau_r_over_g : float
         Remote shear stress over shear modulus.
+
+    Examples
+    --------
+    >>> u = closed_form_ux_over_dx(np.array([-3.0, 0.0, 3.0]), 0.1, 0.5)   # '+': 1 behind, 0 ahead
+    >>> float(u[0]), float(u[2]), bool(0 < u[1] < 1)
+    (1.0, 0.0, True)
     """
     eta = np.asarray(eta, dtype=float)
     r = abs(v0_over_c)
@@ -50,7 +56,7 @@ def closed_form_ux_over_dx(eta: np.ndarray, v0_over_c: float, tau_r_over_g: floa
     return np.where(inside, u, outside)
 
 
-def slip_profile(branch: str, v0_over_c: float, tau_r_over_g: float, nu: float = 0.5,
+def slip_profile(branch: str, v0_over_c: float, tau_r_over_g: float, *, nu: float = 0.5,
                  sigma_r_over_g: float = 0.1, n: int = 801) -> tuple[np.ndarray, np.ndarray, str]:
     """Tabulate ``U = u_x/Δx`` across the detached zone.
 
@@ -58,6 +64,13 @@ def slip_profile(branch: str, v0_over_c: float, tau_r_over_g: float, nu: float =
     for a position ``s`` from the zone centre along V0), ``U`` monotone
     (made so by a running extremum if the solution is slightly off), and
     the source, ``"theory"`` (:func:`theory.solve`, the exact solution for this ν).
+
+    Examples
+    --------
+    >>> r, U, src = slip_profile("+", 0.1, 0.5)     # ν = 0.5: the paper's closed form
+    >>> eta = r * np.pi * 0.1
+    >>> bool(np.max(np.abs(U - closed_form_ux_over_dx(eta, 0.1, 0.5))) < 1e-6), src
+    (True, 'theory')
     """
     r = np.linspace(-1.0, 1.0, n)
     alpha = math.pi * abs(v0_over_c)

@@ -21,6 +21,12 @@ def band_limited_noise(rng: np.random.Generator, shape: tuple[int, int], scale_p
 
     A Gaussian annulus in the Fourier domain centred on 1/scale (one octave
     wide by default) — a stand-in for the polymer's surface texture.
+
+    Examples
+    --------
+    >>> f = band_limited_noise(np.random.default_rng(0), (32, 64), 3.0)
+    >>> f.shape, round(float(f.std()), 12), abs(float(f.mean())) < 1e-12
+    ((32, 64), 1.0, True)
     """
     h, w = shape
     white = rng.standard_normal(shape)
@@ -52,7 +58,17 @@ def smooth_noise(rng: np.random.Generator, shape: tuple[int, int], scale_px: flo
 def paint_particles(canvas: np.ndarray, rng: np.random.Generator, n: int, radius: tuple[float, float],
                     darkness: tuple[float, float], y_pdf: Callable[[np.ndarray], np.ndarray] | None,
                     irregular: bool) -> list[dict]:
-    """Paint `n` soft dark disks (or blobs) into `canvas` (max-combined darkness)."""
+    """Paint `n` soft dark disks (or blobs) into `canvas` (max-combined darkness).
+
+    Returns the particles painted (centre, radius, darkness), in canvas pixels.
+
+    Examples
+    --------
+    >>> canvas = np.zeros((20, 20))
+    >>> p = paint_particles(canvas, np.random.default_rng(1), 3, (1.5, 2.5), (0.5, 0.8), None, irregular=False)
+    >>> len(p) <= 3, float(canvas.max()) <= 0.8
+    (True, True)
+    """
     h, w = canvas.shape
     out = []
     for _ in range(n):

@@ -41,101 +41,96 @@ def _admissible(v0_over_c: float, tau: float, nu: float, sigma: float):
         return None
 
 
-def build_truth(scene, camera) -> dict:
-    """Assemble the truth dictionary of a scene rendered by a camera."""
+def _wave_entry(scene, wv, t_start: np.ndarray, t_mid: np.ndarray, lag_max: float) -> dict:
+    """The truth of one wave: parameters, the frames it is visible in, its laws of motion and slip."""
     cfg = scene.cfg
     px = scene.px
     dt = cfg.frame_interval_s
     T = cfg.exposure
-    ideal = cfg.ideal_indices()
-    t_start = ideal * dt
-    t_mid = t_start + 0.5 * T
-    n_out = len(ideal)
     view_lo, view_hi = -scene.x_mid - 0.5, scene.x_mid + 0.5
+    xi = wv.xi_zone(t_mid)
+    fade = wv.fade(t_mid)
+    blur = abs(wv.speed_px_s) * T
+    back = wv.zone_px / 2 + blur / 2 + (lag_max if wv.branch == "+" else 0.0)
+    front = wv.zone_px / 2 + blur / 2
+    # extent along V0: '+' moves +xi (front ahead), '-' moves -xi (front at low xi)
+    if wv.branch == "+":
+        lo, hi = xi - back, xi + front
+    else:
+        lo, hi = xi - front, xi + front
+    vis = (hi >= view_lo) & (lo <= view_hi) & (fade > 0.05)
+    idx = np.flatnonzero(vis)
+    x_img = scene.x_mid + scene.sdir * xi
+    vx = scene.sdir * wv.speed_px_s
+    t_cross = wv.t_cross_s
+    return {
+        "wave_id": wv.wave_id,
+        "branch": wv.branch,
+        "c_m_s": wv.c_m_s,
+        "dx_m": wv.dx_m,
+        "dx_um": wv.dx_m * 1e6,
+        "dx_px": wv.dx_px,
+        "zone_width_m": wv.zone_width_m,
+        "zone_width_um": wv.zone_width_m * 1e6,
+        "zone_width_px": wv.zone_px,
+        "v0_over_c": cfg.v0_m_s / wv.c_m_s,
+        "tau_r_over_g": wv.tau_r_over_g,
+        "nu": cfg.nu,
+        "slip_profile_source": wv.profile_source,
+        "frame_first": int(idx[0]) if idx.size else None,
+        "frame_last": int(idx[-1]) if idx.size else None,
+        "n_frames_visible": int(idx.size),
+        "t_first_s": float(t_start[idx[0]]) if idx.size else None,
+        "t_last_s": float(t_start[idx[-1]]) if idx.size else None,
+        "t_cross_centre_s": float(t_cross),
+        "speed_px_per_frame": abs(wv.speed_px_s) * dt,
+        "motion_blur_px": blur,
+        "x_law": {
+            "formula": "x_centre_px = x0_px + vx_px_s * (t_s - t_cross_s)",
+            "x0_px": scene.x_mid,
+            "vx_px_s": vx,
+            "vx_m_s": vx * px,
+            "t_cross_s": float(t_cross),
+            "row": "mid-strip centre line (apex of a '+' chevron)",
+            "time": "physical time; frame j shows the average over [t_j, t_j + exposure_s]",
+        },
+        "x_centre_px_by_frame": {int(j): float(x_img[j]) for j in idx},
+        "x_start_px": None if not math.isfinite(wv.xi_birth) else scene.x_mid + scene.sdir * wv.xi_birth,
+        "x_end_px": None if not math.isfinite(wv.xi_death) else scene.x_mid + scene.sdir * wv.xi_death,
+        "t_nucleation_s": wv.t_birth if math.isfinite(wv.t_birth) else None,
+        "t_end_s": wv.t_death if math.isfinite(wv.t_death) else None,
+        "crosses_whole_view": bool(abs(wv.xi_birth) > scene.x_mid + wv.zone_px
+                                   and abs(wv.xi_death) > scene.x_mid + wv.zone_px),
+        "theory_admissible": _admissible(cfg.v0_m_s / wv.c_m_s, wv.tau_r_over_g, cfg.nu, cfg.sigma_r_over_g),
+        "chevron_lag_px_at_strip_edge": lag_max if wv.branch == "+" else 0.0,
+        "chevron_law": ("lag_px(q) = tan(chevron_deg) * half_width_px * (sqrt(q^2 + 0.04) - 0.2) / "
+                        "(sqrt(1.04) - 0.2), q = row offset from the centre line / half width; the zone "
+                        "at row q is centred lag_px behind the mid-strip centre (along V0)")
+        if wv.branch == "+" else None,
+        "slip_law": ("u_x(x, t) = dx * U(r), r = 2 (xi - xi_c(t) + lag) / zone_width_px, xi = image x "
+                     "along V0 from the centre column: the displacement of the material seen at pixel x "
+                     "(theory's u_x/dx with eta = alpha r, alpha = pi |V0/c|)"),
+        "slip_profile": {"r": wv.profile_r[::20].tolist(), "U": wv.profile_u[::20].tolist()},
+        "shape": "chevron, wrinkled, patchy wake" if wv.branch == "+" else "lens, smooth, full re-adhesion",
+    }
 
-    # chevron lag inside the strip (|q| <= 1)
-    lag = scene._chevron()
-    in_strip = np.abs(scene.q) <= 1
-    lag_max = float(lag[in_strip].max()) if np.any(in_strip) else 0.0
 
-    waves = []
+def _slip_at_centre_px(scene, t_mid: np.ndarray) -> np.ndarray:
+    """Material slip along V0 (px) at the view centre, mid-strip row, per output frame."""
+    cfg = scene.cfg
+    slip = np.zeros(len(t_mid))
     for wv in scene.waves:
-        xi = wv.xi_zone(t_mid)
-        fade = wv.fade(t_mid)
-        blur = abs(wv.speed_px_s) * T
-        back = wv.zone_px / 2 + blur / 2 + (lag_max if wv.branch == "+" else 0.0)
-        front = wv.zone_px / 2 + blur / 2
-        # extent along V0: '+' moves +xi (front ahead), '-' moves -xi (front at low xi)
-        if wv.branch == "+":
-            lo, hi = xi - back, xi + front
-        else:
-            lo, hi = xi - front, xi + front
-        vis = (hi >= view_lo) & (lo <= view_hi) & (fade > 0.05)
-        idx = np.flatnonzero(vis)
-        x_img = scene.x_mid + scene.sdir * xi
-        vx = scene.sdir * wv.speed_px_s
-        t_cross = wv.t_cross_s
-        entry = {
-            "wave_id": wv.wave_id,
-            "branch": wv.branch,
-            "c_m_s": wv.c_m_s,
-            "dx_m": wv.dx_m,
-            "dx_um": wv.dx_m * 1e6,
-            "dx_px": wv.dx_px,
-            "zone_width_m": wv.zone_width_m,
-            "zone_width_um": wv.zone_width_m * 1e6,
-            "zone_width_px": wv.zone_px,
-            "v0_over_c": cfg.v0_m_s / wv.c_m_s,
-            "tau_r_over_g": wv.tau_r_over_g,
-            "nu": cfg.nu,
-            "slip_profile_source": wv.profile_source,
-            "frame_first": int(idx[0]) if idx.size else None,
-            "frame_last": int(idx[-1]) if idx.size else None,
-            "n_frames_visible": int(idx.size),
-            "t_first_s": float(t_start[idx[0]]) if idx.size else None,
-            "t_last_s": float(t_start[idx[-1]]) if idx.size else None,
-            "t_cross_centre_s": float(t_cross),
-            "speed_px_per_frame": abs(wv.speed_px_s) * dt,
-            "motion_blur_px": blur,
-            "x_law": {
-                "formula": "x_centre_px = x0_px + vx_px_s * (t_s - t_cross_s)",
-                "x0_px": scene.x_mid,
-                "vx_px_s": vx,
-                "vx_m_s": vx * px,
-                "t_cross_s": float(t_cross),
-                "row": "mid-strip centre line (apex of a '+' chevron)",
-                "time": "physical time; frame j shows the average over [t_j, t_j + exposure_s]",
-            },
-            "x_centre_px_by_frame": {int(j): float(x_img[j]) for j in idx},
-            "x_start_px": None if not math.isfinite(wv.xi_birth) else scene.x_mid + scene.sdir * wv.xi_birth,
-            "x_end_px": None if not math.isfinite(wv.xi_death) else scene.x_mid + scene.sdir * wv.xi_death,
-            "t_nucleation_s": wv.t_birth if math.isfinite(wv.t_birth) else None,
-            "t_end_s": wv.t_death if math.isfinite(wv.t_death) else None,
-            "crosses_whole_view": bool(abs(wv.xi_birth) > scene.x_mid + wv.zone_px
-                                       and abs(wv.xi_death) > scene.x_mid + wv.zone_px),
-            "theory_admissible": _admissible(cfg.v0_m_s / wv.c_m_s, wv.tau_r_over_g, cfg.nu, cfg.sigma_r_over_g),
-            "chevron_lag_px_at_strip_edge": lag_max if wv.branch == "+" else 0.0,
-            "chevron_law": ("lag_px(q) = tan(chevron_deg) * half_width_px * (sqrt(q^2 + 0.04) - 0.2) / "
-                            "(sqrt(1.04) - 0.2), q = row offset from the centre line / half width; the zone "
-                            "at row q is centred lag_px behind the mid-strip centre (along V0)")
-            if wv.branch == "+" else None,
-            "slip_law": ("u_x(x, t) = dx * U(r), r = 2 (xi - xi_c(t) + lag) / zone_width_px, xi = image x "
-                         "along V0 from the centre column: the displacement of the material seen at pixel x "
-                         "(theory's u_x/dx with eta = alpha r, alpha = pi |V0/c|)"),
-            "slip_profile": {"r": wv.profile_r[::20].tolist(), "U": wv.profile_u[::20].tolist()},
-            "shape": "chevron, wrinkled, patchy wake" if wv.branch == "+" else "lens, smooth, full re-adhesion",
-        }
-        waves.append(entry)
-
-    # material slip along V0 at the view centre, per output frame (sum of passed waves)
-    slip = np.zeros(n_out)
-    for wv in scene.waves:
-        # the centre column, mid-strip row
         slip += wv.dx_px * np.array([float(wv.slip_at(0.0, t)) for t in t_mid])
     if cfg.steady_sliding:
-        slip += cfg.v0_m_s * t_mid / px
+        slip += cfg.v0_m_s * t_mid / scene.px
+    return slip
 
-    strip = {
+
+def _strip_entry(scene) -> dict:
+    """The contact strip's geometry (rows of its half-intensity edges per column)."""
+    cfg = scene.cfg
+    px = scene.px
+    return {
         "centre_row_at_centre_column": scene.strip_centre0,
         "width_px": scene.strip_width,
         "width_um": scene.strip_width * px * 1e6,
@@ -147,6 +142,26 @@ def build_truth(scene, camera) -> dict:
         "bottom_row_by_column": (scene.strip_yc + scene.strip_hw).tolist(),
         "note": "rows of the half-intensity edges; the strip is the light adhesive contact",
     }
+
+
+def build_truth(scene, camera) -> dict:
+    """Assemble the truth dictionary of a scene rendered by a camera."""
+    cfg = scene.cfg
+    px = scene.px
+    dt = cfg.frame_interval_s
+    T = cfg.exposure
+    ideal = cfg.ideal_indices()
+    t_start = ideal * dt
+    t_mid = t_start + 0.5 * T
+    n_out = len(ideal)
+
+    # chevron lag inside the strip (|q| <= 1)
+    lag = scene.chevron_lag()
+    in_strip = np.abs(scene.q) <= 1
+    lag_max = float(lag[in_strip].max()) if np.any(in_strip) else 0.0
+    waves = [_wave_entry(scene, wv, t_start, t_mid, lag_max) for wv in scene.waves]
+    slip = _slip_at_centre_px(scene, t_mid)
+    strip = _strip_entry(scene)
     n_plus = sum(1 for w in scene.waves if w.branch == "+")
     n_minus = len(scene.waves) - n_plus
     truth = {
