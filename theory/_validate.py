@@ -57,7 +57,7 @@ def check_finite(name: str, value: Any) -> np.ndarray:
     try:
         arr = np.asarray(value, dtype=float)
     except (TypeError, ValueError):
-        raise ValueError(f"{name}: must be real numbers, got {value!r}") from None
+        raise ValueError(f"{name}: must be a real number, got {value!r}") from None
     if not np.all(np.isfinite(arr)):
         raise ValueError(f"{name}: must be finite, got {value!r}")
     return arr

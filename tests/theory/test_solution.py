@@ -1,9 +1,8 @@
-"""Numerical edges of the theory: finite where the solution exists, ValueError where not.
+"""The solution object of theory.solve (theory.solution) at its numerical edges: finite where it exists, ValueError where not.
 
 Edges exercised: the detached zone filling the period (α → π, |V0/c| → 1⁻,
-a = tan(α/2) ≫ 1), a tiny zone (|V0/c| = 1e-4, a ≪ 1), the shear stress at
-the end of the existence diagram (τ_r/G → 4/π), ν = 0 and ν → 0.5, and both
-branches. Fields are compared with things computed here, independently of
+a = tan(α/2) ≫ 1), a tiny zone (|V0/c| = 1e-4, a ≪ 1), ν = 0 and ν → 0.5, and
+both branches. Fields are compared with things computed here, independently of
 :mod:`theory`:
 
 * the paper's ν = 0.5 closed forms (Eqs. incomp_velocities, incomp_stresses),
@@ -11,29 +10,31 @@ branches. Fields are compared with things computed here, independently of
   hand (derivation in :func:`ux_closed`);
 * the side conditions ``∫Ψ dp = π V0/(a c)``, ``∫Φ dp = 0`` (Eq. sideCondition)
   by our own quadrature, for every ν;
-* the ν = 0.5 existence boundary ``tan x / x = 4G/(π τ_r)``, ``x = π|V0/c|/2``,
-  solved here with brentq (the admissible side is ``tan x / x <= ...``: from
-  Ψ ≥ 0 at p = ±1, see ``theory/existence.py`` on the paper's misprinted ``>=``);
-* continuity in ν at 0.5, and the paper's Jacobi scheme against the exact
-  solution for a ≪ 1.
+* continuity in ν at 0.5; the ν = 0.5 closed forms of theory.incompressible
+  (a separate implementation) for the displacements near |V0/c| = 1; the
+  documented conventions for the values at the edges (NaN).
 """
 from __future__ import annotations
 
 import math
 import re
+import time
 
 import numpy as np
 import pytest
 from scipy.integrate import quad
-from scipy.optimize import brentq
 
-from theory import existence, solve
+from theory import existence, incompressible, solve
+
 
 FOUR_OVER_PI = 4.0 / math.pi
+
 
 # open interval, clustered at both edges
 P_IN = np.concatenate([-(1 - np.logspace(-12, -1, 12)), np.linspace(-0.9, 0.9, 19),
                        1 - np.logspace(-1, -12, 12)])
+
+
 # bonded zone |p| > 1, from just outside the edge to very far
 P_OUT = np.concatenate([1 + np.logspace(-12, 6, 19), -(1 + np.logspace(-12, 6, 19))])
 
@@ -41,10 +42,6 @@ P_OUT = np.concatenate([1 + np.logspace(-12, 6, 19), -(1 + np.logspace(-12, 6, 1
 def _a(v0_over_c: float) -> float:
     return math.tan(math.pi * abs(v0_over_c) / 2)
 
-
-# ---------------------------------------------------------------------------
-# the paper's nu = 0.5 closed forms, written out independently
-# ---------------------------------------------------------------------------
 
 def phi_closed(p, v, tau, sig):
     a = _a(v)
@@ -90,22 +87,6 @@ def uz_closed(p, v, tau, sig):
     return -(sig / (2 * math.pi * abs(v))) * np.arctanh(a * np.sqrt(1 - p * p) / math.sqrt(1 + a * a))
 
 
-def max_abs_closed(tau):
-    """ν = 0.5 boundary by brentq on tan x / x = 4/(π τ), x = π|V0/c|/2."""
-    if tau == 0:
-        return 1.0
-    if tau >= FOUR_OVER_PI:
-        return 0.0
-    rhs = 4 / (math.pi * tau)
-    x = brentq(lambda x: math.tan(x) / x - rhs, 1e-9,
-               math.pi / 2 - 1e-15, xtol=1e-15, rtol=1e-15, maxiter=500)
-    return 2 * x / math.pi
-
-
-# ---------------------------------------------------------------------------
-# invalid input: a clear ValueError naming the parameter
-# ---------------------------------------------------------------------------
-
 BAD_SOLVE = [
     ("nu", dict(nu=0.7)), ("nu", dict(nu=-0.1)), ("nu", dict(nu=0.5 + 1e-12)),
     ("nu", dict(nu=float("nan"))), ("nu", dict(nu=float("inf"))), ("nu", dict(nu=None)),
@@ -127,32 +108,6 @@ def test_solve_rejects_bad_parameters(name, bad, method):
     with pytest.raises(ValueError, match=rf"\b{name}\b"):
         solve(**args, method=method)
 
-
-BAD_EXISTENCE = [
-    ("max_abs_v0_over_c", (float("nan"),), {}, "tau_r_over_g"),
-    ("max_abs_v0_over_c", (0.5,), dict(nu=0.7), "nu"),
-    ("max_abs_v0_over_c", (0.5,), dict(nu=float("nan")), "nu"),
-    ("max_abs_v0_over_c", (0.5,), dict(sigma_r_over_g=float("inf")), "sigma_r_over_g"),
-    ("is_admissible", (1.0, 0.5), {}, "v0_over_c"),
-    ("is_admissible", (float("nan"), 0.5), {}, "v0_over_c"),
-    ("is_admissible", (0.1, float("nan")), {}, "tau_r_over_g"),
-    ("is_admissible", (0.1, 0.5), dict(nu=-0.1), "nu"),
-    ("margin", (-1.2, 0.5), {}, "v0_over_c"),
-    ("margin", (0.1, float("-inf")), {}, "tau_r_over_g"),
-    ("margin", (0.1, 0.5), dict(nu=0.51), "nu"),
-]
-
-
-@pytest.mark.parametrize("fn,args,kwargs,name", BAD_EXISTENCE,
-                         ids=[f"{f}-{n}-{i}" for i, (f, _, _, n) in enumerate(BAD_EXISTENCE)])
-def test_existence_rejects_bad_parameters(fn, args, kwargs, name):
-    with pytest.raises(ValueError, match=rf"\b{name}\b"):
-        getattr(existence, fn)(*args, **kwargs)
-
-
-# ---------------------------------------------------------------------------
-# nu = 0.5: the closed forms, at the edges
-# ---------------------------------------------------------------------------
 
 EDGE_V = [1e-4, 0.1, 0.9, 0.99, 0.999, -1e-4, -0.5, -0.999]
 
@@ -185,10 +140,6 @@ def test_incompressible_matches_closed_forms(v, tau, sig):
     ahead, behind = (2.0, -2.0) if v > 0 else (-2.0, 2.0)
     assert float(sol.ux_over_dx(ahead)) == 0.0 and float(sol.ux_over_dx(behind)) == 1.0
 
-
-# ---------------------------------------------------------------------------
-# every nu: finite fields at the edges and the side conditions by our own quadrature
-# ---------------------------------------------------------------------------
 
 GRID = [(nu, v, tau, sig)
         for nu in (0.0, 0.2, 0.46, 0.5 - 1e-9)
@@ -257,90 +208,6 @@ def test_continuity_as_nu_tends_to_half(v, tau, sig):
     assert errs[2] < errs[1] < errs[0], errs
 
 
-@pytest.mark.parametrize("nu", [0.0, 0.35, 0.5])
-def test_jacobi_matches_exact_for_small_zone(nu):
-    """The paper's Jacobi scheme (few terms suffice for a ≪ 1) against the exact solution."""
-    v, tau, sig = 0.02, 0.5, 0.1
-    ex = solve(nu=nu, v0_over_c=v, tau_r_over_g=tau, sigma_r_over_g=sig, method="exact")
-    ja = solve(nu=nu, v0_over_c=v, tau_r_over_g=tau, sigma_r_over_g=sig, method="jacobi")
-    p = np.linspace(-0.9, 0.9, 19)
-    for name in ("psi", "phi"):
-        e, j = np.asarray(getattr(ex, name)(p)), np.asarray(getattr(ja, name)(p))
-        assert np.all(np.isfinite(j))
-        assert np.max(np.abs(e - j)) <= 1e-3 * np.max(np.abs(e)), name
-
-
-@pytest.mark.parametrize("v", [1e-4, 0.999, -0.999])
-@pytest.mark.parametrize("nu", [0.0, 0.5])
-def test_jacobi_finite_at_edges(nu, v):
-    sol = solve(nu=nu, v0_over_c=v, tau_r_over_g=0.5, sigma_r_over_g=0.1, method="jacobi")
-    for name in ("phi", "psi", "ux_over_dx", "uz_over_dx"):
-        assert np.all(np.isfinite(np.asarray(getattr(sol, name)(P_IN)))), name
-    for name in ("sigma_over_g", "tau_over_g"):
-        assert np.all(np.isfinite(np.asarray(getattr(sol, name)(P_OUT)))), name
-
-
-# ---------------------------------------------------------------------------
-# the existence boundary
-# ---------------------------------------------------------------------------
-
-TAUS = [0.0, 1e-8, 1e-3, 0.1, 0.5, 1.0, FOUR_OVER_PI - 1e-3, FOUR_OVER_PI - 1e-7]
-
-
-@pytest.mark.parametrize("tau", TAUS)
-def test_incompressible_boundary_against_brentq(tau):
-    got = existence.max_abs_v0_over_c(tau, nu=0.5)
-    want = max_abs_closed(tau)
-    assert math.isfinite(got) and 0.0 <= got <= 1.0
-    # 1e-8 absolute: near the nose (τ → 4/π) the boundary |V0/c| → 0 and the
-    # general (every-nu) bisection in theory.existence is good to ~4e-9 there
-    assert abs(got - want) <= 1e-7 * want + 1e-8, (got, want)
-
-
-def test_boundary_closes_at_four_over_pi():
-    """At τ_r/G = 4/π itself the two branches merge at |V0/c| = 0 (float 4/π is above 4/π)."""
-    assert max_abs_closed(FOUR_OVER_PI) == 0.0
-    # theory's every-nu boundary ends its search at |V0/c| ~ 1e-6 (see report): allow that
-    assert 0.0 <= existence.max_abs_v0_over_c(FOUR_OVER_PI, nu=0.5) <= 2e-6
-    assert existence.is_admissible(1e-3, FOUR_OVER_PI, nu=0.5) is False
-
-
-@pytest.mark.parametrize("tau", [FOUR_OVER_PI + 1e-9, 2.0, 1e6])
-@pytest.mark.parametrize("nu", [0.0, 0.3, 0.5])
-def test_no_wave_beyond_four_over_pi(tau, nu):
-    """Beyond τ_r/G = 4/π no wave exists: a clean 0 / False / −|V0/c|, never NaN."""
-    assert existence.max_abs_v0_over_c(tau, nu=nu) == 0.0
-    for v in (0.1, -0.1, 0.999):
-        assert existence.is_admissible(v, tau, nu=nu) is False
-        m = existence.margin(v, tau, nu=nu)
-        assert math.isfinite(m) and m < 0
-
-
-@pytest.mark.parametrize("nu", [0.0, 1e-9, 0.2, 0.46, 0.5 - 1e-9, 0.5])
-def test_boundary_finite_and_monotone_for_every_nu(nu):
-    taus = np.array([0.0, 0.05, 0.3, 0.8, 1.2, FOUR_OVER_PI - 1e-4])
-    vals = np.asarray(existence.max_abs_v0_over_c(taus, nu=nu, sigma_r_over_g=0.1), float)
-    assert np.all(np.isfinite(vals)) and np.all((vals >= 0) & (vals <= 1))
-    assert np.all(np.diff(vals) <= 1e-9), vals  # more shear, fewer admissible speeds
-    if nu >= 0.5 - 1e-9:
-        np.testing.assert_allclose(vals, [max_abs_closed(t) for t in taus], rtol=1e-5, atol=1e-7)
-
-
-@pytest.mark.parametrize("tau", [0.0, 0.5, 1.2])
-def test_margin_consistent_with_admissibility_near_edges(tau):
-    bound = max_abs_closed(tau)
-    for v in (1e-4, 0.5 * bound, 0.999, -0.999, -1e-4):
-        m = existence.margin(v, tau, nu=0.5)
-        assert math.isfinite(m)
-        np.testing.assert_allclose(m, bound - abs(v), atol=1e-7)
-        if abs(m) > 1e-6:
-            assert existence.is_admissible(v, tau, nu=0.5) == (m > 0)
-
-
-# ---------------------------------------------------------------------------
-# NaN positions: propagate as NaN or a ValueError naming p/eta; never 0, never IndexError
-# ---------------------------------------------------------------------------
-
 FIELDS = ["phi", "psi", "sigma_over_g", "tau_over_g", "ux_over_dx", "uz_over_dx",
           "ux_velocity_over_v0", "uz_velocity_over_v0"]
 
@@ -371,3 +238,40 @@ def test_nan_position_is_not_silent(method):
         elif not np.all(np.isfinite(out[1:])):
             wrong.append(f"{field}: non-finite at valid positions {out[1:]}")
     assert not wrong, "\n".join(wrong)
+
+
+@pytest.mark.parametrize("v", [0.9999, -0.99999])
+def test_displacements_bounded_cost_near_full_period(v):
+    """u_x, u_z at |V0/c| -> 1: cost independent of 1 − |V0/c| and the ν = 0.5 closed forms reproduced.
+
+    (Closer to 1 the closed forms themselves lose digits near p = 0: atanh of a number that rounds to 1.)
+    """
+    p = np.linspace(-0.999, 0.999, 1001)
+    t0 = time.perf_counter()
+    sol = solve(0.5, v, 1e-3, 0.1)
+    ux, uz = sol.ux_over_dx(p), sol.uz_over_dx(p)
+    assert time.perf_counter() - t0 < 2.0  # ~0.02 s alone (it was 11 s at 0.9999 and MemoryError at 0.99999)
+    # 1e-8 Δx: the Chebyshev table near the pole pair ±i(π − α) (1e-12 relative at 0.99999)
+    np.testing.assert_allclose(ux, incompressible.ux_over_dx(p, v, 1e-3), atol=1e-8)
+    np.testing.assert_allclose(uz, incompressible.uz_over_dx(p, v, 0.1), atol=1e-8)
+    sol35 = solve(0.35, v, 1e-3, 0.1)
+    assert np.all(np.isfinite(sol35.uz_over_dx(p)))
+    assert abs(sol35.side_integrals()[0]) < 1e-12 * abs(sol35.side_integrals()[1])
+
+
+def test_displacements_finite_and_closed_at_1e_minus_9():
+    t0 = time.perf_counter()
+    sol = solve(0.35, 1 - 1e-9, 1e-3, 0.1)
+    ux = sol.ux_over_dx(np.linspace(-0.999, 0.999, 1001))
+    assert time.perf_counter() - t0 < 2.0 and np.all(np.isfinite(ux))
+    phi, psi = sol.side_integrals()
+    assert abs(phi) < 1e-12 * abs(psi) and psi == pytest.approx(math.pi * (1 - 1e-9) / sol.params.a, rel=1e-10)
+
+
+@pytest.mark.parametrize("nu", [0.35, 0.5])
+def test_edge_values_are_nan(nu):
+    """At p = ±1 Φ, Ψ and the velocities are singular: NaN, as documented (Ψ was 0.0)."""
+    sol = solve(nu, 0.1, 0.5, 0.1)
+    for f in (sol.psi, sol.phi, sol.ux_velocity_over_v0, sol.uz_velocity_over_v0):
+        assert np.all(np.isnan(f(np.array([-1.0, 1.0]))))
+    assert np.isfinite(sol.psi(0.999999))

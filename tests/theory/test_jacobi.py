@@ -5,9 +5,12 @@
   norm theta_k;
 * convergence of solve(method="jacobi") to the exact Riemann--Hilbert
   solution. Rate: the error decays geometrically, ~ tan(alpha/4)^n
-  (rho = cot(alpha/4) is the Bernstein ellipse through the poles +-i/a of g).
+  (rho = cot(alpha/4) is the Bernstein ellipse through the poles +-i/a of g),
+  for any number of terms up to MAX_TERMS (a ConvergenceWarning beyond the
+  estimated accuracy), and finite up to the edges |V0/c| -> 0 and -> 1.
 """
 import math
+import warnings
 
 import numpy as np
 import pytest
@@ -15,7 +18,7 @@ from scipy import integrate
 from scipy.special import eval_jacobi
 
 from theory import solve
-from theory.jacobi import coefficients, jacobi_norm, jacobi_polynomials
+from theory.jacobi import MAX_TERMS, ConvergenceWarning, coefficients, jacobi_norm, jacobi_polynomials
 from theory.params import WaveParameters
 
 # several tests use deliberately few terms (the convergence study itself)
@@ -111,3 +114,60 @@ def test_jacobi_side_conditions_displacements_and_stresses(nu, r):
     scale = abs(r) / ja.params.a
     assert np.max(np.abs(ja.sigma_over_g(q) - ex.sigma_over_g(q)) * wq) < 1e-7 * scale
     assert np.max(np.abs(ja.tau_over_g(q) - ex.tau_over_g(q)) * wq) < 1e-7 * scale
+
+
+# open interval, clustered at both edges
+P_IN = np.concatenate([-(1 - np.logspace(-12, -1, 12)), np.linspace(-0.9, 0.9, 19),
+                       1 - np.logspace(-1, -12, 12)])
+
+
+# bonded zone |p| > 1, from just outside the edge to very far
+P_OUT = np.concatenate([1 + np.logspace(-12, 6, 19), -(1 + np.logspace(-12, 6, 19))])
+
+
+@pytest.mark.parametrize("nu", [0.0, 0.35, 0.5])
+def test_jacobi_matches_exact_for_small_zone(nu):
+    """The paper's Jacobi scheme (few terms suffice for a ≪ 1) against the exact solution."""
+    v, tau, sig = 0.02, 0.5, 0.1
+    ex = solve(nu=nu, v0_over_c=v, tau_r_over_g=tau, sigma_r_over_g=sig, method="exact")
+    ja = solve(nu=nu, v0_over_c=v, tau_r_over_g=tau, sigma_r_over_g=sig, method="jacobi")
+    p = np.linspace(-0.9, 0.9, 19)
+    for name in ("psi", "phi"):
+        e, j = np.asarray(getattr(ex, name)(p)), np.asarray(getattr(ja, name)(p))
+        assert np.all(np.isfinite(j))
+        assert np.max(np.abs(e - j)) <= 1e-3 * np.max(np.abs(e)), name
+
+
+@pytest.mark.parametrize("v", [1e-4, 0.999, -0.999])
+@pytest.mark.parametrize("nu", [0.0, 0.5])
+def test_jacobi_finite_at_edges(nu, v):
+    sol = solve(nu=nu, v0_over_c=v, tau_r_over_g=0.5, sigma_r_over_g=0.1, method="jacobi")
+    for name in ("phi", "psi", "ux_over_dx", "uz_over_dx"):
+        assert np.all(np.isfinite(np.asarray(getattr(sol, name)(P_IN)))), name
+    for name in ("sigma_over_g", "tau_over_g"):
+        assert np.all(np.isfinite(np.asarray(getattr(sol, name)(P_OUT)))), name
+
+
+P = np.linspace(-1, 1, 2003)[1:-1]
+
+
+@pytest.mark.parametrize("n", [100, 128, 256])
+@pytest.mark.parametrize("alpha", [math.pi / 10, math.pi / 2])
+def test_jacobi_converges_for_large_n(n, alpha):
+    """n = 100..256 terms: the Jacobi solution equals the exact one to rounding (was 0.24 at n = 128)."""
+    r = alpha / math.pi
+    wt = np.sqrt(1 - P * P)
+    ref = solve(0.35, r, 0.5, 0.1).chi(P) * wt
+    got = solve(0.35, r, 0.5, 0.1, method="jacobi", n_terms=n).chi(P) * wt
+    # 1e-13: n·1e-16 rounding of the projections (observed ≤ 2.4e-14 at n = 256)
+    assert np.max(np.abs(got - ref)) < 1e-13 * np.max(np.abs(ref))
+
+
+def test_jacobi_convergence_warning_and_limit():
+    with pytest.warns(ConvergenceWarning, match="^n_terms"):
+        solve(0.35, 0.5, 0.5, 0.1, method="jacobi", n_terms=4)  # tan(π/8)^4 = 0.03
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", ConvergenceWarning)
+        solve(0.35, 0.1, 0.5, 0.1, method="jacobi", n_terms=12)  # tan(π/40)^12 = 3e-14: converged
+    with pytest.raises(ValueError, match="^n_terms"):
+        solve(0.35, 0.1, 0.5, method="jacobi", n_terms=MAX_TERMS + 1)

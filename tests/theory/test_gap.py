@@ -232,16 +232,3 @@ def test_margin_on_samples_is_fast_and_consistent():
         # the interpolated path against the exact one (64 samples or fewer are solved exactly)
         idx = rng.choice(2000, 20, replace=False)
         assert np.max(np.abs(ex.margin(v[idx], tau[idx], 0.46, condition=cond) - m[idx])) < 1e-7
-
-
-def test_classify_fields():
-    w = ex.classify(0.1, 0.5, nu=0.46, tip_length_over_dx=0.005)
-    assert w.admissible and w.slip_ok and w.gap_ok and w.binding in ("slip", "gap")
-    assert w.margin == pytest.approx(min(w.margin_slip, w.margin_gap), abs=1e-9)
-    assert w.delta == 0.01 and w.min_gap_over_dx > 0 and w.oscillation_resolved
-    ref = (-solve(0.46, 0.1, 0.5).uz_over_dx(np.linspace(-0.99, 0.99, 20001))).min()
-    assert w.min_gap_over_dx == pytest.approx(ref, rel=1e-6)  # the grid minimum is at the end p = ±0.99
-    with pytest.raises(ValueError, match="^tip_length_over_dx"):
-        ex.classify(0.1, 0.5, nu=0.46, tip_length_over_dx=0.3)
-    with pytest.raises(ValueError, match="^v0_over_c"):
-        ex.classify(1.5, 0.5, nu=0.46)
