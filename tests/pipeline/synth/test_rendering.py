@@ -1,4 +1,10 @@
-"""The bundled sample recordings are what scripts/make_sample_data.py renders, and stay small."""
+"""Rendering and writing (pipeline.synth.rendering): determinism, streaming, sidecars, the bundled samples.
+
+References: a second render of the same configuration and the streamed frames
+(must be equal), the written files read back by tifffile / an independent .b16
+header reader, the configuration rebuilt from truth.json, and the bundled
+sample_data (must be what scripts/make_sample_data.py renders).
+"""
 from __future__ import annotations
 
 import importlib.util
@@ -11,11 +17,88 @@ import pytest
 import tifffile
 
 from pipeline.config import load_config
+from pipeline.errors import OutputError
 from pipeline.forcetrace import read_force_csv
-from pipeline.synth import build, force_trace, iter_frames
+from pipeline.synth import SynthConfig, build, force_trace, iter_frames, render, write
 from theory import existence
 
-ROOT = Path(__file__).resolve().parents[1]
+try:  # Python >= 3.11
+    import tomllib
+except ModuleNotFoundError:  # pragma: no cover - Python 3.10
+    tomllib = pytest.importorskip("tomli")
+
+def _camera_cfg(**kw):
+    base = dict(width=96, height=48, n_frames=12, frame_interval_s=2e-4, v0_m_s=0.5e-3, seed=2)
+    base.update(kw)
+    return SynthConfig(**base)
+
+
+def test_determinism_and_streaming_equal_render():
+    cfg = _camera_cfg(n_waves=1, wave_branch="-", snr=5.0, timestamps=True)
+    a, ta = render(cfg)
+    b, tb = render(cfg)
+    assert np.array_equal(a, b) and ta == tb
+    s = np.stack(list(iter_frames(cfg)))
+    assert np.array_equal(a, s)
+    c, _ = render(_camera_cfg(n_waves=1, wave_branch="-", snr=5.0, timestamps=True, seed=3))
+    assert not np.array_equal(a, c)
+
+
+def _writer_cfg(**kw):
+    base = dict(width=80, height=40, n_frames=7, frame_interval_s=2e-4, v0_m_s=0.5e-3, seed=4, n_waves=1,
+                wave_c_m_s=0.05, timestamps=True)
+    base.update(kw)
+    return SynthConfig(**base)
+
+
+def _read_b16(path: Path) -> np.ndarray:
+    """Independent .b16 reader: 'PCO-', int32 size, header length, width, height at 0/4/8/12/16."""
+    raw = path.read_bytes()
+    assert raw[:4] == b"PCO-"
+    size, hlen, w, h = struct.unpack_from("<iiii", raw, 4)
+    assert size == len(raw) == hlen + 2 * w * h
+    return np.frombuffer(raw, dtype="<u2", count=w * h, offset=hlen).reshape(h, w)
+
+
+def test_sidecars(tmp_path):
+    cfg = _writer_cfg(sliding_direction="-x", nu=0.46, description='PDMS "10:1"')
+    write(cfg, tmp_path / "r", fmt="tiff")
+    meta = tomllib.loads((tmp_path / "r" / "recording.toml").read_text())
+    assert meta == {"pixel_size_um": 2.8, "frame_interval_ms": 0.2, "bit_depth": 12, "v0_mm_s": 0.5,
+                    "sliding_direction": "-x", "nu": 0.46, "description": 'PDMS "10:1"'}
+    truth = json.loads((tmp_path / "r" / "truth.json").read_text())
+    w = truth["waves"][0]
+    for key in ("wave_id", "branch", "c_m_s", "dx_m", "dx_um", "zone_width_um", "frame_first", "frame_last",
+                "t_first_s", "t_last_s", "t_cross_centre_s", "x_law"):
+        assert key in w
+    assert truth["sliding_direction"] == "-x" and truth["pixel_size_m"] == cfg.pixel_size_m
+
+
+def test_refuses_non_empty_folder(tmp_path):
+    (tmp_path / "x").mkdir()
+    (tmp_path / "x" / "keep.txt").write_text("user data")
+    with pytest.raises(OutputError):
+        write(_writer_cfg(), tmp_path / "x")
+    assert (tmp_path / "x" / "keep.txt").read_text() == "user data"
+
+
+def test_config_rebuilt_from_truth_json_renders_the_same_frames(tmp_path):
+    """truth.json's config reproduces the recording (so masks can be regenerated for a written folder)."""
+    from pipeline.synth import iter_detached
+
+    cfg = _writer_cfg(dropped_frames=[2], msb_aligned=True)
+    write(cfg, tmp_path / "r", fmt="b16")
+    cfg2 = SynthConfig.from_dict(json.loads((tmp_path / "r" / "truth.json").read_text())["config"])
+    assert cfg2 == cfg
+    files = sorted((tmp_path / "r").glob("*.b16"))
+    frames2, _ = render(cfg2)
+    assert all(np.array_equal(_read_b16(f), fr) for f, fr in zip(files, frames2))
+    assert len(list(iter_detached(cfg2))) == cfg.n_frames
+
+
+ROOT = Path(__file__).resolve().parents[3]
+
+
 SAMPLE = ROOT / "sample_data"
 
 

@@ -4,6 +4,8 @@ Each check is computed here from the wave laws and the elastic model written
 out by hand (loading rate G V0 / h, release G Δx / h over the passage L / |c|),
 not from the module's own bookkeeping.
 """
+from __future__ import annotations
+
 import math
 
 import numpy as np
@@ -19,7 +21,7 @@ G, AREA, H = 0.6e6, 25e-6, 5e-3
 QUIET = dict(noise_n=0.0, offset_n=0.0, drift_n_per_s=0.0, hum_n=0.0)
 
 
-def _cfg(waves, n_frames=200, v0=2.5e-3, **kw):
+def _force_cfg(waves, n_frames=200, v0=2.5e-3, **kw):
     return SynthConfig(width=128, height=32, n_frames=n_frames, pixel_size_m=PX, frame_interval_s=DT,
                        v0_m_s=v0, waves=waves, nu=0.46, **kw)
 
@@ -34,7 +36,7 @@ def test_periodic_waves_give_a_regular_saw_tooth():
     dx, c, v0 = 50e-6, 0.05, 2.5e-3
     period = dx / v0  # 20 ms
     waves = [WaveSpec("+", c, dx, t_cross_s=0.006 + i * period) for i in range(2)]
-    cfg = _cfg(waves, v0=v0, tau_r_over_g=0.7)
+    cfg = _force_cfg(waves, v0=v0, tau_r_over_g=0.7)
     # 1 MHz: linear interpolation across a kink of the trace then errs by < 1e-5 of the force
     df = force_trace(cfg, shear_modulus_pa=G, contact_area_m2=AREA, block_height_m=H, sample_rate_hz=1e6, **QUIET)
     t, f = df.time_s.to_numpy(), df.force_n.to_numpy()
@@ -58,7 +60,7 @@ def test_per_wave_tau_and_level_changes_both_ways():
     c, dx = -0.04, 40e-6
     taus = [0.9, 0.5, 1.1]
     waves = [WaveSpec("-", c, dx, t_cross_s=0.005 + 0.012 * i, tau_r_over_g=tau) for i, tau in enumerate(taus)]
-    cfg = _cfg(waves, n_frames=200, v0=2e-3)
+    cfg = _force_cfg(waves, n_frames=200, v0=2e-3)
     df = force_trace(cfg, shear_modulus_pa=G, contact_area_m2=AREA, block_height_m=H, sample_rate_hz=1e6, **QUIET)
     t, f = df.time_s.to_numpy(), df.force_n.to_numpy()
     L = 128 * PX
@@ -80,7 +82,7 @@ def test_per_wave_tau_and_level_changes_both_ways():
 
 def test_sensor_noise_offset_drift_and_sampling():
     waves = [WaveSpec("+", 0.05, 50e-6, t_cross_s=0.01, tau_r_over_g=0.4)]
-    cfg = _cfg(waves, n_frames=100, seed=3)
+    cfg = _force_cfg(waves, n_frames=100, seed=3)
     clean = force_trace(cfg, sample_rate_hz=5000, pre_trigger_s=0.004, **QUIET)
     noisy = force_trace(cfg, sample_rate_hz=5000, pre_trigger_s=0.004, noise_n=0.01, offset_n=0.05,
                         drift_n_per_s=1.0, hum_n=0.0)
@@ -92,7 +94,7 @@ def test_sensor_noise_offset_drift_and_sampling():
 
 
 def test_no_wave_is_a_steady_elastic_rise():
-    cfg = _cfg([], n_frames=50, tau_r_over_g=0.3)
+    cfg = _force_cfg([], n_frames=50, tau_r_over_g=0.3)
     df = force_trace(cfg, block_height_m=H, **QUIET)
     slope = np.polyfit(df.time_s, df.force_n, 1)[0]
     assert slope == pytest.approx(0.6e6 * cfg.v0_m_s / H * 25e-6, rel=1e-9)
@@ -103,11 +105,11 @@ def test_no_wave_is_a_steady_elastic_rise():
                                          ("contact_area_m2", math.nan), ("block_height_m", "x")])
 def test_bad_parameters_name_themselves(name, value):
     with pytest.raises(ParameterError, match=name):
-        force_trace(_cfg([], n_frames=10), **{name: value})
+        force_trace(_force_cfg([], n_frames=10), **{name: value})
 
 
 def test_write_puts_csv_toml_key_and_truth(tmp_path):
-    cfg = _cfg([WaveSpec("+", 0.05, 50e-6, tau_r_over_g=0.8)], n_frames=60)
+    cfg = _force_cfg([WaveSpec("+", 0.05, 50e-6, tau_r_over_g=0.8)], n_frames=60)
     truth = write(cfg, tmp_path / "rec", fmt="b16", shear_force={"shear_modulus_pa": 0.5e6, "contact_area_m2": 2e-5})
     d = tmp_path / "rec"
     cfg_toml = load_config(d / "recording.toml")
@@ -121,15 +123,3 @@ def test_write_puts_csv_toml_key_and_truth(tmp_path):
     truth2 = write(cfg, tmp_path / "plain", fmt="b16")
     assert "shear_force" not in truth2 and not (tmp_path / "plain" / "shear_force.csv").exists()
     assert "shear_force_csv" not in load_config(tmp_path / "plain" / "recording.toml")
-
-
-def test_cli_synth_shear_force(tmp_path):
-    from pipeline.cli import main
-
-    out = tmp_path / "s"
-    assert main(["synth", str(out), "--branch", "-", "--c-mm-s", "40", "--dx-um", "40", "--v0-mm-s", "2",
-                 "--frames", "30", "--width", "64", "--height", "32", "--format", "b16", "--quiet",
-                 "--shear-force", "--shear-modulus-mpa", "0.8", "--tau-r-over-g", "0.6"]) == 0
-    cfg = load_config(out / "recording.toml")
-    assert cfg["shear_modulus_mpa"] == 0.8 and cfg["contact_area_mm2"] == 25.0
-    assert (out / "shear_force.csv").is_file()

@@ -1,4 +1,8 @@
-"""Sensor model of the forward renderer: bit depth, MSB alignment, timestamps, dropped frames, SNR, determinism."""
+"""Sensor model of the forward renderer (pipeline.synth.camera): bit depth, MSB alignment, timestamps, dropped frames, SNR.
+
+References: an independent BCD decoder of the PCO timestamp (below), the noise
+model var = m/g + read² measured from frame differences, the truth's frame list.
+"""
 from __future__ import annotations
 
 from datetime import datetime, timedelta
@@ -6,12 +10,11 @@ from datetime import datetime, timedelta
 import numpy as np
 import pytest
 
-from pipeline.errors import ParameterError
-from pipeline.synth import SynthConfig, WaveSpec, iter_frames, render
+from pipeline.synth import SynthConfig, WaveSpec, render
 from pipeline.synth.writers import encode_pco_timestamp
 
 
-def _cfg(**kw):
+def _camera_cfg(**kw):
     base = dict(width=96, height=48, n_frames=12, frame_interval_s=2e-4, v0_m_s=0.5e-3, seed=2)
     base.update(kw)
     return SynthConfig(**base)
@@ -43,7 +46,7 @@ def test_encoder_known_values():
 
 
 def test_timestamps_encode_truth_times_and_counters_with_dropped_frames():
-    cfg = _cfg(timestamps=True, dropped_frames=[3, 7, 8])
+    cfg = _camera_cfg(timestamps=True, dropped_frames=[3, 7, 8])
     frames, truth = render(cfg)
     assert frames.shape[0] == cfg.n_frames
     t0 = datetime.fromisoformat(truth["start_datetime"])
@@ -64,44 +67,33 @@ def test_timestamps_encode_truth_times_and_counters_with_dropped_frames():
 
 def test_dropped_frames_are_the_missing_frames_of_the_full_recording():
     """Frame content depends on the ideal index only: dropping removes frames, it does not re-render."""
-    full, _ = render(_cfg(n_frames=14, n_waves=1, wave_c_m_s=0.05))
+    full, _ = render(_camera_cfg(n_frames=14, n_waves=1, wave_c_m_s=0.05))
     # the same waves, but two frames dropped: explicit waves keep the schedule identical
-    _, tr_full = render(_cfg(n_frames=14, n_waves=1, wave_c_m_s=0.05))
+    _, tr_full = render(_camera_cfg(n_frames=14, n_waves=1, wave_c_m_s=0.05))
     w = tr_full["waves"][0]
     waves = [WaveSpec("+", w["c_m_s"], w["dx_m"], t_cross_s=w["t_cross_centre_s"])]
-    dropped, truth = render(_cfg(n_frames=12, waves=waves, dropped_frames=[4, 9]))
+    dropped, truth = render(_camera_cfg(n_frames=12, waves=waves, dropped_frames=[4, 9]))
     keep = [i for i in range(14) if i not in (4, 9)]
     assert truth["frame_ideal_index"] == keep
-    full2, _ = render(_cfg(n_frames=14, waves=waves))
+    full2, _ = render(_camera_cfg(n_frames=14, waves=waves))
     assert np.array_equal(dropped, full2[keep])
 
 
 def test_twelve_bit_range_and_msb_alignment():
-    cfg = _cfg(hot_pixel_fraction=0.01, snr=3.0)
+    cfg = _camera_cfg(hot_pixel_fraction=0.01, snr=3.0)
     frames, truth = render(cfg)
     assert frames.dtype == np.uint16
     assert frames.max() <= 4095 and frames.max() == 4095  # hot pixels saturate some
-    msb, truth_m = render(_cfg(hot_pixel_fraction=0.01, snr=3.0, msb_aligned=True))
+    msb, truth_m = render(_camera_cfg(hot_pixel_fraction=0.01, snr=3.0, msb_aligned=True))
     assert np.all(msb % 16 == 0)
     assert np.array_equal(msb >> 4, frames)
     assert truth_m["msb_aligned"] is True
 
 
 def test_msb_aligned_timestamp_decodes_after_shift():
-    frames, truth = render(_cfg(timestamps=True, msb_aligned=True, n_frames=3))
+    frames, truth = render(_camera_cfg(timestamps=True, msb_aligned=True, n_frames=3))
     c, _ = _decode_bcd(frames[1, 0] >> 4)
     assert c == truth["frame_counter"][1]
-
-
-def test_determinism_and_streaming_equal_render():
-    cfg = _cfg(n_waves=1, wave_branch="-", snr=5.0, timestamps=True)
-    a, ta = render(cfg)
-    b, tb = render(cfg)
-    assert np.array_equal(a, b) and ta == tb
-    s = np.stack(list(iter_frames(cfg)))
-    assert np.array_equal(a, s)
-    c, _ = render(_cfg(n_waves=1, wave_branch="-", snr=5.0, timestamps=True, seed=3))
-    assert not np.array_equal(a, c)
 
 
 @pytest.mark.parametrize("mode", ["gain", "light"])
@@ -113,7 +105,7 @@ def test_snr_definition_holds_in_the_frames(mode):
     not available, so the contact-to-background step is measured and scaled by the
     known level ratio (levels are linear in the light).
     """
-    cfg = _cfg(width=128, height=64, n_frames=6, snr=3.0, noise_mode=mode, vignetting=0.0, flicker=0.0, illumination_gradient=0.0,
+    cfg = _camera_cfg(width=128, height=64, n_frames=6, snr=3.0, noise_mode=mode, vignetting=0.0, flicker=0.0, illumination_gradient=0.0,
                hot_pixel_fraction=0.0, marker_density=0, dirt_density=0, glass_dust_density=0,
                texture_contrast=0.0, column_noise_dn=0.0, strip_width_px=40)
     frames, truth = render(cfg)
@@ -130,14 +122,3 @@ def test_snr_definition_holds_in_the_frames(mode):
     assert abs(sigma_contact / expected_sigma_c - 1) < 0.08
     snr_est = (cam["contact_level_dn"] - cam["detached_level_dn"]) / cam["noise_std_dn"]
     assert abs(snr_est - 3.0) < 1e-9 and abs(cam["snr"] - 3.0) < 1e-9
-
-
-def test_invalid_parameters_raise_parameter_error():
-    with pytest.raises(ParameterError):
-        render(_cfg(exposure_s=1e-3))  # longer than the frame interval
-    with pytest.raises(ParameterError):
-        render(_cfg(sliding_direction="up"))
-    with pytest.raises(ParameterError):
-        render(_cfg(waves=[WaveSpec("+", -0.1)]))  # sign contradicts branch
-    with pytest.raises(ParameterError):
-        render(_cfg(snr=0.0))
