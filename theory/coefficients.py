@@ -131,7 +131,13 @@ def ux_dot_over_c(p, v0_over_c, tau_r_over_g, nu=0.5, sigma_r_over_g=0.0):
 
 
 def uz_dot_over_c(p, v0_over_c, tau_r_over_g, nu=0.5, sigma_r_over_g=0.0):
-    """Vertical interface velocity ``u̇_z / c = (1 + a²p²) Φ(p)`` for |p| < 1."""
+    """Vertical interface velocity ``u̇_z / c = (1 + a²p²) Φ(p)`` for |p| < 1.
+
+    Examples
+    --------
+    >>> abs(float(uz_dot_over_c(0.0, 0.1, 0.5, 0.5, 0.1)))   # ν = 0.5: Φ(0) = 0 (odd in p)
+    0.0
+    """
     v = check_v0_over_c(v0_over_c)
     return -np.imag(_fields_inside(p, v, check_finite("tau_r_over_g", tau_r_over_g), check_nu(nu),
                                    check_finite("sigma_r_over_g", sigma_r_over_g)))

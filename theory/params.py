@@ -56,21 +56,40 @@ def elastic_constants(nu: float) -> tuple[float, float, float, float]:
 
 
 def zone_half_width(v0_over_c: float) -> tuple[float, float]:
-    """Return ``(alpha, a)``: ``alpha = pi |V0/c|`` and ``a = tan(alpha/2)``."""
+    """Return ``(alpha, a)``: ``alpha = pi |V0/c|`` and ``a = tan(alpha/2)``.
+
+    Examples
+    --------
+    >>> alpha, a = zone_half_width(-0.5)
+    >>> round(alpha, 12), round(a, 12)
+    (1.570796326795, 1.0)
+    """
     r = check_v0_over_c_scalar(v0_over_c)
     alpha = math.pi * abs(r)
     return alpha, math.tan(alpha / 2.0)
 
 
 def wavenumber(v0_over_c: float, dx: float) -> float:
-    """Wavenumber ``k = (2 pi / dx) |V0/c|`` (1/m when ``dx`` is in m)."""
+    """Wavenumber ``k = (2 pi / dx) |V0/c|`` (1/m when ``dx`` is in m).
+
+    Examples
+    --------
+    >>> round(wavenumber(0.1, 2e-5), 6)   # (2π/Δx)|V0/c|
+    31415.926536
+    """
     r = check_v0_over_c_scalar(v0_over_c)
     dx = float(check_positive("dx", dx, "unit slip"))
     return 2.0 * math.pi / dx * abs(r)
 
 
 def p_from_eta(eta, a: float):
-    """``p = tan(eta/2) / a`` (vectorised). ``eta = +-pi`` maps to ``+-inf``."""
+    """``p = tan(eta/2) / a`` (vectorised). ``eta = +-pi`` maps to ``+-inf``.
+
+    Examples
+    --------
+    >>> p_from_eta(np.array([0.0, np.pi]), 0.5).tolist()
+    [0.0, inf]
+    """
     eta = np.asarray(eta, dtype=float)
     with np.errstate(divide="ignore", invalid="ignore"):
         p = np.tan(eta / 2.0) / a
@@ -80,7 +99,13 @@ def p_from_eta(eta, a: float):
 
 
 def eta_from_p(p, a: float):
-    """``eta = 2 atan(a p)`` (vectorised), in (-pi, pi)."""
+    """``eta = 2 atan(a p)`` (vectorised), in (-pi, pi).
+
+    Examples
+    --------
+    >>> bool(np.isclose(eta_from_p(p_from_eta(1.0, 0.3), 0.3), 1.0))
+    True
+    """
     return 2.0 * np.arctan(a * np.asarray(p, dtype=float))
 
 
@@ -106,7 +131,13 @@ def eta_from_xt(x, t, c: float, v0_over_c: float, dx: float):
 
 
 def branch_of(v0_over_c: float) -> str:
-    """'+' for ``c/V0 > 0`` (Schallamach wave), '-' for ``c/V0 < 0`` (separation pulse)."""
+    """'+' for ``c/V0 > 0`` (Schallamach wave), '-' for ``c/V0 < 0`` (separation pulse).
+
+    Examples
+    --------
+    >>> branch_of(0.1), branch_of(-0.1)
+    ('+', '-')
+    """
     return "+" if check_v0_over_c_scalar(v0_over_c) > 0 else "-"
 
 
@@ -210,5 +241,11 @@ class WaveParameters:
 
 
 def make_parameters(nu, v0_over_c, tau_r_over_g, sigma_r_over_g=0.0) -> WaveParameters:
-    """Validate and bundle parameters (raises ``ValueError`` naming the parameter)."""
+    """Validate and bundle parameters (raises ``ValueError`` naming the parameter).
+
+    Examples
+    --------
+    >>> make_parameters(0.5, 0.1, 0.5).branch
+    '+'
+    """
     return WaveParameters(nu, v0_over_c, tau_r_over_g, sigma_r_over_g)

@@ -242,7 +242,16 @@ def _wave_truths(events: list[dict], knots_t, knots_v, G: float, A: float) -> li
 
 
 def write_force_csv(path: str | os.PathLike, df: pd.DataFrame) -> None:
-    """Write a trace as ``time_s,force_n`` lines (fixed decimals: byte-reproducible)."""
+    """Write a trace as ``time_s,force_n`` lines (fixed decimals: byte-reproducible).
+
+    Examples
+    --------
+    >>> import tempfile, os
+    >>> p = os.path.join(tempfile.mkdtemp(), "f.csv")
+    >>> write_force_csv(p, pd.DataFrame({"time_s": [0.0, 1e-4], "force_n": [0.5, 0.25]}))
+    >>> open(p).read().splitlines()
+    ['time_s,force_n', '0.0000000,0.500000', '0.0001000,0.250000']
+    """
     lines = ["time_s,force_n"]
     lines += [f"{t:.7f},{f:.6f}" for t, f in zip(df["time_s"].to_numpy(float), df["force_n"].to_numpy(float))]
     Path(path).write_text("\n".join(lines) + "\n", encoding="utf-8")

@@ -43,7 +43,13 @@ def band_limited_noise(rng: np.random.Generator, shape: tuple[int, int], scale_p
 
 
 def smooth_noise(rng: np.random.Generator, shape: tuple[int, int], scale_px: float) -> np.ndarray:
-    """Unit-std low-pass random field (Gaussian spectrum of width 1/scale)."""
+    """Unit-std low-pass random field (Gaussian spectrum of width 1/scale).
+
+    Examples
+    --------
+    >>> round(float(smooth_noise(np.random.default_rng(0), (32, 32), 4.0).std()), 12)
+    1.0
+    """
     h, w = shape
     white = rng.standard_normal(shape)
     fy = np.fft.fftfreq(h)[:, None]

@@ -95,13 +95,26 @@ def encode_pco_timestamp(counter: int, when: datetime, bit_depth: int = 12,
 
 
 def sequence_name(prefix: str, number: int, ext: str) -> str:
-    """CamWare-style numbered file name: ``prefix_000001.ext``."""
+    """CamWare-style numbered file name: ``prefix_000001.ext``.
+
+    Examples
+    --------
+    >>> sequence_name("rec", 12, "b16")
+    'rec_000012.b16'
+    """
     return f"{prefix}_{number:06d}.{ext}"
 
 
 # ----------------------------------------------------------------------------- .b16
 def b16_bytes(frame: np.ndarray, bw_max: int = 4095) -> bytes:
-    """One frame as the bytes of a PCO ``.b16`` file (header + little-endian uint16 rows)."""
+    """One frame as the bytes of a PCO ``.b16`` file (header + little-endian uint16 rows).
+
+    Examples
+    --------
+    >>> raw = b16_bytes(np.zeros((2, 3), dtype=np.uint16))
+    >>> raw[:4], len(raw) == B16_HEADER_LENGTH + 2 * 3 * 2
+    (b'PCO-', True)
+    """
     frame = np.asarray(frame)
     if frame.ndim != 2 or frame.dtype != np.uint16:
         raise ValueError("frame: a .b16 holds one 2-D uint16 image")
@@ -260,7 +273,14 @@ def write_truth_json(path: str | os.PathLike, truth: dict) -> None:
 
 
 def prepare_out_dir(out_dir: str | os.PathLike, overwrite: bool) -> Path:
-    """Create `out_dir`; refuse a non-empty one unless `overwrite`."""
+    """Create `out_dir`; refuse a non-empty one unless `overwrite`.
+
+    Examples
+    --------
+    >>> import tempfile, os
+    >>> prepare_out_dir(os.path.join(tempfile.mkdtemp(), "new"), False).is_dir()
+    True
+    """
     p = Path(out_dir)
     if p.exists() and not p.is_dir():
         raise OutputError(p, "exists and is not a folder")
