@@ -27,11 +27,12 @@ The rules:
    a. import a private name from another module (``from theory.params import _finite``),
    b. read a private attribute of an imported module (``existence._betas(...)``,
       ``pipeline.waves._x``), or
-   c. import a private module ``P._m`` (or anything from it) unless the importer
-      is inside the package ``P`` (its name starts with ``P.``): ``pipeline/waves/*``
-      may import ``pipeline.waves._m``, ``pipeline.masks`` may not, and
-      ``pipeline.waves._m`` is not a helper of ``pipeline.waves.sub._n``'s package
-      ``pipeline.waves.sub`` only (it is of every module under ``pipeline.waves``).
+   c. import a private module ``P._m`` (or anything from it, or reach it as an
+      attribute) unless the importer is inside the package ``P`` — ``P`` itself or
+      a module whose name starts with ``P.``, at any depth: every module under
+      ``pipeline/waves/`` may import ``pipeline.waves._m``; ``pipeline.masks`` may
+      not. (For ``pipeline._stats`` the package is ``pipeline``: every module of
+      the package may use it, no test may, except its own unit test below.)
 
    The same rules hold for tests/ importing pipeline and theory, with two
    exceptions: modules under ``tests/reference/`` (scalar oracles that must
@@ -238,11 +239,14 @@ def _attribute_violations(root, mod, targets):
         if not chain or chain[0] not in aliases:
             continue
         name = aliases[chain[0]]
+        in_tests = mod.path.is_relative_to(root / "tests")
         for part in chain[1:]:
-            if _is_private(part) and name in targets and name != mod.name:
-                out.append(f"{_where(root, mod, node.lineno)}: {mod.name} reads {name}.{part}")
+            sub = f"{name}.{part}"
+            helper = sub in targets and _within(mod.name, name) and not in_tests  # rule c: a private module
+            if _is_private(part) and name in targets and name != mod.name and not helper:
+                out.append(f"{_where(root, mod, node.lineno)}: {mod.name} reads {sub}")
                 break
-            name = f"{name}.{part}"
+            name = sub
     return sorted(set(out))
 
 
@@ -413,6 +417,7 @@ def test_private_rule_fails(tmp_path, importer, text):
 @pytest.mark.parametrize("importer, text", [
     ("pipeline/waves/detect.py", "from ._kernels import run\nfrom . import _kernels\n"),  # inside the package
     ("pipeline/waves/sub/deep.py", "from .._kernels import run\n"),
+    ("pipeline/waves/detect.py", "import pipeline.waves as w\nx = w._kernels.run\n"),    # reached as attribute
     ("pipeline/__init__.py", "from ._version import __version__\n"),                   # a dunder
     ("tests/reference/oracle.py", "from pipeline.waves._kernels import _inner\n"),     # the oracles
     ("tests/pipeline/waves/test__kernels.py", "from pipeline.waves._kernels import run\n"),  # its unit test
