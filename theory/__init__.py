@@ -18,8 +18,8 @@ __all__ = ["solve", "Solution", "WaveParameters", "existence"]
 # Submodules written by other parts are imported on first access, so that
 # ``from theory import solve, existence`` works without an import cycle and
 # ``import theory`` stays cheap.
-_LAZY = {"existence", "sif", "process_zone", "phase", "figures", "exact", "jacobi",
-         "incompressible", "params"}
+_LAZY = {"existence", "coefficients", "admissibility", "verdict", "gap", "sif", "process_zone", "phase",
+         "figures", "exact", "jacobi", "incompressible", "params"}
 
 
 def __getattr__(name):
