@@ -550,6 +550,54 @@ class Recording:
         """Every frame in memory, ``(n, h, w)``: only when you really want it."""
         return self.rows(0, self._h)
 
+    def to_dask(self, *, frames_per_chunk: int = 1):
+        """The frames as a lazy dask array, ``(n, h, w)``, read through this recording.
+
+        Nothing is read until a chunk is computed; a chunk reads only its own
+        frames (and, when dask fuses a slice into the read, only the rows asked
+        for), with the same reader as ``rec[i]``, so every format gives the same
+        pixels. napari shows one frame at a time, hence one frame per chunk by default.
+
+        Parameters
+        ----------
+        frames_per_chunk : int
+            Frames per chunk (the last chunk may be shorter).
+
+        Returns
+        -------
+        dask.array.Array
+            ``dtype`` and ``shape`` of the recording.
+
+        Raises
+        ------
+        ModuleNotFoundError
+            dask is not installed (``pip install 'detwave[dask]'``).
+
+        Examples
+        --------
+        >>> import numpy as np, tifffile, tempfile, os
+        >>> from pipeline.io import open_recording
+        >>> f = os.path.join(tempfile.mkdtemp(), "stack.tif")
+        >>> tifffile.imwrite(f, np.arange(6 * 8 * 5, dtype=np.uint16).reshape(6, 8, 5))
+        >>> rec = open_recording(f)
+        >>> lazy = rec.to_dask(frames_per_chunk=2)
+        >>> lazy.chunks[0], rec.pages_touched
+        ((2, 2, 2), 0)
+        >>> part = lazy[2:4].compute()            # one chunk: frames 2 and 3 only
+        >>> rec.pages_touched, bool((part == rec[2:4]).all())
+        (2, True)
+        """
+        if not isinstance(frames_per_chunk, (int, np.integer)) or frames_per_chunk < 1:
+            raise ParameterError("frames_per_chunk", f"must be a positive integer, not {frames_per_chunk!r}")
+        try:
+            import dask.array as da
+        except ModuleNotFoundError as exc:
+            raise ModuleNotFoundError("Recording.to_dask needs dask: pip install 'detwave[dask]'",
+                                      name=exc.name) from None
+        # name=False: a random graph name; the default would tokenize (hash) the source object
+        return da.from_array(_FrameSource(self), chunks=(int(frames_per_chunk), self._h, self._w),
+                             name=False, lock=False, asarray=True, meta=np.empty((0, 0, 0), self.dtype))
+
     # ------------------------------------------------------------------ timestamps and metadata
     def _detect_timestamps(self) -> None:
         if self._w < _ts.N_TIMESTAMP_PIXELS:
@@ -714,3 +762,40 @@ class Recording:
             "sha256": h.hexdigest(),
             "sha256_bytes": min(1 << 20, os.path.getsize(self.files[0])),
         }
+
+
+class _FrameSource:
+    """A Recording seen as a 3-D array for :func:`dask.array.from_array`.
+
+    ``__getitem__`` takes what dask's getter passes (an int, a slice or an index
+    list per axis) and reads only the selected frames and the rows covering the
+    row selection through :meth:`Recording.rows`.
+    """
+
+    ndim = 3
+
+    def __init__(self, rec: Recording):
+        self.rec = rec
+        self.shape = rec.shape
+        self.dtype = rec.dtype
+
+    def __getitem__(self, key: Any) -> np.ndarray:
+        key = key if isinstance(key, tuple) else (key,)
+        if len(key) > 3 or any(k is Ellipsis or k is None for k in key):
+            raise IndexError(f"index the frames as [frames, rows, columns], not {key!r}")
+        fk, rk, ck = key + (slice(None),) * (3 - len(key))
+        n, h, w = self.shape
+        idx = self.rec._frame_indices(fk)
+        if isinstance(rk, slice) and (rk.step or 1) == 1:
+            r0, r1, _ = rk.indices(h)
+            post: Any = slice(None)
+        else:
+            rows = np.arange(h)[rk]
+            r0, r1 = (int(rows.min()), int(rows.max()) + 1) if rows.size else (0, 0)
+            post = rows - r0
+        if r1 > r0 and len(idx):
+            block = self.rec.rows(r0, r1, idx)
+        else:
+            block = np.empty((len(idx), max(r1 - r0, 0), w), self.dtype)
+        out = block[:, post][..., ck]
+        return out[0] if isinstance(fk, (int, np.integer)) else out
