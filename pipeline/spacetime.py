@@ -59,6 +59,56 @@ class SpaceTime:
     darkness: np.ndarray
     times_s: np.ndarray
 
+    def to_xarray(self, *, pixel_size_m: float, quantity: str = "darkness"):
+        """One of the diagrams as an :class:`xarray.DataArray` with labelled coordinates.
+
+        Parameters
+        ----------
+        pixel_size_m : float
+            Size of a pixel in the object plane (the diagram itself is in columns).
+        quantity : {"darkness", "detached", "intensity"}
+            Which diagram.
+
+        Returns
+        -------
+        xarray.DataArray
+            Dims ``("t", "x")``, named after the line (``"P1"`` ...). Coordinates:
+            ``t`` the frame times (s), ``x`` the column centres from the image's
+            left edge (m, as in bands.csv), ``frame`` (on t) the frame index and
+            ``row_px`` (on x) the row of the line's centre. ``attrs``: the
+            quantity, its units, ``fraction``, ``line_width_px``, ``pixel_size_m``.
+            The values are the diagram's own array (not a copy).
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> st = SpaceTime("P2", rows=np.full(4, 10.0), fraction=0.5, line_width_px=3.0,
+        ...                intensity=np.zeros((3, 4), np.float32), detached=np.zeros((3, 4), np.float32),
+        ...                darkness=np.zeros((3, 4), np.float32), times_s=np.array([0.0, 2e-4, 4e-4]))
+        >>> da = st.to_xarray(pixel_size_m=2e-6)
+        >>> da.name, da.dims, float(da.x[-1]), da.x.attrs["units"], da.t.attrs["units"]
+        ('P2', ('t', 'x'), 6e-06, 'm', 's')
+        """
+        import xarray as xr
+
+        units = {"darkness": "1", "detached": "1", "intensity": "counts"}
+        if quantity not in units:
+            raise ValueError(f"quantity: one of {', '.join(units)}, not {quantity!r}")
+        px = float(pixel_size_m)
+        if not (np.isfinite(px) and px > 0):
+            raise ValueError(f"pixel_size_m: must be a positive finite number, not {pixel_size_m!r}")
+        data = getattr(self, quantity)
+        n, w = data.shape
+        coords = {
+            "t": ("t", np.asarray(self.times_s, float), {"units": "s", "long_name": "frame time"}),
+            "x": ("x", np.arange(w) * px, {"units": "m", "long_name": "x along the image, from its left edge"}),
+            "frame": ("t", np.arange(n), {"long_name": "frame index"}),
+            "row_px": ("x", np.asarray(self.rows, float), {"units": "px", "long_name": "row of the line's centre"}),
+        }
+        attrs = {"quantity": quantity, "units": units[quantity], "line": self.name, "fraction": float(self.fraction),
+                 "line_width_px": float(self.line_width_px), "pixel_size_m": px}
+        return xr.DataArray(data, dims=("t", "x"), coords=coords, name=self.name, attrs=attrs)
+
 
 @dataclass
 class SpaceTimeSet:
