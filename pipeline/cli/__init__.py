@@ -23,7 +23,7 @@ from typing import Sequence
 from .._version import __version__
 from ..errors import DetwaveError, ResourceError, escape_for_message
 
-SUBCOMMAND_MODULES = ("analyze", "synth", "theory", "batch")
+SUBCOMMAND_MODULES = ("analyze", "synth", "theory", "batch", "view")
 
 EXIT_USAGE = 2
 
