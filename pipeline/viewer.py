@@ -43,7 +43,7 @@ from .atomic import result_marker_problem
 from .errors import DetwaveError, DetwaveWarning, OutputError, RecordingError
 
 __all__ = ["ViewerUnavailable", "ResultFolder", "read_result", "view_layers", "recording_layer", "mask_layer",
-           "lines_layer", "tracks_layer", "spacetime_layers", "add_layers", "open_viewer", "napari_or_error", "INSTALL_HINT"]
+           "lines_layer", "tracks_layer", "spacetime_layers", "split_layers", "add_layers", "open_viewer", "napari_or_error", "INSTALL_HINT"]
 
 #: What to do when napari is missing (the CLI prints it in its one error line).
 INSTALL_HINT = "install detwave[viewer] (pip install 'detwave[viewer]')"
@@ -303,10 +303,10 @@ def _read_diagram(path: Path) -> np.ndarray:
 
 
 def _band_segments(bands: pd.DataFrame, *, pixel_size_m: float, frame_interval_s: float,
-                   meta: dict, scale: tuple[float, float]) -> list[LayerData]:
-    """One shapes layer per P-line: each wave's fitted band, (row, column) of the diagram."""
+                   offsets: dict[str, float], meta: dict) -> list[LayerData]:
+    """One shapes layer per P-line: each wave's fitted band in its diagram's (row, column)."""
     out: list[LayerData] = []
-    on_lines = bands[bands["line"].astype(str).str.fullmatch(r"P\d+")]
+    on_lines = bands[bands["line"].astype(str).isin(list(offsets))]
     for line, g in on_lines.groupby("line", sort=True):
         # a diagram has one row per frame at the nominal interval (as its TIFF calibration)
         seg = np.stack([np.column_stack([g["t_first_s"] / frame_interval_s, g["x_first_m"] / pixel_size_m]),
@@ -314,53 +314,71 @@ def _band_segments(bands: pd.DataFrame, *, pixel_size_m: float, frame_interval_s
         keep = np.isfinite(seg).all(axis=(1, 2))
         if keep.any():
             out.append((list(seg[keep]), {"name": f"{line} bands", "shape_type": "line", "edge_color": "cyan",
-                                          "edge_width": 1.0, "scale": tuple(scale), "metadata": dict(meta),
+                                          "edge_width": 1.0, "translate": (0.0, offsets[str(line)]),
+                                          "metadata": dict(meta),
                                           "features": {"wave_id": g["wave_id"].to_numpy(np.int64)[keep]}},
                         "shapes"))
     return out
 
 
+#: columns left between two diagrams side by side
+DIAGRAM_GAP_PX = 16
+
+
 def spacetime_layers(result_dir: "str | os.PathLike[str]", *, pixel_size_m: float, frame_interval_s: float,
                      bands: pd.DataFrame | None = None) -> list[LayerData]:
-    """The space–time diagrams of ``spacetime/`` (one image layer each) and the fitted bands.
+    """The space–time diagrams of ``spacetime/`` side by side, and each wave's fitted bands.
 
-    The images are memory-mapped; t (rows) in ms and x in µm. ``bands``
-    (bands.csv) adds one shapes layer per P-line: each wave's fitted straight
-    band from ``t_first_s`` to ``t_last_s``. Every layer's metadata names the
-    second viewer (``{"detwave_viewer": "spacetime"}``).
+    One image layer per file, memory-mapped, in frames (rows) and image columns:
+    a diagram's two axes have different units, so it is drawn as Fiji shows it,
+    one pixel per frame and column (the TIFFs keep their calibration). P1, P2, …
+    then ``channel`` lie side by side, ``DIAGRAM_GAP_PX`` apart; each detached
+    fraction lies on its diagram, hidden until switched on. ``bands`` (bands.csv)
+    adds one shapes layer per P-line: each wave's fitted straight band from
+    ``t_first_s`` to ``t_last_s``. Every layer's metadata names the second viewer
+    (``{"detwave_viewer": "spacetime"}``).
 
     Examples
     --------
     >>> import numpy as np, tempfile, pathlib
     >>> from pipeline.exports import spacetime_tiff
     >>> d = pathlib.Path(tempfile.mkdtemp()); (d / "spacetime").mkdir()
-    >>> _ = (d / "spacetime" / "P1.tif").write_bytes(spacetime_tiff(np.ones((5, 8)), pixel_size_m=2.8e-6,
-    ...                                                             frame_interval_s=2e-4))
-    >>> b = pd.DataFrame({"wave_id": [0], "line": ["P1"], "t_first_s": [2e-4], "t_last_s": [6e-4],
+    >>> for name in ("P1", "P2", "P2_detached"):
+    ...     _ = (d / "spacetime" / f"{name}.tif").write_bytes(
+    ...         spacetime_tiff(np.ones((5, 8)), pixel_size_m=2.8e-6, frame_interval_s=2e-4))
+    >>> b = pd.DataFrame({"wave_id": [0], "line": ["P2"], "t_first_s": [2e-4], "t_last_s": [6e-4],
     ...                   "x_first_m": [2.8e-6], "x_last_m": [14e-6]})
     >>> layers = spacetime_layers(d, pixel_size_m=2.8e-6, frame_interval_s=2e-4, bands=b)
-    >>> [(kw["name"], kind) for data, kw, kind in layers], layers[1][0][0].round(6).tolist()
-    ([('P1', 'image'), ('P1 bands', 'shapes')], [[1.0, 1.0], [3.0, 5.0]])
+    >>> [(kw["name"], kind, kw["translate"]) for data, kw, kind in layers]
+    [('P1', 'image', (0.0, 0.0)), ('P2', 'image', (0.0, 24.0)), ('P2 detached', 'image', (0.0, 24.0)), ('P2 bands', 'shapes', (0.0, 24.0))]
+    >>> layers[-1][0][0].round(6).tolist()        # frames 1 to 3, columns 1 to 5
+    [[1.0, 1.0], [3.0, 5.0]]
     """
     folder = Path(result_dir) / "spacetime"
     files = sorted(folder.glob("*.tif")) if folder.is_dir() else []
     # lines first (P1, P2 ..., then channel), each followed by its detached fraction
     files.sort(key=lambda p: (p.stem.removesuffix("_detached") == "channel", p.stem.removesuffix("_detached"),
                               p.stem.endswith("_detached")))
-    scale = (frame_interval_s * 1e3, pixel_size_m * 1e6)
     meta = {"detwave_viewer": SPACETIME_VIEWER}
     out: list[LayerData] = []
+    offsets: dict[str, float] = {}
+    right = 0.0
     for f in files:
+        line = f.stem.removesuffix("_detached")
         detached = f.stem.endswith("_detached")
-        kw: dict[str, Any] = {"name": f.stem.replace("_detached", " detached"), "scale": scale,
+        image = _read_diagram(f)
+        if line not in offsets:
+            offsets[line] = right
+            right += image.shape[-1] + DIAGRAM_GAP_PX
+        kw: dict[str, Any] = {"name": f"{line} detached" if detached else line, "translate": (0.0, offsets[line]),
                               "colormap": "inferno" if detached else "gray", "rgb": False, "multiscale": False,
                               "metadata": dict(meta)}
         if detached:
-            kw["contrast_limits"] = (0.0, 1.0)
-        out.append((_read_diagram(f), kw, "image"))
+            kw.update(contrast_limits=(0.0, 1.0), visible=False, blending="additive")
+        out.append((image, kw, "image"))
     if bands is not None and len(bands):
         out += _band_segments(bands, pixel_size_m=pixel_size_m, frame_interval_s=frame_interval_s,
-                              meta=meta, scale=scale)
+                              offsets=offsets, meta=meta)
     return out
 
 
@@ -450,6 +468,18 @@ def napari_or_error():
     return napari
 
 
+def split_layers(layers: list[LayerData]) -> tuple[list[LayerData], list[LayerData]]:
+    """``(recording's, diagrams')``: the layers of the first and of the second viewer, in order.
+
+    Examples
+    --------
+    >>> split_layers([(None, {"name": "a"}, "image"), (None, {"metadata": {"detwave_viewer": "spacetime"}}, "image")])
+    ([(None, {'name': 'a'}, 'image')], [(None, {'metadata': {'detwave_viewer': 'spacetime'}}, 'image')])
+    """
+    second = [(kw.get("metadata") or {}).get("detwave_viewer") == SPACETIME_VIEWER for _, kw, _ in layers]
+    return ([ld for ld, s in zip(layers, second) if not s], [ld for ld, s in zip(layers, second) if s])
+
+
 def add_layers(viewer, layers: list[LayerData]) -> list:
     """Add LayerData tuples to a napari viewer (or a headless ``napari.components.ViewerModel``).
 
@@ -483,17 +513,22 @@ def open_viewer(result_dir: "str | os.PathLike[str]", *, recording: "str | os.Pa
     """
     napari = napari_or_error()
     layers = view_layers(result_dir, recording=recording, masks=masks)
-    on_diagrams = [ld for ld in layers if ld[1].get("metadata", {}).get("detwave_viewer") == SPACETIME_VIEWER]
-    on_main = [ld for ld in layers if ld not in on_diagrams]
+    on_main, on_diagrams = split_layers(layers)
     name = Path(result_dir).name
     main = napari.Viewer(title=f"detwave: {name}", show=show)
-    add_layers(main, on_main)
+    for layer in add_layers(main, on_main):
+        if hasattr(layer, "units"):       # napari >= 0.6: the scale bar reads the layers' units
+            layer.units = ("ms", "um", "um")[-layer.ndim:]
+    # napari 0.9 moved the scale bar to the canvas (the old attribute warns)
+    canvas = getattr(main, "canvas", None)
+    bar = canvas.overlays.scale_bar if hasattr(canvas, "overlays") else main.scale_bar
+    if not hasattr(main.layers[0], "units"):
+        bar.unit = "um"
+    bar.visible = True
     main.dims.axis_labels = ("t (ms)", "y (µm)", "x (µm)")
-    main.scale_bar.visible, main.scale_bar.unit = True, "um"
     diagrams = None
     if on_diagrams:
-        diagrams = napari.Viewer(title=f"detwave: {name}: space-time diagrams", show=show)
+        diagrams = napari.Viewer(title=f"detwave: {name}: space-time diagrams (frames x columns)", show=show)
         add_layers(diagrams, on_diagrams)
-        diagrams.dims.axis_labels = ("t (ms)", "x (µm)")
-        diagrams.grid.enabled = True
+        diagrams.dims.axis_labels = ("frame", "x (px)")
     return main, diagrams
