@@ -594,8 +594,10 @@ class Recording:
         except ModuleNotFoundError as exc:
             raise ModuleNotFoundError("Recording.to_dask needs dask: pip install 'detwave[dask]'",
                                       name=exc.name) from None
+        from .lazy import FrameArray
+
         # name=False: a random graph name; the default would tokenize (hash) the source object
-        return da.from_array(_FrameSource(self), chunks=(int(frames_per_chunk), self._h, self._w),
+        return da.from_array(FrameArray(self), chunks=(int(frames_per_chunk), self._h, self._w),
                              name=False, lock=False, asarray=True, meta=np.empty((0, 0, 0), self.dtype))
 
     # ------------------------------------------------------------------ timestamps and metadata
@@ -762,40 +764,3 @@ class Recording:
             "sha256": h.hexdigest(),
             "sha256_bytes": min(1 << 20, os.path.getsize(self.files[0])),
         }
-
-
-class _FrameSource:
-    """A Recording seen as a 3-D array for :func:`dask.array.from_array`.
-
-    ``__getitem__`` takes what dask's getter passes (an int, a slice or an index
-    list per axis) and reads only the selected frames and the rows covering the
-    row selection through :meth:`Recording.rows`.
-    """
-
-    ndim = 3
-
-    def __init__(self, rec: Recording):
-        self.rec = rec
-        self.shape = rec.shape
-        self.dtype = rec.dtype
-
-    def __getitem__(self, key: Any) -> np.ndarray:
-        key = key if isinstance(key, tuple) else (key,)
-        if len(key) > 3 or any(k is Ellipsis or k is None for k in key):
-            raise IndexError(f"index the frames as [frames, rows, columns], not {key!r}")
-        fk, rk, ck = key + (slice(None),) * (3 - len(key))
-        n, h, w = self.shape
-        idx = self.rec._frame_indices(fk)
-        if isinstance(rk, slice) and (rk.step or 1) == 1:
-            r0, r1, _ = rk.indices(h)
-            post: Any = slice(None)
-        else:
-            rows = np.arange(h)[rk]
-            r0, r1 = (int(rows.min()), int(rows.max()) + 1) if rows.size else (0, 0)
-            post = rows - r0
-        if r1 > r0 and len(idx):
-            block = self.rec.rows(r0, r1, idx)
-        else:
-            block = np.empty((len(idx), max(r1 - r0, 0), w), self.dtype)
-        out = block[:, post][..., ck]
-        return out[0] if isinstance(fk, (int, np.integer)) else out
