@@ -31,6 +31,7 @@ import inspect
 import json
 import math
 import os
+import sys
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
@@ -43,7 +44,8 @@ from .atomic import result_marker_problem
 from .errors import DetwaveError, DetwaveWarning, OutputError, RecordingError
 
 __all__ = ["ViewerUnavailable", "ResultFolder", "read_result", "view_layers", "recording_layer", "mask_layer",
-           "lines_layer", "tracks_layer", "spacetime_layers", "split_layers", "add_layers", "open_viewer", "napari_or_error", "INSTALL_HINT"]
+           "lines_layer", "tracks_layer", "spacetime_layers", "split_layers", "add_layers", "open_viewer", "napari_or_error", "display_problem",
+           "INSTALL_HINT"]
 
 #: What to do when napari is missing (the CLI prints it in its one error line).
 INSTALL_HINT = "install detwave[viewer] (pip install 'detwave[viewer]')"
@@ -466,6 +468,27 @@ def napari_or_error():
     except ImportError as exc:    # qtpy's QtBindingsNotFoundError is an ImportError
         raise ViewerUnavailable("detwave view", f"napari finds no Qt binding ({exc}): {INSTALL_HINT}") from None
     return napari
+
+
+def display_problem(environ: "dict[str, str] | None" = None, platform: str | None = None) -> str | None:
+    """Why no window can open here (None: one can), checked before Qt aborts the process.
+
+    On Linux, Qt needs an X or Wayland display unless ``QT_QPA_PLATFORM`` names
+    another platform (``offscreen`` ...); without one it aborts the interpreter.
+
+    Examples
+    --------
+    >>> display_problem({}, "linux")
+    'no display to open a window on (neither DISPLAY nor WAYLAND_DISPLAY is set): run it in a desktop session or over ssh -X'
+    >>> display_problem({"DISPLAY": ":0"}, "linux") is None, display_problem({}, "darwin") is None
+    (True, True)
+    """
+    env = os.environ if environ is None else environ
+    platform = sys.platform if platform is None else platform
+    if not platform.startswith("linux") or any(env.get(k) for k in ("DISPLAY", "WAYLAND_DISPLAY", "QT_QPA_PLATFORM")):
+        return None
+    return ("no display to open a window on (neither DISPLAY nor WAYLAND_DISPLAY is set): "
+            "run it in a desktop session or over ssh -X")
 
 
 def split_layers(layers: list[LayerData]) -> tuple[list[LayerData], list[LayerData]]:

@@ -1,8 +1,8 @@
 """``detwave view RESULT``: a result folder in napari (the optional ``[viewer]`` extra).
 
 Exit status: 0 when the viewer was closed; 2 for bad usage: not a result folder,
-the recording gone or another one, or napari not installed (one line saying
-``install detwave[viewer]``).
+the recording gone or another one, napari not installed (one line saying
+``install detwave[viewer]``), or no display to open a window on.
 """
 from __future__ import annotations
 
@@ -40,9 +40,13 @@ def register(subparsers) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..viewer import napari_or_error, open_viewer
+    from ..errors import ResourceError
+    from ..viewer import display_problem, napari_or_error, open_viewer
 
     napari = napari_or_error()          # before reading anything: the missing extra is the likely error
+    problem = display_problem()
+    if problem:                         # (Qt would abort the interpreter with several lines)
+        raise ResourceError("display", problem)
     open_viewer(args.result, recording=args.recording, masks=not args.no_masks, show=True)
     napari.run()
     return 0

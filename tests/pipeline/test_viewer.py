@@ -212,6 +212,37 @@ def test_cli_without_napari_says_to_install_the_extra(result, monkeypatch, capsy
     assert INSTALL_HINT in err
 
 
+def _fake_napari(monkeypatch, calls):
+    """A stand-in napari module: the CLI's wiring is tested without Qt."""
+    import types
+
+    fake = types.ModuleType("napari")
+    fake.run = lambda: calls.append("run")
+    monkeypatch.setitem(sys.modules, "napari", fake)
+    monkeypatch.setitem(sys.modules, "napari.qt", types.ModuleType("napari.qt"))
+    monkeypatch.setattr("pipeline.viewer.open_viewer",
+                        lambda result, **kw: calls.append((result, kw)) or (None, None))
+
+
+def test_cli_opens_the_viewer_with_its_options(monkeypatch, tmp_path):
+    calls: list = []
+    _fake_napari(monkeypatch, calls)
+    monkeypatch.setenv("DISPLAY", ":99")
+    assert cli_main(["view", "res", "--recording", str(tmp_path / "r.tif"), "--no-masks"]) == 0
+    assert calls == [("res", {"recording": str(tmp_path / "r.tif"), "masks": False, "show": True}), "run"]
+
+
+def test_cli_without_a_display_says_so_in_one_line(monkeypatch, capsys):
+    calls: list = []
+    _fake_napari(monkeypatch, calls)
+    for name in ("DISPLAY", "WAYLAND_DISPLAY", "QT_QPA_PLATFORM"):
+        monkeypatch.delenv(name, raising=False)
+    monkeypatch.setattr(sys, "platform", "linux")
+    assert cli_main(["view", "res"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "no display" in err and calls == []
+
+
 def test_cli_help_lists_view(capsys):
     with pytest.raises(SystemExit) as exc:
         cli_main(["view", "--help"])
