@@ -250,13 +250,26 @@ def test_cli_help_lists_view(capsys):
 
 
 # ---------------------------------------------------------------------------- with napari
-def test_napari_takes_every_layer(layers):
+def test_napari_takes_every_layer(layers, monkeypatch):
     napari = pytest.importorskip("napari", reason="napari is not installed (pip install 'detwave[viewer]')")
     from napari.components import ViewerModel
 
+    from pipeline.io.recording import Recording
+
+    read: list[int] = []
+    rows = Recording.rows
+
+    def counting_rows(self, *args, **kwargs):
+        out = rows(self, *args, **kwargs)
+        read.append(out.shape[0])
+        return out
+
+    monkeypatch.setattr(Recording, "rows", counting_rows)
     main, diagrams = split_layers(layers)
     model = ViewerModel()
     made = add_layers(model, main)
+    # napari reads the frame it shows (for the image and for the labels), not the recording
+    assert 1 <= sum(read) <= 4
     assert [type(m).__name__ for m in made] == ["Image", "Labels", "Shapes", "Points"]
     assert [m.ndim for m in made] == [3, 3, 2, 3]        # the lines are 2-D: shown on every frame
     assert model.dims.ndim == 3 and model.dims.nsteps[0] == 200
