@@ -26,7 +26,7 @@ WAVE_COLUMNS = ["wave_id", "branch", "c_m_s", "c_stderr_m_s", "dx_um", "dx_stder
                 "zone_width_um", "frame_first", "frame_last", "t_first_s", "t_last_s",
                 # extras
                 "t_center_s", "x_first_px", "x_last_px", "n_frames_fit", "lines_used", "dx_agreement_um",
-                "dx_tracks_stderr_um", "n_slip_windows", "zone_width_int_um", "c_lines_m_s",
+                "dx_tracks_stderr_um", "n_slip_windows", "c_lines_m_s",
                 "zone_width_stderr_um", "zone_width_over_dx", "complete"]
 
 
@@ -508,7 +508,7 @@ def _measure_one_wave(rec, mm: MaskModel, tr: WaveTrack, g, times: np.ndarray, c
     if not (tt.min() - dt <= t_c <= tt.max() + dt):
         t_c = float("nan")
     dx_um = dxp * px * 1e6 * sliding_sign
-    zw_px, zw_se_px, zw_area_px = zone_width(cache, mm, g, times, exposure_s=exposure_s)
+    zw_px, zw_se_px = zone_width(cache, mm, g, times, exposure_s=exposure_s)
     zw_um = zw_px / cos * px * 1e6
     dx_se_um = sl["dx_stderr_px"] * px * 1e6
     dxt_um = step / cos * px * 1e6 * sliding_sign if np.isfinite(step) else np.nan
@@ -524,7 +524,6 @@ def _measure_one_wave(rec, mm: MaskModel, tr: WaveTrack, g, times: np.ndarray, c
         "dx_agreement_um": dxt_um - dx_um if np.isfinite(dxt_um) and np.isfinite(dx_um) else np.nan,
         "dx_tracks_stderr_um": step_se * px * 1e6 if np.isfinite(step_se) else np.nan,
         "n_slip_windows": int(sl["n_windows"]),
-        "zone_width_int_um": zw_area_px / cos * px * 1e6,
         "c_lines_m_s": ";".join(f"{n}={tr.fits[n].v * px / cos * sliding_sign:.6g}" for n in lines_used),
         "zone_width_stderr_um": zw_se_px / cos * px * 1e6,
         "zone_width_over_dx": zw_um / abs(dx_um) if np.isfinite(dx_um) and dx_um != 0 else np.nan,

@@ -32,6 +32,9 @@ _SQ2PI = np.sqrt(2 * np.pi)
 AMBIGUOUS_COST_RATIO = 1.2
 #: a zone smeared over more than this many times its width is not measured (NaN)
 MAX_BLUR_OVER_WIDTH = 1.5
+#: standard error floor of a width (px): scripts/zone_width_check.py finds biases up to
+#: this size on clean, well-resolved zones of the three renderers
+WIDTH_FLOOR_PX = 0.2
 
 
 def _psi(z):
@@ -87,8 +90,9 @@ def fit_zone_profile(x: np.ndarray, d: np.ndarray, xc0: float, width0: float, *,
     interval (``blur_max``), and the better fit is kept: the model being symmetric
     in width and blur, a free blur could not tell the zone from its smear.
     The depth is at most 1 (a fully detached pixel is as dark as the background).
-    Returns dict(width, xc, depth, base, sigma, blur, area_width, cost) or None
-    when the fit fails or finds no zone.
+    Returns dict(width, xc, depth, base, sigma, blur, area, cost) or None when the
+    fit fails or finds no zone; ``area`` is the darkness integrated over the base
+    across the smeared zone (px: about the width times the depth).
 
     Examples
     --------
@@ -158,11 +162,12 @@ def fit_profiles(X: np.ndarray, D: np.ndarray, xc0: np.ndarray, width0: float, b
             out.append(None)
             continue
         b = float(B[i, 0])
-        sel = valid[i] & (np.abs(X[i] - xc) <= 0.5 * (w + b) + 3 * sig + 2)
-        # the model's area is the width times the depth, whatever the blur
-        area = float(np.sum(D[i][sel] - base - slope * (X[i][sel] - xm[i, 0])) / a) if sel.any() else float("nan")
+        # the darkness over the base across the smeared zone: the width times the depth
+        # whatever the blur (less the optical blur's tails)
+        sel = valid[i] & (np.abs(X[i] - xc) <= 0.5 * (w + b))
+        area = float(np.sum(D[i][sel] - base - slope * (X[i][sel] - xm[i, 0]))) if sel.any() else float("nan")
         out.append({"width": w, "xc": xc, "depth": a, "base": base, "sigma": sig, "blur": b,
-                    "area_width": area, "cost": float(cost[i])})
+                    "area": area, "cost": float(cost[i])})
     return out
 
 
@@ -218,13 +223,13 @@ def zone_width(cache, mm, geom, times: np.ndarray, *, exposure_s: float | None, 
 
     Returns
     -------
-    width_px, stderr_px, area_width_px : float
-        Median width over the frames, its standard error, and the median of the
-        integrated darkness over the fitted depth (a second estimate); NaN when
-        the zone is never whole in view, or smeared by the exposure over more than
-        :data:`MAX_BLUR_OVER_WIDTH` times its width.
+    width_px, stderr_px : float
+        Median width over the frames and its standard error (their spread, with
+        the floor :data:`WIDTH_FLOOR_PX`); NaN when the zone is never whole in
+        view, or smeared by the exposure over more than :data:`MAX_BLUR_OVER_WIDTH`
+        times its width.
     """
-    nan3 = (float("nan"), float("nan"), float("nan"))
+    nan2 = (float("nan"), float("nan"))
     ch = mm.channel
     w = ch.width
     dt = float(np.median(np.diff(times))) if times.size > 1 else 1.0
@@ -292,12 +297,12 @@ def zone_width(cache, mm, geom, times: np.ndarray, *, exposure_s: float | None, 
             break
         w0 = max(2 * w0, 1.5 * float(np.median(ws)))
     if fits is None:
-        return nan3
+        return nan2
     # exposure unknown: the hypothesis (no blur / whole-interval blur) that fits the
     # wave's frames best together (one frame's texture can favour either)
     good = [hb for hb in hyps if fits[hb]]
     if not good:
-        return nan3
+        return nan2
     cost = {hb: sum(r["cost"] for r in fits[hb]) / len(fits[hb]) for hb in good}
     best = max(good, key=lambda hb: (len(fits[hb]), -cost[hb]))
     med, se = _median_se(np.array([r["width"] for r in fits[best]]))
@@ -307,12 +312,18 @@ def zone_width(cache, mm, geom, times: np.ndarray, *, exposure_s: float | None, 
         # soft zone): the difference of their widths is part of the error
         m2, _ = _median_se(np.array([r["width"] for r in fits[other[0]]]))
         se = float(np.hypot(se, 0.5 * (m2 - med)))
-    if best > MAX_BLUR_OVER_WIDTH * med:
-        # smeared over much more than its own width, the zone's edges are the smear's:
-        # its width is not measured (absent rather than wrong)
-        return nan3
-    aw = np.array([r["area_width"] for r in fits[best]])
-    return med, se, float(np.nanmedian(aw)) if np.isfinite(aw).any() else float("nan")
+    ar = np.array([r["area"] for r in fits[best]])
+    low = float(np.nanmedian(ar)) if np.isfinite(ar).any() else float("nan")
+    if best > MAX_BLUR_OVER_WIDTH * min(med, low if np.isfinite(low) else med):
+        # smeared over much more than its own width (or than the width a fully dark zone
+        # of its darkness would have, which it is at least), the zone's edges are the
+        # smear's: depth, optical blur and width trade off, and the width is not
+        # measured (absent rather than wrong)
+        return nan2
+    # the frames' spread misses what every frame shares (the band's average over a
+    # curved zone, the real edges against the model's): a floor measured on the renderers
+    se = float(np.hypot(se, WIDTH_FLOOR_PX))
+    return med, se
 
 
 def _centre_line_profile(cache, mm, f: int, x_c: float, reach: float, half_band: float):

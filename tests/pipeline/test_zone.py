@@ -55,3 +55,73 @@ def test_no_zone_no_fit():
     x = np.arange(0, 60.0)
     out = fit_profiles(x[None], rng.normal(0, 0.03, (1, x.size)), np.array([30.0]), 12.0, np.array([0.0]))
     assert out[0] is None or out[0]["depth"] < 0.15
+
+
+# --- the width measured on whole recordings against the renderers' truth --------------
+# (scripts/zone_width_check.py runs the full table: 10-80 µm, both branches, both
+# exposures, long trains; these are a few of its cases, kept fast)
+
+PX, DT = 2.8e-6, 2e-4
+
+
+def _synth_row(branch, zone_um, exposure_s, *, seed, stated=True):
+    from pipeline.measure import ArrayRecording, measure_recording
+    from pipeline.synth import SynthConfig, WaveSpec, render
+
+    c = 0.08 if branch == "+" else -0.04
+    n = int(np.ceil((256 + zone_um * 1e-6 / PX + 8) / (abs(c) * DT / PX) + 16))
+    cfg = SynthConfig(width=256, height=64, n_frames=n, frame_interval_s=DT, exposure_s=exposure_s, seed=seed,
+                      waves=[WaveSpec(branch, c, 30e-6, t_start_s=3 * DT, zone_width_m=zone_um * 1e-6)])
+    frames, truth = render(cfg)
+    rec = ArrayRecording(frames, PX, DT)
+    if stated:
+        rec.metadata.exposure_s = cfg.exposure     # as a camera file states it
+    m = measure_recording(rec, progress=False, workers=1)
+    assert len(m.waves) == 1
+    return m.waves.iloc[0], truth["waves"][0]
+
+
+@pytest.mark.parametrize("branch, zone_um, exposure_s, seed", [
+    ("-", 20.0, DT, 14),          # smear |c|·T = 2.9 px on a 7.1 px zone, deconvolved
+    ("-", 80.0, 0.1 * DT, 20),    # a wide lens-shaped zone, short exposure
+    ("+", 40.0, 0.1 * DT, 7),     # a chevron with wrinkles and a wake, short exposure
+    ("+", 80.0, DT, 9),           # ... and smeared by 5.7 px
+])
+def test_width_against_the_synth_truth(branch, zone_um, exposure_s, seed):
+    # the zone width is set apart from the unit slip (30 µm): the measured width is the
+    # renderer's zone width within 5 % (the issue's target; scripts/zone_width_check.py
+    # finds <= 1 % on these cases), its ratio to Δx the true ratio within 5 % + the
+    # slip's error, and the stated error covers the error (2 se)
+    row, tw = _synth_row(branch, zone_um, exposure_s, seed=seed)
+    err = row["zone_width_um"] - tw["zone_width_um"]
+    assert abs(err) < 0.05 * tw["zone_width_um"]
+    assert abs(err) < 2 * row["zone_width_stderr_um"]
+    assert abs(row["zone_width_over_dx"] / (tw["zone_width_um"] / tw["dx_um"]) - 1) < 0.06
+
+
+def test_a_zone_smeared_over_more_than_its_width_is_not_measured():
+    # a 10 µm (3.6 px) '+' zone smeared by |c|·T = 5.7 px: width, depth and optical blur
+    # trade off (the profile's plateau is depth·W/b, its ramps W long under a free σ):
+    # absent rather than wrong
+    row, _ = _synth_row("+", 10.0, DT, seed=1)
+    assert np.isnan(row["zone_width_um"]) and np.isnan(row["zone_width_stderr_um"])
+    assert np.isnan(row["zone_width_over_dx"])
+    # the same zone exposed for a tenth of the interval (0.6 px of smear) is measured
+    row, tw = _synth_row("+", 10.0, 0.1 * DT, seed=2)
+    assert abs(row["zone_width_um"] - 10.0) < 2 * row["zone_width_stderr_um"]
+
+
+@pytest.mark.parametrize("sign, zone_um", [(+1, 20.0), (-1, 40.0)])
+def test_width_on_the_second_renderer(sign, zone_um):
+    # tests/foreign_render.py (no code shared with pipeline.synth: a soft ellipse, an
+    # instantaneous frame, the exposure not stated): within 2 % (the check finds <= 1 %)
+    # and within 2 stated errors
+    from foreign_render import render as foreign_render
+
+    from pipeline.measure import ArrayRecording, measure_recording
+
+    frames = foreign_render(6.0, 30e-6 / PX, zone_um * 1e-6 / PX, sign=sign, width=384, height=96, seed=3)
+    m = measure_recording(ArrayRecording(frames, PX, DT), progress=False, workers=1)
+    row = m.waves.iloc[0]
+    err = row["zone_width_um"] - zone_um
+    assert abs(err) < 0.02 * zone_um and abs(err) < 2 * row["zone_width_stderr_um"]
