@@ -18,9 +18,11 @@ standard error. The renderers:
   long train of each branch, zone ≠ Δx.
 
 Per wave it prints the true width, the measured one with its standard error,
-the error, whether |error| < 2 standard errors, the integrated-darkness column
-and whether it is below the truth; then the median and the worst |error| per
-renderer (targets: 5 % and 15 %).
+the error, whether |error| < 2 standard errors, and the ratio to the unit slip
+(the theory predicts 1; here the renderer's own ratio); then per renderer the
+median and the worst |error| of the widths measured (targets: 5 % and 15 %), how
+many were covered by 2 standard errors, and how many were not measured (a zone
+smeared over more than 1.5 widths: NaN, by design).
 
 Usage: ``python scripts/zone_width_check.py [--quick] [-k NAME]``
 """
@@ -129,11 +131,10 @@ def run(case: dict) -> list[dict]:
             continue
         w, se = float(r["zone_width_um"]), float(r["zone_width_stderr_um"])
         rows.append({"renderer": kind, "case": case["name"], "true": tw["w_um"], "meas": w, "se": se,
-                     "err": w / tw["w_um"] - 1, "int": float(r["zone_width_int_um"]),
-                     "ratio": float(r["zone_width_over_dx"]), "true_ratio": tw["w_um"] / tw["dx_um"]})
+                     "err": w / tw["w_um"] - 1, "ratio": float(r["zone_width_over_dx"]), "true_ratio": tw["w_um"] / tw["dx_um"]})
     if not rows:
         rows.append({"renderer": kind, "case": case["name"], "true": truths[0]["w_um"], "meas": np.nan,
-                     "se": np.nan, "err": np.nan, "int": np.nan, "ratio": np.nan, "true_ratio": np.nan})
+                     "se": np.nan, "err": np.nan, "ratio": np.nan, "true_ratio": np.nan})
     return rows
 
 
@@ -143,30 +144,27 @@ def main(argv=None) -> int:
     ap.add_argument("-k", default="", help="only cases whose renderer or name contains this")
     a = ap.parse_args(argv)
     todo = [c for c in cases(a.quick) if a.k in c["renderer"] + " " + c["name"]]
-    print("| renderer | case | true µm | measured µm | stderr µm | error % | <2se | int µm | int<true "
-          "| W/Δx (true) |")
-    print("|---|---|---|---|---|---|---|---|---|---|")
+    print("| renderer | case | true µm | measured µm | stderr µm | error % | < 2 se | W/Δx (true) |")
+    print("|---|---|---|---|---|---|---|---|")
     allrows = []
     t0 = time.perf_counter()
     for c in todo:
         for r in run(c):
             allrows.append(r)
-            cover = abs(r["meas"] - r["true"]) < 2 * r["se"]
+            cover = "yes" if abs(r["meas"] - r["true"]) < 2 * r["se"] else "NO"
             print(f"| {r['renderer']} | {r['case']} | {r['true']:.1f} | {r['meas']:.2f} | {r['se']:.2f} "
-                  f"| {100 * r['err']:+.1f} | {'yes' if cover else 'NO'} | {r['int']:.2f} "
-                  f"| {'yes' if r['int'] < r['true'] else 'NO'} | {r['ratio']:.3f} ({r['true_ratio']:.3f}) |",
-                  flush=True)
+                  f"| {100 * r['err']:+.1f} | {cover if np.isfinite(r['meas']) else 'not measured'} "
+                  f"| {r['ratio']:.3f} ({r['true_ratio']:.3f}) |", flush=True)
     print(f"\n({time.perf_counter() - t0:.0f} s)\n")
-    print("| renderer | waves | median abs error % | worst abs error % | covered by 2 se | int below truth |")
+    print("| renderer | waves | not measured | median abs error % | worst abs error % | covered by 2 se |")
     print("|---|---|---|---|---|---|")
     for kind in dict.fromkeys(r["renderer"] for r in allrows):
         rs = [r for r in allrows if r["renderer"] == kind]
-        e = np.abs([r["err"] for r in rs])
-        e = np.where(np.isfinite(e), e, np.inf)
-        cov = sum(abs(r["meas"] - r["true"]) < 2 * r["se"] for r in rs)
-        below = sum(r["int"] < r["true"] for r in rs)
-        print(f"| {kind} | {len(rs)} | {100 * np.median(e):.1f} | {100 * np.max(e):.1f} | {cov}/{len(rs)} "
-              f"| {below}/{len(rs)} |")
+        ok = [r for r in rs if np.isfinite(r["meas"])]
+        e = np.abs([r["err"] for r in ok]) if ok else np.array([np.nan])
+        cov = sum(abs(r["meas"] - r["true"]) < 2 * r["se"] for r in ok)
+        print(f"| {kind} | {len(rs)} | {len(rs) - len(ok)} | {100 * np.median(e):.1f} | {100 * np.max(e):.1f} "
+              f"| {cov}/{len(ok)} |")
     return 0
 
 
