@@ -14,10 +14,15 @@ optical blur ``σ``:
     x±± = (x − x_c ± W/2 ± b/2)/σ,  ψ(z) = z Φ(z) + φ(z)
 
 (the box ⊛ box ⊛ Gaussian in closed form). ``W`` and ``b`` enter symmetrically:
-with a known exposure ``b`` is fixed; without it the better of two fits is kept,
-``b = 0`` (a short exposure) and ``b = |v| · frame interval`` (the whole interval). The width is the median over the frames,
-its standard error from their spread. A robust (soft-L1) fit keeps the wake and
-the texture from pulling it.
+with a known exposure ``b`` is fixed (the smear is deconvolved: a zone seen in a
+frame exposed for T is W + |v|·T wide); without it the better of two fits is
+kept, ``b = 0`` (a short exposure) and ``b = |v| · frame interval`` (the whole
+interval). The width is the median over the frames, its standard error from
+their spread with a floor. A robust (soft-L1) fit keeps the wake and the texture
+from pulling it. A zone smeared over more than :data:`MAX_BLUR_OVER_WIDTH` times
+its width has no width (its plateau is ``A·W/b`` and its ramps ``W`` long under a
+free ``σ``: width, depth and optical blur trade off). Accuracy on three
+renderers: docs/zone_width.md (``scripts/zone_width_check.py``).
 """
 from __future__ import annotations
 

@@ -131,7 +131,8 @@ def run(case: dict) -> list[dict]:
             continue
         w, se = float(r["zone_width_um"]), float(r["zone_width_stderr_um"])
         rows.append({"renderer": kind, "case": case["name"], "true": tw["w_um"], "meas": w, "se": se,
-                     "err": w / tw["w_um"] - 1, "ratio": float(r["zone_width_over_dx"]), "true_ratio": tw["w_um"] / tw["dx_um"]})
+                     "err": w / tw["w_um"] - 1, "ratio": float(r["zone_width_over_dx"]),
+                     "true_ratio": tw["w_um"] / tw["dx_um"]})
     if not rows:
         rows.append({"renderer": kind, "case": case["name"], "true": truths[0]["w_um"], "meas": np.nan,
                      "se": np.nan, "err": np.nan, "ratio": np.nan, "true_ratio": np.nan})
