@@ -508,7 +508,7 @@ def _measure_one_wave(rec, mm: MaskModel, tr: WaveTrack, g, times: np.ndarray, c
     if not (tt.min() - dt <= t_c <= tt.max() + dt):
         t_c = float("nan")
     dx_um = dxp * px * 1e6 * sliding_sign
-    zw_px, zw_se_px = zone_width(cache, mm, g, times, exposure_s=exposure_s)
+    zw_px, zw_se_px = zone_width(cache, mm, g, times, exposure_s=exposure_s, covered=covered)
     zw_um = zw_px / cos * px * 1e6
     dx_se_um = sl["dx_stderr_px"] * px * 1e6
     dxt_um = step / cos * px * 1e6 * sliding_sign if np.isfinite(step) else np.nan

@@ -35,8 +35,16 @@ _SQ2PI = np.sqrt(2 * np.pi)
 #: exposure unknown: the two blur hypotheses are told apart only when the worse one's
 #: mean robust cost exceeds the better one's by this factor
 AMBIGUOUS_COST_RATIO = 1.2
-#: a zone smeared over more than this many times its width is not measured (NaN)
-MAX_BLUR_OVER_WIDTH = 1.5
+#: a zone smeared over more than this many times its width is not measured (NaN): box ⊛ box
+#: is symmetric in W and b, a trapezoid whose ramps are min(W, b) long and whose top is
+#: |W − b|; beyond b = W the width is read from the ramps alone, where the optical blur
+#: competes with it
+MAX_BLUR_OVER_WIDTH = 1.0
+#: clean frames averaged for the contact's image before and after the wave
+N_REFERENCE_FRAMES = 4
+#: normalised contact level below which a pixel of the centre line shows no zone (a mark
+#: of the contact as dark as a detached zone hides it)
+MIN_REFERENCE_LEVEL = 0.5
 #: standard error floor of a width (px): scripts/zone_width_check.py finds biases up to
 #: this size on clean, well-resolved zones of the three renderers
 WIDTH_FLOOR_PX = 0.2
@@ -210,7 +218,8 @@ def _robust_lm_batch(model, p0, lo, hi, f_scale, n_iter: int = 40):
     return p, cost
 
 
-def zone_width(cache, mm, geom, times: np.ndarray, *, exposure_s: float | None, n_frames: int = 9):
+def zone_width(cache, mm, geom, times: np.ndarray, *, exposure_s: float | None, covered: np.ndarray | None = None,
+               n_frames: int = 9):
     """Width of a wave's detached zone on the strip's centre line at its mid-crossing (px along x).
 
     Parameters
@@ -223,6 +232,11 @@ def zone_width(cache, mm, geom, times: np.ndarray, *, exposure_s: float | None, 
         Frame times (s).
     exposure_s : float or None
         The exposure (motion blur = |v| · exposure); None when unknown.
+    covered : ndarray of bool, optional
+        (frames, columns) covered by some wave's zone, guard or wake
+        (:func:`pipeline.slip.coverage`): the frames that are clean over a window
+        give its contact image before and after the wave. Without it, this wave's
+        own law decides.
     n_frames : int
         Frames nearest the mid-crossing that are fitted.
 
@@ -233,65 +247,35 @@ def zone_width(cache, mm, geom, times: np.ndarray, *, exposure_s: float | None, 
         the floor :data:`WIDTH_FLOOR_PX`); NaN when the zone is never whole in
         view, or smeared by the exposure over more than :data:`MAX_BLUR_OVER_WIDTH`
         times its width.
+
+    Examples
+    --------
+    >>> from pipeline.measure import ArrayRecording, measure_recording
+    >>> from pipeline.synth import SynthConfig, WaveSpec, render
+    >>> cfg = SynthConfig(width=192, height=64, n_frames=60, seed=3,
+    ...                   waves=[WaveSpec("-", -0.04, 30e-6, t_start_s=6e-4, zone_width_m=50e-6)])
+    >>> frames, truth = render(cfg)
+    >>> rec = ArrayRecording(frames, cfg.pixel_size_m, cfg.frame_interval_s)
+    >>> rec.metadata.exposure_s = cfg.exposure          # as a camera file states it
+    >>> row = measure_recording(rec, progress=False, workers=1).waves.iloc[0]
+    >>> bool(abs(row["zone_width_um"] - 50.0) < 2 * row["zone_width_stderr_um"] < 3.0)
+    True
     """
     nan2 = (float("nan"), float("nan"))
-    ch = mm.channel
-    w = ch.width
     dt = float(np.median(np.diff(times))) if times.size > 1 else 1.0
     v = abs(geom.v)
     blur = None if exposure_s is None or not np.isfinite(exposure_s) else v * float(exposure_s)
     b_max = v * dt if blur is None else blur
     hyps = [blur] if blur is not None else sorted({0.0, float(b_max)})
-
-    def fit_frames(w0):
-        """The frames' fits (per blur hypothesis) in windows sized for a zone ~w0 wide."""
-        reach = 0.5 * (w0 + b_max) + max(8.0, 0.6 * w0) + 3
-        f0, f1 = max(geom.frame_first, 0), min(geom.frame_last, times.size - 1)
-        frames = np.arange(f0, f1 + 1)
-        if frames.size == 0:
-            return None
-        e_half = 0.5 * (exposure_s if blur is not None else 0.0)
-        xc = geom.x(times[frames] + e_half)
-        whole = (xc - reach >= 0) & (xc + reach <= w - 1)
-        if not whole.any():
-            return None
-        frames, xc = frames[whole], xc[whole]
-        t_mid = float(geom.t_at(0.5 * (w - 1))) if geom.v != 0 else float(np.mean(times[frames]))
-        order = np.argsort(np.abs(times[frames] - t_mid))[:n_frames]
-        # the centre line and a band of +-6 % of the channel width around it
-        half_band = max(1.0, 0.06 * ch.width_px)
-        fits = {hb: [] for hb in hyps}
-        rows_x, rows_d, rows_xc = [], [], []
-        for k in order:
-            f, x_c = int(frames[k]), float(xc[k])
-            prof = _centre_line_profile(cache, mm, f, x_c, reach, half_band)
-            if prof is None:
-                continue
-            cols, d = prof
-            rows_x.append(cols.astype(float))
-            rows_d.append(d)
-            rows_xc.append(x_c)
-        if not rows_x:
-            return None
-        m = max(len(r) for r in rows_x)
-        X = np.array([np.pad(r, (0, m - len(r)), mode="edge") for r in rows_x])
-        D = np.array([np.pad(r, (0, m - len(r)), constant_values=np.nan) for r in rows_d])
-        k = len(rows_x)
-        res = fit_profiles(np.tile(X, (len(hyps), 1)), np.tile(D, (len(hyps), 1)), np.tile(rows_xc, len(hyps)),
-                           w0, np.repeat(hyps, k))
-        for j, hb in enumerate(hyps):
-            for i in range(k):
-                r = res[j * k + i]
-                if r is not None and abs(r["xc"] - rows_xc[i]) < 0.5 * w0 + 4:
-                    fits[hb].append(r)
-        return fits, reach
-
+    e_half = 0.5 * (exposure_s if blur is not None else 0.0)
+    if covered is None:
+        covered = _own_coverage(geom, times, mm.channel.width, 0.5 * b_max)
     # the channel-wide width (the first guess) can be far from the centre line's (a lens-
     # shaped zone): when the fitted zone fills its window, fit again in a wider one
     w0 = 2 * geom.half_width
     fits = None
     for _ in range(3):
-        out = fit_frames(w0)
+        out = _fit_frames(cache, mm, geom, times, covered, w0, hyps, b_max, e_half, n_frames)
         if out is None:
             break                  # a wider window is never whole in view: keep what we have
         fits, reach = out
@@ -303,38 +287,105 @@ def zone_width(cache, mm, geom, times: np.ndarray, *, exposure_s: float | None, 
         w0 = max(2 * w0, 1.5 * float(np.median(ws)))
     if fits is None:
         return nan2
+    return _width_of_fits(fits, hyps)
+
+
+def _width_of_fits(fits: dict, hyps: list) -> tuple[float, float]:
+    """The width and its error from the frames' fits per blur hypothesis."""
     # exposure unknown: the hypothesis (no blur / whole-interval blur) that fits the
     # wave's frames best together (one frame's texture can favour either)
     good = [hb for hb in hyps if fits[hb]]
     if not good:
-        return nan2
+        return float("nan"), float("nan")
     cost = {hb: sum(r["cost"] for r in fits[hb]) / len(fits[hb]) for hb in good}
     best = max(good, key=lambda hb: (len(fits[hb]), -cost[hb]))
     med, se = _median_se(np.array([r["width"] for r in fits[best]]))
     other = [hb for hb in good if hb != best]
-    if other and cost[other[0]] < AMBIGUOUS_COST_RATIO * cost[best]:
+    ambiguous = bool(other) and cost[other[0]] < AMBIGUOUS_COST_RATIO * cost[best]
+    if ambiguous:
         # both fit about as well (a zone much narrower than its smear looks like a wide
         # soft zone): the difference of their widths is part of the error
         m2, _ = _median_se(np.array([r["width"] for r in fits[other[0]]]))
         se = float(np.hypot(se, 0.5 * (m2 - med)))
-    ar = np.array([r["area"] for r in fits[best]])
-    low = float(np.nanmedian(ar)) if np.isfinite(ar).any() else float("nan")
-    if best > MAX_BLUR_OVER_WIDTH * min(med, low if np.isfinite(low) else med):
-        # smeared over much more than its own width (or than the width a fully dark zone
-        # of its darkness would have, which it is at least), the zone's edges are the
-        # smear's: depth, optical blur and width trade off, and the width is not
-        # measured (absent rather than wrong)
-        return nan2
+    if any(_too_smeared(fits[hb], hb) for hb in ([best] + other[:1] if ambiguous else [best])):
+        # smeared over much more than its own width (by the exposure stated, or by one
+        # that fits about as well), the zone's edges are the smear's: depth, optical
+        # blur and width trade off, and the width is not measured (absent, not wrong)
+        return float("nan"), float("nan")
     # the frames' spread misses what every frame shares (the band's average over a
     # curved zone, the real edges against the model's): a floor measured on the renderers
-    se = float(np.hypot(se, WIDTH_FLOOR_PX))
-    return med, se
+    return med, float(np.hypot(se, WIDTH_FLOOR_PX))
 
 
-def _centre_line_profile(cache, mm, f: int, x_c: float, reach: float, half_band: float):
-    """Darkness ``1 − n`` of frame ``f`` along the strip's centre line (a band of
-    ±``half_band`` rows around it) over the columns within ``reach`` of ``x_c``:
-    (columns, darkness), or None when the band leaves the cached rows."""
+def _too_smeared(fits: list, blur: float) -> bool:
+    """Whether the blur exceeds :data:`MAX_BLUR_OVER_WIDTH` times the frames' median width."""
+    return blur > MAX_BLUR_OVER_WIDTH * float(np.median([r["width"] for r in fits]))
+
+
+def _own_coverage(geom, times: np.ndarray, width: int, half_blur: float) -> np.ndarray:
+    """(frames, columns) covered by this wave's zone (its law, smear and a guard)."""
+    xc = geom.x(times)[:, None]
+    half = geom.half_width + half_blur + 4.0
+    return np.abs(np.arange(width)[None, :] - xc) <= half
+
+
+def _fit_frames(cache, mm, geom, times, covered, w0: float, hyps: list, b_max: float, e_half: float,
+                n_frames: int):
+    """The frames' fits (per blur hypothesis) in windows sized for a zone ~w0 wide, and
+    the windows' reach; None when no window is whole in view."""
+    ch = mm.channel
+    w = ch.width
+    reach = 0.5 * (w0 + b_max) + max(8.0, 0.6 * w0) + 3
+    f0, f1 = max(geom.frame_first, 0), min(geom.frame_last, times.size - 1)
+    frames = np.arange(f0, f1 + 1)
+    if frames.size == 0:
+        return None
+    xc = geom.x(times[frames] + e_half)
+    whole = (xc - reach >= 0) & (xc + reach <= w - 1)
+    if not whole.any():
+        return None
+    frames, xc = frames[whole], xc[whole]
+    t_mid = float(geom.t_at(0.5 * (w - 1))) if geom.v != 0 else float(np.mean(times[frames]))
+    order = np.argsort(np.abs(times[frames] - t_mid))[:n_frames]
+    # the centre line and a band of +-6 % of the channel width around it
+    half_band = max(1.0, 0.06 * ch.width_px)
+    rows_x, rows_d, rows_xc = [], [], []
+    for k in order:
+        f, x_c = int(frames[k]), float(xc[k])
+        prof = _centre_line_profile(cache, mm, f, x_c, reach, half_band, covered=covered, ahead=np.sign(geom.v))
+        if prof is None:
+            continue
+        rows_x.append(prof[0].astype(float))
+        rows_d.append(prof[1])
+        rows_xc.append(x_c)
+    if not rows_x:
+        return None
+    m = max(len(r) for r in rows_x)
+    X = np.array([np.pad(r, (0, m - len(r)), mode="edge") for r in rows_x])
+    D = np.array([np.pad(r, (0, m - len(r)), constant_values=np.nan) for r in rows_d])
+    k = len(rows_x)
+    res = fit_profiles(np.tile(X, (len(hyps), 1)), np.tile(D, (len(hyps), 1)), np.tile(rows_xc, len(hyps)),
+                       w0, np.repeat(hyps, k))
+    fits = {hb: [res[j * k + i] for i in range(k)
+                 if res[j * k + i] is not None and abs(res[j * k + i]["xc"] - rows_xc[i]) < 0.5 * w0 + 4]
+            for j, hb in enumerate(hyps)}
+    return fits, reach
+
+
+def _centre_line_profile(cache, mm, f: int, x_c: float, reach: float, half_band: float, *,
+                         covered: np.ndarray, ahead: float):
+    """Darkness of frame ``f`` along the strip's centre line (a band of ±``half_band``
+    rows around it) over the columns within ``reach`` of ``x_c``: (columns, darkness),
+    or None when the band leaves the cached rows.
+
+    The darkness is ``1 − n/ref``: ``n`` this frame's normalised image, ``ref`` the
+    contact's, ahead of the zone (``ahead`` = the sign of its motion along x) as it
+    was in the last frames before, behind it as it is in the first frames after,
+    where no zone covers the window (``covered``); 1 (the contact level) on a side
+    without such frames. The contact's own marks — dark particles the material
+    carries, its texture, dust — then leave the profile, though in one frame they
+    look like the zone; where the contact is darker than
+    :data:`MIN_REFERENCE_LEVEL`, the darkness is NaN."""
     ch = mm.channel
     w = ch.width
     c0, c1 = int(max(0, np.floor(x_c - reach))), int(min(w, np.ceil(x_c + reach) + 1))
@@ -344,15 +395,27 @@ def _centre_line_profile(cache, mm, f: int, x_c: float, reach: float, half_band:
     r_hi = int(np.ceil(rows.max() + half_band)) + 1 - cache.r0
     if r_lo < 0 or r_hi > cache.r1 - cache.r0:
         return None
-    # whole rows: the normalisation's background and span are per pixel of the view
-    img = cache.crop([f], (r_lo, r_hi))[0]
-    n = mm.normalize(img, cache.r0 + r_lo, smoothed=False, gain=1.0)[:, c0:c1]
     rr = np.arange(r_lo, r_hi)[:, None] + cache.r0
     band = np.abs(rr - rows[None, :]) <= half_band
     valid = mm.valid_mask[cache.r0 + r_lo:cache.r0 + r_hi, c0:c1] & band
     cnt = valid.sum(axis=0)
-    d = np.where(cnt > 0, 1.0 - np.sum(np.where(valid, n, 0.0), axis=0) / np.maximum(cnt, 1), np.nan)
-    return cols, d
+
+    def level(img):
+        # whole rows: the normalisation's background and span are per pixel of the view
+        n = mm.normalize(img, cache.r0 + r_lo, smoothed=False, gain=1.0)[:, c0:c1]
+        return np.where(cnt > 0, np.sum(np.where(valid, n, 0.0), axis=0) / np.maximum(cnt, 1), np.nan)
+
+    clean = np.flatnonzero(~covered[:, c0:c1].any(axis=1))
+    before, after = clean[clean < f][-N_REFERENCE_FRAMES:], clean[clean > f][:N_REFERENCE_FRAMES]
+    ref_b = level(cache.mean(before, (r_lo, r_hi))) if before.size else 1.0
+    ref_a = level(cache.mean(after, (r_lo, r_hi))) if after.size else 1.0
+    ref = np.where(ahead * (cols - x_c) > 0, ref_b, ref_a)
+    # the frame is the contact's image darkened by the zone (to the off-contact level 0)
+    # where it is detached: the darkness 1 − n/ref; where the contact itself is dark
+    # (a mark), the zone is not seen
+    with np.errstate(invalid="ignore", divide="ignore"):
+        d = 1.0 - level(cache.crop([f], (r_lo, r_hi))[0]) / ref
+    return cols, np.where(ref >= MIN_REFERENCE_LEVEL, d, np.nan)
 
 
 def _median_se(ws: np.ndarray) -> tuple[float, float]:
