@@ -5,7 +5,9 @@ The theory predicts that a wave's zone spans exactly its unit slip Δx along x
 its standard error.
 
 In each of the frames nearest the wave's crossing of the view centre (the zone
-whole in view), the darkness ``1 − n`` along the centre line is fitted by a
+whole in view), the darkness along the centre line — the normalised contact's
+image in clean frames before (ahead of the zone) or after the wave (behind it),
+minus this frame's, so that the marks of the contact leave it — is fitted by a
 zone of width ``W`` and depth ``A`` on a sloping base, seen through the motion
 blur of the exposure (a box of length ``b = |v| · exposure``) and a Gaussian
 optical blur ``σ``:
@@ -21,7 +23,8 @@ interval). The width is the median over the frames, its standard error from
 their spread with a floor. A robust (soft-L1) fit keeps the wake and the texture
 from pulling it. A zone smeared over more than :data:`MAX_BLUR_OVER_WIDTH` times
 its width has no width (its plateau is ``A·W/b`` and its ramps ``W`` long under a
-free ``σ``: width, depth and optical blur trade off). Accuracy on three
+free ``σ``: width, depth and optical blur trade off), nor, with the exposure
+unknown, one for which a smear above its width fits as well. Accuracy on three
 renderers: docs/zone_width.md (``scripts/zone_width_check.py``).
 """
 from __future__ import annotations
@@ -38,8 +41,9 @@ AMBIGUOUS_COST_RATIO = 1.2
 #: a zone smeared over more than this many times its width is not measured (NaN): box ⊛ box
 #: is symmetric in W and b, a trapezoid whose ramps are min(W, b) long and whose top is
 #: |W − b|; beyond b = W the width is read from the ramps alone, where the optical blur
-#: competes with it
-MAX_BLUR_OVER_WIDTH = 1.0
+#: competes with it (scripts/zone_width_check.py: still within 5 % up to 1.5 with the
+#: exposure known)
+MAX_BLUR_OVER_WIDTH = 1.5
 #: clean frames averaged for the contact's image before and after the wave
 N_REFERENCE_FRAMES = 4
 #: normalised contact level below which a pixel of the centre line shows no zone (a mark
@@ -307,19 +311,22 @@ def _width_of_fits(fits: dict, hyps: list) -> tuple[float, float]:
         # soft zone): the difference of their widths is part of the error
         m2, _ = _median_se(np.array([r["width"] for r in fits[other[0]]]))
         se = float(np.hypot(se, 0.5 * (m2 - med)))
-    if any(_too_smeared(fits[hb], hb) for hb in ([best] + other[:1] if ambiguous else [best])):
-        # smeared over much more than its own width (by the exposure stated, or by one
-        # that fits about as well), the zone's edges are the smear's: depth, optical
-        # blur and width trade off, and the width is not measured (absent, not wrong)
+    if _too_smeared(fits[best], best, MAX_BLUR_OVER_WIDTH) or \
+            (ambiguous and _too_smeared(fits[other[0]], other[0], 1.0)):
+        # smeared over much more than its own width, the zone's edges are the smear's:
+        # depth, optical blur and width trade off. Exposure unknown, an alternative that
+        # fits as well with a smear above its width: which side of the trapezoid is the
+        # zone and which the smear the data cannot tell (W and b swap). Not measured
+        # (absent rather than wrong)
         return float("nan"), float("nan")
     # the frames' spread misses what every frame shares (the band's average over a
     # curved zone, the real edges against the model's): a floor measured on the renderers
     return med, float(np.hypot(se, WIDTH_FLOOR_PX))
 
 
-def _too_smeared(fits: list, blur: float) -> bool:
-    """Whether the blur exceeds :data:`MAX_BLUR_OVER_WIDTH` times the frames' median width."""
-    return blur > MAX_BLUR_OVER_WIDTH * float(np.median([r["width"] for r in fits]))
+def _too_smeared(fits: list, blur: float, limit: float) -> bool:
+    """Whether the blur exceeds ``limit`` times the frames' median width."""
+    return blur > limit * float(np.median([r["width"] for r in fits]))
 
 
 def _own_coverage(geom, times: np.ndarray, width: int, half_blur: float) -> np.ndarray:
@@ -378,7 +385,7 @@ def _centre_line_profile(cache, mm, f: int, x_c: float, reach: float, half_band:
     rows around it) over the columns within ``reach`` of ``x_c``: (columns, darkness),
     or None when the band leaves the cached rows.
 
-    The darkness is ``1 − n/ref``: ``n`` this frame's normalised image, ``ref`` the
+    The darkness is ``ref − n``: ``n`` this frame's normalised image, ``ref`` the
     contact's, ahead of the zone (``ahead`` = the sign of its motion along x) as it
     was in the last frames before, behind it as it is in the first frames after,
     where no zone covers the window (``covered``); 1 (the contact level) on a side
@@ -410,11 +417,12 @@ def _centre_line_profile(cache, mm, f: int, x_c: float, reach: float, half_band:
     ref_b = level(cache.mean(before, (r_lo, r_hi))) if before.size else 1.0
     ref_a = level(cache.mean(after, (r_lo, r_hi))) if after.size else 1.0
     ref = np.where(ahead * (cols - x_c) > 0, ref_b, ref_a)
-    # the frame is the contact's image darkened by the zone (to the off-contact level 0)
-    # where it is detached: the darkness 1 − n/ref; where the contact itself is dark
-    # (a mark), the zone is not seen
-    with np.errstate(invalid="ignore", divide="ignore"):
-        d = 1.0 - level(cache.crop([f], (r_lo, r_hi))[0]) / ref
+    # the frame is the contact's image darkened by the zone where it is detached; where
+    # the contact itself is dark (a mark), the zone is not seen. (The ratio 1 − n/ref,
+    # exact for a texture that multiplies, amplifies the reference's noise: at SNR 3
+    # scripts/accuracy.py finds +19 % against +0.6 % for the difference.)
+    with np.errstate(invalid="ignore"):
+        d = ref - level(cache.crop([f], (r_lo, r_hi))[0])
     return cols, np.where(ref >= MIN_REFERENCE_LEVEL, d, np.nan)
 
 

@@ -64,11 +64,11 @@ def test_no_zone_no_fit():
 PX, DT = 2.8e-6, 2e-4
 
 
-def _synth_row(branch, zone_um, exposure_s, *, seed, stated=True):
+def _synth_row(branch, zone_um, exposure_s, *, seed, stated=True, speed=None):
     from pipeline.measure import ArrayRecording, measure_recording
     from pipeline.synth import SynthConfig, WaveSpec, render
 
-    c = 0.08 if branch == "+" else -0.04
+    c = speed if speed is not None else (0.08 if branch == "+" else -0.04)
     n = int(np.ceil((256 + zone_um * 1e-6 / PX + 8) / (abs(c) * DT / PX) + 16))
     cfg = SynthConfig(width=256, height=64, n_frames=n, frame_interval_s=DT, exposure_s=exposure_s, seed=seed,
                       waves=[WaveSpec(branch, c, 30e-6, t_start_s=3 * DT, zone_width_m=zone_um * 1e-6)])
@@ -100,12 +100,17 @@ def test_width_against_the_synth_truth(branch, zone_um, exposure_s, seed):
 
 
 def test_a_zone_smeared_over_more_than_its_width_is_not_measured():
-    # a 10 µm (3.6 px) '+' zone smeared by |c|·T = 5.7 px: width, depth and optical blur
-    # trade off (the profile's plateau is depth·W/b, its ramps W long under a free σ):
-    # absent rather than wrong
-    row, _ = _synth_row("+", 10.0, DT, seed=1)
+    # a 10 µm (3.6 px) '+' zone smeared by |c|·T = 8.6 px (2.4 widths, beyond the 1.5
+    # allowed): width, depth and optical blur trade off (the profile's plateau is
+    # depth·W/b, its ramps W long under a free σ): absent rather than wrong
+    row, _ = _synth_row("+", 10.0, DT, seed=1, speed=0.12)
     assert np.isnan(row["zone_width_um"]) and np.isnan(row["zone_width_stderr_um"])
     assert np.isnan(row["zone_width_over_dx"])
+    # exposure unknown and a 5.7 px smear (1.6 widths): "no smear" and "smeared over the
+    # whole interval" fit alike, and the second has the smear wider than the zone, so
+    # that which is the zone and which the smear cannot be told
+    row, _ = _synth_row("+", 10.0, DT, seed=3, stated=False)
+    assert np.isnan(row["zone_width_um"])
     # the same zone exposed for a tenth of the interval (0.6 px of smear) is measured
     row, tw = _synth_row("+", 10.0, 0.1 * DT, seed=2)
     assert abs(row["zone_width_um"] - 10.0) < 2 * row["zone_width_stderr_um"]
