@@ -41,8 +41,8 @@ AMBIGUOUS_COST_RATIO = 1.2
 #: a zone smeared over more than this many times its width is not measured (NaN): box ⊛ box
 #: is symmetric in W and b, a trapezoid whose ramps are min(W, b) long and whose top is
 #: |W − b|; beyond b = W the width is read from the ramps alone, where the optical blur
-#: competes with it (scripts/zone_width_check.py: still within 5 % up to 1.5 with the
-#: exposure known)
+#: competes with it; with the exposure known, up to 1.5 widths stay within 10 %
+#: (docs/zone_width.md)
 MAX_BLUR_OVER_WIDTH = 1.5
 #: clean frames averaged for the contact's image before and after the wave
 N_REFERENCE_FRAMES = 4
@@ -419,8 +419,8 @@ def _centre_line_profile(cache, mm, f: int, x_c: float, reach: float, half_band:
     ref = np.where(ahead * (cols - x_c) > 0, ref_b, ref_a)
     # the frame is the contact's image darkened by the zone where it is detached; where
     # the contact itself is dark (a mark), the zone is not seen. (The ratio 1 − n/ref,
-    # exact for a texture that multiplies, amplifies the reference's noise: at SNR 3
-    # scripts/accuracy.py finds +19 % against +0.6 % for the difference.)
+    # exact for a texture that multiplies, amplifies the reference's noise where the
+    # contact is dim: docs/zone_width.md.)
     with np.errstate(invalid="ignore"):
         d = ref - level(cache.crop([f], (r_lo, r_hi))[0])
     return cols, np.where(ref >= MIN_REFERENCE_LEVEL, d, np.nan)
