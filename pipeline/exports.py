@@ -13,8 +13,8 @@ folder (:meth:`pipeline.job.Result.save` calls it)::
 
 Conventions (:data:`FORMAT_VERSION` in ``summary.json["format_version"]``):
 
-* every column name carries its unit (``_m``, ``_s``, ``_px``, ``_um``, ``_m_s``);
-  a column without a suffix is a count, an index or a name;
+* every column, its unit and meaning are listed in :mod:`pipeline.schema`, the
+  CSV text is :func:`pipeline.schema.csv_text`;
 * x is along the image's x axis (the columns of the frames, from the left
   edge, increasing to the right), in bands.csv, tracks.csv and
   slip_profiles.csv alike, whatever the sliding direction; ``ux_m`` of
@@ -47,43 +47,20 @@ from typing import Any, Mapping
 import numpy as np
 import pandas as pd
 
+from . import schema
+from .schema import FORMAT_VERSION, version_comment
+
 __all__ = ["FORMAT_VERSION", "BANDS_COLUMNS", "TRACKS_COLUMNS", "SLIP_COLUMNS", "version_comment",
            "spacetime_tiff", "bands_csv", "tracks_csv", "slip_profiles_csv", "write_exports"]
 
-#: Version of the result folder's file formats (bump when a column or a file changes meaning).
-FORMAT_VERSION = "detwave.outputs/1"
-
-#: Columns of bands.csv.
-BANDS_COLUMNS = ("wave_id", "line", "frame_first", "frame_last", "t_first_s", "t_last_s", "t_ref_s",
-                 "x_ref_m", "v_m_s", "v_stderr_m_s", "x_first_m", "x_last_m", "x_ref_px", "v_px_s", "n_points")
+#: Columns of bands.csv (:data:`pipeline.schema.FILES`).
+BANDS_COLUMNS = schema.names("bands.csv")
 #: Columns of tracks.csv (trackpy's ``particle, frame, x, y`` first; x, y in pixels).
-TRACKS_COLUMNS = ("particle", "frame", "x", "y", "x_um", "y_um", "t_s", "wave_id")
+TRACKS_COLUMNS = schema.names("tracks.csv")
 #: Columns of slip_profiles.csv.
-SLIP_COLUMNS = ("wave_id", "t_s", "x_m", "ux_m", "method", "frame")
+SLIP_COLUMNS = schema.names("slip_profiles.csv")
 
-_FLOAT_FORMAT = "%.9g"
 _CHUNK_ROWS = 4096   # rows of a float16 diagram cast to float32 at a time (bounded temporary)
-
-
-def version_comment() -> str:
-    """The ``# detwave <version>`` line (with its newline) that may head a CSV.
-
-    Examples
-    --------
-    >>> version_comment().startswith("# detwave ")
-    True
-    """
-    from ._version import __version__
-
-    return f"# detwave {__version__} ({FORMAT_VERSION})\n"
-
-
-def _csv(df: pd.DataFrame, comment: bool) -> str:
-    buf = io.StringIO()
-    if comment:
-        buf.write(version_comment())
-    df.to_csv(buf, index=False, float_format=_FLOAT_FORMAT, lineterminator="\n", na_rep="")
-    return buf.getvalue()
 
 
 def _float32(image: Any) -> np.ndarray:
@@ -191,7 +168,7 @@ def bands_csv(bands: pd.DataFrame, waves: pd.DataFrame, *, pixel_size_m: float, 
         "x_first_m": (x0 + v * (t0 - t_ref)) * px, "x_last_m": (x0 + v * (t1 - t_ref)) * px,
         "x_ref_px": x0, "v_px_s": v, "n_points": b["n"].astype(int),
     }, columns=list(BANDS_COLUMNS))
-    return _csv(out, comment)
+    return schema.csv_text(out, comment=comment)
 
 
 def tracks_csv(tracks: pd.DataFrame, *, pixel_size_m: float, frame_times_s: Any, comment: bool = False) -> str:
@@ -228,7 +205,7 @@ def tracks_csv(tracks: pd.DataFrame, *, pixel_size_m: float, frame_times_s: Any,
     out = pd.DataFrame({"particle": t["track_id"].to_numpy(np.int64), "frame": frame, "x": x, "y": y,
                         "x_um": x * um, "y_um": y * um, "t_s": times[frame], "wave_id": wave},
                        columns=list(TRACKS_COLUMNS))
-    return _csv(out.sort_values(["particle", "frame"], kind="stable"), comment)
+    return schema.csv_text(out.sort_values(["particle", "frame"], kind="stable"), comment=comment)
 
 
 def slip_profiles_csv(profiles: Mapping[Any, pd.DataFrame], *, sliding_sign: int, comment: bool = False) -> str:
@@ -269,7 +246,7 @@ def slip_profiles_csv(profiles: Mapping[Any, pd.DataFrame], *, sliding_sign: int
             "frame": pd.array(prof["frame"].tolist() if "frame" in prof else [pd.NA] * n, dtype="Int64"),
         }, columns=list(SLIP_COLUMNS)))
     out = pd.concat(parts, ignore_index=True) if parts else pd.DataFrame(columns=list(SLIP_COLUMNS))
-    return _csv(out, comment)
+    return schema.csv_text(out, comment=comment)
 
 
 def _diagrams(m: Any) -> list[Any]:

@@ -31,6 +31,8 @@ from typing import Any, Mapping
 import numpy as np
 import pandas as pd
 
+from . import schema
+
 __all__ = [
     "LINK_COLUMNS",
     "TAU_MAX",
@@ -56,41 +58,8 @@ MAX_TAU_STDERR = 0.2
 #: far beyond their statistical errors (scripts/verdict_check.py, docs/verdicts.md).
 TAU_FIT_SYSTEMATIC_STDERR = 0.25
 
-#: Columns :func:`link_waves` adds to the measured ones, in this order.
-LINK_COLUMNS = (
-    "v0_m_s",
-    "v0_over_c",
-    "alpha",
-    "a",
-    "k_per_m",
-    "tau_r_over_g_fit",
-    "tau_r_over_g_fit_stderr",
-    "fit_time_offset_s",
-    "tau_r_over_g_force",
-    "tau_r_over_g_used",
-    "tau_source",
-    "max_abs_v0_over_c",
-    "tau_r_over_g_admissible_max",
-    "admissible",
-    "margin",
-    "slip_profile_rmse",
-    "slip_fit_rmse",
-    "slip_profile_points",
-    "link_note",
-    # the verdict's uncertainty (pipeline.verdict)
-    "v0_over_c_stderr",
-    "tau_r_over_g_force_stderr",
-    "tau_r_over_g_used_stderr",
-    "p_admissible",
-    "margin_stderr",
-    "slip_ramp_points",
-    # the gap (non-interpenetration) condition and the tip rule (theory.existence.classify)
-    "gap_ok",
-    "min_gap_over_dx",
-    "binding",
-    "tip_zone_delta",
-    "tip_length_flip_m",
-)
+#: Columns :func:`link_waves` adds to the measured ones, in this order (documented in :mod:`pipeline.schema`).
+LINK_COLUMNS = schema.names("waves.csv", producer=schema.LINK)
 
 
 def wave_geometry(v0_m_s: float, c_m_s: float, dx_m: float) -> dict[str, float]:

@@ -18,6 +18,8 @@ import json
 import math
 from typing import Any, Iterable, Mapping
 
+from . import schema
+
 __all__ = ["render_html", "render_page", "html_table", "figure_html", "FIGURE_CAPTIONS"]
 
 FIGURE_CAPTIONS = {
@@ -73,19 +75,6 @@ ul.v li{margin:.25em 0}
 ul{padding-left:1.4em}
 @media (max-width:640px){main{padding:12px 10px 40px}h1{font-size:1.3em}.verdict,.warn{padding:6px 8px}}
 """
-
-_WAVE_COLUMNS = (
-    ("wave_id", "wave"), ("branch", "branch"), ("c_m_s", "c (m/s)"), ("dx_um", "Δx (µm)"),
-    ("t_first_s", "t first (s)"), ("v0_over_c", "V0/c"), ("alpha", "α"), ("k_per_m", "k (1/m)"),
-    ("tau_r_over_g_force", "τr/G force"), ("tau_r_over_g_fit", "τr/G fit"), ("tau_source", "τ used"),
-    ("max_abs_v0_over_c", "bound |V0/c|"), ("tau_r_over_g_admissible_max", "max τr/G"),
-    ("admissible", "admissible"), ("p_admissible", "P(admissible)"), ("margin", "margin"),
-    ("slip_profile_rmse", "slip RMSE (Δx)"), ("complete", "complete"),
-)
-# shown as "value ± error" in the table
-_WAVE_ERRORS = {"c_m_s": "c_stderr_m_s", "dx_um": "dx_stderr_um", "tau_r_over_g_fit": "tau_r_over_g_fit_stderr",
-                "v0_over_c": "v0_over_c_stderr", "tau_r_over_g_force": "tau_r_over_g_force_stderr",
-                "margin": "margin_stderr"}
 
 #: CSS class and words of each verdict class (pipeline.verdict.VERDICT_CLASSES)
 _VERDICT_WORDS = {"yes": ("ok", "admissible"), "no": ("no", "not admissible"), "marginal": ("mar", "marginal"),
@@ -199,51 +188,64 @@ def _hz(value: Any, stderr: Any) -> str:
     return "none"
 
 
-def render_html(result: Any, pngs: Mapping[str, bytes]) -> str:
-    """The report of a :class:`pipeline.job.Result` with its figures as PNG bytes."""
-    from .figures import FIGURE_TITLES
-    from .jsonable import to_jsonable
-
-    s = result.summary
+def _verdicts_section(s: Mapping[str, Any]) -> str:
+    """The overall sentence, the warnings to check, each wave's verdict and the V0 used."""
     th = s.get("theory", {})
     rec = s.get("recording", {})
-    sections: list[tuple[str, str]] = []
-
-    # verdicts
     items = []
     for v in th.get("verdicts", []):
         cls, word = _VERDICT_WORDS.get(v.get("admissible"), ("und", "undecided"))
         items.append(f'<li><span class="{cls}">{word}</span> — {_e(v.get("text", ""))}</li>')
-    verdict_html = ""
+    out = ""
     if rec.get("description"):
-        verdict_html += f'<p class="sub">{_e(rec["description"])}</p>'
-    verdict_html += f'<div class="verdict">{_e(th.get("overall", ""))}</div>'
+        out += f'<p class="sub">{_e(rec["description"])}</p>'
+    out += f'<div class="verdict">{_e(th.get("overall", ""))}</div>'
     warned = s.get("warnings") or []
     if warned:
-        verdict_html += ('<div class="warn"><b>Check:</b><ul>' + "".join(f"<li>{_e(t)}</li>" for t in warned)
-                         + "</ul></div>")
+        out += ('<div class="warn"><b>Check:</b><ul>' + "".join(f"<li>{_e(t)}</li>" for t in warned)
+                + "</ul></div>")
     if items:
-        verdict_html += f'<ul class="v">{"".join(items)}</ul>'
+        out += f'<ul class="v">{"".join(items)}</ul>'
     v0 = s.get("v0", {})
-    verdict_html += (f"<p>V0 used: {_e(_pm(v0.get('used_m_s'), v0.get('used_stderr_m_s')))} m/s "
-                     f"({_e(v0.get('used_source'))}); given: {_e(_fmt(v0.get('given_m_s')))} m/s; from the "
-                     f"texture drift: {_e(_pm(v0.get('measured_m_s'), v0.get('measured_stderr_m_s')))} m/s; "
-                     f"from the waves (Σ n·Δx): {_e(_pm(v0.get('from_n_dx_m_s'), v0.get('from_n_dx_stderr_m_s')))}"
-                     f" m/s. ν = {_e(_fmt(th.get('nu')))}, σr/G = {_e(_fmt(th.get('sigma_r_over_g')))}. "
-                     f"Verdicts at {_e(_fmt(100 * th.get('confidence', 0.95)))} % confidence.</p>")
-    sections.append(("Verdicts", verdict_html))
+    out += (f"<p>V0 used: {_e(_pm(v0.get('used_m_s'), v0.get('used_stderr_m_s')))} m/s "
+            f"({_e(v0.get('used_source'))}); given: {_e(_fmt(v0.get('given_m_s')))} m/s; from the "
+            f"texture drift: {_e(_pm(v0.get('measured_m_s'), v0.get('measured_stderr_m_s')))} m/s; "
+            f"from the waves (Σ n·Δx): {_e(_pm(v0.get('from_n_dx_m_s'), v0.get('from_n_dx_stderr_m_s')))}"
+            f" m/s. ν = {_e(_fmt(th.get('nu')))}, σr/G = {_e(_fmt(th.get('sigma_r_over_g')))}. "
+            f"Verdicts at {_e(_fmt(100 * th.get('confidence', 0.95)))} % confidence.</p>")
+    return out
 
-    # waves table
-    w = result.waves
-    cols = [(c, h) for c, h in _WAVE_COLUMNS if c in w.columns]
+
+def _waves_table(waves: Any) -> str:
+    """The report's columns of the waves (:data:`pipeline.schema.REPORT_WAVE_COLUMNS`), a value
+    beside its standard error (:attr:`pipeline.schema.Column.stderr`) when both are known."""
+    cols = [schema.column("waves.csv", c) for c in schema.REPORT_WAVE_COLUMNS if c in waves.columns]
 
     def cell(r, c):
-        v, e = r.get(c), r.get(_WAVE_ERRORS.get(c, ""), None)
+        v, e = r.get(c.name), r.get(c.stderr, None) if c.stderr else None
         if isinstance(e, float) and math.isfinite(e) and isinstance(v, float) and math.isfinite(v):
             return f"{_fmt(v)} ± {e:.2g}"
         return v
 
-    rows = [[cell(r, c) for c, _ in cols] for r in w.to_dict("records")]
+    rows = [[cell(r, c) for c in cols] for r in waves.to_dict("records")]
+    if not rows:
+        return "<p>No wave.</p>"
+    left = [i for i, c in enumerate(cols) if c.name in ("branch", "tau_source")]
+    return _table([c.label for c in cols], rows, left=left)
+
+
+def _columns_doc(waves: Any) -> str:
+    """Every column of waves.csv in its order with its meaning (:mod:`pipeline.schema`), then any
+    schema column the table lacks (none in a full result)."""
+    docs = schema.meanings("waves.csv")
+    names = list(waves.columns) + [k for k in docs if k not in waves.columns]
+    return ("<details><summary>The columns of <code>waves.csv</code></summary>"
+            + _table(["column", "meaning"], [[k, docs.get(k, "")] for k in names], left=(0,), wrap=(1,))
+            + "</details>")
+
+
+def _waves_section(s: Mapping[str, Any], waves: Any) -> str:
+    """Counts and frequencies per branch, the waves table and the columns' meanings."""
     counts = s.get("counts", {})
     freq = s.get("frequency_hz", {})
     fq = s.get("frequency", {})
@@ -252,35 +254,34 @@ def render_html(result: Any, pngs: Mapping[str, bytes]) -> str:
     head = (f"<p>{_e(n_w)} wave{'' if n_w == 1 else 's'}: {_e(counts.get('n_plus', 0))} Schallamach (+), "
             f"{_e(counts.get('n_minus', 0))} separation (−). Frequency n+ = {_e(n_text['+'])}, "
             f"n− = {_e(n_text['-'])}. All columns are in <code>waves.csv</code>.</p>")
-    left = [i for i, (c, _) in enumerate(cols) if c in ("branch", "tau_source")]
-    docs = s.get("columns", {})
-    doc_html = ""
-    if docs:
-        # every column of waves.csv in its order, then any documented one it lacks (none in a full result)
-        names = list(w.columns) + [k for k in docs if k not in w.columns]
-        doc_html = ("<details><summary>The columns of <code>waves.csv</code></summary>"
-                    + _table(["column", "meaning"], [[k, docs.get(k, "")] for k in names], left=(0,), wrap=(1,))
-                    + "</details>")
-    sections.append(("Waves", head + (_table([h for _, h in cols], rows, left=left) if rows else "<p>No wave.</p>")
-                     + doc_html))
+    return head + _waves_table(waves) + _columns_doc(waves)
 
+
+def _balance_section(s: Mapping[str, Any]) -> str | None:
+    """n·Δx against V0 per branch (None without a branch)."""
     bal = s.get("n_dx_vs_v0", {})
-    if bal:
-        um = lambda v: None if v is None else 1e6 * v  # noqa: E731
-        brow = [[b, _pm(d.get("frequency_hz"), d.get("stderr_hz")), _pm(um(d.get("mean_dx_m")), um(d.get("mean_dx_stderr_m"))),
-                 _pm(d.get("n_dx_m_s"), d.get("n_dx_m_s_stderr")), d.get("v0_m_s"),
-                 _pm(d.get("n_dx_over_v0"), d.get("n_dx_over_v0_stderr"))] for b, d in bal.items()]
-        sections.append(("Unit slip balance n·Δx against V0",
-                         "<p>Each wave slips the interface by Δx, so waves at frequency n carry the sliding "
-                         "speed when n·Δx = V0.</p>" +
-                         _table(["branch", "n (Hz)", "mean Δx (µm)", "n·Δx (m/s)", "V0 (m/s)", "n·Δx / V0"], brow)))
+    if not bal:
+        return None
+    um = lambda v: None if v is None else 1e6 * v  # noqa: E731
+    brow = [[b, _pm(d.get("frequency_hz"), d.get("stderr_hz")), _pm(um(d.get("mean_dx_m")), um(d.get("mean_dx_stderr_m"))),
+             _pm(d.get("n_dx_m_s"), d.get("n_dx_m_s_stderr")), d.get("v0_m_s"),
+             _pm(d.get("n_dx_over_v0"), d.get("n_dx_over_v0_stderr"))] for b, d in bal.items()]
+    return ("<p>Each wave slips the interface by Δx, so waves at frequency n carry the sliding "
+            "speed when n·Δx = V0.</p>" +
+            _table(["branch", "n (Hz)", "mean Δx (µm)", "n·Δx (m/s)", "V0 (m/s)", "n·Δx / V0"], brow))
 
-    # figures
+
+def _figures_section(result: Any, pngs: Mapping[str, bytes]) -> str:
+    """Every figure with its title and caption from the registry (:data:`pipeline.figures.FIGURES`)."""
+    from .figures import FIGURE_TITLES
+
     figs = "".join(figure_html(name, png, FIGURE_TITLES.get(name, name), _caption(name, result))
                    for name, png in pngs.items())
-    sections.append(("Figures", figs or "<p>No figure.</p>"))
+    return figs or "<p>No figure.</p>"
 
-    # parameters
+
+def _parameters_section(s: Mapping[str, Any]) -> str:
+    """Each parameter with its value, SI unit, source, flag and recording.toml key; the camera's own."""
     prow = []
     for name, p in s.get("parameters", {}).items():
         prow.append([name, p.get("value"), p.get("unit"), p.get("source") or "not given", p.get("flag") or "",
@@ -288,24 +289,62 @@ def render_html(result: Any, pngs: Mapping[str, bytes]) -> str:
     for key, value in ((s.get("recording") or {}).get("camera") or {}).items():  # informational
         if key != "read_from":
             prow.append([f"camera: {key}", value, "", "camera", "", ""])
-    sections.append(("Parameters and where they came from",
-                     _table(["parameter", "value", "unit (SI)", "source", "flag", "recording.toml key"], prow,
-                            left=(0, 2, 3, 4, 5))))
+    return _table(["parameter", "value", "unit (SI)", "source", "flag", "recording.toml key"], prow,
+                  left=(0, 2, 3, 4, 5))
 
-    # recording and provenance
-    prov = s.get("provenance", {})
-    run = s.get("run", {})
+
+def _recording_section(s: Mapping[str, Any]) -> str:
+    rec = s.get("recording", {})
     rec_rows = [[k, rec.get(k)] for k in ("path", "format", "n_frames", "shape", "dtype", "duration_s",
                                           "pixel_size_m", "frame_interval_s", "bit_depth", "has_timestamps",
                                           "dropped_frames")]
+    return _table(["", "value"], rec_rows, left=(0, 1))
+
+
+def _provenance_section(s: Mapping[str, Any]) -> str:
+    """Software versions, the input's identity and the run (timings, workers) as JSON."""
+    from .jsonable import to_jsonable
+
+    prov = s.get("provenance", {})
+    run = s.get("run", {})
     soft = prov.get("software", {})
-    sections.append(("Recording", _table(["", "value"], rec_rows, left=(0, 1))))
-    sections.append(("Provenance",
-                     _table(["software", "version"], [[k, v] for k, v in soft.items()], left=(0, 1)) +
-                     "<p>Input identity:</p><pre>" + _e(json.dumps(to_jsonable(prov.get("input", {})), indent=1)) +
-                     "</pre><p>Run:</p><pre>" + _e(json.dumps(to_jsonable(run), indent=1, ensure_ascii=False)) +
-                     "</pre>"))
-    name = str(rec.get("path", "")).rstrip("/").split("/")[-1] or "recording"
+    return (_table(["software", "version"], [[k, v] for k, v in soft.items()], left=(0, 1)) +
+            "<p>Input identity:</p><pre>" + _e(json.dumps(to_jsonable(prov.get("input", {})), indent=1)) +
+            "</pre><p>Run:</p><pre>" + _e(json.dumps(to_jsonable(run), indent=1, ensure_ascii=False)) +
+            "</pre>")
+
+
+def render_html(result: Any, pngs: Mapping[str, bytes]) -> str:
+    """The report of an analysis result with its figures as PNG bytes.
+
+    Parameters
+    ----------
+    result : pipeline.job.Result
+        Read through ``summary``, ``waves`` and (for the captions) ``measurement`` only.
+    pngs : mapping name -> bytes
+        The figures in report order.
+
+    Returns
+    -------
+    str
+        One self-contained HTML page (:func:`render_page`).
+
+    Examples
+    --------
+    >>> import pandas as pd, types
+    >>> r = types.SimpleNamespace(summary={"recording": {"path": "/data/run_3"}}, waves=pd.DataFrame())
+    >>> page = render_html(r, {})
+    >>> "detwave report — run_3" in page, "No wave." in page
+    (True, True)
+    """
+    s = result.summary
+    balance = _balance_section(s)
+    sections = [("Verdicts", _verdicts_section(s)), ("Waves", _waves_section(s, result.waves)),
+                *([("Unit slip balance n·Δx against V0", balance)] if balance is not None else []),
+                ("Figures", _figures_section(result, pngs)),
+                ("Parameters and where they came from", _parameters_section(s)),
+                ("Recording", _recording_section(s)), ("Provenance", _provenance_section(s))]
+    name = str(s.get("recording", {}).get("path", "")).rstrip("/").split("/")[-1] or "recording"
     return render_page(f"detwave report — {name}", sections,
                        subtitle="Detachment waves measured in the recording and checked against the elastodynamic "
                                 "theory (Ansari & Viswanathan).")

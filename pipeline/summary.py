@@ -16,6 +16,7 @@ from typing import Any, Mapping
 import numpy as np
 import pandas as pd
 
+from . import schema
 from .errors import DetwaveWarning
 
 __all__ = ["v0_estimates", "plausibility_warnings", "build_summary", "COLUMN_DOC", "SCHEMA"]
@@ -31,67 +32,12 @@ DISAGREE_SIGMAS = 3.0
 #: n·Δx/V0 outside this range (beyond its errors) is named as an inconsistency.
 N_DX_RANGE = (0.5, 2.0)
 
-#: Units and meaning of every waves.csv column: the measured ones (pipeline.measure) then the link's.
-COLUMN_DOC = {
-    "wave_id": "the wave's number in the recording, in time order (from 0)",
-    "branch": "+ (Schallamach wave, c > 0) or − (separation pulse, c < 0)",
-    "c_m_s": "wave speed along the strip, signed: > 0 along V0 (m/s)",
-    "c_stderr_m_s": "standard error of c_m_s (m/s)",
-    "dx_um": "unit slip Δx from the texture's shift across the wave, positive along V0 (µm)",
-    "dx_stderr_um": "standard error of dx_um (µm)",
-    "dx_tracks_um": "unit slip from the particles' step, independent of dx_um (µm; empty when too few particles agree)",
-    "zone_width_um": "median half-level width of the detached zone along the strip, motion blur included (µm)",
-    "frame_first": "first frame in which the wave is seen (index from 0)",
-    "frame_last": "last frame in which the wave is seen (index from 0)",
-    "t_first_s": "time of frame_first (s)",
-    "t_last_s": "time of frame_last (s)",
-    "t_center_s": "time the zone's centre crosses the middle of the view (s; empty when outside the recording)",
-    "x_first_px": "the zone centre's fitted x at t_first_s, image column (px)",
-    "x_last_px": "the zone centre's fitted x at t_last_s, image column (px)",
-    "n_frames_fit": "frames in the centre's straight-line fit",
-    "lines_used": "the lines P1–P3 whose fit entered c_m_s, comma-separated (long form: bands.csv)",
-    "dx_agreement_um": "dx_tracks_um − dx_um (µm)",
-    "dx_tracks_stderr_um": "standard error of dx_tracks_um (µm)",
-    "n_slip_windows": "texture windows whose shifts gave dx_um",
-    "zone_width_int_um": "integrated darkness of the zone along the strip, a blur-free lower bound of its width (µm)",
-    "c_lines_m_s": "speed fitted on each line, as line=value;… in m/s (long form: bands.csv, v_m_s along the image axis)",
-    "complete": "true when the wave entered and left the view inside the recording (false: cut off by its start or end)",
-    "v0_m_s": "sliding speed V0 used for the link (m/s)",
-    "v0_over_c": "V0/c, signed: > 0 on the + branch, < 0 on the − branch",
-    "alpha": "half-width of the detached zone in co-moving angle, π|V0/c| (rad)",
-    "a": "tan(α/2)",
-    "k_per_m": "wavenumber 2π|V0/c|/Δx (1/m)",
-    "tau_r_over_g_fit": "τ_r/G fitted to the observed slip profile (empty when the slip is not resolved)",
-    "tau_r_over_g_fit_stderr": "standard error of tau_r_over_g_fit",
-    "fit_time_offset_s": "time the centre of the detached zone passes the mean observation point (s)",
-    "tau_r_over_g_force": "τ_r/G from the shear force over the stick phase before the wave",
-    "tau_r_over_g_used": "τ_r/G used for the verdict (force if given, else fit)",
-    "tau_source": "where τ_r/G for the verdict came from: force, fit or none",
-    "max_abs_v0_over_c": "existence boundary: largest |V0/c| admitted at this τ_r/G",
-    "tau_r_over_g_admissible_max": "largest τ_r/G at which the theory admits this V0/c (needs no τ_r/G)",
-    "admissible": "the verdict: yes, no, marginal (the 95 % region of the measured point straddles the "
-                  "existence boundary) or undecided (no τ_r/G)",
-    "margin": "distance to the existence boundary in |V0/c| (theory.existence.margin; > 0 inside)",
-    "slip_profile_rmse": "RMSE of observed − predicted u_x over the samples inside the slip ramp (|η| < α), "
-                         "at the τ_r/G used, in units of Δx; empty with fewer than 3 such samples",
-    "slip_fit_rmse": "RMSE of the free fit of τ_r/G and time offset over all samples (plateaus included), in units of Δx",
-    "slip_profile_points": "number of slip samples fitted",
-    "link_note": "why a link quantity is missing",
-    "v0_over_c_stderr": "standard error of V0/c (from those of c and V0)",
-    "tau_r_over_g_force_stderr": "standard error of tau_r_over_g_force (the trace's noise about the stick-phase ramp)",
-    "tau_r_over_g_used_stderr": "standard error of tau_r_over_g_used (a slip fit's includes a systematic 0.25, "
-                                "docs/verdicts.md)",
-    "p_admissible": "probability that the wave is admissible, given the errors of V0/c and τ_r/G",
-    "margin_stderr": "standard error of margin",
-    "slip_ramp_points": "slip samples inside the slip ramp (|η| < α) of the prediction used",
-    "gap_ok": "whether the detached zone stays open (u_z away from the indenter) at the measured point: the "
-              "gap condition, reported beside the verdict, which is the slip condition's (docs/theory.md)",
-    "min_gap_over_dx": "smallest normal opening over the zone, in units of Δx (< 0: the zone would overlap)",
-    "binding": "which condition fails (slip, gap, both) or, if both hold, which is closer to failing",
-    "tip_zone_delta": "the theory's tip rule δ = 2ℓ/Δx used for this wave",
-    "tip_length_flip_m": "tip length ℓ (m) within 10× of the one used at which the slip verdict would flip "
-                         "(empty: none)",
-}
+#: waves.csv columns summary.json does not document yet: documenting them adds two keys to
+#: summary.json["columns"], an output change that the golden files (tests/golden/) must take first
+SUMMARY_UNDOCUMENTED = ("zone_width_stderr_um", "zone_width_over_dx")
+
+#: Meaning of every waves.csv column (:mod:`pipeline.schema`): the measured ones, then the link's.
+COLUMN_DOC = schema.meanings("waves.csv", exclude=SUMMARY_UNDOCUMENTED)
 
 
 def _finite(v: Any) -> bool:
