@@ -19,27 +19,9 @@ import math
 from typing import Any, Iterable, Mapping
 
 from . import schema
+from .figures import FIGURE_CAPTIONS, FIGURE_TITLES, caption
 
 __all__ = ["render_html", "render_page", "html_table", "figure_html", "FIGURE_CAPTIONS"]
-
-FIGURE_CAPTIONS = {
-    "montage": "Four frames spread over one wave's passage; the contact is outlined in cyan, the detached zone in red.",
-    "spacetime": "Along each line (x horizontal, time downwards) a wave is a dark "
-                 "inclined band; its fitted centre line is red dashed, labelled with the wave's id.",
-    "existence": "One panel per branch: a wave is admissible when its |V0/c| "
-                 "lies in the shaded region below its branch's boundary at its τr/G. Each wave appears once, "
-                 "labelled with its id, at the τr/G its verdict uses (squares: from the shear force; circles: "
-                 "fitted to the slip profile), with 95 % error bars; green admissible, red not, amber marginal. "
-                 "A grey bar marks a wave without τr/G: it spans the τr/G for which the theory would admit it.",
-    "slip_profiles": "The slip u_x(t)/Δx observed at a few points (dots, one colour per point) and the theory's "
-                     "profile (lines): solid at the τr/G of the shear force when it is given, with the free fit "
-                     "dashed; otherwise solid at the fitted τr/G. RMSE over the samples inside the slip ramp.",
-    "force_trace": "The force is normalised by G·A when both are known; each wave's event is shaded and the "
-                   "stick-phase mean before it dotted.",
-}
-#: added to the space-time caption when the figure draws marker traces
-_TRACES_CAPTION = (" Marker/dirt particle traces are yellow dashed: each steps by the unit slip Δx when a "
-                   "wave's band passes it.")
 
 _STYLE = """
 *{box-sizing:border-box}
@@ -170,17 +152,6 @@ def figure_html(name: str, png: bytes, title: str, caption: str | None = None) -
             f"<figcaption><b>{_e(title)}.</b> {_e(cap)}</figcaption></figure>")
 
 
-def _caption(name: str, result: Any) -> str:
-    """The caption of a figure as drawn for this result."""
-    cap = FIGURE_CAPTIONS.get(name, "")
-    if name == "spacetime":
-        from .figures import spacetime_shows_traces
-
-        if spacetime_shows_traces(getattr(result, "measurement", None)):
-            cap += _TRACES_CAPTION
-    return cap
-
-
 def _hz(value: Any, stderr: Any) -> str:
     """A frequency with its error, or "none" (no wave of that branch)."""
     if isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value):
@@ -273,9 +244,7 @@ def _balance_section(s: Mapping[str, Any]) -> str | None:
 
 def _figures_section(result: Any, pngs: Mapping[str, bytes]) -> str:
     """Every figure with its title and caption from the registry (:data:`pipeline.figures.FIGURES`)."""
-    from .figures import FIGURE_TITLES
-
-    figs = "".join(figure_html(name, png, FIGURE_TITLES.get(name, name), _caption(name, result))
+    figs = "".join(figure_html(name, png, FIGURE_TITLES.get(name, name), caption(name, result))
                    for name, png in pngs.items())
     return figs or "<p>No figure.</p>"
 

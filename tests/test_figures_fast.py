@@ -10,7 +10,9 @@ import pandas as pd
 import pytest
 from matplotlib.figure import Figure
 
-from pipeline.figures import _outline, _points, decimate_image
+from pipeline.figures import decimate_image
+from pipeline.figures.montage import outline
+from pipeline.figures.slip_profiles import observation_points
 
 
 def _reference(a, kr, kc, reduce):
@@ -43,7 +45,7 @@ def test_points_equal_groupby_then_sort():
     rng = np.random.default_rng(2)
     x = rng.choice([3e-4, 1e-4, 2e-4, np.nan], 200)
     prof = pd.DataFrame({"t_s": rng.permutation(200) * 1e-4, "x_m": x, "ux_m": rng.random(200) * 4e-5})
-    got = _points(prof, 4e-5)
+    got = observation_points(prof, 4e-5)
     want = [(float(xv), g.sort_values("t_s")["t_s"].to_numpy(), g.sort_values("t_s")["ux_m"].to_numpy() / 4e-5)
             for xv, g in prof.groupby("x_m", sort=True)]
     assert [p[0] for p in got] == [w[0] for w in want]
@@ -59,7 +61,7 @@ def test_outline_is_the_contour_of_the_mask():
     mask[18:22, 20:24] = False                              # a hole: two closed lines
     fig = Figure()
     ax = fig.add_subplot()
-    _outline(ax, mask, "cyan")
+    outline(ax, mask, "cyan")
     ours = sorted((np.round(seg, 9) for seg in ax.collections[0].get_segments()), key=lambda s: s.size)
     ref = ax.contour(mask.astype(float), levels=[0.5])
     theirs = sorted((np.round(p, 9) for p in ref.get_paths()[0].to_polygons(closed_only=False)),

@@ -151,16 +151,15 @@ def test_wording_one_wave_and_no_minus_branch(tmp_path):
 def test_spacetime_caption_names_marker_traces_only_when_drawn(report):
     """The fake measurement's particle sits on line P1 (row h/4): traces are drawn and named;
     without particles the caption and the figure's title do not speak of them."""
-    from pipeline.figures import figure_spacetime, spacetime_shows_traces
-    from pipeline.report import _caption
+    from pipeline.figures import caption, figure_spacetime, spacetime_shows_traces
 
     res, html = report
     assert spacetime_shows_traces(res.measurement)
-    assert "yellow" in _caption("spacetime", res) and "yellow" in html
+    assert "yellow" in caption("spacetime", res) and "yellow" in html
     m = fm.make()
     m.tracks = m.tracks.iloc[:0]
     bare = type("R", (), {"measurement": m})()
-    assert not spacetime_shows_traces(m) and "yellow" not in _caption("spacetime", bare)
+    assert not spacetime_shows_traces(m) and "yellow" not in caption("spacetime", bare)
     fig = figure_spacetime(m, m.waves, pixel_size_m=fm.PX, frame_times_s=np.arange(20) * fm.DT)
     assert "yellow" not in fig.get_suptitle()
     fig = figure_spacetime(res.measurement, m.waves, pixel_size_m=fm.PX, frame_times_s=np.arange(20) * fm.DT)
