@@ -26,7 +26,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
-__all__ = ["VERDICT_CLASSES", "CONFIDENCE", "Verdict", "uncertain_verdict", "tip_zone_of", "gap_and_tip",
+__all__ = ["VERDICT_CLASSES", "CONFIDENCE", "Verdict", "theory_point", "uncertain_verdict", "tip_zone_of", "gap_and_tip",
            "deciding_frame_rate", "wave_sentence"]
 
 #: The values of the ``admissible`` column.
@@ -82,9 +82,46 @@ def _se(v: Any) -> float:
     return float(v) if _finite(v) and float(v) > 0 else 0.0
 
 
+def theory_point(v0_over_c: float, tau_r_over_g: float, *, nu: float, sigma_r_over_g: float = 0.0,
+                 tip_zone: float | None = None):
+    """The theory's verdict at the measured point: the one call of ``theory.existence.classify``
+    a wave's verdict makes (slip and gap conditions, margins, smallest opening).
+
+    Parameters
+    ----------
+    v0_over_c : float
+        Signed V0/c, 0 < |V0/c| < 1.
+    tau_r_over_g : float
+        Remote shear stress over G.
+    nu, sigma_r_over_g : float
+        Poisson's ratio and remote normal stress over G.
+    tip_zone : float, optional
+        The tip rule's δ = 2ℓ/Δx (default: the theory's).
+
+    Returns
+    -------
+    theory.existence.WaveVerdict
+
+    Raises
+    ------
+    ValueError
+        The theory refuses the parameters (e.g. |V0/c| >= 1).
+
+    Examples
+    --------
+    >>> p = theory_point(0.1, 0.5, nu=0.46)
+    >>> p.slip_ok, p.margin_slip > 0
+    (True, True)
+    """
+    from theory import existence
+
+    ell = None if tip_zone is None else float(tip_zone) / 2.0
+    return existence.classify(v0_over_c, tau_r_over_g, nu=nu, sigma_r_over_g=sigma_r_over_g, tip_length_over_dx=ell)
+
+
 def uncertain_verdict(v0_over_c: float, tau_r_over_g: float, *, v0_over_c_stderr: float = 0.0,
                       tau_r_over_g_stderr: float = 0.0, nu: float = 0.5, sigma_r_over_g: float = 0.0,
-                      tip_zone: float | None = None, n_draws: int = N_DRAWS) -> Verdict:
+                      tip_zone: float | None = None, n_draws: int = N_DRAWS, point: Any = None) -> Verdict:
     """The class, probability and margin of a wave's verdict.
 
     Parameters
@@ -101,6 +138,8 @@ def uncertain_verdict(v0_over_c: float, tau_r_over_g: float, *, v0_over_c_stderr
         The theory's δ = 2ℓ/Δx of the tip rule (default: the theory's).
     n_draws : int
         Draws of the measured point.
+    point : theory.existence.WaveVerdict, optional
+        :func:`theory_point` of the same arguments, when the caller has it already.
 
     Returns
     -------
@@ -129,9 +168,12 @@ def uncertain_verdict(v0_over_c: float, tau_r_over_g: float, *, v0_over_c_stderr
     kw = dict(nu=nu, sigma_r_over_g=sigma_r_over_g)
     if tip_zone is not None:
         kw["tip_zone"] = float(tip_zone)
-    margin = float(existence.margin(v, tau, **kw))
+    if point is None:
+        point = theory_point(v, tau, nu=nu, sigma_r_over_g=sigma_r_over_g, tip_zone=tip_zone)
+    # the verdict is the slip condition's (the gap condition is reported beside it, gap_and_tip)
+    margin = float(point.margin_slip)
     if se_v == 0 and se_t == 0:
-        ok = bool(existence.is_admissible(v, tau, **kw))
+        ok = bool(point.slip_ok)
         return Verdict("yes" if ok else "no", float(ok), margin, 0.0)
     z = np.random.default_rng(SEED).standard_normal((2, int(n_draws)))
     # a draw keeps the wave's branch and stays a theory wave (|V0/c| < 1); τ_r/G >= 0
@@ -196,12 +238,19 @@ MAX_TIP_ZONE = 0.2
 
 
 def gap_and_tip(v0_over_c: float, tau: float, delta: float | None, dx_m: float, nu: float,
-                 sigma: float) -> dict[str, Any]:
+                sigma: float, *, point: Any = None) -> dict[str, Any]:
     """The gap condition at the measured point and the ℓ (m) at which the slip verdict would flip.
 
     Returns the columns ``gap_ok, min_gap_over_dx, binding, tip_zone_delta,
-    tip_length_flip_m`` (``theory.existence.classify`` and ``flip_tip_length``);
-    a DetwaveWarning when the tip's oscillation zone is not much smaller than δ.
+    tip_length_flip_m`` (:func:`theory_point`, or ``point`` when the caller has
+    it, and ``theory.existence.flip_tip_length``); a DetwaveWarning when the
+    tip's oscillation zone is not much smaller than δ.
+
+    Examples
+    --------
+    >>> g = gap_and_tip(-0.1, 0.5, 0.004, 40e-6, 0.46, 0.0)      # a pulse without tension
+    >>> g["gap_ok"], g["binding"]
+    (False, 'gap')
     """
     from theory import existence
 
@@ -212,7 +261,7 @@ def gap_and_tip(v0_over_c: float, tau: float, delta: float | None, dx_m: float, 
         return out
     ell = None if delta is None else delta / 2.0
     try:
-        c = existence.classify(v0_over_c, tau, nu=nu, sigma_r_over_g=sigma, tip_length_over_dx=ell)
+        c = point if point is not None else theory_point(v0_over_c, tau, nu=nu, sigma_r_over_g=sigma, tip_zone=delta)
         flip = existence.flip_tip_length(v0_over_c, tau, nu=nu, sigma_r_over_g=sigma, tip_length_over_dx=ell,
                                          condition="slip")
     except ValueError:   # the theory refuses these parameters: the verdict's note says why
