@@ -8,20 +8,17 @@ browser check is scripts/screenshot_report.py (headless Chromium).
 import base64
 import io
 import re
-import sys
 from html.parser import HTMLParser
-from pathlib import Path
 
 import numpy as np
 import pytest
 import tifffile
 from matplotlib import image as mpimg
 
-sys.path.insert(0, str(Path(__file__).parent))
-import _fake_measurement as fm  # noqa: E402
+import _fake_measurement as fm
 
-import pipeline.job as A  # noqa: E402
-from pipeline.report import render_page  # noqa: E402
+import pipeline.job as A
+from pipeline.report import render_page
 
 
 class _Collect(HTMLParser):

@@ -16,7 +16,7 @@ import pytest
 import pipeline
 from pipeline.summary import plausibility_warnings, v0_estimates
 
-SAMPLE = Path(__file__).resolve().parent.parent / "sample_data" / "plus_wave"
+SAMPLE = Path(__file__).resolve().parents[2] / "sample_data" / "plus_wave"
 
 
 @pytest.fixture(scope="module")

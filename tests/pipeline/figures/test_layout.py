@@ -4,18 +4,15 @@ every figure lies inside the figure's canvas, for 1, 3 and 12 waves.
 Measured with matplotlib's own renderer (the text's drawn extent in pixels
 against the canvas size), so the check does not depend on reading the PNG.
 """
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
 import tifffile
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 
-sys.path.insert(0, str(Path(__file__).parent))
-import _fake_measurement as fm  # noqa: E402
+import _fake_measurement as fm
 
-import pipeline.job as A  # noqa: E402
+import pipeline.job as A
 
 
 def _texts(fig):

@@ -8,19 +8,16 @@ numeric ``x, y`` and an integer ``frame``; its output adds ``particle``, one
 row per particle and frame) and round-tripped through pandas.
 """
 import io
-import sys
-from pathlib import Path
 
 import numpy as np
 import pandas as pd
 import pytest
 import tifffile
 
-sys.path.insert(0, str(Path(__file__).parent))
-import _fake_measurement as fm  # noqa: E402
+import _fake_measurement as fm
 
-import pipeline.job as A  # noqa: E402
-from pipeline import exports as E  # noqa: E402
+import pipeline.job as A
+from pipeline import exports as E
 
 
 def _imagej_description(tif: tifffile.TiffFile) -> dict:
