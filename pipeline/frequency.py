@@ -122,6 +122,15 @@ def frequency_summary(waves_df, v0_m_s: float | None, v0_stderr_m_s: float | Non
         ``frequency_plus_hz``, ``frequency_minus_hz`` (as before), ``branches``
         {branch: {...}}, ``v0_from_n_dx_m_s`` and its ``_stderr``, ``n_dx_over_v0``
         {branch: ratio}, ``v0_used_for_check_m_s``.
+
+    Examples
+    --------
+    >>> import pandas as pd
+    >>> w = pd.DataFrame({"branch": ["+"] * 3, "t_center_s": [0.1, 0.2, 0.3], "dx_um": [50.0] * 3,
+    ...                   "dx_stderr_um": [0.5] * 3})
+    >>> out = frequency_summary(w, 5e-4)      # 10 Hz × 50 µm = 0.5 mm/s
+    >>> out["frequency_plus_hz"], round(out["branches"]["+"]["n_dx_over_v0"], 12)
+    (10.0, 1.0)
     """
     v0 = float(v0_m_s) if v0_m_s is not None and np.isfinite(v0_m_s) and v0_m_s > 0 else float("nan")
     v0_se = float(v0_stderr_m_s) if v0_stderr_m_s is not None and np.isfinite(v0_stderr_m_s) else 0.0

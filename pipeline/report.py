@@ -142,7 +142,13 @@ def render_page(title: str, sections: Iterable[tuple[str, str]], subtitle: str =
 
 def figure_html(name: str, png: bytes, title: str, caption: str | None = None) -> str:
     """One embedded PNG figure with its caption (default: :data:`FIGURE_CAPTIONS`);
-    a click on it shows it at full size over the page (CSS ``:target``, no script)."""
+    a click on it shows it at full size over the page (CSS ``:target``, no script).
+
+    Examples
+    --------
+    >>> '<figcaption><b>Existence.</b> One panel per branch' in figure_html("existence", b"png", "Existence")
+    True
+    """
     b64 = base64.b64encode(png).decode("ascii")
     cap = FIGURE_CAPTIONS.get(name, "") if caption is None else caption
     fid = f"fig-{_e(name)}"

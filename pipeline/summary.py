@@ -104,6 +104,12 @@ def plausibility_warnings(waves: pd.DataFrame, v0: Mapping[str, Any], freq: Mapp
     * |c| beyond the shear-wave speed √(G/ρ) (G known) or beyond :data:`C_IMPLAUSIBLE_M_S`;
     * unit slips against the stated sliding direction (Δx is along V0 on both branches);
     * a "wave" moving with the material at V0 (a mark carried by steady sliding).
+
+    Examples
+    --------
+    >>> w = pd.DataFrame({"wave_id": [0], "c_m_s": [50.0]})       # 50 m/s: no detachment wave
+    >>> plausibility_warnings(w, {"used_m_s": 5e-4}, {}, {}, {})[0][:36]
+    '1 wave(s) faster than 5 m/s, far bey'
     """
     out: list[str] = []
     given = v0.get("given_m_s")

@@ -133,7 +133,15 @@ DRAW_COST = {name: spec.cost for name, spec in FIGURES.items()}
 
 
 def make_figure(name: str, result: Any) -> Figure:
-    """The figure ``name`` of an analysis :class:`~pipeline.job.Result` (a KeyError for an unknown name)."""
+    """The figure ``name`` of an analysis :class:`~pipeline.job.Result` (a KeyError for an unknown name).
+
+    Examples
+    --------
+    >>> import types, pandas as pd
+    >>> result = types.SimpleNamespace(waves=pd.DataFrame(), parameters={"nu": 0.5})
+    >>> len(make_figure("existence", result).axes)
+    2
+    """
     return FIGURES[name].draw(result)
 
 

@@ -14,7 +14,17 @@ __all__ = ["figure_force_trace", "draw"]
 
 def figure_force_trace(trace, waves: pd.DataFrame, *, shear_modulus_pa: float | None,
                        contact_area_m2: float | None) -> Figure:
-    """Shear force against time with the wave events shaded and each stick-phase mean marked."""
+    """Shear force against time with the wave events shaded and each stick-phase mean marked.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from pipeline.forcetrace import ForceTrace
+    >>> trace = ForceTrace(np.linspace(0, 1, 11), np.linspace(0, 1, 11))
+    >>> waves = pd.DataFrame({"wave_id": [0], "branch": ["+"], "t_first_s": [0.5], "t_last_s": [0.6]})
+    >>> figure_force_trace(trace, waves, shear_modulus_pa=None, contact_area_m2=None).axes[0].get_ylabel()
+    'F (N)'
+    """
     fig = Figure(figsize=(9.0, 3.8), dpi=DPI)
     if trace is None:
         return message(fig, "No shear-force trace was given.")

@@ -95,7 +95,13 @@ def check_figure_options(formats: Any, dpi: Any, *, where: tuple[str, str] = ("f
 
 def to_bytes(fig: Figure, fmt: str, *, dpi: int = DPI) -> bytes:
     """A figure as PNG (:func:`to_png`), SVG or PDF bytes, without a date in them
-    (the bytes depend only on the content)."""
+    (the bytes depend only on the content).
+
+    Examples
+    --------
+    >>> to_bytes(Figure(figsize=(1, 1)), "svg")[:5]
+    b'<?xml'
+    """
     if fmt == "png":
         return to_png(fig, dpi)
     import matplotlib
@@ -117,6 +123,11 @@ def render_files(figures: Mapping[str, Any], formats: "tuple[str, ...]", *, dpi:
     ``pngs`` (name -> bytes, drawn at :data:`DPI`) are used as they are for the
     PNGs when ``dpi`` is None; a figure that cannot be drawn in a vector format
     is left out (its PNG placeholder and warning say why).
+
+    Examples
+    --------
+    >>> sorted(render_files({"a": Figure(figsize=(1, 1))}, ("png", "svg"), dpi=None))
+    ['figures/a.png', 'figures/a.svg']
     """
     out: dict[str, bytes] = {}
     for name in figures:
@@ -133,7 +144,13 @@ def render_files(figures: Mapping[str, Any], formats: "tuple[str, ...]", *, dpi:
 
 
 def placeholder_png(title: str, problem: str) -> bytes:
-    """A small PNG saying that a figure could not be drawn, and why (the result is kept)."""
+    """A small PNG saying that a figure could not be drawn, and why (the result is kept).
+
+    Examples
+    --------
+    >>> placeholder_png("Existence diagram", "the theory refused ν = 0.7")[:4]
+    b'\\x89PNG'
+    """
     import textwrap
 
     fig = Figure(figsize=(6.0, 2.2), dpi=DPI)

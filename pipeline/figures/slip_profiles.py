@@ -148,6 +148,12 @@ def figure_slip_profiles(waves: pd.DataFrame, profiles: Mapping[Any, pd.DataFram
 
     A panel with more than a few observation points colours them by x
     (viridis) and names their range instead of each one.
+
+    Examples
+    --------
+    >>> fig = figure_slip_profiles(pd.DataFrame(), {}, fits={}, nu=0.5)
+    >>> fig.axes[0].texts[0].get_text()
+    'No slip profile was observed.'
     """
     ids = [wid for wid in (waves["wave_id"].tolist() if len(waves) else [])
            if wid in profiles and profiles[wid] is not None and len(profiles[wid])]

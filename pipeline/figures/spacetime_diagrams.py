@@ -27,6 +27,13 @@ def band_segments(bands: pd.DataFrame | None, line_name: str, line_index: int,
 
     Understands ``x0_px, v_px_s, t_ref_s, t_first_s, t_last_s`` (pipeline.measure:
     ``x = x0 + v (t − t_ref)`` in pixels) and the same in metres.
+
+    Examples
+    --------
+    >>> b = pd.DataFrame({"line": ["P1"], "wave_id": [0], "x0_px": [10.0], "v_px_s": [100.0], "t_ref_s": [0.0],
+    ...                   "t_first_s": [0.0], "t_last_s": [0.1]})
+    >>> [tuple(round(v, 9) for v in s) for s in band_segments(b, "P1", 0, 1e-6)]
+    [(1.05e-05, 0.0, 2.05e-05, 0.1, 0)]
     """
     if bands is None or len(bands) == 0:
         return []
@@ -66,7 +73,13 @@ def band_segments(bands: pd.DataFrame | None, line_name: str, line_index: int,
 
 
 def band_time_at(segs, wave_id, x_m: float) -> float | None:
-    """Time (s) at which the band of ``wave_id`` passes ``x_m`` on a line, or None."""
+    """Time (s) at which the band of ``wave_id`` passes ``x_m`` on a line, or None.
+
+    Examples
+    --------
+    >>> round(band_time_at([(0.0, 0.0, 1e-5, 0.1, 0)], 0, 5e-6), 9)
+    0.05
+    """
     for x0, t0, x1, t1, wid in segs:
         if wid == wave_id and x1 != x0:
             return t0 + (x_m - x0) * (t1 - t0) / (x1 - x0)
@@ -75,7 +88,16 @@ def band_time_at(segs, wave_id, x_m: float) -> float | None:
 
 def figure_spacetime(m, waves: pd.DataFrame, *, pixel_size_m: float | None, frame_times_s: np.ndarray,
                      sliding_sign: int = 1) -> Figure:
-    """Space-time diagrams of the lines P1-P3 with the fitted bands (red dashed) and marker traces (yellow)."""
+    """Space-time diagrams of the lines P1-P3 with the fitted bands (red dashed) and marker traces (yellow).
+
+    Examples
+    --------
+    >>> import types
+    >>> fig = figure_spacetime(types.SimpleNamespace(lines=[]), pd.DataFrame(), pixel_size_m=None,
+    ...                        frame_times_s=np.arange(3))
+    >>> fig.axes[0].texts[0].get_text()
+    'No space–time diagram was computed.'
+    """
     from matplotlib.collections import LineCollection
 
     lines = list(getattr(m, "lines", None) or [])

@@ -151,6 +151,15 @@ def predict_slip(
     detached zone passes ``x_ref`` at ``t_offset``; η is clipped to [−π, π]
     (u_x is flat outside the detached zone |η| < α). ``t_s``, ``x_m`` and
     ``time_offset_s`` broadcast (e.g. many offsets as a column at once).
+
+    Examples
+    --------
+    >>> from theory import solve
+    >>> sol = solve(nu=0.5, v0_over_c=0.1, tau_r_over_g=0.5)
+    >>> u = predict_slip(sol, np.array([-1.0, 0.0, 1.0]), np.zeros(3), c_m_s=0.01, k_per_m=1e4,
+    ...                  time_offset_s=0.0, x_ref_m=0.0, alpha=0.1 * np.pi)
+    >>> u[[0, 2]].tolist()      # before the wave, after it (a + wave comes from smaller x)
+    [0.0, 1.0]
     """
     eta = k_per_m * ((np.asarray(x_m, float) - x_ref_m) - c_m_s * (np.asarray(t_s, float) - time_offset_s))
     eta = np.clip(eta, -math.pi, math.pi)
