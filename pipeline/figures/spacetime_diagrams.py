@@ -86,6 +86,26 @@ def band_time_at(segs, wave_id, x_m: float) -> float | None:
     return None
 
 
+def _traces(near: pd.DataFrame, segs, t: np.ndarray, px: float, scale: float) -> list[np.ndarray]:
+    """Each particle's positions as a polyline (x in the axes' unit, t in ms); a particle seen
+    only before and after a wave steps where the wave's band passes it."""
+    traces = []
+    for _, tr in near.groupby("track_id", sort=True):
+        tr = tr.sort_values("frame")
+        fr = tr["frame"].to_numpy(int).clip(0, len(t) - 1)
+        xs = (tr["x_px"].to_numpy(float) + 0.5) * px * scale
+        ts = t[fr] * 1e3
+        if len(tr) == 2:
+            # before/after positions of a particle: a step when the wave's band passes it
+            wid = tr["wave_id"].iloc[0] if "wave_id" in tr else None
+            t_step = band_time_at(segs, wid, xs.mean() / scale)
+            t_step = 1e3 * t_step if t_step is not None and ts[0] < 1e3 * t_step < ts[1] else ts.mean()
+            xs = np.array([xs[0], xs[0], xs[1], xs[1]])
+            ts = np.array([ts[0], t_step, t_step, ts[1]])
+        traces.append(np.column_stack([xs, ts]))
+    return traces
+
+
 def figure_spacetime(m, waves: pd.DataFrame, *, pixel_size_m: float | None, frame_times_s: np.ndarray,
                      sliding_sign: int = 1) -> Figure:
     """Space-time diagrams of the lines P1-P3 with the fitted bands (red dashed) and marker traces (yellow).
@@ -134,21 +154,8 @@ def figure_spacetime(m, waves: pd.DataFrame, *, pixel_size_m: float | None, fram
         near = _tracks_near(tracks, st)
         if near is not None:
             segs = band_segments(bands, getattr(st, "name", f"P{i + 1}"), i, pixel_size_m)
-            traces = []
-            for _, tr in near.groupby("track_id", sort=True):
-                tr = tr.sort_values("frame")
-                fr = tr["frame"].to_numpy(int).clip(0, len(t) - 1)
-                xs = (tr["x_px"].to_numpy(float) + 0.5) * px * scale
-                ts = t[fr] * 1e3
-                if len(tr) == 2:
-                    # before/after positions of a particle: a step when the wave's band passes it
-                    wid = tr["wave_id"].iloc[0] if "wave_id" in tr else None
-                    t_step = band_time_at(segs, wid, xs.mean() / scale)
-                    t_step = 1e3 * t_step if t_step is not None and ts[0] < 1e3 * t_step < ts[1] else ts.mean()
-                    xs = np.array([xs[0], xs[0], xs[1], xs[1]])
-                    ts = np.array([ts[0], t_step, t_step, ts[1]])
-                traces.append(np.column_stack([xs, ts]))
-            if traces:   # one collection: drawn as the separate dashed lines were, at a fraction of the cost
+            traces = _traces(near, segs, t, px, scale)
+            if traces:   # one collection: drawn as separate dashed lines would be, at a fraction of the cost
                 any_traces = True
                 ax.add_collection(LineCollection(traces, colors="yellow", linewidths=1.2, linestyles="--"),
                                   autolim=False)
