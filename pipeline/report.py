@@ -19,7 +19,8 @@ import math
 from typing import Any, Iterable, Mapping
 
 from . import schema
-from .figures import FIGURE_CAPTIONS, FIGURE_TITLES, caption
+from .figures import FIGURE_CAPTIONS, FIGURES
+from .figures import caption as figure_caption
 
 __all__ = ["render_html", "render_page", "html_table", "figure_html", "FIGURE_CAPTIONS"]
 
@@ -141,7 +142,7 @@ def render_page(title: str, sections: Iterable[tuple[str, str]], subtitle: str =
 
 
 def figure_html(name: str, png: bytes, title: str, caption: str | None = None) -> str:
-    """One embedded PNG figure with its caption (default: :data:`FIGURE_CAPTIONS`);
+    """One embedded PNG figure with its caption (default: the registry's, :func:`pipeline.figures.caption`);
     a click on it shows it at full size over the page (CSS ``:target``, no script).
 
     Examples
@@ -150,7 +151,7 @@ def figure_html(name: str, png: bytes, title: str, caption: str | None = None) -
     True
     """
     b64 = base64.b64encode(png).decode("ascii")
-    cap = FIGURE_CAPTIONS.get(name, "") if caption is None else caption
+    cap = figure_caption(name) if caption is None else caption
     fid = f"fig-{_e(name)}"
     return (f'<span id="at-{fid}"></span><figure id="{fid}"><a class="close" href="#at-{fid}">close ✕</a>'
             f'<a class="zoom" href="#{fid}" title="full size"><img alt="{_e(title)}" '
@@ -250,8 +251,8 @@ def _balance_section(s: Mapping[str, Any]) -> str | None:
 
 def _figures_section(result: Any, pngs: Mapping[str, bytes]) -> str:
     """Every figure with its title and caption from the registry (:data:`pipeline.figures.FIGURES`)."""
-    figs = "".join(figure_html(name, png, FIGURE_TITLES.get(name, name), caption(name, result))
-                   for name, png in pngs.items())
+    figs = "".join(figure_html(name, png, FIGURES[name].title if name in FIGURES else name,
+                               figure_caption(name, result)) for name, png in pngs.items())
     return figs or "<p>No figure.</p>"
 
 

@@ -178,3 +178,19 @@ def test_captions_do_not_repeat_their_titles(report):
         assert first not in title.lower(), (title, cap)
     assert len({c for _, c in caps}) == len(caps)           # no caption twice
     assert set(FIGURE_NAMES) >= {m for m in re.findall(r'<figure id="fig-([a-z_]+)"', page)}
+
+
+def test_titles_and_captions_come_from_the_figure_registry(report, monkeypatch):
+    """A figure's title and caption are written once, in pipeline.figures.FIGURES: a changed
+    entry changes the report (the spacetime caption still gains its traces sentence)."""
+    import dataclasses
+
+    from pipeline import figures, report as R
+
+    res, _ = report
+    for name in ("existence", "spacetime"):
+        spec = figures.FIGURES[name]
+        monkeypatch.setitem(figures.FIGURES, name, dataclasses.replace(spec, title=f"T-{name}", caption=f"C-{name}."))
+    page = R.render_html(res, {"existence": b"x", "spacetime": b"y"})
+    assert "<b>T-existence.</b> C-existence.</figcaption>" in page
+    assert "<b>T-spacetime.</b> C-spacetime. Marker/dirt particle traces" in page
