@@ -261,6 +261,17 @@ def write_exports(folder: "str | os.PathLike[str]", result: Any, *, comment: boo
     ``result`` is a :class:`pipeline.job.Result`. A file whose data the
     measurement does not hold (no diagrams, no bands with fitted lines) is
     left out; the others do not depend on it.
+
+    Examples
+    --------
+    >>> import tempfile, types
+    >>> m = types.SimpleNamespace(lines=[], bands=None, tracks=None,
+    ...                           slip_profiles={0: pd.DataFrame({"t_s": [0.0], "x_m": [1e-4], "ux_m": [2e-5]})})
+    >>> result = types.SimpleNamespace(measurement=m, waves=pd.DataFrame(), recording=None,
+    ...                                parameters={"pixel_size_m": 2e-6, "frame_interval_s": 1e-3})
+    >>> with tempfile.TemporaryDirectory() as folder:
+    ...     write_exports(folder, result)
+    ['slip_profiles.csv']
     """
     folder = Path(folder)
     m = result.measurement

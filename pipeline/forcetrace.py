@@ -151,6 +151,12 @@ def read_force_csv(source: "str | os.PathLike[str] | io.TextIOBase") -> ForceTra
         Naming the file and the line: not a regular file, too large, a line
         too long, a line without two numbers, non-finite values, time not
         strictly increasing, an unknown unit in the header, fewer than two samples.
+
+    Examples
+    --------
+    >>> import io
+    >>> read_force_csv(io.StringIO("t [ms]; Fx [mN]\\n0; 500\\n1; 750\\n")).force_n.tolist()
+    [0.5, 0.75]
     """
     if isinstance(source, (str, os.PathLike)):
         name = os.fspath(source)
