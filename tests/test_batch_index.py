@@ -152,12 +152,12 @@ def test_failed_recordings_with_their_reason(batch):
 
 
 def test_index_in_chromium(batch):
-    """Readable at 420 px like the reports (the same probe as tests/test_report_browser.py)."""
-    import test_report_browser as T
+    """Readable at 420 px like the reports (the same probe as tests/pipeline/test_report_browser.py)."""
+    import browser_render as T
 
     if T.CHROMIUM is None:
         pytest.skip("chromium is not installed (apt-get install -y chromium)")
-    r = T._render(batch[2].read_text(encoding="utf-8"), 420)
+    r = T.render(batch[2].read_text(encoding="utf-8"), 420)
     assert r["page"]["scroll_width"] <= r["page"]["client_width"] and r["page"]["errors"] == []
     assert all(i["complete"] and i["natural"] > 100 for i in r["page"]["images"])
 
