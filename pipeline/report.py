@@ -222,8 +222,21 @@ def _columns_doc(waves: Any) -> str:
             + "</details>")
 
 
+def _files_doc() -> str:
+    """The columns of the other tables of the result folder, with unit and meaning (:mod:`pipeline.schema`)."""
+    out = []
+    for file, cols in schema.FILES.items():
+        if file != "waves.csv":
+            out.append(f"<details><summary>The columns of <code>{_e(file)}</code></summary>"
+                       + _table(["column", "unit", "meaning"], [[c.name, c.unit, c.meaning] for c in cols],
+                                left=(0, 1), wrap=(2,))
+                       + "</details>")
+    return "".join(out)
+
+
 def _waves_section(s: Mapping[str, Any], waves: Any) -> str:
-    """Counts and frequencies per branch, the waves table and the columns' meanings."""
+    """Counts and frequencies per branch, the waves table and the meanings of every column of the
+    result folder's tables."""
     counts = s.get("counts", {})
     freq = s.get("frequency_hz", {})
     fq = s.get("frequency", {})
@@ -232,7 +245,7 @@ def _waves_section(s: Mapping[str, Any], waves: Any) -> str:
     head = (f"<p>{_e(n_w)} wave{'' if n_w == 1 else 's'}: {_e(counts.get('n_plus', 0))} Schallamach (+), "
             f"{_e(counts.get('n_minus', 0))} separation (−). Frequency n+ = {_e(n_text['+'])}, "
             f"n− = {_e(n_text['-'])}. All columns are in <code>waves.csv</code>.</p>")
-    return head + _waves_table(waves) + _columns_doc(waves)
+    return head + _waves_table(waves) + _columns_doc(waves) + _files_doc()
 
 
 def _balance_section(s: Mapping[str, Any]) -> str | None:

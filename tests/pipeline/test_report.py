@@ -6,6 +6,7 @@ The report is built from the hand-made measurement of tests/_fake_measurement.py
 browser check is scripts/screenshot_report.py (headless Chromium).
 """
 import base64
+import html
 import io
 import re
 from html.parser import HTMLParser
@@ -194,3 +195,16 @@ def test_titles_and_captions_come_from_the_figure_registry(report, monkeypatch):
     page = R.render_html(res, {"existence": b"x", "spacetime": b"y"})
     assert "<b>T-existence.</b> C-existence.</figcaption>" in page
     assert "<b>T-spacetime.</b> C-spacetime. Marker/dirt particle traces" in page
+
+
+def test_every_column_of_every_table_is_explained(report):
+    """Each column pipeline.schema lists, of waves.csv and the other tables, has a row in the
+    report with its meaning (the schema is the one place they are written)."""
+    from pipeline import schema
+
+    _, page = report
+    for file, cols in schema.FILES.items():
+        assert f"The columns of <code>{file}</code>" in page
+        for c in cols:
+            meaning = html.escape(c.meaning, quote=True)
+            assert f'<td class="l">{c.name}</td>' in page and meaning in page, (file, c.name)
