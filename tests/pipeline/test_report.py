@@ -6,22 +6,20 @@ The report is built from the hand-made measurement of tests/_fake_measurement.py
 browser check is scripts/screenshot_report.py (headless Chromium).
 """
 import base64
+import html
 import io
 import re
-import sys
 from html.parser import HTMLParser
-from pathlib import Path
 
 import numpy as np
 import pytest
 import tifffile
 from matplotlib import image as mpimg
 
-sys.path.insert(0, str(Path(__file__).parent))
-import _fake_measurement as fm  # noqa: E402
+import _fake_measurement as fm
 
-import pipeline.job as A  # noqa: E402
-from pipeline.report import render_page  # noqa: E402
+import pipeline.job as A
+from pipeline.report import render_page
 
 
 class _Collect(HTMLParser):
@@ -151,16 +149,15 @@ def test_wording_one_wave_and_no_minus_branch(tmp_path):
 def test_spacetime_caption_names_marker_traces_only_when_drawn(report):
     """The fake measurement's particle sits on line P1 (row h/4): traces are drawn and named;
     without particles the caption and the figure's title do not speak of them."""
-    from pipeline.figures import figure_spacetime, spacetime_shows_traces
-    from pipeline.report import _caption
+    from pipeline.figures import caption, figure_spacetime, spacetime_shows_traces
 
     res, html = report
     assert spacetime_shows_traces(res.measurement)
-    assert "yellow" in _caption("spacetime", res) and "yellow" in html
+    assert "yellow" in caption("spacetime", res) and "yellow" in html
     m = fm.make()
     m.tracks = m.tracks.iloc[:0]
     bare = type("R", (), {"measurement": m})()
-    assert not spacetime_shows_traces(m) and "yellow" not in _caption("spacetime", bare)
+    assert not spacetime_shows_traces(m) and "yellow" not in caption("spacetime", bare)
     fig = figure_spacetime(m, m.waves, pixel_size_m=fm.PX, frame_times_s=np.arange(20) * fm.DT)
     assert "yellow" not in fig.get_suptitle()
     fig = figure_spacetime(res.measurement, m.waves, pixel_size_m=fm.PX, frame_times_s=np.arange(20) * fm.DT)
@@ -182,3 +179,32 @@ def test_captions_do_not_repeat_their_titles(report):
         assert first not in title.lower(), (title, cap)
     assert len({c for _, c in caps}) == len(caps)           # no caption twice
     assert set(FIGURE_NAMES) >= {m for m in re.findall(r'<figure id="fig-([a-z_]+)"', page)}
+
+
+def test_titles_and_captions_come_from_the_figure_registry(report, monkeypatch):
+    """A figure's title and caption are written once, in pipeline.figures.FIGURES: a changed
+    entry changes the report (the spacetime caption still gains its traces sentence)."""
+    import dataclasses
+
+    from pipeline import figures, report as R
+
+    res, _ = report
+    for name in ("existence", "spacetime"):
+        spec = figures.FIGURES[name]
+        monkeypatch.setitem(figures.FIGURES, name, dataclasses.replace(spec, title=f"T-{name}", caption=f"C-{name}."))
+    page = R.render_html(res, {"existence": b"x", "spacetime": b"y"})
+    assert "<b>T-existence.</b> C-existence.</figcaption>" in page
+    assert "<b>T-spacetime.</b> C-spacetime. Marker/dirt particle traces" in page
+
+
+def test_every_column_of_every_table_is_explained(report):
+    """Each column pipeline.schema lists, of waves.csv and the other tables, has a row in the
+    report with its meaning (the schema is the one place they are written)."""
+    from pipeline import schema
+
+    _, page = report
+    for file, cols in schema.FILES.items():
+        assert f"The columns of <code>{file}</code>" in page
+        for c in cols:
+            meaning = html.escape(c.meaning, quote=True)
+            assert f'<td class="l">{c.name}</td>' in page and meaning in page, (file, c.name)
