@@ -6,8 +6,8 @@
   :func:`median_frames` (per pixel of a stack of frames, by a selection network);
 * :func:`mad`: the normal-consistent scale ``1.4826 * median(|x - centre|)``;
 * :func:`robust_line`: a straight line with iterative 3-MAD outlier rejection;
-* :func:`otsu_threshold`: Otsu's threshold of a sample, on a histogram clipped
-  to its central 99 %.
+* :func:`otsu_threshold`: Otsu's threshold (scikit-image's) of a sample, on a
+  histogram clipped to its central 99 %.
 
 The medians are hand-written because they run per frame or per pixel in the
 hot loops: ``np.median`` calls ``np.partition`` with two kth for an even count
@@ -19,6 +19,7 @@ from __future__ import annotations
 from functools import lru_cache
 
 import numpy as np
+from skimage.filters import threshold_otsu
 
 __all__ = ["MAD_TO_SIGMA", "mad", "median_1d", "median_frames", "median_inplace", "median_rows",
            "otsu_threshold", "robust_line"]
@@ -199,7 +200,10 @@ def otsu_threshold(values: np.ndarray, *, bins: int = 256) -> float:
 
     The histogram spans the 0.5–99.5 percentiles (values beyond are clipped into
     the end bins), so that a few hot or dead pixels do not squeeze the two
-    classes into a handful of bins. Non-finite values are ignored.
+    classes into a handful of bins; scikit-image's ``threshold_otsu`` then picks
+    the bin. (Its own histogram spans min..max: on the bundled samples and the
+    bench recording that moves the threshold by up to 0.6 bin, docs/scaling.md.)
+    Non-finite values are ignored.
 
     Parameters
     ----------
@@ -232,14 +236,7 @@ def otsu_threshold(values: np.ndarray, *, bins: int = 256) -> float:
     if not hi > lo:
         return float(lo)
     hist, edges = np.histogram(np.clip(v, lo, hi), bins=bins, range=(lo, hi))
-    centres = 0.5 * (edges[1:] + edges[:-1])
-    w0 = np.cumsum(hist).astype(float)
-    w1 = w0[-1] - w0
-    m0 = np.cumsum(hist * centres)
-    mu0 = m0 / np.maximum(w0, 1e-12)
-    mu1 = (m0[-1] - m0) / np.maximum(w1, 1e-12)
-    between = w0 * w1 * (mu0 - mu1) ** 2
-    return float(centres[int(np.argmax(between[:-1]))])
+    return float(threshold_otsu(hist=(hist, 0.5 * (edges[1:] + edges[:-1]))))
 
 
 # ---------------------------------------------------------------- median of a stack of frames
