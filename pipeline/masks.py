@@ -14,22 +14,37 @@ spread over the recording,
 * the per-frame gain ``g`` (median ratio of the frame to the median frame on
   contact pixels), which removes flicker;
 * one threshold on ``n`` (Otsu on the sampled, smoothed, normalised frames);
-* the :class:`Channel`: per column the rows in contact in most sampled frames,
-  whose two edges are fitted as straight lines (tilt, width).
+* the :class:`~pipeline.channel.Channel`: per column the rows in contact in
+  most sampled frames, whose two edges are fitted as straight lines (tilt, width;
+  :mod:`pipeline.channel`).
 
-The detached zone of a frame is then the non-contact part of the channel.
+The detached zone of a frame is then the non-contact part of the channel: a
+pixel of the smoothed frame ``s`` is detached when ``s <= g T`` with the
+threshold map ``T = B + thr (C - B)`` (:meth:`MaskModel.threshold_map`), and the
+flicker gain of a frame is :func:`flicker_gains` on the pixels of
+:meth:`MaskModel.gain_pixels`. The streaming pass (:mod:`pipeline.spacetime`)
+uses the same three.
+
+:func:`build_mask_model` runs its steps in the order of the functions below it;
+tasks that may run on several threads (reading and normalising the sample
+frames, the median frame in bands of rows) go through its ``map_tasks``
+argument (the serial :func:`run_serially` by default;
+:func:`pipeline.parallel.thread_map_tasks` supplies threads).
 """
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import lru_cache
 
 import cv2
 import numpy as np
 
-from ._stats import mad, median_1d, median_frames, otsu_threshold, robust_line
+from ._stats import mad, median_1d, median_frames, median_rows, otsu_threshold
+from .channel import Channel, find_channel
 from .errors import AnalysisError
 
-__all__ = ["Channel", "MaskModel", "build_mask_model", "median_1d", "otsu_threshold", "sample_indices"]
+__all__ = ["Channel", "GAIN_CONTACT_MARGIN", "GainPixels", "MaskModel", "build_mask_model", "fit_surface",
+           "flicker_gains", "median_1d", "otsu_threshold", "run_serially", "sample_indices", "smooth"]
 
 
 # --------------------------------------------------------------------------- helpers
@@ -39,15 +54,58 @@ def sample_indices(n_frames: int, n_samples: int = 40) -> np.ndarray:
     return np.unique(np.round(np.linspace(0, n_frames - 1, n_samples)).astype(int))
 
 
-def smooth(img: np.ndarray, sigma_y: float, sigma_x: float) -> np.ndarray:
-    """Gaussian smoothing of a 2-D float32 image (OpenCV: fast, releases the GIL)."""
+def smooth(img: np.ndarray, sigma_y: float, sigma_x: float, *, out: np.ndarray | None = None) -> np.ndarray:
+    """Gaussian smoothing of a 2-D image as float32 (OpenCV: fast, releases the GIL).
+
+    Parameters
+    ----------
+    img : ndarray (h, w)
+    sigma_y, sigma_x : float
+        Standard deviations in pixels (rows, columns); both <= 0: no smoothing.
+    out : ndarray (h, w) of float32, optional
+        Written in place (no allocation; ``img`` must then be float32): the
+        separable filter with ``cv2.GaussianBlur``'s own kernels, which gives its
+        values bit for bit at about half the cost (no per-call kernel set-up).
+
+    Returns
+    -------
+    ndarray (h, w) of float32
+        Reflecting borders.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> img = np.zeros((9, 9), np.float32); img[4, 4] = 1.0
+    >>> s = smooth(img, 1.0, 1.0)
+    >>> round(float(s.sum()), 4), bool(s[4, 4] < 0.2)
+    (1.0, True)
+    """
+    if out is not None:
+        kernels = _gaussian_kernels(float(sigma_y), float(sigma_x))
+        if kernels is None:
+            np.copyto(out, img)
+        else:
+            cv2.sepFilter2D(img, cv2.CV_32F, kernels[0], kernels[1], dst=out, borderType=cv2.BORDER_REFLECT)
+        return out
     img = np.ascontiguousarray(img, dtype=np.float32)
     if sigma_x <= 0 and sigma_y <= 0:
         return img
-    kx = 2 * int(np.ceil(3 * max(sigma_x, 0.3))) + 1
-    ky = 2 * int(np.ceil(3 * max(sigma_y, 0.3))) + 1
-    return cv2.GaussianBlur(img, (kx, ky), sigmaX=max(sigma_x, 1e-3), sigmaY=max(sigma_y, 1e-3),
-                            borderType=cv2.BORDER_REFLECT)
+    return cv2.GaussianBlur(img, (_kernel_size(sigma_x), _kernel_size(sigma_y)), sigmaX=max(sigma_x, 1e-3),
+                            sigmaY=max(sigma_y, 1e-3), borderType=cv2.BORDER_REFLECT)
+
+
+def _kernel_size(sigma: float) -> int:
+    """Odd Gaussian kernel size: +-3 sigma (sigma at least 0.3 px)."""
+    return 2 * int(np.ceil(3 * max(sigma, 0.3))) + 1
+
+
+@lru_cache(maxsize=16)
+def _gaussian_kernels(sigma_y: float, sigma_x: float):
+    """(kx, ky): the float32 kernels ``cv2.GaussianBlur`` builds for :func:`smooth` (None: no smoothing)."""
+    if sigma_x <= 0 and sigma_y <= 0:
+        return None
+    return (cv2.getGaussianKernel(_kernel_size(sigma_x), max(sigma_x, 1e-3), cv2.CV_32F),
+            cv2.getGaussianKernel(_kernel_size(sigma_y), max(sigma_y, 1e-3), cv2.CV_32F))
 
 
 def _poly_basis(x: np.ndarray, y: np.ndarray, deg_x: int, deg_y: int) -> np.ndarray:
@@ -55,9 +113,36 @@ def _poly_basis(x: np.ndarray, y: np.ndarray, deg_x: int, deg_y: int) -> np.ndar
     return np.stack(cols, axis=-1)
 
 
-def _fit_surface(img: np.ndarray, select: np.ndarray, deg_x: int = 4, deg_y: int = 2,
-                 max_points: int = 12000) -> np.ndarray | None:
-    """Robust least-squares polynomial surface through ``img[select]`` (None if too few)."""
+def fit_surface(img: np.ndarray, select: np.ndarray, deg_x: int = 4, deg_y: int = 2,
+                max_points: int = 12000) -> np.ndarray | None:
+    """Robust least-squares polynomial surface through the selected pixels of an image.
+
+    A polynomial of degree ``deg_x`` in x and ``deg_y`` in y (coordinates scaled to
+    [-1, 1]) is fitted to at most ``max_points`` of the selected pixels (a fixed
+    random subset), three times, each time without the points beyond 3 robust
+    sigmas of the last fit (texture, dirt).
+
+    Parameters
+    ----------
+    img : ndarray (h, w)
+    select : ndarray (h, w) of bool
+    deg_x, deg_y : int
+    max_points : int
+
+    Returns
+    -------
+    ndarray (h, w) of float32, or None
+        The surface on the whole pixel grid; None for fewer than 50 selected pixels.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> y, x = np.mgrid[0:40, 0:60]
+    >>> img = 100 + 0.5 * x + 0.02 * y ** 2; img[5, 5] = 1e4     # one outlier
+    >>> s = fit_surface(img, np.ones(img.shape, bool), deg_x=1, deg_y=2)
+    >>> float(np.abs(s - (100 + 0.5 * x + 0.02 * y ** 2)).max()) < 1e-3
+    True
+    """
     h, w = img.shape
     ys, xs = np.nonzero(select)
     if ys.size < 50:
@@ -101,233 +186,84 @@ def _eval_surface(coef: np.ndarray, h: int, w: int, deg_x: int, deg_y: int) -> n
     return out.astype(np.float32)
 
 
-def _longest_run(col: np.ndarray) -> tuple[int, int]:
-    """(start, stop) of the longest run of True in a 1-D bool array ((0, 0) if none)."""
-    if not col.any():
-        return 0, 0
-    d = np.diff(np.concatenate([[0], col.astype(np.int8), [0]]))
-    starts = np.nonzero(d == 1)[0]
-    stops = np.nonzero(d == -1)[0]
-    k = int(np.argmax(stops - starts))
-    return int(starts[k]), int(stops[k])
+# --------------------------------------------------------------------------- mask model
+#: A frame's pixels still in contact, for the second pass of its flicker gain, are those
+#: whose normalised value exceeds the threshold by this much (a wide dark zone would
+#: otherwise pull the median ratio down).
+GAIN_CONTACT_MARGIN = 0.15
 
 
-def _longest_runs(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """:func:`_longest_run` of every row of a 2-D bool array: (starts, stops), vectorised.
-
-    Ties go to the first run, as with ``np.argmax``; rows without True get (0, 0).
-    """
-    m = np.asarray(mask, bool)
-    n, L = m.shape
-    padded = np.zeros((n, L + 2), np.int8)
-    padded[:, 1:-1] = m
-    d = np.diff(padded, axis=1)
-    sr, sc = np.nonzero(d == 1)        # row-major: grouped by row, in order along it
-    _, ec = np.nonzero(d == -1)
-    starts = np.zeros(n, np.intp)
-    stops = np.zeros(n, np.intp)
-    if sr.size:
-        length = ec - sc
-        order = np.lexsort((sc, -length, sr))       # per row: longest first, then leftmost
-        rows, first = np.unique(sr[order], return_index=True)
-        starts[rows] = sc[order][first]
-        stops[rows] = ec[order][first]
-    return starts, stops
-
-
-def _crossing(profile: np.ndarray, i_inside: int, step: int, level: float) -> float:
-    """Sub-pixel position where ``profile`` falls below ``level`` walking from ``i_inside``."""
-    n = profile.size
-    i = i_inside
-    while 0 <= i + step < n and profile[i + step] >= level:
-        i += step
-    j = i + step
-    if not 0 <= j < n:
-        return float(i)
-    a, b = profile[i], profile[j]
-    frac = (a - level) / (a - b) if a != b else 0.5
-    return float(i + step * np.clip(frac, 0.0, 1.0))
-
-
-class _LazyMedian:
-    """``median_frames(frames)`` computed on demand, in blocks of rows.
-
-    The channel edges only look at the median normalised frame near the edges of
-    the contact run of each column: a few blocks of rows, not the whole image.
-    """
-
-    def __init__(self, frames: list, block: int = 16):
-        self.frames, self.block = frames, block
-        self.h = frames[0].shape[0]
-        self.out = np.empty(frames[0].shape, np.float32)
-        self.done = np.zeros(-(-self.h // block), bool)
-
-    def _ensure(self, b: int) -> None:
-        if not self.done[b]:
-            r0, r1 = b * self.block, min((b + 1) * self.block, self.h)
-            self.out[r0:r1] = median_frames([f[r0:r1] for f in self.frames], block=self.block)
-            self.done[b] = True
-
-    def rows(self, r: int) -> np.ndarray:
-        self._ensure(r // self.block)
-        return self.out[r]
-
-    def at(self, r: np.ndarray, x: np.ndarray) -> np.ndarray:
-        """The median at pixels ``(r[i], x[i])`` (their blocks of rows computed first)."""
-        for b in np.unique(r // self.block):
-            self._ensure(int(b))
-        return self.out[r, x]
-
-    def column(self, x: int) -> "_LazyColumn":
-        return _LazyColumn(self, x)
-
-
-class _Columns:
-    """Columns ``cols`` of a :class:`_LazyMedian`, renumbered 0, 1, ... (for :func:`_crossings`)."""
-
-    def __init__(self, med: _LazyMedian, cols: np.ndarray):
-        self.med, self.cols, self.h = med, np.asarray(cols), med.h
-
-    def at(self, r: np.ndarray, x: np.ndarray) -> np.ndarray:
-        return self.med.at(r, self.cols[x])
-
-
-class _LazyColumn:
-    """Column ``x`` of a :class:`_LazyMedian`, indexable like a 1-D array (for ``_crossing``)."""
-
-    def __init__(self, med: _LazyMedian, x: int):
-        self.med, self.x, self.size = med, x, med.h
-
-    def __getitem__(self, r: int):
-        return self.med.rows(int(r))[self.x]
-
-
-def _crossings(med, start: np.ndarray, step: int, level: float) -> np.ndarray:
-    """:func:`_crossing` of many columns at once: column ``x`` of ``med`` (a
-    :class:`_Columns`: ``h`` rows, ``at(rows, cols)``) walked from row ``start[x]``, with
-    the same float32 arithmetic, hence the same numbers, as the scalar walk.
-
-    All columns step together, one vectorised read of the median per step, instead of a
-    Python loop over columns and rows (~2000 walks per mask model).
-    """
-    n = med.h
-    i = np.asarray(start, np.int64).copy()
-    walk = np.arange(i.size)
-    while walk.size:        # the columns still walking: one more step where still above level
-        nxt = i[walk] + step
-        inside = (nxt >= 0) & (nxt < n)
-        walk, nxt = walk[inside], nxt[inside]
-        go = med.at(nxt, walk) >= level       # (float32 against a Python float, as the scalar walk)
-        walk = walk[go]
-        i[walk] = nxt[go]
-    out = i.astype(np.float64)               # the walk reached the border: its last row
-    j = i + step
-    ok = np.flatnonzero((j >= 0) & (j < n))
-    a, b = med.at(i[ok], ok), med.at(j[ok], ok)
-    diff = a != b
-    frac = np.full(ok.size, 0.5, np.float32)
-    frac[diff] = (a[diff] - level) / (a[diff] - b[diff])
-    # i + step * clip(frac) in float32, as the scalar walk's numpy scalars
-    out[ok] = i[ok].astype(np.float32) + np.float32(step) * np.clip(frac, np.float32(0.0), np.float32(1.0))
-    return out
-
-
-# --------------------------------------------------------------------------- channel
-@dataclass
-class Channel:
-    """Where contact normally is: a straight strip along x between two fitted edges.
+@dataclass(frozen=True)
+class GainPixels:
+    """The pixels a frame's flicker gain is measured on, in a band of rows.
 
     Attributes
     ----------
-    top_a, top_b, bottom_a, bottom_b : float
-        The edges as lines ``row = a + b * x`` (x the column index, rows increase downwards).
-    width : int
-        Image width in pixels (the channel spans every column).
-    height : int
-        Image height in pixels.
+    index : ndarray (n,) of intp
+        Flat indices within the band of rows.
+    reference, background, span : ndarray (n,)
+        The median frame (at least 1e-6), ``B`` and ``C - B`` there (the model's
+        dtype: float32 for a model from :func:`build_mask_model`).
+    keep_level : float
+        Normalised level above which a pixel is still in contact in a frame.
     """
 
-    top_a: float
-    top_b: float
-    bottom_a: float
-    bottom_b: float
-    width: int
-    height: int
-    edge_rms_px: float = float("nan")
-
-    @property
-    def slope(self) -> float:
-        """Mean slope d(row)/dx of the two edges (the strip's tilt)."""
-        return 0.5 * (self.top_b + self.bottom_b)
-
-    @property
-    def tilt_deg(self) -> float:
-        return float(np.degrees(np.arctan(self.slope)))
-
-    @property
-    def cos_tilt(self) -> float:
-        return float(1.0 / np.sqrt(1.0 + self.slope ** 2))
-
-    @property
-    def width_px(self) -> float:
-        """Width of the strip perpendicular to its axis, in pixels."""
-        xm = 0.5 * (self.width - 1)
-        return float((self.bottom(xm) - self.top(xm)) * self.cos_tilt)
-
-    def top(self, x=None) -> np.ndarray:
-        x = np.arange(self.width, dtype=float) if x is None else np.asarray(x, float)
-        return self.top_a + self.top_b * x
-
-    def bottom(self, x=None) -> np.ndarray:
-        x = np.arange(self.width, dtype=float) if x is None else np.asarray(x, float)
-        return self.bottom_a + self.bottom_b * x
-
-    def line_rows(self, fraction: float, x=None) -> np.ndarray:
-        """Row (float) of the line at ``fraction`` of the channel width, per column."""
-        return self.top(x) + fraction * (self.bottom(x) - self.top(x))
-
-    def row_range(self, margin: int = 2) -> tuple[int, int]:
-        """Rows ``r0:r1`` that contain the channel (plus a margin), clipped to the image."""
-        r0 = int(np.floor(min(self.top(0.0), self.top(self.width - 1.0)))) - margin
-        r1 = int(np.ceil(max(self.bottom(0.0), self.bottom(self.width - 1.0)))) + 1 + margin
-        return max(r0, 0), min(r1, self.height)
-
-    def weights(self, r0: int, r1: int, f0: float = 0.0, f1: float = 1.0) -> np.ndarray:
-        """(r1 - r0, width) float32 weights in [0, 1]: the part of each pixel between
-        the lines at fractions ``f0`` and ``f1`` of the width (partial pixels at the ends)."""
-        lo = self.line_rows(f0)[None, :]
-        hi = self.line_rows(f1)[None, :]
-        r = np.arange(r0, r1, dtype=float)[:, None]
-        # overlap of pixel [r - 0.5, r + 0.5] with [lo, hi]
-        w = np.clip(np.minimum(r + 0.5, hi) - np.maximum(r - 0.5, lo), 0.0, 1.0)
-        return w.astype(np.float32)
-
-    def band_weights(self, r0: int, r1: int, fraction: float, line_width_px: float) -> np.ndarray:
-        """Weights of a line of ``line_width_px`` centred at ``fraction`` of the width."""
-        c = self.line_rows(fraction)[None, :]
-        half = 0.5 * max(line_width_px, 1.0)
-        r = np.arange(r0, r1, dtype=float)[:, None]
-        w = np.clip(np.minimum(r + 0.5, c + half) - np.maximum(r - 0.5, c - half), 0.0, 1.0)
-        return w.astype(np.float32)
-
-    def mask(self) -> np.ndarray:
-        """(height, width) bool: pixels whose centre lies inside the channel."""
-        r = np.arange(self.height, dtype=float)[:, None]
-        return (r >= self.top()[None, :]) & (r <= self.bottom()[None, :])
-
-    def as_dict(self) -> dict:
-        return {"top_a": self.top_a, "top_b": self.top_b, "bottom_a": self.bottom_a,
-                "bottom_b": self.bottom_b, "tilt_deg": self.tilt_deg, "width_px": self.width_px,
-                "edge_rms_px": self.edge_rms_px}
+    index: np.ndarray
+    reference: np.ndarray
+    background: np.ndarray
+    span: np.ndarray
+    keep_level: float
 
 
-# --------------------------------------------------------------------------- mask model
+def flicker_gains(values: np.ndarray, px: GainPixels) -> np.ndarray:
+    """Flicker gain of frames from their smoothed values at the gain pixels.
+
+    The median ratio of each frame to the median frame, then again on the pixels
+    still in contact in that frame (normalised value above ``px.keep_level``;
+    when at least 20 and not all of them are). A gain that is not finite and
+    positive becomes 1.
+
+    Parameters
+    ----------
+    values : ndarray (m, n), float
+        Row ``j``: frame ``j`` smoothed as the mask model smooths, at ``px.index``.
+    px : GainPixels
+        From :meth:`MaskModel.gain_pixels`.
+
+    Returns
+    -------
+    ndarray (m,)
+        In the dtype of ``values``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> px = GainPixels(np.arange(30), np.full(30, 100, np.float32), np.zeros(30, np.float32),
+    ...                 np.full(30, 100, np.float32), keep_level=0.65)
+    >>> frames = np.full((2, 30), 100, np.float32); frames[1] *= 1.25; frames[1, :14] = 5.0
+    >>> flicker_gains(frames, px).tolist()       # frame 1: brighter, with a dark zone
+    [1.0, 1.25]
+    """
+    ratio = values / px.reference
+    g = median_rows(ratio)
+    nsel = np.divide(values, np.maximum(g, 1e-6)[:, None])
+    nsel -= px.background
+    nsel /= px.span
+    keep = nsel > px.keep_level
+    for j in range(keep.shape[0]):
+        nk = np.count_nonzero(keep[j])
+        if 20 <= nk < keep.shape[1]:      # (all kept: the same median)
+            g[j] = median_1d(ratio[j][keep[j]])   # (row first: 2-D mixed indexing is ~8x slower)
+    return np.where(np.isfinite(g) & (g > 0), g, g.dtype.type(1.0)).astype(g.dtype)
+
+
 @dataclass
 class MaskModel:
     """Per-recording model of the image: illumination, threshold and channel.
 
     Use :meth:`normalize` (float image ~1 on contact, ~0 off contact),
-    :meth:`contact` and :meth:`detached` on any frame of the recording.
+    :meth:`contact` and :meth:`detached` on any frame of the recording; the
+    streaming pass uses :meth:`threshold_map` and :meth:`gain_pixels`.
     """
 
     contact_level: np.ndarray      # C(x, y), float32 (h, w)
@@ -344,7 +280,7 @@ class MaskModel:
 
     def __post_init__(self):
         if self._gain_sel is None:
-            ref_n = (self.reference - self.background_level) / self._span()
+            ref_n = (self.reference - self.background_level) / self.span()
             sel = (ref_n > 0.75) & self.valid_mask & self.channel.mask()
             # a fixed, spread subsample of the contact pixels is plenty for a median gain
             idx = np.flatnonzero(sel)
@@ -354,46 +290,75 @@ class MaskModel:
                 sel.ravel()[idx] = True
             self._gain_sel = sel
 
-    def _span(self, r0: int = 0, r1: int | None = None) -> np.ndarray:
+    def span(self, r0: int = 0, r1: int | None = None) -> np.ndarray:
+        """``C - B`` (at least 1e-6) in rows ``r0:r1``: the contrast that normalises a frame."""
         return np.maximum(self.contact_level[r0:r1] - self.background_level[r0:r1], 1e-6)
 
-    # -- per frame -------------------------------------------------------------------
-    def _gain_pixels(self, r0: int, r1: int):
-        """Flat indices (within rows r0:r1) of the gain pixels and their reference,
-        background and span values, computed once per band of rows."""
-        key = (r0, r1)
+    def threshold_map(self, r0: int = 0, r1: int | None = None, *,
+                      inside: np.ndarray | None = None) -> np.ndarray:
+        """The detached-zone threshold in counts: ``T = B + thr (C - B)``, float32.
+
+        A pixel of a frame smoothed by ``sigma_px`` with flicker gain ``g`` is
+        detached when its value is at most ``g T`` (``n <= thr`` without forming
+        ``n``).
+
+        Parameters
+        ----------
+        r0, r1 : int
+            Rows of the image the map covers.
+        inside : ndarray (r1 - r0, w) of bool, optional
+            Where detachment can be; elsewhere (and on invalid pixels) the map is
+            -inf (never detached).
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from pipeline.channel import Channel
+        >>> ch = Channel(2.0, 0.0, 7.0, 0.0, width=4, height=10)
+        >>> mm = MaskModel(np.full((10, 4), 1000, np.float32), np.full((10, 4), 200, np.float32),
+        ...                np.full((10, 4), 1000, np.float32), 0.5, ch, np.ones((10, 4), bool))
+        >>> mm.threshold_map(0, 2).tolist()
+        [[600.0, 600.0, 600.0, 600.0], [600.0, 600.0, 600.0, 600.0]]
+        """
+        B = self.background_level[r0:r1].astype(np.float32)
+        T = (B + self.threshold * self.span(r0, r1).astype(np.float32)).astype(np.float32)
+        if inside is None:
+            return T
+        return np.where(inside & self.valid_mask[r0:r1], T, -np.inf).astype(np.float32)
+
+    def gain_pixels(self, r0: int = 0, r1: int | None = None, *, max_pixels: int | None = None) -> GainPixels:
+        """The pixels of rows ``r0:r1`` that the flicker gain is measured on (cached).
+
+        A fixed subsample of the contact pixels of the median frame (all valid
+        pixels of the band when it holds fewer than 20), thinned evenly to at
+        most ``max_pixels`` when given.
+        """
+        r1 = self.valid_mask.shape[0] if r1 is None else r1
+        key = (r0, r1, max_pixels)
         got = self._gain_cache.get(key)
         if got is None:
             sel = self._gain_sel[r0:r1]
             if sel.sum() < 20:
                 sel = self.valid_mask[r0:r1]
             idx = np.flatnonzero(sel)
-            got = (idx, np.maximum(self.reference[r0:r1].ravel()[idx], 1e-6),
-                   self.background_level[r0:r1].ravel()[idx], self._span(r0, r1).ravel()[idx])
+            if max_pixels is not None and idx.size > max_pixels:
+                idx = idx[:: idx.size // max_pixels]
+            got = GainPixels(idx, np.maximum(self.reference[r0:r1].ravel()[idx], 1e-6),
+                             self.background_level[r0:r1].ravel()[idx], self.span(r0, r1).ravel()[idx],
+                             self.threshold + GAIN_CONTACT_MARGIN)
             self._gain_cache[key] = got
         return got
 
+    # -- per frame -------------------------------------------------------------------
     def gain(self, frame: np.ndarray, r0: int = 0, presmoothed: bool = False) -> float:
         """Flicker gain of a frame (or of rows ``r0:r0+len(frame)`` of one).
 
-        The median ratio of the (smoothed) frame to the median frame on a fixed
-        subsample of contact pixels, then again on those still in contact in this
-        frame. Only those pixels are read (their indices are computed once per
-        band of rows), so this costs little more than the smoothing.
+        :func:`flicker_gains` on the pixels of :meth:`gain_pixels`; only those
+        pixels are read, so this costs little more than the smoothing.
         """
-        r1 = r0 + frame.shape[0]
-        idx, ref_sel, b_sel, span_sel = self._gain_pixels(r0, r1)
+        px = self.gain_pixels(r0, r0 + frame.shape[0])
         f = frame if presmoothed else smooth(frame, *self.sigma_px)
-        fs = np.asarray(f).reshape(-1)[idx]
-        ratio = fs / ref_sel
-        g = float(median_1d(ratio))
-        # second pass: only pixels still in contact in this frame (a wide dark zone
-        # would otherwise pull the median down)
-        n = (fs / max(g, 1e-6) - b_sel) / span_sel
-        keep = n > self.threshold + 0.15
-        if np.count_nonzero(keep) >= 20:
-            g = float(median_1d(ratio[keep]))
-        return g if np.isfinite(g) and g > 0 else 1.0
+        return float(flicker_gains(np.asarray(f).reshape(1, -1)[:, px.index], px)[0])
 
     def normalize(self, frame: np.ndarray, r0: int = 0, smoothed: bool = True,
                   gain: float | None = None, return_gain: bool = False):
@@ -405,7 +370,7 @@ class MaskModel:
         r1 = r0 + frame.shape[0]
         f = smooth(frame, *self.sigma_px) if smoothed else np.asarray(frame, np.float32)
         g = self.gain(f, r0, presmoothed=True) if gain is None else gain
-        n = (f / g - self.background_level[r0:r1]) / self._span(r0, r1)
+        n = (f / g - self.background_level[r0:r1]) / self.span(r0, r1)
         valid = self.valid_mask[r0:r1]
         if not valid.all():
             n = np.where(valid, n, 1.0)
@@ -422,18 +387,162 @@ class MaskModel:
         return (n <= self.threshold) & self.channel.mask() & self.valid_mask
 
 
-def _map(fn, items, workers: int) -> list:
-    """``[fn(x) for x in items]``, on ``workers`` threads when > 1 (numpy/OpenCV release the GIL)."""
-    items = list(items)
-    if workers is None or workers <= 1 or len(items) < 2:
-        return [fn(x) for x in items]
-    import concurrent.futures as cf
-    with cf.ThreadPoolExecutor(max_workers=int(workers)) as ex:
-        return list(ex.map(fn, items))
+# --------------------------------------------------------------------------- building the model
+def run_serially(task, n_tasks: int, *, on_done=None) -> list:
+    """The default ``map_tasks``: ``[task(0), ..., task(n_tasks - 1)]`` in this thread.
+
+    Any callable with this signature will do (``on_done(i, result)``, when given,
+    is called as each task finishes); :func:`pipeline.parallel.parallel_map` with
+    its workers bound is one.
+
+    Examples
+    --------
+    >>> run_serially(lambda i: i * i, 4)
+    [0, 1, 4, 9]
+    """
+    out = []
+    for i in range(int(n_tasks)):
+        out.append(task(i))
+        if on_done is not None:
+            on_done(i, out[-1])
+    return out
 
 
-def build_mask_model(rec, n_samples: int = 40, sigma_px: tuple[float, float] = (2.0, 1.0),
-                     where: str | None = None, workers: int = 1) -> MaskModel:
+def _valid_pixels(rec, h: int, w: int) -> np.ndarray:
+    """The recording's valid-pixel mask (all True when it has none)."""
+    valid = getattr(rec, "valid_mask", None)
+    return np.asarray(valid if valid is not None else np.ones((h, w), bool), bool)
+
+
+def _read_samples(rec, idx: np.ndarray, valid: np.ndarray, map_tasks) -> list:
+    """The sample frames, each an (h, w) array in its stored dtype.
+
+    Half the memory of float32 for uint16 data, and each one is dropped as soon
+    as it is normalised. Invalid pixels (a PCO timestamp) take the median of the
+    frame's valid pixels, so they look neither like contact nor like background.
+    """
+    frames = map_tasks(lambda i: np.asarray(rec[int(idx[i])]), len(idx))
+    if any(f.dtype.kind not in "ui" or f.dtype.itemsize > 2 for f in frames):
+        frames = [np.asarray(f, np.float32) for f in frames]
+    if not valid.all():
+        frames = [np.asarray(f, np.float32) for f in frames]
+        for f in frames:
+            f[~valid] = median_1d(f[valid])
+    return frames
+
+
+def _median_frame(frames: list, map_tasks) -> np.ndarray:
+    """The per-pixel median of the sample frames (float32), in bands of 64 rows (one task each)."""
+    h = frames[0].shape[0]
+    bands = [b for b in np.array_split(np.arange(h), max(1, h // 64)) if b.size]
+    parts = map_tasks(lambda i: median_frames([f[bands[i][0]:bands[i][-1] + 1] for f in frames]), len(bands))
+    return np.concatenate(parts, axis=0)
+
+
+def _column_levels(ref_s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per column the dark (5 %) and light (95 %) levels of the smoothed median frame,
+    blurred along x (handles vignetting along x): ``(lo, span = hi - lo)``."""
+    w = ref_s.shape[1]
+    # percentiles along the contiguous axis of the transposed image: the same values
+    ref_sT = np.ascontiguousarray(ref_s.T)
+    lo = np.percentile(ref_sT, 5, axis=1)
+    hi = np.percentile(ref_sT, 95, axis=1)
+    del ref_sT
+    k = max(3, (w // 8) | 1)
+    lo = cv2.blur(lo.astype(np.float32)[None, :], (k, 1), borderType=cv2.BORDER_REFLECT).ravel()
+    hi = cv2.blur(hi.astype(np.float32)[None, :], (k, 1), borderType=cv2.BORDER_REFLECT).ravel()
+    return lo, hi - lo
+
+
+def _refuse_without_contrast(ref_s: np.ndarray, span: np.ndarray, noise: float, where: str) -> None:
+    """AnalysisError when the columns have no light band (naming a band along y if there is one)."""
+    min_span = max(3.0 * noise / np.sqrt(50), 1e-3)
+    if not np.isfinite(span).all() or np.median(span) < min_span or np.median(span) <= 0:
+        # no contrast down the columns: is there a light band across them (a strip along y)?
+        row_span = np.percentile(ref_s, 95, axis=1) - np.percentile(ref_s, 5, axis=1)
+        if np.isfinite(row_span).all() and np.median(row_span) >= max(min_span, 5.0 * noise):
+            raise AnalysisError(where, "contact strip is not along x: the light band runs along the "
+                                       "image columns (y); rotate the recording so the strip runs along x.")
+        raise AnalysisError(where, "no contact strip found: looked for a light band along x "
+                                   "brighter than the dark background, but the image has no contrast "
+                                   "(too dark or uniform).")
+
+
+def _cores(cls1: np.ndarray, valid: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Contact and background pixels away from the soft strip edges (and the smoothing's
+    leakage): the rough classes eroded, less where too few pixels would remain."""
+    ker = np.ones((7, 7), np.uint8)
+    contact_core = cv2.erode(cls1.astype(np.uint8), ker).astype(bool)
+    if contact_core.sum() < 50:
+        contact_core = cv2.erode(cls1.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool)
+    back_core = cv2.erode((~cls1 & valid).astype(np.uint8), np.ones((11, 11), np.uint8)).astype(bool)
+    if back_core.sum() < 50:
+        back_core = cv2.erode((~cls1 & valid).astype(np.uint8), ker).astype(bool)
+    return contact_core, back_core
+
+
+def _level_surfaces(ref: np.ndarray, ref_s: np.ndarray, cls1: np.ndarray, valid: np.ndarray,
+                    span: np.ndarray, where: str):
+    """Smooth surfaces C (contact level) and B (background level) fitted to the lightly
+    smoothed median frame; returns ``(C, B, contact_core, contrast)``.
+
+    The contact band is narrow in y: a low y-degree there. Without visible
+    background, B is the low tail of the median frame.
+    """
+    h = ref.shape[0]
+    contact_core, back_core = _cores(cls1, valid)
+    ref_fit = smooth(ref, 1.0, 1.0)
+    band_rows = float(np.median(cls1.sum(axis=0)))
+    C = fit_surface(ref_fit, contact_core, deg_x=4, deg_y=2 if band_rows > 0.4 * h else 1)
+    B = fit_surface(ref_fit, back_core, deg_x=4, deg_y=2)
+    if C is None:
+        raise AnalysisError(where, "no contact strip found: looked for a light band along x "
+                                   "and found almost no light pixels.")
+    if B is None:
+        B = np.full(ref.shape, float(np.percentile(ref_s[valid], 1)), np.float32)
+    C = np.maximum(C, B + 0.05 * max(float(np.median(span)), 1e-3)).astype(np.float32)
+    contrast = float(np.median((C - B)[contact_core])) if contact_core.any() else float("nan")
+    return C, B.astype(np.float32), contact_core, contrast
+
+
+def _normalised_samples(frames: list, ref: np.ndarray, C: np.ndarray, B: np.ndarray,
+                        contact_core: np.ndarray, valid: np.ndarray, sigma_px, map_tasks):
+    """The sample frames smoothed, flicker-corrected and normalised (float32, in place),
+    and Otsu's sample of them: ``(norm, sample)``.
+
+    Each raw frame is released as it is normalised (``frames[j] = None``). The
+    gain is the median ratio to the median frame on at most ~4000 contact-core
+    pixels. Otsu's sample is every third valid pixel of each frame, thinned
+    further on big frames (at most ~1e6 values in all: the histogram's shape does
+    not need more).
+    """
+    idx = np.flatnonzero(contact_core)
+    if idx.size > 4000:
+        idx = idx[:: idx.size // 4000]
+    ref_sel = np.maximum(ref.ravel()[idx], 1e-6)
+    span_cb = C - B
+    k_s = len(frames)
+    vidx = np.flatnonzero(valid)
+    step = max(3, int(np.ceil(k_s * vidx.size / 1_000_000)))
+    vidx = vidx[::step]
+    sample = np.empty((k_s, vidx.size), np.float32)
+
+    def normalise(j):
+        fs = smooth(frames[j], *sigma_px)
+        frames[j] = None
+        g = float(np.median(fs.ravel()[idx] / ref_sel)) if idx.size else 1.0
+        # n = (fs / g - B) / (C - B), in place
+        np.divide(fs, g, out=fs)
+        np.subtract(fs, B, out=fs)
+        np.divide(fs, span_cb, out=fs)
+        sample[j] = fs.ravel()[vidx]
+        return fs
+
+    return map_tasks(normalise, k_s), sample
+
+
+def build_mask_model(rec, *, n_samples: int = 40, sigma_px: tuple[float, float] = (2.0, 1.0),
+                     where: str | None = None, map_tasks=None) -> MaskModel:
     """Estimate illumination, threshold and channel from frames spread over ``rec``.
 
     Parameters
@@ -447,9 +556,16 @@ def build_mask_model(rec, n_samples: int = 40, sigma_px: tuple[float, float] = (
         Gaussian smoothing (rows, columns) applied before thresholding, against noise.
     where : str, optional
         Name used in error messages (the recording's path).
-    workers : int
-        Threads reading, smoothing and normalising the sample frames and computing
-        the median frame (the result does not depend on it).
+    map_tasks : callable, optional
+        ``map_tasks(task, n_tasks)`` runs independent tasks (reading, smoothing and
+        normalising sample frames; the median frame in bands of rows) and returns
+        their results in order; default :func:`run_serially`. The result does not
+        depend on it. ``recording.rows``-style readers must allow concurrent reads
+        if it runs tasks on threads.
+
+    Returns
+    -------
+    MaskModel
 
     Raises
     ------
@@ -458,13 +574,17 @@ def build_mask_model(rec, n_samples: int = 40, sigma_px: tuple[float, float] = (
 
     Notes
     -----
+    The steps, each a function of this module: the sample frames
+    (:func:`sample_indices`, ``_read_samples``); their median frame
+    (``_median_frame``); per-column levels and rough classes (``_column_levels``,
+    Otsu on them); the level surfaces C and B (``_level_surfaces``); the
+    normalised samples and the threshold (``_normalised_samples``, Otsu, kept in
+    [0.25, 0.75]); the channel (:func:`pipeline.channel.find_channel`).
+
     Reads ``n_samples`` whole frames (the strip has to be found first). Memory is
     about ``n_samples`` normalised float32 frames (the raw ones, kept in their
     stored dtype, are dropped one by one as they are normalised): ~90 MB for 40
-    frames of 1024 x 512. The temporal medians use a selection network
-    (:func:`pipeline._stats.median_frames`, the same values as ``np.median``); Otsu's threshold is taken
-    on every third valid pixel of each sampled frame, thinned to ~1e6 values on
-    large frames.
+    frames of 1024 x 512.
 
     Examples
     --------
@@ -479,160 +599,26 @@ def build_mask_model(rec, n_samples: int = 40, sigma_px: tuple[float, float] = (
     (True, True)
     """
     where = where or str(getattr(rec, "path", None) or "recording")
+    map_tasks = map_tasks or run_serially
     n_frames, h, w = (int(s) for s in rec.shape)
-    valid = np.asarray(getattr(rec, "valid_mask", None) if getattr(rec, "valid_mask", None) is not None
-                       else np.ones((h, w), bool), bool)
-    idx = sample_indices(n_frames, n_samples)
-    # the sample frames as a list of (h, w) arrays in their stored dtype: half the memory
-    # of float32 for uint16 data, and each one is dropped as soon as it is normalised
-    frames = _map(lambda i: np.asarray(rec[int(i)]), idx, workers)
-    if any(f.dtype.kind not in "ui" or f.dtype.itemsize > 2 for f in frames):
-        frames = [np.asarray(f, np.float32) for f in frames]
-    # invalid pixels (PCO timestamp) -> neighbour column median of the frame, so they
-    # neither look like contact nor like background
-    if not valid.all():
-        frames = [np.asarray(f, np.float32) for f in frames]
-        for f in frames:
-            f[~valid] = median_1d(f[valid])
-    k_s = len(frames)
-    if workers and workers > 1:      # the median frame in bands of rows, one per thread
-        bands = np.array_split(np.arange(h), min(int(workers) * 4, max(1, h // 16)))
-        parts = _map(lambda rr: median_frames([f[rr[0]:rr[-1] + 1] for f in frames]), [b for b in bands if b.size],
-                     workers)
-        ref = np.concatenate(parts, axis=0)
-    else:
-        ref = median_frames(frames)
+    valid = _valid_pixels(rec, h, w)
+    frames = _read_samples(rec, sample_indices(n_frames, n_samples), valid, map_tasks)
+    ref = _median_frame(frames, map_tasks)
     ref_s = smooth(ref, 3.0, 3.0)
-
-    # ---- pass 1: per-column normalisation (handles vignetting along x) -> rough classes
-    # (percentiles along the contiguous axis of the transposed image: the same values)
-    ref_sT = np.ascontiguousarray(ref_s.T)
-    lo = np.percentile(ref_sT, 5, axis=1)
-    hi = np.percentile(ref_sT, 95, axis=1)
-    del ref_sT
-    k = max(3, (w // 8) | 1)
-    lo = cv2.blur(lo.astype(np.float32)[None, :], (k, 1), borderType=cv2.BORDER_REFLECT).ravel()
-    hi = cv2.blur(hi.astype(np.float32)[None, :], (k, 1), borderType=cv2.BORDER_REFLECT).ravel()
-    span = hi - lo
-    mid = np.asarray(frames[k_s // 2], np.float32)
-    noise = float(mad(np.diff(mid, axis=1), centre=0)) / np.sqrt(2)
-    del mid
-    min_span = max(3.0 * noise / np.sqrt(50), 1e-3)
-    if not np.isfinite(span).all() or np.median(span) < min_span or np.median(span) <= 0:
-        # no contrast down the columns: is there a light band across them (a strip along y)?
-        row_span = np.percentile(ref_s, 95, axis=1) - np.percentile(ref_s, 5, axis=1)
-        if np.isfinite(row_span).all() and np.median(row_span) >= max(min_span, 5.0 * noise):
-            raise AnalysisError(where, "contact strip is not along x: the light band runs along the "
-                                       "image columns (y); rotate the recording so the strip runs along x.")
-        raise AnalysisError(where, "no contact strip found: looked for a light band along x "
-                                   "brighter than the dark background, but the image has no contrast "
-                                   "(too dark or uniform).")
+    # pass 1: per-column normalisation -> rough classes
+    lo, span = _column_levels(ref_s)
+    noise = float(mad(np.diff(np.asarray(frames[len(frames) // 2], np.float32), axis=1), centre=0)) / np.sqrt(2)
+    _refuse_without_contrast(ref_s, span, noise, where)
     n1 = (ref_s - lo[None, :]) / np.maximum(span[None, :], 1e-6)
-    t1 = otsu_threshold(n1[valid])
-    cls1 = (n1 > t1) & valid
-    # drop the soft strip edges (and the smoothing's leakage) before fitting levels
-    ker = np.ones((7, 7), np.uint8)
-    contact_core = cv2.erode(cls1.astype(np.uint8), ker).astype(bool)
-    if contact_core.sum() < 50:
-        contact_core = cv2.erode(cls1.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool)
-    back_core = cv2.erode((~cls1 & valid).astype(np.uint8), np.ones((11, 11), np.uint8)).astype(bool)
-    if back_core.sum() < 50:
-        back_core = cv2.erode((~cls1 & valid).astype(np.uint8), ker).astype(bool)
-
-    # ---- pass 2: smooth surfaces C (contact level) and B (background level), fitted to the
-    # (lightly smoothed) median frame; the contact band is narrow in y: low y-degree there
-    ref_fit = smooth(ref, 1.0, 1.0)
-    band_rows = float(np.median(cls1.sum(axis=0)))
-    C = _fit_surface(ref_fit, contact_core, deg_x=4, deg_y=2 if band_rows > 0.4 * h else 1)
-    B = _fit_surface(ref_fit, back_core, deg_x=4, deg_y=2)
-    if C is None:
-        raise AnalysisError(where, "no contact strip found: looked for a light band along x "
-                                   "and found almost no light pixels.")
-    if B is None:  # no background visible: assume a dark level from the low tail
-        B = np.full((h, w), float(np.percentile(ref_s[valid], 1)), np.float32)
-    C = np.maximum(C, B + 0.05 * max(float(np.median(span)), 1e-3)).astype(np.float32)
-    contrast = float(np.median((C - B)[contact_core])) if contact_core.any() else float("nan")
-
-    # ---- threshold: Otsu on normalised, smoothed, flicker-corrected sample frames
-    sel = contact_core.copy()
-    idx = np.flatnonzero(sel)
-    if idx.size > 4000:
-        idx = idx[:: idx.size // 4000]
-    ref_sel = np.maximum(ref.ravel()[idx], 1e-6)
-    span_cb = C - B
-    # Otsu sample: every third valid pixel of each frame, thinned further on big frames
-    # (at most ~1e6 values in all: the histogram's shape does not need more)
-    vidx = np.flatnonzero(valid)
-    step = max(3, int(np.ceil(k_s * vidx.size / 1_000_000)))
-    vidx = vidx[::step]
-    sample = np.empty((k_s, vidx.size), np.float32)
-
-    def normalise(j):
-        fs = smooth(frames[j], *sigma_px)
-        frames[j] = None            # the raw sample frame is not needed any more (memory)
-        g = float(np.median(fs.ravel()[idx] / ref_sel)) if idx.size else 1.0
-        # n = (fs / g - B) / (C - B), in place
-        np.divide(fs, g, out=fs)
-        np.subtract(fs, B, out=fs)
-        np.divide(fs, span_cb, out=fs)
-        sample[j] = fs.ravel()[vidx]
-        return fs
-
-    norm = _map(normalise, range(k_s), workers)
+    cls1 = (n1 > otsu_threshold(n1[valid])) & valid
+    # pass 2: level surfaces, then the threshold on the normalised sample frames
+    C, B, contact_core, contrast = _level_surfaces(ref, ref_s, cls1, valid, span, where)
+    norm, sample = _normalised_samples(frames, ref, C, B, contact_core, valid, sigma_px, map_tasks)
     del frames
     thr = otsu_threshold(sample)
     del sample
     if not np.isfinite(thr) or not 0.25 <= thr <= 0.75:
         thr = 0.5
-
-    # ---- channel: per column the rows in contact in most sampled frames
-    count = np.zeros((h, w), np.uint16)
-    for nj in norm:
-        count += nj > thr
-    pc = (count >= 0.5 * k_s) & valid
-    del count
-    pc = cv2.morphologyEx(pc.astype(np.uint8), cv2.MORPH_OPEN, np.ones((3, 3), np.uint8)).astype(bool)
-    n_ref = _LazyMedian(norm)     # the median normalised frame, where the edges need it
-    tops = np.full(w, np.nan)
-    bots = np.full(w, np.nan)
-    col_s, col_e = _longest_runs(pc.T)
-    run_len = (col_e - col_s).astype(float)
-    # edges of every column with a run of at least 3 rows (all columns walk at once)
-    has = run_len >= 3
-    sel = np.flatnonzero(has & (col_s > 0))
-    if sel.size:
-        tops[sel] = _crossings(_Columns(n_ref, sel), col_s[sel], -1, thr)
-    sel = np.flatnonzero(has & (col_e < h))
-    if sel.size:
-        bots[sel] = _crossings(_Columns(n_ref, sel), col_e[sel] - 1, +1, thr)
-    good = run_len >= 3
-    # is it a band along y instead (light columns spanning the whole height)?
-    del norm, n_ref
-    row_s, row_e = _longest_runs(pc)
-    row_runs = row_e - row_s
-    full_cols = (run_len >= 0.95 * h).mean()
-    if good.mean() < 0.5 or full_cols > 0.3:
-        if (row_runs >= 3).mean() > 0.5 and good.mean() < 0.9:
-            raise AnalysisError(where, "contact strip is not along x: the light band runs along the "
-                                       "image rows (y); rotate the recording so the strip runs along x.")
-        raise AnalysisError(where, "no contact strip found: looked for a light band along x "
-                                   "(rows in contact in most sampled frames, in most columns) "
-                                   f"and found one in only {100 * good.mean():.0f}% of the columns.")
-    xs = np.arange(w, dtype=float)
-    if np.isfinite(tops).sum() < 0.3 * w or np.isfinite(bots).sum() < 0.3 * w:
-        raise AnalysisError(where, "no contact strip found: looked for a light band along x with a "
-                                   "dark background above and below it, but the band fills the "
-                                   "image height (no edges).")
-    ta, tb, trms = robust_line(xs, tops)
-    ba, bb, brms = robust_line(xs, bots)
-    slope = 0.5 * (tb + bb)
-    if abs(np.degrees(np.arctan(slope))) > 15:
-        raise AnalysisError(where, f"contact strip is not along x: its edges are tilted by "
-                                   f"{np.degrees(np.arctan(slope)):.0f} degrees (at most 15 supported).")
-    ch = Channel(ta, tb, ba, bb, width=w, height=h, edge_rms_px=float(np.nanmean([trms, brms])))
-    if ch.width_px < 4:
-        raise AnalysisError(where, "no contact strip found: the light band along x is narrower "
-                                   "than 4 pixels.")
-    return MaskModel(contact_level=C, background_level=B.astype(np.float32), reference=ref,
-                     threshold=float(thr), channel=ch, valid_mask=valid, sigma_px=tuple(sigma_px),
-                     contrast=contrast, noise=noise)
+    ch = find_channel(norm, thr, valid, where=where)
+    return MaskModel(contact_level=C, background_level=B, reference=ref, threshold=float(thr), channel=ch,
+                     valid_mask=valid, sigma_px=tuple(sigma_px), contrast=contrast, noise=noise)

@@ -16,7 +16,7 @@ import pandas as pd
 
 from .errors import AnalysisError, MetadataError, ParameterError
 from .masks import Channel, MaskModel, build_mask_model
-from .parallel import parallel_map
+from .parallel import parallel_map, thread_map_tasks
 from .spacetime import SpaceTime, stream_spacetime
 from .waves import WaveTrack, baseline_correct, detect_waves
 
@@ -247,7 +247,7 @@ def measure_recording(rec, *, v0_m_s: float | None = None, sliding_sign: int = +
     timings = {}
 
     t0 = time.perf_counter()
-    mm = build_mask_model(rec, where=where, workers=workers)
+    mm = build_mask_model(rec, where=where, map_tasks=thread_map_tasks(workers))
     timings["mask_s"] = time.perf_counter() - t0
     release_memory()
 

@@ -335,3 +335,24 @@ def _cv2():
     except ImportError:  # pragma: no cover - cv2 is a dependency
         return None
     return cv2
+
+
+# --- from masks
+__all__ += ["thread_map_tasks"]
+
+
+def thread_map_tasks(workers: int):
+    """A ``map_tasks`` callable for :func:`pipeline.masks.build_mask_model`: tasks on
+    ``workers`` threads of this process (all in this thread for 1).
+
+    The mask model's tasks read and smooth whole frames (the reader, numpy and
+    OpenCV release the GIL) and are few: threads, not forked processes.
+
+    Examples
+    --------
+    >>> thread_map_tasks(2)(lambda i: i + 1, 3)
+    [1, 2, 3]
+    """
+    def map_tasks(task, n_tasks, *, on_done=None):
+        return parallel_map(task, n_tasks, workers, on_done=on_done, processes=False)
+    return map_tasks

@@ -23,8 +23,7 @@ from dataclasses import dataclass, field
 import cv2
 import numpy as np
 
-from ._stats import median_1d, median_rows
-from .masks import MaskModel, smooth
+from .masks import MaskModel, flicker_gains, smooth
 from .parallel import parallel_map, processes_available, shared_empty
 
 __all__ = ["SpaceTime", "SpaceTimeSet", "stream_spacetime", "read_rows"]
@@ -109,17 +108,6 @@ def _core_split(O: np.ndarray, Wb: np.ndarray, a: int):
     return c0, c1, s, ragged
 
 
-def _blur_kernels(sigma_y: float, sigma_x: float):
-    """``(needed, kx, ky)``: the float32 kernels of :func:`pipeline.masks.smooth`'s
-    ``cv2.GaussianBlur``. ``sepFilter2D`` with them gives its values bit for bit (tested)
-    at about half the cost (no per-call kernel set-up)."""
-    kx = 2 * int(np.ceil(3 * max(sigma_x, 0.3))) + 1
-    ky = 2 * int(np.ceil(3 * max(sigma_y, 0.3))) + 1
-    return (sigma_x > 0 or sigma_y > 0,
-            cv2.getGaussianKernel(kx, max(sigma_x, 1e-3), cv2.CV_32F),
-            cv2.getGaussianKernel(ky, max(sigma_y, 1e-3), cv2.CV_32F))
-
-
 class _Plan:
     """Everything per pixel that the streaming pass needs, computed once.
 
@@ -133,7 +121,7 @@ class _Plan:
         self.mm, self.r0, self.r1 = mm, r0, r1
         valid = mm.valid_mask[r0:r1]
         B = mm.background_level[r0:r1].astype(np.float32)
-        span = mm._span(r0, r1).astype(np.float32)
+        span = mm.span(r0, r1).astype(np.float32)
         self.lines = []
         self.cores = []
         for W in weights:
@@ -150,26 +138,11 @@ class _Plan:
         a_all = min(a for a, *_ in self.lines)
         b_all = max(b for _, b, *_ in self.lines)
         self.det_rows = (a_all, b_all)
-        T = (B + mm.threshold * span).astype(np.float32)
-        self.T = np.ascontiguousarray(np.where(ch_mask_rows & valid, T, -np.inf)[a_all:b_all], np.float32)
-        self._smooth, self._kx, self._ky = _blur_kernels(*mm.sigma_px)
-        sel = mm._gain_sel[r0:r1]
-        if sel.sum() < 20:
-            sel = valid
-        idx = np.flatnonzero(sel)
-        if idx.size > 3000:
-            idx = idx[:: idx.size // 3000]
-        self.gidx = idx
-        self.ref = np.maximum(mm.reference[r0:r1].ravel()[idx], 1e-6)
-        self.B_sel = B.ravel()[idx]
-        self.span_sel = span.ravel()[idx]
-
-    def smooth_into(self, src: np.ndarray, dst: np.ndarray) -> None:
-        """``dst[...] = masks.smooth(src, *sigma_px)`` without allocating."""
-        if not self._smooth:
-            np.copyto(dst, src)
-            return
-        cv2.sepFilter2D(src, cv2.CV_32F, self._kx, self._ky, dst=dst, borderType=cv2.BORDER_REFLECT)
+        T = mm.threshold_map(r0, r1, inside=ch_mask_rows)
+        self.T = np.ascontiguousarray(T[a_all:b_all], np.float32)
+        # at most 3000 pixels per frame: the gain's median needs no more, and the
+        # per-frame cost of the gathering read stays small next to the smoothing
+        self.gain_px = mm.gain_pixels(r0, r1, max_pixels=3000)
 
 
 class _Workspace:
@@ -204,7 +177,6 @@ def _process_chunk(plan: _Plan, block: np.ndarray, ws: _Workspace, out=None, at:
     rounding where the dtype is narrower: the same numbers as storing the float32
     results) and those views are returned; no (n_lines, k, w) temporaries.
     """
-    mm = plan.mm
     k, nr, w = block.shape
     n_lines = len(plan.lines)
     if out is None:
@@ -216,7 +188,6 @@ def _process_chunk(plan: _Plan, block: np.ndarray, ws: _Workspace, out=None, at:
         inten, detf, dark = out
     gains = np.empty(k, np.float64)
     d0, d1 = plan.det_rows
-    thr2 = mm.threshold + 0.15
     sb = ws.raw.shape[0]
     for j0 in range(0, k, sb):
         j1 = min(j0 + sb, k)
@@ -225,21 +196,9 @@ def _process_chunk(plan: _Plan, block: np.ndarray, ws: _Workspace, out=None, at:
         raw, sm, gT, det = ws.raw[:m], ws.sm[:m], ws.gT, ws.det[:m]
         np.copyto(raw, block[j0:j1], casting="unsafe")
         for j in range(m):
-            plan.smooth_into(raw[j], sm[j])
-        # flicker gain: median ratio to the median frame on contact pixels, then again on
-        # the pixels still in contact in this frame (a wide dark zone biases the first)
-        smf = np.take(sm.reshape(m, -1), plan.gidx, axis=1)      # (3x faster than fancy indexing)
-        ratio = smf / plan.ref
-        g = median_rows(ratio)
-        nsel = np.divide(smf, g[:, None])
-        nsel -= plan.B_sel
-        nsel /= plan.span_sel
-        keep = nsel > thr2
-        for j in range(m):
-            nk = np.count_nonzero(keep[j])
-            if 20 <= nk < keep.shape[1]:      # (all kept: the same median)
-                g[j] = median_1d(ratio[j][keep[j]])   # (row first: 2-D mixed indexing is ~8x slower)
-        g = np.where(np.isfinite(g) & (g > 0), g, np.float32(1.0)).astype(np.float32)
+            smooth(raw[j], *plan.mm.sigma_px, out=sm[j])
+        # the flicker gain on the mask model's gain pixels (np.take: 3x faster than fancy indexing)
+        g = flicker_gains(np.take(sm.reshape(m, -1), plan.gain_px.index, axis=1), plan.gain_px)
         gains[j0:j1] = g
         for j in range(m):      # frame by frame: the threshold map stays in cache for the compare
             np.multiply(plan.T, g[j], out=gT)

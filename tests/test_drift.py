@@ -27,7 +27,7 @@ def _covered_from_truth(truth, n_frames, width, guard=4):
 
 def _setup(frames):
     rec = ArrayRecording(frames, PX, DT)
-    mm = build_mask_model(rec, workers=1)
+    mm = build_mask_model(rec)
     ra, rb = mm.channel.row_range(margin=0)
     return rec, mm, FrameCache(rec, mm, ra, rb, gains=np.ones(len(frames)))
 

@@ -164,3 +164,19 @@ def test_otsu_threshold_maximises_the_between_class_variance():
         assert 0.0 < want < 1.0
     assert np.isnan(otsu_threshold(np.array([1.0])))
     assert otsu_threshold(np.array([2.0, 2.0, np.nan, 2.0])) == 2.0
+
+
+def test_otsu_matches_skimage_and_separates_classes():
+    # compared with an independent implementation (scikit-image), on skewed classes
+    from skimage.filters import threshold_otsu
+    rng = np.random.default_rng(0)
+    v = np.concatenate([rng.normal(0.0, 0.1, 30000), rng.normal(1.0, 0.15, 10000)])
+    t = otsu_threshold(v)
+
+    def between(th):  # between-class variance, computed directly from the samples
+        a, b = v[v <= th], v[v > th]
+        return a.size * b.size * (a.mean() - b.mean()) ** 2 / v.size ** 2
+
+    # Otsu's optimum is flat between the modes: compare the criterion, not the position
+    assert between(t) >= 0.995 * between(threshold_otsu(v))
+    assert 0.25 < t < 0.75
