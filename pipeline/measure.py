@@ -16,7 +16,7 @@ import pandas as pd
 
 from .errors import AnalysisError, MetadataError, ParameterError
 from .masks import Channel, MaskModel, build_mask_model
-from .parallel import parallel_map, thread_map_tasks
+from .parallel import parallel_map, stream_workers, thread_map_tasks
 from .spacetime import SpaceTime, stream_spacetime
 from .waves import WaveTrack, baseline_correct, detect_waves
 
@@ -252,8 +252,9 @@ def measure_recording(rec, *, v0_m_s: float | None = None, sliding_sign: int = +
     release_memory()
 
     t0 = time.perf_counter()
+    map_tasks, empty = stream_workers(workers)
     st = stream_spacetime(rec, mm, times, line_fractions=line_fractions, line_width_px=line_width_px,
-                          workers=workers, progress=progress,
+                          map_tasks=map_tasks, empty=empty, progress=progress,
                           # detached fraction and darkness lie in [0, 1]: float16 keeps 3 significant
                           # digits (far below the diagrams' noise) in half the memory
                           dtype=np.float16)

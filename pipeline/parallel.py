@@ -356,3 +356,48 @@ def thread_map_tasks(workers: int):
     def map_tasks(task, n_tasks, *, on_done=None):
         return parallel_map(task, n_tasks, workers, on_done=on_done, processes=False)
     return map_tasks
+
+
+# --- from spacetime
+__all__ += ["stream_workers"]
+
+
+def stream_workers(workers: int):
+    """``(map_tasks, empty)`` for :func:`pipeline.spacetime.stream_spacetime`.
+
+    Forked processes (where :func:`processes_available`) write their chunks
+    straight into the diagrams, so ``empty`` allocates them in shared memory;
+    elsewhere threads and plain arrays. While the tasks run, OpenCV uses one
+    thread: the workers are the parallelism, and OpenCV's own threads inside each
+    worker's filter calls would only oversubscribe the cores (the setting is
+    global: restored after).
+
+    Parameters
+    ----------
+    workers : int
+        Processes (or threads); 1 runs everything in this thread.
+
+    Examples
+    --------
+    >>> map_tasks, empty = stream_workers(1)
+    >>> map_tasks(lambda i: i * 2, 3), empty((2, 3), "f4").shape
+    ([0, 2, 4], (2, 3))
+    """
+    workers = max(1, int(workers or 1))
+    shared = workers > 1 and processes_available()
+
+    def map_tasks(task, n_tasks, *, on_done=None):
+        cv2 = _cv2()
+        n_cv = cv2.getNumThreads() if cv2 is not None else None
+        if cv2 is not None and workers > 1:
+            cv2.setNumThreads(1)
+        try:
+            return parallel_map(task, n_tasks, workers, on_done=on_done, processes=shared)
+        finally:
+            if cv2 is not None:
+                cv2.setNumThreads(n_cv)
+
+    def empty(shape, dtype):
+        return shared_empty(shape, dtype, shared)
+
+    return map_tasks, empty

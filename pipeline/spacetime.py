@@ -12,19 +12,18 @@ line we keep, per frame and column,
   integrated darkness; detection uses it.
 
 :func:`stream_spacetime` reads only the channel's rows (``rec.rows``), in chunks
-of frames, on ``workers`` threads; its memory is the chunk plus the
-``(n_frames, width)`` diagrams.
+of frames, each chunk one task of the ``map_tasks`` it is given (forked processes
+writing into shared memory, from :func:`pipeline.parallel.stream_workers`, in the
+analysis); its memory is a chunk per worker plus the ``(n_frames, width)`` diagrams.
 """
 from __future__ import annotations
 
 import threading
 from dataclasses import dataclass, field
 
-import cv2
 import numpy as np
 
-from .masks import MaskModel, flicker_gains, smooth
-from .parallel import parallel_map, processes_available, shared_empty
+from .masks import MaskModel, flicker_gains, run_serially, smooth
 
 __all__ = ["SpaceTime", "SpaceTimeSet", "stream_spacetime", "read_rows"]
 
@@ -226,11 +225,11 @@ def _process_chunk(plan: _Plan, block: np.ndarray, ws: _Workspace, out=None, at:
     return inten, detf, dark, gains
 
 
-def stream_spacetime(rec, mm: MaskModel, times_s: np.ndarray,
+def stream_spacetime(rec, mm: MaskModel, times_s: np.ndarray, *,
                      line_fractions=(0.25, 0.5, 0.75), line_width_px: float | None = None,
-                     chunk_frames: int = 16, workers: int = 2, progress: bool = True,
+                     chunk_frames: int = 16, progress: bool = True,
                      channel_fractions: tuple[float, float] = (0.05, 0.95),
-                     dtype=np.float32) -> SpaceTimeSet:
+                     dtype=np.float32, map_tasks=None, empty=None) -> SpaceTimeSet:
     """One streaming pass over the recording: diagrams along lines and over the channel.
 
     Parameters
@@ -245,8 +244,8 @@ def stream_spacetime(rec, mm: MaskModel, times_s: np.ndarray,
         Lines across the channel (0 = top edge, 1 = bottom edge), following its tilt.
     line_width_px : float, optional
         Width each line averages over; default 10 % of the channel width (at least 3 px).
-    chunk_frames, workers : int
-        Frames per read, threads computing (OpenCV/numpy release the GIL).
+    chunk_frames : int
+        Frames per read (one task of ``map_tasks``).
     progress : bool
         tqdm progress bar on stderr.
     channel_fractions : (float, float)
@@ -256,6 +255,17 @@ def stream_spacetime(rec, mm: MaskModel, times_s: np.ndarray,
         their memory (abs. rounding error <= 2.4e-4 on [0, 1], <= 4.9e-4 up to 2; the
         values are computed in float32 and rounded once when stored). ``intensity``
         stays float32 (raw counts up to 65535 exceed float16's range).
+    map_tasks : callable, optional
+        ``map_tasks(task, n_tasks, *, on_done)`` runs the chunks (``task(c)`` reads
+        and reduces chunk ``c`` and returns its gains; ``on_done(c, gains)`` is to be
+        called in this thread as each one finishes); default
+        :func:`pipeline.masks.run_serially`. Tasks may run in forked processes:
+        they write their lines straight into the diagrams, which must then come
+        from ``empty``.
+    empty : callable, optional
+        ``empty(shape, dtype)`` allocates the three diagram stacks (default
+        ``np.empty``); memory shared with forked workers when ``map_tasks`` forks.
+        :func:`pipeline.parallel.stream_workers` supplies both.
 
     Returns
     -------
@@ -273,72 +283,69 @@ def stream_spacetime(rec, mm: MaskModel, times_s: np.ndarray,
     (6, 64)
     """
     n_frames, h, w = (int(s) for s in rec.shape)
+    dtype = np.dtype(dtype)
+    if dtype not in (np.float16, np.float32, np.float64):
+        raise ValueError(f"dtype: must be float16, float32 or float64, not {dtype}")
+    map_tasks = map_tasks or run_serially
+    empty = empty or np.empty
     ch = mm.channel
     r0, r1 = ch.row_range(margin=int(np.ceil(max(mm.sigma_px) * 3)) + 1)
     if line_width_px is None:
         line_width_px = max(3.0, 0.1 * ch.width_px)
-    # the line width is measured across the strip; in rows it is width / cos(tilt)
-    lw_rows = float(line_width_px) / ch.cos_tilt
-    weights = [ch.band_weights(r0, r1, f, lw_rows) for f in line_fractions]
-    weights.append(ch.weights(r0, r1, *channel_fractions))
-    ch_mask_rows = ch.weights(r0, r1, 0.0, 1.0) > 0.5
-    plan = _Plan(mm, r0, r1, weights, ch_mask_rows)
-    n_lines = len(weights)
-    dtype = np.dtype(dtype)
-    if dtype not in (np.float16, np.float32, np.float64):
-        raise ValueError(f"dtype: must be float16, float32 or float64, not {dtype}")
-    starts = list(range(0, n_frames, chunk_frames))
-    # forked workers write their chunks straight into the diagrams (shared memory)
-    shared = bool(workers and workers > 1 and len(starts) > 1 and processes_available())
-    inten = shared_empty((n_lines, n_frames, w), np.float32, shared)
-    det = shared_empty((n_lines, n_frames, w), dtype, shared)
-    dark = shared_empty((n_lines, n_frames, w), dtype, shared)
+    plan = _Plan(mm, r0, r1, _line_weights(ch, r0, r1, line_fractions, line_width_px, channel_fractions),
+                 ch.weights(r0, r1, 0.0, 1.0) > 0.5)
+    shape = (len(plan.lines), n_frames, w)
+    inten, det, dark = empty(shape, np.float32), empty(shape, dtype), empty(shape, dtype)
     gains = np.empty(n_frames, np.float64)
-
+    starts = list(range(0, n_frames, chunk_frames))
     bar = None
     if progress:
         from tqdm import tqdm
         bar = tqdm(total=n_frames, desc="space-time", unit="frame", leave=False)
-
     local = threading.local()     # one workspace per worker (thread or process)
 
     def chunk(c):
         """Read chunk ``c``, reduce it, store its lines; return its frames' gains."""
         i0 = starts[c]
-        i1 = min(i0 + chunk_frames, n_frames)
         ws = getattr(local, "ws", None)
         if ws is None:
             ws = local.ws = _Workspace(r1 - r0, w, *plan.det_rows)
-        # the lines are stored straight into the diagrams (shared memory with processes)
-        return _process_chunk(plan, read_rows(rec, r0, r1, np.arange(i0, i1)), ws,
-                              out=(inten, det, dark), at=i0)[3]
+        block = read_rows(rec, r0, r1, np.arange(i0, min(i0 + chunk_frames, n_frames)))
+        return _process_chunk(plan, block, ws, out=(inten, det, dark), at=i0)[3]
 
     def done(c, g):
         gains[starts[c]:starts[c] + g.size] = g
         if bar is not None:
             bar.update(g.size)
 
-    # the workers are the parallelism: OpenCV's own threads inside each worker's filter
-    # calls would only oversubscribe the cores (the call is global: restored after)
-    n_cv = cv2.getNumThreads()
-    if workers and workers > 1:
-        cv2.setNumThreads(1)
-    try:
-        # each worker reads its own chunks (one chunk in memory per worker)
-        parallel_map(chunk, len(starts), workers or 1, on_done=done, processes=shared)
-    finally:
-        cv2.setNumThreads(n_cv)
+    # each worker reads its own chunks (one chunk in memory per worker)
+    map_tasks(chunk, len(starts), on_done=done)
     if bar is not None:
         bar.close()
+    return _diagram_set(ch, (inten, det, dark), gains, np.asarray(times_s), line_fractions, line_width_px,
+                        channel_fractions, (r0, r1))
 
+
+def _line_weights(ch, r0: int, r1: int, line_fractions, line_width_px: float, channel_fractions) -> list:
+    """Pixel weights (rows r0:r1) of each line and, last, of the channel-wide diagram."""
+    # the line width is measured across the strip; in rows it is width / cos(tilt)
+    lw_rows = float(line_width_px) / ch.cos_tilt
+    weights = [ch.band_weights(r0, r1, f, lw_rows) for f in line_fractions]
+    weights.append(ch.weights(r0, r1, *channel_fractions))
+    return weights
+
+
+def _diagram_set(ch, stacks, gains, times_s, line_fractions, line_width_px, channel_fractions,
+                 row_range) -> SpaceTimeSet:
+    """The diagrams of one pass as a :class:`SpaceTimeSet` (views of the stacks)."""
+    inten, det, dark = stacks
     lines = []
     for li, f in enumerate(line_fractions):
         lines.append(SpaceTime(name=f"P{li + 1}", rows=ch.line_rows(f), fraction=float(f),
                                line_width_px=float(line_width_px), intensity=inten[li],
-                               detached=det[li], darkness=dark[li], times_s=np.asarray(times_s)))
+                               detached=det[li], darkness=dark[li], times_s=times_s))
     f0, f1 = channel_fractions
     chan = SpaceTime(name="channel", rows=ch.line_rows(0.5 * (f0 + f1)), fraction=0.5 * (f0 + f1),
                      line_width_px=float((f1 - f0) * ch.width_px), intensity=inten[-1],
-                     detached=det[-1], darkness=dark[-1], times_s=np.asarray(times_s))
-    return SpaceTimeSet(lines=lines, channel=chan, gain=gains, times_s=np.asarray(times_s),
-                        row_range=(r0, r1))
+                     detached=det[-1], darkness=dark[-1], times_s=times_s)
+    return SpaceTimeSet(lines=lines, channel=chan, gain=gains, times_s=times_s, row_range=row_range)

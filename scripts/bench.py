@@ -222,7 +222,10 @@ def child_naive(path: str, workers: int, meta: dict) -> dict:
         dt = meta.get("frame_interval_s") or 1e-4
         rec = ArrayRecording(stack, pixel_size_m=meta.get("pixel_size_m"), frame_interval_s=dt)
         mm = build_mask_model(rec)
-        st = stream_spacetime(rec, mm, np.arange(len(stack)) * dt, workers=workers, progress=False)
+        from pipeline.parallel import stream_workers
+        map_tasks, empty = stream_workers(workers)
+        st = stream_spacetime(rec, mm, np.arange(len(stack)) * dt, map_tasks=map_tasks, empty=empty,
+                              progress=False)
         checksum = float(np.nansum(st.channel.detached))
     t_work = time.perf_counter() - t1
     return {"frames": int(len(stack)), "read_s": t_read, "work_s": t_work, "work_impl": impl,

@@ -193,7 +193,7 @@ def test_slip_of_a_wave_does_not_depend_on_the_cache_and_reads_each_frame_once()
     rec = _CountingRecording(frames, cfg.pixel_size_m, cfg.frame_interval_s)
     times = np.arange(cfg.n_frames) * cfg.frame_interval_s
     mm = build_mask_model(rec)
-    st = stream_spacetime(rec, mm, times, workers=1, progress=False)
+    st = stream_spacetime(rec, mm, times, progress=False)
     tracks, _ = detect_waves(st.channel.darkness, times, [(l.name, l.darkness) for l in st.lines])
     g = WaveGeometry.from_track(tracks[0])
     covered = coverage([g], times, frames.shape[2])

@@ -195,7 +195,7 @@ def test_marker_preselection_keeps_the_marker_profile():
     rec = ArrayRecording(frames, cfg.pixel_size_m, cfg.frame_interval_s)
     times = np.arange(cfg.n_frames) * cfg.frame_interval_s
     mm = build_mask_model(rec)
-    st = stream_spacetime(rec, mm, times, workers=1, progress=False)
+    st = stream_spacetime(rec, mm, times, progress=False)
     tracks, _ = detect_waves(st.channel.darkness, times, [(l.name, l.darkness) for l in st.lines])
     g = WaveGeometry.from_track(tracks[0])
     covered = coverage([g], times, frames.shape[2])

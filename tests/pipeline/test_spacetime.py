@@ -7,8 +7,14 @@ import pytest
 
 from pipeline.masks import build_mask_model, smooth
 from pipeline.measure import ArrayRecording
-from pipeline.parallel import processes_available
+from pipeline.parallel import processes_available, stream_workers
 from pipeline.spacetime import stream_spacetime
+
+
+def _two_workers():
+    """stream_spacetime's scheduling as the analysis supplies it, for two workers."""
+    map_tasks, empty = stream_workers(2)
+    return {"map_tasks": map_tasks, "empty": empty}
 
 
 def _strip_recording(n=30, h=40, w=96, top=12, bottom=28, zone=None):
@@ -60,7 +66,7 @@ def test_detached_fraction_and_darkness_of_a_known_zone():
     frames = _strip_recording(zone={i: (40, 50) for i in range(10, 15)})
     rec = ArrayRecording(frames, 2.8e-6, 1e-3)
     mm = build_mask_model(rec)
-    st = stream_spacetime(rec, mm, np.arange(30) * 1e-3, progress=False, workers=1)
+    st = stream_spacetime(rec, mm, np.arange(30) * 1e-3, progress=False)
     ch = st.channel
     assert ch.detached.shape == (30, 96)
     assert np.all(ch.detached[12, 42:48] > 0.95)
@@ -85,7 +91,7 @@ def test_reads_only_channel_rows_once_and_workers_agree(tmp_path, monkeypatch, m
     if os.path.exists(rec.log):
         os.remove(rec.log)             # count the pass's reads only
     t = np.arange(70) * 1e-3
-    st2 = stream_spacetime(rec, mm, t, progress=False, workers=2, chunk_frames=16)
+    st2 = stream_spacetime(rec, mm, t, progress=False, **_two_workers(), chunk_frames=16)
     reads = list(rec.row_reads)
     # every frame exactly once (whoever read it), only a band of rows around the channel
     seen = sorted(f for _, _, fr in reads for f in fr)
@@ -93,7 +99,7 @@ def test_reads_only_channel_rows_once_and_workers_agree(tmp_path, monkeypatch, m
     assert len({(a, b) for a, b, _ in reads}) == 1
     r0, r1 = reads[0][:2]
     assert r0 >= 10 and r1 <= 46
-    st1 = stream_spacetime(rec, mm, t, progress=False, workers=1)
+    st1 = stream_spacetime(rec, mm, t, progress=False)
     # the same values whoever computed them (each chunk is reduced by the same code)
     for a, b in zip(st1.lines + [st1.channel], st2.lines + [st2.channel]):
         np.testing.assert_array_equal(a.darkness, b.darkness)
@@ -183,7 +189,7 @@ def _random_recording(seed, n=23, h=72, w=150, tilt_px=0.0, timestamp=False):
 def test_pass_matches_the_direct_computation(seed, tilt_px, chunk):
     rec = _random_recording(seed, tilt_px=tilt_px)
     mm = build_mask_model(rec)
-    st = stream_spacetime(rec, mm, np.arange(rec.shape[0]) * 1e-3, chunk_frames=chunk, progress=False, workers=1)
+    st = stream_spacetime(rec, mm, np.arange(rec.shape[0]) * 1e-3, chunk_frames=chunk, progress=False)
     want, g = _direct_diagrams(rec, mm)
     # float32 smoothing and sums against float64 ones: ~1e-6 relative
     np.testing.assert_allclose(st.gain, g, rtol=1e-5)
@@ -204,8 +210,8 @@ def test_stream_threads_and_chunking_give_the_same_diagrams():
     rec = _random_recording(7, n=41, tilt_px=3.0)
     mm = build_mask_model(rec)
     t = np.arange(41) * 1e-3
-    a = stream_spacetime(rec, mm, t, progress=False, workers=1, chunk_frames=16)
-    b = stream_spacetime(rec, mm, t, progress=False, workers=2, chunk_frames=5)
+    a = stream_spacetime(rec, mm, t, progress=False, chunk_frames=16)
+    b = stream_spacetime(rec, mm, t, progress=False, **_two_workers(), chunk_frames=5)
     for la, lb in zip(a.lines + [a.channel], b.lines + [b.channel]):
         for q in ("intensity", "detached", "darkness"):
             np.testing.assert_array_equal(getattr(la, q), getattr(lb, q))
@@ -217,8 +223,8 @@ def test_float16_storage_rounds_once():
     rec = _random_recording(8, n=20, tilt_px=2.0)
     mm = build_mask_model(rec)
     t = np.arange(20) * 1e-3
-    a = stream_spacetime(rec, mm, t, progress=False, workers=1)
-    b = stream_spacetime(rec, mm, t, progress=False, workers=1, dtype=np.float16)
+    a = stream_spacetime(rec, mm, t, progress=False)
+    b = stream_spacetime(rec, mm, t, progress=False, dtype=np.float16)
     for la, lb in zip(a.lines + [a.channel], b.lines + [b.channel]):
         assert lb.darkness.dtype == np.float16 and lb.detached.dtype == np.float16
         assert lb.intensity.dtype == np.float32
@@ -249,5 +255,9 @@ def test_pass_restores_opencv_threads():
     rec = _random_recording(9, n=12)
     mm = build_mask_model(rec)
     n_cv = cv2.getNumThreads()
-    stream_spacetime(rec, mm, np.arange(12) * 1e-3, progress=False, workers=2, chunk_frames=4)
+    stream_spacetime(rec, mm, np.arange(12) * 1e-3, progress=False, **_two_workers(), chunk_frames=4)
+    assert cv2.getNumThreads() == n_cv
+    # while the workers run, OpenCV runs each filter call on one thread (in every worker)
+    map_tasks, _ = stream_workers(2)
+    assert map_tasks(lambda i: cv2.getNumThreads(), 4) == [1, 1, 1, 1]
     assert cv2.getNumThreads() == n_cv
