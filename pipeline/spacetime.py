@@ -295,35 +295,48 @@ def stream_spacetime(rec, mm: MaskModel, times_s: np.ndarray, *,
     plan = _Plan(mm, r0, r1, _line_weights(ch, r0, r1, line_fractions, line_width_px, channel_fractions),
                  ch.weights(r0, r1, 0.0, 1.0) > 0.5)
     shape = (len(plan.lines), n_frames, w)
-    inten, det, dark = empty(shape, np.float32), empty(shape, dtype), empty(shape, dtype)
-    gains = np.empty(n_frames, np.float64)
-    starts = list(range(0, n_frames, chunk_frames))
-    bar = None
-    if progress:
-        from tqdm import tqdm
-        bar = tqdm(total=n_frames, desc="space-time", unit="frame", leave=False)
-    local = threading.local()     # one workspace per worker (thread or process)
-
-    def chunk(c):
-        """Read chunk ``c``, reduce it, store its lines; return its frames' gains."""
-        i0 = starts[c]
-        ws = getattr(local, "ws", None)
-        if ws is None:
-            ws = local.ws = _Workspace(r1 - r0, w, *plan.det_rows)
-        block = read_rows(rec, r0, r1, np.arange(i0, min(i0 + chunk_frames, n_frames)))
-        return _process_chunk(plan, block, ws, out=(inten, det, dark), at=i0)[3]
-
-    def done(c, g):
-        gains[starts[c]:starts[c] + g.size] = g
-        if bar is not None:
-            bar.update(g.size)
-
+    run = _Pass(rec, plan, (empty(shape, np.float32), empty(shape, dtype), empty(shape, dtype)), chunk_frames,
+                progress)
     # each worker reads its own chunks (one chunk in memory per worker)
-    map_tasks(chunk, len(starts), on_done=done)
-    if bar is not None:
-        bar.close()
-    return _diagram_set(ch, (inten, det, dark), gains, np.asarray(times_s), line_fractions, line_width_px,
+    map_tasks(run.chunk, len(run.starts), on_done=run.done)
+    run.close()
+    return _diagram_set(ch, run.out, run.gains, np.asarray(times_s), line_fractions, line_width_px,
                         channel_fractions, (r0, r1))
+
+
+class _Pass:
+    """The chunks of one streaming pass: each task reads and reduces one, in a workspace
+    per worker, and stores its lines straight into the diagrams (shared memory when the
+    workers are forked processes); its gains come back to this thread."""
+
+    def __init__(self, rec, plan: _Plan, out: tuple, chunk_frames: int, progress: bool):
+        self.rec, self.plan, self.out, self.chunk_frames = rec, plan, out, chunk_frames
+        n_frames = out[0].shape[1]
+        self.starts = list(range(0, n_frames, chunk_frames))
+        self.gains = np.empty(n_frames, np.float64)
+        self.local = threading.local()     # one workspace per worker (thread or process)
+        self.bar = None
+        if progress:
+            from tqdm import tqdm
+            self.bar = tqdm(total=n_frames, desc="space-time", unit="frame", leave=False)
+
+    def chunk(self, c: int) -> np.ndarray:
+        """Read chunk ``c``, reduce it, store its lines; return its frames' gains."""
+        plan, i0 = self.plan, self.starts[c]
+        ws = getattr(self.local, "ws", None)
+        if ws is None:
+            ws = self.local.ws = _Workspace(plan.r1 - plan.r0, self.out[0].shape[2], *plan.det_rows)
+        frames = np.arange(i0, min(i0 + self.chunk_frames, self.out[0].shape[1]))
+        return _process_chunk(plan, read_rows(self.rec, plan.r0, plan.r1, frames), ws, out=self.out, at=i0)[3]
+
+    def done(self, c: int, g: np.ndarray) -> None:
+        self.gains[self.starts[c]:self.starts[c] + g.size] = g
+        if self.bar is not None:
+            self.bar.update(g.size)
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
 
 
 def _line_weights(ch, r0: int, r1: int, line_fractions, line_width_px: float, channel_fractions) -> list:
