@@ -33,6 +33,7 @@ argument (the serial :func:`run_serially` by default;
 """
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass, field
 from functools import lru_cache
 
@@ -41,11 +42,12 @@ import numpy as np
 
 from ._stats import mad, median_1d, median_frames, median_rows, otsu_threshold
 from .channel import Channel, find_channel
-from .errors import AnalysisError
+from .errors import AnalysisError, ResourceError
 from .surfaces import fit_surface
 
-__all__ = ["Channel", "GAIN_CONTACT_MARGIN", "GainPixels", "MaskModel", "build_mask_model",
-           "flicker_gains", "median_1d", "otsu_threshold", "run_serially", "sample_indices", "smooth"]
+__all__ = ["Channel", "GAIN_CONTACT_MARGIN", "GainPixels", "MASK_MODEL_FRAMES", "MaskModel", "build_mask_model",
+           "check_frame_memory", "flicker_gains", "median_1d", "otsu_threshold", "run_serially", "sample_indices",
+           "smooth"]
 
 
 # --------------------------------------------------------------------------- helpers
@@ -308,6 +310,40 @@ class MaskModel:
         """(h, w) bool: detached zone = non-contact pixels inside the channel."""
         n = self.normalize(frame)
         return (n <= self.threshold) & self.channel.mask() & self.valid_mask
+
+
+# --------------------------------------------------------------------------- memory
+#: Full frames the contact model holds at once (its 40 samples as float32, plus working copies).
+MASK_MODEL_FRAMES = 48
+
+
+def check_frame_memory(height: int, width: int, *, where: str, total_bytes: int | None = None) -> None:
+    """Refuse frames whose contact model alone would not fit in this machine's memory.
+
+    The contact model needs :data:`MASK_MODEL_FRAMES` whole frames as float32 at
+    once; everything after it streams rows. ``total_bytes`` defaults to the
+    physical memory (``os.sysconf``); nothing is checked where that is unknown.
+
+    Raises
+    ------
+    ResourceError
+        Naming the frame size, the memory it needs and the memory there is.
+
+    Examples
+    --------
+    >>> check_frame_memory(512, 1024, where="rec.tif", total_bytes=8 << 30)   # 100 MB of 8 GiB: fine
+    """
+    if total_bytes is None:
+        try:
+            total_bytes = os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+        except (ValueError, OSError, AttributeError):
+            return   # not a POSIX system that says: the analysis will find out itself
+    need = MASK_MODEL_FRAMES * int(height) * int(width) * 4
+    if need > 0.8 * total_bytes:
+        raise ResourceError(where, f"frames of {height} × {width} px need about {need / 2**30:.1f} GiB for the "
+                                   f"contact model ({MASK_MODEL_FRAMES} frames as float32), more than this "
+                                   f"machine's {total_bytes / 2**30:.1f} GiB allow: crop the frames to the "
+                                   "contact strip before the analysis")
 
 
 # --------------------------------------------------------------------------- building the model

@@ -15,12 +15,12 @@ import numpy as np
 import pandas as pd
 
 from .errors import AnalysisError, MetadataError, ParameterError
-from .masks import Channel, MaskModel, build_mask_model
-from .parallel import parallel_map, stream_workers, thread_map_tasks
+from .masks import Channel, MaskModel, build_mask_model, check_frame_memory
+from .parallel import parallel_map, release_memory, stream_workers, thread_map_tasks
 from .spacetime import SpaceTime, stream_spacetime
 from .waves import WaveTrack, baseline_correct, detect_waves
 
-__all__ = ["Measurement", "measure_recording", "measure_waves", "ArrayRecording", "WAVE_COLUMNS"]
+__all__ = ["Measurement", "measure_recording", "measure_waves", "ArrayRecording", "ImageScale", "WAVE_COLUMNS"]
 
 WAVE_COLUMNS = ["wave_id", "branch", "c_m_s", "c_stderr_m_s", "dx_um", "dx_stderr_um", "dx_tracks_um",
                 "zone_width_um", "frame_first", "frame_last", "t_first_s", "t_last_s",
@@ -109,53 +109,72 @@ class Measurement:
     detection: dict = field(default_factory=dict)
 
 
-def release_memory() -> None:
-    """Give the heap's freed pages back to the system (glibc ``malloc_trim``; a no-op
-    elsewhere): the large temporaries of one stage otherwise stay resident, and the
-    next stage's peak adds to them."""
-    try:
-        import ctypes
+# --------------------------------------------------------------------------- image -> SI
+@dataclass(frozen=True)
+class ImageScale:
+    """The measurement's one conversion from image units to SI, signed along V0.
 
-        ctypes.CDLL("libc.so.6").malloc_trim(0)
-    except (OSError, AttributeError):
-        pass  # not glibc (no libc.so.6 or no malloc_trim): nothing to give back, by design
+    Lengths and speeds in the image are along its columns (x, pixels); along the
+    tilted strip they are ``1 / cos_tilt`` longer. Quantities measured along the
+    strip already (the unit slip of :func:`pipeline.slip.measure_slip`, the
+    texture drift) only take the pixel size. "Signed" quantities are positive
+    along V0: multiplied by ``sign`` (+1 when V0 points to +x in the image).
 
-
-#: Full frames the contact model holds at once (its 40 samples as float32, plus working copies).
-MASK_MODEL_FRAMES = 48
-
-
-def check_frame_memory(height: int, width: int, *, where: str, total_bytes: int | None = None) -> None:
-    """Refuse frames whose contact model alone would not fit in this machine's memory.
-
-    The contact model needs :data:`MASK_MODEL_FRAMES` whole frames as float32 at
-    once; everything after it streams rows. ``total_bytes`` defaults to the
-    physical memory (``os.sysconf``); nothing is checked where that is unknown.
-
-    Raises
-    ------
-    ResourceError
-        Naming the frame size, the memory it needs and the memory there is.
+    Attributes
+    ----------
+    pixel_m : float
+        Pixel size (m).
+    cos_tilt : float
+        cos of the channel's tilt (:attr:`pipeline.masks.Channel.cos_tilt`).
+    sign : {+1, -1}
+        Direction of V0 along the image's x.
 
     Examples
     --------
-    >>> check_frame_memory(512, 1024, where="rec.tif", total_bytes=8 << 30)   # 100 MB of 8 GiB: fine
+    >>> s = ImageScale(pixel_m=2.5e-6, cos_tilt=1.0, sign=-1)
+    >>> s.speed_m_s(-20_000.0), s.slip_um(8.0), s.length_um(4.0)
+    (0.05, -20.0, 10.0)
     """
-    import os
 
-    from .errors import ResourceError
+    pixel_m: float
+    cos_tilt: float
+    sign: int
 
-    if total_bytes is None:
-        try:
-            total_bytes = os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
-        except (ValueError, OSError, AttributeError):
-            return   # not a POSIX system that says: the analysis will find out itself
-    need = MASK_MODEL_FRAMES * int(height) * int(width) * 4
-    if need > 0.8 * total_bytes:
-        raise ResourceError(where, f"frames of {height} × {width} px need about {need / 2**30:.1f} GiB for the "
-                                   f"contact model ({MASK_MODEL_FRAMES} frames as float32), more than this "
-                                   f"machine's {total_bytes / 2**30:.1f} GiB allow: crop the frames to the "
-                                   "contact strip before the analysis")
+    def speed_m_s(self, v_px_s):
+        """An image-x speed (px/s) as a speed along the strip (m/s), signed along V0."""
+        return v_px_s * self.pixel_m / self.cos_tilt * self.sign
+
+    def speed_se_m_s(self, se_px_s):
+        """The standard error of :meth:`speed_m_s` (unsigned)."""
+        return se_px_s * self.pixel_m / self.cos_tilt
+
+    def length_um(self, x_px):
+        """An image-x length (px) as a length along the strip (µm, unsigned)."""
+        return x_px / self.cos_tilt * self.pixel_m * 1e6
+
+    def slip_um(self, dx_px):
+        """A displacement along the strip (px) in µm, signed along V0."""
+        return dx_px * self.pixel_m * 1e6 * self.sign
+
+    def slip_se_um(self, se_px):
+        """A standard error of a displacement along the strip (px) in µm."""
+        return se_px * self.pixel_m * 1e6
+
+    def drift_m_s(self, v_px_s):
+        """A texture drift along the strip (px/s) in m/s, signed along V0."""
+        return v_px_s * self.pixel_m * self.sign
+
+    def drift_se_m_s(self, se_px_s):
+        """The standard error of :meth:`drift_m_s` (unsigned)."""
+        return se_px_s * self.pixel_m
+
+    def width_um(self, w_px):
+        """A width across the strip (px, measured perpendicular to it) in µm."""
+        return w_px * self.pixel_m * 1e6
+
+    def along_v0(self, q):
+        """A quantity signed along the image's +x, signed along V0 instead."""
+        return q * self.sign
 
 
 def _require(rec, name: str, where: str):
@@ -166,6 +185,28 @@ def _require(rec, name: str, where: str):
         what = {"pixel_size_m": "pixel size", "frame_interval_s": "frame interval"}.get(name, name)
         raise MetadataError(where, f"the {what} is unknown: give it as an argument or in recording.toml")
     return value
+
+
+def _frame_times(rec, dt: float, where: str) -> np.ndarray:
+    """The exact frame times (s) from the metadata, else ``i * dt``; refuses recordings
+    too short for a wave and frames too large for the contact model."""
+    n_frames, h, w = (int(s) for s in rec.shape)
+    check_frame_memory(h, w, where=where)
+    if n_frames < 3:
+        raise AnalysisError(where, f"the recording has {n_frames} frame(s); a wave needs at least 3 "
+                                   "frames to be detected and its speed fitted")
+    times = getattr(rec.metadata, "frame_times_s", None)
+    times = np.arange(n_frames) * dt if times is None else np.asarray(times, float)
+    if times.size != n_frames or not np.all(np.diff(times) > 0):
+        times = np.arange(n_frames) * dt
+    return times
+
+
+def _progress_bar(total: int, desc: str, unit: str):
+    """A tqdm bar on stderr that disappears when done."""
+    from tqdm import tqdm
+
+    return tqdm(total=total, desc=desc, unit=unit, leave=False)
 
 
 def _empty_waves() -> pd.DataFrame:
@@ -233,17 +274,7 @@ def measure_recording(rec, *, v0_m_s: float | None = None, sliding_sign: int = +
         raise ParameterError("v0_m_s", f"must be a positive speed, got {v0_m_s!r}")
     px = float(_require(rec, "pixel_size_m", where))
     dt = float(_require(rec, "frame_interval_s", where))
-    n_frames, h, w = (int(s) for s in rec.shape)
-    check_frame_memory(h, w, where=where)
-    if n_frames < 3:
-        raise AnalysisError(where, f"the recording has {n_frames} frame(s); a wave needs at least 3 "
-                                   "frames to be detected and its speed fitted")
-    md = rec.metadata
-    times = getattr(md, "frame_times_s", None)
-    times = np.arange(n_frames) * dt if times is None else np.asarray(times, float)
-    if times.size != n_frames or not np.all(np.diff(times) > 0):
-        times = np.arange(n_frames) * dt
-    exposure = getattr(md, "exposure_s", None)
+    times = _frame_times(rec, dt, where)
     timings = {}
 
     t0 = time.perf_counter()
@@ -276,6 +307,18 @@ def measure_recording(rec, *, v0_m_s: float | None = None, sliding_sign: int = +
             rec, mm, tracks, times, px, dt, sliding_sign=sliding_sign, gains=st.gain, workers=workers,
             progress=progress)
     timings["slip_s"] = time.perf_counter() - t0
+
+    ch = mm.channel
+    summary = _summary(waves_df, det, mm, times, v0_m_s=v0_m_s, v0_meas=v0_meas, v0_meas_se=v0_meas_se,
+                       scale=ImageScale(px, ch.cos_tilt, sliding_sign), dt=dt)
+    return Measurement(waves=waves_df, summary=summary, channel=ch, lines=st.lines, bands=bands_df,
+                       slip_profiles=profiles, tracks=tracks_df, mask_model=mm, timings=timings,
+                       channel_diagram=st.channel, detection=det)
+
+
+def _summary(waves_df: pd.DataFrame, det: dict, mm: MaskModel, times: np.ndarray, *,
+             v0_m_s, v0_meas: float, v0_meas_se: float, scale: ImageScale, dt: float) -> dict:
+    """The measurement's summary: counts, frequencies and V0 checks, geometry, detection."""
     from .frequency import frequency_summary
 
     ch = mm.channel
@@ -294,9 +337,9 @@ def measure_recording(rec, *, v0_m_s: float | None = None, sliding_sign: int = +
         "frequency": freq["branches"],
         "v0_given_m_s": v0_m_s,
         "n_dx_over_v0": freq["n_dx_over_v0"],
-        "pixel_size_m": px, "frame_interval_s": dt, "n_frames": n_frames,
+        "pixel_size_m": scale.pixel_m, "frame_interval_s": dt, "n_frames": int(times.size),
         "duration_s": float(times[-1] - times[0]),
-        "channel_tilt_deg": ch.tilt_deg, "channel_width_um": ch.width_px * px * 1e6,
+        "channel_tilt_deg": ch.tilt_deg, "channel_width_um": scale.width_um(ch.width_px),
         "threshold": mm.threshold,
         "detection_level": det["level"], "diagram_noise": det["noise"],
         "rejected_candidates": det["rejected"],
@@ -306,9 +349,7 @@ def measure_recording(rec, *, v0_m_s: float | None = None, sliding_sign: int = +
         summary["reason"] = ("no detachment wave found: no dark band moved coherently along the strip "
                              f"(darker than {det['level']:.3f} of the contact contrast, seen in >= 3 frames)"
                              + (f"; candidates rejected: {why}" if why else ""))
-    return Measurement(waves=waves_df, summary=summary, channel=ch, lines=st.lines, bands=bands_df,
-                       slip_profiles=profiles, tracks=tracks_df, mask_model=mm, timings=timings,
-                       channel_diagram=st.channel, detection=det)
+    return summary
 
 
 def measure_waves(rec, mm: MaskModel, tracks: list[WaveTrack], times: np.ndarray, px: float, dt: float, *,
@@ -364,18 +405,11 @@ def measure_waves(rec, mm: MaskModel, tracks: list[WaveTrack], times: np.ndarray
     x_mid = 0.5 * (w - 1)
     geoms = [WaveGeometry.from_track(tr) for tr in tracks]
     covered = coverage(geoms, times, w)
-    ra, rb = ch.row_range(margin=0)
-    # the cache keeps only the rows the windows (and the markers in them) can reach:
-    # 12-88 % across the channel, plus the row shifts of a match and a marker's patch
-    xs_end = np.array([0.0, w - 1.0])
-    lo = int(np.floor(min(ch.line_rows(0.12, xs_end)))) - 12
-    hi = int(np.ceil(max(ch.line_rows(0.88, xs_end)))) + 13
-    if hi - lo >= 40:
-        ra, rb = max(ra, lo), min(rb, hi)
+    ra, rb = _cache_rows(ch, w)
     # one bounded frame cache per worker (a cache is not shared): 64 frames of these rows
     # each (~20 MB at 1024 px; a request holds more only while it needs them). With half of
-    # it per worker, the slip profiles and markers read again frames the texture windows had
-    # just read: ~5600 frame reads on the 20-wave benchmark instead of ~4750
+    # it per worker, the slip profiles and markers would read again frames the texture
+    # windows had just read
     n_workers = max(1, min(int(workers), len(tracks) + 1))
     cache_frames = 64
     local = threading.local()
@@ -387,22 +421,15 @@ def measure_waves(rec, mm: MaskModel, tracks: list[WaveTrack], times: np.ndarray
         return c
 
     exposure = getattr(getattr(rec, "metadata", None), "exposure_s", None)
-
-    def one(k):
-        return _measure_one_wave(rec, mm, tracks[k], geoms[k], times, covered, cache_of_thread(), px, dt,
-                                 sliding_sign, x_mid, exposure)
-
-    def drift():
-        return (texture_drift_v0(mm, times, covered, cache_of_thread()) if len(tracks) >= 2
-                else (np.nan, np.nan, np.nan))
-
-    bar = None
-    if progress and tracks:
-        from tqdm import tqdm
-        bar = tqdm(total=len(tracks), desc="waves", unit="wave", leave=False)
+    bar = _progress_bar(len(tracks), "waves", "wave") if progress and tracks else None
 
     def task(k):
-        return one(k) if k < len(tracks) else drift()
+        """Wave ``k``, or the texture drift for the last task."""
+        if k < len(tracks):
+            return _measure_one_wave(rec, mm, tracks[k], geoms[k], times, covered, cache_of_thread(), px, dt,
+                                     sliding_sign, x_mid, exposure)
+        return (texture_drift_v0(mm, times, covered, cache_of_thread()) if len(tracks) >= 2
+                else (np.nan, np.nan, np.nan))
 
     def done(k, _res):
         if bar is not None and k < len(tracks):
@@ -414,6 +441,32 @@ def measure_waves(rec, mm: MaskModel, tracks: list[WaveTrack], times: np.ndarray
     drift_res = outs.pop()
     if bar is not None:
         bar.close()
+    waves_df, bands_df, profiles, tracks_df = _collect(outs)
+
+    # V0 from the drift of the texture over whole cycles (needs >= 2 waves)
+    drift_px_s, _span, drift_se = drift_res
+    si = ImageScale(px, ch.cos_tilt, sliding_sign)
+    v0_meas, v0_se = ((si.drift_m_s(drift_px_s), si.drift_se_m_s(drift_se))
+                      if len(tracks) >= 2 and np.isfinite(drift_px_s) else (float("nan"), float("nan")))
+    return waves_df, bands_df, profiles, tracks_df, v0_meas, v0_se
+
+
+def _cache_rows(ch: Channel, w: int) -> tuple[int, int]:
+    """Rows the per-wave frame cache keeps: those the windows (and the markers in them)
+    can reach, 12-88 % across the channel plus the row shifts of a match and a marker's
+    patch (the whole channel when that band would be narrower than 40 rows)."""
+    ra, rb = ch.row_range(margin=0)
+    xs_end = np.array([0.0, w - 1.0])
+    lo = int(np.floor(min(ch.line_rows(0.12, xs_end)))) - 12
+    hi = int(np.ceil(max(ch.line_rows(0.88, xs_end)))) + 13
+    if hi - lo >= 40:
+        ra, rb = max(ra, lo), min(rb, hi)
+    return ra, rb
+
+
+def _collect(outs: list):
+    """The per-wave results, in wave order, as the waves, bands and particle-track tables
+    and the slip profiles by wave id (track ids unique over the recording)."""
     rows, bands, profiles, all_tracks = [], [], {}, []
     n_ids = 0
     for k, (row, bnd, prof, tdf) in enumerate(outs):
@@ -433,14 +486,7 @@ def measure_waves(rec, mm: MaskModel, tracks: list[WaveTrack], times: np.ndarray
                                             "t_first_s", "t_last_s", "n"])
     tracks_df = (pd.concat(all_tracks, ignore_index=True) if all_tracks
                  else pd.DataFrame(columns=["wave_id", "track_id", "frame", "x_px", "y_px"]))
-
-    # V0 from the drift of the texture over whole cycles (needs >= 2 waves)
-    v0_meas, v0_se = float("nan"), float("nan")
-    drift_px_s, _span, drift_se = drift_res
-    if len(tracks) >= 2 and np.isfinite(drift_px_s):
-        v0_meas = drift_px_s * px * sliding_sign
-        v0_se = drift_se * px
-    return waves_df, bands_df, profiles, tracks_df, v0_meas, v0_se
+    return waves_df, bands_df, profiles, tracks_df
 
 
 def _complete(g, times: np.ndarray, width: int) -> bool:
@@ -494,25 +540,27 @@ def _measure_one_wave(rec, mm: MaskModel, tr: WaveTrack, g, times: np.ndarray, c
         if mp is not None and len(mp):
             dfs.append(mp.assign(method="marker"))
         prof = pd.concat(dfs, ignore_index=True)
-        prof["ux_m"] = prof["ux_m"].astype(float) * sliding_sign
     else:
         # no window saw the slip (e.g. a wave cut off by the recording's end): an empty
         # profile with the usual columns and types
         prof = pd.DataFrame({"t_s": pd.Series(dtype=float), "x_m": pd.Series(dtype=float),
                              "ux_m": pd.Series(dtype=float), "frame": pd.Series(dtype="int64"),
                              "in_zone": pd.Series(dtype=bool), "method": pd.Series(dtype=object)})
+    si = ImageScale(px, cos, sliding_sign)
+    if wins:
+        prof["ux_m"] = si.along_v0(prof["ux_m"].astype(float))
     f = tr.fits["centre"]
-    c = tr.v_px_s * px / cos * sliding_sign
-    se_c = tr.se_v_px_s * px / cos
+    c = si.speed_m_s(tr.v_px_s)
+    se_c = si.speed_se_m_s(tr.se_v_px_s)
     t_c = float(f.t_at(x_mid))
     tt = tr.times
     if not (tt.min() - dt <= t_c <= tt.max() + dt):
         t_c = float("nan")
-    dx_um = dxp * px * 1e6 * sliding_sign
+    dx_um = si.slip_um(dxp)
     zw_px, zw_se_px, zw_area_px = zone_width(cache, mm, g, times, exposure_s=exposure_s)
-    zw_um = zw_px / cos * px * 1e6
-    dx_se_um = sl["dx_stderr_px"] * px * 1e6
-    dxt_um = step / cos * px * 1e6 * sliding_sign if np.isfinite(step) else np.nan
+    zw_um = si.length_um(zw_px)
+    dx_se_um = si.slip_se_um(sl["dx_stderr_px"])
+    dxt_um = si.along_v0(si.length_um(step)) if np.isfinite(step) else np.nan
     lines_used = [n for n in tr.fits if n.startswith("P")]
     row = {
         "wave_id": None, "branch": "+" if c > 0 else "-", "c_m_s": c, "c_stderr_m_s": se_c,
@@ -523,11 +571,11 @@ def _measure_one_wave(rec, mm: MaskModel, tr: WaveTrack, g, times: np.ndarray, c
         "t_center_s": t_c, "x_first_px": float(f.x(tt.min())), "x_last_px": float(f.x(tt.max())),
         "n_frames_fit": int(f.n), "lines_used": ",".join(lines_used),
         "dx_agreement_um": dxt_um - dx_um if np.isfinite(dxt_um) and np.isfinite(dx_um) else np.nan,
-        "dx_tracks_stderr_um": step_se * px * 1e6 if np.isfinite(step_se) else np.nan,
+        "dx_tracks_stderr_um": si.slip_se_um(step_se) if np.isfinite(step_se) else np.nan,
         "n_slip_windows": int(sl["n_windows"]),
-        "zone_width_int_um": zw_area_px / cos * px * 1e6,
-        "c_lines_m_s": ";".join(f"{n}={tr.fits[n].v * px / cos * sliding_sign:.6g}" for n in lines_used),
-        "zone_width_stderr_um": zw_se_px / cos * px * 1e6,
+        "zone_width_int_um": si.length_um(zw_area_px),
+        "c_lines_m_s": ";".join(f"{n}={si.speed_m_s(tr.fits[n].v):.6g}" for n in lines_used),
+        "zone_width_stderr_um": si.length_um(zw_se_px),
         "zone_width_over_dx": zw_um / abs(dx_um) if np.isfinite(dx_um) and dx_um != 0 else np.nan,
         "complete": _complete(g, times, mm.channel.width),
     }

@@ -401,3 +401,22 @@ def stream_workers(workers: int):
         return shared_empty(shape, dtype, shared)
 
     return map_tasks, empty
+
+
+# --- from measure
+__all__ += ["release_memory"]
+
+
+def release_memory() -> None:
+    """Give the heap's freed pages back to the system (glibc ``malloc_trim``; a no-op
+    elsewhere): the large temporaries of one stage otherwise stay resident, and the
+    next stage's peak adds to them.
+
+    Examples
+    --------
+    >>> release_memory()
+    """
+    try:
+        ctypes.CDLL("libc.so.6").malloc_trim(0)
+    except (OSError, AttributeError):
+        pass  # not glibc (no libc.so.6 or no malloc_trim): nothing to give back, by design

@@ -191,3 +191,17 @@ def test_mask_model_threads_give_the_same_model():
     for k in ("reference", "contact_level", "background_level"):
         np.testing.assert_array_equal(getattr(a, k), getattr(b, k))
     assert a.threshold == b.threshold and a.channel == b.channel
+
+
+def test_frames_too_large_for_memory_are_refused_naming_their_size():
+    # 48 float32 frames of 20 000 × 20 000 px are 71.5 GiB: more than 24 GiB (closed form)
+    import pytest as _pytest
+
+    from pipeline.errors import ResourceError
+    from pipeline.masks import check_frame_memory
+
+    with _pytest.raises(ResourceError) as info:
+        check_frame_memory(20_000, 20_000, where="big.tif", total_bytes=24 << 30)
+    text = info.value.one_line()
+    assert text.startswith("big.tif: frames of 20000 × 20000 px need about 71.5 GiB") and "24.0 GiB" in text
+    check_frame_memory(1024, 1024, where="ok.tif", total_bytes=24 << 30)   # 0.2 GiB: fine

@@ -247,15 +247,21 @@ def test_waves_on_threads_equal_the_serial_loop():
     assert serial.summary["v0_measured_m_s"] == threaded.summary["v0_measured_m_s"]
 
 
-def test_frames_too_large_for_memory_are_refused_naming_their_size():
-    # 48 float32 frames of 20 000 × 20 000 px are 71.5 GiB: more than 24 GiB (closed form)
-    import pytest as _pytest
+def test_image_scale_converts_once_along_the_strip_and_v0():
+    # closed forms for a strip tilted by 30 degrees, 2.5 µm pixels, V0 towards -x
+    from pipeline.measure import ImageScale
 
-    from pipeline.errors import ResourceError
-    from pipeline.measure import check_frame_memory
-
-    with _pytest.raises(ResourceError) as info:
-        check_frame_memory(20_000, 20_000, where="big.tif", total_bytes=24 << 30)
-    text = info.value.one_line()
-    assert text.startswith("big.tif: frames of 20000 × 20000 px need about 71.5 GiB") and "24.0 GiB" in text
-    check_frame_memory(1024, 1024, where="ok.tif", total_bytes=24 << 30)   # 0.2 GiB: fine
+    cos = np.cos(np.radians(30.0))
+    s = ImageScale(pixel_m=2.5e-6, cos_tilt=cos, sign=-1)
+    # an image-x speed of 1000 px/s is 1000 / cos px/s along the strip, and negative
+    # along x means positive along V0; relative 1e-12: a few roundings of float64
+    assert s.speed_m_s(-1000.0) == pytest.approx(1000.0 / cos * 2.5e-6, rel=1e-12)
+    assert s.speed_se_m_s(10.0) == pytest.approx(10.0 / cos * 2.5e-6, rel=1e-12)
+    assert s.length_um(8.0) == pytest.approx(8.0 / cos * 2.5, rel=1e-12)
+    # slips and drifts are measured along the strip already: no 1 / cos
+    assert s.slip_um(4.0) == pytest.approx(-10.0, rel=1e-12)
+    assert s.slip_se_um(4.0) == pytest.approx(10.0, rel=1e-12)
+    assert s.drift_m_s(-400.0) == pytest.approx(1e-3, rel=1e-12)
+    assert s.drift_se_m_s(40.0) == pytest.approx(1e-4, rel=1e-12)
+    assert s.width_um(10.0) == pytest.approx(25.0, rel=1e-12)
+    assert s.along_v0(3.0) == -3.0
