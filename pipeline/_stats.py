@@ -9,10 +9,10 @@
 * :func:`otsu_threshold`: Otsu's threshold (scikit-image's) of a sample, on a
   histogram clipped to its central 99 %.
 
-The medians are hand-written because they run per frame or per pixel in the
-hot loops: ``np.median`` calls ``np.partition`` with two kth for an even count
-(about 3x slower than one kth) and, along the frame axis of a stack of 40
-frames, is about 8x slower than the selection network (docs/scaling.md).
+The medians are hand-written for speed, with ``np.median``'s values (they run
+per frame or per pixel in the hot loops; ``np.median`` partitions with two kth
+for an even count, and along the frame axis of a stack partitions per pixel):
+the figures are in docs/scaling.md.
 """
 from __future__ import annotations
 
@@ -67,7 +67,7 @@ def median_inplace(x: np.ndarray):
 
 
 def median_1d(x: np.ndarray):
-    """``np.median`` of a 1-D array by one partition of a copy (~3x faster).
+    """``np.median`` of a 1-D array by one partition of a copy (one kth: faster).
 
     Parameters
     ----------
@@ -327,8 +327,8 @@ def median_frames(a, *, block: int = 16) -> np.ndarray:
     -----
     Up to 64 frames, a median selection network of element-wise minima and
     maxima, vectorised across the pixels of a block of rows and without a
-    full-size copy: about 8x faster than ``np.median``'s per-pixel partition of
-    40 values. Larger stacks use ``np.median`` per block of rows.
+    full-size copy (faster than ``np.median``'s per-pixel partition: figures in
+    docs/scaling.md). Larger stacks use ``np.median`` per block of rows.
 
     Examples
     --------

@@ -68,7 +68,7 @@ def smooth(img: np.ndarray, sigma_y: float, sigma_x: float, *, out: np.ndarray |
     out : ndarray (h, w) of float32, optional
         Written in place (no allocation; ``img`` must then be float32): the
         separable filter with ``cv2.GaussianBlur``'s own kernels, which gives its
-        values bit for bit at about half the cost (no per-call kernel set-up).
+        values bit for bit without its per-call kernel set-up.
 
     Returns
     -------
@@ -178,7 +178,7 @@ def flicker_gains(values: np.ndarray, px: GainPixels) -> np.ndarray:
     for j in range(keep.shape[0]):
         nk = np.count_nonzero(keep[j])
         if 20 <= nk < keep.shape[1]:      # (all kept: the same median)
-            g[j] = median_1d(ratio[j][keep[j]])   # (row first: 2-D mixed indexing is ~8x slower)
+            g[j] = median_1d(ratio[j][keep[j]])   # (row first: 2-D mixed indexing is slower)
     return np.where(np.isfinite(g) & (g > 0), g, g.dtype.type(1.0)).astype(g.dtype)
 
 

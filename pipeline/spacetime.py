@@ -196,7 +196,7 @@ def _process_chunk(plan: _Plan, block: np.ndarray, ws: _Workspace, out=None, at:
         np.copyto(raw, block[j0:j1], casting="unsafe")
         for j in range(m):
             smooth(raw[j], *plan.mm.sigma_px, out=sm[j])
-        # the flicker gain on the mask model's gain pixels (np.take: 3x faster than fancy indexing)
+        # the flicker gain on the mask model's gain pixels (np.take: faster than fancy indexing)
         g = flicker_gains(np.take(sm.reshape(m, -1), plan.gain_px.index, axis=1), plan.gain_px)
         gains[j0:j1] = g
         for j in range(m):      # frame by frame: the threshold map stays in cache for the compare
