@@ -6,19 +6,20 @@
   :func:`median_frames` (per pixel of a stack of frames, by a selection network);
 * :func:`mad`: the normal-consistent scale ``1.4826 * median(|x - centre|)``;
 * :func:`robust_line`: a straight line with iterative 3-MAD outlier rejection;
-* :func:`otsu_threshold`: Otsu's threshold of a sample, on a histogram clipped
-  to its central 99 %.
+* :func:`otsu_threshold`: Otsu's threshold (scikit-image's) of a sample, on a
+  histogram clipped to its central 99 %.
 
-The medians are hand-written because they run per frame or per pixel in the
-hot loops: ``np.median`` calls ``np.partition`` with two kth for an even count
-(about 3x slower than one kth) and, along the frame axis of a stack of 40
-frames, is about 8x slower than the selection network (docs/scaling.md).
+The medians are hand-written for speed, with ``np.median``'s values (they run
+per frame or per pixel in the hot loops; ``np.median`` partitions with two kth
+for an even count, and along the frame axis of a stack partitions per pixel):
+the figures are in docs/scaling.md.
 """
 from __future__ import annotations
 
 from functools import lru_cache
 
 import numpy as np
+from skimage.filters import threshold_otsu
 
 __all__ = ["MAD_TO_SIGMA", "mad", "median_1d", "median_frames", "median_inplace", "median_rows",
            "otsu_threshold", "robust_line"]
@@ -66,7 +67,7 @@ def median_inplace(x: np.ndarray):
 
 
 def median_1d(x: np.ndarray):
-    """``np.median`` of a 1-D array by one partition of a copy (~3x faster).
+    """``np.median`` of a 1-D array by one partition of a copy (one kth: faster).
 
     Parameters
     ----------
@@ -199,7 +200,10 @@ def otsu_threshold(values: np.ndarray, *, bins: int = 256) -> float:
 
     The histogram spans the 0.5–99.5 percentiles (values beyond are clipped into
     the end bins), so that a few hot or dead pixels do not squeeze the two
-    classes into a handful of bins. Non-finite values are ignored.
+    classes into a handful of bins; scikit-image's ``threshold_otsu`` then picks
+    the bin. (Its own histogram spans min..max: on the bundled samples and the
+    bench recording that moves the threshold by up to 0.6 bin, docs/scaling.md.)
+    Non-finite values are ignored.
 
     Parameters
     ----------
@@ -232,14 +236,7 @@ def otsu_threshold(values: np.ndarray, *, bins: int = 256) -> float:
     if not hi > lo:
         return float(lo)
     hist, edges = np.histogram(np.clip(v, lo, hi), bins=bins, range=(lo, hi))
-    centres = 0.5 * (edges[1:] + edges[:-1])
-    w0 = np.cumsum(hist).astype(float)
-    w1 = w0[-1] - w0
-    m0 = np.cumsum(hist * centres)
-    mu0 = m0 / np.maximum(w0, 1e-12)
-    mu1 = (m0[-1] - m0) / np.maximum(w1, 1e-12)
-    between = w0 * w1 * (mu0 - mu1) ** 2
-    return float(centres[int(np.argmax(between[:-1]))])
+    return float(threshold_otsu(hist=(hist, 0.5 * (edges[1:] + edges[:-1]))))
 
 
 # ---------------------------------------------------------------- median of a stack of frames
@@ -330,8 +327,8 @@ def median_frames(a, *, block: int = 16) -> np.ndarray:
     -----
     Up to 64 frames, a median selection network of element-wise minima and
     maxima, vectorised across the pixels of a block of rows and without a
-    full-size copy: about 8x faster than ``np.median``'s per-pixel partition of
-    40 values. Larger stacks use ``np.median`` per block of rows.
+    full-size copy (faster than ``np.median``'s per-pixel partition: figures in
+    docs/scaling.md). Larger stacks use ``np.median`` per block of rows.
 
     Examples
     --------
