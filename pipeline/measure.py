@@ -267,7 +267,7 @@ def measure_recording(rec, *, v0_m_s: float | None = None, sliding_sign: int = +
     release_memory()
 
     t0 = time.perf_counter()
-    from .slip import single_threaded
+    from .parallel import single_threaded
 
     # thousands of small matrix products and filters: extra BLAS/OpenCV threads only cost CPU
     with single_threaded():
@@ -317,7 +317,7 @@ def measure_waves(rec, mm: MaskModel, tracks: list[WaveTrack], times: np.ndarray
 
     Reads back only the frames (and the channel rows the windows reach) around
     each wave, through a bounded cache (:class:`pipeline.slip.FrameCache`, 64 frames per worker
-    of raw rows). Call it inside :func:`pipeline.slip.single_threaded` for speed.
+    of raw rows). Call it inside :func:`pipeline.parallel.single_threaded` for speed.
 
     Parameters
     ----------
@@ -352,12 +352,11 @@ def measure_waves(rec, mm: MaskModel, tracks: list[WaveTrack], times: np.ndarray
         Marker/dirt particle positions.
     v0_measured_m_s, v0_measured_stderr_m_s : float
         V0 from the texture drift, chained over the stick phases
-        (:func:`pipeline.drift.texture_drift_v0`), and its standard error; NaN with
+        (:func:`pipeline.slip.texture_drift_v0`), and its standard error; NaN with
         fewer than 2 waves or when no step of the chain matched unambiguously.
     """
     n_frames, h, w = (int(s) for s in rec.shape)
-    from .slip import FrameCache, WaveGeometry, coverage
-    from .drift import texture_drift_v0
+    from .slip import FrameCache, WaveGeometry, coverage, texture_drift_v0
 
     ch = mm.channel
     x_mid = 0.5 * (w - 1)
@@ -460,8 +459,7 @@ def _measure_one_wave(rec, mm: MaskModel, tr: WaveTrack, g, times: np.ndarray, c
                       px: float, dt: float, sliding_sign: int, x_mid: float, exposure_s: float | None = None):
     """One wave of :func:`measure_waves`: (row of the waves table, band rows, slip profiles,
     particle tracks with this wave's own track ids from 0, or None)."""
-    from .slip import measure_slip, slip_profile
-    from .tracks import marker_profile, particle_step, particles_with_step
+    from .slip import marker_profile, measure_slip, particle_step, particles_with_step, slip_profile
     from .zone import zone_width
 
     ch = mm.channel

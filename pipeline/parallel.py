@@ -335,3 +335,95 @@ def _cv2():
     except ImportError:  # pragma: no cover - cv2 is a dependency
         return None
     return cv2
+
+
+# --- from slip
+# The per-wave stage (pipeline.slip) makes thousands of small matrix products (upsampled
+# DFTs) and small filters: it runs with OpenBLAS and OpenCV on one thread each.
+import contextlib  # noqa: E402  (this section's own imports: the sections merge independently)
+import functools  # noqa: E402
+
+__all__ += ["single_threaded", "blas_threads"]
+
+
+@functools.lru_cache(maxsize=1)
+def _openblas_thread_calls():
+    """(get, set) of the OpenBLAS thread count of the libraries numpy loaded, or None."""
+    import numpy  # noqa: F401  (its OpenBLAS must be mapped before the maps are read)
+
+    try:
+        with open("/proc/self/maps") as fh:
+            paths = {ln.split()[-1] for ln in fh if "openblas" in ln.lower() and ".so" in ln}
+    except OSError:
+        return None
+    for path in sorted(paths):
+        try:
+            lib = ctypes.CDLL(path)
+        except OSError:
+            continue
+        for get, put in (("scipy_openblas_get_num_threads64_", "scipy_openblas_set_num_threads64_"),
+                         ("openblas_get_num_threads64_", "openblas_set_num_threads64_"),
+                         ("openblas_get_num_threads", "openblas_set_num_threads")):
+            if hasattr(lib, get) and hasattr(lib, put):
+                return getattr(lib, get), getattr(lib, put)
+    return None
+
+
+def blas_threads() -> int:
+    """OpenBLAS's current thread count (0 when numpy does not use OpenBLAS, or it is unknown).
+
+    Examples
+    --------
+    >>> with single_threaded():
+    ...     blas_threads() in (0, 1)
+    True
+    """
+    calls = _openblas_thread_calls()
+    if calls is None:
+        return 0
+    try:
+        return int(calls[0]())
+    except Exception:       # an unexpected ABI
+        return 0
+
+
+@contextlib.contextmanager
+def single_threaded():
+    """Run the block with OpenBLAS and OpenCV on one thread each, then restore them.
+
+    The per-wave stage makes thousands of small matrix products (upsampled DFTs)
+    and small filters; multi-threaded OpenBLAS makes each product much slower on
+    a busy machine (its threads wait for each other and spin), and OpenCV's
+    threads cost more CPU than they save on such small images. OpenBLAS is left
+    alone where numpy does not use it. Forked workers started inside the block
+    inherit the settings.
+
+    Examples
+    --------
+    >>> import cv2
+    >>> n = cv2.getNumThreads()
+    >>> with single_threaded():
+    ...     cv2.getNumThreads()
+    1
+    >>> cv2.getNumThreads() == n
+    True
+    """
+    cv2 = _cv2()
+    n_cv = cv2.getNumThreads() if cv2 is not None else None
+    if cv2 is not None:
+        cv2.setNumThreads(1)
+    calls = _openblas_thread_calls()
+    old = None
+    if calls is not None:
+        try:
+            old = int(calls[0]())
+            calls[1](1)
+        except Exception:       # an unexpected ABI: leave BLAS alone
+            old = None
+    try:
+        yield
+    finally:
+        if old is not None:
+            calls[1](old)
+        if cv2 is not None:
+            cv2.setNumThreads(n_cv)

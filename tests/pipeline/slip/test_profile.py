@@ -8,7 +8,7 @@ import pandas as pd
 import pytest
 
 from pipeline.measure import ArrayRecording
-from pipeline.slip import _profile_frame
+from pipeline.slip.profile import _profile_frame
 
 
 def _profile_frame_ref(times, frames, u_px, hidden, xc, pixel_size_m):

@@ -12,8 +12,10 @@ from scipy.ndimage import gaussian_filter, shift as nd_shift
 
 from pipeline.masks import Channel, MaskModel, smooth
 from pipeline.measure import ArrayRecording
-from pipeline.slip import (FrameCache, _median_rows, prepare_texture, prepare_texture_stack, shift_scores,
-                           shift_scores_stack, single_threaded, texture_shift, texture_shift_stack)
+from pipeline.slip.registration import _median_rows
+from pipeline.parallel import single_threaded
+from pipeline.slip import (FrameCache, prepare_texture, prepare_texture_stack, shift_scores,
+                           shift_scores_stack, texture_shift, texture_shift_stack)
 
 
 def _texture(h, w, seed, scale=2.0):
@@ -215,7 +217,7 @@ def test_marker_preselection_keeps_the_marker_profile():
 def test_single_threaded_restores_thread_counts():
     import cv2
 
-    from pipeline.slip import _blas_threads
+    from pipeline.parallel import blas_threads as _blas_threads
     before = (cv2.getNumThreads(), _blas_threads())
     with single_threaded():
         assert cv2.getNumThreads() == 1

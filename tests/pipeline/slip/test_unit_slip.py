@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from scipy.ndimage import gaussian_filter
 
-from pipeline.slip import _coarse_search, _prep_batched, _vote
+from pipeline.slip.unit_slip import _coarse_search, _prep_batched, _vote
 
 SEARCH, Y_PAD, WIN, H = 60, 2, 48, 30
 
@@ -95,6 +95,7 @@ def test_measure_slip_two_stage_equals_full_search_on_a_rendered_wave(monkeypatc
     from functools import partial
 
     import pipeline.slip as slip
+    import pipeline.slip.unit_slip as unit_slip
     from pipeline.measure import ArrayRecording, measure_recording
     from pipeline.synth import SynthConfig, WaveSpec, render
 
@@ -103,13 +104,13 @@ def test_measure_slip_two_stage_equals_full_search_on_a_rendered_wave(monkeypatc
     frames, truth = render(cfg)
     rec = ArrayRecording(frames, cfg.pixel_size_m, cfg.frame_interval_s)
     calls = []
-    orig = slip._coarse_search
+    orig = unit_slip._coarse_search
 
     def spy(cands, *a, **k):
         calls.append(len(cands))
         return orig(cands, *a, **k)
 
-    monkeypatch.setattr(slip, "_coarse_search", spy)
+    monkeypatch.setattr(unit_slip, "_coarse_search", spy)
     fast = measure_recording(rec, progress=False, workers=1)
     assert calls and max(calls) >= 7           # enough windows for the two-stage search
     monkeypatch.setattr(slip, "measure_slip", partial(slip.measure_slip, two_stage=False))
