@@ -465,12 +465,12 @@ def _measure_one_wave(rec, mm: MaskModel, tr: WaveTrack, g, times: np.ndarray, c
     ch = mm.channel
     cos = ch.cos_tilt
     sl = measure_slip(rec, mm, g, times, covered, cache)
-    dxp = sl["dx_px"]
+    dxp = sl.dx_px
     max_slip = max(3.0 * 2 * g.half_width, 40.0)
-    step, step_se, tdf = (particle_step(sl["windows"], mm, max_slip, ch.slope, sign=sliding_sign)
-                          if sl["windows"] else (np.nan, np.nan, None))
+    step, step_se, tdf = (particle_step(sl.windows, mm, max_slip, ch.slope, sign=sliding_sign)
+                          if sl.windows else (np.nan, np.nan, None))
     # slip profiles at up to three windows spread along the crossing
-    wins = sl["windows"]
+    wins = sl.windows
     if wins:
         pick = sorted({int(round(q * (len(wins) - 1))) for q in (0.25, 0.5, 0.75)})
         j_mid = len(wins) // 2
@@ -508,7 +508,7 @@ def _measure_one_wave(rec, mm: MaskModel, tr: WaveTrack, g, times: np.ndarray, c
     dx_um = dxp * px * 1e6 * sliding_sign
     zw_px, zw_se_px, zw_area_px = zone_width(cache, mm, g, times, exposure_s=exposure_s)
     zw_um = zw_px / cos * px * 1e6
-    dx_se_um = sl["dx_stderr_px"] * px * 1e6
+    dx_se_um = sl.dx_stderr_px * px * 1e6
     dxt_um = step / cos * px * 1e6 * sliding_sign if np.isfinite(step) else np.nan
     lines_used = [n for n in tr.fits if n.startswith("P")]
     row = {
@@ -521,7 +521,7 @@ def _measure_one_wave(rec, mm: MaskModel, tr: WaveTrack, g, times: np.ndarray, c
         "n_frames_fit": int(f.n), "lines_used": ",".join(lines_used),
         "dx_agreement_um": dxt_um - dx_um if np.isfinite(dxt_um) and np.isfinite(dx_um) else np.nan,
         "dx_tracks_stderr_um": step_se * px * 1e6 if np.isfinite(step_se) else np.nan,
-        "n_slip_windows": int(sl["n_windows"]),
+        "n_slip_windows": int(sl.n_windows),
         "zone_width_int_um": zw_area_px / cos * px * 1e6,
         "c_lines_m_s": ";".join(f"{n}={tr.fits[n].v * px / cos * sliding_sign:.6g}" for n in lines_used),
         "zone_width_stderr_um": zw_se_px / cos * px * 1e6,

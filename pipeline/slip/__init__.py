@@ -22,10 +22,11 @@ from .particles import detect_particles, marker_profile, particle_step, particle
 from .profile import slip_profile
 from .registration import (hann_taper, prepare_texture, prepare_texture_stack, shift_scores, shift_scores_stack,
                            texture_shift, texture_shift_stack)
-from .unit_slip import measure_slip
-from .windows import WaveGeometry, clean_frames, coverage, window_plan
+from .unit_slip import SlipResult, SlipWindow, coarse_search, common_shift, measure_slip
+from .windows import TextureWindow, WaveGeometry, WindowPlan, clean_frames, coverage, texture_windows, window_plan
 
-__all__ = ["FrameCache", "WaveGeometry", "clean_frames", "coverage", "window_plan",
+__all__ = ["FrameCache", "WaveGeometry", "WindowPlan", "TextureWindow", "clean_frames", "coverage", "window_plan",
+           "texture_windows", "SlipWindow", "SlipResult", "coarse_search", "common_shift",
            "prepare_texture", "prepare_texture_stack", "hann_taper", "shift_scores", "shift_scores_stack",
            "texture_shift", "texture_shift_stack", "measure_slip", "slip_profile",
            "detect_particles", "particle_step", "particles_with_step", "marker_profile",

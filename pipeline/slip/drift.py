@@ -94,7 +94,7 @@ def register_step(mm: MaskModel, cache: FrameCache, fb, fa, *, search: int | Non
     for xa in range(0, w - win + 1, max(win // 2, 1)):
         valid = mm.valid_mask[cache.r0 + ra:cache.r0 + rb, xa:xa + win]
         sc, dys = shift_scores(prepare_texture(ib[ra:rb, xa:xa + win], valid, taper=False), wide,
-                               xa, ra - r_lo, w, y_pad)
+                               xa, ra - r_lo, w, y_trim=y_pad)
         sc, dys = sc[keep], dys[keep]
         cands.append((xa, valid, sc, dys))
         f = np.isfinite(sc)
@@ -140,7 +140,7 @@ def register_step(mm: MaskModel, cache: FrameCache, fb, fa, *, search: int | Non
 
 
 def texture_drift_v0(mm: MaskModel, times: np.ndarray, covered: np.ndarray,
-                     cache: FrameCache, n_avg: int = 4) -> tuple[float, float, float]:
+                     cache: FrameCache, *, n_avg: int = 4) -> tuple[float, float, float]:
     """V0 from the texture's drift over whole stick-slip cycles, chained over the stick phases.
 
     Each step registers the first ``n_avg`` frames of a stick phase (just after a

@@ -39,7 +39,7 @@ class FrameCache:
     ((2, 4, 4), 2000.0)
     """
 
-    def __init__(self, rec, mm: MaskModel, r0: int, r1: int, max_frames: int = 64,
+    def __init__(self, rec, mm: MaskModel, r0: int, r1: int, *, max_frames: int = 64,
                  gains: np.ndarray | None = None):
         self.rec, self.mm, self.r0, self.r1 = rec, mm, r0, r1
         self.max_frames = int(max_frames)

@@ -51,14 +51,13 @@ def detect_particles(img: np.ndarray, mm: MaskModel, r0: int, x0: int, *,
     return np.column_stack([x0 + cx[keep], r0 + cy[keep]]).reshape(-1, 2)
 
 
-def particle_step(windows: list[dict], mm: MaskModel, max_slip_px: float, slope: float,
-                  sign: int = +1, frame_before_key: str = "frames_before",
-                  frame_after_key: str = "frames_after") -> tuple[float, float, pd.DataFrame]:
+def particle_step(windows: list, mm: MaskModel, max_slip_px: float, slope: float, *,
+                  sign: int = +1) -> tuple[float, float, pd.DataFrame]:
     """Step of the particle trajectories across a wave (px along +x), its stderr and the tracks.
 
     Parameters
     ----------
-    windows : list of dict
+    windows : list of SlipWindow
         From :func:`pipeline.slip.measure_slip` (``before``/``after`` mean images,
         ``xa``, ``rows``, frames).
     max_slip_px : float
@@ -77,9 +76,9 @@ def particle_step(windows: list[dict], mm: MaskModel, max_slip_px: float, slope:
     """
     votes = []
     for wi, win in enumerate(windows):
-        r0 = win["rows"][0]
-        pb = detect_particles(win["before"], mm, r0, win["xa"])
-        pa = detect_particles(win["after"], mm, r0, win["xa"])
+        r0 = win.rows[0]
+        pb = detect_particles(win.before, mm, r0, win.xa)
+        pa = detect_particles(win.after, mm, r0, win.xa)
         if len(pb) == 0 or len(pa) == 0:
             continue
         d = pa[None, :, :] - pb[:, None, :]           # (nb, na, 2)
@@ -125,13 +124,13 @@ def particle_step(windows: list[dict], mm: MaskModel, max_slip_px: float, slope:
     rows = []
     for tid, k in enumerate(ks):
         win = windows[int(v[k, 2])]
-        rows.append((tid, int(np.median(win[frame_before_key])), v[k, 5], v[k, 6]))
-        rows.append((tid, int(np.median(win[frame_after_key])), v[k, 7], v[k, 8]))
+        rows.append((tid, int(np.median(win.frames_before)), v[k, 5], v[k, 6]))
+        rows.append((tid, int(np.median(win.frames_after)), v[k, 7], v[k, 8]))
     return step, float(np.hypot(se, 0.05)), pd.DataFrame(rows, columns=["track_id", "frame", "x_px", "y_px"])
 
 
-def marker_profile(cache, mm: MaskModel, tracks: pd.DataFrame, window: dict, times: np.ndarray,
-                   pixel_size_m: float, max_frames: int = 60, radius: int = 6,
+def marker_profile(cache, mm: MaskModel, tracks: pd.DataFrame, window, times: np.ndarray,
+                   pixel_size_m: float, *, max_frames: int = 60, radius: int = 6,
                    min_score: float = 0.45, geom=None) -> pd.DataFrame:
     """u_x(t) of marker particles *through* the passage, from template matching.
 
@@ -149,8 +148,8 @@ def marker_profile(cache, mm: MaskModel, tracks: pd.DataFrame, window: dict, tim
     cols = ["t_s", "x_m", "ux_m", "frame", "in_zone"]
     if tracks is None or len(tracks) == 0:
         return pd.DataFrame(columns=cols)
-    f0 = int(window["frames_before"][-1])
-    f1 = int(window["frames_after"][0])
+    f0 = int(window.frames_before[-1])
+    f1 = int(window.frames_after[0])
     frames = np.unique(np.round(np.linspace(f0, f1, min(max_frames, f1 - f0 + 1))).astype(int))
     h, w = cache.r1 - cache.r0, mm.channel.width
     if geom is not None:
@@ -187,7 +186,7 @@ def marker_profile(cache, mm: MaskModel, tracks: pd.DataFrame, window: dict, tim
         return pd.DataFrame(columns=cols)
     # templates from the mean before-image, areas from every frame: each prepared in
     # stacks (same result as one by one), each marker matched in all its frames at once
-    ref_frames = window["frames_before"]
+    ref_frames = window.frames_before
     # (the mean patches of all markers in one pass over the before-frames, as one by one)
     tpls = prepare_texture_stack(np.stack(cache.means([(ref_frames, (cy - radius, cy + radius + 1),
                                                         (cx - radius, cx + radius + 1))
@@ -241,7 +240,7 @@ def marker_profile(cache, mm: MaskModel, tracks: pd.DataFrame, window: dict, tim
     return pd.DataFrame(out, columns=cols)
 
 
-def particles_with_step(windows: list[dict], mm: MaskModel, step_px: float, slope: float,
+def particles_with_step(windows: list, mm: MaskModel, step_px: float, slope: float, *,
                         tol_px: float = 1.5) -> pd.DataFrame:
     """Before/after pairs of dark blobs displaced by a known step (e.g. the texture's Δx).
 
@@ -250,9 +249,9 @@ def particles_with_step(windows: list[dict], mm: MaskModel, step_px: float, slop
     """
     rows, tid, seen = [], 0, set()
     for win in windows:
-        r0 = win["rows"][0]
-        pb = detect_particles(win["before"], mm, r0, win["xa"])
-        pa = detect_particles(win["after"], mm, r0, win["xa"])
+        r0 = win.rows[0]
+        pb = detect_particles(win.before, mm, r0, win.xa)
+        pa = detect_particles(win.after, mm, r0, win.xa)
         for xb, yb in pb:
             key = (round(xb / 2.0), round(yb / 2.0))
             if key in seen or len(pa) == 0:
@@ -262,7 +261,7 @@ def particles_with_step(windows: list[dict], mm: MaskModel, step_px: float, slop
             j = int(np.argmin(err))
             if err[j] < tol_px:
                 seen.add(key)
-                rows.append((tid, int(np.median(win["frames_before"])), xb, yb))
-                rows.append((tid, int(np.median(win["frames_after"])), pa[j, 0], pa[j, 1]))
+                rows.append((tid, int(np.median(win.frames_before)), xb, yb))
+                rows.append((tid, int(np.median(win.frames_after)), pa[j, 0], pa[j, 1]))
                 tid += 1
     return pd.DataFrame(rows, columns=["track_id", "frame", "x_px", "y_px"])

@@ -13,7 +13,7 @@ __all__ = ["slip_profile"]
 
 
 def slip_profile(mm: MaskModel, geom: WaveGeometry, times: np.ndarray,
-                 cache: FrameCache, window: dict, pixel_size_m: float,
+                 cache: FrameCache, window, pixel_size_m: float, *,
                  max_frames: int = 60, win: int = 40, min_quality: float = 0.5,
                  through_zone: bool = False) -> pd.DataFrame:
     """u_x(t) of the material at one window during a wave's passage.
@@ -27,18 +27,18 @@ def slip_profile(mm: MaskModel, geom: WaveGeometry, times: np.ndarray,
     """
     ch = mm.channel
     w = ch.width
-    xc = 0.5 * (window["xa"] + window["xb"])
+    xc = 0.5 * (window.xa + window.xb)
     xa = int(max(0, round(xc - win / 2)))
     xb = min(w, xa + win)
-    ra, rb = window["rows"][0] - cache.r0, window["rows"][1] - cache.r0
-    f0 = window["frames_before"][-1]
-    f1 = window["frames_after"][0]
+    ra, rb = window.rows[0] - cache.r0, window.rows[1] - cache.r0
+    f0 = window.frames_before[-1]
+    f1 = window.frames_after[0]
     frames = np.unique(np.round(np.linspace(f0, f1, min(max_frames, f1 - f0 + 1))).astype(int))
-    ref = cache.mean(window["frames_before"], (ra, rb), (xa, xb))
+    ref = cache.mean(window.frames_before, (ra, rb), (xa, xb))
     valid = mm.valid_mask[cache.r0 + ra:cache.r0 + rb, xa:xb]
     pref_flat = prepare_texture(ref, valid, taper=False)
     pref = hann_taper(pref_flat)               # prepare_texture(ref, valid), without doing it twice
-    d_hint = float(window.get("dx_px", 0.0))
+    d_hint = float(window.dx_px)
     k_lo, k_hi = int(np.floor(min(0.0, d_hint))) - 3, int(np.ceil(max(0.0, d_hint))) + 3
     search = max(abs(k_lo), abs(k_hi))
     xc_t = geom.x(times)
@@ -57,7 +57,7 @@ def slip_profile(mm: MaskModel, geom: WaveGeometry, times: np.ndarray,
         # one batch of sub-pixel registrations
         crops = cache.crop(todo, (a0, a1), (s0, s1))
         sc, dys = shift_scores_stack(pref_flat, prepare_texture_stack(crops[:, r_lo - a0:r_hi - a0], None, taper=False),
-                                     xa - s0, ra - r_lo, search, y_pad)
+                                     xa - s0, ra - r_lo, search, y_trim=y_pad)
         ks = np.arange(-search, search + 1)
         sc = np.where(((ks >= k_lo) & (ks <= k_hi))[None], sc, np.nan)
         sel, kxy = [], []

@@ -41,7 +41,7 @@ def _median_rows(a: np.ndarray) -> np.ndarray:
     return (lo + hi) / 2
 
 
-def prepare_texture(img: np.ndarray, valid: np.ndarray | None = None, taper: bool = True) -> np.ndarray:
+def prepare_texture(img: np.ndarray, valid: np.ndarray | None = None, *, taper: bool = True) -> np.ndarray:
     """Band-pass a texture window for registration.
 
     A 3 x 3 median removes isolated hot pixels (static: they would pin the
@@ -146,7 +146,8 @@ def _smooth_stack(stack: np.ndarray, sigma: float) -> np.ndarray:
     return _untiled(img, n, h, r)
 
 
-def prepare_texture_stack(stack: np.ndarray, valid: np.ndarray | None = None, taper: bool = True) -> np.ndarray:
+def prepare_texture_stack(stack: np.ndarray, valid: np.ndarray | None = None, *,
+                          taper: bool = True) -> np.ndarray:
     """:func:`prepare_texture` of every slice of a (n, h, w) stack (same result, a few
     OpenCV calls instead of a few per slice: the slices are filtered as one tiled image
     and the robust scale is one median over the stacked axis).
@@ -183,7 +184,7 @@ def prepare_texture_stack(stack: np.ndarray, valid: np.ndarray | None = None, ta
     return (bp * (wy[:, None] * wx[None, :])[None]).astype(np.float32)
 
 
-def shift_scores(before: np.ndarray, after_wide: np.ndarray, x_off: int, y_off: int, search: int,
+def shift_scores(before: np.ndarray, after_wide: np.ndarray, x_off: int, y_off: int, search: int, *,
                  y_trim: int = 2) -> tuple[np.ndarray, np.ndarray]:
     """Normalised correlation of a before-window with an after-strip for every integer
     x-shift in ``[-search, search]`` (NaN where the shifted window leaves the strip),
@@ -207,7 +208,7 @@ def shift_scores(before: np.ndarray, after_wide: np.ndarray, x_off: int, y_off: 
     return scores, dys
 
 
-def shift_scores_stack(before: np.ndarray, after_stack: np.ndarray, x_off: int, y_off: int, search: int,
+def shift_scores_stack(before: np.ndarray, after_stack: np.ndarray, x_off: int, y_off: int, search: int, *,
                        y_trim: int = 2) -> tuple[np.ndarray, np.ndarray]:
     """:func:`shift_scores` of one before-window against every strip of a (n, H, W) stack:
     (n, 2 search + 1) scores and row shifts. One template matching over the strips
@@ -246,7 +247,7 @@ def _grid_dft(n_freq: int, length: int, m: int, upsample: int, start: int = 0, s
     return np.exp(2j * np.pi * g[:, None] * k[None, :])
 
 
-def texture_shift_stack(before: np.ndarray, afters: np.ndarray, upsample: int = 20) -> np.ndarray:
+def texture_shift_stack(before: np.ndarray, afters: np.ndarray, *, upsample: int = 20) -> np.ndarray:
     """:func:`texture_shift` of a before-window (h, w) — or one before-window per after-window,
     (n, h, w) — against every window of a (n, h, w) stack: (n, 3) array of (dy, dx, quality).
 
@@ -326,7 +327,7 @@ def texture_shift_stack(before: np.ndarray, afters: np.ndarray, upsample: int = 
     return out
 
 
-def texture_shift(before: np.ndarray, after: np.ndarray, upsample: int = 20) -> tuple[float, float, float]:
+def texture_shift(before: np.ndarray, after: np.ndarray, *, upsample: int = 20) -> tuple[float, float, float]:
     """Displacement (dy, dx) of the texture from ``before`` to ``after`` (px), and a quality.
 
     ``after(x) ≈ before(x - d)`` gives ``d``. Plain (not phase-normalised)
@@ -346,5 +347,5 @@ def texture_shift(before: np.ndarray, after: np.ndarray, upsample: int = 20) -> 
     >>> round(dx, 1)
     3.3
     """
-    dy, dx, q = texture_shift_stack(before, np.asarray(after)[None], upsample)[0]
+    dy, dx, q = texture_shift_stack(before, np.asarray(after)[None], upsample=upsample)[0]
     return float(dy), float(dx), float(q)

@@ -3,15 +3,19 @@
 :class:`WaveGeometry` is a wave's fitted centre law; :func:`coverage` marks, per
 frame, the columns covered by some wave's zone (with a guard and a wake);
 :func:`window_plan` lays windows along the crossing with the frame just before
-the zone reaches each and just after it (and its wake) left.
+the zone reaches each and just after it (and its wake) left, and
+:func:`texture_windows` turns each plan into a :class:`TextureWindow`: the clean
+frames averaged on either side, the rows and columns read, the state the steps
+of :func:`pipeline.slip.measure_slip` fill in.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["WaveGeometry", "clean_frames", "coverage", "window_plan"]
+__all__ = ["WaveGeometry", "WindowPlan", "TextureWindow", "clean_frames", "coverage", "window_plan",
+           "texture_windows"]
 
 
 @dataclass
@@ -51,7 +55,7 @@ def clean_frames(covered: np.ndarray, x0: int, x1: int) -> np.ndarray:
     return ~sub.any(axis=1)
 
 
-def coverage(geoms: list["WaveGeometry"], times: np.ndarray, width: int, guard_px: float = 4.0,
+def coverage(geoms: list["WaveGeometry"], times: np.ndarray, width: int, *, guard_px: float = 4.0,
              wake_px: float | None = None, exposure_s: float = 0.0) -> np.ndarray:
     """(n_frames, width) bool: columns covered by some wave's zone (blurred extent, guard,
     and a wake behind it) in each frame, from the fitted laws of the waves."""
@@ -103,15 +107,55 @@ def _pick(clean: np.ndarray, start: int, step: int, k: int) -> list[int]:
     return sorted(out)
 
 
+@dataclass(frozen=True)
+class WindowPlan:
+    """Columns ``[xa, xb)`` a wave fully crossed; ``i_before``: the frame just before the
+    zone reaches them, ``i_after``: just after it (and its wake) left."""
+
+    xa: int
+    xb: int
+    i_before: int
+    i_after: int
+
+
 def window_plan(geom: WaveGeometry, times: np.ndarray, width: int, win: int,
-                guard_px: float, wake_px: float, guard_frames: int = 2) -> list[dict]:
-    """Windows [xa, xb) the wave fully crossed, with the frame index just before the zone
-    reaches each and just after it (and its wake) left."""
+                guard_px: float, wake_px: float, *, guard_frames: int = 2) -> list[WindowPlan]:
+    """Windows ``win`` px wide, half a window apart, that the wave fully crossed.
+
+    Parameters
+    ----------
+    geom : WaveGeometry
+        The wave.
+    times : ndarray (n_frames,)
+        Frame times (s).
+    width : int
+        Image width (px).
+    win : int
+        Window width (px).
+    guard_px, wake_px : float
+        Margin ahead of the zone, and its wake behind it (px).
+    guard_frames : int
+        Frames kept between the zone (or its wake) and the frames before (after).
+
+    Returns
+    -------
+    list of WindowPlan
+        In increasing ``xa``; a window whose frames before or after fall outside the
+        recording is left out (below: the first, which the zone enters at t < 0).
+        A crossing narrower than a window gives one window centred on it (if it
+        fits in the image).
+
+    Examples
+    --------
+    >>> g = WaveGeometry(x0=0.0, v=1e4, t_ref=0.0, half_width=3.0, x_seen_min=0.0, x_seen_max=100.0,
+    ...                  frame_first=0, frame_last=99)
+    >>> [(p.xa, p.xb) for p in window_plan(g, np.arange(200) * 1e-4, 100, 40, 4.0, 12.0)]
+    [(20, 60), (40, 80), (60, 100)]
+    """
     lo = max(geom.x_seen_min, 0.0)
     hi = min(geom.x_seen_max, width)
     plans = []
     if hi - lo < win:
-        # narrow crossing: one window centred on it (if it fits in the image)
         c = 0.5 * (lo + hi)
         starts = [int(round(c - win / 2))]
     else:
@@ -130,5 +174,118 @@ def window_plan(geom: WaveGeometry, times: np.ndarray, width: int, win: int,
         i_out = int(np.searchsorted(times, t_out)) + guard_frames
         if i_in < 0 or i_out >= times.size:
             continue
-        plans.append({"xa": xa, "xb": xb, "i_before": i_in, "i_after": i_out})
+        plans.append(WindowPlan(xa, xb, i_in, i_out))
     return plans
+
+
+@dataclass
+class TextureWindow:
+    """One window of :func:`pipeline.slip.measure_slip` through its steps.
+
+    Rows are relative to the frame cache's first row. Set by :func:`texture_windows`:
+    the plan, the clean frames averaged before and after, the window's rows
+    ``ra:rb``, the after-strip's rows searched ``r_lo:r_hi`` (the window's, plus the
+    row shifts of a match), the rows read ``a0:a1`` (plus a shifted match's rows),
+    the columns read ``s0:s1`` (widened when a search needs more), and the valid
+    pixels of the window. Filled by the steps: ``before`` (mean before-window),
+    ``before_bp`` (its untapered band-pass), ``after`` (mean after-strip, rows
+    ``a0:a1``, columns ``s0:s1``), ``scores``/``dys`` (coarse correlation and row
+    shift per x-shift in ``±search``), and the integer match ``kx``/``ky`` with
+    its correlation ``coarse_quality``.
+    """
+
+    xa: int
+    xb: int
+    i_before: int
+    i_after: int
+    frames_before: list
+    frames_after: list
+    ra: int
+    rb: int
+    r_lo: int
+    r_hi: int
+    a0: int
+    a1: int
+    s0: int
+    s1: int
+    valid: np.ndarray
+    before: np.ndarray | None = field(default=None, repr=False)
+    before_bp: np.ndarray | None = field(default=None, repr=False)
+    after: np.ndarray | None = field(default=None, repr=False)
+    scores: np.ndarray | None = field(default=None, repr=False)
+    dys: np.ndarray | None = field(default=None, repr=False)
+    kx: int = 0
+    ky: int = 0
+    coarse_quality: float = float("nan")
+
+
+def _window_rows(ch, xa: int, xb: int, r0: int, rows_frac) -> tuple[int, int]:
+    """Rows ``ra:rb`` (relative to ``r0``) of a window: the fractions ``rows_frac`` across
+    the channel, or the whole channel where that leaves fewer than 4 rows."""
+    xs = np.array([xa, xb - 1], float)
+    ra = int(np.ceil(max(ch.line_rows(rows_frac[0], xs)))) - r0
+    rb = int(np.floor(min(ch.line_rows(rows_frac[1], xs)))) + 1 - r0
+    if rb - ra < 4:
+        ra = int(np.ceil(max(ch.top(xs)))) - r0
+        rb = int(np.floor(min(ch.bottom(xs)))) + 1 - r0
+    return ra, rb
+
+
+def texture_windows(plans: list[WindowPlan], mm, covered: np.ndarray, rows: tuple[int, int], *,
+                    search: int, n_avg: int = 8, rows_frac=(0.12, 0.88), y_pad: int = 2) -> list[TextureWindow]:
+    """The windows of ``plans`` that have clean frames on both sides and at least 3 rows.
+
+    Parameters
+    ----------
+    plans : list of WindowPlan
+        From :func:`window_plan`.
+    mm : MaskModel
+        Its channel (rows of the windows) and valid mask.
+    covered : ndarray (n_frames, width) bool
+        From :func:`coverage`.
+    rows : (int, int)
+        The rows ``r0, r1`` the frame cache holds.
+    search : int
+        Largest x-shift searched (px): the columns read around each window.
+    n_avg : int
+        Clean frames averaged on either side.
+    rows_frac : (float, float)
+        Fractions across the channel bounding the window's rows.
+    y_pad : int
+        Largest row shift of a match.
+
+    Returns
+    -------
+    list of TextureWindow
+
+    Examples
+    --------
+    >>> from pipeline.masks import Channel, MaskModel
+    >>> ch = Channel(5.0, 0.0, 35.0, 0.0, width=100, height=40)
+    >>> C = np.ones((40, 100), np.float32)
+    >>> mm = MaskModel(C, 0 * C, C, 0.5, ch, np.ones((40, 100), bool))
+    >>> cov = np.zeros((50, 100), bool); cov[20:30] = True
+    >>> tw = texture_windows([WindowPlan(20, 60, 19, 30)], mm, cov, (0, 40), search=40)
+    >>> tw[0].frames_before, tw[0].frames_after, (tw[0].ra, tw[0].rb), (tw[0].s0, tw[0].s1)
+    ([12, 13, 14, 15, 16, 17, 18, 19], [30, 31, 32, 33, 34, 35, 36, 37], (9, 32), (0, 100))
+    """
+    ch = mm.channel
+    w = ch.width
+    r0, r1 = rows
+    hc = r1 - r0
+    out = []
+    for p in plans:
+        clean = clean_frames(covered, p.xa - 2, p.xb + 2)
+        fb = _pick(clean, p.i_before, -1, n_avg)
+        fa = _pick(clean, p.i_after, +1, n_avg)
+        if not fb or not fa:
+            continue
+        ra, rb = _window_rows(ch, p.xa, p.xb, r0, rows_frac)
+        if rb - ra < 3:
+            continue
+        r_lo, r_hi = max(ra - y_pad, 0), min(rb + y_pad, hc)
+        out.append(TextureWindow(p.xa, p.xb, p.i_before, p.i_after, fb, fa, ra, rb, r_lo, r_hi,
+                                 a0=max(r_lo - y_pad, 0), a1=min(r_hi + y_pad, hc),
+                                 s0=max(0, p.xa - search), s1=min(w, p.xb + search),
+                                 valid=mm.valid_mask[r0 + ra:r0 + rb, p.xa:p.xb]))
+    return out

@@ -1,4 +1,4 @@
-"""V0 from the images (pipeline.drift.texture_drift_v0) against the truth of tests/train_render.py.
+"""V0 from the images (pipeline.slip.drift.texture_drift_v0) against the truth of tests/train_render.py.
 
 The renderer shares no code with the pipeline: its V0 is Δx / period by construction.
 The wave coverage given to the drift is the renderer's own (frames in which a zone is
@@ -7,11 +7,10 @@ in view), so these tests exercise the registration chain alone.
 import numpy as np
 import pytest
 
-from pipeline.drift import register_step, stick_phases, texture_drift_v0
+from pipeline.slip import FrameCache, register_step, stick_phases, texture_drift_v0
 from pipeline.frequency import texture_drift_v0 as reexported
 from pipeline.masks import build_mask_model
 from pipeline.measure import ArrayRecording
-from pipeline.slip import FrameCache
 from train_render import render_train
 
 PX, DT = 2.8e-6, 2e-4

@@ -1,48 +1,51 @@
-"""The slip-profile table and the marker templates against their former computations.
+"""Slip profiles u_x(t) (pipeline/slip/profile.py) against the rendered wave's truth.
 
-References kept here: the former row-wise construction of the slip-profile table, and
-one :meth:`FrameCache.mean` per marker patch (now one :meth:`FrameCache.means` pass).
+The material at a window is at rest before the zone arrives and has moved by the
+unit slip once it (and its wake) left: the profile's first points are near 0, its last
+near the rendered Δx, and a point hidden by the zone is flagged ``in_zone``.
 """
 import numpy as np
-import pandas as pd
 import pytest
 
-from pipeline.measure import ArrayRecording
-from pipeline.slip.profile import _profile_frame
+from pipeline.slip import FrameCache, measure_slip, slip_profile
+from slip_wave import rendered_wave
 
 
-def _profile_frame_ref(times, frames, u_px, hidden, xc, pixel_size_m):
-    """The former construction: a row per frame, then a column inserted, one replaced."""
-    out = [(times[f], u_px[int(f)], int(f), bool(hidden[f])) for f in frames]
-    df = pd.DataFrame(out, columns=["t_s", "ux_px", "frame", "in_zone"])
-    df.insert(1, "x_m", xc * pixel_size_m)
-    df["ux_m"] = df.pop("ux_px") * pixel_size_m
-    return df[["t_s", "x_m", "ux_m", "frame", "in_zone"]]
+@pytest.fixture(scope="module")
+def profile():
+    wv = rendered_wave()
+    mm, rec = wv["mm"], wv["rec"]
+    ra, rb = mm.channel.row_range(margin=0)
+    cache = FrameCache(rec, mm, ra, rb, gains=wv["gains"])
+    res = measure_slip(rec, mm, wv["g"], wv["times"], wv["covered"], cache)
+    win = res.windows[len(res.windows) // 2]
+    return wv, win, slip_profile(mm, wv["g"], wv["times"], cache, win, wv["cfg"].pixel_size_m)
 
 
-@pytest.mark.parametrize("n", [1, 7, 60])
-def test_profile_table_equals_the_row_wise_table(n):
-    rng = np.random.default_rng(n)
-    times = np.cumsum(rng.uniform(1e-4, 3e-4, 200))
-    frames = np.unique(rng.integers(0, 200, n))
-    u_px = {int(f): (np.nan if rng.random() < 0.3 else float(rng.normal(0, 5))) for f in frames}
-    hidden = rng.random(200) < 0.5
-    new = _profile_frame(times, frames, u_px, hidden, 41.5, 2.8e-6)
-    ref = _profile_frame_ref(times, frames, u_px, hidden, 41.5, 2.8e-6)
-    pd.testing.assert_frame_equal(new, ref, check_exact=True)
-    assert new.to_csv() == ref.to_csv()
+def test_profile_rises_from_rest_to_the_unit_slip(profile):
+    wv, win, prof = profile
+    px = wv["cfg"].pixel_size_m
+    dx_true_m = wv["truth"]["waves"][0]["dx_um"] * 1e-6
+    assert list(prof.columns) == ["t_s", "x_m", "ux_m", "frame", "in_zone"]
+    assert np.all(np.diff(prof["frame"].to_numpy()) > 0)
+    seen = prof[np.isfinite(prof["ux_m"])]
+    assert len(seen) >= 5
+    # 1 px: the registration of one frame against the mean before-image (no averaging
+    # over frames or windows, unlike the unit slip)
+    assert abs(seen["ux_m"].iloc[0]) < px
+    assert abs(seen["ux_m"].iloc[-1] - dx_true_m) < px
+    # the texture is hidden under the zone: those frames are flagged, and not registered
+    # unless asked for (through_zone)
+    assert prof["in_zone"].any() and not np.isfinite(prof.loc[prof["in_zone"], "ux_m"]).any()
+    # x is the window's centre
+    assert np.allclose(prof["x_m"], 0.5 * (win.xa + win.xb) * px)
 
 
-def test_marker_templates_in_one_pass_equal_one_mean_each():
-    # reference: FrameCache.mean per marker patch (as marker_profile took its templates)
-    from pipeline.slip import FrameCache
-
-    rng = np.random.default_rng(0)
-    frames = rng.integers(100, 4000, size=(30, 40, 60)).astype(np.uint16)
-    rec = ArrayRecording(frames, pixel_size_m=2.8e-6, frame_interval_s=1e-3)
-    cache = FrameCache(rec, None, 5, 35, max_frames=4, gains=rng.uniform(0.9, 1.1, 30))
-    ref_frames = [3, 4, 5, 6, 7, 8, 9, 10]
-    reqs = [(ref_frames, (cy - 6, cy + 7), (cx - 6, cx + 7)) for cy, cx in [(6, 6), (10, 30), (23, 53), (10, 30)]]
-    got = cache.means(reqs)
-    for (fr, rows, cols), g in zip(reqs, got):
-        np.testing.assert_array_equal(g, cache.mean(fr, rows, cols))
+def test_profile_stays_between_rest_and_the_slip(profile):
+    # the material only moves one way, by at most the unit slip (a registration outside
+    # that range is dropped, NaN)
+    wv, win, prof = profile
+    px = wv["cfg"].pixel_size_m
+    u = prof["ux_m"].to_numpy() / px
+    f = np.isfinite(u)
+    assert np.all((u[f] >= min(0.0, win.dx_px) - 1.5) & (u[f] <= max(0.0, win.dx_px) + 1.5))

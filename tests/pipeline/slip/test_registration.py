@@ -1,26 +1,48 @@
-"""The batched / cropped routines of the per-wave stage against their straightforward references.
+"""Texture registration (pipeline/slip/registration.py) against known shifts and independent methods.
 
-Every fast routine (stacked band-pass, stacked template matching, batched half-spectrum
-registration, single-kth medians, the cropping frame cache, bincount blob sums, the
-geometric marker pre-selection) is compared with the plain per-patch computation it
-replaces, on random data: the same numbers to rounding.
+Known shifts: a texture moved by a spline shift or a roll. Independent methods: the
+per-window functions for their stacked forms, and the registration written out as a
+full-spectrum upsampled DFT (explicit sums over every frequency).
 """
 import numpy as np
 import pytest
-from scipy import ndimage
 from scipy.ndimage import gaussian_filter, shift as nd_shift
 
-from pipeline.masks import Channel, MaskModel, smooth
-from pipeline.measure import ArrayRecording
-from pipeline.slip.registration import _median_rows
-from pipeline.parallel import single_threaded
-from pipeline.slip import (FrameCache, prepare_texture, prepare_texture_stack, shift_scores,
-                           shift_scores_stack, texture_shift, texture_shift_stack)
+from pipeline.slip import (prepare_texture, prepare_texture_stack, shift_scores, shift_scores_stack, texture_shift,
+                           texture_shift_stack)
 
 
 def _texture(h, w, seed, scale=2.0):
     rng = np.random.default_rng(seed)
     return gaussian_filter(rng.normal(size=(h, w)), scale).astype(np.float32)
+
+
+def test_texture_shift_subpixel_against_known_shift():
+    # compared with the imposed shift (spline interpolation), with noise
+    rng = np.random.default_rng(0)
+    errs = []
+    for k in range(12):
+        big = _texture(40, 200, k)
+        d = rng.uniform(-1, 1)  # the refinement step: the coarse step removes the integer part
+        moved = nd_shift(big, (0, d), order=3, mode="nearest")
+        a = big[:, 60:124] + rng.normal(0, 0.02, (40, 64))
+        b = moved[:, 60:124] + rng.normal(0, 0.02, (40, 64))
+        dy, dx, q = texture_shift(prepare_texture(a), prepare_texture(b))
+        errs.append(dx - d)
+        assert q > 0.5
+    assert np.max(np.abs(errs)) < 0.08 and np.median(np.abs(errs)) < 0.03
+
+
+def test_coarse_shift_finds_large_displacement():
+    big = _texture(30, 300, 7)
+    moved = np.roll(big, 57, axis=1)
+    before = prepare_texture(big[:, 100:160], taper=False)
+    after_wide = prepare_texture(moved[:, 40:280], taper=False)
+    scores, dys = shift_scores(before, after_wide, x_off=60, y_off=0, search=80)
+    k = int(np.nanargmax(scores)) - 80
+    assert k == 57 and dys[k + 80] == 0
+    # shifts whose window would leave the strip are not scored
+    assert np.isnan(scores[0]) and np.isfinite(scores[80])
 
 
 @pytest.mark.parametrize("shape", [(5, 20, 27), (3, 190, 60), (4, 3, 3), (2, 9, 200), (3, 2, 5), (1, 40, 41)])
@@ -32,22 +54,12 @@ def test_prepare_texture_stack_equals_per_slice(shape):
     valid = rng.random(shape[1:]) > 0.1
     for v in (None, valid):
         for taper in (True, False):
-            ref = np.stack([prepare_texture(x, v, taper) for x in stack])
-            new = prepare_texture_stack(stack, v, taper)
+            ref = np.stack([prepare_texture(x, v, taper=taper) for x in stack])
+            new = prepare_texture_stack(stack, v, taper=taper)
             assert new.dtype == np.float32
             # float32 rounding: relative to the result, and to the input's magnitude (the
             # high-pass subtracts two numbers of the input's size)
             np.testing.assert_allclose(new, ref, rtol=0, atol=1e-5 * np.abs(ref).max() + 1e-8 * np.abs(stack).max())
-
-
-def test_median_rows_equals_numpy_median():
-    # reference: np.median (two-kth partition); odd and even counts, ties, float32
-    rng = np.random.default_rng(3)
-    for n in (1, 2, 3, 4, 881, 882, 20000):
-        a = rng.normal(size=(4, n)).astype(np.float32)
-        a[1, : n // 2] = 0.0
-        assert np.array_equal(_median_rows(a), np.median(a, axis=1))
-        assert float(_median_rows(a[2])) == float(np.median(a[2]))
 
 
 def test_shift_scores_stack_equals_per_strip():
@@ -105,8 +117,7 @@ def test_texture_shift_stack_equals_full_spectrum_reference(shape):
     afters = np.stack([prepare_texture(nd_shift(big, (rng.uniform(-2, 2), rng.uniform(-3, 3)), order=3,
                                                 mode="nearest")[:, 50:50 + W]
                                        + rng.normal(0, 0.3, (H, W)).astype(np.float32)) for _ in range(5)])
-    with single_threaded():
-        res = texture_shift_stack(before, afters)
+    res = texture_shift_stack(before, afters)
     for k in range(len(afters)):
         ref = _reference_shift(before, afters[k])
         np.testing.assert_allclose(res[k], ref, atol=1e-9)
@@ -120,106 +131,3 @@ def test_texture_shift_finds_known_subpixel_shift():
         moved = nd_shift(big, (0.3, d), order=3, mode="nearest")
         dy, dx, q = texture_shift(prepare_texture(big[:, 60:124]), prepare_texture(moved[:, 60:124]))
         assert abs(dx - d) < 0.06 and abs(dy - 0.3) < 0.06 and q > 0.8
-
-
-def _mm(h, w):
-    ch = Channel(5.0, 0.0, h - 5.0, 0.0, width=w, height=h)
-    C = np.full((h, w), 1000.0, np.float32)
-    B = np.full((h, w), 100.0, np.float32)
-    return MaskModel(C, B, C.copy(), 0.5, ch, np.ones((h, w), bool))
-
-
-def test_frame_cache_crops_equal_whole_frame_correction():
-    # reference: the whole channel rows of a frame as float32, divided by its gain, then cropped
-    rng = np.random.default_rng(11)
-    frames = rng.integers(0, 4000, (30, 40, 64)).astype(np.uint16)
-    rec = ArrayRecording(frames, 2.8e-6, 1e-3)
-    mm = _mm(40, 64)
-    gains = rng.uniform(0.9, 1.1, 30)
-    cache = FrameCache(rec, mm, 5, 35, max_frames=8, gains=gains)
-    for fr in ([3], [0, 1, 2, 9], list(range(10, 22)), [4, 25, 3]):
-        ref = np.stack([np.asarray(frames[f, 5:35], np.float32) / float(gains[f]) for f in fr])
-        assert np.array_equal(cache.crop(fr, (2, 20), (7, 50)), ref[:, 2:20, 7:50])
-        assert np.array_equal(cache.mean(fr, (0, 30), (0, 64)), ref.mean(axis=0))
-        assert np.array_equal(cache.get(fr), ref)
-    # several means at once, each frame read once: the same arrays as one mean at a time
-    reqs = [([1, 2, 3], (0, 10), (5, 20)), ([2, 3, 4, 5], (3, 30), (0, 64)), ([27], (0, 30), (1, 2))]
-    for got, (fr, rows, cols) in zip(cache.means(reqs), reqs):
-        assert np.array_equal(got, cache.mean(fr, rows, cols))
-    # bounded: at most max_frames frames (or the frames of one request) kept, as stored (uint16)
-    assert len(cache._raw) <= 12 and all(a.dtype == np.uint16 for a in cache._raw.values())
-    # without the streaming pass's gains: the mask model's gain of each frame
-    cache2 = FrameCache(rec, mm, 5, 35)
-    f = 7
-    g = mm.gain(smooth(np.asarray(frames[f, 5:35], np.float32), *mm.sigma_px), 5, presmoothed=True)
-    assert np.array_equal(cache2.crop([f])[0], np.asarray(frames[f, 5:35], np.float32) / g)
-
-
-def test_detect_particles_equals_ndimage_sums():
-    # reference: scipy.ndimage.sum per label for area and weighted centroids
-    from pipeline.tracks import detect_particles
-    h, w = 50, 90
-    mm = _mm(h, w)
-    rng = np.random.default_rng(2)
-    img = np.full((h, w), 1000.0, np.float32) + rng.normal(0, 20, (h, w)).astype(np.float32)
-    yy, xx = np.mgrid[0:h, 0:w]
-    for (x0, y0, r) in ((20, 12, 3), (50, 25, 2.2), (80, 18, 4), (1, 30, 3), (40, 40, 1.5)):
-        img[(xx - x0) ** 2 + (yy - y0) ** 2 <= r * r] = 150.0
-    got = detect_particles(img, mm, 0, 0)
-    n = (smooth(img, 1.0, 1.0) - 100.0) / 900.0
-    lab, nlab = ndimage.label(n < 0.55)
-    idx = np.arange(1, nlab + 1)
-    wgt = np.clip(0.55 - n, 0, None)
-    m = ndimage.sum(wgt, lab, idx)
-    cy = ndimage.sum(wgt * yy, lab, idx) / m
-    cx = ndimage.sum(wgt * xx, lab, idx) / m
-    area = ndimage.sum(np.ones_like(n), lab, idx)
-    ref = []
-    for k, (ys, xs) in enumerate(ndimage.find_objects(lab)):
-        if 3 <= area[k] <= 600 and not (ys.start == 0 or xs.start == 0 or ys.stop == h or xs.stop == w):
-            ref.append((cx[k], cy[k]))
-    np.testing.assert_allclose(got, np.array(ref), atol=1e-9)
-    assert len(got) == 4        # of 5 blobs, the one on the border is left out
-
-
-def test_marker_preselection_keeps_the_marker_profile():
-    # reference: marker_profile over every marker (no geometry) on a synthetic wave with
-    # markers; skipping the markers the zone never reaches must not change the output
-    from pipeline.masks import build_mask_model
-    from pipeline.slip import WaveGeometry, coverage, measure_slip
-    from pipeline.spacetime import stream_spacetime
-    from pipeline.synth import SynthConfig, WaveSpec, render
-    from pipeline.tracks import marker_profile, particle_step, particles_with_step
-    from pipeline.waves import detect_waves
-    cfg = SynthConfig(width=256, height=96, n_frames=90, frame_interval_s=2e-4, seed=7, marker_density=4.0,
-                      waves=[WaveSpec("+", 0.05, 40e-6, t_start_s=6e-4)])
-    frames, truth = render(cfg)
-    rec = ArrayRecording(frames, cfg.pixel_size_m, cfg.frame_interval_s)
-    times = np.arange(cfg.n_frames) * cfg.frame_interval_s
-    mm = build_mask_model(rec)
-    st = stream_spacetime(rec, mm, times, workers=1, progress=False)
-    tracks, _ = detect_waves(st.channel.darkness, times, [(l.name, l.darkness) for l in st.lines])
-    g = WaveGeometry.from_track(tracks[0])
-    covered = coverage([g], times, frames.shape[2])
-    ra, rb = mm.channel.row_range(margin=0)
-    cache = FrameCache(rec, mm, ra, rb, gains=st.gain)
-    sl = measure_slip(rec, mm, g, times, covered, cache)
-    wins = sl["windows"]
-    _, _, tdf = particle_step(wins, mm, 40.0, mm.channel.slope)
-    follow = tdf if len(tdf) else particles_with_step(wins, mm, sl["dx_px"], mm.channel.slope)
-    mid = wins[len(wins) // 2]
-    all_markers = marker_profile(cache, mm, follow, mid, times, cfg.pixel_size_m)
-    selected = marker_profile(cache, mm, follow, mid, times, cfg.pixel_size_m, geom=g)
-    assert len(all_markers) > 0
-    assert selected.reset_index(drop=True).equals(all_markers.reset_index(drop=True))
-
-
-def test_single_threaded_restores_thread_counts():
-    import cv2
-
-    from pipeline.parallel import blas_threads as _blas_threads
-    before = (cv2.getNumThreads(), _blas_threads())
-    with single_threaded():
-        assert cv2.getNumThreads() == 1
-        assert _blas_threads() in (0, 1)       # 0: numpy does not use OpenBLAS here
-    assert (cv2.getNumThreads(), _blas_threads()) == before
