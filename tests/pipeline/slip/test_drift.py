@@ -101,3 +101,74 @@ def test_no_waves_no_drift():
     rec, mm, cache = _setup(frames)
     out = texture_drift_v0(mm, np.arange(60) * DT, np.zeros((60, 256), bool), cache)
     assert all(np.isnan(v) for v in out)
+
+
+def _stepped_texture(offsets, *, h=48, w=256, seed=4):
+    """Frames of a random texture (2-px grains) in the contact band, frame k shifted by
+    ``offsets[k]`` px along +x: the material's position, known exactly."""
+    rng = np.random.default_rng(seed)
+    span = int(np.max(offsets) - np.min(offsets))
+    base = np.repeat(rng.normal(size=(16, (w + span) // 2 + 8)), 2, axis=1)
+    x0 = int(np.max(offsets))
+    frames = np.full((len(offsets), h, w), 300.0)
+    for k, off in enumerate(offsets):
+        frames[k, 16:32] = 2000 * (1 + 0.1 * base[:, x0 - int(off):x0 - int(off) + w])
+    return frames.astype(np.uint16)
+
+
+def _stick_slip(steps, *, period=20, busy=4):
+    """Offsets and coverage of a stick-slip train: a wave covers the whole view during
+    ``busy`` frames every ``period`` frames, and the texture moves by ``steps[i]`` px at
+    wave ``i`` (at rest between waves)."""
+    n = period * (len(steps) + 1)
+    offsets = np.zeros(n)
+    covered = np.zeros((n, 256), bool)
+    for i, s in enumerate(steps):
+        f = period * (i + 1) - busy // 2
+        covered[f:f + busy] = True
+        offsets[f + busy // 2:] += s
+    return offsets, covered
+
+
+def test_known_drift_of_a_translated_texture():
+    # truth: the texture is moved by 7 px at each wave, one wave every 20 frames:
+    # V0 = 7 px / (20 frames * DT), exactly (integer shifts, no rendering)
+    steps = [7, 7, 7, 7]
+    offsets, covered = _stick_slip(steps)
+    frames = _stepped_texture(offsets)
+    rec, mm, cache = _setup(frames)
+    times = np.arange(len(frames)) * DT
+    v, span, se = texture_drift_v0(mm, times, covered, cache)
+    v_true = 7 / (20 * DT)
+    # 0.05 px over a 21 px chain (3 steps between the 4 stick phases after a wave): the
+    # sub-pixel refinement of an integer shift is good to a few hundredths of a pixel
+    assert abs(v - v_true) < 0.05 / span
+    assert span == pytest.approx(3 * 20 * DT)
+    assert 0 < se < 0.01 * v_true
+
+
+def test_drift_beyond_one_search_is_nan_not_a_spurious_value():
+    # one step of 120 px, beyond the registration's search (3/8 of the 256 px view = 96 px):
+    # the match cannot be found, so the drift is NaN — never the best peak inside the search
+    offsets, covered = _stick_slip([5, 120])
+    frames = _stepped_texture(offsets)
+    rec, mm, cache = _setup(frames)
+    times = np.arange(len(frames)) * DT
+    v, span, se = texture_drift_v0(mm, times, covered, cache)
+    assert np.isnan(v) and np.isnan(span) and np.isnan(se)
+    # the step alone: NaN as well
+    s, s_se = register_step(mm, cache, [22, 23, 24, 25], [42, 43, 44, 45])
+    assert np.isnan(s) and np.isnan(s_se)
+
+
+def test_a_step_beyond_the_search_breaks_the_chain_and_the_rest_is_right():
+    # waves moving the texture by 7, 7, 120, 7, 7, 7 px: the steps between the stick
+    # phases after them are 7, 120, 7, 7, 7; the 120 px step is not found, and V0 comes
+    # from the longest run of good steps (the last three), not from a chain through it
+    offsets, covered = _stick_slip([7, 7, 120, 7, 7, 7])
+    frames = _stepped_texture(offsets)
+    rec, mm, cache = _setup(frames)
+    times = np.arange(len(frames)) * DT
+    v, span, se = texture_drift_v0(mm, times, covered, cache)
+    assert abs(v - 7 / (20 * DT)) < 0.05 / span
+    assert span == pytest.approx(3 * 20 * DT)
