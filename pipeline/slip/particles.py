@@ -151,12 +151,44 @@ def marker_profile(cache, mm: MaskModel, tracks: pd.DataFrame, window, times: np
     f0 = int(window.frames_before[-1])
     f1 = int(window.frames_after[0])
     frames = np.unique(np.round(np.linspace(f0, f1, min(max_frames, f1 - f0 + 1))).astype(int))
-    h, w = cache.r1 - cache.r0, mm.channel.width
+    markers = _markers_to_follow(tracks, cache, mm.channel.width, radius, geom, times[frames])
+    if not markers:
+        return pd.DataFrame(columns=cols)
+    # templates from the mean before-image, areas from every frame: each prepared in
+    # stacks (same result as one by one), each marker matched in all its frames at once
+    # (the mean patches of all markers in one pass over the before-frames, as one by one)
+    tpls = prepare_texture_stack(np.stack(cache.means([(window.frames_before, (cy - radius, cy + radius + 1),
+                                                        (cx - radius, cx + radius + 1))
+                                                       for (_, _, _, cx, cy, *_) in markers])), None, taper=False)
+    areas = _marker_areas(cache, markers, frames)
+    out = []
+    for k, (xb, yb, xa, cx, cy, lo_x, hi_x, lo_y, hi_y) in enumerate(markers):
+        best, ix, fx = _match_in_frames(areas[k], tpls[k], 2 * radius + 1)
+        x_f = lo_x + ix + fx + radius
+        step = xa - xb
+        # the material only moves between rest and the unit slip
+        ok = (best >= min_score) & (min(0.0, step) - 1.5 <= x_f - xb) & (x_f - xb <= max(0.0, step) + 1.5)
+        if ok.sum() < 4:
+            continue
+        u = (x_f - xb)[ok]
+        # keep a marker only if it starts at rest and ends displaced by its own step
+        if abs(np.median(u[:2])) < 1.5 and abs(np.median(u[-3:]) - (xa - xb)) < 1.5:
+            for f, uu in zip(frames[ok], u):
+                out.append((times[f], xb * pixel_size_m, uu * pixel_size_m, int(f), True))
+    return pd.DataFrame(out, columns=cols)
+
+
+def _markers_to_follow(tracks: pd.DataFrame, cache, w: int, radius: int, geom, t_frames: np.ndarray) -> list:
+    """Per track whose before-patch and search area fit in the cache's rows and the image
+    (and, with ``geom``, that the zone reaches): (xb, yb, xa, cx, cy, lo_x, hi_x, lo_y, hi_y),
+    the before position, the after x, the patch centre and the search area (rows
+    relative to the cache)."""
+    h = cache.r1 - cache.r0
     if geom is not None:
-        xc = geom.x(times[frames])
+        xc = geom.x(t_frames)
         # generous: twice the zone with its guard, plus the zone's travel between two sampled frames
         reach = 2.0 * (geom.half_width + max(4.0, 0.5 * geom.half_width)) + abs(geom.v) * float(
-            np.max(np.diff(times[frames]), initial=0.0))
+            np.max(np.diff(t_frames), initial=0.0))
     markers = []
     # the tracks' first and last positions, track by track (as groupby would give them)
     tid = tracks["track_id"].to_numpy()
@@ -182,21 +214,18 @@ def marker_profile(cache, mm: MaskModel, tracks: pd.DataFrame, window, times: np
             if not np.any((xc + reach >= lo_x) & (xc - reach <= hi_x)):
                 continue
         markers.append((xb, yb, xa, cx, cy, lo_x, hi_x, lo_y, hi_y))
-    if not markers:
-        return pd.DataFrame(columns=cols)
-    # templates from the mean before-image, areas from every frame: each prepared in
-    # stacks (same result as one by one), each marker matched in all its frames at once
-    ref_frames = window.frames_before
-    # (the mean patches of all markers in one pass over the before-frames, as one by one)
-    tpls = prepare_texture_stack(np.stack(cache.means([(ref_frames, (cy - radius, cy + radius + 1),
-                                                        (cx - radius, cx + radius + 1))
-                                                       for (_, _, _, cx, cy, *_) in markers])), None, taper=False)
+    return markers
+
+
+def _marker_areas(cache, markers: list, frames: np.ndarray) -> dict:
+    """Marker k -> (n_frames, ah, aw) band-passed search areas, the areas of equal shape
+    cropped and band-passed a few markers at a time (same result as one by one)."""
     n = frames.size
     by_shape: dict[tuple, list[int]] = {}
     for k, mk in enumerate(markers):
         by_shape.setdefault((mk[8] - mk[7], mk[6] - mk[5]), []).append(k)
     areas: dict[int, np.ndarray] = {}
-    for (ah, aw), ks_all in by_shape.items():
+    for ks_all in by_shape.values():
         for j in range(0, len(ks_all), 16):          # bounded temporaries
             ks = ks_all[j:j + 16]
             stack = np.concatenate([cache.crop(frames, (markers[k][7], markers[k][8]),
@@ -204,40 +233,31 @@ def marker_profile(cache, mm: MaskModel, tracks: pd.DataFrame, window, times: np
             prep = prepare_texture_stack(stack, None, taper=False)
             for i, k in enumerate(ks):
                 areas[k] = prep[i * n:(i + 1) * n]
-    out = []
-    side = 2 * radius + 1
-    for k, (xb, yb, xa, cx, cy, lo_x, hi_x, lo_y, hi_y) in enumerate(markers):
-        A = areas[k]
-        ah = A.shape[1]
-        res = cv2.matchTemplate(np.ascontiguousarray(A.reshape(n * ah, -1)), np.ascontiguousarray(tpls[k]),
-                                cv2.TM_CCOEFF_NORMED)
-        ny = ah - side + 1
-        res = res[(np.arange(n)[:, None] * ah + np.arange(ny)[None, :]).ravel()].reshape(n, ny, -1)
-        # per frame: best match, its score and a parabolic sub-pixel peak along x
-        flat = res.reshape(n, -1)
-        j = flat.argmax(axis=1)
-        iy, ix = np.unravel_index(j, res.shape[1:])
-        r_ = np.arange(n)
-        best = res[r_, iy, ix]
-        nx = res.shape[2]
-        inner = (ix > 0) & (ix < nx - 1)
-        a = res[r_, iy, np.clip(ix - 1, 0, nx - 1)]
-        c = res[r_, iy, np.clip(ix + 1, 0, nx - 1)]
-        d = a - 2 * best + c
-        with np.errstate(invalid="ignore", divide="ignore"):
-            fx = np.where(inner & (d < 0), 0.5 * (a - c) / np.where(d < 0, d, -1.0), 0.0)
-        x_f = lo_x + ix + fx + radius
-        step = xa - xb
-        # the material only moves between rest and the unit slip
-        ok = (best >= min_score) & (min(0.0, step) - 1.5 <= x_f - xb) & (x_f - xb <= max(0.0, step) + 1.5)
-        if ok.sum() < 4:
-            continue
-        u = (x_f - xb)[ok]
-        # keep a marker only if it starts at rest and ends displaced by its own step
-        if abs(np.median(u[:2])) < 1.5 and abs(np.median(u[-3:]) - (xa - xb)) < 1.5:
-            for f, uu in zip(frames[ok], u):
-                out.append((times[f], xb * pixel_size_m, uu * pixel_size_m, int(f), True))
-    return pd.DataFrame(out, columns=cols)
+    return areas
+
+
+def _match_in_frames(A: np.ndarray, tpl: np.ndarray, side: int):
+    """Per frame of the (n, ah, aw) areas: the best normalised correlation with the
+    template, its column in the area and a parabolic sub-pixel offset along x (one
+    template matching over the areas stacked one above the other)."""
+    n, ah = A.shape[0], A.shape[1]
+    res = cv2.matchTemplate(np.ascontiguousarray(A.reshape(n * ah, -1)), np.ascontiguousarray(tpl),
+                            cv2.TM_CCOEFF_NORMED)
+    ny = ah - side + 1
+    res = res[(np.arange(n)[:, None] * ah + np.arange(ny)[None, :]).ravel()].reshape(n, ny, -1)
+    flat = res.reshape(n, -1)
+    j = flat.argmax(axis=1)
+    iy, ix = np.unravel_index(j, res.shape[1:])
+    r_ = np.arange(n)
+    best = res[r_, iy, ix]
+    nx = res.shape[2]
+    inner = (ix > 0) & (ix < nx - 1)
+    a = res[r_, iy, np.clip(ix - 1, 0, nx - 1)]
+    c = res[r_, iy, np.clip(ix + 1, 0, nx - 1)]
+    d = a - 2 * best + c
+    with np.errstate(invalid="ignore", divide="ignore"):
+        fx = np.where(inner & (d < 0), 0.5 * (a - c) / np.where(d < 0, d, -1.0), 0.0)
+    return best, ix, fx
 
 
 def particles_with_step(windows: list, mm: MaskModel, step_px: float, slope: float, *,
