@@ -16,11 +16,11 @@ Modules, in the order the per-wave stage uses them:
 The science here starts no thread or process and sets no thread count; the
 caller runs it under :func:`pipeline.parallel.single_threaded` for speed.
 """
-from .drift import register_step, stick_phases, texture_drift_v0
+from .drift import DriftMatch, register_step, stick_phases, texture_drift_v0
 from .framecache import FrameCache
 from .particles import detect_particles, marker_profile, particle_step, particles_with_step
 from .profile import slip_profile
-from .registration import (hann_taper, prepare_texture, prepare_texture_stack, shift_scores, shift_scores_stack,
+from .registration import (hann_taper, prepare_texture, prepare_texture_stack, robust_z, shift_scores, shift_scores_stack,
                            texture_shift, texture_shift_stack)
 from .unit_slip import SlipResult, SlipWindow, coarse_search, common_shift, measure_slip
 from .windows import TextureWindow, WaveGeometry, WindowPlan, clean_frames, coverage, texture_windows, window_plan
@@ -30,4 +30,4 @@ __all__ = ["FrameCache", "WaveGeometry", "WindowPlan", "TextureWindow", "clean_f
            "prepare_texture", "prepare_texture_stack", "hann_taper", "shift_scores", "shift_scores_stack",
            "texture_shift", "texture_shift_stack", "measure_slip", "slip_profile",
            "detect_particles", "particle_step", "particles_with_step", "marker_profile",
-           "texture_drift_v0", "stick_phases", "register_step"]
+           "texture_drift_v0", "stick_phases", "register_step", "DriftMatch", "robust_z"]

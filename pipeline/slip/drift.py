@@ -11,23 +11,42 @@ a spurious match.
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
+from .._stats import mad, median_1d
 from ..masks import MaskModel
 from .framecache import FrameCache
-from .registration import prepare_texture, shift_scores, texture_shift
+from .registration import prepare_texture, robust_z, shift_scores, texture_shift
 from .windows import clean_frames
 
-__all__ = ["texture_drift_v0", "stick_phases", "register_step"]
+__all__ = ["DriftMatch", "texture_drift_v0", "stick_phases", "register_step"]
 
-#: a match is kept when the summed robust z-score of its shift beats every shift
-#: more than 3 px away by this factor (a texture matched against itself gives a
-#: single peak; periodic or featureless texture gives several of similar height)
-PEAK_RATIO = 1.5
-#: ... and when (nearly) all its windows, refined to sub-pixel, agree with their median
-#: within this (px): a wave nucleated inside the view slips only part of it
-WINDOW_SPREAD_PX = 1.0
-WINDOW_AGREE_FRACTION = 0.8
+_NAN2 = (float("nan"), float("nan"))
+
+
+@dataclass(frozen=True)
+class DriftMatch:
+    """When a registered step between two stick phases counts as unambiguous.
+
+    Attributes
+    ----------
+    peak_ratio : float
+        The summed robust z-score of the common shift must beat every shift more
+        than 3 px away by this factor (a texture matched against itself gives a
+        single peak; periodic or featureless texture gives several of similar height).
+    window_spread_px : float
+        ... and (nearly) all its windows, refined to sub-pixel, must agree with
+        their median within this (px): a wave nucleated inside the view slips only
+        part of it.
+    window_agree_fraction : float
+        The fraction of windows that must agree so.
+    """
+
+    peak_ratio: float = 1.5
+    window_spread_px: float = 1.0
+    window_agree_fraction: float = 0.8
 
 
 def stick_phases(covered: np.ndarray) -> list[np.ndarray]:
@@ -46,18 +65,19 @@ def stick_phases(covered: np.ndarray) -> list[np.ndarray]:
     return np.split(idx, np.flatnonzero(np.diff(idx) > 1) + 1)
 
 
-def register_step(mm: MaskModel, cache: FrameCache, fb, fa, *, search: int | None = None):
+def register_step(mm: MaskModel, cache: FrameCache, fb, fa, *, search: int | None = None,
+                  match: DriftMatch = DriftMatch()):
     """Texture displacement (px along the strip, +x positive) from frames ``fb`` to ``fa``.
 
     Windows across the view vote (robust z-scores of their correlation) for a
-    common integer shift within ``±search``; each window refines it to sub-pixel.
+    common integer shift within ``±search`` (default 3/8 of the view); each window
+    refines it to sub-pixel.
 
     Returns
     -------
     shift_px, stderr_px : float
         Median of the windows' shifts and its standard error; NaN when the
-        match is ambiguous (see :data:`PEAK_RATIO`, :data:`WINDOW_SPREAD_PX`,
-        :data:`WINDOW_AGREE_FRACTION`).
+        match is ambiguous (see :class:`DriftMatch`).
 
     Examples
     --------
@@ -80,36 +100,62 @@ def register_step(mm: MaskModel, cache: FrameCache, fb, fa, *, search: int | Non
     ra = int(np.ceil(max(ch.line_rows(0.12, xs)))) - cache.r0
     rb = int(np.floor(min(ch.line_rows(0.88, xs)))) + 1 - cache.r0
     if rb - ra < 4:
-        return float("nan"), float("nan")
+        return _NAN2
     search = max(int(0.375 * w), 8) if search is None else int(search)
     ib = cache.mean(list(fb))
     ia = cache.mean(list(fa))
     win = int(np.clip(w // 5, 32, 96))
-    y_pad = 2
+    cands, Z = _window_scores(mm, cache.r0, ib, ia, ra, rb, win, search)
+    if not Z:
+        return _NAN2
+    zsum = np.sum(Z, axis=0)
+    j_ref = int(np.argmax(zsum))
+    far = np.abs(np.arange(zsum.size) - j_ref) > 3
+    if not zsum[j_ref] > 0 or (far.any() and zsum[j_ref] < match.peak_ratio * max(np.max(zsum[far]), 0.0)):
+        return _NAN2
+    shifts = _refined_shifts(mm, cache.r0, ib, ia, ra, rb, win, cands, j_ref, search)
+    if not shifts or abs(np.median(shifts) - (j_ref - search) * ch.cos_tilt) > 3:
+        return _NAN2
+    s = np.asarray(shifts)
+    med = float(median_1d(s))
+    spread = float(mad(s, centre=med)) if s.size >= 3 else 0.0
+    if np.mean(np.abs(s - med) <= match.window_spread_px) < match.window_agree_fraction:
+        return _NAN2
+    # overlapping windows (half a window apart) are not independent: count them half.
+    # Floor for sub-pixel interpolation bias of the registration
+    n_eff = max(1.0, 0.5 * s.size)
+    se = float(np.hypot(1.2533 * max(spread, 0.02) / np.sqrt(n_eff), 0.02))
+    return med, se
+
+
+def _window_scores(mm: MaskModel, r0: int, ib, ia, ra: int, rb: int, win: int, search: int, y_pad: int = 2):
+    """Windows ``win`` px wide, half a window apart across the view: each one's coarse
+    scores and row shifts for x-shifts in ``±search`` against the whole after-image
+    (``(xa, valid, scores, dys)``), and the robust z-scores of those with enough scores."""
+    w = mm.channel.width
     r_lo, r_hi = max(ra - y_pad, 0), min(rb + y_pad, ia.shape[0])
     wide = prepare_texture(ia[r_lo:r_hi], None, taper=False)
-    ks = np.arange(-w, w + 1)
-    keep = np.abs(ks) <= search
+    keep = np.abs(np.arange(-w, w + 1)) <= search
     cands, Z = [], []
     for xa in range(0, w - win + 1, max(win // 2, 1)):
-        valid = mm.valid_mask[cache.r0 + ra:cache.r0 + rb, xa:xa + win]
+        valid = mm.valid_mask[r0 + ra:r0 + rb, xa:xa + win]
         sc, dys = shift_scores(prepare_texture(ib[ra:rb, xa:xa + win], valid, taper=False), wide,
                                xa, ra - r_lo, w, y_trim=y_pad)
         sc, dys = sc[keep], dys[keep]
         cands.append((xa, valid, sc, dys))
-        f = np.isfinite(sc)
-        if f.sum() >= 5:
-            med = np.median(sc[f])
-            mad = 1.4826 * np.median(np.abs(sc[f] - med)) + 1e-6
-            Z.append(np.where(f, (sc - med) / mad, 0.0))
-    if not Z:
-        return float("nan"), float("nan")
-    zsum = np.sum(Z, axis=0)
-    j_ref = int(np.argmax(zsum))
-    far = np.abs(np.arange(zsum.size) - j_ref) > 3
-    if not zsum[j_ref] > 0 or (far.any() and zsum[j_ref] < PEAK_RATIO * max(np.max(zsum[far]), 0.0)):
-        return float("nan"), float("nan")
-    k_ref = j_ref - search
+        z = robust_z(sc)
+        if z is not None:
+            Z.append(z)
+    return cands, Z
+
+
+def _refined_shifts(mm: MaskModel, r0: int, ib, ia, ra: int, rb: int, win: int, cands, j_ref: int,
+                    search: int) -> list[float]:
+    """Each window's best integer match within ±2 px of the common one, refined to
+    sub-pixel and projected on the strip's axis (px); windows whose match leaves the
+    image or whose refinement moves more than 2 px are left out."""
+    ch = mm.channel
+    w = ch.width
     shifts = []
     for xa, valid, sc, dys in cands:
         lo, hi = max(j_ref - 2, 0), min(j_ref + 3, sc.size)
@@ -120,27 +166,17 @@ def register_step(mm: MaskModel, cache: FrameCache, fb, fa, *, search: int | Non
         kx, ky = j - search, int(dys[j])
         if not (0 <= xa + kx and xa + win + kx <= w and 0 <= ra + ky and rb + ky <= ia.shape[0]):
             continue
-        va = mm.valid_mask[cache.r0 + ra + ky:cache.r0 + rb + ky, xa + kx:xa + win + kx]
+        va = mm.valid_mask[r0 + ra + ky:r0 + rb + ky, xa + kx:xa + win + kx]
         ry, rx, _ = texture_shift(prepare_texture(ib[ra:rb, xa:xa + win], valid),
                                   prepare_texture(ia[ra + ky:rb + ky, xa + kx:xa + win + kx], valid & va))
         if abs(rx) <= 2 and abs(ry) <= 2:
             shifts.append(((kx + rx) + (ky + ry) * ch.slope) * ch.cos_tilt)
-    if not shifts or abs(np.median(shifts) - k_ref * ch.cos_tilt) > 3:
-        return float("nan"), float("nan")
-    s = np.asarray(shifts)
-    med = float(np.median(s))
-    spread = 1.4826 * float(np.median(np.abs(s - med))) if s.size >= 3 else 0.0
-    if np.mean(np.abs(s - med) <= WINDOW_SPREAD_PX) < WINDOW_AGREE_FRACTION:
-        return float("nan"), float("nan")
-    # overlapping windows (half a window apart) are not independent: count them half.
-    # Floor for sub-pixel interpolation bias of the registration
-    n_eff = max(1.0, 0.5 * s.size)
-    se = float(np.hypot(1.2533 * max(spread, 0.02) / np.sqrt(n_eff), 0.02))
-    return med, se
+    return shifts
 
 
 def texture_drift_v0(mm: MaskModel, times: np.ndarray, covered: np.ndarray,
-                     cache: FrameCache, *, n_avg: int = 4) -> tuple[float, float, float]:
+                     cache: FrameCache, *, n_avg: int = 4,
+                     match: DriftMatch = DriftMatch()) -> tuple[float, float, float]:
     """V0 from the texture's drift over whole stick-slip cycles, chained over the stick phases.
 
     Each step registers the first ``n_avg`` frames of a stick phase (just after a
@@ -158,6 +194,8 @@ def texture_drift_v0(mm: MaskModel, times: np.ndarray, covered: np.ndarray,
     cache : FrameCache
     n_avg : int
         Frames averaged at each end of a step.
+    match : DriftMatch
+        When a step counts as unambiguous.
 
     Returns
     -------
@@ -181,32 +219,11 @@ def texture_drift_v0(mm: MaskModel, times: np.ndarray, covered: np.ndarray,
     (nan, nan, nan)
     """
     nan3 = (float("nan"), float("nan"), float("nan"))
-    phases = stick_phases(covered)
-    # the same phase of every cycle: the start of each stick phase that follows a wave
-    # which crossed the whole view (its cover touched both ends); after a wave nucleated
-    # (or stopped) inside the view the stick phase starts earlier or later in the cycle
-    starts = []
-    for p in phases:
-        if p[0] == 0:
-            continue
-        prev = [q for q in phases if q[-1] < p[0]]
-        busy = covered[(prev[-1][-1] + 1 if prev else 0):p[0]]
-        if busy[:, 0].any() and busy[:, -1].any():
-            starts.append(p[:n_avg])
+    starts = _cycle_starts(covered, n_avg)
     if len(starts) < 2:
         return nan3
-    steps = [register_step(mm, cache, a, b) for a, b in zip(starts[:-1], starts[1:])]
-    ok = np.array([np.isfinite(s) for s, _ in steps])
-    # longest run of consecutive good steps
-    best, run0 = (0, 0), None
-    for i, good in enumerate(list(ok) + [False]):
-        if good and run0 is None:
-            run0 = i
-        elif not good and run0 is not None:
-            if i - run0 > best[1] - best[0]:
-                best = (run0, i)
-            run0 = None
-    i0, i1 = best
+    steps = [register_step(mm, cache, a, b, match=match) for a, b in zip(starts[:-1], starts[1:])]
+    i0, i1 = _longest_run([bool(np.isfinite(s)) for s, _ in steps])
     if i1 <= i0:
         return nan3
     total = sum(steps[i][0] for i in range(i0, i1))
@@ -224,3 +241,33 @@ def texture_drift_v0(mm: MaskModel, times: np.ndarray, covered: np.ndarray,
         vs = np.array([steps[i][0] for i in range(i0, i1)]) / dts
         se2 += float(np.sum(dts ** 2 * (vs - v) ** 2) / span ** 2) * (i1 - i0) / (i1 - i0 - 1)
     return float(v), float(span), float(np.sqrt(se2))
+
+
+def _cycle_starts(covered: np.ndarray, n_avg: int) -> list[np.ndarray]:
+    """The first ``n_avg`` frames of every stick phase that follows a wave which crossed
+    the whole view (its cover touched both ends): the same phase of every cycle. After
+    a wave nucleated (or stopped) inside the view the stick phase starts earlier or
+    later in the cycle."""
+    phases = stick_phases(covered)
+    starts = []
+    for p in phases:
+        if p[0] == 0:
+            continue
+        prev = [q for q in phases if q[-1] < p[0]]
+        busy = covered[(prev[-1][-1] + 1 if prev else 0):p[0]]
+        if busy[:, 0].any() and busy[:, -1].any():
+            starts.append(p[:n_avg])
+    return starts
+
+
+def _longest_run(ok: list[bool]) -> tuple[int, int]:
+    """``(i0, i1)``: the first longest run of consecutive True, ``ok[i0:i1]`` ((0, 0) if none)."""
+    best, run0 = (0, 0), None
+    for i, good in enumerate(list(ok) + [False]):
+        if good and run0 is None:
+            run0 = i
+        elif not good and run0 is not None:
+            if i - run0 > best[1] - best[0]:
+                best = (run0, i)
+            run0 = None
+    return best

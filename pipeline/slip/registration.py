@@ -21,24 +21,11 @@ from functools import lru_cache
 import cv2
 import numpy as np
 
+from .._stats import MAD_TO_SIGMA, mad, median_1d, median_rows
 from ..masks import smooth
 
-__all__ = ["prepare_texture", "prepare_texture_stack", "hann_taper", "shift_scores", "shift_scores_stack",
+__all__ = ["prepare_texture", "prepare_texture_stack", "hann_taper", "shift_scores", "shift_scores_stack", "robust_z",
            "texture_shift", "texture_shift_stack"]
-
-
-def _median_rows(a: np.ndarray) -> np.ndarray:
-    """``np.median(a, axis=-1)`` (same values) by one single-kth partition: for an even
-    count the lower middle element is the largest of the partition's left part."""
-    a = np.asarray(a)
-    n = a.shape[-1]
-    k = n // 2
-    p = np.partition(a, k, axis=-1)
-    hi = p[..., k]
-    if n % 2:
-        return hi
-    lo = p[..., :k].max(axis=-1)
-    return (lo + hi) / 2
 
 
 def prepare_texture(img: np.ndarray, valid: np.ndarray | None = None, *, taper: bool = True) -> np.ndarray:
@@ -56,7 +43,7 @@ def prepare_texture(img: np.ndarray, valid: np.ndarray | None = None, *, taper: 
     if valid is not None:
         bp = np.where(valid, bp, 0.0)
     flat = bp.ravel()
-    s = 1.4826 * float(_median_rows(np.abs(flat - _median_rows(flat)))) + 1e-12
+    s = MAD_TO_SIGMA * float(median_rows(np.abs(flat - median_rows(flat)))) + 1e-12
     bp = np.clip(bp, -4 * s, 4 * s).astype(np.float32)
     return hann_taper(bp) if taper else bp
 
@@ -173,8 +160,8 @@ def prepare_texture_stack(stack: np.ndarray, valid: np.ndarray | None = None, *,
         # one mask for every slice (h, w), or one per slice (n, h, w)
         bp = np.where(valid if valid.ndim == 3 else valid[None], bp, np.float32(0.0))
     flat = bp.reshape(n, -1)
-    med = _median_rows(flat)
-    s = 1.4826 * _median_rows(np.abs(flat - med[:, None])).astype(np.float64) + 1e-12
+    med = median_rows(flat)
+    s = MAD_TO_SIGMA * median_rows(np.abs(flat - med[:, None])).astype(np.float64) + 1e-12
     lim = (4 * s).astype(np.float32)[:, None, None]
     bp = np.clip(bp, -lim, lim)
     if not taper:
@@ -230,6 +217,24 @@ def shift_scores_stack(before: np.ndarray, after_stack: np.ndarray, x_off: int, 
     scores[:, kx[ok] + search] = res.max(axis=1)[:, ok]
     dys[:, kx[ok] + search] = res.argmax(axis=1)[:, ok] - (y_off + y_trim)
     return scores, dys
+
+
+def robust_z(scores: np.ndarray) -> np.ndarray | None:
+    """Coarse scores in robust z-units (median 0, normal-consistent MAD 1; NaN shifts
+    get 0), the vote of one window for a common shift; None with fewer than 5
+    finite scores.
+
+    Examples
+    --------
+    >>> robust_z(np.array([0.0, 1.0, 5.0, 1.0, 0.0, np.nan])).round(2).tolist()
+    [-0.67, 0.0, 2.7, 0.0, -0.67, 0.0]
+    """
+    f = np.isfinite(scores)
+    if f.sum() < 5:
+        return None
+    med = median_1d(scores[f])
+    scale = mad(scores[f], centre=med) + 1e-6
+    return np.where(f, (scores - med) / scale, 0.0)
 
 
 def _para(a, b, c):

@@ -25,7 +25,8 @@ import numpy as np
 
 from ..masks import MaskModel
 from .framecache import FrameCache
-from .registration import hann_taper, prepare_texture_stack, shift_scores, texture_shift_stack
+from .._stats import mad, median_1d
+from .registration import hann_taper, prepare_texture_stack, robust_z, shift_scores, texture_shift_stack
 from .windows import TextureWindow, WaveGeometry, texture_windows, window_plan
 
 __all__ = ["SlipWindow", "SlipResult", "measure_slip", "coarse_search", "common_shift"]
@@ -253,15 +254,7 @@ def common_shift(cands: list[TextureWindow], search: int) -> int | None:
     >>> common_shift([tw([0, 1, 5, 1, 0]), tw([0, 2, 6, 1, 1])], 2)
     0
     """
-    Z = []
-    for c in cands:
-        sc = c.scores
-        f = np.isfinite(sc)
-        if f.sum() < 5:
-            continue
-        med = np.median(sc[f])
-        mad = 1.4826 * np.median(np.abs(sc[f] - med)) + 1e-6
-        Z.append(np.where(f, (sc - med) / mad, 0.0))
+    Z = [z for z in (robust_z(c.scores) for c in cands) if z is not None]
     total = np.sum(Z, axis=0) if Z else np.full(2 * search + 1, np.nan)
     return int(np.nanargmax(total)) - search if np.isfinite(total).any() else None
 
@@ -416,11 +409,11 @@ def _combine(windows: list[SlipWindow], why: dict) -> SlipResult:
     if not windows:
         return SlipResult(np.nan, np.nan, 0, [], why)
     s = np.array([r.s_px for r in windows])
-    med = float(np.median(s))
-    mad = 1.4826 * np.median(np.abs(s - med)) if s.size >= 3 else 0.0
-    keep = np.abs(s - med) <= max(4 * mad, 0.5) if s.size >= 3 else np.ones(s.size, bool)
+    med = float(median_1d(s))
+    spread = mad(s, centre=med) if s.size >= 3 else 0.0
+    keep = np.abs(s - med) <= max(4 * spread, 0.5) if s.size >= 3 else np.ones(s.size, bool)
     sk = s[keep]
-    med = float(np.median(sk))
+    med = float(median_1d(sk))
     if sk.size >= 3:
         se = 1.2533 * float(np.std(sk, ddof=1)) / np.sqrt(sk.size)
     elif sk.size == 2:
