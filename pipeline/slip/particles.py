@@ -26,7 +26,28 @@ def detect_particles(img: np.ndarray, mm: MaskModel, r0: int, x0: int, *,
     ``img`` is a flicker-corrected window taken at rows ``r0:`` and columns ``x0:``.
     A blob is a connected set of pixels darker than ``level`` (normalised scale,
     1 = contact) that does not touch the window border (the channel's edges are
-    excluded by the caller's choice of rows).
+    excluded by the caller's choice of rows), of ``min_area`` to ``max_area`` pixels;
+    its centroid is weighted by its darkness below ``level``.
+
+    Returns
+    -------
+    ndarray (n, 2)
+        (x, y) of each blob (px, image coordinates).
+
+    Examples
+    --------
+    >>> from pipeline.masks import Channel, MaskModel
+    >>> C = np.full((40, 100), 1000.0, np.float32)
+    >>> mm = MaskModel(C, C / 10, C.copy(), 0.5, Channel(5.0, 0.0, 35.0, 0.0, width=100, height=40),
+    ...                np.ones((40, 100), bool))
+    >>> yy, xx = np.mgrid[0:40, 0:100]
+    >>> def blobs(dx):                      # dark markers of radius 3 px, moved by dx
+    ...     img = C.copy()
+    ...     for x0, y0 in ((20, 12), (50, 25), (70, 18)):
+    ...         img[(xx - x0 - dx) ** 2 + (yy - y0) ** 2 <= 9] = 150.0
+    ...     return img
+    >>> detect_particles(blobs(0)[:, 10:60], mm, 0, 10).round(1).tolist()
+    [[20.0, 12.0], [50.0, 25.0]]
     """
     h, w = img.shape
     B = mm.background_level[r0:r0 + h, x0:x0 + w]
@@ -73,20 +94,26 @@ def particle_step(windows: list, mm: MaskModel, max_slip_px: float, slope: float
         NaN when no particle pair agrees.
     tracks : DataFrame
         ``track_id, frame, x_px, y_px`` (the before and after position of each matched particle).
+
+    Examples
+    --------
+    >>> from pipeline.masks import Channel, MaskModel
+    >>> C = np.full((40, 100), 1000.0, np.float32)
+    >>> mm = MaskModel(C, C / 10, C.copy(), 0.5, Channel(5.0, 0.0, 35.0, 0.0, width=100, height=40),
+    ...                np.ones((40, 100), bool))
+    >>> yy, xx = np.mgrid[0:40, 0:100]
+    >>> def blobs(dx):                      # dark markers of radius 3 px, moved by dx
+    ...     img = C.copy()
+    ...     for x0, y0 in ((20, 12), (50, 25), (70, 18)):
+    ...         img[(xx - x0 - dx) ** 2 + (yy - y0) ** 2 <= 9] = 150.0
+    ...     return img
+    >>> from pipeline.slip import SlipWindow
+    >>> win = SlipWindow(0, 100, (0, 40), [1], [9], blobs(0), blobs(7))
+    >>> step, se, tracks = particle_step([win], mm, 30.0, 0.0)
+    >>> round(step, 1), tracks["track_id"].nunique()
+    (7.0, 3)
     """
-    votes = []
-    for wi, win in enumerate(windows):
-        r0 = win.rows[0]
-        pb = detect_particles(win.before, mm, r0, win.xa)
-        pa = detect_particles(win.after, mm, r0, win.xa)
-        if len(pb) == 0 or len(pa) == 0:
-            continue
-        d = pa[None, :, :] - pb[:, None, :]           # (nb, na, 2)
-        dx, dy = d[..., 0], d[..., 1]
-        # the interface slips along V0 for both branches (paper): only forward steps
-        ok = (sign * dx > 1.0) & (sign * dx < max_slip_px) & (np.abs(dy - slope * dx) < 2.5)
-        for i, j in zip(*np.nonzero(ok)):
-            votes.append((dx[i, j], dy[i, j], wi, i, j, pb[i, 0], pb[i, 1], pa[j, 0], pa[j, 1]))
+    votes = _pair_votes(windows, mm, max_slip_px, slope, sign)
     empty = pd.DataFrame(columns=["track_id", "frame", "x_px", "y_px"])
     if not votes:
         return np.nan, np.nan, empty
@@ -104,18 +131,7 @@ def particle_step(windows: list, mm: MaskModel, max_slip_px: float, slope: float
     expected = len(v) * 3.0 / max(max_slip_px, 3.0)
     if n_near < 2 or n_near < 3.0 * expected:
         return np.nan, np.nan, empty
-    # one match per before-particle: the one closest to the mode
-    best = {}
-    for k in np.nonzero(near)[0]:
-        key = (int(v[k, 2]), int(v[k, 3]))
-        if key not in best or abs(v[k, 0] - mode) < abs(v[best[key], 0] - mode):
-            best[key] = k
-    # overlapping windows see the same particle twice: one vote per particle
-    uniq = {}
-    for k in best.values():
-        key = (round(v[k, 5] / 2.0), round(v[k, 6] / 2.0))
-        uniq.setdefault(key, k)
-    ks = np.array(sorted(uniq.values()), int)
+    ks = _one_vote_per_particle(v, near, mode)
     if ks.size < 2:
         return np.nan, np.nan, empty
     d = v[ks, 0]
@@ -127,6 +143,41 @@ def particle_step(windows: list, mm: MaskModel, max_slip_px: float, slope: float
         rows.append((tid, int(np.median(win.frames_before)), v[k, 5], v[k, 6]))
         rows.append((tid, int(np.median(win.frames_after)), v[k, 7], v[k, 8]))
     return step, float(np.hypot(se, 0.05)), pd.DataFrame(rows, columns=["track_id", "frame", "x_px", "y_px"])
+
+
+def _one_vote_per_particle(v: np.ndarray, near: np.ndarray, mode: float) -> np.ndarray:
+    """Indices of the votes ``near`` the mode kept: per before-particle the match closest
+    to the mode, and one per particle where overlapping windows see it twice."""
+    best = {}
+    for k in np.nonzero(near)[0]:
+        key = (int(v[k, 2]), int(v[k, 3]))
+        if key not in best or abs(v[k, 0] - mode) < abs(v[best[key], 0] - mode):
+            best[key] = k
+    uniq = {}
+    for k in best.values():
+        key = (round(v[k, 5] / 2.0), round(v[k, 6] / 2.0))
+        uniq.setdefault(key, k)
+    return np.array(sorted(uniq.values()), int)
+
+
+def _pair_votes(windows: list, mm: MaskModel, max_slip_px: float, slope: float, sign: int) -> list[tuple]:
+    """Every (before, after) pair of blobs in a window displaced forwards (along V0, by
+    1 px to ``max_slip_px``) along the strip: (dx, dy, window, i_before, j_after,
+    x_before, y_before, x_after, y_after)."""
+    votes = []
+    for wi, win in enumerate(windows):
+        r0 = win.rows[0]
+        pb = detect_particles(win.before, mm, r0, win.xa)
+        pa = detect_particles(win.after, mm, r0, win.xa)
+        if len(pb) == 0 or len(pa) == 0:
+            continue
+        d = pa[None, :, :] - pb[:, None, :]           # (nb, na, 2)
+        dx, dy = d[..., 0], d[..., 1]
+        # the interface slips along V0 for both branches (paper): only forward steps
+        ok = (sign * dx > 1.0) & (sign * dx < max_slip_px) & (np.abs(dy - slope * dx) < 2.5)
+        for i, j in zip(*np.nonzero(ok)):
+            votes.append((dx[i, j], dy[i, j], wi, i, j, pb[i, 0], pb[i, 1], pa[j, 0], pa[j, 1]))
+    return votes
 
 
 def marker_profile(cache, mm: MaskModel, tracks: pd.DataFrame, window, times: np.ndarray,
@@ -144,6 +195,12 @@ def marker_profile(cache, mm: MaskModel, tracks: pd.DataFrame, window, times: np
     the wave's zone does not reach during the window's frames: such a marker is at
     rest (or already displaced) in all of them and would be dropped by the
     rest-then-displaced check anyway (kept when the step is too small to tell).
+
+    Examples
+    --------
+    >>> import pandas as pd
+    >>> list(marker_profile(None, None, pd.DataFrame(), None, np.arange(3.0), 1e-6).columns)
+    ['t_s', 'x_m', 'ux_m', 'frame', 'in_zone']
     """
     cols = ["t_s", "x_m", "ux_m", "frame", "in_zone"]
     if tracks is None or len(tracks) == 0:
@@ -265,7 +322,31 @@ def particles_with_step(windows: list, mm: MaskModel, step_px: float, slope: flo
     """Before/after pairs of dark blobs displaced by a known step (e.g. the texture's Δx).
 
     Not an independent slip measurement (that is :func:`particle_step`): it finds
-    the markers to follow through the passage in :func:`marker_profile`.
+    the markers to follow through the passage in :func:`marker_profile`. A pair
+    counts when the after-blob lies within ``tol_px`` of the before-blob moved by
+    ``step_px`` along the strip (slope ``slope``).
+
+    Returns
+    -------
+    DataFrame
+        ``track_id, frame, x_px, y_px``: the before and after position of each pair.
+
+    Examples
+    --------
+    >>> from pipeline.masks import Channel, MaskModel
+    >>> C = np.full((40, 100), 1000.0, np.float32)
+    >>> mm = MaskModel(C, C / 10, C.copy(), 0.5, Channel(5.0, 0.0, 35.0, 0.0, width=100, height=40),
+    ...                np.ones((40, 100), bool))
+    >>> yy, xx = np.mgrid[0:40, 0:100]
+    >>> def blobs(dx):                      # dark markers of radius 3 px, moved by dx
+    ...     img = C.copy()
+    ...     for x0, y0 in ((20, 12), (50, 25), (70, 18)):
+    ...         img[(xx - x0 - dx) ** 2 + (yy - y0) ** 2 <= 9] = 150.0
+    ...     return img
+    >>> from pipeline.slip import SlipWindow
+    >>> win = SlipWindow(0, 100, (0, 40), [1], [9], blobs(0), blobs(7))
+    >>> particles_with_step([win], mm, 7.0, 0.0)["x_px"].round(1).tolist()
+    [20.0, 27.0, 70.0, 77.0, 50.0, 57.0]
     """
     rows, tid, seen = [], 0, set()
     for win in windows:

@@ -20,6 +20,7 @@ from functools import lru_cache
 
 import cv2
 import numpy as np
+from scipy import fft as sfft
 
 from .._stats import MAD_TO_SIGMA, mad, median_1d, median_rows
 from ..masks import smooth
@@ -34,6 +35,28 @@ def prepare_texture(img: np.ndarray, valid: np.ndarray | None = None, *, taper: 
     A 3 x 3 median removes isolated hot pixels (static: they would pin the
     registration to zero shift); the smooth illumination is subtracted, pixel
     noise damped, outliers clipped at 4 robust sigmas, and the window tapered.
+
+    Parameters
+    ----------
+    img : ndarray (h, w)
+        The window (flicker-corrected intensity).
+    valid : ndarray (h, w) bool, optional
+        Pixels to use (the others are set to 0 after the filters).
+    taper : bool
+        Apply the Hann taper (:func:`hann_taper`).
+
+    Returns
+    -------
+    ndarray (h, w) float32
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> img = 1000 + np.arange(40.0)[None, :] * np.ones((20, 1))      # a smooth ramp ...
+    >>> img[10, 20] = 5000.0                                          # ... and a hot pixel
+    >>> bp = prepare_texture(img)
+    >>> bp.dtype, bool(np.abs(bp).max() < 1.0)                         # both removed
+    (dtype('float32'), True)
     """
     img = np.asarray(img, np.float32)
     if min(img.shape) >= 3:
@@ -173,11 +196,43 @@ def prepare_texture_stack(stack: np.ndarray, valid: np.ndarray | None = None, *,
 
 def shift_scores(before: np.ndarray, after_wide: np.ndarray, x_off: int, y_off: int, search: int, *,
                  y_trim: int = 2) -> tuple[np.ndarray, np.ndarray]:
-    """Normalised correlation of a before-window with an after-strip for every integer
-    x-shift in ``[-search, search]`` (NaN where the shifted window leaves the strip),
-    maximised over row shifts of up to ``y_trim``; returns (scores, row shift per x-shift).
+    """Normalised correlation of a before-window with an after-strip for every integer x-shift.
 
-    ``x_off``/``y_off``: column/row of the window's origin inside ``after_wide``.
+    The before-window, less ``y_trim`` rows at top and bottom, is matched
+    (OpenCV's normalised cross-correlation) at every placement inside the
+    after-strip; per x-shift, the best row shift of up to ``y_trim`` is kept.
+
+    Parameters
+    ----------
+    before : ndarray (h, w)
+        The band-passed before-window (untapered).
+    after_wide : ndarray (H, W)
+        The band-passed after-strip, wider than the window by the shifts searched.
+    x_off, y_off : int
+        Column and row of the window's origin inside ``after_wide`` (zero shift).
+    search : int
+        Largest x-shift (px).
+    y_trim : int
+        Largest row shift (px).
+
+    Returns
+    -------
+    scores : ndarray (2 search + 1,)
+        Correlation per x-shift ``-search..search``; NaN where the shifted window
+        leaves the strip.
+    dys : ndarray (2 search + 1,) int
+        The row shift of the best match per x-shift.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from scipy.ndimage import gaussian_filter
+    >>> tex = gaussian_filter(np.random.default_rng(7).normal(size=(30, 300)), 2.0)
+    >>> moved = np.roll(tex, 57, axis=1)                       # the texture moved by +57 px
+    >>> sc, dys = shift_scores(prepare_texture(tex[:, 100:160], taper=False),
+    ...                        prepare_texture(moved[:, 40:280], taper=False), 60, 0, 80)
+    >>> int(np.nanargmax(sc)) - 80, int(dys[57 + 80])
+    (57, 0)
     """
     y_pad = y_trim
     tpl = np.ascontiguousarray(before[y_trim:before.shape[0] - y_trim], np.float32)
@@ -197,9 +252,27 @@ def shift_scores(before: np.ndarray, after_wide: np.ndarray, x_off: int, y_off: 
 
 def shift_scores_stack(before: np.ndarray, after_stack: np.ndarray, x_off: int, y_off: int, search: int, *,
                        y_trim: int = 2) -> tuple[np.ndarray, np.ndarray]:
-    """:func:`shift_scores` of one before-window against every strip of a (n, H, W) stack:
-    (n, 2 search + 1) scores and row shifts. One template matching over the strips
-    stacked one above the other (only placements inside one strip are kept)."""
+    """:func:`shift_scores` of one before-window against every strip of a (n, H, W) stack.
+
+    One template matching over the strips stacked one above the other (only
+    placements inside one strip are kept): the same scores as strip by strip.
+
+    Returns
+    -------
+    scores, dys : ndarray (n, 2 search + 1)
+        Per strip, as :func:`shift_scores`.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from scipy.ndimage import gaussian_filter
+    >>> tex = gaussian_filter(np.random.default_rng(7).normal(size=(30, 300)), 2.0)
+    >>> strips = prepare_texture_stack(np.stack([np.roll(tex, k, axis=1)[:, 40:280] for k in (-20, 33)]),
+    ...                                taper=False)
+    >>> sc, _ = shift_scores_stack(prepare_texture(tex[:, 100:160], taper=False), strips, 60, 0, 80)
+    >>> (np.nanargmax(sc, axis=1) - 80).tolist()
+    [-20, 33]
+    """
     after_stack = np.asarray(after_stack, np.float32)
     n, H, W = after_stack.shape
     tpl = np.ascontiguousarray(before[y_trim:before.shape[0] - y_trim], np.float32)
@@ -253,15 +326,36 @@ def _grid_dft(n_freq: int, length: int, m: int, upsample: int, start: int = 0, s
 
 
 def texture_shift_stack(before: np.ndarray, afters: np.ndarray, *, upsample: int = 20) -> np.ndarray:
-    """:func:`texture_shift` of a before-window (h, w) — or one before-window per after-window,
-    (n, h, w) — against every window of a (n, h, w) stack: (n, 3) array of (dy, dx, quality).
+    """:func:`texture_shift` of a before-window against every window of a stack.
 
     Batched FFTs; the cross-power spectrum of real images is Hermitian, so only its
     half (real FFTs) enters the upsampled DFT, whose grid part is one matrix product
     for the whole stack; the result equals the full-spectrum sum.
-    """
-    from scipy import fft as sfft
 
+    Parameters
+    ----------
+    before : ndarray (h, w) or (n, h, w)
+        One before-window for all, or one per after-window (band-passed, tapered).
+    afters : ndarray (n, h, w)
+        The after-windows (band-passed, tapered).
+    upsample : int
+        Fine-grid points per pixel of the upsampled DFT.
+
+    Returns
+    -------
+    ndarray (n, 3)
+        Per after-window (dy, dx, quality), as :func:`texture_shift`.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from scipy.ndimage import gaussian_filter, shift
+    >>> tex = gaussian_filter(np.random.default_rng(9).normal(size=(48, 200)), 2.0)
+    >>> afters = np.stack([prepare_texture(shift(tex, (0, d), order=3, mode="nearest")[:, 60:124])
+    ...                    for d in (-0.5, 0.8)])
+    >>> texture_shift_stack(prepare_texture(tex[:, 60:124]), afters)[:, 1].round(1).tolist()
+    [-0.5, 0.8]
+    """
     afters = np.asarray(afters)
     n, H, W = afters.shape
     out = np.full((n, 3), np.nan)
@@ -271,7 +365,6 @@ def texture_shift_stack(before: np.ndarray, afters: np.ndarray, *, upsample: int
     A = sfft.rfft2(np.asarray(before, np.float64), axes=(-2, -1))
     B = sfft.rfft2(np.asarray(afters, np.float64), axes=(-2, -1))
     X = B * np.conj(A if A.ndim == 3 else A[None])                       # (n, H, Wh)
-    Wh = X.shape[2]
     cc = sfft.irfft2(X, s=(H, W), axes=(-2, -1))
     idx = cc.reshape(n, -1).argmax(axis=1)
     iy, ix = np.unravel_index(idx, (H, W))
@@ -281,36 +374,7 @@ def texture_shift_stack(before: np.ndarray, afters: np.ndarray, *, upsample: int
     grid = (np.arange(m) - (m - 1) / 2) / upsample
     oy = y0[:, None] + grid[None]                                        # (n, m)
     ox = x0[:, None] + grid[None]
-    ky = np.fft.fftfreq(H)
-    kx_all = np.fft.fftfreq(W)
-    kx = kx_all[:Wh]                      # the Nyquist column keeps fftfreq's -1/2
-    # exp(2 pi i (y0 + g) ky) = exp(2 pi i y0 ky) exp(2 pi i g ky): a phase per window
-    # times a grid matrix shared by all windows
-    Gy = _grid_dft(H, H, m, upsample)                                    # (m, H)
-    Gx = _grid_dft(W, W, m, upsample, 0, Wh).T                           # (Wh, m)
-    py = np.exp(2j * np.pi * y0[:, None] * ky[None])                     # (n, H)
-    px = np.exp(2j * np.pi * x0[:, None] * kx[None])                     # (n, Wh)
-    # columns 1..W/2-1 stand for themselves and their conjugate partners (w -> W - w)
-    cw = np.full(Wh, 2.0)
-    cw[0] = 1.0
-    if W % 2 == 0:
-        cw[-1] = 1.0
-    Xp = (X * py[:, :, None]).transpose(1, 0, 2).reshape(H, n * Wh)
-    Y = (Gy @ Xp).reshape(m, n, Wh).transpose(1, 0, 2)       # (n, m, Wh)
-    Y = Y * (px * cw[None])[:, None, :]
-    C = (Y.reshape(n * m, Wh) @ Gx).real.reshape(n, m, m)                # (n, m, m)
-    if H % 2 == 0:
-        # the Nyquist row (ky = -1/2 for h and for its partner H - h = h) does not pair:
-        # replace its half-spectrum term by the full sum over its columns
-        hN = H // 2
-        full_x = np.conj(X[:, hN, 1:W - Wh + 1][:, ::-1])                # X[hN, W - w], w = Wh..W-1
-        Gx_rest = _grid_dft(W, W, m, upsample, Wh, None).T               # (W - Wh, m)
-        px_rest = np.exp(2j * np.pi * x0[:, None] * kx_all[None, Wh:])
-        xr = X[:, hN] * px
-        row_full = xr @ Gx + (full_x * px_rest) @ Gx_rest
-        row_half = (xr * cw[None]) @ Gx
-        e_hn = py[:, hN][:, None] * Gy[None, :, hN]                       # (n, m)
-        C += (e_hn[:, :, None] * (row_full - row_half)[:, None, :]).real
+    C = _upsampled_cc(X, H, W, y0, x0, m, upsample)
     j = C.reshape(n, -1).argmax(axis=1)
     jy, jx = np.unravel_index(j, (m, m))
     r = np.arange(n)
@@ -330,6 +394,44 @@ def texture_shift_stack(before: np.ndarray, afters: np.ndarray, *, upsample: int
     with np.errstate(invalid="ignore", divide="ignore"):
         out[:, 2] = np.where(norm > 0, peak / np.where(norm > 0, norm, 1.0), np.nan)
     return out
+
+
+def _upsampled_cc(X: np.ndarray, H: int, W: int, y0: np.ndarray, x0: np.ndarray, m: int,
+                  upsample: int) -> np.ndarray:
+    """(n, m, m) real cross-correlation on the fine grid around each window's integer
+    peak (y0, x0), from the half cross-power spectrum ``X`` (n, H, W // 2 + 1)."""
+    n, _, Wh = X.shape
+    ky = np.fft.fftfreq(H)
+    kx_all = np.fft.fftfreq(W)
+    kx = kx_all[:Wh]                      # the Nyquist column keeps fftfreq's -1/2
+    # exp(2 pi i (y0 + g) ky) = exp(2 pi i y0 ky) exp(2 pi i g ky): a phase per window
+    # times a grid matrix shared by all windows
+    Gy = _grid_dft(H, H, m, upsample)                                    # (m, H)
+    Gx = _grid_dft(W, W, m, upsample, 0, Wh).T                           # (Wh, m)
+    py = np.exp(2j * np.pi * y0[:, None] * ky[None])                     # (n, H)
+    px = np.exp(2j * np.pi * x0[:, None] * kx[None])                     # (n, Wh)
+    # columns 1..W/2-1 stand for themselves and their conjugate partners (w -> W - w)
+    cw = np.full(Wh, 2.0)
+    cw[0] = 1.0
+    if W % 2 == 0:
+        cw[-1] = 1.0
+    Xp = (X * py[:, :, None]).transpose(1, 0, 2).reshape(H, n * Wh)
+    Y = (Gy @ Xp).reshape(m, n, Wh).transpose(1, 0, 2)                   # (n, m, Wh)
+    Y = Y * (px * cw[None])[:, None, :]
+    C = (Y.reshape(n * m, Wh) @ Gx).real.reshape(n, m, m)                # (n, m, m)
+    if H % 2 == 0:
+        # the Nyquist row (ky = -1/2 for h and for its partner H - h = h) does not pair:
+        # replace its half-spectrum term by the full sum over its columns
+        hN = H // 2
+        full_x = np.conj(X[:, hN, 1:W - Wh + 1][:, ::-1])                # X[hN, W - w], w = Wh..W-1
+        Gx_rest = _grid_dft(W, W, m, upsample, Wh, None).T               # (W - Wh, m)
+        px_rest = np.exp(2j * np.pi * x0[:, None] * kx_all[None, Wh:])
+        xr = X[:, hN] * px
+        row_full = xr @ Gx + (full_x * px_rest) @ Gx_rest
+        row_half = (xr * cw[None]) @ Gx
+        e_hn = py[:, hN][:, None] * Gy[None, :, hN]                       # (n, m)
+        C += (e_hn[:, :, None] * (row_full - row_half)[:, None, :]).real
+    return C
 
 
 def texture_shift(before: np.ndarray, after: np.ndarray, *, upsample: int = 20) -> tuple[float, float, float]:

@@ -21,7 +21,15 @@ __all__ = ["WaveGeometry", "WindowPlan", "TextureWindow", "clean_frames", "cover
 @dataclass
 class WaveGeometry:
     """Where a wave is: centre ``x(t) = x0 + v (t - t_ref)`` (px, px/s), half-width (px),
-    and the range of centre positions where it was observed."""
+    the range of centre positions where it was observed and its first and last frames.
+
+    Examples
+    --------
+    >>> g = WaveGeometry(x0=10.0, v=2e4, t_ref=0.0, half_width=3.0, x_seen_min=10.0,
+    ...                  x_seen_max=200.0, frame_first=0, frame_last=95)
+    >>> float(g.x(1e-3)), float(g.t_at(30.0))
+    (30.0, 0.001)
+    """
 
     x0: float
     v: float
@@ -42,23 +50,62 @@ class WaveGeometry:
                    int(tr.frames.min()), int(tr.frames.max()))
 
     def x(self, t):
+        """Centre (px) at time(s) ``t`` (s)."""
         return self.x0 + self.v * (np.asarray(t, float) - self.t_ref)
 
     def t_at(self, x):
+        """Time (s) at which the centre is at ``x`` (px)."""
         return self.t_ref + (np.asarray(x, float) - self.x0) / self.v
 
 
-
 def clean_frames(covered: np.ndarray, x0: int, x1: int) -> np.ndarray:
-    """Per frame, True when no wave zone (nor its guard / wake) covers columns ``x0:x1``."""
+    """Per frame, True when no wave zone (nor its guard / wake) covers columns ``x0:x1``.
+
+    Examples
+    --------
+    >>> cov = np.zeros((4, 10), bool); cov[1, 6] = True
+    >>> clean_frames(cov, 0, 5).tolist(), clean_frames(cov, 5, 8).tolist()
+    ([True, True, True, True], [True, False, True, True])
+    """
     sub = covered[:, max(x0, 0):max(x1, x0 + 1)]
     return ~sub.any(axis=1)
 
 
 def coverage(geoms: list["WaveGeometry"], times: np.ndarray, width: int, *, guard_px: float = 4.0,
              wake_px: float | None = None, exposure_s: float = 0.0) -> np.ndarray:
-    """(n_frames, width) bool: columns covered by some wave's zone (blurred extent, guard,
-    and a wake behind it) in each frame, from the fitted laws of the waves."""
+    """Columns covered by some wave's zone in each frame, from the fitted laws of the waves.
+
+    A wave covers, from two frames before its first sighting until its wake has
+    passed after its last one, its half-width plus ``guard_px`` and the motion
+    blur of the exposure on either side of its centre, and a wake ``wake_px``
+    behind it (default: its width, at least 12 px).
+
+    Parameters
+    ----------
+    geoms : list of WaveGeometry
+    times : ndarray (n_frames,)
+        Frame times (s).
+    width : int
+        Image width (px).
+    guard_px : float
+        Margin on either side of the zone (px).
+    wake_px : float, optional
+        Wake behind the zone (px).
+    exposure_s : float
+        Exposure time (s): the zone is blurred by its travel during it.
+
+    Returns
+    -------
+    ndarray (n_frames, width) bool
+
+    Examples
+    --------
+    >>> g = WaveGeometry(x0=0.0, v=1e4, t_ref=0.0, half_width=2.0, x_seen_min=0.0,
+    ...                  x_seen_max=50.0, frame_first=0, frame_last=4)
+    >>> cov = coverage([g], np.arange(8) * 1e-3, 60, wake_px=5.0)
+    >>> np.flatnonzero(cov[2]).tolist() == list(range(9, 27))     # centre 20: [20-2-4-5, 20+2+4]
+    True
+    """
     cov = np.zeros((times.size, width), bool)
     xs = np.arange(width)
     increasing = bool(np.all(np.diff(times) > 0))
