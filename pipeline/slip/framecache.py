@@ -27,6 +27,24 @@ class FrameCache:
     pass when given (``gains``, one per frame of the recording), otherwise
     computed here once per frame with :meth:`MaskModel.gain`.
 
+    Parameters
+    ----------
+    rec : Recording-like
+        Read through ``rec.rows(r0, r1, frames)``.
+    mm : MaskModel or None
+        For the gains when ``gains`` is not given.
+    r0, r1 : int
+        The channel rows kept; rows of :meth:`crop` and :meth:`mean` are relative to ``r0``.
+    max_frames : int
+        Frames held (more only while one request needs them).
+    gains : ndarray (n_frames,), optional
+        Flicker gain per frame (a gain not finite or not > 0 counts as 1).
+
+    Attributes
+    ----------
+    frames_read : int
+        Frames read from the recording so far.
+
     Examples
     --------
     >>> import numpy as np
