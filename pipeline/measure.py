@@ -299,7 +299,7 @@ def measure_recording(rec, *, v0_m_s: float | None = None, sliding_sign: int = +
     release_memory()
 
     t0 = time.perf_counter()
-    from .slip import single_threaded
+    from .parallel import single_threaded
 
     # thousands of small matrix products and filters: extra BLAS/OpenCV threads only cost CPU
     with single_threaded():
@@ -359,7 +359,7 @@ def measure_waves(rec, mm: MaskModel, tracks: list[WaveTrack], times: np.ndarray
 
     Reads back only the frames (and the channel rows the windows reach) around
     each wave, through a bounded cache (:class:`pipeline.slip.FrameCache`, 64 frames per worker
-    of raw rows). Call it inside :func:`pipeline.slip.single_threaded` for speed.
+    of raw rows). Call it inside :func:`pipeline.parallel.single_threaded` for speed.
 
     Parameters
     ----------
@@ -394,12 +394,11 @@ def measure_waves(rec, mm: MaskModel, tracks: list[WaveTrack], times: np.ndarray
         Marker/dirt particle positions.
     v0_measured_m_s, v0_measured_stderr_m_s : float
         V0 from the texture drift, chained over the stick phases
-        (:func:`pipeline.drift.texture_drift_v0`), and its standard error; NaN with
+        (:func:`pipeline.slip.texture_drift_v0`), and its standard error; NaN with
         fewer than 2 waves or when no step of the chain matched unambiguously.
     """
     n_frames, h, w = (int(s) for s in rec.shape)
-    from .slip import FrameCache, WaveGeometry, coverage
-    from .drift import texture_drift_v0
+    from .slip import FrameCache, WaveGeometry, coverage, texture_drift_v0
 
     ch = mm.channel
     x_mid = 0.5 * (w - 1)
@@ -507,19 +506,18 @@ def _measure_one_wave(rec, mm: MaskModel, tr: WaveTrack, g, times: np.ndarray, c
                       px: float, dt: float, sliding_sign: int, x_mid: float, exposure_s: float | None = None):
     """One wave of :func:`measure_waves`: (row of the waves table, band rows, slip profiles,
     particle tracks with this wave's own track ids from 0, or None)."""
-    from .slip import measure_slip, slip_profile
-    from .tracks import marker_profile, particle_step, particles_with_step
+    from .slip import marker_profile, measure_slip, particle_step, particles_with_step, slip_profile
     from .zone import zone_width
 
     ch = mm.channel
     cos = ch.cos_tilt
     sl = measure_slip(rec, mm, g, times, covered, cache)
-    dxp = sl["dx_px"]
+    dxp = sl.dx_px
     max_slip = max(3.0 * 2 * g.half_width, 40.0)
-    step, step_se, tdf = (particle_step(sl["windows"], mm, max_slip, ch.slope, sign=sliding_sign)
-                          if sl["windows"] else (np.nan, np.nan, None))
+    step, step_se, tdf = (particle_step(sl.windows, mm, max_slip, ch.slope, sign=sliding_sign)
+                          if sl.windows else (np.nan, np.nan, None))
     # slip profiles at up to three windows spread along the crossing
-    wins = sl["windows"]
+    wins = sl.windows
     if wins:
         pick = sorted({int(round(q * (len(wins) - 1))) for q in (0.25, 0.5, 0.75)})
         j_mid = len(wins) // 2
@@ -559,7 +557,7 @@ def _measure_one_wave(rec, mm: MaskModel, tr: WaveTrack, g, times: np.ndarray, c
     dx_um = si.slip_um(dxp)
     zw_px, zw_se_px = zone_width(cache, mm, g, times, exposure_s=exposure_s, covered=covered)
     zw_um = si.length_um(zw_px)
-    dx_se_um = si.slip_se_um(sl["dx_stderr_px"])
+    dx_se_um = si.slip_se_um(sl.dx_stderr_px)
     dxt_um = si.along_v0(si.length_um(step)) if np.isfinite(step) else np.nan
     lines_used = [n for n in tr.fits if n.startswith("P")]
     row = {
@@ -572,7 +570,7 @@ def _measure_one_wave(rec, mm: MaskModel, tr: WaveTrack, g, times: np.ndarray, c
         "n_frames_fit": int(f.n), "lines_used": ",".join(lines_used),
         "dx_agreement_um": dxt_um - dx_um if np.isfinite(dxt_um) and np.isfinite(dx_um) else np.nan,
         "dx_tracks_stderr_um": si.slip_se_um(step_se) if np.isfinite(step_se) else np.nan,
-        "n_slip_windows": int(sl["n_windows"]),
+        "n_slip_windows": int(sl.n_windows),
         "c_lines_m_s": ";".join(f"{n}={si.speed_m_s(tr.fits[n].v):.6g}" for n in lines_used),
         "zone_width_stderr_um": si.length_um(zw_se_px),
         "zone_width_over_dx": zw_um / abs(dx_um) if np.isfinite(dx_um) and dx_um != 0 else np.nan,
