@@ -16,7 +16,7 @@ import pandas as pd
 
 from .errors import AnalysisError, MetadataError, ParameterError
 from .masks import Channel, MaskModel, build_mask_model
-from .parallel import parallel_map
+from .parallel import parallel_map, process_map, shared_empty
 from .spacetime import SpaceTime, stream_spacetime
 from .waves import WaveTrack, baseline_correct, detect_waves
 
@@ -261,8 +261,10 @@ def measure_recording(rec, *, v0_m_s: float | None = None, sliding_sign: int = +
     release_memory()
 
     t0 = time.perf_counter()
+    n_pass = min(2, max(1, int(workers)))      # two independent detection passes
     tracks, det = detect_waves(st.channel.darkness, times, [(l.name, l.darkness) for l in st.lines],
-                               threads=min(2, max(1, int(workers))))
+                               map_tasks=process_map(n_pass),
+                               diff_out=shared_empty(st.channel.darkness.shape, np.float32, shared=n_pass > 1))
     timings["waves_s"] = time.perf_counter() - t0
     release_memory()
 

@@ -335,3 +335,25 @@ def _cv2():
     except ImportError:  # pragma: no cover - cv2 is a dependency
         return None
     return cv2
+
+
+# --- from waves
+def process_map(workers: int = 2) -> Callable:
+    """A ``map_tasks(fn, items)`` for the science functions that take one (e.g.
+    :func:`pipeline.waves.detect_waves`): ``[fn(item) for item in items]`` on up to
+    ``workers`` forked processes (threads where :func:`processes_available` is False),
+    by :func:`parallel_map`.
+
+    Forked children inherit ``fn`` and ``items`` (nothing is pickled but the results);
+    an array a task fills for the caller must be :func:`shared_empty` memory.
+
+    Examples
+    --------
+    >>> list(process_map(1)(abs, [-1, 2, -3]))
+    [1, 2, 3]
+    """
+    def map_tasks(fn: Callable[[Any], Any], items) -> list:
+        items = list(items)
+        return parallel_map(lambda i: fn(items[i]), len(items), workers=workers, processes=True)
+
+    return map_tasks
