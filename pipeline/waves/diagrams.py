@@ -26,9 +26,26 @@ __all__ = ["baseline_correct", "piecewise_baseline_correct", "noise_level", "smo
 DEFAULT_BASELINE_Q = WaveSettings.baseline_q
 
 
-def baseline_correct(diagram: np.ndarray, q: float | None = None) -> np.ndarray:
+def baseline_correct(diagram: np.ndarray, *, q: float | None = None) -> np.ndarray:
     """Subtract a per-column temporal baseline: a low percentile, i.e. the contact state
-    (waves and their wakes are dark excursions above it; static dark things vanish)."""
+    (waves and their wakes are dark excursions above it; static dark things vanish).
+
+    Parameters
+    ----------
+    diagram : ndarray (n_frames, width)
+    q : float, optional
+        The percentile; default ``WaveSettings.baseline_q``.
+
+    Returns
+    -------
+    ndarray (n_frames, width), float32
+
+    Examples
+    --------
+    >>> d = np.array([[0.1, 0.5], [0.1, 0.5], [0.1, 0.5], [0.9, 0.5]])
+    >>> baseline_correct(d).tolist()
+    [[0.0, 0.0], [0.0, 0.0], [0.0, 0.0], [0.800000011920929, 0.0]]
+    """
     base = np.percentile(diagram, DEFAULT_BASELINE_Q if q is None else q, axis=0)
     out = np.empty(np.shape(diagram), np.float32)
     # in blocks of rows: the float64 difference is never made at full size (memory),
@@ -38,16 +55,31 @@ def baseline_correct(diagram: np.ndarray, q: float | None = None) -> np.ndarray:
     return out
 
 
-def piecewise_baseline_correct(diagram: np.ndarray, times: np.ndarray, laws, q: float | None = None) -> np.ndarray:
+def piecewise_baseline_correct(diagram: np.ndarray, times: np.ndarray, laws, *,
+                               q: float | None = None) -> np.ndarray:
     """Baseline per column *between wave passages*.
 
     The interface sticks between waves, so each column's contact state is
     constant between two passages, but it changes at each passage (particles
-    and texture have slipped by Δx). ``laws`` are (x0, v, t_ref, half_width, t_lo, t_hi)
-    of the waves found; frames while a zone covers the column are excluded and
-    get the mean of the baselines before and after. Each baseline is the ``q``-th
-    percentile (linear interpolation, as ``np.percentile``) of its stick interval;
-    an interval of fewer than 3 frames takes its neighbours' mean.
+    and texture have slipped by Δx). Frames while a zone covers the column are
+    excluded and get the mean of the baselines before and after. Each baseline is
+    the ``q``-th percentile (linear interpolation, as ``np.percentile``) of its stick
+    interval; an interval of fewer than 3 frames takes its neighbours' mean.
+
+    Parameters
+    ----------
+    diagram : ndarray (n_frames, width)
+    times : ndarray (n_frames,)
+        Exact frame times.
+    laws : sequence of (x0, v, t_ref, half_width, t_lo, t_hi)
+        The passages of the waves found: x = x0 + v (t - t_ref), the zone
+        ``half_width`` either side, seen between ``t_lo`` and ``t_hi``.
+    q : float, optional
+        The percentile; default ``WaveSettings.baseline_q``.
+
+    Returns
+    -------
+    ndarray (n_frames, width), float32
 
     Examples
     --------
@@ -112,7 +144,17 @@ def piecewise_baseline_correct(diagram: np.ndarray, times: np.ndarray, laws, q: 
 
 
 def noise_level(diagram: np.ndarray) -> float:
-    """Robust noise of a space–time diagram (MAD of the frame-to-frame differences / sqrt 2)."""
+    """Robust noise of a space–time diagram: the MAD of the frame-to-frame differences / sqrt 2.
+
+    Static texture cancels in the differences; with fewer than 2 frames, the MAD of
+    the values. NaN if the diagram holds a NaN (as ``np.median``).
+
+    Examples
+    --------
+    >>> d = np.random.default_rng(0).normal(0, 0.02, (400, 100)) + np.linspace(0, 1, 100)
+    >>> round(float(noise_level(d)), 3)
+    0.02
+    """
     diagram = np.asarray(diagram)
     if diagram.dtype == np.float16:
         diagram = diagram.astype(np.float32)
@@ -172,7 +214,14 @@ def smooth_x(a: np.ndarray, sigma: float) -> np.ndarray:
 
     The values of ``scipy.ndimage.gaussian_filter1d(a, sigma, axis=-1, mode="nearest")``
     (same kernel, truncated at 4 sigma) to float32 rounding, computed by OpenCV's
-    separable filter (several times faster).
+    separable filter (why: speed, docs/scaling.md "Kernels of pipeline.waves").
+
+    Examples
+    --------
+    >>> smooth_x(np.array([0.0, 0.0, 1.0, 0.0, 0.0]), 0.0).tolist()
+    [0.0, 0.0, 1.0, 0.0, 0.0]
+    >>> round(float(smooth_x(np.ones(50), 3.0).max()), 6)
+    1.0
     """
     a = _f32(a)
     if sigma == 0:
@@ -191,7 +240,12 @@ def running_median_x(a: np.ndarray, size: int) -> np.ndarray:
     The values of ``scipy.ndimage.median_filter(a, size=(1, size), mode="nearest")``:
     each row is edge-padded by ``size // 2`` and the padded rows are filtered as one
     1-D signal, for which scipy has a fast (sorted-window) algorithm — no window ever
-    spans two rows. Done in blocks of rows (memory).
+    spans two rows (why: speed, docs/scaling.md). Done in blocks of rows (memory).
+
+    Examples
+    --------
+    >>> running_median_x(np.array([[0.0, 0.0, 9.0, 0.0, 0.0]]), 3).tolist()
+    [[0.0, 0.0, 0.0, 0.0, 0.0]]
     """
     a = np.asarray(a)
     n, w = a.shape
@@ -206,8 +260,16 @@ def running_median_x(a: np.ndarray, size: int) -> np.ndarray:
 
 
 def column_percentile(diagram: np.ndarray, q: float) -> np.ndarray:
-    """``np.percentile(diagram, q, axis=0)`` (linear interpolation) in float32, by blocks
-    of columns made contiguous (a strided percentile over axis 0 is several times slower)."""
+    """``np.percentile(diagram, q, axis=0)`` (linear interpolation) in float32.
+
+    By blocks of columns made contiguous and one partition per block (why: speed,
+    a strided percentile over axis 0 is slower; docs/scaling.md).
+
+    Examples
+    --------
+    >>> column_percentile(np.array([[1.0, 4.0], [3.0, 2.0], [2.0, 0.0]]), 50.0).tolist()
+    [2.0, 2.0]
+    """
     diagram = np.asarray(diagram)
     n, w = diagram.shape
     out = np.empty(w, np.float32)
@@ -217,8 +279,8 @@ def column_percentile(diagram: np.ndarray, q: float) -> np.ndarray:
     g = np.float32(vi - lo)
     step = 128
     for c0 in range(0, w, step):
-        # converted first (row-contiguous runs), then transposed by OpenCV: half the
-        # time of numpy's converting transposed copy (the same values: a copy)
+        # converted first (row-contiguous runs), then transposed by OpenCV: faster than
+        # numpy's converting transposed copy (the same values: a copy)
         blk = diagram[:, c0:c0 + step].astype(np.float32)
         X = cv2.transpose(blk) if min(blk.shape) > 1 else np.ascontiguousarray(blk.T)
         X.partition(lo, axis=1)
@@ -261,10 +323,8 @@ class DerivedRows:
                 self.full = out
         return self
 
-    def release(self):
-        self.full = None
-
     def block(self, a: int, b: int) -> np.ndarray:
+        """Rows ``a:b`` of the derived diagram (float32)."""
         if self.full is not None:
             return self.full[a:b]
         if self.kind == "base":
@@ -286,6 +346,7 @@ class DerivedRows:
         return out
 
     def take(self, frames) -> np.ndarray:
+        """Rows ``frames`` of the derived diagram (float32; single difference rows are cached)."""
         frames = np.asarray(frames, int)
         if self.full is not None:
             return self.full[frames]

@@ -192,8 +192,35 @@ def pair_xcorr_speed(diagrams, times_s: np.ndarray, frames, v_guess_px_s: float,
     shape. Per consecutive pair, the normalised cross-correlation of the rows of
     every diagram is searched within ``rel`` of the guessed shift (sub-pixel by a
     parabola); the pair's speed is the median over the diagrams whose peak
-    correlation exceeds ``min_corr``. Returns (speed, its standard error from the
-    scatter between pairs, number of pairs); NaN with fewer than 3 pairs.
+    correlation exceeds ``min_corr``.
+
+    Parameters
+    ----------
+    diagrams : sequence of 2-D arrays or row sources
+        Indexable by frame (``P[j]``: one row).
+    times_s : ndarray
+        Exact frame times.
+    frames : iterable of int
+        The first frame of each pair to measure.
+    v_guess_px_s : float
+        The speed the shifts are searched around.
+    rel, min_corr : float
+        Search range (fraction of the guessed shift) and smallest peak correlation.
+
+    Returns
+    -------
+    speed, stderr : float
+        The pairs' mean and its standard error from their scatter; NaN with fewer
+        than 3 pairs.
+    n_pairs : int
+
+    Examples
+    --------
+    >>> x = np.arange(400.0)
+    >>> rows = np.array([np.exp(-0.5 * ((x - 100 - 30 * j) / 8) ** 2) for j in range(6)])
+    >>> v, se, n = pair_xcorr_speed([rows], np.arange(6) * 1e-3, range(5), 28e3)
+    >>> round(v), n
+    (30000, 5)
     """
     times_s = np.asarray(times_s, float)
     per_pair = []
@@ -236,9 +263,32 @@ def pair_xcorr_speed(diagrams, times_s: np.ndarray, frames, v_guess_px_s: float,
 def windowed_centroid_fit(P: np.ndarray, times_s: np.ndarray, law: LineFit, v_px_s: float, *,
                           n_iter: int = 4, pad_px: float = 10.0) -> LineFit | None:
     """Speed of a motion-blurred zone from the centroid of each frame's (difference)
-    profile in a window of the blur length (``|v| dt`` + 2 ``pad_px``) that follows
-    the law; the window is re-centred on the centroid (a few mean-shift steps) and the
-    law refitted, ``n_iter`` times. Frames whose window leaves the view are not used."""
+    profile in a window of the blur length that follows the law.
+
+    The window (``|v| dt`` + 2 ``pad_px`` long) is re-centred on the centroid (a few
+    mean-shift steps) and the law refitted, ``n_iter`` times. Frames whose window
+    leaves the view are not used.
+
+    Parameters
+    ----------
+    P : 2-D array or row source (n_frames, width)
+        The frame-difference diagram (``P[j, a:b]``).
+    times_s : ndarray
+        Exact frame times.
+    law : LineFit
+        The fitted centre the windows start from.
+    v_px_s : float
+        The speed they start from.
+    n_iter : int
+        Refits.
+    pad_px : float
+        Window margin either side of the blur length.
+
+    Returns
+    -------
+    LineFit or None
+        The last fit of the window centroids (None if fewer than 3 frames qualify).
+    """
     times_s = np.asarray(times_s, float)
     n = P.shape[1]
     dt = float(np.median(np.diff(times_s)))
