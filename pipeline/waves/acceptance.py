@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 from .diagrams import DerivedRows
-from .linefit import median1
+from .._stats import median_1d
 from .settings import WaveSettings
 from .types import LineFit, WaveTrack
 
@@ -171,8 +171,8 @@ def in_wake(tr: WaveTrack, strong: WaveTrack, times_s: np.ndarray, *, compare_ma
     # a wake is much fainter than the zone that left it; the next wave of a dense train,
     # as dark as this one, follows at the same speed within the wake's reach: per
     # segment (not summed: the two may be seen in different numbers of frames)
-    fainter = median1(np.array([q.mass for q in tr.segments])) < \
-        settings.wake_mass_ratio * median1(np.array([q.mass for q in strong.segments]))
+    fainter = median_1d(np.array([q.mass for q in tr.segments])) < \
+        settings.wake_mass_ratio * median_1d(np.array([q.mass for q in strong.segments]))
     # right on the heels of the wave (seen from at most 3 frames after it): the wake of a
     # fast smear can be darker per frame than the smear itself; then the total decides
     close = ts.min() - st.max() <= 3 * dt

@@ -164,7 +164,13 @@ def noise_level(diagram: np.ndarray) -> float:
 
 
 def median_destroy(a: np.ndarray) -> float:
-    """Median of a 1-D array, reordering it in place (``np.median``'s value, one partition)."""
+    """Median of a 1-D array, reordering it in place (``np.median``'s value, one partition).
+
+    Not ``pipeline._stats.median_inplace``: of an even count of float32 values this
+    is the float64 mean of the two middle ones (exact), which the diagram noise and
+    the detection levels written to summary.json are made from; ``median_inplace``
+    averages in float32.
+    """
     n = a.size
     h = n // 2
     a.partition(h)

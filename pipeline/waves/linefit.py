@@ -13,9 +13,10 @@ import math
 import numpy as np
 from scipy.special import stdtrit
 
+from .._stats import mad
 from .types import LineFit
 
-__all__ = ["fit_line", "median1", "mad"]
+__all__ = ["fit_line"]
 
 
 @functools.lru_cache(maxsize=None)
@@ -26,25 +27,6 @@ def _t_corr(dof: int) -> float:
     1-2000 degrees of freedom) without importing scipy.stats (slow to import).
     """
     return float(stdtrit(dof, 0.975) / 1.959964)
-
-
-def median1(a: np.ndarray) -> float:
-    """Median of a small 1-D float array (``np.median``'s value without its overhead).
-
-    Examples
-    --------
-    >>> median1(np.array([3.0, 1.0, 2.0, 10.0]))
-    2.5
-    """
-    s = np.sort(a)
-    n = s.size
-    h = n // 2
-    return float(s[h]) if n % 2 else 0.5 * (float(s[h - 1]) + float(s[h]))
-
-
-def mad(r: np.ndarray) -> float:
-    """1.4826 x the median absolute deviation of a small 1-D array (a robust sigma)."""
-    return 1.4826 * median1(np.abs(r - median1(r)))
 
 
 def _soft_l1_line(tt: np.ndarray, x: np.ndarray, a: float, v: float, scale: float,
@@ -133,10 +115,10 @@ def fit_line(t: np.ndarray, x: np.ndarray, *, point_floor_px: float = 0.15) -> L
     v0 = float(tc @ x) / stt
     a0 = float(x.mean()) - v0 * float(tt.mean())
     r0 = x - (a0 + v0 * tt)
-    scale = max(mad(r0), point_floor_px)
+    scale = max(float(mad(r0)), point_floor_px)
     a, v = _soft_l1_line(tt, x, a0, v0, scale)
     r = x - (a + v * tt)
-    s = max(mad(r), point_floor_px)
+    s = max(float(mad(r)), point_floor_px)
     # robust scale can under-state with few points: use the larger of MAD and a trimmed rms
     if r.size >= 4:
         q = np.sort(np.abs(r))[: max(3, int(0.9 * r.size))]

@@ -12,7 +12,8 @@ import math
 
 import numpy as np
 
-from .linefit import fit_line, median1
+from .._stats import median_1d
+from .linefit import fit_line
 from .types import Segment, WaveTrack
 
 __all__ = ["link_segments", "merge_fragments", "split_track", "track_centre", "segment_width"]
@@ -247,7 +248,7 @@ def merge_fragments(tracks: list[WaveTrack], *, max_gap_frames: int = 6) -> list
                 hi = np.array([s.lead_hi for s in sg])
                 flo, fhi = np.isfinite(lo), np.isfinite(hi)
                 both = flo & fhi
-                wh = median1((hi - lo)[both]) if both.any() else 4.0
+                wh = float(median_1d((hi - lo)[both])) if both.any() else 4.0
                 # _track_xc of every segment (wh is finite)
                 xm = np.array([s.x_mass for s in sg])
                 xc = np.where(both, 0.5 * (lo + hi), np.where(flo, lo + 0.5 * wh, np.where(fhi, hi - 0.5 * wh, xm)))

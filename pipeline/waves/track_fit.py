@@ -11,7 +11,8 @@ from __future__ import annotations
 import numpy as np
 
 from . import acceptance as acc
-from .linefit import fit_line, median1
+from .._stats import median_1d
+from .linefit import fit_line
 from .linking import segment_width
 from .segments import walk_half_peak
 from .settings import WaveSettings
@@ -58,9 +59,9 @@ def fit_track(tr: WaveTrack, w: int, lines, *, min_frames: int, min_travel_px: f
     hi = np.array([s.lead_hi for s in tr.segments])
     both = np.isfinite(lo) & np.isfinite(hi)
     widths = hi - lo
-    width = median1(widths[both]) if both.any() else np.nan     # finite there: = np.nanmedian
+    width = float(median_1d(widths[both])) if both.any() else np.nan     # finite there: = np.nanmedian
     tr.width_px = width
-    tr.width_int_px = median1(np.array([s.mass for s in tr.segments]))
+    tr.width_int_px = float(median_1d(np.array([s.mass for s in tr.segments])))
     fits = _centre_and_edges(tr, t, lo, hi, both, width, min_travel_px)
     if isinstance(fits, str):
         return fits
@@ -163,7 +164,7 @@ def _line_depths(lines, frames, band, wa, wb) -> np.ndarray:
         R = versions.rows(min(2, len(versions.scales) - 1), frames, band)
         vals, _ = _window_max(R, wa - band[0], wb - band[0])
         vals = vals[wb > wa]
-        depth.append(median1(vals) if vals.size else 0.0)
+        depth.append(float(median_1d(vals)) if vals.size else 0.0)
     return np.array(depth)
 
 
@@ -205,7 +206,7 @@ def trim_static_ends(tr: WaveTrack, *, min_run: int = WaveSettings.static_end_fr
     if n < 2 * min_run:
         return
     xs = np.array([s.x_mass for s in tr.segments], float)
-    w = median1(np.array([segment_width(s) for s in tr.segments]))
+    w = _middle_nan_last(np.array([segment_width(s) for s in tr.segments]))
     tol = max(2.0, 0.25 * (w if np.isfinite(w) else 4.0))
     if np.ptp(xs) < 6 * tol:
         return
@@ -222,6 +223,16 @@ def trim_static_ends(tr: WaveTrack, *, min_run: int = WaveSettings.static_end_fr
     i1 = n - tail if tail >= min_run else n
     if i1 - i0 >= min_run and (i0 > 0 or i1 < n):
         tr.segments = tr.segments[i0:i1]
+
+
+def _middle_nan_last(a: np.ndarray) -> float:
+    """The median of the sorted values with NaN sorted last (``np.sort``): the NaN width
+    of a segment cut by the border counts as wider than any, so a track seen whole in
+    most frames keeps a finite typical width (``np.median`` would give NaN)."""
+    s = np.sort(a)
+    n = s.size
+    h = n // 2
+    return float(s[h]) if n % 2 else 0.5 * (float(s[h - 1]) + float(s[h]))
 
 
 def use_run_centroid(tr: WaveTrack) -> None:
