@@ -16,7 +16,7 @@ from .types import LineFit, WaveTrack
 __all__ = ["Rejected", "count", "too_few_frames", "short_track_with_gaps", "travel_too_small",
            "inconsistent_velocity", "fit_not_significant", "motion_check", "not_seen_on_lines",
            "not_dark_across_channel", "speed_not_significant", "never_seen_whole", "static_spots",
-           "in_wake", "drop_wakes", "short_and_concurrent", "same_wave", "frame_dt"]
+           "in_wake", "drop_wakes", "superseded", "short_and_concurrent", "same_wave", "frame_dt"]
 
 
 class Rejected:
@@ -37,7 +37,15 @@ class Rejected:
 
 
 def count(info: dict, reason: str) -> None:
-    """Count one rejection for ``reason`` in ``info["rejected"]``."""
+    """Count one rejection for ``reason`` in ``info["rejected"]``.
+
+    Examples
+    --------
+    >>> info = {"rejected": {}}
+    >>> count(info, Rejected.IN_WAKE); count(info, Rejected.IN_WAKE)
+    >>> info["rejected"]
+    {'in the wake of a stronger wave': 2}
+    """
     info["rejected"][reason] = info["rejected"].get(reason, 0) + 1
 
 
@@ -47,7 +55,15 @@ def frame_dt(times_s: np.ndarray) -> float:
 
 
 def too_few_frames(tr: WaveTrack, min_frames: int) -> str | None:
-    """A wave is seen in at least ``min_frames`` frames."""
+    """A wave is seen in at least ``min_frames`` frames.
+
+    Examples
+    --------
+    >>> from pipeline.waves import Segment
+    >>> tr = WaveTrack(segments=[Segment(f, f * 1e-3, 0.0, 4.0, 2.0, 1.0, 4.0) for f in range(2)])
+    >>> too_few_frames(tr, 3)
+    'seen in fewer than 3 frames'
+    """
     return Rejected.TOO_FEW_FRAMES if len(tr.segments) < min_frames else None
 
 
@@ -76,7 +92,13 @@ def inconsistent_velocity(f_c: LineFit, t: np.ndarray) -> str | None:
 
 
 def fit_not_significant(f_c: LineFit) -> str | None:
-    """The centre fit's slope is more than 4 of its standard errors."""
+    """The centre fit's slope is more than 4 of its standard errors.
+
+    Examples
+    --------
+    >>> fit_not_significant(LineFit(v=100.0, x0=0.0, t_ref=0.0, se_v=30.0, n=5, resid_scale=0.2, rho1=0.0))
+    'speed not significant'
+    """
     return None if abs(f_c.v) > 4 * f_c.se_v else Rejected.NOT_SIGNIFICANT
 
 
@@ -99,17 +121,37 @@ def not_seen_on_lines(tr: WaveTrack, fits: dict, line_names, min_frames: int) ->
 def not_dark_across_channel(depth: np.ndarray) -> str | None:
     """A detached zone spans the whole channel width (the band is seen on every line, as
     in the paper's P1-P3): the shallowest line is at least 35 % as dark as the darkest.
-    A marker or dirt particle darkens only some lines."""
+    A marker or dirt particle darkens only some lines.
+
+    Examples
+    --------
+    >>> not_dark_across_channel(np.array([0.30, 0.25, 0.28])) is None
+    True
+    >>> not_dark_across_channel(np.array([0.30, 0.02, 0.28]))
+    'not dark across the whole channel (a particle, not a detached zone)'
+    """
     return Rejected.NOT_ACROSS_CHANNEL if depth.max() <= 0 or depth.min() < 0.35 * depth.max() else None
 
 
 def speed_not_significant(v_px_s: float, se_v_px_s: float) -> str | None:
-    """The decided speed is more than 5 of its standard errors."""
+    """The decided speed is more than 5 of its standard errors.
+
+    Examples
+    --------
+    >>> speed_not_significant(-300.0, 50.0) is None, speed_not_significant(-300.0, 70.0)
+    (True, 'speed not significant')
+    """
     return None if abs(v_px_s) > 5 * se_v_px_s else Rejected.NOT_SIGNIFICANT
 
 
 def never_seen_whole(width: float, n_whole: int) -> str | None:
-    """The zone is seen whole (both edges in view) in at least 2 frames."""
+    """The zone is seen whole (both edges in view) in at least 2 frames.
+
+    Examples
+    --------
+    >>> never_seen_whole(float("nan"), 0)
+    'never seen whole (no zone width)'
+    """
     return Rejected.NEVER_WHOLE if not np.isfinite(width) or n_whole < 2 else None
 
 
@@ -201,6 +243,18 @@ def short_and_concurrent(a: WaveTrack, fast: WaveTrack) -> bool:
     """A short plain-diagram track while a fast blurred wave crosses the view: in that
     time the wake and the slipping particles change everywhere; it is an artefact."""
     return len(a.segments) < 6 and a.times.min() <= fast.times.max() and a.times.max() >= fast.times.min()
+
+
+def superseded(a: WaveTrack, fast: list[WaveTrack], times_s: np.ndarray, *,
+               settings: WaveSettings = WaveSettings()) -> str | None:
+    """A plain-diagram wave that the frame-difference pass's waves ``fast`` replace: one
+    of them is the same wave (whose fit was better: the caller keeps the plain one
+    otherwise), or ``a`` lies in one's wake, or is short and seen while one crosses."""
+    if any(same_wave(f, a) for f in fast) or \
+            any(in_wake(a, f, times_s, compare_mass=False, settings=settings) for f in fast) or \
+            any(short_and_concurrent(a, f) for f in fast):
+        return Rejected.SUPERSEDED
+    return None
 
 
 def same_wave(a: WaveTrack, b: WaveTrack) -> bool:

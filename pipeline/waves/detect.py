@@ -201,8 +201,7 @@ def _with_fast_waves(accepted, acc_d, diagrams, info, opts: _Pass):
                     a.se_v_px_s / abs(a.v_px_s) <= twin[0].se_v_px_s / abs(twin[0].v_px_s):
                 fast.remove(twin[0])          # the plain-diagram fit is as good: keep it
                 keep.append(a)
-            elif twin or any(acc.in_wake(a, f, times_s, compare_mass=False, settings=cfg) for f in fast) or \
-                    any(acc.short_and_concurrent(a, f) for f in fast):
+            elif acc.superseded(a, fast, times_s, settings=cfg):
                 acc.count(info, acc.Rejected.SUPERSEDED)
             else:
                 keep.append(a)

@@ -23,7 +23,13 @@ _NAN = float("nan")
 
 def track_centre(seg: Segment, width_hint: float) -> float:
     """A segment's centre: mid-edges when seen whole, else an edge and half the width
-    hint, else its darkness centroid."""
+    hint, else its darkness centroid.
+
+    Examples
+    --------
+    >>> track_centre(Segment(0, 0.0, float("nan"), 30.0, 27.0, 1.0, 6.0), 8.0)    # left edge out of view
+    26.0
+    """
     if np.isfinite(seg.lead_lo) and np.isfinite(seg.lead_hi):
         return 0.5 * (seg.lead_lo + seg.lead_hi)
     if np.isfinite(seg.lead_lo) and np.isfinite(width_hint):
@@ -34,7 +40,13 @@ def track_centre(seg: Segment, width_hint: float) -> float:
 
 
 def segment_width(seg: Segment) -> float:
-    """Distance between a segment's edges (NaN if one is outside the view)."""
+    """Distance between a segment's edges (NaN if one is outside the view).
+
+    Examples
+    --------
+    >>> segment_width(Segment(0, 0.0, 10.0, 16.5, 13.0, 1.0, 6.0))
+    6.5
+    """
     return seg.lead_hi - seg.lead_lo if np.isfinite(seg.lead_lo) and np.isfinite(seg.lead_hi) else np.nan
 
 

@@ -105,3 +105,17 @@ def test_settings_are_checked():
         WaveSettings(fast_median_px=30)
     with pytest.raises(AttributeError):
         WaveSettings().wake_frames = 3          # frozen: one set of knobs per detection
+
+
+def test_plain_wave_superseded_by_the_difference_pass():
+    # the same wave seen by the difference pass (positions within a width): superseded;
+    # a wave elsewhere in the view, long and at another time: not
+    t = np.arange(80) * 1e-3
+    fast = _track(range(0, 6), x=lambda f: 10.0 + 40.0 * f, v=40000.0)
+    same = _track(range(0, 6), x=lambda f: 11.0 + 40.0 * f, v=40000.0)
+    same.fits["centre"] = _fit(40000.0, x0=11.0)
+    fast.fits["centre"] = _fit(40000.0, x0=10.0)
+    other = _track(range(40, 80), x=lambda f: 300.0 - 1.0 * f, v=-1000.0)
+    other.fits["centre"] = _fit(-1000.0, x0=300.0)
+    assert acc.superseded(same, [fast], t) == acc.Rejected.SUPERSEDED
+    assert acc.superseded(other, [fast], t) is None
