@@ -115,10 +115,10 @@ def detect_waves(darkness: np.ndarray, times_s: np.ndarray, line_darkness=(), *,
     if fast_pass:
         task = functools.partial(_first_pass, darkness=darkness, line_darkness=line_darkness, opts=opts,
                                  diff_out=diff_out)
-        (accepted, info), (acc_d, info_d, full) = list(map_tasks(task, ("plain", "difference")))
-        Dd = DerivedRows(darkness, "diff", median_px=cfg.fast_median_px)
-        Dd.full = diff_out if full is None else full
-        lines_d = [(name, DerivedRows(arr, "diff", median_px=cfg.fast_median_px)) for name, arr in line_darkness]
+        (accepted, info), (acc_d, _, full) = list(map_tasks(task, ("plain", "difference")))
+        # the speed checks read the kept difference diagram and the lines' difference rows
+        diff_diagrams = [diff_out if full is None else full] + \
+            [DerivedRows(arr, "diff", median_px=cfg.fast_median_px) for _, arr in line_darkness]
     else:
         accepted, info = _first_pass("plain", darkness=darkness, line_darkness=line_darkness, opts=opts)
     # the waves found by either pass (a fast wave is often in both)
@@ -127,7 +127,7 @@ def detect_waves(darkness: np.ndarray, times_s: np.ndarray, line_darkness=(), *,
     if len(found) >= 2 and cfg.piecewise_baseline:
         accepted, info = _second_pass(darkness, line_darkness, found, accepted, info, opts)
     if fast_pass:
-        accepted = _with_fast_waves(accepted, acc_d, [Dd.full] + [r for _, r in lines_d], info, opts)
+        accepted = _with_fast_waves(accepted, acc_d, diff_diagrams, info, opts)
     return accepted, info
 
 

@@ -104,8 +104,8 @@ def link_segments(segments_per_frame: list[list[Segment]], max_jump_px: float, *
 
 def _push_width(tr: dict, wv: float) -> None:
     """Add a width to a track's window of the last 20 and update its width hint: the
-    median of the window's non-NaN widths, in plain Python (np.median's overhead
-    dominated the linking; the same value). The window's values are kept sorted as it
+    median of the window's non-NaN widths (np.median's value), in plain Python: it is
+    updated for every segment linked. The window's values are kept sorted as it
     slides: one insertion and one removal per new width."""
     widths, ws = tr["widths"], tr["ws"]
     widths.append(wv)

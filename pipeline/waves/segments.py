@@ -80,7 +80,7 @@ def find_segments_block(profiles, levels, frames, times, *, min_len: int = 2,
     P = [np.asarray(p) for p in profiles]
     B, w = P[0].shape
     out: list[list[Segment]] = [[] for _ in range(B)]
-    lv = [np.float64(x) for x in levels]      # compare in float64, as the per-frame code
+    lv = [np.float64(x) for x in levels]      # the levels are compared in float64 (above_level)
     rr, ss, ee = _runs(P, lv, close_gap, min_len)
     if not rr.size:
         return out

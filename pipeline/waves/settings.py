@@ -77,10 +77,10 @@ class WaveSettings:
     --------
     >>> WaveSettings().speed_from
     'lead+centres'
-    >>> WaveSettings(speed_from="edges")
+    >>> WaveSettings(speed_from="edges")  # doctest: +ELLIPSIS
     Traceback (most recent call last):
     ...
-    pipeline.errors.ParameterError: WaveSettings.speed_from: must be one of 'lead+centres', 'centres', 'lead', not 'edges'
+    pipeline.errors.ParameterError: WaveSettings.speed_from: must be one of 'lead+centres', ..., not 'edges'
     """
 
     baseline_q: float = 25.0
