@@ -90,10 +90,32 @@ def piecewise_baseline_correct(diagram: np.ndarray, times: np.ndarray, laws, *,
     """
     q = DEFAULT_BASELINE_Q if q is None else q
     n, w = diagram.shape
+    covered, seg, n_cuts = _stick_intervals(times, laws, n, w)
+    d = np.asarray(diagram, np.float32)
+    if n_cuts == 0:
+        return d - column_percentile(d, q)[None, :]
+    K = n_cuts + 1
+    base = _interval_percentiles(d, covered, seg, K, q)
+    # empty stick intervals: the mean of their neighbours, else of the column
+    left = np.concatenate([np.full((w, 1), np.nan), base[:, :-1]], axis=1)
+    right = np.concatenate([base[:, 1:], np.full((w, 1), np.nan)], axis=1)
+    nb = _nanmean(np.stack([left, right]), 0)
+    col = _nanmean(base, 1)
+    col = np.where(np.isfinite(col), col, column_percentile(d, q))
+    base = np.where(np.isfinite(base), base, np.where(np.isfinite(nb), nb, col[:, None]))
+    cols = np.arange(w)[None, :]
+    b_seg = base[cols, seg]
+    b_next = base[cols, np.minimum(seg + 1, K - 1)]
+    return (d - np.where(covered, 0.5 * (b_seg + b_next), b_seg)).astype(np.float32)
+
+
+def _stick_intervals(times, laws, n: int, w: int):
+    """Per frame and column: covered by a passing zone, and the index of its stick
+    interval (the passages already over); and the number of passages."""
     xs = np.arange(w, dtype=float)
     fr = np.arange(n)[:, None]
     covered = np.zeros((n, w), bool)
-    seg = np.zeros((n, w), np.int32)        # stick interval index: passages already over
+    seg = np.zeros((n, w), np.int32)
     n_cuts = 0
     for x0, v, t_ref, hw, t_lo, t_hi in laws:
         if v == 0:
@@ -107,10 +129,13 @@ def piecewise_baseline_correct(diagram: np.ndarray, times: np.ndarray, laws, *,
         covered |= (fr >= i0[None, :]) & (fr < i1[None, :])
         seg += (fr >= i1[None, :])
         n_cuts += 1
-    d = np.asarray(diagram, np.float32)
-    if n_cuts == 0:
-        return d - column_percentile(d, q)[None, :]
-    K = n_cuts + 1
+    return covered, seg, n_cuts
+
+
+def _interval_percentiles(d, covered, seg, K: int, q: float) -> np.ndarray:
+    """The ``q``-th percentile (linear interpolation) of every column's stick intervals,
+    shape (width, K); NaN for an interval of fewer than 3 frames."""
+    w = d.shape[1]
     key = (np.arange(w)[None, :] * K + seg)[~covered]
     vals = d[~covered].astype(np.float64)
     # one sort for all the groups: by group, then by value within it
@@ -124,23 +149,14 @@ def piecewise_baseline_correct(diagram: np.ndarray, times: np.ndarray, laws, *,
     frac = pos - j
     i_lo = np.minimum(starts + j, sv.size - 1)
     i_hi = np.minimum(starts + np.minimum(j + 1, np.maximum(counts - 1, 0)), sv.size - 1)
-    base = np.where(counts >= 3, sv[i_lo] * (1 - frac) + sv[i_hi] * frac, np.nan).reshape(w, K)
-    # empty stick intervals: the mean of their neighbours, else of the column
-    left = np.concatenate([np.full((w, 1), np.nan), base[:, :-1]], axis=1)
-    right = np.concatenate([base[:, 1:], np.full((w, 1), np.nan)], axis=1)
-    def nanmean(a, axis):          # np.nanmean without its warning on all-NaN slices
-        ok = np.isfinite(a)
-        cnt = ok.sum(axis=axis)
-        return np.where(cnt > 0, np.where(ok, a, 0.0).sum(axis=axis) / np.maximum(cnt, 1), np.nan)
+    return np.where(counts >= 3, sv[i_lo] * (1 - frac) + sv[i_hi] * frac, np.nan).reshape(w, K)
 
-    nb = nanmean(np.stack([left, right]), 0)
-    col = nanmean(base, 1)
-    col = np.where(np.isfinite(col), col, column_percentile(d, q))
-    base = np.where(np.isfinite(base), base, np.where(np.isfinite(nb), nb, col[:, None]))
-    cols = np.arange(w)[None, :]
-    b_seg = base[cols, seg]
-    b_next = base[cols, np.minimum(seg + 1, K - 1)]
-    return (d - np.where(covered, 0.5 * (b_seg + b_next), b_seg)).astype(np.float32)
+
+def _nanmean(a, axis):
+    """``np.nanmean`` without its warning on all-NaN slices."""
+    ok = np.isfinite(a)
+    cnt = ok.sum(axis=axis)
+    return np.where(cnt > 0, np.where(ok, a, 0.0).sum(axis=axis) / np.maximum(cnt, 1), np.nan)
 
 
 def noise_level(diagram: np.ndarray) -> float:
