@@ -12,8 +12,8 @@ from ._version import __version__
 _LAZY = {
     "open_recording": "pipeline.io",
     "Recording": "pipeline.io",
-    "analyze": "pipeline.job",
-    "Result": "pipeline.job",
+    "analyze": "pipeline.analysis",
+    "Result": "pipeline.result",
     "synth": "pipeline.synth",
     "errors": "pipeline.errors",
 }

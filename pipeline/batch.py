@@ -9,7 +9,7 @@ dask-jobqueue, Kubernetes via dask-kubernetes, ``dask scheduler`` by hand)
 when its address is given — and collects, on the client:
 
 * ``DIR/<name>/``: each recording's result folder, written atomically by the
-  worker through :meth:`pipeline.job.Result.save`;
+  worker through :meth:`pipeline.result.Result.save`;
 * ``DIR/all_waves.csv``: every wave of every recording, with a ``recording``
   column first;
 * ``DIR/batch_summary.json``: per recording its status, error (one line and
@@ -27,7 +27,6 @@ from __future__ import annotations
 
 import datetime as _dt
 from importlib import metadata as _metadata
-import inspect
 import json
 import os
 import socket
@@ -43,20 +42,18 @@ from .atomic import atomic_write_text
 from .jsonable import to_jsonable
 from .provenance import text_paths_visible
 from .errors import ConfigError, DetwaveError, OutputError, ParameterError
+from .parallel import THREAD_ENV, cap_threads
+from .parameters import SPECS, check_parameter
 
 __all__ = ["run_batch", "recording_names", "spreadsheet_safe", "SUMMARY_NAME", "WAVES_NAME"]
 
 SUMMARY_NAME = "batch_summary.json"
 WAVES_NAME = "all_waves.csv"
 
-# Thread pools that read their size from the environment when first loaded.
-# Setting them before a worker process imports numpy/scipy (LocalCluster's
-# ``env``; dask's nanny does the same by default) is what actually caps them.
-_THREAD_ENV = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS",
-               "NUMEXPR_NUM_THREADS", "VECLIB_MAXIMUM_THREADS")
-
 # analyze() options a batch controls itself; a caller cannot pass them through.
 _RESERVED = ("workers", "progress", "path", "out_dir", "force")
+# analyze() options that are not analysis parameters
+_RUN_OPTIONS = ("config", "source_label", "argv")
 
 # Columns of the per-recording table returned by run_batch (and of the summary).
 _ROW_COLUMNS = ["recording", "path", "status", "error_type", "error", "n_waves",
@@ -66,17 +63,6 @@ _ROW_COLUMNS = ["recording", "path", "status", "error_type", "error", "n_waves",
 # ---------------------------------------------------------------------------
 # What runs on a worker
 # ---------------------------------------------------------------------------
-
-def _cap_threads(n_threads: int) -> None:
-    """Cap OpenCV's (and, if not yet loaded, BLAS/OpenMP's) threads in this process."""
-    for name in _THREAD_ENV:
-        os.environ.setdefault(name, str(n_threads))
-    try:
-        import cv2
-    except ImportError:  # pragma: no cover - OpenCV is a hard dependency
-        return
-    cv2.setNumThreads(int(n_threads))
-
 
 class ThreadCapPlugin:
     """dask worker plugin capping OpenCV/BLAS threads on every worker it reaches.
@@ -92,7 +78,7 @@ class ThreadCapPlugin:
         self.n_threads = int(n_threads)
 
     def setup(self, worker=None) -> None:  # noqa: D401 - dask's plugin API
-        _cap_threads(self.n_threads)
+        cap_threads(self.n_threads)
 
     def teardown(self, worker=None) -> None:
         pass
@@ -115,16 +101,6 @@ def _one_line(exc: BaseException) -> str:
     else:
         text = " ".join(str(exc).split()) or repr(exc)
     return text if len(text) <= 500 else text[:497] + "..."
-
-
-def _waves_of(result) -> pd.DataFrame:
-    """The per-wave table of an analysis result (see pipeline.job.Result)."""
-    waves = getattr(result, "waves", None)
-    if waves is None and getattr(result, "measurement", None) is not None:
-        waves = result.measurement.waves
-    if waves is None:
-        return pd.DataFrame()
-    return pd.DataFrame(waves).reset_index(drop=True)
 
 
 def analyze_one(path: str, out_dir: str, *, force: bool, n_threads: int,
@@ -164,15 +140,15 @@ def analyze_one(path: str, out_dir: str, *, force: bool, n_threads: int,
         "worker": f"{socket.gethostname()}:{os.getpid()}",
     }
     try:
-        _cap_threads(n_threads)
-        from .job import analyze
+        cap_threads(n_threads)
+        from .analysis import analyze
 
         result = analyze(path, workers=n_threads, progress=False, **dict(analyze_kwargs))
         t1 = time.perf_counter()
         record["analyze_s"] = t1 - t0
         result.save(out_dir, force=force)
         record["save_s"] = time.perf_counter() - t1
-        waves = _waves_of(result)
+        waves = result.waves.reset_index(drop=True)
         record.update(status="ok", waves=waves, n_waves=int(len(waves)), out_dir=out_dir)
     except Exception as exc:  # one bad recording must not stop the batch
         record["error"] = _one_line(exc)
@@ -210,12 +186,7 @@ def recording_names(paths: Sequence[str | os.PathLike]) -> list[str]:
     # the batch's own files are never a recording's folder (all_waves.csv.tif -> all_waves.csv-2)
     reserved = {WAVES_NAME, SUMMARY_NAME}
     for p in paths:
-        path = Path(os.fspath(p))
-        base = path.name if path.is_dir() or not path.suffix else path.stem
-        if any(c in base for c in "*?["):  # a glob of a numbered sequence: its folder
-            base = path.parent.name
-        if base in ("", ".", ".."):
-            base = "recording"
+        base = _base_name(p)
         count = seen.get(base, 0) + 1
         seen[base] = count
         name = base if count == 1 and base not in reserved else f"{base}-{count + (base in reserved)}"
@@ -225,6 +196,44 @@ def recording_names(paths: Sequence[str | os.PathLike]) -> list[str]:
             name = f"{base}-{count}"
         names.append(name)
     return names
+
+
+def _base_name(p: "str | os.PathLike") -> str:
+    """A recording's name before de-duplication: file stem, folder name, or a glob's folder."""
+    path = Path(os.fspath(p))
+    base = path.name if path.is_dir() or not path.suffix else path.stem
+    if any(c in base for c in "*?["):  # a glob of a numbered sequence: its folder
+        base = path.parent.name
+    return "recording" if base in ("", ".", "..") else base
+
+
+def shear_force_for(pattern: str, path: "str | os.PathLike") -> str:
+    """The shear-force file of one recording from a ``--shear-force`` pattern.
+
+    ``{stem}`` is the recording's name (file name without its last extension, or
+    the folder name of a sequence), ``{folder}`` the folder holding it (the
+    recording itself when it is a folder). A relative result starts at ``{folder}``.
+
+    Raises
+    ------
+    ParameterError
+        The pattern has a placeholder other than ``{stem}`` and ``{folder}``.
+
+    Examples
+    --------
+    >>> shear_force_for("{stem}_force.csv", "/data/day3/run7.tif")
+    '/data/day3/run7_force.csv'
+    >>> shear_force_for("/forces/{stem}.csv", "/data/day3/run7.tif")
+    '/forces/run7.csv'
+    """
+    p = Path(os.path.abspath(os.fspath(path)))
+    folder = p if p.is_dir() else p.parent
+    try:
+        name = pattern.format(stem=_base_name(p), folder=os.fspath(folder))
+    except (KeyError, IndexError, ValueError) as exc:
+        raise ParameterError("--shear-force", f"the pattern {pattern!r} may hold only {{stem}} and {{folder}} "
+                             f"({type(exc).__name__}: {exc})") from None
+    return os.path.normpath(os.path.join(folder, name))
 
 
 #: what makes a spreadsheet read a text cell as a formula (OWASP's list for CSV injection)
@@ -259,19 +268,18 @@ def _check_analyze_kwargs(kwargs: Mapping[str, Any]) -> dict:
         if key in kwargs:
             raise ParameterError(key, "is set by the batch itself "
                                       "(use threads_per_worker / progress / force).")
-    from . import job as _analyze
-
-    params = inspect.signature(_analyze.analyze).parameters
-    if not any(p.kind is p.VAR_KEYWORD for p in params.values()):
-        for key in kwargs:
-            if key not in params:
-                raise ParameterError(key, "is not an option of pipeline.job.")
-    if "argv" in params:  # each result's provenance then names the batch command
-        kwargs.setdefault("argv", list(sys.argv))
-    checked = getattr(_analyze, "PARAMETERS", {})
     for key, value in kwargs.items():
-        if key in checked:  # config, argv... are checked by analyze itself
-            _analyze.check_parameter(key, value)
+        if key in SPECS:
+            check_parameter(key, value)
+        elif key not in _RUN_OPTIONS:
+            raise ParameterError(key, "is not an option of pipeline.analyze.")
+    config = kwargs.get("config")
+    if config is not None and not isinstance(config, Mapping):
+        from .config import load_config
+
+        load_config(config)       # a bad file is one usage error, not one failure per recording
+        kwargs["config"] = os.path.abspath(os.fspath(config))    # a worker's cwd is not ours
+    kwargs.setdefault("argv", list(sys.argv))     # each result's provenance names the batch command
     return kwargs
 
 
@@ -296,7 +304,7 @@ def _connect(scheduler, n_workers: int, threads_per_worker: int):
         raise ConfigError("scheduler", "dask.distributed is not installed: "
                           "pip install 'detwave[dask]'.") from exc
     if scheduler is None:
-        env = {name: str(threads_per_worker) for name in _THREAD_ENV}
+        env = {name: str(threads_per_worker) for name in THREAD_ENV}
         # Loopback only, no dashboard: nothing listens beyond this machine.
         try:
             cluster = LocalCluster(n_workers=n_workers, threads_per_worker=threads_per_worker,
@@ -325,9 +333,17 @@ def _connect(scheduler, n_workers: int, threads_per_worker: int):
     return client, None, True
 
 
+def _disconnect(client, cluster, owned: bool) -> None:
+    """Close what :func:`_connect` opened (a caller's Client stays open)."""
+    if owned:
+        client.close()
+    if cluster is not None:
+        cluster.close()
+
+
 def run_batch(paths: Iterable[str | os.PathLike], out_dir: str | os.PathLike, *,
               scheduler=None, n_workers: int = 2, threads_per_worker: int = 1,
-              force: bool = False, progress: bool = True,
+              force: bool = False, progress: bool = True, shear_force_pattern: str | None = None,
               **analyze_kwargs) -> pd.DataFrame:
     """Analyse every recording as one dask task and write combined outputs.
 
@@ -354,9 +370,13 @@ def run_batch(paths: Iterable[str | os.PathLike], out_dir: str | os.PathLike, *,
         Replace existing ``DIR/<name>/`` folders and combined files.
     progress : bool
         Show a progress bar (stderr) as recordings finish.
+    shear_force_pattern : str, optional
+        Each recording's shear-force file (:func:`shear_force_for`: ``{stem}``,
+        ``{folder}``); a recording whose file is missing fails alone.
     **analyze_kwargs
         Options of :func:`pipeline.analyze` applied to every recording, in SI
-        units (``pixel_size_m``, ``frame_interval_s``, ``v0_m_s``, ...).
+        units (``pixel_size_m``, ``frame_interval_s``, ``v0_m_s``, ...), and
+        ``config`` (a ``recording.toml`` for every recording, checked here once).
 
     Returns
     -------
@@ -385,8 +405,42 @@ def run_batch(paths: Iterable[str | os.PathLike], out_dir: str | os.PathLike, *,
     n_workers = _check_int("n_workers", n_workers)
     threads_per_worker = _check_int("threads_per_worker", threads_per_worker)
     analyze_kwargs = _check_analyze_kwargs(analyze_kwargs)
+    unique = _unique_paths(paths)
+    names = recording_names(unique)
+    per_recording = [dict(analyze_kwargs) for _ in unique]
+    if shear_force_pattern is not None:
+        for kwargs, path in zip(per_recording, unique):
+            kwargs["shear_force"] = shear_force_for(shear_force_pattern, path)
+    out = _prepare_out(out_dir, names, force)
+    client, cluster, owned = _connect(scheduler, n_workers, threads_per_worker)
+    try:
+        address = client.scheduler.address
+        records, n_cluster_workers = _run_tasks(client, unique, names, out, per_recording, force=force,
+                                                threads_per_worker=threads_per_worker, progress=progress)
+    finally:
+        _disconnect(client, cluster, owned)
+    table, all_waves = _tables(unique, names, records)
+    # same number format as each recording's own waves.csv
+    atomic_write_text(out / WAVES_NAME, all_waves.to_csv(index=False, float_format="%.9g", lineterminator="\n"))
+    provenance = {
+        "started_at": started_at,
+        "finished_at": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+        "host": socket.gethostname(), "argv": list(sys.argv),
+        "scheduler": "LocalCluster" if cluster is not None else str(address),
+        "scheduler_address": str(address), "n_workers": n_cluster_workers,
+        "threads_per_worker": threads_per_worker, "force": bool(force),
+        "analyze_kwargs": analyze_kwargs, "shear_force_pattern": shear_force_pattern, "versions": _versions(),
+    }
+    summary = _batch_summary(table, records, wall_s=time.perf_counter() - t_start, provenance=provenance)
+    atomic_write_text(out / SUMMARY_NAME, json.dumps(to_jsonable(summary), indent=2, allow_nan=False) + "\n")
+    from .batch_index import write_index
 
-    # Absolute paths: a worker's working directory is not the client's.
+    write_index(table, out)     # DIR/index.html (pipeline.batch_index)
+    return table
+
+
+def _unique_paths(paths: Iterable[str | os.PathLike]) -> list[str]:
+    """Absolute paths (a worker's working directory is not the client's), each once, in order."""
     unique: list[str] = []
     for p in paths:
         ap = os.path.abspath(os.fspath(p))
@@ -394,8 +448,11 @@ def run_batch(paths: Iterable[str | os.PathLike], out_dir: str | os.PathLike, *,
             unique.append(ap)
     if not unique:
         raise ParameterError("paths", "no recordings given.")
-    names = recording_names(unique)
+    return unique
 
+
+def _prepare_out(out_dir: str | os.PathLike, names: Sequence[str], force: bool) -> Path:
+    """``DIR``, created; nothing of a former batch is replaced without ``force``."""
     out = Path(os.path.abspath(os.fspath(out_dir)))
     if out.exists() and not out.is_dir():
         raise OutputError(out, "exists and is not a folder.")
@@ -409,109 +466,74 @@ def run_batch(paths: Iterable[str | os.PathLike], out_dir: str | os.PathLike, *,
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise OutputError(out, f"cannot create the output folder: {exc.strerror}.") from exc
+    return out
 
-    client, cluster, owned = _connect(scheduler, n_workers, threads_per_worker)
-    records: dict[int, dict] = {}
+
+def _run_tasks(client, unique: Sequence[str], names: Sequence[str], out: Path,
+               per_recording: Sequence[Mapping[str, Any]], *, force: bool, threads_per_worker: int,
+               progress: bool) -> tuple[dict[int, dict], int]:
+    """One task per recording; their records by input index, and the cluster's worker count."""
+    from distributed import as_completed
+    from tqdm.auto import tqdm
+
     try:
-        from distributed import as_completed
+        client.register_plugin(_worker_plugin(threads_per_worker), name=ThreadCapPlugin.name)
+    except Exception:  # an old or restricted scheduler: each task caps anyway
+        pass
+    futures = {}
+    for i, (path, name) in enumerate(zip(unique, names)):
+        fut = client.submit(analyze_one, path, str(out / name), force=force, n_threads=threads_per_worker,
+                            analyze_kwargs=per_recording[i],
+                            key=f"detwave-{i}-{name}-{os.getpid()}-{time.time_ns()}", pure=False, retries=0)
+        futures[fut] = i
+    n_cluster_workers = len(client.scheduler_info().get("workers", {}))
+    records: dict[int, dict] = {}
+    with tqdm(total=len(futures), desc="recordings", unit="rec", file=sys.stderr, disable=not progress) as bar:
+        for fut in as_completed(list(futures)):
+            i = futures[fut]
+            try:
+                records[i] = fut.result()
+            except Exception as exc:  # the worker died (OOM, killed), lost task...
+                records[i] = {"status": "failed", "error": _one_line(exc), "error_type": type(exc).__name__,
+                              "n_waves": None, "waves": None, "traceback": None}
+            bar.update(1)
+            if records[i]["status"] != "ok":
+                bar.write(f"detwave batch: {names[i]}: failed: {records[i]['error']}", file=sys.stderr)
+    return records, n_cluster_workers
 
-        address = client.scheduler.address
-        try:
-            client.register_plugin(_worker_plugin(threads_per_worker),
-                                   name=ThreadCapPlugin.name)
-        except Exception:  # an old or restricted scheduler: each task caps anyway
-            pass
-        futures = {}
-        for i, (path, name) in enumerate(zip(unique, names)):
-            fut = client.submit(analyze_one, path, str(out / name), force=force,
-                                n_threads=threads_per_worker,
-                                analyze_kwargs=analyze_kwargs,
-                                key=f"detwave-{i}-{name}-{os.getpid()}-{time.time_ns()}",
-                                pure=False, retries=0)
-            futures[fut] = i
-        n_cluster_workers = len(client.scheduler_info().get("workers", {}))
-        from tqdm.auto import tqdm
 
-        with tqdm(total=len(futures), desc="recordings", unit="rec", file=sys.stderr,
-                  disable=not progress) as bar:
-            for fut in as_completed(list(futures)):
-                i = futures[fut]
-                try:
-                    records[i] = fut.result()
-                except Exception as exc:  # the worker died (OOM, killed), lost task...
-                    records[i] = {"status": "failed", "error": _one_line(exc),
-                                  "error_type": type(exc).__name__, "n_waves": None,
-                                  "waves": None, "traceback": None}
-                bar.update(1)
-                if records[i]["status"] != "ok":
-                    bar.write(f"detwave batch: {names[i]}: failed: {records[i]['error']}",
-                              file=sys.stderr)
-    finally:
-        if owned:
-            client.close()
-        if cluster is not None:
-            cluster.close()
-
+def _tables(unique: Sequence[str], names: Sequence[str], records: Mapping[int, dict]
+            ) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """The per-recording table (input order) and all_waves (a ``recording`` column first)."""
     rows, waves_tables, columns_hint = [], [], None
     for i, (path, name) in enumerate(zip(unique, names)):
         rec = records[i]
-        rows.append({"recording": name, "path": path, "status": rec.get("status"),
-                     "error_type": rec.get("error_type"), "error": rec.get("error"),
-                     "n_waves": rec.get("n_waves"), "out_dir": rec.get("out_dir"),
-                     "analyze_s": rec.get("analyze_s"), "save_s": rec.get("save_s"),
-                     "task_s": rec.get("task_s"), "worker": rec.get("worker")})
+        rows.append({"recording": name, "path": path, **{k: rec.get(k) for k in _ROW_COLUMNS[2:]}})
         waves = rec.get("waves")
         if isinstance(waves, pd.DataFrame):
             columns_hint = columns_hint or list(waves.columns)
             if len(waves):
-                w = waves.copy()
-                if "recording" in w.columns:
-                    w = w.drop(columns="recording")
+                w = waves.drop(columns="recording") if "recording" in waves.columns else waves.copy()
                 w.insert(0, "recording", spreadsheet_safe(text_paths_visible(name)))
                 waves_tables.append(w)
     table = pd.DataFrame(rows, columns=_ROW_COLUMNS)
     table["n_waves"] = table["n_waves"].astype("Int64")
-
     if waves_tables:
-        all_waves = pd.concat(waves_tables, ignore_index=True)
-    else:
-        all_waves = pd.DataFrame(columns=["recording"] + [c for c in (columns_hint or [])
-                                                          if c != "recording"])
-    # same number format as each recording's own waves.csv
-    atomic_write_text(out / WAVES_NAME, all_waves.to_csv(index=False, float_format="%.9g",
-                                                         lineterminator="\n"))
+        return table, pd.concat(waves_tables, ignore_index=True)
+    return table, pd.DataFrame(columns=["recording"] + [c for c in (columns_hint or []) if c != "recording"])
 
+
+def _batch_summary(table: pd.DataFrame, records: Mapping[int, dict], *, wall_s: float, provenance: dict) -> dict:
+    """batch_summary.json: per recording its row, traceback and start; totals; provenance."""
     n_ok = int((table["status"] == "ok").sum())
-    summary = {
-        "recordings": [
-            {**{k: row[k] for k in _ROW_COLUMNS},
-             "traceback": records[i].get("traceback"),
-             "started_at": records[i].get("started_at")}
-            for i, row in enumerate(table.to_dict("records"))
-        ],
+    return {
+        "recordings": [{**{k: row[k] for k in _ROW_COLUMNS}, "traceback": records[i].get("traceback"),
+                        "started_at": records[i].get("started_at")}
+                       for i, row in enumerate(table.to_dict("records"))],
         "totals": {
             "n_recordings": len(table), "n_ok": n_ok, "n_failed": len(table) - n_ok,
             "n_waves": int(sum(r.get("n_waves") or 0 for r in records.values())),
-            "wall_s": time.perf_counter() - t_start,
-            "task_s_sum": float(sum(r.get("task_s") or 0.0 for r in records.values())),
+            "wall_s": wall_s, "task_s_sum": float(sum(r.get("task_s") or 0.0 for r in records.values())),
         },
-        "provenance": {
-            "started_at": started_at,
-            "finished_at": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
-            "host": socket.gethostname(),
-            "argv": list(sys.argv),
-            "scheduler": "LocalCluster" if cluster is not None else str(address),
-            "scheduler_address": str(address),
-            "n_workers": n_cluster_workers,
-            "threads_per_worker": threads_per_worker,
-            "force": bool(force),
-            "analyze_kwargs": analyze_kwargs,
-            "versions": _versions(),
-        },
+        "provenance": provenance,
     }
-    atomic_write_text(out / SUMMARY_NAME,
-                      json.dumps(to_jsonable(summary), indent=2, allow_nan=False) + "\n")
-    from .batch_index import write_index
-
-    write_index(table, out)     # DIR/index.html (pipeline.batch_index)
-    return table

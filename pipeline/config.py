@@ -54,13 +54,14 @@ itself must be a regular file of at most :data:`TOML_MAX_BYTES`.
 """
 from __future__ import annotations
 
-import math
+import difflib
 import os
 from pathlib import Path
 from typing import Any
 
 from .errors import ConfigError, escape_for_message as _esc
 from .inputfiles import read_regular_file
+from .parameters import BY_KEY, check_file_value, to_si
 
 try:
     import tomllib
@@ -76,25 +77,8 @@ TOML_MAX_BYTES = 1 << 20
 #: The file name of the sidecar.
 SIDECAR_NAME = "recording.toml"
 
-# key -> (kind, low, high, low_inclusive, unit text). kind: "float", "int", "str", "direction"
-_SPEC: dict[str, tuple[str, float | None, float | None, bool, str]] = {
-    "pixel_size_um": ("float", 1e-3, 1e4, True, "µm"),
-    "frame_interval_ms": ("float", 1e-6, 1e6, True, "ms"),
-    "bit_depth": ("int", 1, 32, True, "bits"),
-    # below 1 nm/s the theory's V0/c underflows (no sliding a camera could see)
-    "v0_mm_s": ("float", 1e-6, 1e4, True, "mm/s"),
-    "sliding_direction": ("direction", None, None, True, ""),
-    "nu": ("float", 0.0, 0.5, True, ""),
-    "shear_modulus_mpa": ("float", 0.0, 1e5, False, "MPa"),
-    "contact_area_mm2": ("float", 0.0, 1e6, False, "mm²"),
-    "normal_stress_kpa": ("float", 0.0, 1e6, False, "kPa"),
-    "tip_length_um": ("float", 0.0, 1e3, False, "µm"),
-    "shear_force_csv": ("path", None, None, True, ""),
-    "description": ("str", None, None, True, ""),
-}
-
-#: The accepted keys, in documentation order.
-KEYS: tuple[str, ...] = tuple(_SPEC)
+#: The accepted keys, in the order of the parameter table (:data:`pipeline.parameters.BY_KEY`).
+KEYS: tuple[str, ...] = tuple(BY_KEY)
 
 
 def _check_path(where: str, key: str, value: Any, confine: bool) -> str:
@@ -131,36 +115,19 @@ def _check_path(where: str, key: str, value: Any, confine: bool) -> str:
 
 
 def _check_value(path: str, key: str, value: Any, confine: bool = False) -> Any:
-    kind, low, high, low_inclusive, unit = _SPEC[key]
-    if kind == "path":
+    if BY_KEY[key].kind == "path":
         return _check_path(path, key, value, confine)
-    if kind == "str":
-        if not isinstance(value, str):
-            raise ConfigError(path, f"key '{key}' must be a string, not {type(value).__name__}")
-        return value
-    if kind == "direction":
-        if value not in ("+x", "-x"):
-            raise ConfigError(path, f"key '{key}' must be \"+x\" or \"-x\", not {_esc(repr(value))}")
-        return value
-    # bool is an int subclass in Python: 'bit_depth = true' must not pass as 1
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        what = "an integer" if kind == "int" else "a number"
-        raise ConfigError(path, f"key '{key}' must be {what}, not {type(value).__name__} {_esc(repr(value))}")
-    if kind == "int" and not isinstance(value, int):
-        raise ConfigError(path, f"key '{key}' must be an integer, not {value!r}")
-    if not math.isfinite(value):
-        raise ConfigError(path, f"key '{key}' must be finite, not {value!r}")
-    unit_txt = f" {unit}" if unit else ""
-    too_low = value < low if low_inclusive else value <= low
-    if too_low or value > high:
-        if low == 0.0 and not low_inclusive and value <= 0:
-            raise ConfigError(path, f"key '{key}' must be positive, not {value!r}")
-        bracket = "[" if low_inclusive else "("
-        raise ConfigError(
-            path, f"key '{key}' = {value!r} is outside the plausible range {bracket}{low:g}, {high:g}]{unit_txt}"
-            + (" (it must be positive)" if kind == "float" and value <= 0 < low else "")
-        )
-    return int(value) if kind == "int" else float(value)
+    return check_file_value(path, key, value)
+
+
+def _unknown_key(where: str, key: str, value: Any) -> ConfigError:
+    """The error for a key the table does not know, with the closest known key if there is one."""
+    close = difflib.get_close_matches(key, KEYS, n=1, cutoff=0.6)
+    hint = f" (did you mean '{close[0]}'?)" if close else ""
+    if isinstance(value, dict):
+        return ConfigError(where, f"unexpected table [{_esc(key)}]{hint}: recording.toml is flat; "
+                           f"known keys: {', '.join(KEYS)}")
+    return ConfigError(where, f"unknown key '{_esc(key)}'{hint}; known keys: {', '.join(KEYS)}")
 
 
 def validate_config(cfg: dict, path: "str | os.PathLike[str]" = "recording.toml", *,
@@ -192,11 +159,8 @@ def validate_config(cfg: dict, path: "str | os.PathLike[str]" = "recording.toml"
     where = os.fspath(path)
     out: dict[str, Any] = {}
     for key, value in cfg.items():
-        if key not in _SPEC:
-            if isinstance(value, dict):
-                raise ConfigError(where, f"unexpected table [{_esc(key)}]: recording.toml is flat; "
-                                  f"known keys: {', '.join(KEYS)}")
-            raise ConfigError(where, f"unknown key '{_esc(key)}'; known keys: {', '.join(KEYS)}")
+        if key not in BY_KEY:
+            raise _unknown_key(where, key, value)
         out[key] = _check_value(where, key, value, confine)
     return out
 
@@ -286,27 +250,15 @@ def config_to_si(cfg: dict) -> dict:
     >>> config_to_si({"pixel_size_um": 2.5, "sliding_direction": "-x"})
     {'pixel_size_m': 2.5e-06, 'sliding_sign': -1}
     """
-    conv = {
-        # (SI name, factor, divide?): dividing by 1e6 keeps 2.5 µm exactly 2.5e-06 m
-        "pixel_size_um": ("pixel_size_m", 1e6, True),
-        "frame_interval_ms": ("frame_interval_s", 1e3, True),
-        "v0_mm_s": ("v0_m_s", 1e3, True),
-        "shear_modulus_mpa": ("shear_modulus_pa", 1e6, False),
-        "contact_area_mm2": ("contact_area_m2", 1e6, True),
-        "normal_stress_kpa": ("normal_stress_pa", 1e3, False),
-        "tip_length_um": ("tip_length_m", 1e6, True),
-    }
     out: dict[str, Any] = {}
     for key, value in cfg.items():
-        if key in conv:
-            name, factor, divide = conv[key]
-            out[name] = float(value) / factor if divide else float(value) * factor
-        elif key == "sliding_direction":
+        p = BY_KEY[key]
+        if p.kind == "number":
+            out[p.name] = to_si(p, value)
+        elif p.kind == "direction":
             out["sliding_sign"] = +1 if value == "+x" else -1
-        elif key in ("bit_depth", "nu", "description"):
-            out[key] = value
-        elif key == "shear_force_csv":
+        elif p.kind == "path":
             out["shear_force_path"] = os.path.abspath(os.fspath(value))
         else:
-            raise KeyError(key)
+            out[p.name] = value
     return out

@@ -335,3 +335,47 @@ def _cv2():
     except ImportError:  # pragma: no cover - cv2 is a dependency
         return None
     return cv2
+
+
+# --- from result (the figures of a result drawn on workers)
+class gc_frozen:  # noqa: N801 - used as a context manager, named like one
+    """``with gc_frozen():`` leaves the objects alive now out of the garbage collector's passes.
+
+    While a result's figures are drawn, the objects alive (data frames, the measurement,
+    modules: ~10^5) would otherwise be walked by every collection; frozen before a fork,
+    they also stay shared with the children.
+
+    Examples
+    --------
+    >>> with gc_frozen():
+    ...     pass
+    """
+
+    def __enter__(self) -> "gc_frozen":
+        import gc
+
+        gc.freeze()
+        return self
+
+    def __exit__(self, *exc_info) -> None:
+        import gc
+
+        gc.unfreeze()
+
+
+# --- from batch (each batch task, and each dask worker, caps its own thread pools)
+def cap_threads(n_threads: int) -> None:
+    """Cap OpenCV's (and, if not yet loaded, BLAS/OpenMP's) thread pools of this process.
+
+    A batch runs ``n_workers`` processes of ``threads_per_worker`` threads each: without
+    a cap every one of them would start a pool the size of the machine.
+
+    Examples
+    --------
+    >>> cap_threads(1)
+    """
+    for name in THREAD_ENV:
+        os.environ.setdefault(name, str(n_threads))
+    cv2 = _cv2()
+    if cv2 is not None:
+        cv2.setNumThreads(int(n_threads))

@@ -2,7 +2,7 @@
 
 Everything here is deterministic for a given installation and input, except
 what :func:`run_info` returns (dates, host, command line, timings), which
-:mod:`pipeline.job` keeps under the single ``"run"`` key of
+:mod:`pipeline.analysis` keeps under the single ``"run"`` key of
 ``summary.json`` so that reproducibility checks can drop it.
 
 Examples

@@ -59,6 +59,7 @@ class FakeMeasurement:
     tracks: pd.DataFrame
     mask_model: Any
     channel: Any = None
+    timings: dict = field(default_factory=dict)
 
 
 def profile_for(c, dx_um, tau, t_mid, noise=0.0, seed=0):

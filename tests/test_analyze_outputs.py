@@ -20,7 +20,7 @@ import tifffile
 sys.path.insert(0, str(Path(__file__).parent))
 import _fake_measurement as fm  # noqa: E402
 
-import pipeline.job as A  # noqa: E402
+import pipeline.analysis as A  # noqa: E402
 from pipeline.errors import OutputError, ParameterError  # noqa: E402
 from pipeline.link import LINK_COLUMNS  # noqa: E402
 from theory import existence  # noqa: E402
@@ -36,7 +36,7 @@ def rec_path(tmp_path):
 
 @pytest.fixture(autouse=True)
 def fake_measure(monkeypatch):
-    monkeypatch.setattr(A, "_measure_recording", lambda rec, **kw: fm.make())
+    monkeypatch.setattr(A, "run_measurement", lambda rec, **kw: fm.make())
 
 
 def _run(rec_path, **kw):

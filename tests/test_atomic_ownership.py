@@ -78,10 +78,10 @@ def test_cli_run_leaves_user_folders_beside_out(tmp_path: Path, monkeypatch) -> 
 
     sys.path.insert(0, str(REPO / "tests"))
     import _fake_measurement as fm
-    import pipeline.job as job
+    import pipeline.analysis as job
     from pipeline.cli import main
 
-    monkeypatch.setattr(job, "_measure_recording", lambda rec, **kw: fm.make())
+    monkeypatch.setattr(job, "run_measurement", lambda rec, **kw: fm.make())
     rec = tmp_path / "data" / "rec.tif"
     rec.parent.mkdir()
     tifffile.imwrite(rec, (np.random.default_rng(0).random((20, 48, 96)) * 4000).astype(np.uint16))

@@ -23,7 +23,7 @@ import tifffile
 sys.path.insert(0, str(Path(__file__).parent))
 import _fake_measurement as fm  # noqa: E402
 
-import pipeline.job as A  # noqa: E402
+import pipeline.analysis as A  # noqa: E402
 from pipeline import batch_index as B  # noqa: E402
 
 
@@ -65,7 +65,7 @@ def batch(tmp_path_factory):
         rec = out.parent / f"{out.name}-{name}.tif"
         tifffile.imwrite(rec, (np.random.default_rng(0).random((20, 48, 96)) * 4000).astype(np.uint16))
         mp = pytest.MonkeyPatch()
-        mp.setattr(A, "_measure_recording", lambda r, truth=truth, **kw: fm.make(truth=truth))
+        mp.setattr(A, "run_measurement", lambda r, truth=truth, **kw: fm.make(truth=truth))
         try:
             res = A.analyze(rec, pixel_size_m=fm.PX, frame_interval_s=fm.DT, v0_m_s=fm.V0, nu=fm.NU, progress=False)
             res.save(out / name)

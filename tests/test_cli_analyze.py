@@ -22,7 +22,7 @@ TESTS = Path(__file__).parent
 sys.path.insert(0, str(TESTS))
 import _fake_measurement as fm  # noqa: E402
 
-import pipeline.job as A  # noqa: E402
+import pipeline.analysis as A  # noqa: E402
 from pipeline.atomic import atomic_folder  # noqa: E402
 from pipeline.cli import main  # noqa: E402
 
@@ -32,8 +32,8 @@ CHILD = f"""
 import sys
 sys.path.insert(0, {str(TESTS)!r})
 import _fake_measurement as fm
-import pipeline.job as A
-A._measure_recording = lambda rec, **kw: fm.make()
+import pipeline.analysis as A
+A.run_measurement = lambda rec, **kw: fm.make()
 from pipeline.cli import main
 sys.exit(main(sys.argv[1:]))
 """
@@ -49,7 +49,7 @@ def rec_path(tmp_path):
 
 @pytest.fixture(autouse=True)
 def fake_measure(monkeypatch):
-    monkeypatch.setattr(A, "_measure_recording", lambda rec, **kw: fm.make())
+    monkeypatch.setattr(A, "run_measurement", lambda rec, **kw: fm.make())
 
 
 @pytest.fixture(scope="module")
@@ -60,7 +60,7 @@ def previous(tmp_path_factory):
     rec.parent.mkdir()
     tifffile.imwrite(rec, (np.random.default_rng(0).random((20, 48, 96)) * 4000).astype(np.uint16))
     mp = pytest.MonkeyPatch()
-    mp.setattr(A, "_measure_recording", lambda r, **kw: fm.make())
+    mp.setattr(A, "run_measurement", lambda r, **kw: fm.make())
     try:
         assert main(["analyze", str(rec), "--out", str(root / "res"), *FLAGS]) == 0
     finally:

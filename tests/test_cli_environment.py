@@ -18,7 +18,7 @@ TESTS = Path(__file__).parent
 sys.path.insert(0, str(TESTS))
 import _fake_measurement as fm  # noqa: E402
 
-import pipeline.job as job  # noqa: E402
+import pipeline.analysis as job  # noqa: E402
 from pipeline.cli import main  # noqa: E402
 
 FLAGS = ["--pixel-size-um", "2.8", "--frame-interval-ms", "0.2", "--v0-mm-s", "0.5", "--quiet",
@@ -27,7 +27,7 @@ FLAGS = ["--pixel-size-um", "2.8", "--frame-interval-ms", "0.2", "--v0-mm-s", "0
 
 @pytest.fixture
 def rec(tmp_path, monkeypatch):
-    monkeypatch.setattr(job, "_measure_recording", lambda r, **kw: fm.make())
+    monkeypatch.setattr(job, "run_measurement", lambda r, **kw: fm.make())
     p = tmp_path / "data" / "rec.tif"
     p.parent.mkdir()
     tifffile.imwrite(p, (np.random.default_rng(0).random((20, 48, 96)) * 4000).astype(np.uint16))
@@ -117,7 +117,7 @@ def test_non_utf8_file_names_are_written_losslessly(tmp_path, capsys, monkeypatc
     import json
     import os
 
-    monkeypatch.setattr(job, "_measure_recording", lambda r, **kw: fm.make())
+    monkeypatch.setattr(job, "run_measurement", lambda r, **kw: fm.make())
     root = os.fsencode(tmp_path)
     folder = root + b"/J\xe4nner"
     os.mkdir(folder)

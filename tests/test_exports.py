@@ -19,7 +19,7 @@ import tifffile
 sys.path.insert(0, str(Path(__file__).parent))
 import _fake_measurement as fm  # noqa: E402
 
-import pipeline.job as A  # noqa: E402
+import pipeline.analysis as A  # noqa: E402
 from pipeline import exports as E  # noqa: E402
 
 
@@ -133,7 +133,7 @@ def saved(tmp_path_factory):
         return m
 
     mp = pytest.MonkeyPatch()
-    mp.setattr(A, "_measure_recording", measure)
+    mp.setattr(A, "run_measurement", measure)
     try:
         res = A.analyze(rec, pixel_size_m=fm.PX, frame_interval_s=fm.DT, v0_m_s=fm.V0, nu=fm.NU, progress=False)
         plain = res.save(root / "plain")

@@ -11,7 +11,15 @@ import argparse
 import sys
 
 from ..errors import ParameterError, escape_for_message
-from .analyze import check_lab_minimum
+from ..parameters import SPECS, add_flags, kwargs_from_flags
+
+#: The analysis parameters with a flag, the same for every recording (the shear force is a pattern).
+BATCH_PARAMETERS = tuple(n for n, p in SPECS.items() if p.flag and n != "shear_force")
+
+_SHEAR_FORCE_HELP = ("each recording's shear-force trace (time, force), a pattern: {stem} is the "
+                     "recording's name (file name without extension, or folder name), {folder} the folder "
+                     "holding it (the recording itself for a folder); a relative pattern starts at {folder}. "
+                     "Default: each recording's shear_force_csv (--config, else its recording.toml)")
 
 EXIT_OK = 0
 EXIT_SOME_FAILED = 1
@@ -23,6 +31,7 @@ are written; see DIR/batch_summary.json); 2 bad usage.
 examples:
   detwave batch runs/*.tif --out results --pixel-size-um 5 --frame-interval-ms 0.1
   detwave batch runs/*.tif --out results --scheduler tcp://10.0.0.5:8786
+  detwave batch runs/*.tif --out results --config lab.toml --shear-force '{stem}_force.csv'
 """
 
 
@@ -52,43 +61,15 @@ def register(subparsers) -> None:
                    "(default 1)")
     g = p.add_argument_group("analysis options, the same for every recording",
                              "as for detwave analyze; each recording's recording.toml "
-                             "sidecar still applies where a flag is not given")
-    g.add_argument("--pixel-size-um", type=_number, metavar="UM",
-                   help="pixel size in the object plane (µm)")
-    g.add_argument("--frame-interval-ms", type=_number, metavar="MS",
-                   help="time between frames (ms)")
-    g.add_argument("--v0-mm-s", type=_number, metavar="MM_S",
-                   help="sliding speed V0 (mm/s); measured if not given")
-    g.add_argument("--sliding-direction", choices=("+x", "-x"),
-                   help="direction of V0 in the image (default +x)")
-    g.add_argument("--nu", type=_number, help="Poisson's ratio (default 0.46, PDMS)")
-    g.add_argument("--shear-modulus-mpa", type=_number, metavar="MPA", help="shear modulus G (MPa)")
-    g.add_argument("--sigma-r-over-g", type=_number, metavar="X",
-                   help="remote normal stress over G (default 0)")
+                             "sidecar still applies where neither a flag nor --config gives a value")
+    g.add_argument("--config", metavar="TOML", help="a recording.toml with parameters in lab units, "
+                   "for every recording (its own recording.toml still fills in what this one lacks)")
+    add_flags(g, BATCH_PARAMETERS)
+    g.add_argument("--shear-force", metavar="PATTERN", help=_SHEAR_FORCE_HELP)
     p.add_argument("--force", action="store_true", help="replace existing results in DIR")
     p.add_argument("--quiet", "-q", action="store_true", help="no progress bar")
     p.add_argument("--progress", action="store_true", help="a progress bar even when stderr is not a terminal")
     p.set_defaults(func=run)
-
-
-# flag dest -> (analyze parameter, factor lab -> SI, flag): the options that make
-# sense for every recording of a batch (material and camera constants).
-_NUMERIC_FLAGS = {
-    "pixel_size_um": ("pixel_size_m", 1e-6, "--pixel-size-um"),
-    "frame_interval_ms": ("frame_interval_s", 1e-3, "--frame-interval-ms"),
-    "v0_mm_s": ("v0_m_s", 1e-3, "--v0-mm-s"),
-    "nu": ("nu", 1.0, "--nu"),
-    "shear_modulus_mpa": ("shear_modulus_pa", 1e6, "--shear-modulus-mpa"),
-    "sigma_r_over_g": ("sigma_r_over_g", 1.0, "--sigma-r-over-g"),
-}
-
-
-def _number(text: str) -> "float | str":
-    # keep non-numbers so the error names the flag (ParameterError, exit 2)
-    try:
-        return float(text)
-    except ValueError:
-        return text
 
 
 def analyze_kwargs_from_args(args) -> dict:
@@ -97,18 +78,7 @@ def analyze_kwargs_from_args(args) -> dict:
     Each value is checked here, naming its flag, so that a bad value is a usage
     error (exit 2) before any cluster starts rather than N identical failures.
     """
-    from ..job import check_parameter
-
-    kwargs = {}
-    for dest, (name, factor, flag) in _NUMERIC_FLAGS.items():
-        value = getattr(args, dest, None)
-        if value is None:
-            continue
-        kwargs[name] = check_parameter(name, value, flag, lab_factor=factor) * factor
-        check_lab_minimum(dest, value, flag)
-    if args.sliding_direction is not None:
-        kwargs["sliding_direction"] = args.sliding_direction
-    return kwargs
+    return kwargs_from_flags(args, BATCH_PARAMETERS)
 
 
 def run(args) -> int:
@@ -122,6 +92,7 @@ def run(args) -> int:
     table = run_batch(args.recordings, args.out, scheduler=args.scheduler,
                       n_workers=args.n_workers, threads_per_worker=args.threads_per_worker,
                       force=args.force, progress=not args.quiet and (args.progress or sys.stderr.isatty()),
+                      config=args.config, shear_force_pattern=args.shear_force,
                       source_label="flag", **analyze_kwargs_from_args(args))
     names = [escape_for_message(n, limit=200) for n in table["recording"]]
     width = max(len(n) for n in names)
