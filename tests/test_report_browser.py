@@ -27,7 +27,7 @@ import tifffile
 sys.path.insert(0, str(Path(__file__).parent))
 import _fake_measurement as fm  # noqa: E402
 
-import pipeline.job as A  # noqa: E402
+import pipeline.analysis as A  # noqa: E402
 
 CHROMIUM = next((p for p in map(shutil.which, ("chromium", "chromium-browser", "google-chrome")) if p), None)
 pytestmark = pytest.mark.skipif(CHROMIUM is None, reason="chromium is not installed (apt-get install -y chromium)")
@@ -99,7 +99,7 @@ def report_html(tmp_path_factory):
     t = np.arange(-0.02, 0.03, 1e-4)
     csv.write_text("time_s,force_n\n" + "".join(f"{a:.5f},{4.5 + 0.5 * np.sin(300 * a):.6f}\n" for a in t))
     mp = pytest.MonkeyPatch()
-    mp.setattr(A, "_measure_recording", lambda r, **kw: fm.make())
+    mp.setattr(A, "run_measurement", lambda r, **kw: fm.make())
     try:
         res = A.analyze(rec, pixel_size_m=fm.PX, frame_interval_s=fm.DT, v0_m_s=fm.V0, nu=fm.NU, progress=False,
                         shear_force=csv, shear_modulus_pa=0.6e6, contact_area_m2=25e-6)
