@@ -138,7 +138,7 @@ def test_run_batch_on_local_cluster(cluster, recordings, tmp_path):
 
     # the batch passes the options through: one recording analysed directly, in
     # this process, gives the same waves
-    from pipeline.job import analyze
+    from pipeline.analysis import analyze
 
     direct = analyze(good[0], pixel_size_m=PIXEL_SIZE_M, frame_interval_s=FRAME_INTERVAL_S,
                      workers=1, progress=False).waves
@@ -247,3 +247,59 @@ def test_recordings_named_like_the_batch_files_or_formulas(cluster, recordings, 
     cells = set(waves["recording"])
     assert cells == {"all_waves.csv-2", "batch_summary.json-2", '\'=HYPERLINK("http:__x","y")'}
     assert not any(str(c).startswith(("=", "+", "-", "@")) for c in cells)
+
+
+def _force_csv(path: Path) -> Path:
+    """A constant shear-force trace (time s, force N) longer than the 60-frame recordings."""
+    t = np.linspace(0.0, 0.1, 201)
+    pd.DataFrame({"time_s": t, "force_n": np.full_like(t, 0.3)}).to_csv(path, index=False)
+    return path
+
+
+def test_cli_batch_config_shear_force_pattern_and_quiet(cluster, recordings, tmp_path, capsys):
+    """--config reaches every recording (source "config"), --shear-force '{stem}_force.csv'
+    gives each its own trace (source "flag"), a recording without its file fails alone,
+    and -q prints no progress bar."""
+    import shutil
+
+    lc, _ = cluster
+    plus, minus = recordings[0][0], recordings[0][1]
+    d = tmp_path / "in"
+    d.mkdir()
+    paths = [shutil.copy(plus, d / "a.tif"), shutil.copy(minus, d / "b.tif"), shutil.copy(plus, d / "c.tif")]
+    _force_csv(d / "a_force.csv")
+    _force_csv(d / "b_force.csv")     # c has none: it alone fails
+    cfg = tmp_path / "lab.toml"
+    cfg.write_text(f"pixel_size_um = {PIXEL_SIZE_M * 1e6!r}\nframe_interval_ms = {FRAME_INTERVAL_S * 1e3!r}\n"
+                   "shear_modulus_mpa = 0.6\ncontact_area_mm2 = 25\n", encoding="utf-8")
+    out = tmp_path / "o"
+    status = main(["batch", *map(str, paths), "--out", str(out), "--scheduler", lc.scheduler_address,
+                   "--config", str(cfg), "--shear-force", "{stem}_force.csv", "-q"])
+    captured = capsys.readouterr()
+    assert status == 1, captured.err
+    assert "recordings:" not in captured.err          # -q: no progress bar
+    summary = json.loads((out / SUMMARY_NAME).read_text())
+    by_name = {r["recording"]: r for r in summary["recordings"]}
+    assert by_name["a"]["status"] == by_name["b"]["status"] == "ok"
+    assert by_name["c"]["status"] == "failed" and "c_force.csv" in by_name["c"]["error"]
+    for name in ("a", "b"):
+        params = json.loads((out / name / "summary.json").read_text())["parameters"]
+        assert params["shear_force"]["value"] == str(d / f"{name}_force.csv")
+        assert params["shear_force"]["source"] == "flag"
+        assert params["pixel_size_m"]["source"] == "config"
+        # 0.6 MPa in Pa: a product by 10**6, within an ulp of 6e5
+        assert params["shear_modulus_pa"]["source"] == "config"
+        assert abs(params["shear_modulus_pa"]["value"] - 6e5) <= 1e-9
+
+
+def test_cli_batch_bad_config_or_pattern_exit_2_before_starting(tmp_path, capsys):
+    rec = tmp_path / "r.tif"
+    rec.write_bytes(b"")
+    cfg = tmp_path / "lab.toml"
+    cfg.write_text("pixel_size = 2.8\n", encoding="utf-8")
+    assert main(["batch", str(rec), "--out", str(tmp_path / "o"), "--config", str(cfg)]) == 2
+    assert "did you mean 'pixel_size_um'" in capsys.readouterr().err
+    assert main(["batch", str(rec), "--out", str(tmp_path / "o"), "--shear-force", "{name}.csv"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("detwave: error: --shear-force") and "{stem}" in err
+    assert not (tmp_path / "o").exists()
