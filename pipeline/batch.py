@@ -28,6 +28,7 @@ from __future__ import annotations
 import datetime as _dt
 from importlib import metadata as _metadata
 import json
+import logging
 import os
 import socket
 import sys
@@ -338,7 +339,16 @@ def _disconnect(client, cluster, owned: bool) -> None:
     if owned:
         client.close()
     if cluster is not None:
-        cluster.close()
+        # on a loaded machine a worker of our own LocalCluster may take longer than the nanny's
+        # 4 s to exit, and is then killed: harmless once every task has returned, so dask's
+        # warning about it ("Worker process still alive after 4.0 seconds, killing") is not shown
+        nanny = logging.getLogger("distributed.nanny")
+        level = nanny.level
+        nanny.setLevel(logging.ERROR)
+        try:
+            cluster.close()
+        finally:
+            nanny.setLevel(level)
 
 
 def run_batch(paths: Iterable[str | os.PathLike], out_dir: str | os.PathLike, *,
