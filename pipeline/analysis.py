@@ -60,26 +60,13 @@ def run_measurement(rec, **kwargs):
     return measure_recording(rec, **kwargs)
 
 
-def analyze(
-    path: "str | os.PathLike[str]",
-    *,
-    pixel_size_m: float | None = None,
-    frame_interval_s: float | None = None,
-    v0_m_s: float | None = None,
-    sliding_direction: str | None = None,
-    nu: float | None = None,
-    shear_modulus_pa: float | None = None,
-    sigma_r_over_g: float | None = None,
-    shear_force: "str | os.PathLike[str] | ForceTrace | None" = None,
-    contact_area_m2: float | None = None,
-    config: "str | os.PathLike[str] | Mapping[str, Any] | None" = None,
-    bit_depth: int | None = None,
-    tip_length_m: float | None = None,
-    workers: int = 2,
-    progress: bool = True,
-    source_label: str = "argument",
-    argv: Sequence[str] | None = None,
-) -> Result:
+def analyze(path: "str | os.PathLike[str]", *, pixel_size_m: float | None = None,
+            frame_interval_s: float | None = None, v0_m_s: float | None = None,
+            sliding_direction: str | None = None, nu: float | None = None, shear_modulus_pa: float | None = None,
+            sigma_r_over_g: float | None = None, shear_force: "str | os.PathLike[str] | ForceTrace | None" = None,
+            contact_area_m2: float | None = None, config: "str | os.PathLike[str] | Mapping[str, Any] | None" = None,
+            bit_depth: int | None = None, tip_length_m: float | None = None, workers: int = 2,
+            progress: bool = True, source_label: str = "argument", argv: Sequence[str] | None = None) -> Result:
     """Measure the waves of a recording and link each to the theory.
 
     Parameters

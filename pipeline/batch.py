@@ -367,10 +367,9 @@ def run_batch(paths: Iterable[str | os.PathLike], out_dir: str | os.PathLike, *,
         (names from :func:`recording_names`), ``DIR/all_waves.csv`` and
         ``DIR/batch_summary.json``.
     scheduler : str, path-like, distributed.Client, cluster or None
-        None starts a loopback-only ``LocalCluster`` of ``n_workers``
-        processes (closed at the end). A string is a scheduler address
-        (``tcp://host:8786``) or a dask scheduler-file (``*.json``); a Client
-        or cluster object (e.g. ``dask_jobqueue.SLURMCluster``) is used as is.
+        None starts a loopback-only ``LocalCluster`` of ``n_workers`` processes (closed at
+        the end); a scheduler address (``tcp://host:8786``) or scheduler-file (``*.json``);
+        a Client or cluster object (e.g. ``dask_jobqueue.SLURMCluster``), used as is.
     n_workers : int
         Worker processes of the LocalCluster (ignored with ``scheduler``).
     threads_per_worker : int
@@ -399,10 +398,8 @@ def run_batch(paths: Iterable[str | os.PathLike], out_dir: str | os.PathLike, *,
     ------
     OutputError
         ``DIR`` is a file, or results already exist there and not ``force``.
-    ParameterError
-        A bad option (nothing has been started then).
-    ConfigError
-        The scheduler cannot be reached.
+    ParameterError, ConfigError
+        A bad option or ``config`` (nothing has been started then); the scheduler cannot be reached.
 
     Examples
     --------
@@ -417,10 +414,8 @@ def run_batch(paths: Iterable[str | os.PathLike], out_dir: str | os.PathLike, *,
     analyze_kwargs = _check_analyze_kwargs(analyze_kwargs)
     unique = _unique_paths(paths)
     names = recording_names(unique)
-    per_recording = [dict(analyze_kwargs) for _ in unique]
-    if shear_force_pattern is not None:
-        for kwargs, path in zip(per_recording, unique):
-            kwargs["shear_force"] = shear_force_for(shear_force_pattern, path)
+    per_recording = [dict(analyze_kwargs) if shear_force_pattern is None else
+                     {**analyze_kwargs, "shear_force": shear_force_for(shear_force_pattern, path)} for path in unique]
     out = _prepare_out(out_dir, names, force)
     client, cluster, owned = _connect(scheduler, n_workers, threads_per_worker)
     try:
@@ -430,23 +425,25 @@ def run_batch(paths: Iterable[str | os.PathLike], out_dir: str | os.PathLike, *,
     finally:
         _disconnect(client, cluster, owned)
     table, all_waves = _tables(unique, names, records)
-    # same number format as each recording's own waves.csv
-    atomic_write_text(out / WAVES_NAME, all_waves.to_csv(index=False, float_format="%.9g", lineterminator="\n"))
     provenance = {
-        "started_at": started_at,
-        "finished_at": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+        "started_at": started_at, "finished_at": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
         "host": socket.gethostname(), "argv": list(sys.argv),
-        "scheduler": "LocalCluster" if cluster is not None else str(address),
-        "scheduler_address": str(address), "n_workers": n_cluster_workers,
-        "threads_per_worker": threads_per_worker, "force": bool(force),
-        "analyze_kwargs": analyze_kwargs, "shear_force_pattern": shear_force_pattern, "versions": _versions(),
-    }
+        "scheduler": "LocalCluster" if cluster is not None else str(address), "scheduler_address": str(address),
+        "n_workers": n_cluster_workers, "threads_per_worker": threads_per_worker, "force": bool(force),
+        "analyze_kwargs": analyze_kwargs, "shear_force_pattern": shear_force_pattern, "versions": _versions()}
     summary = _batch_summary(table, records, wall_s=time.perf_counter() - t_start, provenance=provenance)
-    atomic_write_text(out / SUMMARY_NAME, json.dumps(to_jsonable(summary), indent=2, allow_nan=False) + "\n")
+    _write_combined(out, table, all_waves, summary)
+    return table
+
+
+def _write_combined(out: Path, table: pd.DataFrame, all_waves: pd.DataFrame, summary: dict) -> None:
+    """DIR/all_waves.csv, DIR/batch_summary.json and DIR/index.html, each atomically."""
     from .batch_index import write_index
 
-    write_index(table, out)     # DIR/index.html (pipeline.batch_index)
-    return table
+    # same number format as each recording's own waves.csv
+    atomic_write_text(out / WAVES_NAME, all_waves.to_csv(index=False, float_format="%.9g", lineterminator="\n"))
+    atomic_write_text(out / SUMMARY_NAME, json.dumps(to_jsonable(summary), indent=2, allow_nan=False) + "\n")
+    write_index(table, out)     # pipeline.batch_index
 
 
 def _unique_paths(paths: Iterable[str | os.PathLike]) -> list[str]:

@@ -76,6 +76,10 @@ class _LazyFigures(Mapping):
     def __len__(self) -> int:
         return len(self._names())
 
+    def made(self) -> list[str]:
+        """The names of the figures made and kept so far, in the order they were made."""
+        return list(self._cache)
+
     def close(self) -> None:
         """Forget the figures made so far (they are plain Figures, unknown to pyplot)."""
         self._cache.clear()
@@ -205,18 +209,20 @@ class Result:
             paths.append(self.force_trace.source)
         return [p for p in paths if p and not str(p).startswith("<")]
 
-    def render_pngs(self, progress: bool = False, workers: int | None = None) -> dict[str, bytes]:
+    def render_pngs(self, progress: bool = False, workers: int | None = None, *,
+                    reuse: bool = True) -> dict[str, bytes]:
         """Every figure as PNG bytes (name -> bytes), in report order (rendered once per result).
 
         ``workers`` figures are drawn at once, on forked processes where available
         (:mod:`pipeline.parallel`; matplotlib holds the GIL, threads would not help);
         default: the analysis' own ``workers``. The bytes do not depend on it.
+        ``reuse=False`` draws them again rather than return those drawn before.
         """
         from . import figures
         from .parallel import gc_frozen, parallel_map, processes_available
 
         cached = getattr(self, "_pngs", None)
-        if cached is not None:
+        if cached is not None and reuse:
             return dict(cached)
         names = list(self.figures)
         if workers is None:
@@ -236,7 +242,7 @@ class Result:
 
         def draw(j):
             name = names[order[j]]
-            made_here = name not in self.figures._cache
+            made_here = name not in self.figures.made()
             try:
                 png, problem = figures.to_png(self.figures[name]), None
             except Exception as exc:  # a figure that cannot be drawn must not cost the result

@@ -223,9 +223,9 @@ def test_failure_while_saving_leaves_previous_result(rec_path, tmp_path, monkeyp
 def test_figures_are_lazy_and_named(rec_path):
     r = _run(rec_path)
     assert list(r.figures) == ["montage", "spacetime", "existence", "slip_profiles"]
-    assert r.figures._cache == {}
+    assert r.figures.made() == []
     fig = r.figures["existence"]
-    assert fig.axes and list(r.figures._cache) == ["existence"]
+    assert fig.axes and r.figures.made() == ["existence"]
     with pytest.raises(KeyError):
         r.figures["force_trace"]
 
@@ -236,7 +236,7 @@ def test_save_does_not_hold_the_figures_it_draws(rec_path, tmp_path):
     r = _run(rec_path)
     kept = r.figures["existence"]
     out = r.save(tmp_path / "res")
-    assert list(r.figures._cache) == ["existence"] and r.figures["existence"] is kept
+    assert r.figures.made() == ["existence"] and r.figures["existence"] is kept
     assert sorted(p.stem for p in (out / "figures").iterdir()) == sorted(r.figures)
     assert r.figures["spacetime"].axes                    # made again on request
 
@@ -261,8 +261,7 @@ def test_figures_drawn_on_workers_are_the_bytes_of_a_serial_drawing(rec_path):
     r = _run(rec_path)
     kept = r.figures["spacetime"]          # one figure the user holds: drawn from its copy
     on_workers = r.render_pngs(workers=2)
-    r._pngs = None
-    serial = r.render_pngs(workers=1)
+    serial = r.render_pngs(workers=1, reuse=False)
     assert list(on_workers) == list(serial) == list(r.figures)
     for name in serial:
         assert on_workers[name] == serial[name], name

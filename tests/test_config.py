@@ -233,3 +233,20 @@ def test_fuzzed_toml_text(text):
         validate_config(data)
     except ConfigError:
         pass
+
+
+def test_the_documented_ranges_are_the_table_ranges():
+    """The key table of pipeline.config's docstring (what a user reads) against pipeline.parameters."""
+    import re
+
+    import pipeline.config as C
+    from pipeline.parameters import BY_KEY
+
+    for key, p in BY_KEY.items():
+        line = next(row for row in C.__doc__.splitlines() if row.startswith(f"``{key}``"))
+        if p.kind not in ("number", "integer"):
+            continue
+        numbers = re.findall(r"(>\s*)?(\d+(?:\.\d+)?(?:e[-+]?\d+)?) \.\. (\d+(?:\.\d+)?(?:e[-+]?\d+)?)\s*$", line)
+        assert numbers, line
+        exclusive, low, high = numbers[0]
+        assert (float(low), float(high), not exclusive) == (p.low, p.high, p.low_inclusive), key
