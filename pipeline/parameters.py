@@ -136,7 +136,8 @@ _TABLE = (
               low=0.0, high=1e6, low_inclusive=False, words="normal stress"),
     Parameter("tip_length_m", "m", "number", default=DEFAULT_TIP_LENGTH_M, lab_unit="µm", exponent=-6,
               flag="--tip-length-um", toml_key="tip_length_um", low=0.0, high=1e3, low_inclusive=False,
-              words="tip length", help="tip (cohesive) length ℓ of the detached zone's edges (µm, default 0.1): "
+              words="tip length", help="tip (cohesive) length ℓ of the detached zone's edges (µm, default "
+              f"{DEFAULT_TIP_LENGTH_M * 1e6:g}): "
               "the theory judges the edges' slip by their leading singular term within ℓ", metavar="UM"),
     Parameter("description", "", "text", toml_key="description", words="description"),
 )

@@ -2,7 +2,7 @@
 """Long fuzzing profile of the recording readers and the config parser.
 
 Runs the same targets as ``tests/test_fuzz_readers.py`` and
-``tests/test_fuzz_config.py`` (damaged TIFF/BigTIFF/ImageJ stacks, ``.b16``
+``tests/pipeline/test_config_fuzz.py`` (damaged TIFF/BigTIFF/ImageJ stacks, ``.b16``
 bytes and headers, numbered sequences, PCO timestamps, ``recording.toml``)
 with many more hypothesis examples, and prints how many cases ran per target
 and the first (shrunk) crash of each target, if any.
@@ -30,13 +30,14 @@ from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent / "tests"))
+sys.path.insert(0, str(HERE.parent / "tests" / "pipeline"))   # test_config_fuzz
 sys.path.insert(0, str(HERE.parent))
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 
 def _targets():
-    import test_fuzz_config as fc
+    import test_config_fuzz as fc
     import test_fuzz_readers as fr
 
     out = {}

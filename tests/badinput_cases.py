@@ -4,7 +4,7 @@ Each :class:`Case` says how to build one bad input in an empty temporary
 folder, which command to run on it, and what the user must see: the exit
 status (2 for bad input), a regular expression the one-line message must match
 (case-insensitive) and the names (file, folder or flag) of which at least one
-must appear in the message. The same list drives ``tests/test_bad_inputs.py``
+must appear in the message. The same list drives ``tests/pipeline/cli/test_bad_inputs.py``
 and ``scripts/badinputs.py`` (which prints the actual messages, and with
 ``--markdown`` writes ``docs/errors.md``).
 

@@ -67,7 +67,7 @@ def test_progress_bars_only_on_a_terminal(tmp_path):
     import sys
     from pathlib import Path
 
-    sample = Path(__file__).resolve().parent.parent / "sample_data" / "no_wave"
+    sample = Path(__file__).resolve().parents[3] / "sample_data" / "no_wave"
     run = lambda *extra, out: subprocess.run(  # noqa: E731
         [sys.executable, "-m", "pipeline", "analyze", str(sample), "--out", str(tmp_path / out), *extra],
         capture_output=True, text=True, timeout=300)

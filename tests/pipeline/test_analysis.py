@@ -16,12 +16,12 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from pipeline.job import analyze
+from pipeline.analysis import analyze
 from pipeline.cli import main
 from pipeline.synth import SynthConfig, WaveSpec, write
 from theory import existence
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 DT = 4e-4
 V0 = 0.5e-3
 NU = 0.46
@@ -162,3 +162,31 @@ def test_readme_command_on_the_sample(tmp_path_factory, capsys):
     assert s["counts"]["n_plus"] == int((waves["branch"] == "+").sum()) and s["counts"]["n_minus"] == 0
     assert s["provenance"]["input"]["path"].endswith("plus_wave")
     assert set(s["run"]) >= {"timings_s", "command_line", "started_utc"}
+
+
+def test_recording_toml_is_read_once_per_analysis(tmp_path, monkeypatch):
+    """The sidecar next to the data is read from disk exactly once (counted at the one reader
+    of TOML files, pipeline.config), and its values reach summary.json with source "sidecar"."""
+    import _fake_measurement as fm
+
+    import pipeline.analysis
+    import pipeline.config
+
+    shutil.copy(ROOT / "sample_data" / "plus_wave" / "plus_wave.tif", tmp_path / "run.tif")
+    (tmp_path / "recording.toml").write_text("pixel_size_um = 2.8\nframe_interval_ms = 0.2\nnu = 0.4\n",
+                                             encoding="utf-8")
+    reads = []
+    real = pipeline.config.read_regular_file
+
+    def counting(path, **kwargs):
+        reads.append(Path(path).name)
+        return real(path, **kwargs)
+
+    monkeypatch.setattr(pipeline.config, "read_regular_file", counting)
+    monkeypatch.setattr(pipeline.analysis, "run_measurement", lambda rec, **kw: fm.make())
+    r = analyze(tmp_path / "run.tif", progress=False, workers=1)
+    assert reads == ["recording.toml"]
+    params = r.summary["parameters"]
+    assert (params["nu"]["value"], params["nu"]["source"]) == (0.4, "sidecar")
+    assert params["pixel_size_m"]["source"] == "sidecar"
+    assert r.summary["files"]["sidecar"] == str(tmp_path / "recording.toml")

@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 import tifffile
 
-TESTS = Path(__file__).parent
+TESTS = Path(__file__).resolve().parents[2]   # the shared helpers (_fake_measurement)
 sys.path.insert(0, str(TESTS))
 import _fake_measurement as fm  # noqa: E402
 

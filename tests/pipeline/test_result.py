@@ -17,7 +17,7 @@ import pandas as pd
 import pytest
 import tifffile
 
-sys.path.insert(0, str(Path(__file__).parent))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))   # the shared helpers
 import _fake_measurement as fm  # noqa: E402
 
 import pipeline.analysis as A  # noqa: E402

@@ -23,7 +23,7 @@ import pytest
 from pipeline import atomic
 from pipeline.errors import OutputError
 
-REPO = Path(__file__).resolve().parent.parent
+REPO = Path(__file__).resolve().parents[2]
 
 # the names the old pattern-based cleanup deleted (any <out>.old-<digits>… / <out>.tmp-<digits>…
 # whose number was not a live PID), and names of the new pattern that detwave did not make

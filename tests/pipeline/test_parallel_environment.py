@@ -11,7 +11,7 @@ from pathlib import Path
 
 from pipeline import parallel
 
-REPO = Path(__file__).resolve().parent.parent
+REPO = Path(__file__).resolve().parents[2]
 
 _PARENT = """
 import os, sys, time
