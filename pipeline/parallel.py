@@ -372,7 +372,9 @@ def cap_threads(n_threads: int) -> None:
 
     Examples
     --------
-    >>> cap_threads(1)
+    >>> cap_threads(1)         # doctest: +SKIP
+    >>> cv2.getNumThreads()    # doctest: +SKIP
+    1
     """
     for name in THREAD_ENV:
         os.environ.setdefault(name, str(n_threads))

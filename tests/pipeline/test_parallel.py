@@ -119,3 +119,28 @@ def test_fork_after_opencv_started_its_threads_does_not_hang():
         "print(len(out), out[1] - out[0])",
     ])
     assert run_fresh_python(code, "parallel_map").split() == ["4", "1.0"]
+
+
+def test_cap_threads_caps_opencv_and_the_blas_environment_of_its_process():
+    """In a fresh interpreter (the cap is per process): OpenCV's pool and the variables
+    BLAS/OpenMP read at load time, compared with what was asked for."""
+    import json
+    import subprocess
+    import sys
+
+    code = ("import json, os, cv2; from pipeline.parallel import THREAD_ENV, cap_threads; "
+            "[os.environ.pop(n, None) for n in THREAD_ENV]; cap_threads(2); "
+            "print(json.dumps([cv2.getNumThreads(), sorted({os.environ[n] for n in THREAD_ENV})]))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert json.loads(out) == [2, ["2"]]
+
+
+def test_gc_frozen_freezes_for_the_block_only():
+    import gc
+
+    from pipeline.parallel import gc_frozen
+
+    before = gc.get_freeze_count()
+    with gc_frozen():
+        assert gc.get_freeze_count() >= before and gc.get_freeze_count() > 0
+    assert gc.get_freeze_count() == 0
