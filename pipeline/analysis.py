@@ -41,7 +41,7 @@ from . import link as _link
 from .errors import DetwaveWarning, MetadataError, ParameterError
 from .forcetrace import ForceTrace, read_force_csv, stick_phase_stress, stick_phase_stress_stderr
 from .inputfiles import input_root
-from .parameters import PARAMETERS, REQUIRED, SPECS, check_parameter, missing_message
+from .parameters import METADATA, PARAMETERS, REQUIRED, SPECS, check_parameter, missing_message
 from .result import Result
 from .summary import build_summary, v0_estimates
 
@@ -214,8 +214,7 @@ def _open(path: str, layers: list[tuple[str, dict]]):
     def first(name):
         return next((layer[name] for _source, layer in layers if name in layer), None)
 
-    return open_recording(path, pixel_size_m=first("pixel_size_m"), frame_interval_s=first("frame_interval_s"),
-                          bit_depth=first("bit_depth"))
+    return open_recording(path, **{name: first(name) for name in METADATA})
 
 
 def _same_file(a: str | None, b: str | None) -> bool:
@@ -246,7 +245,7 @@ def _resolve(path: str, explicit: Mapping[str, Any], config: Any, label: str) ->
         else:
             values[name] = spec.default
             sources[name] = "default" if spec.default is not None else None
-    for name in ("pixel_size_m", "frame_interval_s", "bit_depth"):
+    for name in METADATA:   # the recording's own value, unless an argument (or --config) overrode it
         src = (md.sources or {}).get(name)
         values[name] = getattr(md, name)
         sources[name] = sources[name] if src == "argument" else src

@@ -35,7 +35,7 @@ from .errors import ConfigError, ParameterError, escape_for_message
 
 from theory.verdict import DEFAULT_TIP_LENGTH_M
 
-__all__ = ["Parameter", "SPECS", "PARAMETERS", "REQUIRED", "check_parameter", "check_file_value", "to_si",
+__all__ = ["Parameter", "SPECS", "PARAMETERS", "METADATA", "REQUIRED", "check_parameter", "check_file_value", "to_si",
            "missing_message", "BY_KEY", "add_flags", "kwargs_from_flags", "flag_number"]
 
 
@@ -75,6 +75,8 @@ class Parameter:
         Help text of the flag.
     metavar : str or None
         Placeholder of the flag's value in ``--help``.
+    in_metadata : bool
+        The recording itself may tell it (:class:`pipeline.io.Metadata`: timestamps, TIFF tags, the data).
     advertised : bool
         False for a flag that exists but that summary.json does not name (the bit depth:
         the data tell it; the flag is an override of last resort).
@@ -96,19 +98,20 @@ class Parameter:
     words: str = ""
     help: str = ""
     metavar: str | None = None
+    in_metadata: bool = False
     advertised: bool = True
 
 
 _TABLE = (
     Parameter("pixel_size_m", "m", "number", lab_unit="µm", exponent=-6, flag="--pixel-size-um",
               toml_key="pixel_size_um", low=1e-3, high=1e4, required=True, words="pixel size",
-              help="pixel size in the object plane (µm)", metavar="UM"),
+              help="pixel size in the object plane (µm)", metavar="UM", in_metadata=True),
     Parameter("frame_interval_s", "s", "number", lab_unit="ms", exponent=-3, flag="--frame-interval-ms",
               toml_key="frame_interval_ms", low=1e-6, high=1e6, required=True, words="frame interval",
-              help="time between frames (ms)", metavar="MS"),
+              help="time between frames (ms)", metavar="MS", in_metadata=True),
     Parameter("bit_depth", "bits", "integer", lab_unit="bits", flag="--bit-depth", toml_key="bit_depth",
               low=1, high=32, words="bit depth", help="significant bits of the camera data (e.g. 12)",
-              metavar="BITS", advertised=False),
+              metavar="BITS", in_metadata=True, advertised=False),
     # below 1 nm/s the theory's V0/c underflows (no sliding a camera could see)
     Parameter("v0_m_s", "m/s", "number", lab_unit="mm/s", exponent=-3, flag="--v0-mm-s", toml_key="v0_mm_s",
               low=1e-6, high=1e4, positive=True, words="sliding speed",
@@ -151,6 +154,9 @@ PARAMETERS: dict[str, tuple[str, Any, str | None, str | None]] = {
 
 #: recording.toml key -> :class:`Parameter`, in table order.
 BY_KEY: dict[str, Parameter] = {p.toml_key: p for p in _TABLE if p.toml_key}
+
+#: The parameters the recording itself may tell (pipeline.io.Metadata), in table order.
+METADATA: tuple[str, ...] = tuple(p.name for p in _TABLE if p.in_metadata)
 
 #: The parameters the measurement cannot do without.
 REQUIRED: tuple[str, ...] = tuple(p.name for p in _TABLE if p.required)

@@ -9,11 +9,11 @@ import argparse
 import sys
 
 from ..errors import ParameterError, escape_for_message
-from ..parameters import SPECS, add_flags, flag_number, kwargs_from_flags
+from ..parameters import METADATA, SPECS, add_flags, flag_number, kwargs_from_flags
 
-#: The parameters of the "recording" group of flags; every other flagged parameter of the
-#: table (pipeline.parameters) is in "experiment and theory".
-RECORDING_PARAMETERS = ("pixel_size_m", "frame_interval_s", "bit_depth")
+#: The parameters of the "recording" group of flags (those the recording may tell); every other
+#: flagged parameter of the table (pipeline.parameters) is in "experiment and theory".
+RECORDING_PARAMETERS = METADATA
 THEORY_PARAMETERS = tuple(n for n, p in SPECS.items() if p.flag and n not in RECORDING_PARAMETERS)
 
 
