@@ -262,12 +262,12 @@ def _force_trace(values: Mapping[str, Any], label: str) -> ForceTrace | None:
     if sf is None:
         return None
     trace = sf if isinstance(sf, ForceTrace) else read_force_csv(sf)
-    if values["contact_area_m2"] is None:
-        raise ParameterError("--contact-area-mm2" if label == "flag" else "contact_area_m2",
-                             "is needed with a shear-force trace (to turn force into stress)")
-    if values["shear_modulus_pa"] is None:
-        raise ParameterError("--shear-modulus-mpa" if label == "flag" else "shear_modulus_pa",
-                             "is needed with a shear-force trace (τ_r/G needs G)")
+    why = {"contact_area_m2": "to turn force into stress", "shear_modulus_pa": "τ_r/G needs G"}
+    missing = [name for name in why if values[name] is None]
+    if missing:      # every one missing at once, by its flag on the command line
+        where = " and ".join(SPECS[n].flag if label == "flag" else n for n in missing)
+        raise ParameterError(where, f"{'is' if len(missing) == 1 else 'are'} needed with a shear-force trace "
+                             f"({'; '.join(why[n] for n in missing)})")
     return trace
 
 

@@ -190,3 +190,21 @@ def test_recording_toml_is_read_once_per_analysis(tmp_path, monkeypatch):
     assert (params["nu"]["value"], params["nu"]["source"]) == (0.4, "sidecar")
     assert params["pixel_size_m"]["source"] == "sidecar"
     assert r.summary["files"]["sidecar"] == str(tmp_path / "recording.toml")
+
+
+@pytest.mark.parametrize("given, named, not_named", [
+    ({}, ["contact_area_m2", "shear_modulus_pa"], []),
+    ({"contact_area_m2": AREA}, ["shear_modulus_pa"], ["contact_area_m2"]),
+    ({"shear_modulus_pa": G}, ["contact_area_m2"], ["shear_modulus_pa"]),
+])
+def test_a_force_trace_names_every_parameter_it_lacks_at_once(tmp_path, given, named, not_named):
+    from pipeline.errors import ParameterError
+
+    shutil.copy(ROOT / "sample_data" / "plus_wave" / "plus_wave.tif", tmp_path / "run.tif")
+    (tmp_path / "recording.toml").write_text("pixel_size_um = 2.8\nframe_interval_ms = 0.2\n", encoding="utf-8")
+    csv = tmp_path / "force.csv"
+    csv.write_text("time_s,force_n\n0,1\n0.1,1.1\n0.2,1.2\n", encoding="utf-8")
+    with pytest.raises(ParameterError) as e:
+        analyze(tmp_path / "run.tif", shear_force=csv, progress=False, workers=1, **given)
+    where = e.value.one_line().split(":")[0]
+    assert all(n in where for n in named) and not any(n in where for n in not_named), where
