@@ -306,11 +306,13 @@ def _connect(scheduler, n_workers: int, threads_per_worker: int):
                           "pip install 'detwave[dask]'.") from exc
     if scheduler is None:
         env = {name: str(threads_per_worker) for name in THREAD_ENV}
-        # Loopback only, no dashboard: nothing listens beyond this machine.
+        # Loopback only, no dashboard: nothing listens beyond this machine. The scheduler's
+        # HTTP server (health checks) still starts: on a free port, not dask's default 8787,
+        # which another cluster on this machine may hold (dask would warn about taking another)
         try:
             cluster = LocalCluster(n_workers=n_workers, threads_per_worker=threads_per_worker,
                                    processes=True, host="127.0.0.1", dashboard_address=None,
-                                   env=env)
+                                   scheduler_kwargs={"dashboard_address": "127.0.0.1:0"}, env=env)
         except Exception as exc:
             raise ConfigError("scheduler", "cannot start a local dask cluster "
                               f"({_one_line(exc)}); a script calling run_batch needs an "

@@ -32,8 +32,8 @@ SMALL = dict(width=160, height=48, n_frames=60, pixel_size_m=PIXEL_SIZE_M,
 @pytest.fixture(scope="module")
 def cluster():
     """A real LocalCluster: 2 worker processes, 1 thread each, loopback only, no dashboard."""
-    lc = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                                  host="127.0.0.1", dashboard_address=None)
+    lc = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
+                                  dashboard_address=None, scheduler_kwargs={"dashboard_address": "127.0.0.1:0"})
     client = distributed.Client(lc)
     yield lc, client
     client.close()
@@ -303,3 +303,27 @@ def test_cli_batch_bad_config_or_pattern_exit_2_before_starting(tmp_path, capsys
     err = capsys.readouterr().err
     assert err.startswith("detwave: error: --shear-force") and "{stem}" in err
     assert not (tmp_path / "o").exists()
+
+
+def test_own_local_cluster_starts_and_stops_without_dask_warnings(recordings, tmp_path, capfd):
+    """run_batch's own LocalCluster (no scheduler given) while port 8787, dask's default, is taken
+    (as by another user's cluster): no warning about the port, none about killing workers."""
+    import socket
+    import warnings
+
+    holder = socket.socket()
+    try:
+        holder.bind(("127.0.0.1", 8787))
+        holder.listen()
+    except OSError:
+        pass                 # someone else holds it already: the same situation
+    try:
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            table = run_batch([recordings[0][2]], tmp_path / "o", n_workers=1, progress=False,
+                              pixel_size_m=PIXEL_SIZE_M, frame_interval_s=FRAME_INTERVAL_S)
+    finally:
+        holder.close()
+    assert list(table["status"]) == ["ok"], table["error"].tolist()
+    texts = [str(w.message) for w in caught] + capfd.readouterr().err.splitlines()
+    assert not [t for t in texts if "8787" in t or "still alive" in t], texts
