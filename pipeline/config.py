@@ -15,11 +15,11 @@ key                  type     meaning                                      accep
 ``nu``               number   Poisson's ratio of the soft solid            0 .. 0.5
 ``shear_modulus_mpa`` number  shear modulus G, MPa                         > 0 .. 1e5
 ``contact_area_mm2`` number   apparent contact area, mm²                   > 0 .. 1e6
-``normal_stress_kpa`` number  mean contact pressure, kPa (σr/G = −p/G)     > 0 .. 1e6
-``tip_length_um``    number   the theory's tip (cohesive) length ℓ, µm     > 0 .. 1e3
 ``shear_force_csv``  string   shear-force trace (time, force) of the same  an existing regular
                               run, e.g. a Kistler export; relative to the  file in the TOML
                               folder of the TOML file, or absolute         file's folder or below
+``normal_stress_kpa`` number  mean contact pressure, kPa (σr/G = −p/G)     > 0 .. 1e6
+``tip_length_um``    number   the theory's tip (cohesive) length ℓ, µm     > 0 .. 1e3
 ``description``      string   free text                                    any
 ==================== ======== ============================================ ===================
 
@@ -122,7 +122,9 @@ def _check_value(path: str, key: str, value: Any, confine: bool = False) -> Any:
 
 def _unknown_key(where: str, key: str, value: Any) -> ConfigError:
     """The error for a key the table does not know, with the closest known key if there is one."""
-    close = difflib.get_close_matches(key, KEYS, n=1, cutoff=0.6)
+    # 0.7: a misspelling or a missing unit suffix (pixel_size, bitdepth) is close; another
+    # quantity (frame_rate_hz against frame_interval_ms, 0.6) is not
+    close = difflib.get_close_matches(key, KEYS, n=1, cutoff=0.7)
     hint = f" (did you mean '{close[0]}'?)" if close else ""
     if isinstance(value, dict):
         return ConfigError(where, f"unexpected table [{_esc(key)}]{hint}: recording.toml is flat; "

@@ -107,9 +107,10 @@ def test_unknown_toml_key_says_did_you_mean(tmp_path, key, close):
     assert f"did you mean '{close}'" in msg and str(toml) in msg and f"'{key}'" in msg and "\n" not in msg
 
 
-def test_unknown_toml_key_far_from_any_has_no_guess(tmp_path):
+@pytest.mark.parametrize("key", ["camera_model", "frame_rate_hz"])   # a rate is no frame interval
+def test_unknown_toml_key_far_from_any_has_no_guess(key):
     with pytest.raises(ConfigError) as e:
-        config.validate_config({"camera_model": "dimax"})
+        config.validate_config({key: 1})
     assert "did you mean" not in str(e.value) and "known keys" in str(e.value)
 
 
