@@ -16,7 +16,7 @@ import tifffile
 
 import _fake_measurement as fm
 
-import pipeline.job as A
+import pipeline.analysis as A
 from pipeline import exports as E
 
 
@@ -130,7 +130,7 @@ def saved(tmp_path_factory):
         return m
 
     mp = pytest.MonkeyPatch()
-    mp.setattr(A, "_measure_recording", measure)
+    mp.setattr(A, "run_measurement", measure)
     try:
         res = A.analyze(rec, pixel_size_m=fm.PX, frame_interval_s=fm.DT, v0_m_s=fm.V0, nu=fm.NU, progress=False)
         plain = res.save(root / "plain")

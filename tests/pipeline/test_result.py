@@ -17,10 +17,10 @@ import pandas as pd
 import pytest
 import tifffile
 
-sys.path.insert(0, str(Path(__file__).parent))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))   # the shared helpers
 import _fake_measurement as fm  # noqa: E402
 
-import pipeline.job as A  # noqa: E402
+import pipeline.analysis as A  # noqa: E402
 from pipeline.errors import OutputError, ParameterError  # noqa: E402
 from pipeline.link import LINK_COLUMNS  # noqa: E402
 from theory import existence  # noqa: E402
@@ -36,7 +36,7 @@ def rec_path(tmp_path):
 
 @pytest.fixture(autouse=True)
 def fake_measure(monkeypatch):
-    monkeypatch.setattr(A, "_measure_recording", lambda rec, **kw: fm.make())
+    monkeypatch.setattr(A, "run_measurement", lambda rec, **kw: fm.make())
 
 
 def _run(rec_path, **kw):
@@ -223,9 +223,9 @@ def test_failure_while_saving_leaves_previous_result(rec_path, tmp_path, monkeyp
 def test_figures_are_lazy_and_named(rec_path):
     r = _run(rec_path)
     assert list(r.figures) == ["montage", "spacetime", "existence", "slip_profiles"]
-    assert r.figures._cache == {}
+    assert r.figures.made() == []
     fig = r.figures["existence"]
-    assert fig.axes and list(r.figures._cache) == ["existence"]
+    assert fig.axes and r.figures.made() == ["existence"]
     with pytest.raises(KeyError):
         r.figures["force_trace"]
 
@@ -236,7 +236,7 @@ def test_save_does_not_hold_the_figures_it_draws(rec_path, tmp_path):
     r = _run(rec_path)
     kept = r.figures["existence"]
     out = r.save(tmp_path / "res")
-    assert list(r.figures._cache) == ["existence"] and r.figures["existence"] is kept
+    assert r.figures.made() == ["existence"] and r.figures["existence"] is kept
     assert sorted(p.stem for p in (out / "figures").iterdir()) == sorted(r.figures)
     assert r.figures["spacetime"].axes                    # made again on request
 
@@ -261,8 +261,7 @@ def test_figures_drawn_on_workers_are_the_bytes_of_a_serial_drawing(rec_path):
     r = _run(rec_path)
     kept = r.figures["spacetime"]          # one figure the user holds: drawn from its copy
     on_workers = r.render_pngs(workers=2)
-    r._pngs = None
-    serial = r.render_pngs(workers=1)
+    serial = r.render_pngs(workers=1, reuse=False)
     assert list(on_workers) == list(serial) == list(r.figures)
     for name in serial:
         assert on_workers[name] == serial[name], name

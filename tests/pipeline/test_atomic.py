@@ -23,7 +23,7 @@ import pytest
 from pipeline import atomic
 from pipeline.errors import OutputError
 
-REPO = Path(__file__).resolve().parent.parent
+REPO = Path(__file__).resolve().parents[2]
 
 # the names the old pattern-based cleanup deleted (any <out>.old-<digits>… / <out>.tmp-<digits>…
 # whose number was not a live PID), and names of the new pattern that detwave did not make
@@ -78,10 +78,10 @@ def test_cli_run_leaves_user_folders_beside_out(tmp_path: Path, monkeypatch) -> 
 
     sys.path.insert(0, str(REPO / "tests"))
     import _fake_measurement as fm
-    import pipeline.job as job
+    import pipeline.analysis as job
     from pipeline.cli import main
 
-    monkeypatch.setattr(job, "_measure_recording", lambda rec, **kw: fm.make())
+    monkeypatch.setattr(job, "run_measurement", lambda rec, **kw: fm.make())
     rec = tmp_path / "data" / "rec.tif"
     rec.parent.mkdir()
     tifffile.imwrite(rec, (np.random.default_rng(0).random((20, 48, 96)) * 4000).astype(np.uint16))
