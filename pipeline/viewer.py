@@ -44,8 +44,8 @@ from .atomic import result_marker_problem
 from .errors import DetwaveError, DetwaveWarning, OutputError, RecordingError
 
 __all__ = ["ViewerUnavailable", "ResultFolder", "read_result", "view_layers", "recording_layer", "mask_layer",
-           "lines_layer", "tracks_layer", "spacetime_layers", "split_layers", "add_layers", "open_viewer", "napari_or_error", "display_problem",
-           "INSTALL_HINT"]
+           "lines_layer", "tracks_layer", "spacetime_layers", "split_layers", "add_layers", "open_viewer",
+           "napari_or_error", "display_problem", "INSTALL_HINT", "DIAGRAM_GAP_PX"]
 
 #: What to do when napari is missing (the CLI prints it in its one error line).
 INSTALL_HINT = "install detwave[viewer] (pip install 'detwave[viewer]')"
@@ -470,7 +470,7 @@ def napari_or_error():
     return napari
 
 
-def display_problem(environ: "dict[str, str] | None" = None, platform: str | None = None) -> str | None:
+def display_problem(*, environ: "dict[str, str] | None" = None, platform: str | None = None) -> str | None:
     """Why no window can open here (None: one can), checked before Qt aborts the process.
 
     On Linux, Qt needs an X or Wayland display unless ``QT_QPA_PLATFORM`` names
@@ -478,10 +478,12 @@ def display_problem(environ: "dict[str, str] | None" = None, platform: str | Non
 
     Examples
     --------
-    >>> display_problem({}, "linux")
+    >>> display_problem(environ={}, platform="linux")
     'no display to open a window on (neither DISPLAY nor WAYLAND_DISPLAY is set): run it in a desktop session or over ssh -X'
-    >>> display_problem({"DISPLAY": ":0"}, "linux") is None, display_problem({}, "darwin") is None
-    (True, True)
+    >>> display_problem(environ={"DISPLAY": ":0"}, platform="linux") is None
+    True
+    >>> display_problem(environ={}, platform="darwin") is None
+    True
     """
     env = os.environ if environ is None else environ
     platform = sys.platform if platform is None else platform
