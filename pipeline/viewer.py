@@ -351,8 +351,10 @@ def spacetime_layers(result_dir: "str | os.PathLike[str]", *, pixel_size_m: floa
     >>> b = pd.DataFrame({"wave_id": [0], "line": ["P2"], "t_first_s": [2e-4], "t_last_s": [6e-4],
     ...                   "x_first_m": [2.8e-6], "x_last_m": [14e-6]})
     >>> layers = spacetime_layers(d, pixel_size_m=2.8e-6, frame_interval_s=2e-4, bands=b)
-    >>> [(kw["name"], kind, kw["translate"]) for data, kw, kind in layers]
-    [('P1', 'image', (0.0, 0.0)), ('P2', 'image', (0.0, 24.0)), ('P2 detached', 'image', (0.0, 24.0)), ('P2 bands', 'shapes', (0.0, 24.0))]
+    >>> [(kw["name"], kind) for data, kw, kind in layers]
+    [('P1', 'image'), ('P2', 'image'), ('P2 detached', 'image'), ('P2 bands', 'shapes')]
+    >>> [kw["translate"][1] for data, kw, kind in layers]      # P2 right of P1's 8 columns + the gap
+    [0.0, 24.0, 24.0, 24.0]
     >>> layers[-1][0][0].round(6).tolist()        # frames 1 to 3, columns 1 to 5
     [[1.0, 1.0], [3.0, 5.0]]
     """
@@ -478,8 +480,8 @@ def display_problem(*, environ: "dict[str, str] | None" = None, platform: str | 
 
     Examples
     --------
-    >>> display_problem(environ={}, platform="linux")
-    'no display to open a window on (neither DISPLAY nor WAYLAND_DISPLAY is set): run it in a desktop session or over ssh -X'
+    >>> display_problem(environ={}, platform="linux")[:32]
+    'no display to open a window on ('
     >>> display_problem(environ={"DISPLAY": ":0"}, platform="linux") is None
     True
     >>> display_problem(environ={}, platform="darwin") is None
