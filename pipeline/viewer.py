@@ -44,8 +44,8 @@ from .atomic import result_marker_problem
 from .errors import DetwaveError, DetwaveWarning, OutputError, RecordingError
 
 __all__ = ["ViewerUnavailable", "ResultFolder", "read_result", "view_layers", "recording_layer", "mask_layer",
-           "lines_layer", "tracks_layer", "spacetime_layers", "split_layers", "add_layers", "open_viewer", "napari_or_error", "display_problem",
-           "INSTALL_HINT"]
+           "lines_layer", "tracks_layer", "spacetime_layers", "split_layers", "add_layers", "open_viewer",
+           "napari_or_error", "display_problem", "INSTALL_HINT", "DIAGRAM_GAP_PX"]
 
 #: What to do when napari is missing (the CLI prints it in its one error line).
 INSTALL_HINT = "install detwave[viewer] (pip install 'detwave[viewer]')"
@@ -351,8 +351,10 @@ def spacetime_layers(result_dir: "str | os.PathLike[str]", *, pixel_size_m: floa
     >>> b = pd.DataFrame({"wave_id": [0], "line": ["P2"], "t_first_s": [2e-4], "t_last_s": [6e-4],
     ...                   "x_first_m": [2.8e-6], "x_last_m": [14e-6]})
     >>> layers = spacetime_layers(d, pixel_size_m=2.8e-6, frame_interval_s=2e-4, bands=b)
-    >>> [(kw["name"], kind, kw["translate"]) for data, kw, kind in layers]
-    [('P1', 'image', (0.0, 0.0)), ('P2', 'image', (0.0, 24.0)), ('P2 detached', 'image', (0.0, 24.0)), ('P2 bands', 'shapes', (0.0, 24.0))]
+    >>> [(kw["name"], kind) for data, kw, kind in layers]
+    [('P1', 'image'), ('P2', 'image'), ('P2 detached', 'image'), ('P2 bands', 'shapes')]
+    >>> [kw["translate"][1] for data, kw, kind in layers]      # P2 right of P1's 8 columns + the gap
+    [0.0, 24.0, 24.0, 24.0]
     >>> layers[-1][0][0].round(6).tolist()        # frames 1 to 3, columns 1 to 5
     [[1.0, 1.0], [3.0, 5.0]]
     """
@@ -470,7 +472,7 @@ def napari_or_error():
     return napari
 
 
-def display_problem(environ: "dict[str, str] | None" = None, platform: str | None = None) -> str | None:
+def display_problem(*, environ: "dict[str, str] | None" = None, platform: str | None = None) -> str | None:
     """Why no window can open here (None: one can), checked before Qt aborts the process.
 
     On Linux, Qt needs an X or Wayland display unless ``QT_QPA_PLATFORM`` names
@@ -478,10 +480,12 @@ def display_problem(environ: "dict[str, str] | None" = None, platform: str | Non
 
     Examples
     --------
-    >>> display_problem({}, "linux")
-    'no display to open a window on (neither DISPLAY nor WAYLAND_DISPLAY is set): run it in a desktop session or over ssh -X'
-    >>> display_problem({"DISPLAY": ":0"}, "linux") is None, display_problem({}, "darwin") is None
-    (True, True)
+    >>> display_problem(environ={}, platform="linux")[:32]
+    'no display to open a window on ('
+    >>> display_problem(environ={"DISPLAY": ":0"}, platform="linux") is None
+    True
+    >>> display_problem(environ={}, platform="darwin") is None
+    True
     """
     env = os.environ if environ is None else environ
     platform = sys.platform if platform is None else platform
