@@ -147,8 +147,8 @@ class _Plan:
 class _Workspace:
     """Per-thread scratch images of a few frames' slabs, allocated once and reused.
 
-    Fresh multi-MB temporaries per frame cost page faults that used to take more
-    time than the arithmetic itself; a few frames at a time (not a whole chunk)
+    Fresh multi-MB temporaries per frame would cost page faults, more time than
+    the arithmetic itself; a few frames at a time (not a whole chunk)
     keep the working set near the cache and the Python overhead per frame low.
     """
 
