@@ -335,3 +335,245 @@ def _cv2():
     except ImportError:  # pragma: no cover - cv2 is a dependency
         return None
     return cv2
+
+
+# --- from masks
+__all__ += ["thread_map_tasks"]
+
+
+def thread_map_tasks(workers: int):
+    """A ``map_tasks`` callable for :func:`pipeline.masks.build_mask_model`: tasks on
+    ``workers`` threads of this process (all in this thread for 1).
+
+    The mask model's tasks read and smooth whole frames (the reader, numpy and
+    OpenCV release the GIL) and are few: threads, not forked processes.
+
+    Examples
+    --------
+    >>> thread_map_tasks(2)(lambda i: i + 1, 3)
+    [1, 2, 3]
+    """
+    def map_tasks(task, n_tasks, *, on_done=None):
+        return parallel_map(task, n_tasks, workers, on_done=on_done, processes=False)
+    return map_tasks
+
+
+# --- from spacetime
+__all__ += ["stream_workers"]
+
+
+def stream_workers(workers: int):
+    """``(map_tasks, empty)`` for :func:`pipeline.spacetime.stream_spacetime`.
+
+    Forked processes (where :func:`processes_available`) write their chunks
+    straight into the diagrams, so ``empty`` allocates them in shared memory;
+    elsewhere threads and plain arrays. While the tasks run, OpenCV uses one
+    thread: the workers are the parallelism, and OpenCV's own threads inside each
+    worker's filter calls would only oversubscribe the cores (the setting is
+    global: restored after).
+
+    Parameters
+    ----------
+    workers : int
+        Processes (or threads); 1 runs everything in this thread.
+
+    Examples
+    --------
+    >>> map_tasks, empty = stream_workers(1)
+    >>> map_tasks(lambda i: i * 2, 3), empty((2, 3), "f4").shape
+    ([0, 2, 4], (2, 3))
+    """
+    workers = max(1, int(workers or 1))
+    shared = workers > 1 and processes_available()
+
+    def map_tasks(task, n_tasks, *, on_done=None):
+        cv2 = _cv2()
+        n_cv = cv2.getNumThreads() if cv2 is not None else None
+        if cv2 is not None and workers > 1:
+            cv2.setNumThreads(1)
+        try:
+            return parallel_map(task, n_tasks, workers, on_done=on_done, processes=shared)
+        finally:
+            if cv2 is not None:
+                cv2.setNumThreads(n_cv)
+
+    def empty(shape, dtype):
+        return shared_empty(shape, dtype, shared)
+
+    return map_tasks, empty
+
+
+# --- from measure
+__all__ += ["release_memory"]
+
+
+def release_memory() -> None:
+    """Give the heap's freed pages back to the system (glibc ``malloc_trim``; a no-op
+    elsewhere): the large temporaries of one stage otherwise stay resident, and the
+    next stage's peak adds to them.
+
+    Examples
+    --------
+    >>> release_memory()
+    """
+    try:
+        ctypes.CDLL("libc.so.6").malloc_trim(0)
+    except (OSError, AttributeError):
+        pass  # not glibc (no libc.so.6 or no malloc_trim): nothing to give back, by design
+
+# --- from slip
+# The per-wave stage (pipeline.slip) makes thousands of small matrix products (upsampled
+# DFTs) and small filters: it runs with OpenBLAS and OpenCV on one thread each.
+import contextlib  # noqa: E402  (this section's own imports: the sections merge independently)
+import functools  # noqa: E402
+
+__all__ += ["single_threaded", "blas_threads"]
+
+
+@functools.lru_cache(maxsize=1)
+def _openblas_thread_calls():
+    """(get, set) of the OpenBLAS thread count of the libraries numpy loaded, or None."""
+    import numpy  # noqa: F401  (its OpenBLAS must be mapped before the maps are read)
+
+    try:
+        with open("/proc/self/maps") as fh:
+            paths = {ln.split()[-1] for ln in fh if "openblas" in ln.lower() and ".so" in ln}
+    except OSError:
+        return None
+    for path in sorted(paths):
+        try:
+            lib = ctypes.CDLL(path)
+        except OSError:
+            continue
+        for get, put in (("scipy_openblas_get_num_threads64_", "scipy_openblas_set_num_threads64_"),
+                         ("openblas_get_num_threads64_", "openblas_set_num_threads64_"),
+                         ("openblas_get_num_threads", "openblas_set_num_threads")):
+            if hasattr(lib, get) and hasattr(lib, put):
+                return getattr(lib, get), getattr(lib, put)
+    return None
+
+
+def blas_threads() -> int:
+    """OpenBLAS's current thread count (0 when numpy does not use OpenBLAS, or it is unknown).
+
+    Examples
+    --------
+    >>> with single_threaded():
+    ...     blas_threads() in (0, 1)
+    True
+    """
+    calls = _openblas_thread_calls()
+    if calls is None:
+        return 0
+    try:
+        return int(calls[0]())
+    except Exception:       # an unexpected ABI
+        return 0
+
+
+@contextlib.contextmanager
+def single_threaded():
+    """Run the block with OpenBLAS and OpenCV on one thread each, then restore them.
+
+    The per-wave stage makes thousands of small matrix products (upsampled DFTs)
+    and small filters; multi-threaded OpenBLAS makes each product much slower on
+    a busy machine (its threads wait for each other and spin), and OpenCV's
+    threads cost more CPU than they save on such small images. OpenBLAS is left
+    alone where numpy does not use it. Forked workers started inside the block
+    inherit the settings.
+
+    Examples
+    --------
+    >>> import cv2
+    >>> n = cv2.getNumThreads()
+    >>> with single_threaded():
+    ...     cv2.getNumThreads()
+    1
+    >>> cv2.getNumThreads() == n
+    True
+    """
+    cv2 = _cv2()
+    n_cv = cv2.getNumThreads() if cv2 is not None else None
+    if cv2 is not None:
+        cv2.setNumThreads(1)
+    calls = _openblas_thread_calls()
+    old = None
+    if calls is not None:
+        try:
+            old = int(calls[0]())
+            calls[1](1)
+        except Exception:       # an unexpected ABI: leave BLAS alone
+            old = None
+    try:
+        yield
+    finally:
+        if old is not None:
+            calls[1](old)
+        if cv2 is not None:
+            cv2.setNumThreads(n_cv)
+
+# --- from waves
+def process_map(workers: int = 2) -> Callable:
+    """A ``map_tasks(fn, items)`` for the science functions that take one (e.g.
+    :func:`pipeline.waves.detect_waves`): ``[fn(item) for item in items]`` on up to
+    ``workers`` forked processes (threads where :func:`processes_available` is False),
+    by :func:`parallel_map`.
+
+    Forked children inherit ``fn`` and ``items`` (nothing is pickled but the results);
+    an array a task fills for the caller must be :func:`shared_empty` memory.
+
+    Examples
+    --------
+    >>> list(process_map(1)(abs, [-1, 2, -3]))
+    [1, 2, 3]
+    """
+    def map_tasks(fn: Callable[[Any], Any], items) -> list:
+        items = list(items)
+        return parallel_map(lambda i: fn(items[i]), len(items), workers=workers, processes=True)
+
+    return map_tasks
+
+# --- from result (the figures of a result drawn on workers)
+class gc_frozen:  # noqa: N801 - used as a context manager, named like one
+    """``with gc_frozen():`` leaves the objects alive now out of the garbage collector's passes.
+
+    While a result's figures are drawn, the objects alive (data frames, the measurement,
+    modules: ~10^5) would otherwise be walked by every collection; frozen before a fork,
+    they also stay shared with the children.
+
+    Examples
+    --------
+    >>> with gc_frozen():
+    ...     pass
+    """
+
+    def __enter__(self) -> "gc_frozen":
+        import gc
+
+        gc.freeze()
+        return self
+
+    def __exit__(self, *exc_info) -> None:
+        import gc
+
+        gc.unfreeze()
+
+
+# --- from batch (each batch task, and each dask worker, caps its own thread pools)
+def cap_threads(n_threads: int) -> None:
+    """Cap OpenCV's (and, if not yet loaded, BLAS/OpenMP's) thread pools of this process.
+
+    A batch runs ``n_workers`` processes of ``threads_per_worker`` threads each: without
+    a cap every one of them would start a pool the size of the machine.
+
+    Examples
+    --------
+    >>> cap_threads(1)         # doctest: +SKIP
+    >>> cv2.getNumThreads()    # doctest: +SKIP
+    1
+    """
+    for name in THREAD_ENV:
+        os.environ.setdefault(name, str(n_threads))
+    cv2 = _cv2()
+    if cv2 is not None:
+        cv2.setNumThreads(int(n_threads))

@@ -12,20 +12,18 @@ line we keep, per frame and column,
   integrated darkness; detection uses it.
 
 :func:`stream_spacetime` reads only the channel's rows (``rec.rows``), in chunks
-of frames, on ``workers`` threads; its memory is the chunk plus the
-``(n_frames, width)`` diagrams.
+of frames, each chunk one task of the ``map_tasks`` it is given (forked processes
+writing into shared memory, from :func:`pipeline.parallel.stream_workers`, in the
+analysis); its memory is a chunk per worker plus the ``(n_frames, width)`` diagrams.
 """
 from __future__ import annotations
 
 import threading
 from dataclasses import dataclass, field
 
-import cv2
 import numpy as np
 
-from ._stats import median_1d, median_rows
-from .masks import MaskModel, smooth
-from .parallel import parallel_map, processes_available, shared_empty
+from .masks import MaskModel, flicker_gains, run_serially, smooth
 
 __all__ = ["SpaceTime", "SpaceTimeSet", "stream_spacetime", "read_rows"]
 
@@ -59,6 +57,56 @@ class SpaceTime:
     detached: np.ndarray
     darkness: np.ndarray
     times_s: np.ndarray
+
+    def to_xarray(self, *, pixel_size_m: float, quantity: str = "darkness"):
+        """One of the diagrams as an :class:`xarray.DataArray` with labelled coordinates.
+
+        Parameters
+        ----------
+        pixel_size_m : float
+            Size of a pixel in the object plane (the diagram itself is in columns).
+        quantity : {"darkness", "detached", "intensity"}
+            Which diagram.
+
+        Returns
+        -------
+        xarray.DataArray
+            Dims ``("t", "x")``, named after the line (``"P1"`` ...). Coordinates:
+            ``t`` the frame times (s), ``x`` the column centres from the image's
+            left edge (m, as in bands.csv), ``frame`` (on t) the frame index and
+            ``row_px`` (on x) the row of the line's centre. ``attrs``: the
+            quantity, its units, ``fraction``, ``line_width_px``, ``pixel_size_m``.
+            The values are the diagram's own array (not a copy).
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> st = SpaceTime("P2", rows=np.full(4, 10.0), fraction=0.5, line_width_px=3.0,
+        ...                intensity=np.zeros((3, 4), np.float32), detached=np.zeros((3, 4), np.float32),
+        ...                darkness=np.zeros((3, 4), np.float32), times_s=np.array([0.0, 2e-4, 4e-4]))
+        >>> da = st.to_xarray(pixel_size_m=2e-6)
+        >>> da.name, da.dims, float(da.x[-1]), da.x.attrs["units"], da.t.attrs["units"]
+        ('P2', ('t', 'x'), 6e-06, 'm', 's')
+        """
+        import xarray as xr
+
+        units = {"darkness": "1", "detached": "1", "intensity": "counts"}
+        if quantity not in units:
+            raise ValueError(f"quantity: one of {', '.join(units)}, not {quantity!r}")
+        px = float(pixel_size_m)
+        if not (np.isfinite(px) and px > 0):
+            raise ValueError(f"pixel_size_m: must be a positive finite number, not {pixel_size_m!r}")
+        data = getattr(self, quantity)
+        n, w = data.shape
+        coords = {
+            "t": ("t", np.asarray(self.times_s, float), {"units": "s", "long_name": "frame time"}),
+            "x": ("x", np.arange(w) * px, {"units": "m", "long_name": "x along the image, from its left edge"}),
+            "frame": ("t", np.arange(n), {"long_name": "frame index"}),
+            "row_px": ("x", np.asarray(self.rows, float), {"units": "px", "long_name": "row of the line's centre"}),
+        }
+        attrs = {"quantity": quantity, "units": units[quantity], "line": self.name, "fraction": float(self.fraction),
+                 "line_width_px": float(self.line_width_px), "pixel_size_m": px}
+        return xr.DataArray(data, dims=("t", "x"), coords=coords, name=self.name, attrs=attrs)
 
 
 @dataclass
@@ -109,17 +157,6 @@ def _core_split(O: np.ndarray, Wb: np.ndarray, a: int):
     return c0, c1, s, ragged
 
 
-def _blur_kernels(sigma_y: float, sigma_x: float):
-    """``(needed, kx, ky)``: the float32 kernels of :func:`pipeline.masks.smooth`'s
-    ``cv2.GaussianBlur``. ``sepFilter2D`` with them gives its values bit for bit (tested)
-    at about half the cost (no per-call kernel set-up)."""
-    kx = 2 * int(np.ceil(3 * max(sigma_x, 0.3))) + 1
-    ky = 2 * int(np.ceil(3 * max(sigma_y, 0.3))) + 1
-    return (sigma_x > 0 or sigma_y > 0,
-            cv2.getGaussianKernel(kx, max(sigma_x, 1e-3), cv2.CV_32F),
-            cv2.getGaussianKernel(ky, max(sigma_y, 1e-3), cv2.CV_32F))
-
-
 class _Plan:
     """Everything per pixel that the streaming pass needs, computed once.
 
@@ -133,7 +170,7 @@ class _Plan:
         self.mm, self.r0, self.r1 = mm, r0, r1
         valid = mm.valid_mask[r0:r1]
         B = mm.background_level[r0:r1].astype(np.float32)
-        span = mm._span(r0, r1).astype(np.float32)
+        span = mm.span(r0, r1).astype(np.float32)
         self.lines = []
         self.cores = []
         for W in weights:
@@ -150,26 +187,11 @@ class _Plan:
         a_all = min(a for a, *_ in self.lines)
         b_all = max(b for _, b, *_ in self.lines)
         self.det_rows = (a_all, b_all)
-        T = (B + mm.threshold * span).astype(np.float32)
-        self.T = np.ascontiguousarray(np.where(ch_mask_rows & valid, T, -np.inf)[a_all:b_all], np.float32)
-        self._smooth, self._kx, self._ky = _blur_kernels(*mm.sigma_px)
-        sel = mm._gain_sel[r0:r1]
-        if sel.sum() < 20:
-            sel = valid
-        idx = np.flatnonzero(sel)
-        if idx.size > 3000:
-            idx = idx[:: idx.size // 3000]
-        self.gidx = idx
-        self.ref = np.maximum(mm.reference[r0:r1].ravel()[idx], 1e-6)
-        self.B_sel = B.ravel()[idx]
-        self.span_sel = span.ravel()[idx]
-
-    def smooth_into(self, src: np.ndarray, dst: np.ndarray) -> None:
-        """``dst[...] = masks.smooth(src, *sigma_px)`` without allocating."""
-        if not self._smooth:
-            np.copyto(dst, src)
-            return
-        cv2.sepFilter2D(src, cv2.CV_32F, self._kx, self._ky, dst=dst, borderType=cv2.BORDER_REFLECT)
+        T = mm.threshold_map(r0, r1, inside=ch_mask_rows)
+        self.T = np.ascontiguousarray(T[a_all:b_all], np.float32)
+        # at most 3000 pixels per frame: the gain's median needs no more, and the
+        # per-frame cost of the gathering read stays small next to the smoothing
+        self.gain_px = mm.gain_pixels(r0, r1, max_pixels=3000)
 
 
 class _Workspace:
@@ -204,7 +226,6 @@ def _process_chunk(plan: _Plan, block: np.ndarray, ws: _Workspace, out=None, at:
     rounding where the dtype is narrower: the same numbers as storing the float32
     results) and those views are returned; no (n_lines, k, w) temporaries.
     """
-    mm = plan.mm
     k, nr, w = block.shape
     n_lines = len(plan.lines)
     if out is None:
@@ -216,7 +237,6 @@ def _process_chunk(plan: _Plan, block: np.ndarray, ws: _Workspace, out=None, at:
         inten, detf, dark = out
     gains = np.empty(k, np.float64)
     d0, d1 = plan.det_rows
-    thr2 = mm.threshold + 0.15
     sb = ws.raw.shape[0]
     for j0 in range(0, k, sb):
         j1 = min(j0 + sb, k)
@@ -225,21 +245,9 @@ def _process_chunk(plan: _Plan, block: np.ndarray, ws: _Workspace, out=None, at:
         raw, sm, gT, det = ws.raw[:m], ws.sm[:m], ws.gT, ws.det[:m]
         np.copyto(raw, block[j0:j1], casting="unsafe")
         for j in range(m):
-            plan.smooth_into(raw[j], sm[j])
-        # flicker gain: median ratio to the median frame on contact pixels, then again on
-        # the pixels still in contact in this frame (a wide dark zone biases the first)
-        smf = np.take(sm.reshape(m, -1), plan.gidx, axis=1)      # (3x faster than fancy indexing)
-        ratio = smf / plan.ref
-        g = median_rows(ratio)
-        nsel = np.divide(smf, g[:, None])
-        nsel -= plan.B_sel
-        nsel /= plan.span_sel
-        keep = nsel > thr2
-        for j in range(m):
-            nk = np.count_nonzero(keep[j])
-            if 20 <= nk < keep.shape[1]:      # (all kept: the same median)
-                g[j] = median_1d(ratio[j][keep[j]])   # (row first: 2-D mixed indexing is ~8x slower)
-        g = np.where(np.isfinite(g) & (g > 0), g, np.float32(1.0)).astype(np.float32)
+            smooth(raw[j], *plan.mm.sigma_px, out=sm[j])
+        # the flicker gain on the mask model's gain pixels (np.take: faster than fancy indexing)
+        g = flicker_gains(np.take(sm.reshape(m, -1), plan.gain_px.index, axis=1), plan.gain_px)
         gains[j0:j1] = g
         for j in range(m):      # frame by frame: the threshold map stays in cache for the compare
             np.multiply(plan.T, g[j], out=gT)
@@ -267,11 +275,11 @@ def _process_chunk(plan: _Plan, block: np.ndarray, ws: _Workspace, out=None, at:
     return inten, detf, dark, gains
 
 
-def stream_spacetime(rec, mm: MaskModel, times_s: np.ndarray,
+def stream_spacetime(rec, mm: MaskModel, times_s: np.ndarray, *,
                      line_fractions=(0.25, 0.5, 0.75), line_width_px: float | None = None,
-                     chunk_frames: int = 16, workers: int = 2, progress: bool = True,
+                     chunk_frames: int = 16, progress: bool = True,
                      channel_fractions: tuple[float, float] = (0.05, 0.95),
-                     dtype=np.float32) -> SpaceTimeSet:
+                     dtype=np.float32, map_tasks=None, empty=None) -> SpaceTimeSet:
     """One streaming pass over the recording: diagrams along lines and over the channel.
 
     Parameters
@@ -286,8 +294,8 @@ def stream_spacetime(rec, mm: MaskModel, times_s: np.ndarray,
         Lines across the channel (0 = top edge, 1 = bottom edge), following its tilt.
     line_width_px : float, optional
         Width each line averages over; default 10 % of the channel width (at least 3 px).
-    chunk_frames, workers : int
-        Frames per read, threads computing (OpenCV/numpy release the GIL).
+    chunk_frames : int
+        Frames per read (one task of ``map_tasks``).
     progress : bool
         tqdm progress bar on stderr.
     channel_fractions : (float, float)
@@ -297,6 +305,17 @@ def stream_spacetime(rec, mm: MaskModel, times_s: np.ndarray,
         their memory (abs. rounding error <= 2.4e-4 on [0, 1], <= 4.9e-4 up to 2; the
         values are computed in float32 and rounded once when stored). ``intensity``
         stays float32 (raw counts up to 65535 exceed float16's range).
+    map_tasks : callable, optional
+        ``map_tasks(task, n_tasks, *, on_done)`` runs the chunks (``task(c)`` reads
+        and reduces chunk ``c`` and returns its gains; ``on_done(c, gains)`` is to be
+        called in this thread as each one finishes); default
+        :func:`pipeline.masks.run_serially`. Tasks may run in forked processes:
+        they write their lines straight into the diagrams, which must then come
+        from ``empty``.
+    empty : callable, optional
+        ``empty(shape, dtype)`` allocates the three diagram stacks (default
+        ``np.empty``); memory shared with forked workers when ``map_tasks`` forks.
+        :func:`pipeline.parallel.stream_workers` supplies both.
 
     Returns
     -------
@@ -314,72 +333,82 @@ def stream_spacetime(rec, mm: MaskModel, times_s: np.ndarray,
     (6, 64)
     """
     n_frames, h, w = (int(s) for s in rec.shape)
+    dtype = np.dtype(dtype)
+    if dtype not in (np.float16, np.float32, np.float64):
+        raise ValueError(f"dtype: must be float16, float32 or float64, not {dtype}")
+    map_tasks = map_tasks or run_serially
+    empty = empty or np.empty
     ch = mm.channel
     r0, r1 = ch.row_range(margin=int(np.ceil(max(mm.sigma_px) * 3)) + 1)
     if line_width_px is None:
         line_width_px = max(3.0, 0.1 * ch.width_px)
+    plan = _Plan(mm, r0, r1, _line_weights(ch, r0, r1, line_fractions, line_width_px, channel_fractions),
+                 ch.weights(r0, r1, 0.0, 1.0) > 0.5)
+    shape = (len(plan.lines), n_frames, w)
+    run = _Pass(rec, plan, (empty(shape, np.float32), empty(shape, dtype), empty(shape, dtype)), chunk_frames,
+                progress)
+    # each worker reads its own chunks (one chunk in memory per worker)
+    map_tasks(run.chunk, len(run.starts), on_done=run.done)
+    run.close()
+    return _diagram_set(ch, run.out, run.gains, np.asarray(times_s), line_fractions, line_width_px,
+                        channel_fractions, (r0, r1))
+
+
+class _Pass:
+    """The chunks of one streaming pass: each task reads and reduces one, in a workspace
+    per worker, and stores its lines straight into the diagrams (shared memory when the
+    workers are forked processes); its gains come back to this thread."""
+
+    def __init__(self, rec, plan: _Plan, out: tuple, chunk_frames: int, progress: bool):
+        self.rec, self.plan, self.out, self.chunk_frames = rec, plan, out, chunk_frames
+        n_frames = out[0].shape[1]
+        self.starts = list(range(0, n_frames, chunk_frames))
+        self.gains = np.empty(n_frames, np.float64)
+        self.local = threading.local()     # one workspace per worker (thread or process)
+        self.bar = None
+        if progress:
+            from tqdm import tqdm
+            self.bar = tqdm(total=n_frames, desc="space-time", unit="frame", leave=False)
+
+    def chunk(self, c: int) -> np.ndarray:
+        """Read chunk ``c``, reduce it, store its lines; return its frames' gains."""
+        plan, i0 = self.plan, self.starts[c]
+        ws = getattr(self.local, "ws", None)
+        if ws is None:
+            ws = self.local.ws = _Workspace(plan.r1 - plan.r0, self.out[0].shape[2], *plan.det_rows)
+        frames = np.arange(i0, min(i0 + self.chunk_frames, self.out[0].shape[1]))
+        return _process_chunk(plan, read_rows(self.rec, plan.r0, plan.r1, frames), ws, out=self.out, at=i0)[3]
+
+    def done(self, c: int, g: np.ndarray) -> None:
+        self.gains[self.starts[c]:self.starts[c] + g.size] = g
+        if self.bar is not None:
+            self.bar.update(g.size)
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+
+
+def _line_weights(ch, r0: int, r1: int, line_fractions, line_width_px: float, channel_fractions) -> list:
+    """Pixel weights (rows r0:r1) of each line and, last, of the channel-wide diagram."""
     # the line width is measured across the strip; in rows it is width / cos(tilt)
     lw_rows = float(line_width_px) / ch.cos_tilt
     weights = [ch.band_weights(r0, r1, f, lw_rows) for f in line_fractions]
     weights.append(ch.weights(r0, r1, *channel_fractions))
-    ch_mask_rows = ch.weights(r0, r1, 0.0, 1.0) > 0.5
-    plan = _Plan(mm, r0, r1, weights, ch_mask_rows)
-    n_lines = len(weights)
-    dtype = np.dtype(dtype)
-    if dtype not in (np.float16, np.float32, np.float64):
-        raise ValueError(f"dtype: must be float16, float32 or float64, not {dtype}")
-    starts = list(range(0, n_frames, chunk_frames))
-    # forked workers write their chunks straight into the diagrams (shared memory)
-    shared = bool(workers and workers > 1 and len(starts) > 1 and processes_available())
-    inten = shared_empty((n_lines, n_frames, w), np.float32, shared)
-    det = shared_empty((n_lines, n_frames, w), dtype, shared)
-    dark = shared_empty((n_lines, n_frames, w), dtype, shared)
-    gains = np.empty(n_frames, np.float64)
+    return weights
 
-    bar = None
-    if progress:
-        from tqdm import tqdm
-        bar = tqdm(total=n_frames, desc="space-time", unit="frame", leave=False)
 
-    local = threading.local()     # one workspace per worker (thread or process)
-
-    def chunk(c):
-        """Read chunk ``c``, reduce it, store its lines; return its frames' gains."""
-        i0 = starts[c]
-        i1 = min(i0 + chunk_frames, n_frames)
-        ws = getattr(local, "ws", None)
-        if ws is None:
-            ws = local.ws = _Workspace(r1 - r0, w, *plan.det_rows)
-        # the lines are stored straight into the diagrams (shared memory with processes)
-        return _process_chunk(plan, read_rows(rec, r0, r1, np.arange(i0, i1)), ws,
-                              out=(inten, det, dark), at=i0)[3]
-
-    def done(c, g):
-        gains[starts[c]:starts[c] + g.size] = g
-        if bar is not None:
-            bar.update(g.size)
-
-    # the workers are the parallelism: OpenCV's own threads inside each worker's filter
-    # calls would only oversubscribe the cores (the call is global: restored after)
-    n_cv = cv2.getNumThreads()
-    if workers and workers > 1:
-        cv2.setNumThreads(1)
-    try:
-        # each worker reads its own chunks (one chunk in memory per worker)
-        parallel_map(chunk, len(starts), workers or 1, on_done=done, processes=shared)
-    finally:
-        cv2.setNumThreads(n_cv)
-    if bar is not None:
-        bar.close()
-
+def _diagram_set(ch, stacks, gains, times_s, line_fractions, line_width_px, channel_fractions,
+                 row_range) -> SpaceTimeSet:
+    """The diagrams of one pass as a :class:`SpaceTimeSet` (views of the stacks)."""
+    inten, det, dark = stacks
     lines = []
     for li, f in enumerate(line_fractions):
         lines.append(SpaceTime(name=f"P{li + 1}", rows=ch.line_rows(f), fraction=float(f),
                                line_width_px=float(line_width_px), intensity=inten[li],
-                               detached=det[li], darkness=dark[li], times_s=np.asarray(times_s)))
+                               detached=det[li], darkness=dark[li], times_s=times_s))
     f0, f1 = channel_fractions
     chan = SpaceTime(name="channel", rows=ch.line_rows(0.5 * (f0 + f1)), fraction=0.5 * (f0 + f1),
                      line_width_px=float((f1 - f0) * ch.width_px), intensity=inten[-1],
-                     detached=det[-1], darkness=dark[-1], times_s=np.asarray(times_s))
-    return SpaceTimeSet(lines=lines, channel=chan, gain=gains, times_s=np.asarray(times_s),
-                        row_range=(r0, r1))
+                     detached=det[-1], darkness=dark[-1], times_s=times_s)
+    return SpaceTimeSet(lines=lines, channel=chan, gain=gains, times_s=times_s, row_range=row_range)
