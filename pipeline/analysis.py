@@ -43,6 +43,7 @@ from .forcetrace import ForceTrace, read_force_csv, stick_phase_stress, stick_ph
 from .inputfiles import input_root
 from .parameters import METADATA, PARAMETERS, REQUIRED, SPECS, check_parameter, missing_message
 from .result import Result
+from .steering import steer_recording
 from .summary import build_summary, v0_estimates
 
 __all__ = ["analyze", "run_measurement"]
@@ -65,7 +66,10 @@ def analyze(path: "str | os.PathLike[str]", *, pixel_size_m: float | None = None
             sliding_direction: str | None = None, nu: float | None = None, shear_modulus_pa: float | None = None,
             sigma_r_over_g: float | None = None, shear_force: "str | os.PathLike[str] | ForceTrace | None" = None,
             contact_area_m2: float | None = None, config: "str | os.PathLike[str] | Mapping[str, Any] | None" = None,
-            bit_depth: int | None = None, tip_length_m: float | None = None, workers: int = 2,
+            bit_depth: int | None = None, tip_length_m: float | None = None,
+            lines: "Sequence[float] | str | None" = None, line_rows: "Sequence[float] | str | None" = None,
+            roi: "str | os.PathLike[str] | None" = None, frames: str | None = None, crop: str | None = None,
+            workers: int = 2,
             progress: bool = True, source_label: str = "argument", argv: Sequence[str] | None = None) -> Result:
     """Measure the waves of a recording and link each to the theory.
 
@@ -99,6 +103,13 @@ def analyze(path: "str | os.PathLike[str]", *, pixel_size_m: float | None = None
     tip_length_m : float, optional
         Tip (cohesive) length ℓ of the detached zone's edges for the theory's
         tip rule, δ = 2ℓ/Δx (default ``theory.verdict.DEFAULT_TIP_LENGTH_M``).
+    lines, line_rows, roi : optional
+        The space–time lines, one way (:mod:`pipeline.steering`): fractions of the
+        contact strip's width, image rows at the middle column, or the line ROIs
+        of an ImageJ ``.roi`` / RoiSet ``.zip`` (whose rectangle ROI is the region).
+    frames, crop : str, optional
+        Only frames ``"START:STOP"`` and pixels ``"X0:X1,Y0:Y1"``; frame numbers in
+        the outputs then count from START, times stay the recording's.
     workers : int
         Worker processes of the measurement and the figures (threads where forking
         is not available, :mod:`pipeline.parallel`); results do not depend on it.
@@ -125,6 +136,7 @@ def analyze(path: "str | os.PathLike[str]", *, pixel_size_m: float | None = None
         "v0_m_s": v0_m_s, "sliding_direction": sliding_direction, "nu": nu,
         "shear_modulus_pa": shear_modulus_pa, "contact_area_m2": contact_area_m2,
         "sigma_r_over_g": sigma_r_over_g, "shear_force": shear_force, "tip_length_m": tip_length_m,
+        "lines": lines, "line_rows": line_rows, "roi": roi, "frames": frames, "crop": crop,
     }
     with collect_warnings() as seen:
         result = _run(os.fspath(path), explicit, config=config, workers=workers, progress=progress,
@@ -142,6 +154,7 @@ class _Inputs:
     sources: dict
     files: dict
     trace: ForceTrace | None
+    user_lines: Any = None
 
 
 def _run(path: str, explicit: dict, *, config, workers, progress, source_label, argv) -> Result:
@@ -159,7 +172,7 @@ def _run(path: str, explicit: dict, *, config, workers, progress, source_label, 
     sliding_sign = +1 if values["sliding_direction"] == "+x" else -1
     t0 = time.perf_counter()
     m = run_measurement(inputs.rec, v0_m_s=values["v0_m_s"], sliding_sign=sliding_sign, workers=int(workers),
-                        progress=progress)
+                        progress=progress, user_lines=inputs.user_lines)
     timings["measure"] = time.perf_counter() - t0
     # the measurement's own stages (mask model, streaming pass, detection, per-wave stage)
     timings.update({f"measure.{k.removesuffix('_s')}": float(v) for k, v in m.timings.items()})
@@ -253,7 +266,10 @@ def _resolve(path: str, explicit: Mapping[str, Any], config: Any, label: str) ->
     if missing:
         raise MetadataError(rec.path, missing_message(missing))
     _sigma_from_normal_stress(values, sources, files)
-    return _Inputs(rec, values, sources, files, _force_trace(values, label))
+    trace = _force_trace(values, label)
+    rec, user_lines = steer_recording(rec, frames=values["frames"], crop=values["crop"], roi=values["roi"],
+                                      lines=values["lines"], line_rows=values["line_rows"])
+    return _Inputs(rec, values, sources, files, trace, user_lines)
 
 
 def _force_trace(values: Mapping[str, Any], label: str) -> ForceTrace | None:

@@ -102,13 +102,14 @@ def _check_path(where: str, key: str, value: Any, confine: bool) -> str:
             if os.path.commonpath([home, real]) != home:
                 raise ConfigError(where, f"key '{key}' = {shown} names a file outside the folder of this "
                                   "TOML file; a recording.toml may only name files in its own folder or "
-                                  "below: give that file with --shear-force instead")
+                                  f"below: give that file with {BY_KEY[key].flag} instead")
         exists, is_dir = p.is_file(), p.is_dir()
     except (OSError, ValueError) as exc:  # a name too long for the file system, unencodable characters
         raise ConfigError(where, f"key '{key}' = {shown}: cannot be used as a path "
                           f"({getattr(exc, 'strerror', None) or _esc(exc)})") from None
     if is_dir:
-        raise ConfigError(where, f"key '{key}' = {shown} is a folder, not a shear-force file ({_esc(p, limit=300)})")
+        raise ConfigError(where, f"key '{key}' = {shown} is a folder, not a {BY_KEY[key].words} "
+                          f"({_esc(p, limit=300)})")
     if not exists:
         raise ConfigError(where, f"key '{key}' = {shown}: file not found ({_esc(p, limit=300)})")
     return os.fspath(p)
@@ -260,7 +261,8 @@ def config_to_si(cfg: dict) -> dict:
         elif p.kind == "direction":
             out["sliding_sign"] = +1 if value == "+x" else -1
         elif p.kind == "path":
-            out["shear_force_path"] = os.path.abspath(os.fspath(value))
+            name = "shear_force_path" if p.name == "shear_force" else p.name
+            out[name] = os.path.abspath(os.fspath(value))
         else:
             out[p.name] = value
     return out

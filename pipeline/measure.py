@@ -17,6 +17,7 @@ import pandas as pd
 from .errors import AnalysisError, MetadataError, ParameterError
 from .masks import Channel, MaskModel, build_mask_model, check_frame_memory
 from .parallel import parallel_map, process_map, release_memory, shared_empty, stream_workers, thread_map_tasks
+from . import steering
 from .spacetime import SpaceTime, stream_spacetime
 from .waves import WaveTrack, baseline_correct, detect_waves
 
@@ -221,7 +222,7 @@ def _empty_waves() -> pd.DataFrame:
 
 def measure_recording(rec, *, v0_m_s: float | None = None, sliding_sign: int = +1,
                       line_fractions=(0.25, 0.5, 0.75), line_width_px: float | None = None,
-                      workers: int = 2, progress: bool = True) -> Measurement:
+                      user_lines=None, workers: int = 2, progress: bool = True) -> Measurement:
     """Measure every detachment wave of a recording.
 
     Parameters
@@ -238,6 +239,9 @@ def measure_recording(rec, *, v0_m_s: float | None = None, sliding_sign: int = +
         slips are reported signed along V0.
     line_fractions : sequence of float
         Lines P1, P2, ... across the channel (0 top edge, 1 bottom edge).
+    user_lines : pipeline.steering.UserLines, optional
+        The user's lines (fractions, rows or drawn lines), placed on the channel once it
+        is found; they replace ``line_fractions``.
     line_width_px : float, optional
         Width each line averages over (default 10 % of the channel width).
     workers : int
@@ -279,6 +283,7 @@ def measure_recording(rec, *, v0_m_s: float | None = None, sliding_sign: int = +
 
     t0 = time.perf_counter()
     mm = build_mask_model(rec, where=where, map_tasks=thread_map_tasks(workers))
+    line_fractions = steering.line_fractions(mm.channel, user_lines, default=line_fractions)
     timings["mask_s"] = time.perf_counter() - t0
     release_memory()
 

@@ -49,7 +49,10 @@ class Parameter:
         SI name: the keyword of :func:`pipeline.analyze`, the key of ``summary.json["parameters"]``.
     unit : str
         SI unit ("" for a pure number or text).
-    kind : {"number", "integer", "direction", "path", "text"}
+    kind : {"number", "integer", "direction", "path", "text", "fractions", "rows", "frames", "crop"}
+        The last four are the measurement's steering (:mod:`pipeline.steering`): text
+        (a flag, or a TOML string or array) parsed into a tuple of numbers, or kept as
+        the canonical text ``START:STOP`` / ``X0:X1,Y0:Y1``.
     default : any
         Used when no layer gives a value (None: unknown until measured or given).
     lab_unit : str
@@ -143,7 +146,27 @@ _TABLE = (
               f"{DEFAULT_TIP_LENGTH_M * 1e6:g}): "
               "the theory judges the edges' slip by their leading singular term within ℓ", metavar="UM"),
     Parameter("description", "", "text", toml_key="description", words="description"),
+    # steering (pipeline.steering): what is measured; at most one way of choosing the lines
+    Parameter("lines", "", "fractions", flag="--lines", toml_key="lines", words="lines",
+              help="space–time lines at these fractions of the contact strip's width, 0 its top edge and 1 "
+              "its bottom edge, comma-separated (default 0.25,0.5,0.75)", metavar="F,F,..."),
+    Parameter("line_rows", "px", "rows", flag="--line-rows", toml_key="line_rows", words="line rows",
+              help="space–time lines through these image rows at the middle column (they then run along the "
+              "strip), comma-separated", metavar="ROW,ROW,..."),
+    Parameter("roi", "", "path", flag="--roi", toml_key="roi_file", words="ImageJ ROI file",
+              help="an ImageJ/Fiji .roi or RoiSet .zip: its line ROIs become the space–time lines, a "
+              "rectangle ROI the region analysed", metavar="ROI"),
+    Parameter("frames", "", "frames", flag="--frames", toml_key="frames", words="frame range",
+              help="analyse only frames START:STOP (Python's rules: STOP excluded, negative from the end); "
+              "frame numbers in the outputs count from START, times stay the recording's",
+              metavar="START:STOP"),
+    Parameter("crop", "px", "crop", flag="--crop", toml_key="crop", words="region",
+              help="analyse only columns X0:X1 and rows Y0:Y1 of the frames (pixels)", metavar="X0:X1,Y0:Y1"),
 )
+
+#: The kinds parsed by pipeline.steering, and what a message says they must be.
+_STEERING_KINDS = {"fractions": "comma-separated fractions", "rows": "comma-separated rows",
+                   "frames": "START:STOP", "crop": "X0:X1,Y0:Y1"}
 
 #: The table: SI name -> :class:`Parameter`, in summary.json order.
 SPECS: dict[str, Parameter] = {p.name: p for p in _TABLE}
@@ -227,6 +250,8 @@ def check_parameter(name: str, value: Any, where: str | None = None, *, lab: boo
     p = SPECS[name]
     if value is None or p.kind in ("path", "text"):
         return value
+    if p.kind in _STEERING_KINDS:
+        return _steering_value(p, value, where)
     if p.kind == "direction":
         if value not in ("+x", "-x"):
             raise ParameterError(where, f'must be "+x" or "-x", not {value!r}')
@@ -246,6 +271,27 @@ def check_parameter(name: str, value: Any, where: str | None = None, *, lab: boo
     if problem:
         raise ParameterError(where, problem)
     return v
+
+
+def _steering_value(p: Parameter, value: Any, where: str) -> Any:
+    """A steering value (text, or a sequence of numbers for lines and rows) parsed and normalised."""
+    from . import steering
+
+    if p.kind in ("fractions", "rows") and isinstance(value, (list, tuple, np.ndarray)):
+        if not all(_is_number(v) for v in value):
+            raise ParameterError(where, f"must be {_STEERING_KINDS[p.kind]}, not {value!r}")
+        value = ",".join(repr(float(v)) for v in value)
+    if not isinstance(value, str):
+        raise ParameterError(where, f"must be {_STEERING_KINDS[p.kind]}, not {value!r}")
+    if p.kind == "fractions":
+        return steering.parse_fractions(value, where=where)
+    if p.kind == "rows":
+        return steering.parse_rows(value, where=where)
+    if p.kind == "frames":
+        r = steering.parse_frame_range(value, where=where)
+        return f"{'' if r.start is None else r.start}:{'' if r.stop is None else r.stop}"
+    c = steering.parse_crop(value, where=where)
+    return f"{c.x0}:{c.x1},{c.y0}:{c.y1}"
 
 
 def _file_range_problem(p: Parameter, key: str, value: float) -> str | None:
@@ -288,6 +334,11 @@ def check_file_value(where: str, key: str, value: Any) -> Any:
     2.0
     """
     p = BY_KEY[key]
+    if p.kind in _STEERING_KINDS:
+        try:
+            return _steering_value(p, value, f"key '{key}'")
+        except ParameterError as exc:
+            raise ConfigError(where, f"{exc.where}: {exc.problem}") from None
     if p.kind == "text":
         if not isinstance(value, str):
             raise ConfigError(where, f"key '{key}' must be a string, not {type(value).__name__}")

@@ -36,7 +36,7 @@ from .errors import ConfigError, ParameterError
 from .io.view import Crop
 
 __all__ = ["Crop", "UserLines", "parse_fractions", "parse_rows", "parse_frame_range", "parse_crop",
-           "read_imagej_rois", "line_fractions", "MAX_LINES"]
+           "read_imagej_rois", "line_fractions", "steer_recording", "MAX_LINES"]
 
 #: More lines than this make the report unreadable and cost time without informing.
 MAX_LINES = 12
@@ -153,6 +153,8 @@ def read_imagej_rois(path: "str | os.PathLike[str]") -> tuple[UserLines | None, 
         import roifile
     except ImportError:  # pragma: no cover - roifile is a dependency
         raise ConfigError(path, "reading ImageJ ROIs needs the roifile package: pip install roifile") from None
+    if not os.path.isfile(path):
+        raise ConfigError(path, "ImageJ ROI file not found")
     try:
         rois = roifile.roiread(os.fspath(path))
     except (OSError, ValueError, KeyError, EOFError) as exc:
@@ -237,3 +239,60 @@ def line_fractions(channel, lines: UserLines | None, *, default: Sequence[float]
                                  f"strip (rows {top:.1f} to {bottom:.1f} there)")
         out.append(round(f, 6))
     return tuple(out)
+
+
+def steer_recording(rec, *, frames: str | None = None, crop: str | None = None, roi=None,
+                    lines: Sequence[float] | None = None, line_rows: Sequence[float] | None = None):
+    """The recording as the user chose to measure it, and the user's lines.
+
+    Parameters
+    ----------
+    rec : Recording
+        The whole recording.
+    frames, crop : str, optional
+        ``"START:STOP"`` and ``"X0:X1,Y0:Y1"`` (as :func:`parse_frame_range`, :func:`parse_crop`).
+    roi : path, optional
+        An ImageJ ``.roi`` / RoiSet ``.zip``: its lines (and a rectangle, as the crop).
+    lines, line_rows : sequence of float, optional
+        Fractions of the strip's width, or image rows of the analysed region.
+
+    Returns
+    -------
+    (Recording or RecordingView, UserLines or None)
+        ``rec`` itself when nothing is selected.
+
+    Raises
+    ------
+    ParameterError
+        Two ways of choosing the lines, or a crop given twice (flag and rectangle ROI).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from pipeline.measure import ArrayRecording
+    >>> rec = ArrayRecording(np.zeros((20, 32, 64), np.uint16), 1e-6, 1e-3)
+    >>> view, chosen = steer_recording(rec, frames="5:15", lines=(0.3, 0.7))
+    >>> view.shape, chosen.fractions
+    ((10, 32, 64), (0.3, 0.7))
+    """
+    from .io.view import RecordingView
+
+    given = [name for name, v in (("--lines", lines), ("--line-rows", line_rows), ("--roi", roi)) if v is not None]
+    if len(given) > 1:
+        raise ParameterError(" and ".join(given), "choose the lines one way only")
+    region = None if crop is None else parse_crop(crop)
+    chosen = None
+    if roi is not None:
+        chosen, roi_region = read_imagej_rois(roi)
+        if roi_region is not None and region is not None:
+            raise ParameterError("--crop", f"the ROI file {os.fspath(roi)} has a rectangle too; give the region once")
+        region = region or roi_region
+        if chosen is not None:
+            chosen = shift_segments(chosen, region)
+    elif lines is not None:
+        chosen = UserLines(fractions=tuple(float(f) for f in lines), source="--lines")
+    elif line_rows is not None:
+        chosen = UserLines(rows=tuple(float(r) for r in line_rows), source="--line-rows")
+    if frames is None and region is None:
+        return rec, chosen
+    return RecordingView(rec, frames=None if frames is None else parse_frame_range(frames), crop=region), chosen

@@ -102,7 +102,8 @@ class FigureSpec:
 FIGURES: Mapping[str, FigureSpec] = {spec.name: spec for spec in (
     FigureSpec("montage", montage.draw, "Frames during a wave, contact and detached zone outlined",
                "Four frames spread over one wave's passage; the contact is outlined in cyan, the detached zone "
-               "in red.", cost=1),
+               "in red, the space–time lines P1, P2, ... (chosen with --lines, --line-rows or --roi) dashed "
+               "yellow.", cost=1),
     FigureSpec("spacetime", spacetime_diagrams.draw, "Space–time diagrams P1–P3 with the fitted bands",
                "Along each line (x horizontal, time downwards) a wave is a dark inclined band; its fitted centre "
                "line is red dashed, labelled with the wave's id.", cost=3,

@@ -112,6 +112,7 @@ def figure_montage(rec, m, waves: pd.DataFrame, *, pixel_size_m: float | None = 
         # over the whole frame (the < k dropped pixels of a partial block stretch it by < 1 %)
         ax.imshow(img, cmap="gray", vmin=lo, vmax=hi if hi > lo else lo + 1, interpolation="nearest",
                   extent=(-0.5, w - 0.5, h - 0.5, -0.5))
+        _draw_lines(ax, getattr(m, "lines", None) or [], label=ax is axes[0])
         if mask_model is not None:
             for name, color in (("contact", "cyan"), ("detached", "red")):
                 mask = _mask_of(mask_model, name, raw, f)
@@ -126,8 +127,17 @@ def figure_montage(rec, m, waves: pd.DataFrame, *, pixel_size_m: float | None = 
         ax.set_yticks([])
     if pixel_size_m:
         axes[0].set_xlabel(f"{w} × {h} px, pixel = {pixel_size_m * 1e6:.3g} µm", fontsize=8)
-    suptitle(fig, f"Frames during {what} — contact outlined cyan, detached zone red")
+    suptitle(fig, f"Frames during {what} — contact outlined cyan, detached zone red, lines yellow")
     return fig
+
+
+def _draw_lines(ax, lines, *, label: bool) -> None:
+    """The space–time lines P1, P2, ... as thin dashed yellow lines (named on the first panel)."""
+    for st in lines:
+        rows = np.asarray(st.rows, float)
+        ax.plot(np.arange(rows.size), rows, color="yellow", lw=0.6, ls=(0, (4, 3)), alpha=0.9)
+        if label:
+            ax.text(2, rows[0], st.name, color="yellow", fontsize=6, va="center", ha="left")
 
 
 def draw(result: Any) -> Figure:
