@@ -135,9 +135,10 @@ def fit_zone_profile(x: np.ndarray, d: np.ndarray, xc0: float, width0: float, *,
     return min(fits, key=lambda r: r["cost"]) if fits else None
 
 
-def fit_profiles(X: np.ndarray, D: np.ndarray, xc0: np.ndarray, width0: float, blur: np.ndarray) -> list:
-    """:func:`fit_zone_profile` of several profiles at once, each row with its own fixed
-    blur (NaN in ``D`` ignored): a list of dicts (or None per row)."""
+def fit_profiles(X: np.ndarray, D: np.ndarray, xc0: np.ndarray, width0, blur: np.ndarray) -> list:
+    """:func:`fit_zone_profile` of several profiles at once, each row with its own start
+    (``xc0``, ``width0``: one value or one per row) and fixed blur (NaN in ``D``
+    ignored): a list of dicts (or None per row)."""
     X = np.asarray(X, float)
     D = np.asarray(D, float)
     n = X.shape[0]
@@ -371,12 +372,38 @@ def _fit_frames(cache, mm, geom, times, covered, w0: float, hyps: list, b_max: f
     X = np.array([np.pad(r, (0, m - len(r)), mode="edge") for r in rows_x])
     D = np.array([np.pad(r, (0, m - len(r)), constant_values=np.nan) for r in rows_d])
     k = len(rows_x)
-    res = fit_profiles(np.tile(X, (len(hyps), 1)), np.tile(D, (len(hyps), 1)), np.tile(rows_xc, len(hyps)),
-                       w0, np.repeat(hyps, k))
+    starts = [_darkest_run(x, d, x_c, 0.5 * w0 + 4, w0) for x, d, x_c in zip(rows_x, rows_d, rows_xc)]
+    xc_init, w_init = np.array([st[0] for st in starts]), np.array([st[1] for st in starts])
+    res = fit_profiles(np.tile(X, (len(hyps), 1)), np.tile(D, (len(hyps), 1)), np.tile(xc_init, len(hyps)),
+                       np.tile(w_init, len(hyps)), np.repeat(hyps, k))
     fits = {hb: [res[j * k + i] for i in range(k)
                  if res[j * k + i] is not None and abs(res[j * k + i]["xc"] - rows_xc[i]) < 0.5 * w0 + 4]
             for j, hb in enumerate(hyps)}
     return fits, reach
+
+
+def _darkest_run(x: np.ndarray, d: np.ndarray, x_c: float, near: float, w0: float) -> tuple[float, float]:
+    """A start for the fit: the middle and length of the run above half its height around
+    the darkest point within ``near`` of the law's centre ``x_c`` (3-px average). On the
+    centre line the zone can lead the channel-wide centre (a chevron's apex) and be much
+    narrower than the channel-wide width ``w0``: started there, the fit can settle on a
+    wide shallow box over the zone and the darkening beside it."""
+    ok = np.isfinite(d)
+    if ok.sum() < 8:
+        return x_c, w0
+    ds = np.convolve(np.where(ok, d, 0.0), np.ones(3), "same") / np.maximum(np.convolve(ok, np.ones(3), "same"), 1)
+    sel = np.flatnonzero(ok & (np.abs(x - x_c) <= near))
+    if sel.size == 0:
+        return x_c, w0
+    j = int(sel[np.argmax(ds[sel])])
+    base = float(np.percentile(ds[ok], 20))
+    above = ds > base + 0.5 * (ds[j] - base)
+    lo, hi = j, j
+    while lo > 0 and above[lo - 1]:
+        lo -= 1
+    while hi < above.size - 1 and above[hi + 1]:
+        hi += 1
+    return 0.5 * (x[lo] + x[hi]), float(np.clip(x[hi] - x[lo] + 1, 2.0, 1.5 * w0))
 
 
 def _centre_line_profile(cache, mm, f: int, x_c: float, reach: float, half_band: float, *,
