@@ -7,7 +7,8 @@ from scipy.signal import fftconvolve
 from pipeline.zone import fit_profiles, fit_zone_profile, zone_model
 
 
-@pytest.mark.parametrize("width, blur, sigma", [(14.0, 0.0, 0.8), (14.0, 17.9, 1.0), (30.0, 6.0, 2.0), (5.0, 20.0, 0.7)])
+@pytest.mark.parametrize("width, blur, sigma",
+                         [(14.0, 0.0, 0.8), (14.0, 17.9, 1.0), (30.0, 6.0, 2.0), (5.0, 20.0, 0.7)])
 def test_closed_form_equals_numerical_convolution(width, blur, sigma):
     # box(width) * box(blur) * Gaussian(sigma), convolved on a 0.01 px grid (FFT):
     # agreement to 5e-3 (the boxes' edges fall on the grid to within one step h = 0.01 px,
