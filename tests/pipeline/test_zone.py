@@ -1,5 +1,7 @@
-"""pipeline.zone: the closed-form zone profile against a numerical convolution, and the
-width fit on noisy profiles of known width (both blur hypotheses)."""
+"""pipeline.zone: the closed-form zone profile against a numerical convolution, the width
+fit on noisy profiles of known width (both blur hypotheses), and the width measured on
+whole recordings against the truth of pipeline.synth and of tests/foreign_render.py
+(accuracy, stated error, no width when the smear hides it)."""
 import numpy as np
 import pytest
 from scipy.signal import fftconvolve
