@@ -19,7 +19,7 @@ from .masks import Channel, MaskModel, build_mask_model, check_frame_memory
 from .parallel import parallel_map, process_map, release_memory, shared_empty, stream_workers, thread_map_tasks
 from . import steering
 from .spacetime import SpaceTime, stream_spacetime
-from .waves import WaveTrack, baseline_correct, detect_waves
+from .waves import WaveTrack, detect_waves
 
 __all__ = ["Measurement", "measure_recording", "measure_waves", "ArrayRecording", "ImageScale", "WAVE_COLUMNS"]
 
@@ -271,14 +271,7 @@ def measure_recording(rec, *, v0_m_s: float | None = None, sliding_sign: int = +
     >>> list(m.waves["branch"])
     ['+']
     """
-    where = str(getattr(rec, "path", None) or "recording")
-    if sliding_sign not in (1, -1):
-        raise ParameterError("sliding_sign", f"must be +1 or -1, got {sliding_sign!r}")
-    if v0_m_s is not None and not (np.isfinite(v0_m_s) and v0_m_s > 0):
-        raise ParameterError("v0_m_s", f"must be a positive speed, got {v0_m_s!r}")
-    px = float(_require(rec, "pixel_size_m", where))
-    dt = float(_require(rec, "frame_interval_s", where))
-    times = _frame_times(rec, dt, where)
+    where, px, dt, times = _checked_inputs(rec, sliding_sign, v0_m_s)
     timings = {}
 
     t0 = time.perf_counter()
@@ -321,6 +314,18 @@ def measure_recording(rec, *, v0_m_s: float | None = None, sliding_sign: int = +
     return Measurement(waves=waves_df, summary=summary, channel=ch, lines=st.lines, bands=bands_df,
                        slip_profiles=profiles, tracks=tracks_df, mask_model=mm, timings=timings,
                        channel_diagram=st.channel, detection=det)
+
+
+def _checked_inputs(rec, sliding_sign: int, v0_m_s: float | None) -> tuple[str, float, float, np.ndarray]:
+    """The recording's name, pixel size, frame interval and frame times, after checking the options."""
+    where = str(getattr(rec, "path", None) or "recording")
+    if sliding_sign not in (1, -1):
+        raise ParameterError("sliding_sign", f"must be +1 or -1, got {sliding_sign!r}")
+    if v0_m_s is not None and not (np.isfinite(v0_m_s) and v0_m_s > 0):
+        raise ParameterError("v0_m_s", f"must be a positive speed, got {v0_m_s!r}")
+    px = float(_require(rec, "pixel_size_m", where))
+    dt = float(_require(rec, "frame_interval_s", where))
+    return where, px, dt, _frame_times(rec, dt, where)
 
 
 def _summary(waves_df: pd.DataFrame, det: dict, mm: MaskModel, times: np.ndarray, *,

@@ -11,7 +11,9 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["FrameArray"]
+from ..errors import ParameterError
+
+__all__ = ["FrameArray", "to_dask"]
 
 
 class FrameArray:
@@ -61,3 +63,52 @@ class FrameArray:
             block = np.empty((n_sel, max(r1 - r0, 0), w), self.dtype)
         out = block[:, post][..., ck]
         return out[0] if single else out
+
+
+def to_dask(rec, *, frames_per_chunk: int = 1):
+    """The frames as a lazy dask array, ``(n, h, w)``, read through the recording ``rec``.
+
+    Nothing is read until a chunk is computed; a chunk reads only its own
+    frames (and, when dask fuses a slice into the read, only the rows asked
+    for), with the same reader as ``rec[i]``, so every format gives the same
+    pixels. napari shows one frame at a time, hence one frame per chunk by default.
+
+    Parameters
+    ----------
+    frames_per_chunk : int
+        Frames per chunk (the last chunk may be shorter).
+
+    Returns
+    -------
+    dask.array.Array
+        ``dtype`` and ``shape`` of the recording.
+
+    Raises
+    ------
+    ModuleNotFoundError
+        dask is not installed (``pip install 'detwave[dask]'``).
+
+    Examples
+    --------
+    >>> import numpy as np, tifffile, tempfile, os
+    >>> from pipeline.io import open_recording
+    >>> f = os.path.join(tempfile.mkdtemp(), "stack.tif")
+    >>> tifffile.imwrite(f, np.arange(6 * 8 * 5, dtype=np.uint16).reshape(6, 8, 5))
+    >>> rec = open_recording(f)
+    >>> lazy = to_dask(rec, frames_per_chunk=2)
+    >>> lazy.chunks[0], rec.pages_touched
+    ((2, 2, 2), 0)
+    >>> part = lazy[2:4].compute()            # one chunk: frames 2 and 3 only
+    >>> rec.pages_touched, bool((part == rec[2:4]).all())
+    (2, True)
+    """
+    if not isinstance(frames_per_chunk, (int, np.integer)) or frames_per_chunk < 1:
+        raise ParameterError("frames_per_chunk", f"must be a positive integer, not {frames_per_chunk!r}")
+    try:
+        import dask.array as da
+    except ModuleNotFoundError as exc:
+        raise ModuleNotFoundError("Recording.to_dask needs dask: pip install 'detwave[dask]'",
+                                  name=exc.name) from None
+        # name=False: a random graph name; the default would tokenize (hash) the source object
+    return da.from_array(FrameArray(rec), chunks=(int(frames_per_chunk), *rec.shape[1:]),
+                         name=False, lock=False, asarray=True, meta=np.empty((0, 0, 0), rec.dtype))

@@ -17,8 +17,6 @@ cache the two are within a factor 1.5; the results are identical.
 from __future__ import annotations
 
 import contextlib
-import hashlib
-import logging
 import os
 import threading
 import warnings
@@ -32,6 +30,7 @@ import numpy as np
 from ..errors import DetwaveWarning, MetadataError, ParameterError, RecordingError
 from . import timestamps as _ts
 from .metadata import HOW_TO_SUPPLY, Metadata, bit_depth_from_max, check_argument
+from .tifflog import quiet_tifffile
 
 __all__ = ["Recording", "SINGLE_CHANNEL_ONLY"]
 
@@ -55,53 +54,6 @@ _PREFETCH_BYTES = 64 << 20  # announce at most this much ahead to the kernel
 _HAS_PREADV = hasattr(os, "preadv")
 _HAS_FADVISE = hasattr(os, "posix_fadvise")
 _MAX_TIFFS = 4
-
-
-def _fill_undecoded_times(times: np.ndarray, interval: float | None) -> np.ndarray:
-    """Frame times with those of undecodable stamps interpolated from their neighbours.
-
-    A NaN time would poison every fit and figure downstream; the frames whose
-    stamp did not decode stay listed in ``Metadata.bad_timestamps``.
-    """
-    times = np.asarray(times, dtype=float).copy()
-    bad = ~np.isfinite(times)
-    if not bad.any():
-        return times
-    index = np.arange(len(times), dtype=float)
-    good = ~bad
-    if good.sum() >= 2:
-        slope = np.polyfit(index[good], times[good], 1)[0] if interval is None else interval
-    else:
-        slope = interval if interval is not None else np.nan
-    times[bad] = np.interp(index[bad], index[good], times[good])
-    first, last = np.flatnonzero(good)[[0, -1]]
-    head, tail = bad & (index < first), bad & (index > last)
-    times[head] = times[first] - (first - index[head]) * slope
-    times[tail] = times[last] + (index[tail] - last) * slope
-    return times
-
-
-class _Collect(logging.Filter):
-    """Swallow tifffile's log warnings while scanning: our error says it in one line."""
-
-    def __init__(self) -> None:
-        super().__init__()
-        self.messages: list[str] = []
-
-    def filter(self, record: logging.LogRecord) -> bool:
-        self.messages.append(record.getMessage())
-        return False
-
-
-@contextlib.contextmanager
-def _quiet_tifffile():
-    log = logging.getLogger("tifffile")
-    flt = _Collect()
-    log.addFilter(flt)
-    try:
-        yield flt
-    finally:
-        log.removeFilter(flt)
 
 
 def check_frame_dtype(where: "str | os.PathLike[str]", dtype: np.dtype, what: str = "frames") -> np.dtype:
@@ -378,7 +330,7 @@ class Recording:
         # the file handle is shared: fetch the compressed strips under the lock, decode outside it
         # (zlib & co. release the GIL, so threads decode in parallel)
         chunks: list[tuple[int, bytes]] = []
-        with self._lock, _quiet_tifffile():
+        with self._lock, quiet_tifffile():
             tif = self._tiff(fi)
             try:
                 table = self._strips.get(i)
@@ -551,54 +503,10 @@ class Recording:
         return self.rows(0, self._h)
 
     def to_dask(self, *, frames_per_chunk: int = 1):
-        """The frames as a lazy dask array, ``(n, h, w)``, read through this recording.
+        """The frames as a lazy dask array, ``(n, h, w)``: :func:`pipeline.io.lazy.to_dask`."""
+        from .lazy import to_dask
 
-        Nothing is read until a chunk is computed; a chunk reads only its own
-        frames (and, when dask fuses a slice into the read, only the rows asked
-        for), with the same reader as ``rec[i]``, so every format gives the same
-        pixels. napari shows one frame at a time, hence one frame per chunk by default.
-
-        Parameters
-        ----------
-        frames_per_chunk : int
-            Frames per chunk (the last chunk may be shorter).
-
-        Returns
-        -------
-        dask.array.Array
-            ``dtype`` and ``shape`` of the recording.
-
-        Raises
-        ------
-        ModuleNotFoundError
-            dask is not installed (``pip install 'detwave[dask]'``).
-
-        Examples
-        --------
-        >>> import numpy as np, tifffile, tempfile, os
-        >>> from pipeline.io import open_recording
-        >>> f = os.path.join(tempfile.mkdtemp(), "stack.tif")
-        >>> tifffile.imwrite(f, np.arange(6 * 8 * 5, dtype=np.uint16).reshape(6, 8, 5))
-        >>> rec = open_recording(f)
-        >>> lazy = rec.to_dask(frames_per_chunk=2)
-        >>> lazy.chunks[0], rec.pages_touched
-        ((2, 2, 2), 0)
-        >>> part = lazy[2:4].compute()            # one chunk: frames 2 and 3 only
-        >>> rec.pages_touched, bool((part == rec[2:4]).all())
-        (2, True)
-        """
-        if not isinstance(frames_per_chunk, (int, np.integer)) or frames_per_chunk < 1:
-            raise ParameterError("frames_per_chunk", f"must be a positive integer, not {frames_per_chunk!r}")
-        try:
-            import dask.array as da
-        except ModuleNotFoundError as exc:
-            raise ModuleNotFoundError("Recording.to_dask needs dask: pip install 'detwave[dask]'",
-                                      name=exc.name) from None
-        from .lazy import FrameArray
-
-        # name=False: a random graph name; the default would tokenize (hash) the source object
-        return da.from_array(FrameArray(self), chunks=(int(frames_per_chunk), self._h, self._w),
-                             name=False, lock=False, asarray=True, meta=np.empty((0, 0, 0), self.dtype))
+        return to_dask(self, frames_per_chunk=frames_per_chunk)
 
     # ------------------------------------------------------------------ timestamps and metadata
     def _detect_timestamps(self) -> None:
@@ -654,7 +562,7 @@ class Recording:
         n = len(self)
         filled = None
         if counters is not None:
-            filled = _fill_undecoded_times(times, md.frame_interval_s)
+            filled = _ts.fill_undecoded_times(times, md.frame_interval_s)
         if filled is not None and np.all(np.isfinite(filled)):
             md.frame_times_s = filled - filled[0]
             src["frame_times_s"] = "timestamp"
@@ -737,30 +645,6 @@ class Recording:
             files), ``mtime`` (latest), ``sha256`` (of the first MiB of the first
             file) and ``sha256_bytes`` (how many bytes were hashed).
         """
-        size = 0
-        mtime = 0.0
-        for f in self.files:
-            try:
-                st = os.stat(f)
-            except OSError as exc:
-                raise RecordingError(f, f"cannot be read: {exc.strerror or exc}") from None
-            size += st.st_size
-            mtime = max(mtime, st.st_mtime)
-        h = hashlib.sha256()
-        try:
-            with open(self.files[0], "rb") as fh:
-                h.update(fh.read(1 << 20))
-        except OSError as exc:
-            raise RecordingError(self.files[0], f"cannot be read: {exc.strerror or exc}") from None
-        return {
-            "path": str(self.path.absolute()),
-            "format": self.format,
-            "n_frames": len(self),
-            "shape": list(self.shape),
-            "dtype": self.dtype.name,
-            "n_files": len(self.files),
-            "size_bytes": size,
-            "mtime": mtime,
-            "sha256": h.hexdigest(),
-            "sha256_bytes": min(1 << 20, os.path.getsize(self.files[0])),
-        }
+        from .identity import input_identity
+
+        return input_identity(self.path, self.format, self.files, len(self), self.shape, self.dtype)

@@ -27,7 +27,8 @@ import numpy as np
 from ..errors import RecordingError
 from .camera import merge_camera, rec_file_metadata, tiff_camera_metadata
 from .formats import TIFF_MAGICS, format_by_extension
-from .recording import SINGLE_CHANNEL_ONLY, Recording, _quiet_tifffile, check_frame_dtype
+from .recording import SINGLE_CHANNEL_ONLY, Recording, check_frame_dtype
+from .tifflog import quiet_tifffile
 
 __all__ = ["TiffStack", "TiffInfo", "scan_tiff", "quick_scan_tiff", "is_tiff", "open_tiff_stack"]
 
@@ -213,7 +214,7 @@ def scan_tiff(path: "str | os.PathLike[str]", *, tags: bool = True) -> TiffInfo:
         raise RecordingError(p, "is an empty file (0 bytes)")
     if head not in TIFF_MAGICS:
         raise RecordingError(p, "is not a TIFF file (no TIFF signature at the start)")
-    with _quiet_tifffile():
+    with quiet_tifffile():
         try:
             tif = tifffile.TiffFile(p)
         except Exception as exc:
@@ -492,91 +493,96 @@ def quick_scan_tiff(path: "str | os.PathLike[str]") -> TiffInfo | None:
     except OSError:
         return None
     try:
-        def pread(n: int, off: int) -> bytes:
-            return _pread(fd, n, off)
-
-        head = pread(16, 0)
-        if len(head) < 8 or head[:2] not in (b"II", b"MM"):
+        found = _quick_first_ifd(lambda n, off: _pread(fd, n, off), size)
+        if found is None:
             return None
-        bo = "<" if head[:2] == b"II" else ">"
-        (magic,) = struct.unpack(bo + "H", head[2:4])
-        if magic == 42:
-            big, (ifd,) = False, struct.unpack(bo + "I", head[4:8])
-            cnt_fmt, ent_size, val_size, next_fmt = "H", 12, 4, "I"
-        elif magic == 43 and len(head) == 16:
-            big, (ifd,) = True, struct.unpack(bo + "Q", head[8:16])
-            cnt_fmt, ent_size, val_size, next_fmt = "Q", 20, 8, "Q"
-        else:
-            return None
-        csz = struct.calcsize(cnt_fmt)
-        raw = pread(csz, ifd)
-        if len(raw) < csz:
-            return None
-        (count,) = struct.unpack(bo + cnt_fmt, raw)
-        if not 1 <= count <= 512:
-            return None
-        nsz = struct.calcsize(next_fmt)
-        block = pread(count * ent_size + nsz, ifd + csz)
-        if len(block) < count * ent_size + nsz:
-            return None
-        tags: dict[int, tuple] = {}
-        for k in range(count):
-            e = block[k * ent_size : (k + 1) * ent_size]
-            if big:
-                tag, typ, n = struct.unpack(bo + "HHQ", e[:12])
-            else:
-                tag, typ, n = struct.unpack(bo + "HHI", e[:8])
-            if tag in _REFUSE_TAGS:
-                return None
-            if tag not in _QUICK_TAGS:
-                continue
-            fmt = _TYPE_FMT.get(typ)
-            if fmt is None or n < 1 or n > 1 << 20:
-                return None
-            nbytes = n * struct.calcsize(fmt)
-            data = e[ent_size - val_size :][:nbytes] if nbytes <= val_size else None
-            if data is None:
-                (off,) = struct.unpack(bo + ("Q" if big else "I"), e[ent_size - val_size :])
-                if off + nbytes > size:
-                    return None
-                data = pread(nbytes, off)
-                if len(data) < nbytes:
-                    return None
-            tags[tag] = struct.unpack(bo + fmt * n, data)
-        (nxt,) = struct.unpack(bo + next_fmt, block[count * ent_size :])
-        if nxt != 0:
-            return None  # more pages: let tifffile walk them
-
-        def one(tag: int, default: int | None = None) -> int | None:
-            v = tags.get(tag)
-            if v is None:
-                return default
-            return v[0] if len(v) == 1 else None
-
-        w, h = one(256), one(257)
-        bps, comp, spp = one(258, 1), one(259, 1), one(277, 1)
-        phot, planar, fmt_ = one(262), one(284, 1), one(339, 1)
-        if not (w and h) or comp != 1 or spp != 1 or phot != 1 or planar != 1 or fmt_ not in (1, 2):
-            return None
-        if bps not in (8, 16, 32):
-            return None
-        offs, counts = tags.get(273), tags.get(279)
-        if not offs or not counts or len(offs) != len(counts):
-            return None
-        frame_bytes = w * h * bps // 8
-        pos = offs[0]
-        for o, c in zip(offs, counts):
-            if o != pos:
-                return None  # strips not back to back
-            pos += c
-        if pos - offs[0] != frame_bytes or pos > size:
-            return None
-        dtype = np.dtype(("u" if fmt_ == 1 else "i") + str(bps // 8)).newbyteorder(bo)
-        return TiffInfo(p, (int(h), int(w)), dtype, np.array([offs[0]], np.int64), np.zeros(1, np.int32), {})
+        bo, tags = found
+        return _quick_info(p, bo, tags, size)
     except (OSError, struct.error, ValueError, OverflowError):
         return None
     finally:
         os.close(fd)
+
+
+def _quick_first_ifd(pread, size: int) -> tuple[str, dict[int, tuple]] | None:
+    """Byte order and the tags :func:`quick_scan_tiff` needs of the only IFD, or None."""
+    head = pread(16, 0)
+    if len(head) < 8 or head[:2] not in (b"II", b"MM"):
+        return None
+    bo = "<" if head[:2] == b"II" else ">"
+    (magic,) = struct.unpack(bo + "H", head[2:4])
+    if magic == 42:
+        big, (ifd,) = False, struct.unpack(bo + "I", head[4:8])
+        cnt_fmt, ent_size, val_size, next_fmt = "H", 12, 4, "I"
+    elif magic == 43 and len(head) == 16:
+        big, (ifd,) = True, struct.unpack(bo + "Q", head[8:16])
+        cnt_fmt, ent_size, val_size, next_fmt = "Q", 20, 8, "Q"
+    else:
+        return None
+    csz = struct.calcsize(cnt_fmt)
+    raw = pread(csz, ifd)
+    if len(raw) < csz:
+        return None
+    (count,) = struct.unpack(bo + cnt_fmt, raw)
+    if not 1 <= count <= 512:
+        return None
+    nsz = struct.calcsize(next_fmt)
+    block = pread(count * ent_size + nsz, ifd + csz)
+    if len(block) < count * ent_size + nsz:
+        return None
+    tags: dict[int, tuple] = {}
+    for k in range(count):
+        e = block[k * ent_size : (k + 1) * ent_size]
+        tag, typ, n = struct.unpack(bo + ("HHQ" if big else "HHI"), e[: 12 if big else 8])
+        if tag in _REFUSE_TAGS:
+            return None
+        if tag not in _QUICK_TAGS:
+            continue
+        fmt = _TYPE_FMT.get(typ)
+        if fmt is None or n < 1 or n > 1 << 20:
+            return None
+        nbytes = n * struct.calcsize(fmt)
+        data = e[ent_size - val_size :][:nbytes] if nbytes <= val_size else None
+        if data is None:
+            (off,) = struct.unpack(bo + ("Q" if big else "I"), e[ent_size - val_size :])
+            if off + nbytes > size:
+                return None
+            data = pread(nbytes, off)
+            if len(data) < nbytes:
+                return None
+        tags[tag] = struct.unpack(bo + fmt * n, data)
+    (nxt,) = struct.unpack(bo + next_fmt, block[count * ent_size :])
+    return None if nxt != 0 else (bo, tags)  # more pages: let tifffile walk them
+
+
+def _quick_info(p: Path, bo: str, tags: dict[int, tuple], size: int) -> TiffInfo | None:
+    """The frame of a plain single-channel, uncompressed page with back-to-back strips, or None."""
+    def one(tag: int, default: int | None = None) -> int | None:
+        v = tags.get(tag)
+        if v is None:
+            return default
+        return v[0] if len(v) == 1 else None
+
+    w, h = one(256), one(257)
+    bps, comp, spp = one(258, 1), one(259, 1), one(277, 1)
+    phot, planar, fmt_ = one(262), one(284, 1), one(339, 1)
+    if not (w and h) or comp != 1 or spp != 1 or phot != 1 or planar != 1 or fmt_ not in (1, 2):
+        return None
+    if bps not in (8, 16, 32):
+        return None
+    offs, counts = tags.get(273), tags.get(279)
+    if not offs or not counts or len(offs) != len(counts):
+        return None
+    frame_bytes = w * h * bps // 8
+    pos = offs[0]
+    for o, c in zip(offs, counts):
+        if o != pos:
+            return None  # strips not back to back
+        pos += c
+    if pos - offs[0] != frame_bytes or pos > size:
+        return None
+    dtype = np.dtype(("u" if fmt_ == 1 else "i") + str(bps // 8)).newbyteorder(bo)
+    return TiffInfo(p, (int(h), int(w)), dtype, np.array([offs[0]], np.int64), np.zeros(1, np.int32), {})
 
 
 class TiffStack(Recording):

@@ -329,3 +329,27 @@ def trusted_stamps(counters: np.ndarray, times_s: np.ndarray) -> tuple:
         messages.append(f"the PCO image counter jumps by {step} at frame {index} where the clock advances {clock} "
                         f"frame interval(s) ({len(jumps)} such jump(s)): not counted as dropped frames; {_HINT}")
     return c, t, untrusted, messages
+
+
+def fill_undecoded_times(times: np.ndarray, interval: float | None) -> np.ndarray:
+    """Frame times with those of undecodable stamps interpolated from their neighbours.
+
+    A NaN time would poison every fit and figure downstream; the frames whose
+    stamp did not decode stay listed in ``Metadata.bad_timestamps``.
+    """
+    times = np.asarray(times, dtype=float).copy()
+    bad = ~np.isfinite(times)
+    if not bad.any():
+        return times
+    index = np.arange(len(times), dtype=float)
+    good = ~bad
+    if good.sum() >= 2:
+        slope = np.polyfit(index[good], times[good], 1)[0] if interval is None else interval
+    else:
+        slope = interval if interval is not None else np.nan
+    times[bad] = np.interp(index[bad], index[good], times[good])
+    first, last = np.flatnonzero(good)[[0, -1]]
+    head, tail = bad & (index < first), bad & (index > last)
+    times[head] = times[first] - (first - index[head]) * slope
+    times[tail] = times[last] + (index[tail] - last) * slope
+    return times
