@@ -99,7 +99,7 @@ _WAVES = (
        "few particles agree)", stderr="dx_tracks_stderr_um"),
     _m("zone_width_um", "float", "µm", "width of the detached zone along the strip on its centre line at "
        "mid-crossing, the exposure's motion blur removed (µm; empty when the smear exceeds 1.5 widths)",
-       stderr="zone_width_stderr_um"),
+       "zone W (µm)", "zone_width_stderr_um"),
     _m("frame_first", "int", "", "first frame in which the wave is seen (index from 0)"),
     _m("frame_last", "int", "", "last frame in which the wave is seen (index from 0)"),
     _m("t_first_s", "float", "s", "time of frame_first (s)", "t first (s)"),
@@ -117,7 +117,7 @@ _WAVES = (
        "along the image axis)"),
     _m("zone_width_stderr_um", "float", "µm", "standard error of zone_width_um (µm)"),
     _m("zone_width_over_dx", "float", "", "zone_width_um / |dx_um|: the detached zone's width in units of the unit "
-       "slip (the theory predicts 1)"),
+       "slip (the theory predicts 1)", "W/Δx (theory: 1)"),
     _m("complete", "bool", "", "true when the wave entered and left the view inside the recording (false: cut off "
        "by its start or end)", "complete"),
     _l("v0_m_s", "float", "m/s", "sliding speed V0 used for the link (m/s)"),
@@ -211,7 +211,7 @@ FILES: Mapping[str, tuple[Column, ...]] = {
 }
 
 #: The columns of the report's waves table, in its order (each has a :attr:`Column.label`).
-REPORT_WAVE_COLUMNS = ("wave_id", "branch", "c_m_s", "dx_um", "t_first_s", "v0_over_c", "alpha", "k_per_m",
+REPORT_WAVE_COLUMNS = ("wave_id", "branch", "c_m_s", "dx_um", "zone_width_um", "zone_width_over_dx", "t_first_s", "v0_over_c", "alpha", "k_per_m",
                        "tau_r_over_g_force", "tau_r_over_g_fit", "tau_source", "max_abs_v0_over_c",
                        "tau_r_over_g_admissible_max", "admissible", "p_admissible", "margin",
                        "slip_profile_rmse", "complete")
