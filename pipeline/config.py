@@ -21,6 +21,13 @@ key                  type     meaning                                      accep
 ``normal_stress_kpa`` number  mean contact pressure, kPa (σr/G = −p/G)     > 0 .. 1e6
 ``tip_length_um``    number   the theory's tip (cohesive) length ℓ, µm     > 0 .. 1e3
 ``description``      string   free text                                    any
+``lines``            array    space–time lines, fractions of the strip's   each in (0, 1)
+                              width (0 top edge, 1 bottom edge)
+``line_rows``        array    space–time lines through these image rows    rows >= 0
+``roi_file``         string   ImageJ ``.roi`` / RoiSet ``.zip``: line ROIs an existing file in
+                              are the lines, a rectangle the region        the TOML file's folder
+``frames``           string   the frames analysed, "START:STOP"            Python slice rules
+``crop``             string   the region analysed, "X0:X1,Y0:Y1" in px     inside the frame
 ==================== ======== ============================================ ===================
 
 Example::

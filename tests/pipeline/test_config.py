@@ -23,6 +23,11 @@ normal_stress_kpa = 40.0
 tip_length_um = 0.25
 shear_force_csv = "force/kistler.csv"
 description = "PDMS on glass, Ø 25 mm lens"
+lines = [0.2, 0.5, 0.8]
+line_rows = "20, 32"
+roi_file = "rois/RoiSet.zip"
+frames = "100:"
+crop = "0:512,16:80"
 """
 
 
@@ -41,6 +46,7 @@ def _force_file(folder, name="force/kistler.csv"):
 
 def test_full_file_and_si_conversion(tmp_path):
     force = _force_file(tmp_path)
+    rois = _force_file(tmp_path, "rois/RoiSet.zip")   # only its existence is checked here
     cfg = load_config(_write(tmp_path, FULL))
     assert set(cfg) == set(KEYS)
     assert cfg["bit_depth"] == 12 and isinstance(cfg["bit_depth"], int)
@@ -57,6 +63,10 @@ def test_full_file_and_si_conversion(tmp_path):
     assert si["tip_length_m"] == pytest.approx(0.25e-6)
     assert si["sliding_sign"] == -1 and si["nu"] == 0.49 and si["bit_depth"] == 12
     assert si["description"].startswith("PDMS")
+    # steering keys: parsed, normalised; the ROI file's path made absolute like the force trace's
+    assert si["lines"] == (0.2, 0.5, 0.8) and si["line_rows"] == (20.0, 32.0)
+    assert si["frames"] == "100:" and si["crop"] == "0:512,16:80"
+    assert si["roi"] == str(rois.resolve())
     # the relative path is taken from the TOML file's folder, returned absolute
     assert si["shear_force_path"] == str(force.resolve())
     assert config_to_si({"sliding_direction": "+x"}) == {"sliding_sign": 1}
@@ -250,3 +260,17 @@ def test_the_documented_ranges_are_the_table_ranges():
         assert numbers, line
         exclusive, low, high = numbers[0]
         assert (float(low), float(high), not exclusive) == (p.low, p.high, p.low_inclusive), key
+
+
+@pytest.mark.parametrize("line, message", [
+    ("lines = [0.5, 2.0]", "key 'lines': 2 is not inside the strip"),
+    ("lines = 0.5", "key 'lines': must be comma-separated fractions"),
+    ('frames = "10"', "key 'frames': '10' is not START:STOP"),
+    ('crop = "0:10"', "key 'crop': '0:10' is not X0:X1,Y0:Y1"),
+    ('roi_file = "nowhere.zip"', "key 'roi_file'"),
+])
+def test_bad_steering_keys_name_the_file_and_the_key(tmp_path, line, message):
+    path = _write(tmp_path, line + "\n")
+    with pytest.raises(ConfigError) as err:
+        load_config(path)
+    assert str(path) in str(err.value) and message in str(err.value)
