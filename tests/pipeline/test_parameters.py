@@ -23,7 +23,8 @@ def _parses(argv: list[str]) -> bool:
     return True
 
 
-_EXAMPLE = {"number": "1", "integer": "12", "direction": "-x", "path": "force.csv"}
+_EXAMPLE = {"number": "1", "integer": "12", "direction": "-x", "path": "force.csv", "fractions": "0.2,0.8",
+            "rows": "20,30", "frames": "10:90", "crop": "0:64,0:32"}
 
 
 # the lab units by their definition, independent of the table's exponents
