@@ -99,3 +99,30 @@ def make(shape=(20, 48, 96), truth=TRUTH, noise=0.0):
     summary = {"n_waves": len(waves), "n_plus": int((waves.branch == "+").sum()),
                "n_minus": int((waves.branch == "-").sum()), "v0_measured_m_s": 0.49e-3}
     return FakeMeasurement(waves, summary, lines, pd.DataFrame(bands), profiles, tracks, _Masks((h, w)))
+
+
+def analyze_with_force_trace(root):
+    """``pipeline.analyze`` of a noise recording in ``root`` with :func:`make` as its
+    measurement and a sinusoidal force trace; the result, saved to ``root / "out"``.
+
+    Returns (Result, path of the result folder). Shared by the report tests.
+    """
+    import pytest
+    import tifffile
+
+    import pipeline.analysis as analysis
+
+    rec = root / "rec.tif"
+    tifffile.imwrite(rec, (np.random.default_rng(0).random((20, 48, 96)) * 4000).astype(np.uint16))
+    csv = root / "force.csv"
+    t = np.arange(-0.02, 0.03, 1e-4)
+    csv.write_text("time_s,force_n\n" + "".join(f"{a:.5f},{4.5 + 0.5 * np.sin(300 * a):.6f}\n" for a in t))
+    mp = pytest.MonkeyPatch()
+    mp.setattr(analysis, "run_measurement", lambda r, **kw: make())
+    try:
+        res = analysis.analyze(rec, pixel_size_m=PX, frame_interval_s=DT, v0_m_s=V0, nu=NU, progress=False,
+                               shear_force=csv, shear_modulus_pa=0.6e6, contact_area_m2=25e-6)
+        out = res.save(root / "out")
+    finally:
+        mp.undo()
+    return res, out

@@ -6,34 +6,18 @@ a force trace: five figures) is measured in an iframe exactly W px wide
 (tests/browser_render.py). Skipped only when no Chromium is installed
 (``apt-get install -y chromium``; ``.ci/run`` installs it).
 """
-import numpy as np
 import pytest
-import tifffile
 
 import _fake_measurement as fm
 from browser_render import CHROMIUM, render
 
-import pipeline.analysis as A
 
 pytestmark = pytest.mark.skipif(CHROMIUM is None, reason="chromium is not installed (apt-get install -y chromium)")
 
 
 @pytest.fixture(scope="module")
 def report_html(tmp_path_factory):
-    root = tmp_path_factory.mktemp("browser")
-    rec = root / "rec.tif"
-    tifffile.imwrite(rec, (np.random.default_rng(0).random((20, 48, 96)) * 4000).astype(np.uint16))
-    csv = root / "force.csv"
-    t = np.arange(-0.02, 0.03, 1e-4)
-    csv.write_text("time_s,force_n\n" + "".join(f"{a:.5f},{4.5 + 0.5 * np.sin(300 * a):.6f}\n" for a in t))
-    mp = pytest.MonkeyPatch()
-    mp.setattr(A, "run_measurement", lambda r, **kw: fm.make())
-    try:
-        res = A.analyze(rec, pixel_size_m=fm.PX, frame_interval_s=fm.DT, v0_m_s=fm.V0, nu=fm.NU, progress=False,
-                        shear_force=csv, shear_modulus_pa=0.6e6, contact_area_m2=25e-6)
-        out = res.save(root / "out")
-    finally:
-        mp.undo()
+    res, out = fm.analyze_with_force_trace(tmp_path_factory.mktemp("browser"))
     return (out / "report.html").read_text(encoding="utf-8")
 
 
